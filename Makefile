@@ -1,0 +1,60 @@
+# fe_frog: all set-up goes through this file.
+#   make demo      create/refresh .venv, run the default scene (paper case 4) on 2 ranks
+#   make test      create/refresh .venv, run the fast test tier serially and on 2 ranks
+#   make test-all  the fast tier plus the slow studies
+#   make bench     the benchmarks
+SHELL := /bin/bash
+VENV ?= .venv
+PYTHON ?= $(shell tools/find-python.sh)
+VPY := $(VENV)/bin/python
+STAMP := $(VENV)/.fe_frog-installed
+CONSTRAINTS := requirements/constraints.txt
+NP ?= 2
+MPIRUN := $(VENV)/bin/mpirun -n $(NP)
+PYTEST_MPI := $(MPIRUN) $(VPY) -m mpi4py -m pytest -p no:cacheprovider
+OUT ?= results/default
+export OMP_NUM_THREADS := 1
+export OPENBLAS_NUM_THREADS := 1
+
+.PHONY: all venv demo test test-all test-serial test-mpi lint bench figures verify clean distclean
+
+all: test
+
+# The venv is stale when its interpreter is gone or older than 3.12, or when
+# pyproject.toml / the constraints changed since the last install.
+$(STAMP): pyproject.toml $(CONSTRAINTS)
+	@if [ -z "$(PYTHON)" ]; then exit 1; fi
+	@if [ ! -x $(VPY) ] || ! $(VPY) -c 'import sys; sys.exit(sys.version_info < (3, 12))' 2>/dev/null; then \
+	  echo "creating $(VENV) with $(PYTHON)"; rm -rf $(VENV); $(PYTHON) -m venv $(VENV) || exit 1; \
+	fi
+	$(VPY) -m pip install --quiet --upgrade pip
+	$(VPY) -m pip install --quiet -c $(CONSTRAINTS) -e '.[test]'
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+demo: $(STAMP)
+	$(MPIRUN) $(VENV)/bin/fe-frog run --out $(OUT)
+
+test: $(STAMP) lint test-serial test-mpi
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check fe_frog tests demos benchmarks meshes tools
+
+test-serial: $(STAMP)
+	$(VPY) -m pytest -m "not slow" tests
+
+test-mpi: $(STAMP)
+	$(PYTEST_MPI) -m "not slow and not serial" tests
+
+test-all: $(STAMP) lint
+	$(VPY) -m pytest tests
+	$(PYTEST_MPI) -m "not serial" tests
+
+bench: $(STAMP)
+	$(VPY) benchmarks/run_all.py
+
+clean:
+	rm -rf results .pytest_cache build *.egg-info
+distclean: clean
+	rm -rf $(VENV)

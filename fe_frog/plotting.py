@@ -1,0 +1,153 @@
+"""Figures of a run: time histories (as the paper's Figs. 6-7), phase portrait, θ(x, τ).
+
+Matplotlib with the Agg backend; rank 0 only. No DOLFINx.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+__all__ = ["plot_fields", "plot_phase", "plot_run", "plot_timeseries"]
+
+
+def _title(summary: dict) -> str:
+    g = summary.get("groups", {})
+    d = summary.get("diagnostics", {})
+    parts = [f"{k} = {g[k]:.4g}" for k in ("eps1", "Bi", "m0", "gamma") if k in g]
+    reg = d.get("regime")
+    if reg:
+        parts.append(reg)
+    if d.get("period"):
+        parts.append(f"T = {d['period']:.4g}")
+    return ",  ".join(parts)
+
+
+def _stick_spans(ax, tau, stick):
+    if stick is None or not np.any(stick):
+        return
+    s = np.asarray(stick, bool)
+    edges = np.flatnonzero(np.diff(s.astype(int)))
+    starts = [0] if s[0] else []
+    starts += [i + 1 for i in edges if not s[i]]
+    ends = [i for i in edges if s[i]] + ([s.size - 1] if s[-1] else [])
+    for a, b in zip(starts, ends, strict=False):
+        ax.axvspan(tau[a], tau[b], color="0.9", lw=0)
+
+
+def plot_timeseries(series: dict, summary: dict, path: Path) -> Path:
+    """ż, friction and drive, p and θ(±1) against τ, with stick phases shaded."""
+    tau = series["tau"]
+    stick = series.get("stick")
+    stick = stick > 0.5 if stick is not None else None
+    eps0 = summary.get("scene", {}).get("friction", {}).get("eps0", 1e-4)
+    creep = np.abs(series["zdot"]) <= eps0
+    shade = creep if stick is None or not np.any(stick) else stick
+    fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True, constrained_layout=True)
+    ax = axes[0]
+    _stick_spans(ax, tau, shade)
+    ax.plot(tau, series["zdot"], color="C0", lw=1.2)
+    ax.set_ylabel("velocity ż")
+    ax = axes[1]
+    _stick_spans(ax, tau, shade)
+    ax.plot(tau, series["friction_force"], color="C3", lw=1.2, label="friction ε1 F(ż) p")
+    ax.plot(tau, series["applied_force"], color="k", lw=1.0, ls="--", label="drive ε1 m0 h_F")
+    ax.set_ylabel("force")
+    ax.legend(loc="upper right", fontsize=8)
+    ax = axes[2]
+    _stick_spans(ax, tau, shade)
+    ax.plot(tau, series["p"], color="C2", lw=1.2)
+    ax.set_ylabel("pressure p")
+    ax = axes[3]
+    _stick_spans(ax, tau, shade)
+    ax.plot(tau, series["theta_wall"], color="C1", lw=1.2)
+    ax.set_ylabel("wall temperature θ(±1)")
+    ax.set_xlabel("τ = t / t*")
+    st = summary.get("scales", {}).get("t_star")
+    if st:
+        sec = axes[0].secondary_xaxis("top", functions=(lambda x: x * st, lambda x: x / st))
+        sec.set_xlabel("t [s]", fontsize=8)
+        sec.tick_params(labelsize=7)
+    fig.suptitle(_title(summary) + "   (grey: stick)", fontsize=10)
+    for a in axes:
+        a.grid(alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_phase(series: dict, summary: dict, path: Path) -> Path:
+    """Phase portrait ż against p, coloured by τ; the stationary state if known."""
+    tau, zd, p = series["tau"], series["zdot"], series["p"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
+    ax = axes[0]
+    sc = ax.scatter(p, zd, c=tau, s=2, cmap="viridis", rasterized=True)
+    ax.plot(p, zd, color="0.6", lw=0.3)
+    fig.colorbar(sc, ax=ax, label="τ")
+    st = summary.get("stationary")
+    if st:
+        for s in st:
+            ax.plot(s["p_st"], s["v_st"], "r*", ms=12, label=f"stationary ({s['verdict']})")
+        ax.legend(fontsize=8)
+    ax.set_xlabel("pressure p")
+    ax.set_ylabel("velocity ż")
+    ax.set_title("phase portrait")
+    ax.grid(alpha=0.3)
+    ax = axes[1]
+    d = summary.get("diagnostics", {})
+    t0 = d.get("tail", [tau[0]])[0]
+    m = tau >= t0
+    ax.plot(series["theta_wall"][m], p[m], color="C1", lw=1.0)
+    ax.set_xlabel("wall temperature θ(±1)")
+    ax.set_ylabel("pressure p")
+    ax.set_title("tail of the run: p against θ(±1)")
+    ax.grid(alpha=0.3)
+    fig.suptitle(_title(summary), fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_fields(times: np.ndarray, x: np.ndarray, theta: np.ndarray, summary: dict, path):
+    """θ(x, τ) as a space-time map, with profiles at a few times."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    ax = axes[0]
+    mesh = ax.pcolormesh(times, x, theta.T, shading="auto", cmap="inferno")
+    fig.colorbar(mesh, ax=ax, label="θ")
+    ax.set_xlabel("τ")
+    ax.set_ylabel("x")
+    ax.set_title("temperature θ(x, τ)")
+    ax = axes[1]
+    picks = np.unique(np.linspace(0, times.size - 1, min(6, times.size)).astype(int))
+    for i in picks:
+        ax.plot(x, theta[i], label=f"τ = {times[i]:.3g}")
+    ax.set_xlabel("x")
+    ax.set_ylabel("θ")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.set_title("profiles")
+    fig.suptitle(_title(summary), fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_run(run_dir: Path, series: dict, summary: dict) -> list[Path]:
+    """All PNGs of a run directory; returns their paths."""
+    run_dir = Path(run_dir)
+    out = [
+        plot_timeseries(series, summary, run_dir / "timeseries.png"),
+        plot_phase(series, summary, run_dir / "phase.png"),
+    ]
+    if (run_dir / "fields.h5").is_file():
+        from fe_frog.io import Run
+
+        times, x, th = Run(run_dir, series, summary).fields("theta")
+        if times.size >= 2:
+            out.append(plot_fields(times, x, th, summary, run_dir / "fields.png"))
+    return out

@@ -1,0 +1,374 @@
+"""Run a scene: the model's time loop feeding the writers, with restart and SIGINT.
+
+The output directory receives ``timeseries.csv``, ``fields.xdmf``/``.h5``,
+``summary.json``, ``checkpoint.npz`` and PNG plots. Rank 0 writes the small files.
+A SIGINT stops every rank at the same step (the ranks agree on the flag), flushes the
+files, writes the summary with ``status = "interrupted"`` and leaves the checkpoint of
+the last output time; ``fe-frog run --restart DIR/checkpoint.npz`` continues it.
+"""
+
+from __future__ import annotations
+
+import math
+import platform
+import signal
+import subprocess
+import sys
+import time
+from contextlib import ExitStack, contextmanager
+from pathlib import Path
+
+import numpy as np
+
+import fe_frog
+from fe_frog._dolfinx import MPI, PETSc, dolfinx
+from fe_frog.diagnostics import diagnose
+from fe_frog.io import SCHEMA_VERSION, SERIES_UNITS, SeriesWriter, write_json, xdmf_times
+from fe_frog.output import FieldWriter, load_checkpoint, save_checkpoint
+from fe_frog.parameters import ParameterError
+from fe_frog.problem import FrogSlider1D, RunStopped
+from fe_frog.scene import Scene
+
+__all__ = ["Progress", "provenance", "run_scene"]
+
+_HISTORY = ("tau", "z", "zdot", "p", "theta_wall", "friction_force", "applied_force", "F")
+
+
+class Progress:
+    """A one-line progress bar on rank 0 when stdout is a terminal."""
+
+    def __init__(self, tau_end: float, *, enabled: bool) -> None:
+        self.tau_end = tau_end
+        self.enabled = enabled
+        self._t0 = time.perf_counter()
+        self._last = 0.0
+
+    def update(self, info, steps: int, *, force: bool = False) -> None:
+        """Redraw at most 10 times a second."""
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if not force and now - self._last < 0.1:
+            return
+        self._last = now
+        frac = min(info.tau / self.tau_end, 1.0)
+        el = now - self._t0
+        eta = el * (1.0 - frac) / frac if frac > 0 else math.nan
+        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        sys.stdout.write(
+            f"\r[{bar}] {100 * frac:5.1f}%  tau {info.tau:8.3f}  zdot {info.zdot:9.3g}  "
+            f"p {info.p:7.4f}  steps {steps:7d}  ETA {eta:6.1f}s"
+        )
+        sys.stdout.flush()
+
+    def close(self) -> None:
+        """End the line."""
+        if self.enabled:
+            sys.stdout.write("\n")
+            sys.stdout.flush()
+
+
+def _git_commit() -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=Path(fe_frog.__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None if out.returncode == 0 else None
+
+
+def provenance(comm: MPI.Comm) -> dict:
+    """Versions, commit and MPI size for summaries."""
+    return {
+        "fe_frog": fe_frog.__version__,
+        "dolfinx": dolfinx.__version__,
+        "petsc": ".".join(str(v) for v in PETSc.Sys.getVersion()),
+        "python": platform.python_version(),
+        "git_commit": _git_commit(),
+        "mpi_size": comm.size,
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+
+
+@contextmanager
+def _sigint_flag():
+    """Turn SIGINT into a flag the time loop polls (main thread only)."""
+    state = {"hit": False}
+    if not _is_main_thread():
+        yield state
+        return
+
+    def handler(signum, frame):
+        state["hit"] = True
+
+    old = signal.signal(signal.SIGINT, handler)
+    try:
+        yield state
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _is_main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _stationary_for_summary(scene: Scene) -> list[dict] | None:
+    """Section-5 stationary states (if the stability module is available)."""
+    try:
+        from fe_frog import stability
+    except ImportError:
+        return None
+    g = scene.groups
+    try:
+        states = stability.stationary_solutions(
+            scene.friction, m0=g["m0"], Bi=g["Bi"], gamma=g["gamma"]
+        )
+    except Exception:
+        return None
+    out = []
+    for s in states:
+        try:
+            st = stability.analyse_state(s, eps1=g["eps1"], Bi=g["Bi"])
+            verdict = "stable" if st.stable else "unstable"
+        except Exception:
+            verdict = "unknown"
+        out.append({"v_st": s.v_st, "p_st": s.p_st, "verdict": verdict})
+    return out
+
+
+def run_scene(
+    comm: MPI.Comm,
+    scene: Scene,
+    out_dir: str | Path,
+    *,
+    restart: str | Path | None = None,
+    progress: bool | None = None,
+    timings: dict | None = None,
+) -> dict:
+    """Run ``scene`` and write its outputs to ``out_dir``; returns the summary (all ranks).
+
+    Args:
+        comm: communicator.
+        scene: validated scene.
+        out_dir: output directory (created).
+        restart: checkpoint to continue from.
+        progress: show a progress bar (default: when stdout is a terminal).
+        timings: times measured by the caller (e.g. imports), merged into the summary.
+    """
+    t_start = time.perf_counter()
+    out = Path(out_dir)
+    rank0 = comm.rank == 0
+    v = scene.values
+    # ---------------------------------------------------------------- set-up
+    t0 = time.perf_counter()
+    problem = FrogSlider1D(comm, scene)
+    t_setup = time.perf_counter() - t0
+    meta = None
+    keep_rows: list[str] = []
+    restarted_from = None
+    if restart is not None:
+        meta = load_checkpoint(problem, Path(restart))
+        restarted_from = str(restart)
+        src_csv = Path(restart).parent / "timeseries.csv"
+        if rank0 and src_csv.is_file():
+            lines = src_csv.read_text().splitlines()[1:]
+            keep_rows = lines[: meta["series_rows"]]
+    if rank0:
+        out.mkdir(parents=True, exist_ok=True)
+    comm.barrier()
+    scales = {**scene.params.scales(), "eps1": scene.groups["eps1"]}
+    history = {k: [] for k in (*_HISTORY, "stick")}
+    for line in keep_rows:
+        vals = [float(x) for x in line.split(",")]
+        for i, k in enumerate(_HISTORY):
+            history[k].append(vals[i])
+        history["stick"].append(vals[8] > 0.5)
+    status, message = "completed", ""
+    t_solve = t_output = 0.0
+    energy_max = 0.0
+    fields_on = problem.want_fields
+    same_dir = restart is not None and Path(restart).parent.resolve() == out.resolve()
+    with ExitStack() as stack, _sigint_flag() as sigint:
+        series = stack.enter_context(
+            SeriesWriter(
+                out / "timeseries.csv",
+                scales,
+                every=v["series_dtau"],
+                keep_rows=keep_rows,
+                active=rank0,
+            )
+        )
+        fields = None
+        if fields_on:
+            times = xdmf_times(out / "fields.xdmf") if same_dir and rank0 else []
+            times = comm.bcast(times, root=0)
+            append = same_dir and bool(times)
+            fields = stack.enter_context(FieldWriter(problem, out / "fields.xdmf", append=append))
+            if not times or times[-1] < problem.tau - 1e-12:
+                fields.write(problem.tau)
+        if restart is None:
+            info0 = problem.info(0.0, milestone=True)
+            series.write(info0)
+            for k in _HISTORY:
+                history[k].append(getattr(info0, k))
+            history["stick"].append(info0.stick)
+        show = sys.stdout.isatty() if progress is None else progress
+        prog = Progress(v["tau_end"], enabled=show and rank0)
+        stack.callback(prog.close)
+        steps = problem.counters.steps
+        t_loop = time.perf_counter()
+        try:
+            for info in problem.evolve():
+                steps += 1
+                series.write(info)
+                for k in _HISTORY:
+                    history[k].append(getattr(info, k))
+                history["stick"].append(info.stick)
+                energy_max = max(energy_max, abs(info.energy_residual))
+                if info.milestone:
+                    t1 = time.perf_counter()
+                    if fields is not None:
+                        fields.write(info.tau)
+                    if v["checkpoint"]:
+                        save_checkpoint(problem, out / "checkpoint.npz", series_rows=series.rows)
+                    t_output += time.perf_counter() - t1
+                prog.update(info, steps)
+                hit = sigint["hit"]
+                if comm.size > 1:
+                    hit = comm.allreduce(hit, op=MPI.LOR)
+                if hit:
+                    status, message = "interrupted", f"SIGINT at tau = {info.tau:.6g}"
+                    break
+        except RunStopped as exc:
+            status, message = exc.status, str(exc)
+        t_solve = time.perf_counter() - t_loop - t_output
+    # ---------------------------------------------------------------- summary
+    summary = None
+    if rank0:
+        arr = {k: np.asarray(history[k], dtype=float) for k in _HISTORY}
+        stick = np.asarray(history["stick"], bool)
+        diag = diagnose(
+            arr["tau"], arr["zdot"], arr["p"], arr["theta_wall"],
+            stick if problem.set_valued else None, eps0=scene.friction.eps0,
+        )
+        p = scene.params
+        if diag.get("period"):
+            diag["period_s"] = diag["period"] * p.t_star
+        final = {k: float(arr[k][-1]) for k in ("tau", "z", "zdot", "p", "theta_wall")}
+        final_si = {
+            "t [s]": final["tau"] * p.t_star,
+            "Z [m]": final["z"] * p.L,
+            "V [m/s]": final["zdot"] * p.v_star,
+            "P [Pa]": final["p"] * p.P_star,
+            "T_wall [K]": final["theta_wall"] * p.T0,
+        }
+        c = problem.counters
+        computed = ["heat"]
+        skipped = []
+        if problem.pressure_mode == "reaction":
+            computed.append("elasticity every stage (reaction pressure)")
+        else:
+            skipped.append("elasticity in the time loop: p from eq. (9)")
+            if fields_on:
+                computed.append("elasticity at output times (fields)")
+        if not fields_on:
+            skipped.append("fields (scene outputs = series only)")
+        summary = {
+            "schema_version": SCHEMA_VERSION,
+            "status": status,
+            "message": message,
+            "provenance": provenance(comm),
+            "scene_source": scene.source,
+            "scene": scene.resolved(),
+            "loads": scene.describe_loads(),
+            "groups": scene.groups,
+            "scales": {
+                "t_star": p.t_star,
+                "v_star": p.v_star,
+                "P_star": p.P_star,
+                "L": p.L,
+                "T0": p.T0,
+            },
+            "scale_units": {"t_star": "s", "v_star": "m/s", "P_star": "Pa", "L": "m", "T0": "K"},
+            "si_inputs": p.as_dict(),
+            "si_units": {
+                "E1": "Pa", "nu1": "-", "alpha1": "1/K", "lambda1": "W/(m K)",
+                "a1": "m^2/s", "L": "m", "T0": "K", "m": "kg/m^2", "F_star": "Pa",
+                "alpha_T": "W/(m^2 K)",
+            },
+            "friction": scene.friction.describe(),
+            "model": {
+                "name": problem.model_name,
+                "pressure": problem.pressure_mode,
+                "coupling": v["coupling"],
+                "computed": computed,
+                "skipped": skipped,
+                "dofs": int(problem.V.dofmap.index_map.size_global),
+            },
+            "final_state": final,
+            "final_state_si": final_si,
+            "diagnostics": diag,
+            "stationary": _stationary_for_summary(scene),
+            "stepping": {
+                "scheme": v["scheme"],
+                "adaptive": v["adaptive"],
+                "steps": c.steps,
+                "rejected": c.rejected,
+                "events": c.events,
+                "event_trials": c.event_trials,
+                "stick_to_slip": c.stick_to_slip,
+                "slip_to_stick": c.slip_to_stick,
+                "operators_built": problem.operators_built(),
+                "newton_iterations": problem.body.newton_iterations,
+            },
+            "energy_balance": {
+                "max_relative_residual": energy_max,
+                "meaning": SERIES_UNITS["energy_residual"],
+            },
+            "timing": {
+                **(timings or {}),
+                "setup_s": t_setup,
+                "solve_s": t_solve,
+                "output_s": t_output,
+                "wall_s": time.perf_counter() - t_start,
+            },
+            "restarted_from": restarted_from,
+            "series_units": SERIES_UNITS,
+            "files": {
+                "timeseries": "timeseries.csv",
+                "fields": "fields.xdmf" if fields_on else None,
+                "checkpoint": "checkpoint.npz" if v["checkpoint"] else None,
+            },
+        }
+        if meta is not None and not meta.get("exact_dofs", True):
+            summary["restart_note"] = "checkpoint mesh differs: theta was interpolated"
+        if v["plots"]:
+            from fe_frog.plotting import plot_run
+
+            series_dict = {k: arr[k] for k in _HISTORY}
+            series_dict["stick"] = stick.astype(float)
+            summary["files"]["plots"] = [q.name for q in plot_run(out, series_dict, summary)]
+        write_json(out / "summary.json", summary)
+    summary = comm.bcast(summary, root=0)
+    problem.destroy()
+    return summary
+
+
+def check_restart_scene(scene: Scene, checkpoint: Path) -> None:
+    """Raise when a restart would silently change the discretization."""
+    from fe_frog.output import read_checkpoint
+
+    meta = read_checkpoint(checkpoint)
+    for k, val in meta["discretization"].items():
+        if scene[k] != val:
+            raise ParameterError(
+                f"restart changes {k} from {val!r} to {scene[k]!r}; "
+                "continue with the checkpoint's discretization"
+            )

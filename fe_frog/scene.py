@@ -1,0 +1,426 @@
+"""A scene: what to model, from which state, how finely, and what to write -- as data.
+
+Scenes are TOML files. Sections only group keys for readability; every key name is
+unique across sections, so ``--set eps1=400`` needs no section (``--set
+groups.eps1=400`` also works). The built-in default scene is the paper's fourth case
+(m0 = 0.14, Bi = 5, steel γ, ε1 = 800, from rest with θ = 0, τ ∈ [0, 40]).
+
+Every value is validated when the scene is built, before any MPI collective, and an
+unknown key is an error, so a typo is never silently ignored. This module imports no
+DOLFINx.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import tomllib
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fe_frog.expressions import Expression, parse_load
+from fe_frog.friction import Friction, FrictionLaw, make_law
+from fe_frog.parameters import STEEL, ParameterError, Parameters, check_range
+
+__all__ = ["SPEC", "Scene", "SceneKey", "parse_set"]
+
+
+@dataclass(frozen=True)
+class SceneKey:
+    """One scene key: its section, default, allowed values and meaning."""
+
+    section: str
+    default: Any
+    check: Callable[[str, Any], Any]
+    doc: str
+
+
+def _num(lo=None, hi=None, *, lo_open=False, hi_open=False, optional=False):
+    def check(name, v):
+        if v is None and optional:
+            return None
+        return check_range(name, v, lo, hi, lo_open=lo_open, hi_open=hi_open)
+
+    return check
+
+
+def _int(lo, hi):
+    def check(name, v):
+        if isinstance(v, bool) or not isinstance(v, int | float) or float(v) != int(v):
+            raise ParameterError(f"{name} must be an integer in [{lo}, {hi}], got {v!r}")
+        v = int(v)
+        if not lo <= v <= hi:
+            raise ParameterError(f"{name} = {v} is outside its allowed range [{lo}, {hi}]")
+        return v
+
+    return check
+
+
+def _choice(*options):
+    def check(name, v):
+        if v not in options:
+            raise ParameterError(f"{name} = {v!r} is not allowed; choose one of {list(options)}")
+        return v
+
+    return check
+
+
+def _bool(name, v):
+    if not isinstance(v, bool):
+        raise ParameterError(f"{name} must be true or false, got {v!r}")
+    return v
+
+
+def _load(name, v):
+    parse_load(name, v)
+    return v
+
+
+def _optional_load(name, v):
+    return None if v is None else _load(name, v)
+
+
+def _theta0(name, v):
+    if isinstance(v, bool):
+        raise ParameterError(f"{name} must be a number or a formula in x, got {v!r}")
+    if isinstance(v, int | float):
+        return check_range(name, v)
+    if isinstance(v, str):
+        Expression(v, "x", name)
+        return v
+    raise ParameterError(f"{name} must be a number or a formula in x, got {v!r}")
+
+
+def _path(name, v):
+    if v is None:
+        return None
+    if not isinstance(v, str):
+        raise ParameterError(f"{name} must be a file path string, got {v!r}")
+    return v
+
+
+def _list_of_str(name, v):
+    if not isinstance(v, list) or not all(isinstance(s, str) for s in v):
+        raise ParameterError(f"{name} must be a list of strings, got {v!r}")
+    return v
+
+
+_POS = _num(0.0, None, lo_open=True)
+_POS_OPT = _num(0.0, None, lo_open=True, optional=True)
+_NONNEG_OPT = _num(0.0, None, optional=True)
+
+#: All scene keys. Order is the order of the resolved scene in summaries.
+SPEC: dict[str, SceneKey] = {
+    # material (SI), the paper's steel
+    "E1": SceneKey("material", STEEL["E1"], _POS, "Young's modulus [Pa]"),
+    "nu1": SceneKey(
+        "material", STEEL["nu1"], _num(-1.0, 0.5, lo_open=True, hi_open=True), "Poisson ratio"
+    ),
+    "alpha1": SceneKey("material", STEEL["alpha1"], _POS, "thermal expansion [1/K]"),
+    "lambda1": SceneKey("material", None, _POS_OPT, "conductivity [W/(m K)] (steel: 21)"),
+    "a1": SceneKey("material", STEEL["a1"], _POS, "thermal diffusivity [m^2/s]"),
+    # geometry and loading (SI)
+    "L": SceneKey("geometry", 0.01, _POS, "half-thickness [m]"),
+    "T0": SceneKey("loading", 5.0, _POS, "temperature scale [K]"),
+    "m": SceneKey("loading", None, _POS_OPT, "mass per contact area [kg/m^2] (or eps1)"),
+    "F_star": SceneKey("loading", None, _NONNEG_OPT, "force per contact area [Pa] (or m0)"),
+    "alpha_T": SceneKey("loading", None, _NONNEG_OPT, "heat transfer coeff. [W/(m^2 K)] (or Bi)"),
+    "h_T": SceneKey("loading", "step", _load, "wall temperature history h_T(tau)"),
+    "h_F": SceneKey("loading", "step", _load, "force history h_F(tau)"),
+    # non-dimensional groups, eqs. (11)-(12); used when the SI counterpart is not given
+    "eps1": SceneKey("groups", None, _POS_OPT, "eps1 = 2 P* t*^2/(m L) (default 800)"),
+    "gamma": SceneKey("groups", None, _POS_OPT, "gamma (default: from the material)"),
+    "Bi": SceneKey("groups", None, _NONNEG_OPT, "Biot number (default 5)"),
+    "m0": SceneKey("groups", None, _NONNEG_OPT, "m0 = F*/(2 P*) (default 0.14)"),
+    # what is modelled
+    "model": SceneKey("model", "fe", _choice("fe"), "model"),
+    "drive": SceneKey("model", "force", _choice("force", "velocity"), "force or velocity drive"),
+    "zdot_drive": SceneKey("model", None, _optional_load, "prescribed zdot(tau), velocity drive"),
+    "friction": SceneKey(
+        "model", "regularized", _choice("regularized", "set-valued"), "friction at zdot = 0"
+    ),
+    "pressure": SceneKey(
+        "model",
+        "auto",
+        _choice("auto", "reaction", "eq9"),
+        "p from the elasticity reaction, or eq. (9); auto: reaction when fields are output",
+    ),
+    "coupling": SceneKey(
+        "model", "implicit", _choice("implicit", "staggered"), "coupling of heat and body"
+    ),
+    "runaway_p": SceneKey("model", 1e6, _POS, "stop when p exceeds this (runaway)"),
+    # friction law
+    "law": SceneKey("friction", "stribeck", _choice("stribeck", "coulomb", "table"), "law"),
+    "F0": SceneKey("friction", 0.12, _POS, "static coefficient, eq. (43)"),
+    "fmin": SceneKey("friction", 0.05, _num(0.0, None), "minimum coefficient, eq. (43)"),
+    "b1": SceneKey("friction", 140.0, _num(0.0, None), "eq. (43) [s/m]"),
+    "b2": SceneKey("friction", 10.0, _num(0.0, None), "eq. (43) [s/m]"),
+    "b3": SceneKey("friction", 2.0, _num(0.0, None), "eq. (43) [s/m]"),
+    "vmin": SceneKey("friction", 0.035, _POS, "eq. (43) [m/s]"),
+    "fc": SceneKey("friction", 0.1, _POS, "Coulomb coefficient (law = coulomb)"),
+    "table": SceneKey("friction", None, _path, "CSV (v [m/s], f) for law = table"),
+    "eps0": SceneKey("friction", 1e-4, _num(0.0, 1.0, lo_open=True), "eq. (44) width on zdot"),
+    # initial state, eq. (16)
+    "theta0": SceneKey("initial", 0.0, _theta0, "theta(x, 0): number or formula in x"),
+    "z0": SceneKey("initial", 0.0, _num(), "z(0)"),
+    "zdot0": SceneKey("initial", 0.0, _num(), "zdot(0)"),
+    # time stepping
+    "tau_end": SceneKey("time", 40.0, _num(0.0, 1e7, lo_open=True), "end time"),
+    "dt": SceneKey("time", 2e-3, _POS, "time step (initial step when adaptive)"),
+    "scheme": SceneKey("time", "bdf2", _choice("be", "bdf2", "sdirk2"), "time scheme"),
+    "adaptive": SceneKey("time", False, _bool, "adaptive time stepping (sdirk2)"),
+    "rtol": SceneKey("time", 1e-4, _num(1e-12, 1.0), "adaptive relative tolerance"),
+    "atol": SceneKey("time", 1e-6, _num(1e-14, 1.0), "adaptive absolute tolerance"),
+    "dt_min": SceneKey("time", 1e-12, _POS, "smallest step before giving up"),
+    "dt_max": SceneKey("time", None, _POS_OPT, "largest step (default: output_dtau)"),
+    # space
+    "cells": SceneKey("discretization", 64, _int(1, 10_000_000), "number of cells"),
+    "degree": SceneKey("discretization", 1, _int(1, 2), "Lagrange degree"),
+    "mass": SceneKey("discretization", "lumped", _choice("lumped", "consistent"), "heat mass"),
+    "modes": SceneKey("discretization", 16, _int(1, 4096), "eigenmodes (model = modal)"),
+    # output
+    "output_dtau": SceneKey("output", 0.5, _POS, "interval of fields and checkpoints"),
+    "series_dtau": SceneKey(
+        "output", 0.01, _num(0.0, None), "CSV row interval (0: every step); events always"
+    ),
+    "fields": SceneKey("output", True, _bool, "write fields.xdmf"),
+    "plots": SceneKey("output", True, _bool, "write PNG plots"),
+    "checkpoint": SceneKey("output", True, _bool, "write a checkpoint at output steps"),
+    "outputs": SceneKey(
+        "output",
+        ["series", "fields"],
+        _list_of_str,
+        "what the scene needs: series (scalar histories) and/or fields",
+    ),
+}
+
+_SECTIONS = sorted({k.section for k in SPEC.values()})
+
+
+def _suggest(name: str) -> str:
+    close = difflib.get_close_matches(name, SPEC.keys(), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def parse_set(item: str) -> tuple[str, Any]:
+    """Parse a ``NAME=VALUE`` override. VALUE is read as TOML, else as a bare string."""
+    if "=" not in item:
+        raise ParameterError(f"--set expects NAME=VALUE, got {item!r}")
+    name, raw = (s.strip() for s in item.split("=", 1))
+    if "." in name:
+        section, name = name.split(".", 1)
+        if section not in _SECTIONS:
+            raise ParameterError(f"unknown scene section {section!r}; sections: {_SECTIONS}")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return name, value
+
+
+class Scene:
+    """A validated scene. Build with :meth:`from_toml`, :meth:`default` or :meth:`from_dict`.
+
+    Attributes:
+        values: the resolved key -> value mapping (defaults filled in).
+        params: the resolved :class:`~fe_frog.parameters.Parameters`.
+        friction: the non-dimensional :class:`~fe_frog.friction.Friction`.
+        source: where the scene came from.
+    """
+
+    def __init__(self, values: dict[str, Any], *, source: str = "built-in default") -> None:
+        self.source = source
+        self.values = self._validate(values)
+        v = self.values
+        self.params = Parameters.resolve(
+            **{
+                k: v[k]
+                for k in (
+                    "E1", "nu1", "alpha1", "lambda1", "a1", "L", "T0",
+                    "m", "F_star", "alpha_T", "eps1", "gamma", "Bi", "m0",
+                )
+                if v[k] is not None
+            }
+        )
+        self.law: FrictionLaw = self._make_law()
+        self.friction = Friction(
+            self.law, self.params.v_star, mode=v["friction"], eps0=v["eps0"]
+        )
+        self.h_T, _ = parse_load("h_T", v["h_T"])
+        self.h_F, _ = parse_load("h_F", v["h_F"])
+        self.zdot_drive = None
+        if v["drive"] == "velocity":
+            if v["zdot_drive"] is None:
+                raise ParameterError("drive = 'velocity' needs zdot_drive (a number or formula)")
+            self.zdot_drive, _ = parse_load("zdot_drive", v["zdot_drive"])
+        self._cross_checks()
+
+    # ------------------------------------------------------------------ building
+    @staticmethod
+    def _validate(values: dict[str, Any]) -> dict[str, Any]:
+        out = {}
+        for name, value in values.items():
+            if name not in SPEC:
+                raise ParameterError(f"unknown scene key {name!r}{_suggest(name)}")
+            out[name] = SPEC[name].check(name, value)
+        for name, key in SPEC.items():
+            if name not in out:
+                out[name] = copy.deepcopy(key.default)
+        return out
+
+    def _make_law(self) -> FrictionLaw:
+        v = self.values
+        if v["law"] == "stribeck":
+            return make_law(
+                "stribeck", **{k: v[k] for k in ("F0", "fmin", "b1", "b2", "b3", "vmin")}
+            )
+        if v["law"] == "coulomb":
+            return make_law("coulomb", fc=v["fc"])
+        if v["table"] is None:
+            raise ParameterError("law = 'table' needs table = 'path/to/friction.csv'")
+        path = Path(v["table"])
+        if not path.is_absolute() and self.source.endswith(".toml"):
+            path = Path(self.source).parent / path
+        return make_law("table", table=str(path))
+
+    def _cross_checks(self) -> None:
+        v = self.values
+        if v["dt"] > v["tau_end"]:
+            raise ParameterError(
+                f"dt = {v['dt']:g} is outside its allowed range (0, tau_end = {v['tau_end']:g}]"
+            )
+        if v["adaptive"] and v["scheme"] != "sdirk2":
+            raise ParameterError(
+                f"adaptive = true needs scheme = 'sdirk2' (embedded error estimate), "
+                f"got scheme = {v['scheme']!r}"
+            )
+        if v["dt_max"] is not None and v["dt_max"] < v["dt"]:
+            raise ParameterError(f"dt_max = {v['dt_max']:g} must be >= dt = {v['dt']:g}")
+        if v["friction"] == "set-valued" and v["law"] == "stribeck" and v["F0"] < v["fmin"]:
+            raise ParameterError(f"F0 = {v['F0']:g} must be >= fmin = {v['fmin']:g}")
+        unknown = set(v["outputs"]) - {"series", "fields"}
+        if unknown:
+            raise ParameterError(f"outputs: unknown entries {sorted(unknown)}; use series, fields")
+        if isinstance(v["theta0"], str):
+            import numpy as np
+
+            x = np.linspace(-1.0, 1.0, 101)
+            with np.errstate(all="ignore"):
+                vals = Expression(v["theta0"], "x", "theta0").array(x)
+            if not np.all(np.isfinite(vals)):
+                raise ParameterError(f"theta0 = {v['theta0']!r} is not finite on [-1, 1]")
+
+    @classmethod
+    def default(cls, overrides: Iterable[tuple[str, Any]] = ()) -> Scene:
+        """The paper's fourth case (stick-slip), with optional overrides."""
+        return cls.from_dict({}, overrides=overrides)
+
+    @classmethod
+    def from_dict(
+        cls,
+        data: dict[str, Any],
+        *,
+        overrides: Iterable[tuple[str, Any]] = (),
+        source: str = "built-in default",
+    ) -> Scene:
+        """Build from a flat or sectioned dict (as parsed from TOML) plus overrides."""
+        flat: dict[str, Any] = {}
+        for key, value in data.items():
+            if isinstance(value, dict) and key not in SPEC:
+                if key not in _SECTIONS:
+                    raise ParameterError(
+                        f"unknown scene section [{key}]; sections: {', '.join(_SECTIONS)}"
+                    )
+                for name, item in value.items():
+                    if name in SPEC and SPEC[name].section != key:
+                        raise ParameterError(
+                            f"scene key {name!r} belongs in [{SPEC[name].section}], not [{key}]"
+                        )
+                    if name in flat:
+                        raise ParameterError(f"scene key {name!r} is given twice")
+                    flat[name] = item
+            else:
+                if key in flat:
+                    raise ParameterError(f"scene key {key!r} is given twice")
+                flat[key] = value
+        for name, value in overrides:
+            flat[name] = value
+        return cls(flat, source=source)
+
+    @classmethod
+    def from_toml(cls, path: str | Path, overrides: Iterable[tuple[str, Any]] = ()) -> Scene:
+        """Read a scene file; overrides are (name, value) pairs applied on top."""
+        path = Path(path)
+        if not path.is_file():
+            raise ParameterError(f"scene file not found: {path}")
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise ParameterError(f"scene file {path} is not valid TOML: {exc}") from None
+        return cls.from_dict(data, overrides=overrides, source=str(path))
+
+    def replace(self, **changes: Any) -> Scene:
+        """A copy with some keys changed (validated again)."""
+        given = {k: v for k, v in self.given().items() if k not in changes}
+        given.update(changes)
+        return Scene(given, source=self.source)
+
+    # ------------------------------------------------------------------ views
+    def __getitem__(self, name: str) -> Any:
+        return self.values[name]
+
+    def given(self) -> dict[str, Any]:
+        """Keys that differ from their defaults (a minimal equivalent scene)."""
+        return {k: v for k, v in self.values.items() if v != SPEC[k].default}
+
+    @property
+    def groups(self) -> dict[str, float]:
+        """eps1, gamma, Bi, m0 of the resolved parameters."""
+        return self.params.groups()
+
+    def resolved(self) -> dict[str, Any]:
+        """Sectioned, fully resolved scene for summaries (TOML-compatible)."""
+        out: dict[str, dict[str, Any]] = {}
+        p = self.params
+        resolved_si = p.as_dict()
+        for name, key in SPEC.items():
+            value = self.values[name]
+            if name in resolved_si:
+                value = resolved_si[name]
+            elif name in ("eps1", "gamma", "Bi", "m0"):
+                value = getattr(p, name)
+            if value is None:
+                continue
+            out.setdefault(key.section, {})[name] = value
+        return out
+
+    def to_toml(self) -> str:
+        """The fully resolved scene as TOML text."""
+        lines = [f"# resolved scene (source: {self.source})"]
+        for section, items in self.resolved().items():
+            lines.append(f"\n[{section}]")
+            for name, value in items.items():
+                lines.append(f"{name} = {_toml_value(value)}")
+        return "\n".join(lines) + "\n"
+
+    def describe_loads(self) -> dict[str, str]:
+        """How h_T, h_F (and a velocity drive) are given."""
+        d = {"h_T": str(self.values["h_T"]), "h_F": str(self.values["h_F"])}
+        if self.zdot_drive is not None:
+            d["zdot_drive"] = str(self.values["zdot_drive"])
+        return d
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else '"nan"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return str(value)
