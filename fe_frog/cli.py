@@ -65,15 +65,12 @@ def _load_scene(args, *, restart: str | None = None):
     if args.scene:
         return Scene.from_toml(args.scene, overrides)
     if restart:
-        from fe_frog.output import read_checkpoint
+        from fe_frog.checkpoint import read_checkpoint
 
         ck = Path(restart)
         if not ck.is_file():
             raise ParameterError(f"restart: checkpoint not found: {ck}")
-        import tomllib
-
-        data = tomllib.loads(read_checkpoint(ck)["scene_toml"])
-        return Scene.from_dict(data, overrides=overrides, source=str(ck))
+        return Scene.from_dict(read_checkpoint(ck)["scene"], overrides=overrides, source=str(ck))
     return Scene.default(overrides)
 
 

@@ -49,7 +49,9 @@ class OperatorCache:
     occur; event location and milestone steps add one-off keys that the LRU drops.
     """
 
-    def __init__(self, build: Callable[[float], Any], destroy: Callable[[Any], None], size=32):
+    def __init__(
+        self, build: Callable[[float], Any], destroy: Callable[[Any], None], size: int = 128
+    ):
         self._build = build
         self._destroy = destroy
         self._size = size

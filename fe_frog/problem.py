@@ -1,519 +1,211 @@
-"""The 1-D FE frog-slider: a staggered coupler of heat → elasticity → pressure → body.
+"""The 1-D finite-element frog-slider: the FE heat/pressure backend on the coupler.
 
-Each implicit stage of the time scheme (:mod:`fe_frog.timestepping`) is advanced as
-
-1. **heat** (:mod:`fe_frog.heat`): Θ_hom from the history and the wall temperature
-   load; the unit-flux response Θ_unit is cached per step size;
-2. **elasticity** (:mod:`fe_frog.elasticity`): the displacement driven by Θ_hom;
-3. **pressure**: the wall reaction P_hom (or eq. (9)); P = P_hom + g P_unit;
-4. **body** (:mod:`fe_frog.body`): the implicit stage velocity ż and the frictional flux
-   g = γ F(ż) ż p, with the coupling iterated to zero residual (``coupling =
-   "implicit"``) or lagged by one stage (``"staggered"``);
-
-then Θ = Θ_hom + g Θ_unit. Stepping knows nothing about files: :meth:`FrogSlider1D.evolve`
-yields a :class:`StepInfo` per accepted step and the writers consume them.
-
-Set-valued friction (``friction = "set-valued"``) adds stick/slip modes whose
-switching instants are located inside the step by root finding.
+:class:`FEThermal` implements steps 1-3 of every stage (see :mod:`fe_frog.coupler`) on a
+DOLFINx interval mesh x ∈ (-1, 1): the heat equation (13) with the Robin flux (15),
+(17) (:mod:`fe_frog.heat`), and the contact pressure as the wall reaction of the
+quasi-static elasticity (2), (8) (:mod:`fe_frog.elasticity`), or from eq. (9) when
+the scene needs no fields. :class:`FrogSlider1D` is the coupler on that backend.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from fe_frog._dolfinx import MPI, PETSc, fem, ufl
-from fe_frog.body import RigidBody, StepTooLarge
+from fe_frog.coupler import Coupler, Thermal
 from fe_frog.elasticity import Elasticity, MeanPressure
 from fe_frog.expressions import Expression
 from fe_frog.heat import Heat
 from fe_frog.linalg import OperatorCache
 from fe_frog.mesh import interval
 from fe_frog.scene import Scene
-from fe_frog.timestepping import SCHEMES, Controller, StageSpec
 
-__all__ = ["STICK", "FrogSlider1D", "RunStopped", "StepInfo"]
-
-#: Body modes. Regularized friction and velocity drive have no modes (``None``).
-STICK, SLIP_FWD, SLIP_BWD = 0, 1, -1
+__all__ = ["FEThermal", "FrogSlider1D"]
 
 
-class RunStopped(RuntimeError):
-    """The run stopped early with a diagnosis (runaway, step-size underflow, ...)."""
-
-    def __init__(self, status: str, message: str) -> None:
-        super().__init__(message)
-        self.status = status
-
-
-@dataclass
-class Snapshot:
-    """The discrete state at one time level or stage."""
-
-    theta: PETSc.Vec
-    z: float = 0.0
-    zd: float = 0.0
-    W: float = 0.0  #: ∫ 2 g dτ: frictional heat put into the plate (both walls)
-    Q: float = 0.0  #: ∫ Bi (2 h_T − θ(-1) − θ(1)) dτ: heat exchanged with the walls
-    p: float = 0.0
-    g: float = 0.0
-    F: float = 0.0
-    wall: float = 0.0  #: θ(-1) + θ(1)
-    hF: float = 0.0
-    dG: float = 1.0
-
-    def copy_scalars(self, other: Snapshot) -> None:
-        """Copy every scalar field from ``other``."""
-        for name in ("z", "zd", "W", "Q", "p", "g", "F", "wall", "hF", "dG"):
-            setattr(self, name, getattr(other, name))
-
-
-@dataclass
-class StepInfo:
-    """What an accepted step hands to the output callbacks."""
-
-    tau: float
-    z: float
-    zdot: float
-    p: float
-    theta_wall: float
-    F: float
-    friction_force: float
-    applied_force: float
-    stick: bool
-    dt: float
-    energy_residual: float
-    milestone: bool = False
-    event: str | None = None
-
-
-@dataclass
-class Counters:
-    """Work counters reported in the summary."""
-
-    steps: int = 0
-    rejected: int = 0
-    events: int = 0
-    event_trials: int = 0
-    stick_to_slip: int = 0
-    slip_to_stick: int = 0
-    extra: dict = field(default_factory=dict)
-
-
-class FrogSlider1D:
-    """The 1-D finite-element frog-slider (eqs. (13)-(17), (2), (8), (9), (14)).
+class FEThermal(Thermal):
+    """Heat, elasticity and pressure on a 1-D Lagrange space (PETSc vectors).
 
     Args:
-        comm: MPI communicator (first argument of anything collective).
-        scene: the validated scene.
-        fields: whether field output (and so the elasticity solve for U, σ at output
-            times) is needed; default from ``scene["outputs"]``.
+        comm: communicator.
+        scene: the scene (cells, degree, mass, Bi, θ0, pressure).
+        fields: whether fields are output (then ``pressure = "auto"`` means reaction).
     """
 
     model_name = "fe"
 
-    def __init__(self, comm: MPI.Comm, scene: Scene, *, fields: bool | None = None) -> None:
+    def __init__(self, comm: MPI.Comm, scene: Scene, *, fields: bool) -> None:
+        v = scene.values
         self.comm = comm
         self.scene = scene
-        v = scene.values
-        grp = scene.groups
-        self.Bi = grp["Bi"]
-        self.gamma = grp["gamma"]
-        self.eps1 = grp["eps1"]
-        self.m0 = grp["m0"]
-        self.want_fields = ("fields" in v["outputs"] and v["fields"]) if fields is None else fields
         self.msh, self.facet_tags = interval(comm, v["cells"])
         self.V = fem.functionspace(self.msh, ("Lagrange", v["degree"]))
         ds = ufl.Measure("ds", domain=self.msh, subdomain_data=self.facet_tags)
-        self.heat = Heat(self.V, ds, self.Bi, mass=v["mass"])
+        self.heat = Heat(self.V, ds, scene.groups["Bi"], mass=v["mass"])
         mode = v["pressure"]
         if mode == "auto":
-            mode = "reaction" if self.want_fields else "eq9"
+            mode = "reaction" if fields else "eq9"
         self.pressure_mode = mode
+        self.fields = fields
         self.elasticity = Elasticity(self.V, self.facet_tags) if mode == "reaction" else None
-        self.pressure = self.elasticity if mode == "reaction" else MeanPressure(self.heat.mvec)
-        self.body = RigidBody(self.eps1, self.m0, self.gamma, scene.friction)
-        self.h_T, self.h_F = scene.h_T, scene.h_F
-        self.velocity_drive = scene.zdot_drive
-        self.set_valued = scene.friction.mode == "set-valued" and self.velocity_drive is None
-        self.staggered = v["coupling"] == "staggered"
-        self.scheme = SCHEMES[v["scheme"]]()
-        self.adaptive = bool(v["adaptive"])
-        self.rtol, self.atol = v["rtol"], v["atol"]
-        dt_max = v["dt_max"] if v["dt_max"] is not None else v["output_dtau"]
-        self.controller = Controller(max(dt_max, v["dt"]), v["dt_min"])
-        self.runaway_p = v["runaway_p"]
+        self._pressure = self.elasticity if mode == "reaction" else MeanPressure(self.heat.mvec)
         self._units = OperatorCache(self._build_unit, lambda _u: None)
-        # buffers: state now/prev, stages, history combinations, error vectors
-        make = self.heat.Kt.createVecRight
-        self.now = Snapshot(make())
-        self.prev = Snapshot(make())
-        self._stage = [Snapshot(make()), Snapshot(make())]
-        self._r = [make(), make()]
-        self._e, self._ef, self._sc = make(), make(), make()
+        self._keep = True
+        self._w1 = self.vector()
+        self._w2 = self.vector()
         self.theta = fem.Function(self.V, name="theta")
-        self.tau = 0.0
-        self.dt_prev: float | None = None
-        self.mode: int | None = None
-        self.dt_next = v["dt"] if not self.adaptive else self.controller.level(v["dt"])
-        self.counters = Counters()
-        self.E0 = 0.0
-        self._set_initial_state()
 
-    # ----------------------------------------------------------------- set-up
-    def _build_unit(self, c: float) -> tuple[float, float]:
-        unit = self.heat.unit(c, keep=self._keep)
-        return self.pressure(unit), self.heat.wall_sum(unit)
+    # ------------------------------------------------------------- vectors
+    def vector(self) -> PETSc.Vec:  # noqa: D102
+        return self.heat.Kt.createVecRight()
 
-    def _unit(self, c: float, keep: bool) -> tuple[float, float]:
-        self._keep = keep
-        return self._units(c, keep=keep)
-
-    def _set_initial_state(self) -> None:
-        v = self.scene.values
-        th0 = v["theta0"]
+    def set_initial(self, out: PETSc.Vec) -> None:  # noqa: D102
+        th0 = self.scene["theta0"]
         if isinstance(th0, str):
             expr = Expression(th0, "x", "theta0")
             self.theta.interpolate(lambda x: expr.array(x[0]))
         else:
             self.theta.x.array[:] = float(th0)
-        self.theta.x.petsc_vec.copy(self.now.theta)
-        now = self.now
-        now.z, now.zd = float(v["z0"]), float(v["zdot0"])
-        if self.velocity_drive is not None:
-            now.zd = self.velocity_drive(0.0)
-        now.p = self.pressure(now.theta)
-        now.wall = self.heat.wall_sum(now.theta)
-        now.hF = self.h_F(0.0)
-        now.F = self.body.coefficient(now.zd)[0]
-        now.g = self.gamma * now.F * now.zd * now.p
-        self.E0 = self.heat.integral(now.theta)
-        if self.set_valued:
-            self.mode = self._mode_at_rest(now, self.h_F(1e-12 * max(1.0, v["dt"])))
-            if now.zd != 0.0:
-                self.mode = SLIP_FWD if now.zd > 0 else SLIP_BWD
-            now.F = self._stick_coefficient(now) if self.mode == STICK else now.F
-        self._check_finite(now)
+        self.theta.x.petsc_vec.copy(out)
 
-    def _mode_at_rest(self, snap: Snapshot, hF: float) -> int:
-        if self.body.sticks(hF, snap.p):
-            return STICK
-        return SLIP_FWD if self.m0 * hF > 0 else SLIP_BWD
+    def combine(self, out: PETSc.Vec, terms) -> None:  # noqa: D102
+        a, x = terms[0]
+        x.copy(out)
+        if a != 1.0:
+            out.scale(a)
+        for a, x in terms[1:]:
+            out.axpy(a, x)
 
-    def _stick_coefficient(self, snap: Snapshot) -> float:
-        return self.m0 * snap.hF / snap.p if snap.p > 0.0 else 0.0
+    def axpy(self, out: PETSc.Vec, a: float, x: PETSc.Vec) -> None:  # noqa: D102
+        out.axpy(a, x)
 
-    # ----------------------------------------------------------------- stages
-    def _source(self, name: str, stages: list[Snapshot]) -> Snapshot:
-        if name == "n":
-            return self.now
-        if name == "n-1":
-            return self.prev
-        return stages[int(name[1:])]
+    # ------------------------------------------------------------- stages
+    def stage_hom(self, c, r, q, out, *, keep) -> None:  # noqa: D102
+        self.heat.solve_stage(c, r, q, out, keep=keep)
 
-    def _stage_solve(
-        self, i: int, spec: StageSpec, dt: float, stages: list[Snapshot], mode, keep: bool
-    ) -> Snapshot:
-        c = spec.cfac * dt
-        t = self.tau + spec.tfac * dt
-        r = self._r[i]
-        Y = self._stage[i]
-        z_r = zd_r = W_r = Q_r = 0.0
-        for j, (name, a) in enumerate(spec.sources):
-            X = self._source(name, stages)
-            if j == 0:
-                X.theta.copy(r)
-                if a != 1.0:
-                    r.scale(a)
-            else:
-                r.axpy(a, X.theta)
-            z_r += a * X.z
-            zd_r += a * X.zd
-            W_r += a * X.W
-            Q_r += a * X.Q
-        hT = self.h_T(t)
-        hF = self.h_F(t)
-        # 1. heat (homogeneous part: history and wall temperature)
-        self.heat.solve_stage(c, r, self.Bi * hT, Y.theta, keep=keep)
-        # 2.-3. elasticity and the pressure reaction, affine in the flux g
-        P_hom = self.pressure(Y.theta)
-        wall_hom = self.heat.wall_sum(Y.theta)
-        P_unit, wall_unit = self._unit(c, keep)
-        # 4. body
-        prior = stages[i - 1] if i > 0 else self.now
-        dG = 1.0
-        if self.velocity_drive is not None:
-            w = self.velocity_drive(t)
-            if self.staggered:
-                P = P_hom + prior.g * P_unit
-            else:
-                P = self.body.coupled_pressure(w, P_hom, P_unit)
-            F = self.body.coefficient(w)[0]
-            g = self.gamma * F * w * P
-        elif mode == STICK:
-            w, P, g = 0.0, P_hom, 0.0
-            F = self.m0 * hF / P if P > 0.0 else 0.0
-        else:
-            branch = 0 if mode is None else mode
-            res = self.body.solve_stage(
-                zd_r,
-                c,
-                hF,
-                P_hom,
-                P_unit,
-                prior.zd,
-                branch=branch,
-                P_fixed=(P_hom + prior.g * P_unit) if self.staggered else None,
-            )
-            w, P, g, F, dG = res.w, res.P, res.g, res.F, res.dG
-        g_heat = prior.g if self.staggered else g  # the flux the heat stage received
-        Y.theta.axpy(g_heat, self.heat.unit(c, keep=keep))
-        Y.zd = w
-        Y.z = z_r + c * w
-        Y.wall = wall_hom + g_heat * wall_unit
-        Y.W = W_r + c * 2.0 * g_heat
-        Y.Q = Q_r + c * self.Bi * (2.0 * hT - Y.wall)
-        Y.p, Y.g, Y.F, Y.hF, Y.dG = P, g, F, hF, dG
-        return Y
+    def _build_unit(self, c: float) -> tuple[PETSc.Vec, float, float]:
+        unit = self.heat.unit(c, keep=self._keep)
+        return unit, self._pressure(unit), self.heat.wall_sum(unit)
 
-    def _trial(self, dt: float, mode, keep: bool = True) -> list[Snapshot]:
-        specs = self.scheme.stages(dt, self.dt_prev if self.scheme.uses_history else None)
-        stages: list[Snapshot] = []
-        for i, spec in enumerate(specs):
-            stages.append(self._stage_solve(i, spec, dt, stages, mode, keep))
-        return stages
+    def unit(self, c, *, keep):  # noqa: D102
+        self._keep = keep
+        return self._units(c, keep=keep)
 
-    # ----------------------------------------------------------------- error
-    def _error_norm(self, stages: list[Snapshot], dt: float, keep: bool) -> float:
-        """Embedded SDIRK2 estimate, filtered through (M + γ dt Kt)⁻¹ M for stiffness."""
-        sch = self.scheme
-        k = sch.d / sch.gamma
-        Y0, Y1 = stages
-        e = self._e
-        Y1.theta.copy(e)
-        e.axpy(-1.0, self._r[1])
-        e.axpy(-1.0, Y0.theta)
-        e.axpy(1.0, self.now.theta)
-        e.scale(k)
-        self.heat.solve_mass_filtered(sch.gamma * dt, e, self._ef, keep=keep)
-        sc = self._sc
-        self.now.theta.copy(sc)
-        sc.abs()
-        self._e.setArray(np.abs(Y1.theta.array_r))
-        sc.pointwiseMax(sc, self._e)
-        sc.scale(self.rtol)
-        sc.shift(self.atol)
-        self._ef.pointwiseDivide(self._ef, sc)
-        err_theta = self._ef.norm(PETSc.NormType.NORM_INFINITY)
-        kk = (1.0 - sch.gamma) / sch.gamma  # stage-2 history weights, see SDIRK2.stages
-        zd_r1 = (1.0 - kk) * self.now.zd + kk * Y0.zd
-        z_r1 = (1.0 - kk) * self.now.z + kk * Y0.z
-        e_zd = k * ((Y1.zd - zd_r1) - (Y0.zd - self.now.zd)) / max(abs(Y1.dG), 1.0)
-        e_z = k * ((Y1.z - z_r1) - (Y0.z - self.now.z))
-        err_zd = abs(e_zd) / (self.atol + self.rtol * max(abs(self.now.zd), abs(Y1.zd)))
-        err_z = abs(e_z) / (self.atol + self.rtol * max(abs(self.now.z), abs(Y1.z)))
-        return max(err_theta, err_zd, err_z)
+    def pressure(self, theta) -> float:  # noqa: D102
+        return self._pressure(theta)
 
-    # ----------------------------------------------------------------- events
-    def _event_function(self, stages: list[Snapshot], mode: int) -> float:
-        """> 0 once the mode must change: slip condition in stick, reversal in slip."""
-        end = stages[-1]
-        if mode == STICK:
-            return abs(self.m0 * end.hF) - self.body.F0 * end.p
-        return -mode * end.zd
+    def wall_sum(self, theta) -> float:  # noqa: D102
+        return self.heat.wall_sum(theta)
 
-    def _locate_event(self, dt: float, mode: int, phi_dt: float) -> float:
-        """Locate the switching instant in (0, dt] by the Illinois method on step length."""
-        now = self.now
-        if mode == STICK:
-            fa = abs(self.m0 * self.h_F(self.tau)) - self.body.F0 * now.p
-        else:
-            fa = -mode * now.zd
-        fa = min(fa, -1e-300)  # φ(0) < 0: the mode was valid at the start of the step
-        a, b, fb = 0.0, dt, phi_dt
-        tol = 1e-12 * max(1.0, self.tau) + 1e-14
-        side = 0
-        for _ in range(100):
-            if b - a <= tol:
-                break
-            m = b - fb * (b - a) / (fb - fa)
-            if not a < m < b or fb - fa == 0.0:
-                m = 0.5 * (a + b)
-            fm = self._event_function(self._trial(m, mode, keep=False), mode)
-            self.counters.event_trials += 1
-            if fm > 0.0:
-                b, fb = m, fm
-                if side == -1:
-                    fa *= 0.5
-                side = -1
-            else:
-                a, fa = m, fm
-                if side == 1:
-                    fb *= 0.5
-                side = 1
-            if fm == 0.0:
-                a = b = m
-                break
-        # the far end: the new mode is strictly admissible there (no zero-length chatter)
-        return b
+    def integral(self, theta) -> float:  # noqa: D102
+        return self.heat.integral(theta)
 
-    # ----------------------------------------------------------------- stepping
-    def _check_finite(self, snap: Snapshot) -> None:
-        vals = (snap.z, snap.zd, snap.p, snap.wall)
-        if not all(math.isfinite(x) for x in vals):
-            raise RunStopped(
-                "non-finite",
-                f"non-finite state at tau = {self.tau:.6g}: z, zdot, p, theta_wall = {vals}",
-            )
+    def error_norm(self, e, c, now, new, rtol, atol, *, keep) -> float:  # noqa: D102
+        ef, sc = self._w1, self._w2
+        self.heat.solve_mass_filtered(c, e, ef, keep=keep)
+        sc.setArray(np.maximum(np.abs(now.array_r), np.abs(new.array_r)))
+        sc.scale(rtol)
+        sc.shift(atol)
+        ef.pointwiseDivide(ef, sc)
+        return ef.norm(PETSc.NormType.NORM_INFINITY)
 
-    def _accept(self, stages: list[Snapshot], dt: float) -> None:
-        end = stages[-1]
-        # rotate buffers: prev <- now, now <- end, stage slot <- old prev
-        old_prev = self.prev
-        self.prev = self.now
-        self.now = end
-        self._stage[self._stage.index(end)] = old_prev
-        if self.scheme.uses_history:
-            self.dt_prev = dt
-        self.tau += dt
-        self.counters.steps += 1
-        self._check_finite(self.now)
+    # ------------------------------------------------------------- checkpoints
+    def gather(self, theta):  # noqa: D102
+        n = self.V.dofmap.index_map.size_local
+        x = self.V.tabulate_dof_coordinates()[:n, 0].copy()
+        xs = self.comm.gather(x, root=0)
+        vs = self.comm.gather(theta.array_r[:n].copy(), root=0)
+        if self.comm.rank != 0:
+            return None
+        x, val = np.concatenate(xs), np.concatenate(vs)
+        order = np.argsort(x, kind="stable")
+        return x[order], val[order]
 
-    def advance(self, dt: float, *, keep: bool = True) -> tuple[bool, float, str | None]:
-        """Try one step of size dt. Returns (accepted, dt_taken, event)."""
-        mode = self.mode
-        try:
-            stages = self._trial(dt, mode, keep)
-        except StepTooLarge as exc:
-            if not self.adaptive:
-                raise RunStopped("step-too-large", f"at tau = {self.tau:.6g}: {exc}") from None
-            self.counters.rejected += 1
-            self.dt_next = self.controller.level(0.25 * dt)
-            return False, 0.0, None
-        if self.adaptive:
-            err = self._error_norm(stages, dt, keep)
-            if err > 1.0:
-                self.counters.rejected += 1
-                self.dt_next = self.controller.propose(dt, err)
-                return False, 0.0, None
-            proposal = self.controller.propose(dt, err)
-            # a step shortened to hit an output time says little about the next one
-            self.dt_next = proposal if keep else max(proposal, self.dt_next)
-        event = None
-        if self.set_valued:
-            phi = self._event_function(stages, mode)
-            if phi > 0.0:
-                dt = self._locate_event(dt, mode, phi)
-                stages = self._trial(dt, mode, keep=False)
-                event = "stick-to-slip" if mode == STICK else "slip-to-stop"
-        self._accept(stages, dt)
-        if event is not None:
-            self._switch_mode(event)
-        return True, dt, event
+    def scatter(self, x_ck, v_ck, out) -> bool:  # noqa: D102
+        n = self.V.dofmap.index_map.size_local
+        x = self.V.tabulate_dof_coordinates()[:n, 0]
+        idx = np.clip(np.searchsorted(x_ck, x), 0, x_ck.size - 1)
+        left = np.clip(idx - 1, 0, x_ck.size - 1)
+        near = np.where(np.abs(x_ck[left] - x) < np.abs(x_ck[idx] - x), left, idx)
+        exact = bool(np.all(np.abs(x_ck[near] - x) <= 1e-12))
+        out.setArray(v_ck[near] if exact else np.interp(x, x_ck, v_ck))
+        return self.comm.allreduce(exact, op=MPI.LAND)
 
-    def _switch_mode(self, event: str) -> None:
-        now = self.now
-        self.counters.events += 1
-        if event == "stick-to-slip":
-            self.counters.stick_to_slip += 1
-            self.mode = SLIP_FWD if self.m0 * now.hF > 0 else SLIP_BWD
-        else:
-            now.zd = 0.0
-            now.g = 0.0
-            self.mode = self._mode_at_rest(now, now.hF)
-            if self.mode == STICK:
-                self.counters.slip_to_stick += 1
-                now.F = self._stick_coefficient(now)
-        self.dt_prev = None  # a kink: restart multistep history
-
-    # ----------------------------------------------------------------- output
-    def info(self, dt: float, *, milestone: bool = False, event: str | None = None) -> StepInfo:
-        """A :class:`StepInfo` of the current state (collective: one dot product)."""
-        now = self.now
-        E = self.heat.integral(now.theta)
-        scale = max(1.0, abs(now.W) + abs(now.Q), abs(E))
-        stick = self.mode == STICK if self.set_valued else False
-        return StepInfo(
-            tau=self.tau,
-            z=now.z,
-            zdot=now.zd,
-            p=now.p,
-            theta_wall=0.5 * now.wall,
-            F=now.F,
-            friction_force=self.eps1 * now.F * now.p,
-            applied_force=self.eps1 * self.m0 * now.hF,
-            stick=stick,
-            dt=dt,
-            energy_residual=(E - self.E0 - now.W - now.Q) / scale,
-            milestone=milestone,
-            event=event,
-        )
-
-    def update_fields(self) -> dict[str, fem.Function]:
-        """θ, u and σ_xx of the current state as Functions (collective; output times only)."""
-        self.now.theta.copy(self.theta.x.petsc_vec)
+    # ------------------------------------------------------------- fields
+    def update_fields(self, theta: PETSc.Vec) -> dict[str, fem.Function]:
+        """θ and u of a state as Functions (collective; at output times only)."""
+        theta.copy(self.theta.x.petsc_vec)
         self.theta.x.scatter_forward()
         if self.elasticity is None:
             self.elasticity = Elasticity(self.V, self.facet_tags)
         el = self.elasticity
-        el.solve(self.now.theta)
+        el.solve(theta)
         el.u.x.scatter_forward()
         return {"theta": self.theta, "u": el.u}
 
-    # ----------------------------------------------------------------- run
-    def evolve(self, tau_end: float | None = None, output_dtau: float | None = None):
-        """Advance to ``tau_end``, yielding a :class:`StepInfo` after every accepted step.
-
-        Output milestones k·output_dtau are hit exactly (``info.milestone``).
-        """
-        v = self.scene.values
-        tau_end = v["tau_end"] if tau_end is None else tau_end
-        out_dt = v["output_dtau"] if output_dtau is None else output_dtau
-        k_next = math.floor(self.tau / out_dt + 1e-9) + 1
-        while self.tau < tau_end * (1.0 - 1e-14):
-            mark = min(k_next * out_dt, tau_end)
-            remaining = mark - self.tau
-            dt = self.dt_next
-            keep = True
-            if dt >= remaining * (1.0 - 1e-9):
-                dt, keep = remaining, math.isclose(remaining, self.dt_next, rel_tol=1e-9)
-                if keep:
-                    dt = self.dt_next
-            if dt < self.controller.dt_min:
-                raise RunStopped(
-                    "dt-underflow",
-                    f"step size {dt:.3g} fell below dt_min = {self.controller.dt_min:g} "
-                    f"at tau = {self.tau:.6g}",
-                )
-            accepted, taken, event = self.advance(dt, keep=keep)
-            if not accepted:
-                continue
-            milestone = False
-            if abs(self.tau - mark) <= 1e-9 * max(out_dt, 1.0):
-                self.tau = mark
-                milestone = True
-                k_next += 1
-            info = self.info(taken, milestone=milestone, event=event)
-            yield info
-            if info.p > self.runaway_p or abs(info.zdot) > 1e12:
-                nu = self.gamma * abs(info.F * info.zdot) / self.Bi if self.Bi > 0 else math.inf
-                raise RunStopped(
-                    "runaway",
-                    f"runaway at tau = {self.tau:.6g}: p = {info.p:.4g} > runaway_p = "
-                    f"{self.runaway_p:g} (frictional thermo-elastic instability, "
-                    f"nu = gamma F v / Bi = {nu:.3g})",
-                )
-
-    # ----------------------------------------------------------------- state
-    def operators_built(self) -> int:
-        """Factorizations of (M + c Kt) so far."""
+    def operators_built(self) -> int:  # noqa: D102
         return self.heat.operators_built
 
-    def destroy(self) -> None:
-        """Free PETSc objects."""
+    def describe(self) -> dict:  # noqa: D102
+        computed, skipped = ["heat (FE)"], []
+        if self.pressure_mode == "reaction":
+            computed.append("elasticity every stage (reaction pressure)")
+        else:
+            skipped.append("elasticity in the time loop: p from eq. (9)")
+            if self.fields:
+                computed.append("elasticity at output times (fields)")
+        if not self.fields:
+            skipped.append("fields (the scene outputs series only)")
+        return {
+            "name": self.model_name,
+            "pressure": self.pressure_mode,
+            "dofs": int(self.V.dofmap.index_map.size_global),
+            "cells": self.scene["cells"],
+            "degree": self.scene["degree"],
+            "mass": self.scene["mass"],
+            "computed": computed,
+            "skipped": skipped,
+        }
+
+    def destroy(self) -> None:  # noqa: D102
         self._units.clear()
         self.heat.destroy()
         if self.elasticity is not None:
             self.elasticity.destroy()
+        for w in (self._w1, self._w2):
+            w.destroy()
+
+
+class FrogSlider1D(Coupler):
+    """The 1-D FE frog-slider (eqs. (13)-(17), (2), (8), (9), (14)).
+
+    Args:
+        comm: MPI communicator.
+        scene: the validated scene.
+        fields: whether field output is needed (default from ``scene["outputs"]``).
+    """
+
+    def __init__(self, comm: MPI.Comm, scene: Scene, *, fields: bool | None = None) -> None:
+        v = scene.values
+        if fields is None:
+            fields = "fields" in v["outputs"] and v["fields"]
+        self.want_fields = fields
+        self.fe = FEThermal(comm, scene, fields=fields)
+        super().__init__(comm, scene, self.fe)
+        self.msh, self.V, self.facet_tags = self.fe.msh, self.fe.V, self.fe.facet_tags
+        self.heat = self.fe.heat
+        self.theta = self.fe.theta
+
+    @property
+    def pressure_mode(self) -> str:
+        """``reaction`` or ``eq9``."""
+        return self.fe.pressure_mode
+
+    @property
+    def elasticity(self) -> Elasticity | None:
+        """The elasticity problem, if built."""
+        return self.fe.elasticity
+
+    def update_fields(self) -> dict[str, fem.Function]:
+        """θ and u of the current state (collective)."""
+        return self.fe.update_fields(self.now.theta)

@@ -22,14 +22,14 @@ import numpy as np
 
 import fe_frog
 from fe_frog._dolfinx import MPI, PETSc, dolfinx
+from fe_frog.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
+from fe_frog.coupler import RunStopped
 from fe_frog.diagnostics import diagnose
 from fe_frog.io import SCHEMA_VERSION, SERIES_UNITS, SeriesWriter, write_json, xdmf_times
-from fe_frog.output import FieldWriter, load_checkpoint, save_checkpoint
 from fe_frog.parameters import ParameterError
-from fe_frog.problem import FrogSlider1D, RunStopped
 from fe_frog.scene import Scene
 
-__all__ = ["Progress", "provenance", "run_scene"]
+__all__ = ["Progress", "make_model", "provenance", "run_scene"]
 
 _HISTORY = ("tau", "z", "zdot", "p", "theta_wall", "friction_force", "applied_force", "F")
 
@@ -143,6 +143,13 @@ def _stationary_for_summary(scene: Scene) -> list[dict] | None:
     return out
 
 
+def make_model(comm: MPI.Comm, scene: Scene):
+    """The model the scene asks for (``model`` key)."""
+    from fe_frog.problem import FrogSlider1D
+
+    return FrogSlider1D(comm, scene)
+
+
 def run_scene(
     comm: MPI.Comm,
     scene: Scene,
@@ -168,7 +175,7 @@ def run_scene(
     v = scene.values
     # ---------------------------------------------------------------- set-up
     t0 = time.perf_counter()
-    problem = FrogSlider1D(comm, scene)
+    problem = make_model(comm, scene)
     t_setup = time.perf_counter() - t0
     meta = None
     keep_rows: list[str] = []
@@ -193,7 +200,7 @@ def run_scene(
     status, message = "completed", ""
     t_solve = t_output = 0.0
     energy_max = 0.0
-    fields_on = problem.want_fields
+    fields_on = getattr(problem, "want_fields", False)
     same_dir = restart is not None and Path(restart).parent.resolve() == out.resolve()
     with ExitStack() as stack, _sigint_flag() as sigint:
         series = stack.enter_context(
@@ -210,6 +217,8 @@ def run_scene(
             times = xdmf_times(out / "fields.xdmf") if same_dir and rank0 else []
             times = comm.bcast(times, root=0)
             append = same_dir and bool(times)
+            from fe_frog.output import FieldWriter
+
             fields = stack.enter_context(FieldWriter(problem, out / "fields.xdmf", append=append))
             if not times or times[-1] < problem.tau - 1e-12:
                 fields.write(problem.tau)
@@ -270,16 +279,6 @@ def run_scene(
             "T_wall [K]": final["theta_wall"] * p.T0,
         }
         c = problem.counters
-        computed = ["heat"]
-        skipped = []
-        if problem.pressure_mode == "reaction":
-            computed.append("elasticity every stage (reaction pressure)")
-        else:
-            skipped.append("elasticity in the time loop: p from eq. (9)")
-            if fields_on:
-                computed.append("elasticity at output times (fields)")
-        if not fields_on:
-            skipped.append("fields (scene outputs = series only)")
         summary = {
             "schema_version": SCHEMA_VERSION,
             "status": status,
@@ -304,14 +303,7 @@ def run_scene(
                 "alpha_T": "W/(m^2 K)",
             },
             "friction": scene.friction.describe(),
-            "model": {
-                "name": problem.model_name,
-                "pressure": problem.pressure_mode,
-                "coupling": v["coupling"],
-                "computed": computed,
-                "skipped": skipped,
-                "dofs": int(problem.V.dofmap.index_map.size_global),
-            },
+            "model": problem.describe(),
             "final_state": final,
             "final_state_si": final_si,
             "diagnostics": diag,
@@ -363,8 +355,6 @@ def run_scene(
 
 def check_restart_scene(scene: Scene, checkpoint: Path) -> None:
     """Raise when a restart would silently change the discretization."""
-    from fe_frog.output import read_checkpoint
-
     meta = read_checkpoint(checkpoint)
     for k, val in meta["discretization"].items():
         if scene[k] != val:

@@ -329,7 +329,7 @@ class Scene:
         """Build from a flat or sectioned dict (as parsed from TOML) plus overrides."""
         flat: dict[str, Any] = {}
         for key, value in data.items():
-            if isinstance(value, dict) and key not in SPEC:
+            if isinstance(value, dict):  # a [section] (no key takes a table value)
                 if key not in _SECTIONS:
                     raise ParameterError(
                         f"unknown scene section [{key}]; sections: {', '.join(_SECTIONS)}"
@@ -398,12 +398,38 @@ class Scene:
         return out
 
     def to_toml(self) -> str:
-        """The fully resolved scene as TOML text."""
-        lines = [f"# resolved scene (source: {self.source})"]
-        for section, items in self.resolved().items():
-            lines.append(f"\n[{section}]")
-            for name, value in items.items():
-                lines.append(f"{name} = {_toml_value(value)}")
+        """The scene as loadable TOML: every key, defaults filled in.
+
+        Of each SI/group pair (m/eps1, lambda1/gamma, alpha_T/Bi, F_star/m0) the form the
+        scene used is written and the other follows as a comment, so the text loads
+        back to the same scene and a user can edit either form.
+        """
+        pairs = {"m": "eps1", "lambda1": "gamma", "alpha_T": "Bi", "F_star": "m0"}
+        pairs.update({g: s for s, g in pairs.items()})
+        p = self.params
+        derived = {**p.as_dict(), **p.groups()}
+        lines = [f"# fe_frog scene (from: {self.source})"]
+        section = None
+        for name, key in SPEC.items():
+            if key.section != section:
+                section = key.section
+                lines.append(f"\n[{section}]")
+            value = self.values[name]
+            if name in pairs:
+                is_si = name in ("m", "lambda1", "alpha_T", "F_star")
+                si = name if is_si else pairs[name]
+                # the material's λ1 is the default form of gamma; the groups are for the rest
+                uses_si = self.values[si] is not None or (
+                    si == "lambda1" and self.values["gamma"] is None
+                )
+                if uses_si != is_si:
+                    lines.append(f"# {name} = {_toml_value(derived[name])}  (derived)")
+                    continue
+                value = derived[name]
+            if value is None:
+                lines.append(f"# {name} =   ({key.doc})")
+                continue
+            lines.append(f"{name} = {_toml_value(value)}")
         return "\n".join(lines) + "\n"
 
     def describe_loads(self) -> dict[str, str]:

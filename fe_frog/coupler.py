@@ -1,0 +1,535 @@
+"""The staggered coupler: heat → elasticity → pressure → body, per implicit stage.
+
+Each implicit stage of the time scheme (:mod:`fe_frog.timestepping`) is advanced as
+
+1. **heat**: Θ_hom from the history and the wall temperature load; the response
+   Θ_unit to a unit frictional flux is cached per step size;
+2. **elasticity** and 3. **pressure**: P_hom = p(Θ_hom) (the wall reaction, or eq. (9));
+   P = P_hom + g P_unit;
+4. **body** (:mod:`fe_frog.body`): the implicit stage velocity ż and the frictional flux
+   g = γ F(ż) ż p, with the coupling iterated to zero residual (``coupling =
+   "implicit"``) or lagged by one stage (``"staggered"``);
+
+then Θ = Θ_hom + g Θ_unit. Steps 1-3 belong to a :class:`Thermal` backend: the 1-D FE
+model (:mod:`fe_frog.problem`) or a reduced model. The coupler owns the body, the
+schemes, the stick/slip events, adaptivity and the output milestones, and imports no
+DOLFINx. Stepping knows nothing about files: :meth:`Coupler.evolve` yields a
+:class:`StepInfo` per accepted step and the writers consume them.
+
+Set-valued friction (``friction = "set-valued"``) adds stick/slip modes whose
+switching instants are located inside the step by root finding.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from fe_frog.body import RigidBody, StepTooLarge
+from fe_frog.scene import Scene
+from fe_frog.timestepping import SCHEMES, Controller, StageSpec
+
+__all__ = ["STICK", "Counters", "Coupler", "RunStopped", "Snapshot", "StepInfo", "Thermal"]
+
+#: Body modes. Regularized friction and velocity drive have no modes (``None``).
+STICK, SLIP_FWD, SLIP_BWD = 0, 1, -1
+
+
+class RunStopped(RuntimeError):
+    """The run stopped early with a diagnosis (runaway, step-size underflow, ...)."""
+
+    def __init__(self, status: str, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+@dataclass
+class Snapshot:
+    """The discrete state at one time level or stage."""
+
+    theta: Any
+    z: float = 0.0
+    zd: float = 0.0
+    W: float = 0.0  #: ∫ 2 g dτ: frictional heat put into the plate (both walls)
+    Q: float = 0.0  #: ∫ Bi (2 h_T − θ(-1) − θ(1)) dτ: heat exchanged with the walls
+    p: float = 0.0
+    g: float = 0.0
+    F: float = 0.0
+    wall: float = 0.0  #: θ(-1) + θ(1)
+    hF: float = 0.0
+    dG: float = 1.0
+
+    def copy_scalars(self, other: Snapshot) -> None:
+        """Copy every scalar field from ``other``."""
+        for name in ("z", "zd", "W", "Q", "p", "g", "F", "wall", "hF", "dG"):
+            setattr(self, name, getattr(other, name))
+
+
+@dataclass
+class StepInfo:
+    """What an accepted step hands to the output callbacks."""
+
+    tau: float
+    z: float
+    zdot: float
+    p: float
+    theta_wall: float
+    F: float
+    friction_force: float
+    applied_force: float
+    stick: bool
+    dt: float
+    energy_residual: float
+    milestone: bool = False
+    event: str | None = None
+
+
+@dataclass
+class Counters:
+    """Work counters reported in the summary."""
+
+    steps: int = 0
+    rejected: int = 0
+    events: int = 0
+    event_trials: int = 0
+    stick_to_slip: int = 0
+    slip_to_stick: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+class Thermal:
+    """Interface of a heat/pressure backend (steps 1-3 of every stage).
+
+    A backend owns the temperature representation (FE vector, modal amplitudes, ...);
+    the coupler only combines, scales and passes its vectors around. Every method
+    that returns a float is collective and returns the same value on every rank.
+    """
+
+    comm: Any
+    model_name = "base"
+
+    def vector(self) -> Any:
+        """A new temperature vector."""
+        raise NotImplementedError
+
+    def set_initial(self, out: Any) -> None:
+        """out = θ0 of the scene."""
+        raise NotImplementedError
+
+    def combine(self, out: Any, terms: list[tuple[float, Any]]) -> None:
+        """out = Σ a X."""
+        raise NotImplementedError
+
+    def axpy(self, out: Any, a: float, x: Any) -> None:
+        """out += a x."""
+        raise NotImplementedError
+
+    def stage_hom(self, c: float, r: Any, q: float, out: Any, *, keep: bool) -> None:
+        """out = Θ_hom: the stage (M + c Kt) Θ = M r + c q b with the known flux q."""
+        raise NotImplementedError
+
+    def unit(self, c: float, *, keep: bool) -> tuple[Any, float, float]:
+        """(Θ_unit, p(Θ_unit), wall sum of Θ_unit) for coefficient c (cached)."""
+        raise NotImplementedError
+
+    def pressure(self, theta: Any) -> float:
+        """Contact pressure p(θ)."""
+        raise NotImplementedError
+
+    def wall_sum(self, theta: Any) -> float:
+        """θ(-1) + θ(1)."""
+        raise NotImplementedError
+
+    def integral(self, theta: Any) -> float:
+        """∫ θ dx (the stored heat)."""
+        raise NotImplementedError
+
+    def error_norm(self, e: Any, c: float, now: Any, new: Any, rtol: float, atol: float,
+                   *, keep: bool) -> float:  # fmt: skip
+        """max |(M + c Kt)⁻¹ M e| / (atol + rtol max(|now|, |new|)) (filtered estimate)."""
+        raise NotImplementedError
+
+    def gather(self, theta: Any):
+        """(coordinates, values) of θ on rank 0 (None elsewhere), for checkpoints."""
+        raise NotImplementedError
+
+    def scatter(self, x, values, out: Any) -> bool:
+        """out = checkpoint values; True when the coordinates matched exactly."""
+        raise NotImplementedError
+
+    def operators_built(self) -> int:
+        """How many operator factorizations were made."""
+        return 0
+
+    def describe(self) -> dict:
+        """Name, pressure mode, size, and what is computed or skipped."""
+        raise NotImplementedError
+
+    def destroy(self) -> None:
+        """Free resources."""
+
+
+class Coupler:
+    """Time integration of the coupled frog-slider on a :class:`Thermal` backend.
+
+    Args:
+        comm: MPI communicator (first argument of anything collective).
+        scene: the validated scene.
+        thermal: the heat/pressure backend.
+    """
+
+    def __init__(self, comm, scene: Scene, thermal: Thermal) -> None:
+        self.comm = comm
+        self.scene = scene
+        self.th = thermal
+        self.model_name = thermal.model_name
+        v = scene.values
+        grp = scene.groups
+        self.Bi = grp["Bi"]
+        self.gamma = grp["gamma"]
+        self.eps1 = grp["eps1"]
+        self.m0 = grp["m0"]
+        self.body = RigidBody(self.eps1, self.m0, self.gamma, scene.friction)
+        self.h_T, self.h_F = scene.h_T, scene.h_F
+        self.velocity_drive = scene.zdot_drive
+        self.set_valued = scene.friction.mode == "set-valued" and self.velocity_drive is None
+        self.staggered = v["coupling"] == "staggered"
+        self.scheme = SCHEMES[v["scheme"]]()
+        self.adaptive = bool(v["adaptive"])
+        self.rtol, self.atol = v["rtol"], v["atol"]
+        dt_max = v["dt_max"] if v["dt_max"] is not None else v["output_dtau"]
+        self.controller = Controller(max(dt_max, v["dt"]), v["dt_min"])
+        self.runaway_p = v["runaway_p"]
+        make = thermal.vector
+        self.now = Snapshot(make())
+        self.prev = Snapshot(make())
+        self._stage = [Snapshot(make()), Snapshot(make())]
+        self._r = [make(), make()]
+        self._e = make()
+        self.tau = 0.0
+        self.dt_prev: float | None = None
+        self.mode: int | None = None
+        self.dt_next = v["dt"] if not self.adaptive else self.controller.level(v["dt"])
+        self.counters = Counters()
+        self.E0 = 0.0
+        self._set_initial_state()
+
+    def _set_initial_state(self) -> None:
+        v = self.scene.values
+        th = self.th
+        th.set_initial(self.now.theta)
+        now = self.now
+        now.z, now.zd = float(v["z0"]), float(v["zdot0"])
+        if self.velocity_drive is not None:
+            now.zd = self.velocity_drive(0.0)
+        now.p = th.pressure(now.theta)
+        now.wall = th.wall_sum(now.theta)
+        now.hF = self.h_F(0.0)
+        now.F = self.body.coefficient(now.zd)[0]
+        now.g = self.gamma * now.F * now.zd * now.p
+        self.E0 = th.integral(now.theta)
+        if self.set_valued:
+            self.mode = self._mode_at_rest(now, self.h_F(1e-12 * max(1.0, v["dt"])))
+            if now.zd != 0.0:
+                self.mode = SLIP_FWD if now.zd > 0 else SLIP_BWD
+            now.F = self._stick_coefficient(now) if self.mode == STICK else now.F
+        self._check_finite(now)
+
+    def _mode_at_rest(self, snap: Snapshot, hF: float) -> int:
+        if self.body.sticks(hF, snap.p):
+            return STICK
+        return SLIP_FWD if self.m0 * hF > 0 else SLIP_BWD
+
+    def _stick_coefficient(self, snap: Snapshot) -> float:
+        return self.m0 * snap.hF / snap.p if snap.p > 0.0 else 0.0
+
+    # ----------------------------------------------------------------- stages
+    def _source(self, name: str, stages: list[Snapshot]) -> Snapshot:
+        if name == "n":
+            return self.now
+        if name == "n-1":
+            return self.prev
+        return stages[int(name[1:])]
+
+    def _stage_solve(
+        self, i: int, spec: StageSpec, dt: float, stages: list[Snapshot], mode, keep: bool
+    ) -> Snapshot:
+        c = spec.cfac * dt
+        t = self.tau + spec.tfac * dt
+        r = self._r[i]
+        Y = self._stage[i]
+        th = self.th
+        z_r = zd_r = W_r = Q_r = 0.0
+        terms = []
+        for name, a in spec.sources:
+            X = self._source(name, stages)
+            terms.append((a, X.theta))
+            z_r += a * X.z
+            zd_r += a * X.zd
+            W_r += a * X.W
+            Q_r += a * X.Q
+        th.combine(r, terms)
+        hT = self.h_T(t)
+        hF = self.h_F(t)
+        # 1. heat (homogeneous part: history and wall temperature)
+        th.stage_hom(c, r, self.Bi * hT, Y.theta, keep=keep)
+        # 2.-3. elasticity and the pressure reaction, affine in the flux g
+        P_hom = th.pressure(Y.theta)
+        wall_hom = th.wall_sum(Y.theta)
+        unit, P_unit, wall_unit = th.unit(c, keep=keep)
+        # 4. body
+        prior = stages[i - 1] if i > 0 else self.now
+        dG = 1.0
+        if self.velocity_drive is not None:
+            w = self.velocity_drive(t)
+            if self.staggered:
+                P = P_hom + prior.g * P_unit
+            else:
+                P = self.body.coupled_pressure(w, P_hom, P_unit)
+            F = self.body.coefficient(w)[0]
+            g = self.gamma * F * w * P
+        elif mode == STICK:
+            w, P, g = 0.0, P_hom, 0.0
+            F = self.m0 * hF / P if P > 0.0 else 0.0
+        else:
+            branch = 0 if mode is None else mode
+            res = self.body.solve_stage(
+                zd_r,
+                c,
+                hF,
+                P_hom,
+                P_unit,
+                prior.zd,
+                branch=branch,
+                P_fixed=(P_hom + prior.g * P_unit) if self.staggered else None,
+            )
+            w, P, g, F, dG = res.w, res.P, res.g, res.F, res.dG
+        g_heat = prior.g if self.staggered else g  # the flux the heat stage received
+        th.axpy(Y.theta, g_heat, unit)
+        Y.zd = w
+        Y.z = z_r + c * w
+        Y.wall = wall_hom + g_heat * wall_unit
+        Y.W = W_r + c * 2.0 * g_heat
+        Y.Q = Q_r + c * self.Bi * (2.0 * hT - Y.wall)
+        Y.p, Y.g, Y.F, Y.hF, Y.dG = P, g, F, hF, dG
+        return Y
+
+    def _trial(self, dt: float, mode, keep: bool = True) -> list[Snapshot]:
+        specs = self.scheme.stages(dt, self.dt_prev if self.scheme.uses_history else None)
+        stages: list[Snapshot] = []
+        for i, spec in enumerate(specs):
+            stages.append(self._stage_solve(i, spec, dt, stages, mode, keep))
+        return stages
+
+    # ----------------------------------------------------------------- error
+    def _error_norm(self, stages: list[Snapshot], dt: float, keep: bool) -> float:
+        """Embedded SDIRK2 estimate, filtered through (M + γ dt Kt)⁻¹ M for stiffness."""
+        sch = self.scheme
+        k = sch.d / sch.gamma
+        Y0, Y1 = stages
+        e = self._e
+        self.th.combine(e, [(k, Y1.theta), (-k, self._r[1]), (-k, Y0.theta), (k, self.now.theta)])
+        err_theta = self.th.error_norm(
+            e, sch.gamma * dt, self.now.theta, Y1.theta, self.rtol, self.atol, keep=keep
+        )
+        kk = (1.0 - sch.gamma) / sch.gamma  # stage-2 history weights, see SDIRK2.stages
+        zd_r1 = (1.0 - kk) * self.now.zd + kk * Y0.zd
+        z_r1 = (1.0 - kk) * self.now.z + kk * Y0.z
+        e_zd = k * ((Y1.zd - zd_r1) - (Y0.zd - self.now.zd)) / max(abs(Y1.dG), 1.0)
+        e_z = k * ((Y1.z - z_r1) - (Y0.z - self.now.z))
+        err_zd = abs(e_zd) / (self.atol + self.rtol * max(abs(self.now.zd), abs(Y1.zd)))
+        err_z = abs(e_z) / (self.atol + self.rtol * max(abs(self.now.z), abs(Y1.z)))
+        return max(err_theta, err_zd, err_z)
+
+    # ----------------------------------------------------------------- events
+    def _event_function(self, stages: list[Snapshot], mode: int) -> float:
+        """> 0 once the mode must change: slip condition in stick, reversal in slip."""
+        end = stages[-1]
+        if mode == STICK:
+            return abs(self.m0 * end.hF) - self.body.F0 * end.p
+        return -mode * end.zd
+
+    def _locate_event(self, dt: float, mode: int, phi_dt: float) -> float:
+        """Locate the switching instant in (0, dt] by the Illinois method on step length."""
+        now = self.now
+        if mode == STICK:
+            fa = abs(self.m0 * self.h_F(self.tau)) - self.body.F0 * now.p
+        else:
+            fa = -mode * now.zd
+        fa = min(fa, -1e-300)  # φ(0) < 0: the mode was valid at the start of the step
+        a, b, fb = 0.0, dt, phi_dt
+        tol = 1e-12 * max(1.0, self.tau) + 1e-14
+        side = 0
+        for _ in range(100):
+            if b - a <= tol:
+                break
+            m = b - fb * (b - a) / (fb - fa)
+            if not a < m < b or fb - fa == 0.0:
+                m = 0.5 * (a + b)
+            fm = self._event_function(self._trial(m, mode, keep=False), mode)
+            self.counters.event_trials += 1
+            if fm > 0.0:
+                b, fb = m, fm
+                if side == -1:
+                    fa *= 0.5
+                side = -1
+            else:
+                a, fa = m, fm
+                if side == 1:
+                    fb *= 0.5
+                side = 1
+            if fm == 0.0:
+                a = b = m
+                break
+        # the far end: the new mode is strictly admissible there (no zero-length chatter)
+        return b
+
+    # ----------------------------------------------------------------- stepping
+    def _check_finite(self, snap: Snapshot) -> None:
+        vals = (snap.z, snap.zd, snap.p, snap.wall)
+        if not all(math.isfinite(x) for x in vals):
+            raise RunStopped(
+                "non-finite",
+                f"non-finite state at tau = {self.tau:.6g}: z, zdot, p, theta_wall = {vals}",
+            )
+
+    def _accept(self, stages: list[Snapshot], dt: float) -> None:
+        end = stages[-1]
+        # rotate buffers: prev <- now, now <- end, stage slot <- old prev
+        old_prev = self.prev
+        self.prev = self.now
+        self.now = end
+        self._stage[self._stage.index(end)] = old_prev
+        if self.scheme.uses_history:
+            self.dt_prev = dt
+        self.tau += dt
+        self.counters.steps += 1
+        self._check_finite(self.now)
+
+    def advance(self, dt: float, *, keep: bool = True) -> tuple[bool, float, str | None]:
+        """Try one step of size dt. Returns (accepted, dt_taken, event)."""
+        mode = self.mode
+        try:
+            stages = self._trial(dt, mode, keep)
+        except StepTooLarge as exc:
+            if not self.adaptive:
+                raise RunStopped("step-too-large", f"at tau = {self.tau:.6g}: {exc}") from None
+            self.counters.rejected += 1
+            self.dt_next = self.controller.level(0.25 * dt)
+            return False, 0.0, None
+        if self.adaptive:
+            err = self._error_norm(stages, dt, keep)
+            if err > 1.0:
+                self.counters.rejected += 1
+                self.dt_next = self.controller.propose(dt, err)
+                return False, 0.0, None
+            proposal = self.controller.propose(dt, err)
+            # a step shortened to hit an output time says little about the next one
+            self.dt_next = proposal if keep else max(proposal, self.dt_next)
+        event = None
+        if self.set_valued:
+            phi = self._event_function(stages, mode)
+            if phi > 0.0:
+                dt = self._locate_event(dt, mode, phi)
+                stages = self._trial(dt, mode, keep=False)
+                event = "stick-to-slip" if mode == STICK else "slip-to-stop"
+        self._accept(stages, dt)
+        if event is not None:
+            self._switch_mode(event)
+        return True, dt, event
+
+    def _switch_mode(self, event: str) -> None:
+        now = self.now
+        self.counters.events += 1
+        if event == "stick-to-slip":
+            self.counters.stick_to_slip += 1
+            self.mode = SLIP_FWD if self.m0 * now.hF > 0 else SLIP_BWD
+        else:
+            now.zd = 0.0
+            now.g = 0.0
+            self.mode = self._mode_at_rest(now, now.hF)
+            if self.mode == STICK:
+                self.counters.slip_to_stick += 1
+                now.F = self._stick_coefficient(now)
+        self.dt_prev = None  # a kink: restart multistep history
+
+    # ----------------------------------------------------------------- output
+    def info(self, dt: float, *, milestone: bool = False, event: str | None = None) -> StepInfo:
+        """A :class:`StepInfo` of the current state (collective: one dot product)."""
+        now = self.now
+        E = self.th.integral(now.theta)
+        scale = max(1.0, abs(now.W) + abs(now.Q), abs(E))
+        stick = self.mode == STICK if self.set_valued else False
+        return StepInfo(
+            tau=self.tau,
+            z=now.z,
+            zdot=now.zd,
+            p=now.p,
+            theta_wall=0.5 * now.wall,
+            F=now.F,
+            friction_force=self.eps1 * now.F * now.p,
+            applied_force=self.eps1 * self.m0 * now.hF,
+            stick=stick,
+            dt=dt,
+            energy_residual=(E - self.E0 - now.W - now.Q) / scale,
+            milestone=milestone,
+            event=event,
+        )
+
+    # ----------------------------------------------------------------- run
+    def evolve(self, tau_end: float | None = None, output_dtau: float | None = None):
+        """Advance to ``tau_end``, yielding a :class:`StepInfo` after every accepted step.
+
+        Output milestones k·output_dtau are hit exactly (``info.milestone``).
+        """
+        v = self.scene.values
+        tau_end = v["tau_end"] if tau_end is None else tau_end
+        out_dt = v["output_dtau"] if output_dtau is None else output_dtau
+        k_next = math.floor(self.tau / out_dt + 1e-9) + 1
+        while self.tau < tau_end * (1.0 - 1e-14):
+            mark = min(k_next * out_dt, tau_end)
+            remaining = mark - self.tau
+            dt = self.dt_next
+            keep = True
+            if dt >= remaining * (1.0 - 1e-9):
+                dt, keep = remaining, math.isclose(remaining, self.dt_next, rel_tol=1e-9)
+                if keep:
+                    dt = self.dt_next
+            if dt < self.controller.dt_min:
+                raise RunStopped(
+                    "dt-underflow",
+                    f"step size {dt:.3g} fell below dt_min = {self.controller.dt_min:g} "
+                    f"at tau = {self.tau:.6g}",
+                )
+            accepted, taken, event = self.advance(dt, keep=keep)
+            if not accepted:
+                continue
+            milestone = False
+            if abs(self.tau - mark) <= 1e-9 * max(out_dt, 1.0):
+                self.tau = mark
+                milestone = True
+                k_next += 1
+            info = self.info(taken, milestone=milestone, event=event)
+            yield info
+            if info.p > self.runaway_p or abs(info.zdot) > 1e12:
+                nu = self.gamma * abs(info.F * info.zdot) / self.Bi if self.Bi > 0 else math.inf
+                raise RunStopped(
+                    "runaway",
+                    f"runaway at tau = {self.tau:.6g}: p = {info.p:.4g} > runaway_p = "
+                    f"{self.runaway_p:g} (frictional thermo-elastic instability, "
+                    f"nu = gamma F v / Bi = {nu:.3g})",
+                )
+
+    # ----------------------------------------------------------------- state
+    def operators_built(self) -> int:
+        """Operator factorizations of the backend so far."""
+        return self.th.operators_built()
+
+    def describe(self) -> dict:
+        """The model, as the summary reports it."""
+        return {**self.th.describe(), "coupling": self.scene["coupling"]}
+
+    def destroy(self) -> None:
+        """Free the backend's resources."""
+        self.th.destroy()
