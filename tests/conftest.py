@@ -1,0 +1,69 @@
+"""Shared fixtures. Tests run serially and under ``mpirun -n 2 python -m mpi4py -m pytest``."""
+
+from __future__ import annotations
+
+import gc
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+VENV_BIN = Path(sys.executable).parent
+
+
+def _comm():
+    from mpi4py import MPI
+
+    return MPI.COMM_WORLD
+
+
+@pytest.fixture(scope="session")
+def comm():
+    """MPI.COMM_WORLD."""
+    return _comm()
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "skip_in_parallel: runs only serially")
+
+
+def pytest_collection_modifyitems(config, items):
+    if _comm().size > 1:
+        skip = pytest.mark.skip(reason="serial only")
+        for item in items:
+            if "skip_in_parallel" in item.keywords or "serial" in item.keywords:
+                item.add_marker(skip)
+
+
+@pytest.fixture(autouse=True)
+def _gc_barrier():
+    """Free PETSc objects collectively after each test (as dolfinx's conftest does)."""
+    yield
+    gc.collect()
+    _comm().barrier()
+
+
+@pytest.fixture
+def shared_tmp(tmp_path_factory, comm):
+    """A temporary directory that is the same on every rank."""
+    path = tmp_path_factory.mktemp("shared") if comm.rank == 0 else None
+    return Path(comm.bcast(str(path) if path else None, root=0))
+
+
+def run_cli(*args: str, np: int = 1, timeout: float = 600, env: dict | None = None, **kw):
+    """Run ``fe-frog`` in a subprocess (``np`` > 1 under mpirun); returns CompletedProcess.
+
+    Tests that call this are marked ``serial``: they start their own MPI jobs.
+    """
+    exe = [str(VENV_BIN / "fe-frog")]
+    if np > 1:
+        exe = [str(VENV_BIN / "mpirun"), "-n", str(np), *exe]
+    # a child of an MPI process must not inherit its PMI connection
+    base = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "PMIX_", "HYDRA"))}
+    full_env = {**base, "OMP_NUM_THREADS": "1", **(env or {})}
+    return subprocess.run(
+        [*exe, *args], capture_output=True, text=True, timeout=timeout, env=full_env, **kw
+    )

@@ -1,0 +1,57 @@
+"""Regime detection on synthetic signals with known answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fe_frog.diagnostics import RATE_TOL, crossings, diagnose
+
+TAU = np.linspace(0.0, 60.0, 24001)
+
+
+def test_crossings_interpolate():
+    t = np.linspace(0, 10, 101)
+    up = crossings(t, np.sin(2 * np.pi * t / 2.5), 0.0)
+    assert np.allclose(np.diff(up), 2.5, atol=1e-3)
+
+
+def test_steady_sliding():
+    v = 27.8 + 5.0 * np.exp(-TAU) * np.cos(3 * TAU)
+    d = diagnose(TAU, v, 2.45 + 0 * v, 2.45 + 0 * v)
+    assert d["regime"] == "steady sliding"
+
+
+def test_rest_is_creep():
+    v = 5e-5 * (1 + 0.1 * np.sin(TAU))  # regularized "stick" creeps at ~1e-5 (ERRATA 8)
+    assert diagnose(TAU, v, 1 + 0 * v, 1 + 0 * v, eps0=1e-4)["regime"] == "rest"
+
+
+@pytest.mark.parametrize(("rate", "regime"), [(-0.118, "decaying oscillation"),
+                                              (0.14, "growing oscillation"),
+                                              (0.0, "periodic oscillation")])
+def test_oscillations(rate, regime):
+    v = 27.8 + 5.0 * np.exp(rate * TAU) * np.sin(1.06 * TAU)
+    d = diagnose(TAU, v, 2.45 + 0 * v, 2.45 + 0 * v)
+    assert d["regime"] == regime
+    assert d["period"] == pytest.approx(2 * np.pi / 1.06, rel=1e-3)
+    if rate:
+        assert d["amplitude_rate"] == pytest.approx(rate, rel=0.05)
+    else:
+        assert abs(d["amplitude_rate"]) < RATE_TOL
+
+
+def test_stick_slip_durations():
+    T, stick = 4.5, 1.5
+    phase = np.mod(TAU, T)
+    v = np.where(phase < stick, 2e-5, 50 * np.sin(np.pi * (phase - stick) / (T - stick)))
+    d = diagnose(TAU, v, 2 + 0 * v, 2 + 0 * v, eps0=1e-4)
+    assert d["regime"] == "stick-slip"
+    assert d["period"] == pytest.approx(T, rel=1e-3)
+    assert np.allclose(d["stick_durations"], stick, atol=0.01)
+    assert np.allclose(d["slip_durations"], T - stick, atol=0.01)
+
+
+def test_too_short_is_undetermined():
+    t = np.linspace(0, 3, 301)
+    assert diagnose(t, np.sin(t), t, t)["regime"] == "undetermined"
