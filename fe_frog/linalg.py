@@ -15,12 +15,19 @@ class SolveError(RuntimeError):
     """A linear solve did not converge; the message carries PETSc's reason."""
 
 
+#: Below this many global rows a parallel LU is done redundantly (every rank factors
+#: the whole small matrix): for the 1-D systems that is 6x faster than MUMPS on 2 ranks
+#: (53 vs 345 us per step, benchmarks/bench_core.py).
+REDUNDANT_BELOW = 20_000
+
+
 def lu_solver(A: PETSc.Mat, prefix: str, *, package: str | None = None) -> PETSc.KSP:
     """A KSP that applies a reused LU factorization of ``A``.
 
-    MUMPS is used in parallel; PETSc's own LU serially (same results to round-off,
-    much less overhead for the small 1-D systems). Options can be overridden at run
-    time through the PETSc options database with ``prefix``.
+    Serially PETSc's own LU; in parallel a redundant LU for small systems
+    (< :data:`REDUNDANT_BELOW` rows) and MUMPS otherwise. All give the same result to
+    round-off. Options can be overridden at run time through the PETSc options database
+    with ``prefix`` (e.g. ``-fe_frog_heat_pc_type``).
     """
     comm = A.getComm()
     ksp = PETSc.KSP().create(comm)
@@ -28,6 +35,15 @@ def lu_solver(A: PETSc.Mat, prefix: str, *, package: str | None = None) -> PETSc
     ksp.setOperators(A)
     ksp.setType("preonly")
     pc = ksp.getPC()
+    if comm.getSize() > 1 and package is None and A.getSize()[0] < REDUNDANT_BELOW:
+        pc.setType("redundant")
+        opts = PETSc.Options()
+        for key, val in (("redundant_ksp_type", "preonly"), ("redundant_pc_type", "lu")):
+            if not opts.hasName(prefix + key):  # the user's -prefix options win
+                opts[prefix + key] = val
+        ksp.setFromOptions()
+        ksp.setUp()
+        return ksp
     pc.setType("lu")
     pc.setFactorSolverType(package or ("mumps" if comm.getSize() > 1 else "petsc"))
     ksp.setFromOptions()
