@@ -2,7 +2,9 @@
 #   make demo      create/refresh .venv, run the default scene (paper case 4) on 2 ranks
 #   make test      create/refresh .venv, run the fast test tier serially and on 2 ranks
 #   make test-all  the fast tier plus the slow studies
-#   make bench     the benchmarks
+#   make bench     the benchmarks (tables in results/benchmarks)
+#   make verify    docs/verification.md from the convergence studies
+#   make figures   the figure gallery in docs/img
 SHELL := /bin/bash
 VENV ?= .venv
 PYTHON ?= $(shell tools/find-python.sh)
@@ -52,7 +54,15 @@ test-all: $(STAMP) lint
 	$(PYTEST_MPI) -m "not serial" tests
 
 bench: $(STAMP)
-	$(VPY) benchmarks/run_all.py
+	$(VPY) benchmarks/run_all.py $(if $(QUICK),--quick,)
+
+# docs/verification.md from the convergence studies and regression comparisons
+verify: $(STAMP)
+	$(VPY) tools/verify.py
+
+# the gallery: the paper's Figs. 3-8 and what it lacks, into docs/img (README)
+figures: $(STAMP)
+	$(VPY) tools/figures.py
 
 clean:
 	rm -rf results .pytest_cache build *.egg-info

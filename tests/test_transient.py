@@ -7,20 +7,8 @@ import pytest
 
 from fe_frog.problem import FrogSlider1D
 from fe_frog.scene import Scene
-
-# case 1 of section 5 (m0 = 0.14, Bi = 20): decays to steady sliding, a smooth transient
-CASE1 = [("m0", 0.14), ("Bi", 20.0), ("eps1", 800.0), ("cells", 32), ("outputs", ["series"])]
-
-
-def _final(comm, dt, scheme, coupling="implicit", tau_end=4.0):
-    sc = Scene.default([*CASE1, ("dt", dt), ("scheme", scheme), ("tau_end", tau_end),
-                        ("output_dtau", tau_end), ("coupling", coupling)])  # fmt: skip
-    pb = FrogSlider1D(comm, sc)
-    for _ in pb.evolve():
-        pass
-    out = np.array([pb.now.z, pb.now.zd, pb.now.p])
-    pb.destroy()
-    return out
+from fe_frog.studies import coupled_final_state as _final
+from fe_frog.studies import slope
 
 
 @pytest.fixture(scope="module")
@@ -41,8 +29,8 @@ def test_coupled_order(comm, reference, scheme, coupling, order):
     # per component: z, zdot, p. Measured for bdf2: 1.87, 2.00, 1.98 (z still approaches 2
     # from below here: the backward-Euler start adds a dt^2 term of the other sign)
     for k in range(3):
-        slope = np.polyfit(np.log(dts), np.log(err[:, k]), 1)[0]
-        assert slope == pytest.approx(order, abs=0.15), (k, slope)
+        rate = slope(dts, err[:, k])
+        assert rate == pytest.approx(order, abs=0.15), (k, rate)
 
 
 @pytest.mark.parametrize("scheme", ["be", "bdf2", "sdirk2"])

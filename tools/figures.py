@@ -1,0 +1,141 @@
+"""The figure gallery (make figures): the paper's Figs. 3-8 and what it lacks, from the code.
+
+    python tools/figures.py [--out docs/img] [--quick]
+
+Figs. 3-5 come from the linear analysis (fe_frog.stability_figures). Figs. 6-8 are FE
+transients of case 4 from rest at the default discretization (64 P1 cells, BDF2,
+dt = 2e-3), which docs/verification.md shows converged to 1e-6 in the period and
+2e-4 in the amplitudes. The bifurcation diagram, the regime map and the 1-D/2-D
+pressure comparison are drawn when their modules are present.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+from mpi4py import MPI
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from fe_frog.diagnostics import diagnose
+from fe_frog.scene import Scene
+
+ROOT = Path(__file__).resolve().parents[1]
+EPS1 = (800.0, 586.5, 400.0)  # curves 1, 2, 3 of Figs. 6-7
+
+
+def transient(eps1: float, tau_end: float) -> dict[str, np.ndarray]:
+    from fe_frog.problem import FrogSlider1D
+
+    sc = Scene.default([("eps1", eps1), ("tau_end", tau_end), ("outputs", ["series"])])
+    pb = FrogSlider1D(MPI.COMM_SELF, sc)
+    keys = ("tau", "z", "zdot", "p", "theta_wall", "friction_force")
+    rows = np.array([[getattr(i, k) for k in keys] for i in pb.evolve()])
+    pb.destroy()
+    return {k: rows[:, j] for j, k in enumerate(keys)}
+
+
+def figs_6_7(runs: dict, out: Path) -> list[Path]:
+    paths = []
+    for name, panels in (
+        ("fig6_velocity_friction.png", (("zdot", "velocity ż"),
+                                        ("friction_force", "friction ε1 F(ż) p"))),
+        ("fig7_pressure_temperature.png", (("p", "contact pressure p"),
+                                           ("theta_wall", "temperature θ(±1, τ)"))),
+    ):  # fmt: skip
+        fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True)
+        for ax, (key, label) in zip(axes, panels, strict=True):
+            for k, eps1 in enumerate(EPS1):
+                r = runs[eps1]
+                ax.plot(r["tau"], r[key], lw=1.1, label=f"{k + 1}: ε1 = {eps1:g}")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=8, loc="upper right")
+        axes[-1].set_xlabel("τ")
+        fig.suptitle(f"case 4 (m0 = 0.14, Bi = 5) from rest: {name.split('_')[0]} of the paper",
+                     fontsize=10)  # fmt: skip
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        paths.append(out / name)
+    return paths
+
+
+def fig_8(run: dict, out: Path) -> Path:
+    d = diagnose(run["tau"], run["zdot"], run["p"], run["theta_wall"])
+    T = d["period"]
+    t_end = run["tau"][-1]
+    m = run["tau"] >= t_end - 2 * T
+    t = run["tau"][m] - (t_end - 2 * T)
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5), constrained_layout=True)
+    z = run["z"][m] - run["z"][m][0]
+    series = [("z − z(τ0)", z), ("velocity ż", run["zdot"][m]), ("pressure p", run["p"][m]),
+              ("temperature θ(±1)", run["theta_wall"][m]),
+              ("friction ε1 F(ż) p", run["friction_force"][m])]  # fmt: skip
+    for ax, (label, y) in zip(axes.flat, series, strict=False):
+        ax.plot(t, y, lw=1.2)
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("τ − τ0")
+        ax.grid(alpha=0.3)
+    ax = axes.flat[5]
+    ax.plot(run["p"][m], run["zdot"][m], lw=1.2, color="C3")
+    ax.set_xlabel("p")
+    ax.set_ylabel("ż")
+    ax.set_title("orbit in the (p, ż) plane", fontsize=9)
+    ax.grid(alpha=0.3)
+    fig.suptitle(f"Fig. 8: two periods of the stick-slip orbit, ε1 = 800, T = {T:.4f}",
+                 fontsize=10)  # fmt: skip
+    path = out / "fig8_periodic_orbit.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def optional(module: str, func: str, out: Path, **kw) -> list[Path]:
+    """Call module.func(out, **kw) if it exists; returns the paths it reports."""
+    try:
+        mod = importlib.import_module(module)
+    except ImportError:
+        print(f"  {module}: not available, skipped")
+        return []
+    fn = getattr(mod, func, None)
+    if fn is None:
+        print(f"  {module}.{func}: not available, skipped")
+        return []
+    res = fn(out, **kw)
+    vals = res.values() if isinstance(res, dict) else (res or [])
+    return [Path(p) for p in vals if str(p).endswith(".png")]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(ROOT / "docs" / "img"))
+    ap.add_argument("--quick", action="store_true", help="short transients (smoke test)")
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    made = []
+    from fe_frog.stability_figures import make_figures
+
+    made += [Path(p) for p in make_figures(out).values() if str(p).endswith(".png")]
+    tau_end = 12.0 if args.quick else 60.0
+    runs = {eps1: transient(eps1, tau_end) for eps1 in EPS1}
+    made += figs_6_7(runs, out)
+    made.append(fig_8(runs[800.0], out))
+    for module, func in (("fe_frog.bifurcation", "gallery"),
+                         ("fe_frog.plate2d.figures", "gallery")):  # fmt: skip
+        made += optional(module, func, out, quick=args.quick)
+    for p in made:
+        print(f"wrote {p}")
+    print(f"{len(made)} figures in {time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
