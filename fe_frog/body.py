@@ -181,13 +181,13 @@ class RigidBody:
                 else:
                     w_new = hi - max(1.0, 2.0 * abs(hi))
             w = w_new
-        else:
-            raise ArithmeticError(f"body stage solve did not converge (w = {w!r})")
+        else:  # only for absurd stage data (|w| ~ 1e55 and beyond): a shorter step helps
+            raise StepTooLarge(f"body stage solve did not converge in {it} iterations (w = {w!r})")
         if r is None:
-            raise ArithmeticError(f"body stage solve ended outside the admissible set (w={w!r})")
+            raise StepTooLarge(f"body stage solve ended outside the admissible set (w = {w!r})")
         self.newton_iterations += it
         G, dG, P, F, D = r
-        if D < D_MIN:
+        if D < D_MIN and P_hom != 0.0:  # with no pressure there is nothing to amplify
             raise StepTooLarge(
                 f"frictional heating amplifies p by 1/{D:.3g} within one step "
                 f"(zdot = {w:.4g}, c = {c:.3g}): the step is longer than the heating time "

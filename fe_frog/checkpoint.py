@@ -42,10 +42,12 @@ def save_checkpoint(model, path: Path, *, series_rows: int, extra: dict | None =
         "now": {k: getattr(model.now, k) for k in _SCALARS},
         "prev": {k: getattr(model.prev, k) for k in _SCALARS},
         "series_rows": series_rows,
+        "mpi_size": model.comm.size,
         "discretization": {
             k: model.scene[k] for k in ("model", "cells", "degree", "mass", "modes", "scheme")
         },
         "scene": model.scene.given(),
+        **model.checkpoint_extra(),  # energy compensations, maximum-principle bounds
         **(extra or {}),
     }
     path = Path(path)
@@ -97,5 +99,6 @@ def load_checkpoint(model, path: Path) -> dict:
     model.dt_next = meta["dt_next"]
     model.E0 = meta["E0"]
     model.counters = Counters(**meta["counters"])
+    model.restore_extra(meta)
     meta["exact_dofs"] = exact
     return meta

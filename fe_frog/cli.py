@@ -3,7 +3,12 @@
     fe-frog run [SCENE.toml] [--set NAME=VALUE ...] [--out DIR] [--restart FILE]
     fe-frog stability [SCENE.toml] [--set NAME=VALUE ...] [--out DIR] [--figures]
     fe-frog scene [SCENE.toml] [--set NAME=VALUE ...]      print the resolved scene
+    fe-frog plan [SCENE.toml] [--set NAME=VALUE ...] [--json]   the planner's choice
     fe-frog keys                                             list every scene key
+    fe-frog mesh [SCENE.toml] [--set NAME=VALUE ...] [--out DIR]   plate2d gmsh mesh files
+    fe-frog sweep SWEEP.toml [--out DIR] [--resume] [--retry-failed]   a parameter sweep
+                                      (exit status 4 when some point failed)
+    fe-frog shoot [SCENE.toml] [--set NAME=VALUE ...] [--out DIR]   periodic orbit + Floquet
 
 Rejected input exits with status 2 and one line naming the parameter; nothing is
 written. Under MPI an unexpected error on one rank aborts all ranks instead of
@@ -54,7 +59,26 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--figures", action="store_true", help="also draw the paper's Figs. 3-5")
     sc = sub.add_parser("scene", help="print the resolved scene as TOML")
     scene_args(sc)
+    pl = sub.add_parser(
+        "plan", help="show the model and discretization the planner picks (runs nothing)"
+    )
+    scene_args(pl)
+    pl.add_argument("--json", action="store_true", help="print the plan as JSON")
     sub.add_parser("keys", help="list every scene key with its default and meaning")
+    me = sub.add_parser("mesh", help="write the scene's 2-D plate mesh (.msh cache + .xdmf)")
+    scene_args(me)
+    me.add_argument("--out", default=None, help="folder (default: meshes/cache)")
+    sw = sub.add_parser("sweep", help="run a parameter sweep (grid or list), resumable, MPI")
+    sw.add_argument("sweep", help="sweep TOML (see fe_frog/sweep.py, demos/sweep_example.toml)")
+    sw.add_argument("--out", help="output directory (default: the file's out, results/sweep)")
+    sw.add_argument("--resume", action="store_true", help="continue a sweep in --out")
+    sw.add_argument("--retry-failed", action="store_true", help="recompute failed points")
+    sw.add_argument("--no-progress", action="store_true", help="no progress output")
+    sh = sub.add_parser("shoot", help="the periodic orbit at the scene's eps1 by shooting")
+    scene_args(sh)
+    sh.add_argument("--out", default="results/shoot", help="output directory (orbit.json)")
+    sh.add_argument("--tau-guess", type=float, default=60.0,
+                    help="time stepping from the scene's initial state for the first guess")
     return ap
 
 
@@ -70,7 +94,13 @@ def _load_scene(args, *, restart: str | None = None):
         ck = Path(restart)
         if not ck.is_file():
             raise ParameterError(f"restart: checkpoint not found: {ck}")
-        return Scene.from_dict(read_checkpoint(ck)["scene"], overrides=overrides, source=str(ck))
+        try:
+            given = read_checkpoint(ck)["scene"]
+        except ParameterError:
+            raise
+        except Exception as exc:  # a truncated or foreign file: zip, JSON or key errors
+            raise ParameterError(f"restart: cannot read checkpoint {ck}: {exc}") from None
+        return Scene.from_dict(given, overrides=overrides, source=str(ck))
     return Scene.default(overrides)
 
 
@@ -88,6 +118,33 @@ def _cmd_keys() -> int:
 
 def _cmd_scene(args) -> int:
     print(_load_scene(args).to_toml(), end="")
+    return 0
+
+
+def _cmd_plan(args, comm) -> int:
+    import json
+
+    from fe_frog.planner import plan_scene
+
+    plan = plan_scene(_load_scene(args))
+    if comm.rank == 0:
+        if args.json:
+            print(json.dumps(plan.report(), indent=1))
+        else:
+            print(plan.format())
+            sets = " ".join(f"--set {k}={json.dumps(v)}" for k, v in plan.choice.items())
+            print(f"equivalent run: fe-frog run {args.scene or ''} {sets}".replace("  ", " "))
+    return 0
+
+
+def _cmd_mesh(args, comm) -> int:
+    from fe_frog.plate2d.mesh import default_cache_dir, spec_from_scene, write_mesh_files
+
+    spec = spec_from_scene(_load_scene(args))
+    out = args.out or default_cache_dir() or "meshes/cache"
+    if comm.rank == 0:  # gmsh meshes serially; the runs read the .msh on rank 0
+        msh, xdmf, stats = write_mesh_files(spec, out)
+        print(f"wrote {msh} and {xdmf}: {stats}")
     return 0
 
 
@@ -111,14 +168,62 @@ def _cmd_stability(args, comm) -> int:
     return 0
 
 
+def _cmd_shoot(args, comm) -> int:
+    import json
+
+    from fe_frog.shooting import ShootingProblem
+
+    scene = _load_scene(args)
+    pb = ShootingProblem(comm, scene)
+    eps1 = scene.groups["eps1"]
+    x0, T0 = pb.guess_from_run(eps1, tau=args.tau_guess)
+    orb = pb.solve(x0, T0, eps1)
+    if comm.rank == 0:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "orbit.json").write_text(json.dumps(orb.to_dict(), indent=1))
+        lead = orb.leading
+        print(f"periodic orbit at eps1 = {eps1:g}: T = {orb.T:.7g} ({orb.iterations} Newton "
+              f"iterations), {'stable' if orb.stable else 'unstable'}: leading multiplier "
+              f"{lead.real:.4g}{lead.imag:+.3g}i (|mu| = {abs(lead):.3g}), trivial "
+              f"{orb.trivial.real:.6f}; zdot {orb.stats['zdot_min']:.4g}..."
+              f"{orb.stats['zdot_max']:.4g}, stick fraction {orb.stats['stick_fraction']:.3f}"
+              f" -> {out / 'orbit.json'}")
+    return 0
+
+
+def _cmd_sweep(args, comm) -> int:
+    from fe_frog.sweep import load_sweep, run_sweep
+
+    spec = load_sweep(args.sweep)
+    res = run_sweep(
+        comm,
+        spec,
+        args.out,
+        resume=args.resume,
+        retry_failed=args.retry_failed,
+        progress=False if args.no_progress else None,
+    )
+    if comm.rank == 0:
+        print(
+            f"sweep: {res['completed']} completed, {res['failed']} failed, {res['missing']} "
+            f"missing of {res['total']} ({res['computed_now']} computed now, "
+            f"{res['wall_s']:.1f} s) -> {res['table']}"
+        )
+    return 4 if res["failed"] else 0
+
+
 def _cmd_run(args, comm) -> int:
     scene = _load_scene(args, restart=args.restart)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {out} exists and is not a directory")
     if args.restart:
         from fe_frog.run import check_restart_scene
 
         check_restart_scene(scene, Path(args.restart))
     t_imp = time.perf_counter()
-    from fe_frog.run import run_scene  # imports DOLFINx
+    from fe_frog.run import run_scene  # the FE model imports DOLFINx only when built
 
     timings = {"import_s": time.perf_counter() - t_imp, "startup_s": t_imp - _T_START}
     summary = run_scene(
@@ -156,13 +261,25 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "scene":
             return _cmd_scene(args)
+        if args.command == "mesh":
+            return _cmd_mesh(args, comm)
         if args.command == "stability":
             return _cmd_stability(args, comm)
+        if args.command == "plan":
+            return _cmd_plan(args, comm)
+        if args.command == "sweep":
+            return _cmd_sweep(args, comm)
+        if args.command == "shoot":
+            return _cmd_shoot(args, comm)
         return _cmd_run(args, comm)
     except ParameterError as exc:  # raised identically on every rank, before collectives
         if comm.rank == 0:
             print(f"fe-frog: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # before the time loop took over SIGINT: nothing to continue
+        if comm.rank == 0:
+            print("fe-frog: interrupted during set-up; no checkpoint written", file=sys.stderr)
+        return 130
     except Exception:
         if comm.size > 1:  # do not leave the other ranks waiting in a collective
             traceback.print_exc()

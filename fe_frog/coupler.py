@@ -26,9 +26,13 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from fe_frog.body import RigidBody, StepTooLarge
 from fe_frog.scene import Scene
 from fe_frog.timestepping import SCHEMES, Controller, StageSpec
+
+_BACKWARD_EULER = SCHEMES["be"]()
 
 __all__ = ["STICK", "Counters", "Coupler", "RunStopped", "Snapshot", "StepInfo", "Thermal"]
 
@@ -44,7 +48,7 @@ class RunStopped(RuntimeError):
         self.status = status
 
 
-@dataclass
+@dataclass(eq=False)  # identity comparison: the buffers are rotated by identity
 class Snapshot:
     """The discrete state at one time level or stage."""
 
@@ -59,11 +63,35 @@ class Snapshot:
     wall: float = 0.0  #: θ(-1) + θ(1)
     hF: float = 0.0
     dG: float = 1.0
+    #: W and Q are compensated sums: the totals are W + Wc and Q + Qc (|Wc| ≤ ulp(W)/2),
+    #: so the balance closes to round-off of the *step* increments, not of the totals,
+    #: and does not drift over long runs. dW, dQ: increments since the step's start.
+    Wc: float = 0.0
+    Qc: float = 0.0
+    dW: float = 0.0
+    dQ: float = 0.0
+    hT: float = 0.0  #: h_T at the stage time (the data of the maximum principle)
 
     def copy_scalars(self, other: Snapshot) -> None:
         """Copy every scalar field from ``other``."""
-        for name in ("z", "zd", "W", "Q", "p", "g", "F", "wall", "hF", "dG"):
+        for name in _SNAPSHOT_SCALARS:
             setattr(self, name, getattr(other, name))
+
+
+_SNAPSHOT_SCALARS = (
+    "z", "zd", "W", "Q", "p", "g", "F", "wall", "hF", "dG", "Wc", "Qc", "dW", "dQ", "hT",
+)  # fmt: skip
+
+#: Relative slack of the maximum-principle monitor (see :meth:`Coupler._mp_excess`):
+#: round-off only. A false alarm costs one backward-Euler step, a missed one an overshoot.
+MP_RTOL = 1e-14
+
+
+def _two_sum(a: float, b: float) -> tuple[float, float]:
+    """s + e = a + b exactly, s = fl(a + b) (Knuth)."""
+    s = a + b
+    bb = s - a
+    return s, (a - (s - bb)) + (b - bb)
 
 
 @dataclass
@@ -133,9 +161,30 @@ class Thermal:
         """(Θ_unit, p(Θ_unit), wall sum of Θ_unit) for coefficient c (cached)."""
         raise NotImplementedError
 
+    def stage_exp(self, h: float, x: Any, q: float, out: Any, *, order: int, keep: bool) -> None:
+        """out = Θ_hom of an exponential heat step of length h from x (schemes etd1/etd2).
+
+        The heat part is integrated exactly, with the flux q (known part) at the step's
+        end held over the step (order 1) or linear from x's flux (order 2).
+        """
+        raise NotImplementedError(f"model {self.model_name!r} has no exponential heat step")
+
+    def unit_exp(self, h: float, *, order: int, keep: bool) -> tuple[Any, float, float]:
+        """(Θ_unit, p, wall sum) of the exponential step for a unit frictional flux."""
+        raise NotImplementedError(f"model {self.model_name!r} has no exponential heat step")
+
     def pressure(self, theta: Any) -> float:
         """Contact pressure p(θ)."""
         raise NotImplementedError
+
+    def restage(self, p: float) -> bool:
+        """After a stage whose pressure came out as p: True if the stage must be solved again.
+
+        A backend whose frictional flux has a state-dependent distribution (the 2-D plate:
+        P(z)/p̄, and the contact set) freezes it within a stage and updates it here; the
+        1-D backends have none and never ask for a re-solve.
+        """
+        return False
 
     def wall_sum(self, theta: Any) -> float:
         """θ(-1) + θ(1)."""
@@ -217,24 +266,87 @@ class Coupler:
 
     def _set_initial_state(self) -> None:
         v = self.scene.values
+        self.th.set_initial(self.now.theta)
+        zd = self.velocity_drive(0.0) if self.velocity_drive is not None else float(v["zdot0"])
+        self.reset_state(zd=zd, z=float(v["z0"]), tau=0.0)
+        self._mp_lo, self._mp_hi = self._theta0_range()
+
+    def reset_state(self, *, zd: float, z: float = 0.0, tau: float = 0.0) -> None:
+        """Start afresh from the θ already in ``self.now.theta`` with velocity ``zd``.
+
+        Everything else is derived from that state alone: p, θ(±1), F, g, the body mode,
+        no multistep history, zero energy totals, new counters, and the maximum-principle
+        monitor switched off (its bounds are the data *up to now*, which a state put in
+        from outside does not have). Shooting and continuation set states this way, so
+        the flow map depends on the state only (collective).
+        """
         th = self.th
-        th.set_initial(self.now.theta)
         now = self.now
-        now.z, now.zd = float(v["z0"]), float(v["zdot0"])
-        if self.velocity_drive is not None:
-            now.zd = self.velocity_drive(0.0)
+        now.z, now.zd = z, zd
         now.p = th.pressure(now.theta)
         now.wall = th.wall_sum(now.theta)
-        now.hF = self.h_F(0.0)
+        now.hF = self.h_F(tau)
+        now.hT = self.h_T(tau)
         now.F = self.body.coefficient(now.zd)[0]
         now.g = self.gamma * now.F * now.zd * now.p
+        for k in ("W", "Q", "Wc", "Qc", "dW", "dQ"):
+            setattr(now, k, 0.0)
         self.E0 = th.integral(now.theta)
+        self.tau, self.dt_prev, self.mode = tau, None, None
         if self.set_valued:
-            self.mode = self._mode_at_rest(now, self.h_F(1e-12 * max(1.0, v["dt"])))
+            h_next = self.h_F(tau + 1e-12 * max(1.0, self.scene["dt"]))
+            self.mode = self._mode_at_rest(now, h_next)
             if now.zd != 0.0:
                 self.mode = SLIP_FWD if now.zd > 0 else SLIP_BWD
             now.F = self._stick_coefficient(now) if self.mode == STICK else now.F
+        self.prev.copy_scalars(now)
+        th.combine(self.prev.theta, [(1.0, now.theta)])
+        self.counters = Counters()
+        self._mp_lo, self._mp_hi = -math.inf, math.inf
         self._check_finite(now)
+
+    def _theta0_range(self) -> tuple[float, float]:
+        """min and max of θ0 (the initial data of the maximum principle)."""
+        th0 = self.scene["theta0"]
+        now = self.now
+        vals = [0.5 * now.wall, now.p]
+        if isinstance(th0, str):
+            from fe_frog.expressions import Expression
+
+            f = Expression(th0, "x", "theta0").array(np.linspace(-1.0, 1.0, 20001))
+            pad = 1e-6 * (f.max() - f.min())  # nodes between the samples
+            vals.extend([f.min() - pad, f.max() + pad])
+        else:
+            vals.append(float(th0))
+        return float(min(vals)), float(max(vals))
+
+    # ------------------------------------------------------- maximum principle
+    def _mp_bounds(self, stages: list[Snapshot]) -> tuple[float, float]:
+        """Bounds of θ by its data up to the end of a trial step.
+
+        The frictional flux g ≥ 0 only adds heat, and at a wall maximum the Robin
+        condition (15) gives Bi θ ≤ Bi h_T + g; so min(θ0, inf h_T) ≤ θ ≤ max(θ0,
+        sup (h_T + g/Bi)) over the past, which lumped P1 keeps discretely (M-matrix).
+        """
+        lo, hi = self._mp_lo, self._mp_hi
+        for Y in (self.now, *stages):
+            lo = min(lo, Y.hT)
+            hi = max(hi, Y.hT + max(Y.g, 0.0) / self.Bi) if self.Bi > 0.0 else math.inf
+        return lo, hi
+
+    def _mp_excess(self, stages: list[Snapshot]) -> float:
+        """How far the step's wall temperature or p left the data bounds (0 when inside).
+
+        θ(±1) lies between min θ and max θ, and p ≤ mean θ ≤ max θ (p = mean θ in 1-D, a
+        fraction of it for a plate free to expand), so they must obey the bounds.
+        Second-order schemes (negative history weights) overshoot them when dt is long
+        against the thermal time; backward Euler never does.
+        """
+        lo, hi = self._mp_bounds(stages)
+        end = stages[-1]
+        wall = 0.5 * end.wall
+        tol = MP_RTOL * max(1.0, abs(lo), abs(hi) if math.isfinite(hi) else 0.0)
+        return max(0.0, max(wall, end.p) - hi - tol, lo - wall - tol)
 
     def _mode_at_rest(self, snap: Snapshot, hF: float) -> int:
         if self.body.sticks(hF, snap.p):
@@ -260,24 +372,39 @@ class Coupler:
         r = self._r[i]
         Y = self._stage[i]
         th = self.th
-        z_r = zd_r = W_r = Q_r = 0.0
+        z_r = zd_r = dW_r = dQ_r = 0.0
         terms = []
+        now = self.now
         for name, a in spec.sources:
             X = self._source(name, stages)
             terms.append((a, X.theta))
             z_r += a * X.z
             zd_r += a * X.zd
-            W_r += a * X.W
-            Q_r += a * X.Q
-        th.combine(r, terms)
+            # W, Q by their increments from the step's start (the weights sum to 1)
+            if X is now:
+                continue
+            if name == "n-1":
+                dW_r += a * ((X.W - now.W) + (X.Wc - now.Wc))
+                dQ_r += a * ((X.Q - now.Q) + (X.Qc - now.Qc))
+            else:
+                dW_r += a * X.dW
+                dQ_r += a * X.dQ
         hT = self.h_T(t)
         hF = self.h_F(t)
         # 1. heat (homogeneous part: history and wall temperature)
-        th.stage_hom(c, r, self.Bi * hT, Y.theta, keep=keep)
+        if spec.exp:  # exponential heat step from the step's start (diagonal models)
+            h = spec.tfac * dt
+            th.stage_exp(h, self.now.theta, self.Bi * hT, Y.theta, order=spec.exp, keep=keep)
+        else:
+            th.combine(r, terms)
+            th.stage_hom(c, r, self.Bi * hT, Y.theta, keep=keep)
         # 2.-3. elasticity and the pressure reaction, affine in the flux g
         P_hom = th.pressure(Y.theta)
         wall_hom = th.wall_sum(Y.theta)
-        unit, P_unit, wall_unit = th.unit(c, keep=keep)
+        if spec.exp:
+            unit, P_unit, wall_unit = th.unit_exp(h, order=spec.exp, keep=keep)
+        else:
+            unit, P_unit, wall_unit = th.unit(c, keep=keep)
         # 4. body
         prior = stages[i - 1] if i > 0 else self.now
         dG = 1.0
@@ -310,16 +437,22 @@ class Coupler:
         Y.zd = w
         Y.z = z_r + c * w
         Y.wall = wall_hom + g_heat * wall_unit
-        Y.W = W_r + c * 2.0 * g_heat
-        Y.Q = Q_r + c * self.Bi * (2.0 * hT - Y.wall)
-        Y.p, Y.g, Y.F, Y.hF, Y.dG = P, g, F, hF, dG
+        Y.dW = dW_r + c * 2.0 * g_heat
+        Y.dQ = dQ_r + c * self.Bi * (2.0 * hT - Y.wall)
+        Y.W, Y.Wc = now.W + Y.dW, 0.0  # the compensated total is formed on acceptance
+        Y.Q, Y.Qc = now.Q + Y.dQ, 0.0
+        Y.p, Y.g, Y.F, Y.hF, Y.dG, Y.hT = P, g, F, hF, dG, hT
         return Y
 
-    def _trial(self, dt: float, mode, keep: bool = True) -> list[Snapshot]:
-        specs = self.scheme.stages(dt, self.dt_prev if self.scheme.uses_history else None)
+    def _trial(self, dt: float, mode, keep: bool = True, scheme=None) -> list[Snapshot]:
+        scheme = self.scheme if scheme is None else scheme
+        specs = scheme.stages(dt, self.dt_prev if scheme.uses_history else None)
         stages: list[Snapshot] = []
         for i, spec in enumerate(specs):
-            stages.append(self._stage_solve(i, spec, dt, stages, mode, keep))
+            Y = self._stage_solve(i, spec, dt, stages, mode, keep)
+            while self.th.restage(Y.p):  # the backend's flux distribution moved: again
+                Y = self._stage_solve(i, spec, dt, stages, mode, keep)
+            stages.append(Y)
         return stages
 
     # ----------------------------------------------------------------- error
@@ -350,7 +483,7 @@ class Coupler:
             return abs(self.m0 * end.hF) - self.body.F0 * end.p
         return -mode * end.zd
 
-    def _locate_event(self, dt: float, mode: int, phi_dt: float) -> float:
+    def _locate_event(self, dt: float, mode: int, phi_dt: float, scheme=None) -> float:
         """Locate the switching instant in (0, dt] by the Illinois method on step length."""
         now = self.now
         if mode == STICK:
@@ -367,7 +500,8 @@ class Coupler:
             m = b - fb * (b - a) / (fb - fa)
             if not a < m < b or fb - fa == 0.0:
                 m = 0.5 * (a + b)
-            fm = self._event_function(self._trial(m, mode, keep=False), mode)
+            trial = self._trial(m, mode, keep=False, scheme=scheme)
+            (fm,) = self._agree(self._event_function(trial, mode))
             self.counters.event_trials += 1
             if fm > 0.0:
                 b, fb = m, fm
@@ -386,6 +520,22 @@ class Coupler:
         return b
 
     # ----------------------------------------------------------------- stepping
+    def _agree(self, *vals: float) -> tuple[float, ...]:
+        """Decision inputs (error norm, event function) made equal on every rank.
+
+        They are computed from allreduced scalars and so agree already wherever MPI's
+        allreduce gives every rank the same bits (recommended, not required, by the MPI
+        standard). The max over ranks is exact and order-independent, so accept/reject
+        and stick/slip are decided identically on every rank whatever the MPI library.
+        """
+        if self.comm.size == 1:
+            return vals
+        from mpi4py import MPI
+
+        buf = np.array(vals, dtype=float)
+        self.comm.Allreduce(MPI.IN_PLACE, buf, op=MPI.MAX)
+        return tuple(float(x) for x in buf)
+
     def _check_finite(self, snap: Snapshot) -> None:
         vals = (snap.z, snap.zd, snap.p, snap.wall)
         if not all(math.isfinite(x) for x in vals):
@@ -396,6 +546,10 @@ class Coupler:
 
     def _accept(self, stages: list[Snapshot], dt: float) -> None:
         end = stages[-1]
+        now = self.now
+        self._mp_lo, self._mp_hi = self._mp_bounds(stages)
+        end.W, end.Wc = _two_sum(now.W, now.Wc + end.dW)
+        end.Q, end.Qc = _two_sum(now.Q, now.Qc + end.dQ)
         # rotate buffers: prev <- now, now <- end, stage slot <- old prev
         old_prev = self.prev
         self.prev = self.now
@@ -418,8 +572,27 @@ class Coupler:
             self.counters.rejected += 1
             self.dt_next = self.controller.level(0.25 * dt)
             return False, 0.0, None
+        err = self._error_norm(stages, dt, keep) if self.adaptive else 0.0
+        phi = self._event_function(stages, mode) if self.set_valued else -1.0
+        excess = self._mp_excess(stages)
+        err, phi, excess = self._agree(err, phi, excess)
+        scheme = None
+        if excess > 0.0 and self.adaptive:  # an overshoot is an error like any other
+            lo, hi = self._mp_bounds(stages)
+            err = max(err, excess / (self.atol + self.rtol * max(1.0, abs(lo), abs(hi))))
+        elif excess > 0.0 and self.scheme.order > 1:
+            # Fixed step longer than the thermal time: the second-order step overshot the
+            # data bounds. Redo it with backward Euler, which keeps them (counted).
+            scheme = _BACKWARD_EULER
+            try:
+                stages = self._trial(dt, mode, keep, scheme=scheme)
+            except StepTooLarge as exc:
+                raise RunStopped("step-too-large", f"at tau = {self.tau:.6g}: {exc}") from None
+            fb = self.counters.extra
+            fb["monotone_fallbacks"] = fb.get("monotone_fallbacks", 0) + 1
+            if self.set_valued:
+                (phi,) = self._agree(self._event_function(stages, mode))
         if self.adaptive:
-            err = self._error_norm(stages, dt, keep)
             if err > 1.0:
                 self.counters.rejected += 1
                 self.dt_next = self.controller.propose(dt, err)
@@ -429,10 +602,9 @@ class Coupler:
             self.dt_next = proposal if keep else max(proposal, self.dt_next)
         event = None
         if self.set_valued:
-            phi = self._event_function(stages, mode)
             if phi > 0.0:
-                dt = self._locate_event(dt, mode, phi)
-                stages = self._trial(dt, mode, keep=False)
+                dt = self._locate_event(dt, mode, phi, scheme)
+                stages = self._trial(dt, mode, keep=False, scheme=scheme)
                 event = "stick-to-slip" if mode == STICK else "slip-to-stop"
         self._accept(stages, dt)
         if event is not None:
@@ -460,6 +632,7 @@ class Coupler:
         now = self.now
         E = self.th.integral(now.theta)
         scale = max(1.0, abs(now.W) + abs(now.Q), abs(E))
+        net = (now.W + now.Q) + (now.Wc + now.Qc)  # W + Q of opposite sign: exact sum
         stick = self.mode == STICK if self.set_valued else False
         return StepInfo(
             tau=self.tau,
@@ -472,7 +645,7 @@ class Coupler:
             applied_force=self.eps1 * self.m0 * now.hF,
             stick=stick,
             dt=dt,
-            energy_residual=(E - self.E0 - now.W - now.Q) / scale,
+            energy_residual=((E - self.E0) - net) / scale,
             milestone=milestone,
             event=event,
         )
@@ -514,14 +687,35 @@ class Coupler:
             yield info
             if info.p > self.runaway_p or abs(info.zdot) > 1e12:
                 nu = self.gamma * abs(info.F * info.zdot) / self.Bi if self.Bi > 0 else math.inf
+                what = (
+                    "frictional thermo-elastic instability"
+                    if nu > 1.0
+                    else "not the frictional instability: the loads drive it"
+                )
                 raise RunStopped(
                     "runaway",
                     f"runaway at tau = {self.tau:.6g}: p = {info.p:.4g} > runaway_p = "
-                    f"{self.runaway_p:g} (frictional thermo-elastic instability, "
+                    f"{self.runaway_p:g}, |zdot| = {abs(info.zdot):.4g} ({what}, "
                     f"nu = gamma F v / Bi = {nu:.3g})",
                 )
 
     # ----------------------------------------------------------------- state
+    def checkpoint_extra(self) -> dict:
+        """State a checkpoint needs beyond the snapshot scalars: the energy compensations."""
+        return {
+            "energy_compensation": {k: [s.Wc, s.Qc] for k, s in
+                                    (("now", self.now), ("prev", self.prev))},
+            "max_principle_bounds": [self._mp_lo, self._mp_hi],
+        }  # fmt: skip
+
+    def restore_extra(self, meta: dict) -> None:
+        """Restore :meth:`checkpoint_extra` from a checkpoint's metadata (absent: zero)."""
+        comp = meta.get("energy_compensation", {})
+        for k, s in (("now", self.now), ("prev", self.prev)):
+            s.Wc, s.Qc = comp.get(k, (0.0, 0.0))
+        # unknown past data (an older checkpoint): the monitor is off rather than wrong
+        self._mp_lo, self._mp_hi = meta.get("max_principle_bounds", (-math.inf, math.inf))
+
     def operators_built(self) -> int:
         """Operator factorizations of the backend so far."""
         return self.th.operators_built()

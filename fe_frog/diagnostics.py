@@ -14,8 +14,19 @@ All thresholds are module constants, stated here once:
   **periodic oscillation** in between (a limit cycle without sticking).
 * **undetermined**: fewer than :data:`MIN_CYCLES` complete cycles in the tail.
 
-The period is the mean spacing of upward crossings of ż through the middle of its tail
-range, located by linear interpolation between samples.
+Cycles are found from the alternating extrema of ż (extrema whose swing is below
+:data:`NOISE_FRACTION` of the tail range are merged away, which removes the creep
+ripple of a regularized stick). Each cycle starts at the upward crossing of the level
+midway between a minimum and the next maximum, located by linear interpolation, so
+decaying and growing oscillations are timed as accurately as periodic ones. The period
+is the mean spacing of those crossings.
+
+With set-valued friction the stick flags change only at located events, and each
+event is a sample (the step ends there), so stick intervals, the per-cycle stick and
+slip durations and, for stick-slip, the cycle starts (the stick-to-slip instants) are
+exact to the event location, not to the sampling. With the regularization the stick
+interval ends are the crossings of |ż| = ε0, interpolated linearly. Extreme values are
+refined by the vertex of the parabola through the extreme sample and its neighbours.
 """
 
 from __future__ import annotations
@@ -30,13 +41,16 @@ __all__ = [
     "STEADY_RTOL",
     "TAIL_FRACTION",
     "crossings",
+    "cycle_starts",
     "diagnose",
+    "stick_intervals",
 ]
 
 TAIL_FRACTION = 0.4
 STEADY_RTOL = 1e-3
 RATE_TOL = 2e-3
 MIN_CYCLES = 2
+NOISE_FRACTION = 1e-4
 
 
 def crossings(t: np.ndarray, y: np.ndarray, level: float) -> np.ndarray:
@@ -47,6 +61,107 @@ def crossings(t: np.ndarray, y: np.ndarray, level: float) -> np.ndarray:
         return np.empty(0)
     frac = -s[idx] / (s[idx + 1] - s[idx])
     return t[idx] + frac * (t[idx + 1] - t[idx])
+
+
+def _extrema(v: np.ndarray, floor: float) -> list[tuple[int, int]]:
+    """Alternating extrema (index, +1 max / -1 min) with swings above ``floor``."""
+    d = np.diff(v)
+    sgn = np.sign(d)
+    nz = np.flatnonzero(sgn)
+    if nz.size == 0:
+        return []
+    sgn = sgn[nz[np.searchsorted(nz, np.arange(sgn.size), side="right").clip(1) - 1]]
+    turn = np.flatnonzero(sgn[1:] != sgn[:-1]) + 1
+    ext = [(int(i), 1 if sgn[i - 1] > 0 else -1) for i in turn]
+    out: list[tuple[int, int]] = []
+    for i, kind in ext:
+        if out and out[-1][1] == kind:  # same kind twice: keep the more extreme
+            if kind * v[i] > kind * v[out[-1][0]]:
+                out[-1] = (i, kind)
+            continue
+        if out and abs(v[i] - v[out[-1][0]]) < floor:  # a ripple: drop both ends' weaker
+            out.pop()
+            continue
+        out.append((i, kind))
+    return out
+
+
+def cycle_starts(t: np.ndarray, v: np.ndarray, floor: float) -> np.ndarray:
+    """Start times of the cycles of v: upward mid-level crossings between min and max."""
+    ext = _extrema(v, floor)
+    starts = []
+    for (i, ki), (j, kj) in itertools.pairwise(ext):
+        if ki == -1 and kj == 1:
+            level = 0.5 * (v[i] + v[j])
+            seg = crossings(t[i : j + 1], v[i : j + 1], level)
+            if seg.size:
+                starts.append(seg[0])
+    return np.array(starts)
+
+
+def stick_intervals(
+    t: np.ndarray, zdot: np.ndarray, stick: np.ndarray | None = None, *, eps0: float = 1e-4
+) -> list[tuple[float, float]]:
+    """The stick intervals [start, end] of a run.
+
+    With set-valued flags ``stick`` (the body's mode after each sample) an interval runs
+    from its first stick sample to the first slip sample after it: both are located
+    events. Without flags, sticking is |ż| ≤ eps0 and the ends are interpolated.
+    """
+    t = np.asarray(t, float)
+    if stick is not None:
+        s = np.asarray(stick, bool)
+    else:
+        s = np.abs(np.asarray(zdot, float)) <= eps0
+        y = np.abs(np.asarray(zdot, float)) - eps0
+    out = []
+    edges = np.flatnonzero(np.diff(s.astype(np.int8)))
+    starts = [0] if s[0] else []
+    starts += [int(i) + 1 for i in edges if not s[i]]
+    ends = [int(i) + 1 for i in edges if s[i]]
+    for i0 in starts:
+        later = [j for j in ends if j > i0]
+        i1 = later[0] if later else None
+        if stick is not None:
+            a = t[i0]
+            b = t[i1] if i1 is not None else t[-1]
+        else:
+            a = t[i0] if i0 == 0 else _cross(t, y, i0 - 1)
+            b = _cross(t, y, i1 - 1) if i1 is not None else t[-1]
+        out.append((float(a), float(b)))
+    return out
+
+
+def _cross(t: np.ndarray, y: np.ndarray, i: int) -> float:
+    """Zero of the line through (t[i], y[i]) and (t[i+1], y[i+1])."""
+    den = y[i + 1] - y[i]
+    frac = -y[i] / den if den != 0.0 else 0.5
+    return float(t[i] + min(max(frac, 0.0), 1.0) * (t[i + 1] - t[i]))
+
+
+def _overlap(intervals: list[tuple[float, float]], a: float, b: float) -> float:
+    return float(sum(max(0.0, min(b, y) - max(a, x)) for x, y in intervals))
+
+
+def _extreme(t: np.ndarray, y: np.ndarray, kind: int, kinks: np.ndarray | None = None) -> float:
+    """max (kind = 1) or min (-1) of y, refined by a parabola at a strict interior extremum.
+
+    No refinement next to a ``kinks`` sample (a stick/slip event, where p and θ have a
+    kink): the extreme sample is then the exact extreme value.
+    """
+    i = int(np.argmax(kind * y))
+    near_kink = kinks is not None and bool(np.any(kinks[max(i - 1, 0) : i + 2]))
+    if 0 < i < y.size - 1 and not near_kink and kind * y[i - 1] < kind * y[i] > kind * y[i + 1]:
+        x0, x1, x2 = t[i - 1] - t[i], 0.0, t[i + 1] - t[i]
+        d0 = (y[i] - y[i - 1]) / (x1 - x0)
+        d1 = (y[i + 1] - y[i]) / (x2 - x1)
+        a = (d1 - d0) / (x2 - x0)
+        if a != 0.0:
+            b = d0 - a * (x0 + x1)  # y ≈ y[i] + b x + a x² around the sample
+            xv = -b / (2.0 * a)
+            if x0 <= xv <= x2:
+                return float(y[i] + b * xv + a * xv * xv)
+    return float(y[i])
 
 
 def _trapz(y: np.ndarray, t: np.ndarray) -> float:
@@ -99,18 +214,18 @@ def diagnose(
     t0 = tau[-1] - tail_fraction * (tau[-1] - tau[0])
     m = tau >= t0
     t, v, pp, th = tau[m], zdot[m], p[m], theta_wall[m]
-    sticks = np.abs(v) <= eps0
-    if stick is not None:
-        sticks = sticks | np.asarray(stick, bool)[m]
+    sticks = np.abs(v) <= eps0 if stick is None else np.asarray(stick, bool)[m]
+    intervals = stick_intervals(tau, zdot, stick, eps0=eps0)
     out["tail"] = [float(t[0]), float(t[-1])]
-    out["stick_fraction"] = _trapz(sticks.astype(float), t) / max(t[-1] - t[0], 1e-300)
+    out["stick_fraction"] = _overlap(intervals, t[0], t[-1]) / max(t[-1] - t[0], 1e-300)
+    kinks = None if stick is None else np.r_[False, sticks[1:] != sticks[:-1]]
     amp = {
-        "zdot_max": float(v.max()),
-        "zdot_min": float(v.min()),
-        "p_max": float(pp.max()),
-        "p_min": float(pp.min()),
-        "theta_wall_max": float(th.max()),
-        "theta_wall_min": float(th.min()),
+        "zdot_max": _extreme(t, v, 1, kinks),
+        "zdot_min": _extreme(t, v, -1, kinks),
+        "p_max": _extreme(t, pp, 1, kinks),
+        "p_min": _extreme(t, pp, -1, kinks),
+        "theta_wall_max": _extreme(t, th, 1, kinks),
+        "theta_wall_min": _extreme(t, th, -1, kinks),
     }
     out["amplitudes"] = amp
     out["zdot_mean"] = _trapz(v, t) / max(t[-1] - t[0], 1e-300)
@@ -122,7 +237,13 @@ def diagnose(
     if vrange <= STEADY_RTOL * abs(out["zdot_mean"]):
         out.update(regime="steady sliding", period=None)
         return out
-    up = crossings(t, v, 0.5 * (v.max() + v.min()))
+    up = cycle_starts(t, v, NOISE_FRACTION * vrange)
+    out["cycle_marker"] = "zdot mid-level crossings"
+    if stick is not None:  # set-valued: the located stick-to-slip instants start the cycles
+        ends = np.array([b for a, b in intervals if t[0] <= b < t[-1] and b > a])
+        if ends.size >= MIN_CYCLES + 1:
+            up = ends
+            out["cycle_marker"] = "stick-to-slip events"
     if up.size < MIN_CYCLES + 1:
         out.update(
             regime="undetermined",
@@ -138,7 +259,7 @@ def diagnose(
     stick_d, amps, t_mid = [], [], []
     for a, b in itertools.pairwise(up):
         c = (t >= a) & (t <= b)
-        stick_d.append(_trapz(sticks[c].astype(float), t[c]))
+        stick_d.append(_overlap(intervals, a, b))
         amps.append(float(v[c].max() - v[c].min()))
         t_mid.append(0.5 * (a + b))
     stick_d = np.array(stick_d)

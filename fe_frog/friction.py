@@ -145,9 +145,10 @@ class Coulomb(FrictionLaw):
 class Tabulated(FrictionLaw):
     """f(v) from a table, by monotone piecewise-cubic Hermite interpolation.
 
-    Fritsch-Carlson slopes keep the interpolant monotone wherever the data are, so
-    no spurious extrema appear between table points. Beyond the last speed the
-    law is extended by its last value (slope 0).
+    Fritsch-Carlson monotone slopes (the weighted harmonic mean of Fritsch and Butland,
+    as scipy's PchipInterpolator; zero at a data extremum) keep the interpolant monotone
+    wherever the data are, so no spurious extrema appear between table points. Beyond
+    the last speed the law is extended by its last value (slope 0).
 
     Args:
         v: speeds [m/s], strictly increasing, starting at 0.

@@ -9,21 +9,19 @@ the scene needs no fields. :class:`FrogSlider1D` is the coupler on that backend.
 
 from __future__ import annotations
 
-import numpy as np
-
 from fe_frog._dolfinx import MPI, PETSc, fem, ufl
-from fe_frog.coupler import Coupler, Thermal
+from fe_frog.coupler import Coupler
 from fe_frog.elasticity import Elasticity, MeanPressure
-from fe_frog.expressions import Expression
 from fe_frog.heat import Heat
 from fe_frog.linalg import OperatorCache
 from fe_frog.mesh import interval
+from fe_frog.petsc_backend import PETScThermal
 from fe_frog.scene import Scene
 
 __all__ = ["FEThermal", "FrogSlider1D"]
 
 
-class FEThermal(Thermal):
+class FEThermal(PETScThermal):
     """Heat, elasticity and pressure on a 1-D Lagrange space (PETSc vectors).
 
     Args:
@@ -51,33 +49,8 @@ class FEThermal(Thermal):
         self._pressure = self.elasticity if mode == "reaction" else MeanPressure(self.heat.mvec)
         self._units = OperatorCache(self._build_unit, lambda _u: None)
         self._keep = True
-        self._w1 = self.vector()
-        self._w2 = self.vector()
         self.theta = fem.Function(self.V, name="theta")
-
-    # ------------------------------------------------------------- vectors
-    def vector(self) -> PETSc.Vec:  # noqa: D102
-        return self.heat.Kt.createVecRight()
-
-    def set_initial(self, out: PETSc.Vec) -> None:  # noqa: D102
-        th0 = self.scene["theta0"]
-        if isinstance(th0, str):
-            expr = Expression(th0, "x", "theta0")
-            self.theta.interpolate(lambda x: expr.array(x[0]))
-        else:
-            self.theta.x.array[:] = float(th0)
-        self.theta.x.petsc_vec.copy(out)
-
-    def combine(self, out: PETSc.Vec, terms) -> None:  # noqa: D102
-        a, x = terms[0]
-        x.copy(out)
-        if a != 1.0:
-            out.scale(a)
-        for a, x in terms[1:]:
-            out.axpy(a, x)
-
-    def axpy(self, out: PETSc.Vec, a: float, x: PETSc.Vec) -> None:  # noqa: D102
-        out.axpy(a, x)
+        self._init_work()
 
     # ------------------------------------------------------------- stages
     def stage_hom(self, c, r, q, out, *, keep) -> None:  # noqa: D102
@@ -99,37 +72,6 @@ class FEThermal(Thermal):
 
     def integral(self, theta) -> float:  # noqa: D102
         return self.heat.integral(theta)
-
-    def error_norm(self, e, c, now, new, rtol, atol, *, keep) -> float:  # noqa: D102
-        ef, sc = self._w1, self._w2
-        self.heat.solve_mass_filtered(c, e, ef, keep=keep)
-        sc.setArray(np.maximum(np.abs(now.array_r), np.abs(new.array_r)))
-        sc.scale(rtol)
-        sc.shift(atol)
-        ef.pointwiseDivide(ef, sc)
-        return ef.norm(PETSc.NormType.NORM_INFINITY)
-
-    # ------------------------------------------------------------- checkpoints
-    def gather(self, theta):  # noqa: D102
-        n = self.V.dofmap.index_map.size_local
-        x = self.V.tabulate_dof_coordinates()[:n, 0].copy()
-        xs = self.comm.gather(x, root=0)
-        vs = self.comm.gather(theta.array_r[:n].copy(), root=0)
-        if self.comm.rank != 0:
-            return None
-        x, val = np.concatenate(xs), np.concatenate(vs)
-        order = np.argsort(x, kind="stable")
-        return x[order], val[order]
-
-    def scatter(self, x_ck, v_ck, out) -> bool:  # noqa: D102
-        n = self.V.dofmap.index_map.size_local
-        x = self.V.tabulate_dof_coordinates()[:n, 0]
-        idx = np.clip(np.searchsorted(x_ck, x), 0, x_ck.size - 1)
-        left = np.clip(idx - 1, 0, x_ck.size - 1)
-        near = np.where(np.abs(x_ck[left] - x) < np.abs(x_ck[idx] - x), left, idx)
-        exact = bool(np.all(np.abs(x_ck[near] - x) <= 1e-12))
-        out.setArray(v_ck[near] if exact else np.interp(x, x_ck, v_ck))
-        return self.comm.allreduce(exact, op=MPI.LAND)
 
     # ------------------------------------------------------------- fields
     def update_fields(self, theta: PETSc.Vec) -> dict[str, fem.Function]:
@@ -168,12 +110,11 @@ class FEThermal(Thermal):
         }
 
     def destroy(self) -> None:  # noqa: D102
+        super().destroy()
         self._units.clear()
         self.heat.destroy()
         if self.elasticity is not None:
             self.elasticity.destroy()
-        for w in (self._w1, self._w2):
-            w.destroy()
 
 
 class FrogSlider1D(Coupler):

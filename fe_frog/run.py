@@ -18,10 +18,11 @@ import time
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
+from mpi4py import MPI
+
 import numpy as np
 
 import fe_frog
-from fe_frog._dolfinx import MPI, PETSc, dolfinx
 from fe_frog.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
 from fe_frog.coupler import RunStopped
 from fe_frog.diagnostics import diagnose
@@ -83,11 +84,21 @@ def _git_commit() -> str | None:
 
 
 def provenance(comm: MPI.Comm) -> dict:
-    """Versions, commit and MPI size for summaries."""
+    """Versions, commit and MPI size for summaries.
+
+    DOLFINx and PETSc versions are reported when they were loaded (the FE model); a
+    reduced model never imports them, and they are reported as ``None``.
+    """
+    dolfinx_v = petsc_v = None
+    if "dolfinx" in sys.modules:
+        from fe_frog._dolfinx import PETSc, dolfinx
+
+        dolfinx_v = dolfinx.__version__
+        petsc_v = ".".join(str(v) for v in PETSc.Sys.getVersion())
     return {
         "fe_frog": fe_frog.__version__,
-        "dolfinx": dolfinx.__version__,
-        "petsc": ".".join(str(v) for v in PETSc.Sys.getVersion()),
+        "dolfinx": dolfinx_v,
+        "petsc": petsc_v,
         "python": platform.python_version(),
         "git_commit": _git_commit(),
         "mpi_size": comm.size,
@@ -144,10 +155,21 @@ def _stationary_for_summary(scene: Scene) -> list[dict] | None:
 
 
 def make_model(comm: MPI.Comm, scene: Scene):
-    """The model the scene asks for (``model`` key)."""
-    from fe_frog.problem import FrogSlider1D
+    """The model the scene asks for (``model`` key; ``auto`` is planned first).
 
-    return FrogSlider1D(comm, scene)
+    ``fe`` imports DOLFINx; ``modal`` and ``lumped`` (:mod:`fe_frog.models`) do not.
+    """
+    from fe_frog.models import make_coupler
+
+    if scene["model"] == "plate2d":  # the 2-D cross-section (DOLFINx + gmsh)
+        from fe_frog.plate2d.model import FrogSlider2D
+
+        return FrogSlider2D(comm, scene)
+    if scene["model"] == "auto":
+        from fe_frog.planner import plan_scene
+
+        scene = plan_scene(scene).scene
+    return make_coupler(comm, scene)
 
 
 def run_scene(
@@ -172,6 +194,12 @@ def run_scene(
     t_start = time.perf_counter()
     out = Path(out_dir)
     rank0 = comm.rank == 0
+    plan = None
+    if scene["model"] == "auto":  # the planner picks model and discretization
+        from fe_frog.planner import plan_scene
+
+        plan = plan_scene(scene)
+        scene = plan.scene
     v = scene.values
     # ---------------------------------------------------------------- set-up
     t0 = time.perf_counter()
@@ -213,14 +241,20 @@ def run_scene(
             )
         )
         fields = None
+        fields_name = "fields.xdmf"
         if fields_on:
-            times = xdmf_times(out / "fields.xdmf") if same_dir and rank0 else []
+            # Appending is valid only with the partition that wrote the mesh (same rank
+            # count); otherwise the restart writes a new segment beside the old file.
+            times = xdmf_times(out / fields_name) if same_dir and rank0 else []
             times = comm.bcast(times, root=0)
-            append = same_dir and bool(times)
+            append = bool(times) and meta is not None and meta.get("mpi_size") == comm.size
+            if times and not append:
+                fields_name = f"fields_from_tau_{problem.tau:g}.xdmf"
             from fe_frog.output import FieldWriter
 
-            fields = stack.enter_context(FieldWriter(problem, out / "fields.xdmf", append=append))
-            if not times or times[-1] < problem.tau - 1e-12:
+            writer = getattr(problem, "field_writer", FieldWriter)  # the 2-D model has its own
+            fields = stack.enter_context(writer(problem, out / fields_name, append=append))
+            if not append or times[-1] < problem.tau - 1e-12:
                 fields.write(problem.tau)
         if restart is None:
             info0 = problem.info(0.0, milestone=True)
@@ -228,6 +262,8 @@ def run_scene(
             for k in _HISTORY:
                 history[k].append(getattr(info0, k))
             history["stick"].append(info0.stick)
+            if v["checkpoint"]:  # τ = 0 is an output step: an interrupt always leaves one
+                save_checkpoint(problem, out / "checkpoint.npz", series_rows=series.rows)
         show = sys.stdout.isatty() if progress is None else progress
         prog = Progress(v["tau_end"], enabled=show and rank0)
         stack.callback(prog.close)
@@ -259,6 +295,8 @@ def run_scene(
             status, message = exc.status, str(exc)
         t_solve = time.perf_counter() - t_loop - t_output
     # ---------------------------------------------------------------- summary
+    # a further Ctrl-C must not cost the summary of a run whose files are complete
+    old_handler = signal.signal(signal.SIGINT, signal.SIG_IGN) if _is_main_thread() else None
     summary = None
     if rank0:
         arr = {k: np.asarray(history[k], dtype=float) for k in _HISTORY}
@@ -279,6 +317,8 @@ def run_scene(
             "T_wall [K]": final["theta_wall"] * p.T0,
         }
         c = problem.counters
+        t_diag = time.perf_counter()
+        stationary = _stationary_for_summary(scene)
         summary = {
             "schema_version": SCHEMA_VERSION,
             "status": status,
@@ -304,10 +344,11 @@ def run_scene(
             },
             "friction": scene.friction.describe(),
             "model": problem.describe(),
+            "planner": plan.report() if plan is not None else None,
             "final_state": final,
             "final_state_si": final_si,
             "diagnostics": diag,
-            "stationary": _stationary_for_summary(scene),
+            "stationary": stationary,
             "stepping": {
                 "scheme": v["scheme"],
                 "adaptive": v["adaptive"],
@@ -318,6 +359,7 @@ def run_scene(
                 "stick_to_slip": c.stick_to_slip,
                 "slip_to_stick": c.slip_to_stick,
                 "operators_built": problem.operators_built(),
+                "monotone_fallbacks": c.extra.get("monotone_fallbacks", 0),
                 "newton_iterations": problem.body.newton_iterations,
             },
             "energy_balance": {
@@ -329,34 +371,67 @@ def run_scene(
                 "setup_s": t_setup,
                 "solve_s": t_solve,
                 "output_s": t_output,
+                "stability_s": time.perf_counter() - t_diag,
                 "wall_s": time.perf_counter() - t_start,
             },
             "restarted_from": restarted_from,
             "series_units": SERIES_UNITS,
             "files": {
                 "timeseries": "timeseries.csv",
-                "fields": "fields.xdmf" if fields_on else None,
+                "fields": fields_name if fields_on else None,
                 "checkpoint": "checkpoint.npz" if v["checkpoint"] else None,
             },
         }
         if meta is not None and not meta.get("exact_dofs", True):
             summary["restart_note"] = "checkpoint mesh differs: theta was interpolated"
         if v["plots"]:
+            t1 = time.perf_counter()
             from fe_frog.plotting import plot_run
 
             series_dict = {k: arr[k] for k in _HISTORY}
             series_dict["stick"] = stick.astype(float)
-            summary["files"]["plots"] = [q.name for q in plot_run(out, series_dict, summary)]
+            if getattr(problem, "field_writer", None) is None:
+                plots = plot_run(out, series_dict, summary)
+            else:  # the 2-D model draws its own profiles.png; fields.png is a 1-D plot
+                from fe_frog.plotting import plot_phase, plot_timeseries
+
+                plots = [plot_timeseries(series_dict, summary, out / "timeseries.png"),
+                         plot_phase(series_dict, summary, out / "phase.png")]  # fmt: skip
+                plots += [out / "profiles.png"] if (out / "profiles.png").is_file() else []
+            summary["files"]["plots"] = [q.name for q in plots]
+            summary["timing"]["plots_s"] = time.perf_counter() - t1
+        summary["timing"]["wall_s"] = time.perf_counter() - t_start
         write_json(out / "summary.json", summary)
     summary = comm.bcast(summary, root=0)
     problem.destroy()
+    if old_handler is not None:
+        signal.signal(signal.SIGINT, old_handler)
     return summary
 
 
+#: Keys a restart may not change besides the checkpoint's ``discretization``: the body
+#: mode and the step history in a checkpoint belong to them (a fixed-step run keeps the
+#: checkpoint's step, so a new ``dt`` would be silently ignored).
+_RESTART_FIXED = ("friction", "drive", "coupling", "adaptive")
+_RESTART_FIXED_STEP = {False: ("dt",), True: ("rtol", "atol", "dt_max")}
+
+
 def check_restart_scene(scene: Scene, checkpoint: Path) -> None:
-    """Raise when a restart would silently change the discretization."""
-    meta = read_checkpoint(checkpoint)
-    for k, val in meta["discretization"].items():
+    """Raise when a restart would silently change the discretization or the model."""
+    from fe_frog.scene import SPEC
+
+    try:
+        meta = read_checkpoint(checkpoint)
+        ck_scene = meta.get("scene", {})
+        fixed = {**meta["discretization"]}
+    except ParameterError:
+        raise
+    except Exception as exc:  # a damaged file: zip, JSON or key errors
+        raise ParameterError(f"restart: cannot read checkpoint {checkpoint}: {exc}") from None
+    adaptive = bool(ck_scene.get("adaptive", SPEC["adaptive"].default))
+    for k in (*_RESTART_FIXED, *_RESTART_FIXED_STEP[adaptive]):
+        fixed[k] = ck_scene.get(k, SPEC[k].default)
+    for k, val in fixed.items():
         if scene[k] != val:
             raise ParameterError(
                 f"restart changes {k} from {val!r} to {scene[k]!r}; "

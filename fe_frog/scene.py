@@ -25,7 +25,10 @@ from fe_frog.expressions import Expression, parse_load
 from fe_frog.friction import Friction, FrictionLaw, make_law
 from fe_frog.parameters import STEEL, ParameterError, Parameters, check_range
 
-__all__ = ["SPEC", "Scene", "SceneKey", "parse_set"]
+__all__ = ["ACCURACY_QUANTITIES", "SPEC", "Scene", "SceneKey", "builtin_scenes", "parse_set"]
+
+#: Schemes that need a backend with an exponential heat step (modal, lumped).
+SCHEMES_EXPONENTIAL = ("etd1", "etd2")
 
 
 @dataclass(frozen=True)
@@ -108,6 +111,29 @@ def _list_of_str(name, v):
     return v
 
 
+#: Quantities the accuracy planner knows error models for.
+ACCURACY_QUANTITIES = ("period", "zdot_max", "p_max")
+
+
+def _quantities(name, v):
+    v = _list_of_str(name, v)
+    bad = [q for q in v if q not in ACCURACY_QUANTITIES]
+    if bad or not v:
+        raise ParameterError(
+            f"{name} = {v!r}: choose a non-empty list from {list(ACCURACY_QUANTITIES)}"
+        )
+    return v
+
+
+def _optional_int(lo, hi):
+    check = _int(lo, hi)
+
+    def opt(name, v):
+        return None if v is None else check(name, v)
+
+    return opt
+
+
 _POS = _num(0.0, None, lo_open=True)
 _POS_OPT = _num(0.0, None, lo_open=True, optional=True)
 _NONNEG_OPT = _num(0.0, None, optional=True)
@@ -136,7 +162,13 @@ SPEC: dict[str, SceneKey] = {
     "Bi": SceneKey("groups", None, _NONNEG_OPT, "Biot number (default 5)"),
     "m0": SceneKey("groups", None, _NONNEG_OPT, "m0 = F*/(2 P*) (default 0.14)"),
     # what is modelled
-    "model": SceneKey("model", "fe", _choice("fe"), "model"),
+    "model": SceneKey(
+        "model",
+        "fe",
+        _choice("fe", "modal", "lumped", "auto", "plate2d"),
+        "fe (1-D FE, DOLFINx), modal (Robin eigenmodes), lumped (0-D); auto: the planner; "
+        "plate2d (2-D cross-section, DOLFINx, [plate] keys)",
+    ),
     "drive": SceneKey("model", "force", _choice("force", "velocity"), "force or velocity drive"),
     "zdot_drive": SceneKey("model", None, _optional_load, "prescribed zdot(tau), velocity drive"),
     "friction": SceneKey(
@@ -170,7 +202,12 @@ SPEC: dict[str, SceneKey] = {
     # time stepping
     "tau_end": SceneKey("time", 40.0, _num(0.0, 1e7, lo_open=True), "end time"),
     "dt": SceneKey("time", 2e-3, _POS, "time step (initial step when adaptive)"),
-    "scheme": SceneKey("time", "bdf2", _choice("be", "bdf2", "sdirk2"), "time scheme"),
+    "scheme": SceneKey(
+        "time",
+        "bdf2",
+        _choice("be", "bdf2", "sdirk2", "etd1", "etd2"),
+        "time scheme (etd1/etd2: exact heat, for model = modal or lumped)",
+    ),
     "adaptive": SceneKey("time", False, _bool, "adaptive time stepping (sdirk2)"),
     "rtol": SceneKey("time", 1e-4, _num(1e-12, 1.0), "adaptive relative tolerance"),
     "atol": SceneKey("time", 1e-6, _num(1e-14, 1.0), "adaptive absolute tolerance"),
@@ -181,6 +218,37 @@ SPEC: dict[str, SceneKey] = {
     "degree": SceneKey("discretization", 1, _int(1, 2), "Lagrange degree"),
     "mass": SceneKey("discretization", "lumped", _choice("lumped", "consistent"), "heat mass"),
     "modes": SceneKey("discretization", 16, _int(1, 4096), "eigenmodes (model = modal)"),
+    # the 2-D plate cross-section (model = plate2d), see docs/plate2d.md
+    "aspect": SceneKey("plate", 4.0, _num(0.0, 1e3, lo_open=True), "H/L, height by half-thickness"),
+    "H": SceneKey("plate", None, _POS_OPT, "height along the sliding direction [m] (or aspect)"),
+    "ends": SceneKey(
+        "plate", "free", _choice("free", "constrained"), "top/bottom: traction free or u_z = 0"
+    ),
+    "contact": SceneKey(
+        "plate", "bilateral", _choice("bilateral", "unilateral"), "wall contact (Signorini)"
+    ),
+    "plate_mesh": SceneKey(
+        "plate", "gmsh", _choice("gmsh", "structured"), "gmsh graded, or tensor grid (cells x nz)"
+    ),
+    "mesh_h": SceneKey("plate", 0.1, _num(1e-5, 1.0), "gmsh: bulk cell size (by L)"),
+    "mesh_h_corner": SceneKey("plate", 0.02, _num(1e-6, 1.0), "gmsh: size at the 4 wall corners"),
+    "mesh_h_wall": SceneKey("plate", None, _POS_OPT, "gmsh: size along the walls (default h)"),
+    "mesh_cell": SceneKey(
+        "plate",
+        None,
+        _choice(None, "triangle", "quadrilateral"),
+        "plate cells (default: triangle for gmsh, quadrilateral for structured)",
+    ),
+    "mesh_nz": SceneKey("plate", None, _optional_int(1, 100_000), "structured: cells along z"),
+    "shape_tol": SceneKey("plate", 1e-4, _num(0.0, 1.0), "max change of P/p̄ before re-solving"),
+    "contact_tol": SceneKey("plate", 1e-9, _num(0.0, 1e-2), "active-set tolerance (relative)"),
+    "heat_solver": SceneKey(
+        "plate", "mumps", _choice("mumps", "cg-gamg", "cg-jacobi"), "2-D heat solver"
+    ),
+    "elastic_solver": SceneKey(
+        "plate", "mumps", _choice("mumps", "cg-gamg"), "2-D elasticity solver"
+    ),
+    "ksp_rtol": SceneKey("plate", 1e-10, _num(1e-14, 1e-4), "iterative solvers: rtol"),
     # output
     "output_dtau": SceneKey("output", 0.5, _POS, "interval of fields and checkpoints"),
     "series_dtau": SceneKey(
@@ -195,7 +263,24 @@ SPEC: dict[str, SceneKey] = {
         _list_of_str,
         "what the scene needs: series (scalar histories) and/or fields",
     ),
+    # requested accuracy (model = "auto" and `fe-frog plan`); in TOML also
+    # accuracy = {quantities = [...], rtol = 1e-3}
+    "accuracy_quantities": SceneKey(
+        "accuracy",
+        ["period", "zdot_max", "p_max"],
+        _quantities,
+        "quantities the planner must get right: period, zdot_max, p_max",
+    ),
+    "accuracy_rtol": SceneKey(
+        "accuracy",
+        None,
+        _num(1e-8, 0.5, optional=True),
+        "relative error the planner plans for (model = auto; default 1e-3)",
+    ),
 }
+
+#: Short names accepted inside the [accuracy] section (``accuracy.rtol``).
+_ACCURACY_ALIASES = {"quantities": "accuracy_quantities", "rtol": "accuracy_rtol"}
 
 _SECTIONS = sorted({k.section for k in SPEC.values()})
 
@@ -214,6 +299,8 @@ def parse_set(item: str) -> tuple[str, Any]:
         section, name = name.split(".", 1)
         if section not in _SECTIONS:
             raise ParameterError(f"unknown scene section {section!r}; sections: {_SECTIONS}")
+        if section == "accuracy":
+            name = _ACCURACY_ALIASES.get(name, name)
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
@@ -297,6 +384,11 @@ class Scene:
                 f"adaptive = true needs scheme = 'sdirk2' (embedded error estimate), "
                 f"got scheme = {v['scheme']!r}"
             )
+        if v["scheme"] in SCHEMES_EXPONENTIAL and v["model"] == "fe":
+            raise ParameterError(
+                f"scheme = {v['scheme']!r} integrates the heat exactly in a diagonal basis; "
+                "it needs model = 'modal' or 'lumped' (or 'auto')"
+            )
         if v["dt_max"] is not None and v["dt_max"] < v["dt"]:
             raise ParameterError(f"dt_max = {v['dt_max']:g} must be >= dt = {v['dt']:g}")
         if v["friction"] == "set-valued" and v["law"] == "stribeck" and v["F0"] < v["fmin"]:
@@ -304,6 +396,8 @@ class Scene:
         unknown = set(v["outputs"]) - {"series", "fields"}
         if unknown:
             raise ParameterError(f"outputs: unknown entries {sorted(unknown)}; use series, fields")
+        if v["model"] == "plate2d":
+            self._plate_checks()
         if isinstance(v["theta0"], str):
             import numpy as np
 
@@ -312,6 +406,46 @@ class Scene:
                 vals = Expression(v["theta0"], "x", "theta0").array(x)
             if not np.all(np.isfinite(vals)):
                 raise ParameterError(f"theta0 = {v['theta0']!r} is not finite on [-1, 1]")
+        if v["dt"] < v["dt_min"]:
+            raise ParameterError(f"dt = {v['dt']:g} must be >= dt_min = {v['dt_min']:g}")
+        self._check_loads_over_run()
+
+    def _check_loads_over_run(self, samples: int = 2001) -> None:
+        """The loads must be finite over the whole run, not only where parse_load looked."""
+        v = self.values
+        loads = [("h_T", self.h_T), ("h_F", self.h_F)]
+        if self.zdot_drive is not None:
+            loads.append(("zdot_drive", self.zdot_drive))
+        for key, fun in loads:
+            for k in range(samples):
+                tau = v["tau_end"] * k / (samples - 1)
+                try:
+                    val = fun(tau)
+                except (ValueError, ZeroDivisionError, OverflowError) as exc:
+                    raise ParameterError(
+                        f"{key} = {v[key]!r} fails at tau = {tau:g}: {exc}"
+                    ) from None
+                if not math.isfinite(val):
+                    raise ParameterError(f"{key} = {v[key]!r} is not finite at tau = {tau:g}")
+
+    def _plate_checks(self) -> None:
+        v = self.values
+        if v["H"] is not None and v["aspect"] != SPEC["aspect"].default:
+            raise ParameterError("give either H (SI) or aspect (H/L), not both")
+        if v["degree"] != 1:
+            raise ParameterError(f"model = 'plate2d' needs degree = 1, got {v['degree']}")
+        if v["mass"] != "lumped":
+            raise ParameterError(f"model = 'plate2d' needs mass = 'lumped', got {v['mass']!r}")
+        if v["pressure"] == "eq9":
+            raise ParameterError("model = 'plate2d' takes p from reactions, not pressure = 'eq9'")
+        if v["scheme"] in SCHEMES_EXPONENTIAL:
+            raise ParameterError(f"model = 'plate2d' cannot use scheme = {v['scheme']!r}")
+        if v["mesh_h_corner"] > v["mesh_h"]:
+            raise ParameterError(
+                f"mesh_h_corner = {v['mesh_h_corner']:g} must be <= mesh_h = {v['mesh_h']:g}"
+            )
+        if v["mesh_h_wall"] is not None and v["mesh_h_wall"] > v["mesh_h"]:
+            raise ParameterError(f"mesh_h_wall = {v['mesh_h_wall']:g} must be <= mesh_h")
 
     @classmethod
     def default(cls, overrides: Iterable[tuple[str, Any]] = ()) -> Scene:
@@ -335,6 +469,8 @@ class Scene:
                         f"unknown scene section [{key}]; sections: {', '.join(_SECTIONS)}"
                     )
                 for name, item in value.items():
+                    if key == "accuracy":
+                        name = _ACCURACY_ALIASES.get(name, name)
                     if name in SPEC and SPEC[name].section != key:
                         raise ParameterError(
                             f"scene key {name!r} belongs in [{SPEC[name].section}], not [{key}]"
@@ -352,10 +488,17 @@ class Scene:
 
     @classmethod
     def from_toml(cls, path: str | Path, overrides: Iterable[tuple[str, Any]] = ()) -> Scene:
-        """Read a scene file; overrides are (name, value) pairs applied on top."""
+        """Read a scene file, or a built-in scene by name (:func:`builtin_scenes`).
+
+        Overrides are (name, value) pairs applied on top.
+        """
         path = Path(path)
+        if not path.is_file() and str(path) in builtin_scenes():
+            path = _BUILTIN_DIR / f"{path}.toml"
         if not path.is_file():
-            raise ParameterError(f"scene file not found: {path}")
+            raise ParameterError(
+                f"scene file not found: {path} (built-in scenes: {', '.join(builtin_scenes())})"
+            )
         try:
             data = tomllib.loads(path.read_text())
         except tomllib.TOMLDecodeError as exc:
@@ -438,6 +581,14 @@ class Scene:
         if self.zdot_drive is not None:
             d["zdot_drive"] = str(self.values["zdot_drive"])
         return d
+
+
+_BUILTIN_DIR = Path(__file__).resolve().parent / "scenes"
+
+
+def builtin_scenes() -> list[str]:
+    """Names of the scenes shipped in ``fe_frog/scenes`` (the paper's cases)."""
+    return sorted(p.stem for p in _BUILTIN_DIR.glob("*.toml"))
 
 
 def _toml_value(value: Any) -> str:

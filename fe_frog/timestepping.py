@@ -14,6 +14,14 @@ earlier stage "s0"). The heat solve, the pressure and the body all use the same
 * ``sdirk2``: Alexander's two-stage L-stable, stiffly accurate SDIRK, order 2, with
   an embedded first-order solution for the error estimate of adaptive stepping. Both
   stages share c = γ dt, so one factorization serves the whole step.
+* ``etd1``, ``etd2``: exponential schemes for the diagonal (modal, lumped) heat
+  models: the linear heat part is integrated exactly over the step, with the wall
+  flux held at its end-of-step value (``etd1``) or linear between the step's two
+  ends (``etd2``); the body takes the backward-Euler (``etd1``) or BDF2 (``etd2``)
+  stage, which is L-stable for the stiff regularized friction. ``etd2`` restarts with
+  an ``etd1`` step, as BDF2 restarts with backward Euler. A stage with ``exp > 0``
+  asks the backend for :meth:`~fe_frog.coupler.Thermal.stage_exp` over
+  h = tfac·dt from the step's start instead of the resolvent stage.
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ class StageSpec:
     sources: tuple[tuple[str, float], ...]
     cfac: float
     tfac: float
+    exp: int = 0  #: 0: resolvent heat stage; 1/2: exponential heat step of that order
 
 
 class Scheme:
@@ -40,6 +49,7 @@ class Scheme:
     order = 1
     embedded = False
     uses_history = False
+    exponential = False  #: needs a backend with stage_exp (a diagonal heat model)
 
     def stages(self, dt: float, dt_prev: float | None) -> list[StageSpec]:
         """The stages of a step of size dt (dt_prev: previous step, None if no history)."""
@@ -97,7 +107,39 @@ class SDIRK2(Scheme):
         ]
 
 
-SCHEMES: dict[str, type[Scheme]] = {"be": BackwardEuler, "bdf2": BDF2, "sdirk2": SDIRK2}
+class ETD1(Scheme):
+    """Exponential Euler for the heat (flux at the step's end), backward Euler for the body."""
+
+    name = "etd1"
+    order = 1
+    exponential = True
+
+    def stages(self, dt, dt_prev):
+        return [StageSpec((("n", 1.0),), 1.0, 1.0, exp=1)]
+
+
+class ETD2(Scheme):
+    """Exact heat for a flux linear over the step, BDF2 body; restarts with ``etd1``."""
+
+    name = "etd2"
+    order = 2
+    uses_history = True
+    exponential = True
+
+    def stages(self, dt, dt_prev):
+        if dt_prev is None:
+            return [StageSpec((("n", 1.0),), 1.0, 1.0, exp=1)]
+        (spec,) = BDF2().stages(dt, dt_prev)
+        return [StageSpec(spec.sources, spec.cfac, 1.0, exp=2)]
+
+
+SCHEMES: dict[str, type[Scheme]] = {
+    "be": BackwardEuler,
+    "bdf2": BDF2,
+    "sdirk2": SDIRK2,
+    "etd1": ETD1,
+    "etd2": ETD2,
+}
 
 
 class Controller:

@@ -1,0 +1,52 @@
+"""The model hierarchy behind one interface (:class:`~fe_frog.coupler.Thermal`).
+
+============  =========================================  ===============================
+model         heat and pressure                          valid for
+============  =========================================  ===============================
+``lumped``    θ uniform: θ̄' = q − Bi θ̄, p = θ̄           Bi ≪ 1 and slow dynamics
+``modal``     M Robin eigenmodes cos(μ_m x), eq. (28),    everywhere (converges in M)
+              + static correction; p from eq. (9)
+``fe``        1-D Lagrange FE (DOLFINx), p from the       everywhere (converges in h, dt)
+              reaction or eq. (9)
+============  =========================================  ===============================
+
+Every model runs on the same :class:`~fe_frog.coupler.Coupler`, so each gets both
+friction modes, both drives, every time scheme, events, adaptivity and checkpoints.
+The reduced models (and this module) import no DOLFINx; the FE model is imported
+only when asked for.
+"""
+
+from __future__ import annotations
+
+from fe_frog.coupler import Coupler, Thermal
+from fe_frog.scene import Scene
+
+__all__ = ["MODELS", "REDUCED", "make_coupler", "make_thermal"]
+
+#: Every model name (``auto`` in a scene means: let the planner choose).
+MODELS = ("fe", "modal", "lumped")
+#: Models that need no DOLFINx.
+REDUCED = ("modal", "lumped")
+
+
+def make_thermal(comm, scene: Scene) -> Thermal:
+    """The heat/pressure backend of a reduced model (``scene["model"]`` in :data:`REDUCED`)."""
+    name = scene["model"]
+    if name == "modal":
+        from fe_frog.models.modal import ModalThermal
+
+        return ModalThermal(comm, scene)
+    if name == "lumped":
+        from fe_frog.models.lumped import LumpedThermal
+
+        return LumpedThermal(comm, scene)
+    raise ValueError(f"model {name!r} is not a reduced model; reduced models: {REDUCED}")
+
+
+def make_coupler(comm, scene: Scene) -> Coupler:
+    """The coupled model of a scene: the FE model (DOLFINx) or a reduced one (NumPy)."""
+    if scene["model"] == "fe":
+        from fe_frog.problem import FrogSlider1D
+
+        return FrogSlider1D(comm, scene)
+    return Coupler(comm, scene, make_thermal(comm, scene))

@@ -1,0 +1,266 @@
+"""A heat/pressure backend whose semi-discrete heat operator is diagonal. NumPy only.
+
+Both reduced models are of the form
+
+    a_m' = −λ_m a_m + β_m q(τ),   m = 1..M,
+    p    = Σ s_m a_m + R_p q,   θ(−1) + θ(1) = Σ w_m a_m + R_w q,           (*)
+
+with the wall flux q = Bi h_T + g of eq. (17). The modal model (:mod:`.modal`) takes
+the even Robin eigenfunctions cos(μ_m x) of eq. (28); the lumped model (:mod:`.lumped`)
+one uniform "mode" with λ = Bi. R_p and R_w are the quasi-static response of the
+modes left out (the static correction of modal truncation); they are 0 for the
+lumped model.
+
+A temperature *vector* is a NumPy array ``[q, a_1, ..., a_M]``: the flux the state
+was computed with, then the amplitudes. Storing q keeps ``pressure(θ)`` a function
+of the vector alone, as the :class:`~fe_frog.coupler.Thermal` interface wants, and
+gives the second-order exponential step its flux history.
+
+Two kinds of stage are provided:
+
+* the resolvent stage of the schemes ``be``, ``bdf2``, ``sdirk2``,
+  (1 + c λ) Θ = r + c q β: the scheme applied to the M-mode system (*);
+* the exponential stage of the schemes ``etd1``/``etd2`` over a step h from Θ_n:
+  Θ = e^{−λh} Θ_n + h φ1(−λh) β q (flux constant over the step, order 1), or
+  Θ = e^{−λh} Θ_n + h [φ1 − φ2](−λh) β q_n + h φ2(−λh) β q (flux linear, order 2).
+  The linear heat part is integrated exactly; only the flux is interpolated.
+
+MPI: the models are tiny and use COMM_SELF semantics. On a communicator with several
+ranks every rank computes the same thing redundantly, so every "collective" returns
+the same value on every rank without communication; rank 0 holds the checkpoint data.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+
+from fe_frog.coupler import Thermal
+from fe_frog.scene import Scene
+
+__all__ = ["DiagonalThermal", "phi1", "phi2"]
+
+
+def phi1(z: np.ndarray) -> np.ndarray:
+    """φ1(z) = (e^z − 1)/z, with φ1(0) = 1 (accurate for small |z|)."""
+    z = np.asarray(z, float)
+    out = np.ones_like(z)
+    nz = z != 0.0
+    out[nz] = np.expm1(z[nz]) / z[nz]
+    return out
+
+
+def phi2(z: np.ndarray) -> np.ndarray:
+    """φ2(z) = (e^z − 1 − z)/z², with φ2(0) = 1/2 (Taylor series for |z| < 1e-2)."""
+    z = np.asarray(z, float)
+    out = np.empty_like(z)
+    small = np.abs(z) < 1e-2
+    zs = z[small]
+    out[small] = 0.5 + zs * (1 / 6 + zs * (1 / 24 + zs * (1 / 120 + zs / 720)))
+    zb = z[~small]
+    out[~small] = (np.expm1(zb) - zb) / (zb * zb)
+    return out
+
+
+class _Cache:
+    """A bounded LRU of per-step-size coefficients, with a scratch slot for one-offs."""
+
+    def __init__(self, build, size: int = 128) -> None:
+        self._build = build
+        self._size = size
+        self._items: OrderedDict = OrderedDict()
+        self._scratch = None
+        self.builds = 0
+
+    def __call__(self, key, keep: bool):
+        item = self._items.get(key)
+        if item is not None:
+            return item
+        if not keep:
+            if self._scratch is not None and self._scratch[0] == key:
+                return self._scratch[1]
+            self._scratch = (key, self._build(key))
+            self.builds += 1
+            return self._scratch[1]
+        item = self._build(key)
+        self.builds += 1
+        self._items[key] = item
+        if len(self._items) > self._size:
+            self._items.popitem(last=False)
+        return item
+
+
+class DiagonalThermal(Thermal):
+    """The Thermal backend of a diagonal heat model (*) (see the module docstring).
+
+    Subclasses set, before calling :meth:`_setup`: ``lam``, ``beta``, ``s`` (pressure
+    weights), ``w`` (wall-sum weights), ``R_p``, ``R_w`` and implement
+    :meth:`project` (θ0 → amplitudes) and :meth:`evaluate` (amplitudes → θ(x)).
+
+    Args:
+        comm: communicator (redundant computation on every rank).
+        scene: the scene.
+    """
+
+    model_name = "diagonal"
+
+    def __init__(self, comm, scene: Scene) -> None:
+        self.comm = comm
+        self.scene = scene
+        self.Bi = float(scene.groups["Bi"])
+
+    def _setup(self, error_points: np.ndarray) -> None:
+        self.M = int(self.lam.size)
+        #: p = sx · Θ and θ(−1) + θ(1) = wx · Θ, with Θ = [q, a_1..a_M]
+        self.sx = np.concatenate([[self.R_p], self.s])
+        self.wx = np.concatenate([[self.R_w], self.w])
+        self._res = _Cache(self._build_resolvent)
+        self._exp = _Cache(self._build_exp)
+        self._Phi = self.evaluate_matrix(error_points)  # for the error norm
+        self._tmp = np.empty(self.M)
+
+    # ------------------------------------------------------------------ model
+    def project(self, theta0) -> np.ndarray:
+        """Amplitudes a_m of an initial temperature (number or formula in x)."""
+        raise NotImplementedError
+
+    def evaluate_matrix(self, x: np.ndarray) -> np.ndarray:
+        """Φ with θ(x_j) = Σ_m Φ_jm a_m (the truncated series, without R)."""
+        raise NotImplementedError
+
+    def evaluate(self, theta: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """θ(x) of a state (the series; for fields and tests)."""
+        return self.evaluate_matrix(np.asarray(x, float)) @ theta[1:]
+
+    # ------------------------------------------------------------------ vectors
+    def vector(self) -> np.ndarray:  # noqa: D102
+        return np.zeros(self.M + 1)
+
+    def set_initial(self, out: np.ndarray) -> None:  # noqa: D102
+        out[1:] = self.project(self.scene["theta0"])
+        out[0] = self._initial_flux(out)
+
+    def _initial_flux(self, theta: np.ndarray) -> float:
+        """q(0) = Bi h_T(0) + γ F(ż0) ż0 p(0), with p(0) itself depending on q(0) via R_p."""
+        sc = self.scene
+        v = sc.values
+        zd0 = sc.zdot_drive(0.0) if sc.zdot_drive is not None else float(v["zdot0"])
+        F0 = sc.friction.value_and_slope(zd0)[0]
+        k = sc.groups["gamma"] * F0 * zd0
+        qT = self.Bi * sc.h_T(0.0)
+        p_a = float(self.s @ theta[1:])
+        # q = qT + k p,  p = p_a + R_p q  =>  q = (qT + k p_a) / (1 − k R_p)
+        den = 1.0 - k * self.R_p
+        return (qT + k * p_a) / den if den > 0.0 else qT + k * p_a
+
+    def combine(self, out: np.ndarray, terms) -> None:  # noqa: D102
+        a, x = terms[0]
+        np.multiply(x, a, out=out)
+        for a, x in terms[1:]:
+            out += a * x
+
+    def axpy(self, out: np.ndarray, a: float, x: np.ndarray) -> None:  # noqa: D102
+        out += a * x
+
+    # ------------------------------------------------------------------ stages
+    # The coefficient arrays are padded with a leading entry so that a stage is whole-
+    # array operations (no slicing): D_x[0] = 0 and unit[0] = 1 make out[0] = q.
+    def _build_resolvent(self, c: float):
+        D = 1.0 / (1.0 + c * self.lam)
+        D_x = np.concatenate([[0.0], D])
+        unit = np.concatenate([[1.0], c * D * self.beta])
+        return D, D_x, (unit, float(self.sx @ unit), float(self.wx @ unit))
+
+    def stage_hom(self, c, r, q, out, *, keep) -> None:  # noqa: D102
+        _D, D_x, (unit, _p, _w) = self._res(c, keep)
+        np.multiply(D_x, r, out=out)
+        out += q * unit
+
+    def unit(self, c, *, keep):  # noqa: D102
+        return self._res(c, keep)[2]
+
+    def _build_exp(self, key):
+        h, order = key
+        z = -self.lam * h
+        E = np.exp(z)
+        if order == 1:
+            A0 = np.zeros(self.M)
+            A1 = h * phi1(z) * self.beta
+        else:
+            p2 = phi2(z)
+            A0 = h * (phi1(z) - p2) * self.beta
+            A1 = h * p2 * self.beta
+        E_x = np.concatenate([[0.0], E])
+        A0_x = np.concatenate([[0.0], A0])
+        unit = np.concatenate([[1.0], A1])
+        return E_x, A0_x, (unit, float(self.sx @ unit), float(self.wx @ unit))
+
+    def stage_exp(self, h, x, q, out, *, order, keep) -> None:  # noqa: D102
+        E_x, A0_x, (unit, _p, _w) = self._exp((h, order), keep)
+        np.multiply(E_x, x, out=out)
+        if order == 2:
+            out += x[0] * A0_x
+        out += q * unit
+
+    def unit_exp(self, h, *, order, keep):  # noqa: D102
+        return self._exp((h, order), keep)[2]
+
+    # ------------------------------------------------------------------ functionals
+    def pressure(self, theta) -> float:  # noqa: D102
+        return float(self.sx @ theta)
+
+    def wall_sum(self, theta) -> float:  # noqa: D102
+        return float(self.wx @ theta)
+
+    def integral(self, theta) -> float:  # noqa: D102
+        return 2.0 * float(self.sx @ theta)
+
+    def error_norm(self, e, c, now, new, rtol, atol, *, keep) -> float:  # noqa: D102
+        D = self._res(c, keep)[0]
+        Phi = self._Phi
+        ef = Phi @ (D * e[1:])
+        sc = np.maximum(np.abs(Phi @ now[1:]), np.abs(Phi @ new[1:]))
+        return float(np.max(np.abs(ef) / (atol + rtol * sc)))
+
+    # ------------------------------------------------------------------ checkpoints
+    def gather(self, theta):  # noqa: D102
+        if self.comm.rank != 0:
+            return None
+        return np.arange(self.M + 1, dtype=float), np.array(theta, dtype=float)
+
+    def scatter(self, x, values, out) -> bool:  # noqa: D102
+        values = np.asarray(values, float)
+        n = min(values.size, out.size)
+        out[:] = 0.0
+        out[:n] = values[:n]
+        return values.size == out.size
+
+    def operators_built(self) -> int:  # noqa: D102
+        return self._res.builds + self._exp.builds
+
+    def destroy(self) -> None:  # noqa: D102
+        self._res = _Cache(self._build_resolvent)
+        self._exp = _Cache(self._build_exp)
+
+
+def _gauss(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre points and weights on (−1, 1)."""
+    return np.polynomial.legendre.leggauss(n)
+
+
+def theta0_samples(theta0, n: int = 400) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(x, weights, θ0(x)) on a composite Gauss rule of (−1, 1) (for projections)."""
+    from fe_frog.expressions import Expression
+
+    g, gw = _gauss(8)
+    edges = np.linspace(-1.0, 1.0, n // 8 + 1)
+    mid, half = 0.5 * (edges[1:] + edges[:-1]), 0.5 * np.diff(edges)
+    x = (mid[:, None] + half[:, None] * g[None, :]).ravel()
+    wts = (half[:, None] * gw[None, :]).ravel()
+    if isinstance(theta0, str):
+        vals = np.asarray(Expression(theta0, "x", "theta0").array(x), float)
+        vals = np.broadcast_to(vals, x.shape).astype(float)
+    else:
+        vals = np.full_like(x, float(theta0))
+    return x, wts, vals

@@ -1,0 +1,140 @@
+"""The modal model: θ expanded in the Robin eigenfunctions cos(μ_m x), eq. (28). NumPy only.
+
+The heat problem (13), (15) is symmetric in x (both walls receive the same flux q),
+so only the even eigenfunctions φ_m = cos(μ_m x) of −φ'' = μ² φ, φ' ± Bi φ = 0 at
+x = ±1 are excited; μ_m are the roots of tan μ = Bi/μ (eq. 28), μ_m ∈ ((m−1)π,
+(m−1)π + π/2). Galerkin projection onto φ_m (norm N_m = 1 + sin 2μ_m/(2μ_m)) gives,
+exactly for the PDE,
+
+    a_m' = −μ_m² a_m + β_m q,    β_m = 2 cos μ_m / N_m,
+    p = ½ ∫ θ dx = Σ a_m sin μ_m / μ_m,    θ(−1) + θ(1) = 2 Σ a_m cos μ_m,
+
+whose step response is the paper's Green's function (27). Keeping M modes truncates
+a series whose wall-temperature terms decay like 1/μ_m² (the flux is a Dirac at the
+walls), so the plain truncation converges like 1/M in θ(±1) and like 1/M³ in p. The
+*static correction* adds the modes left out in their quasi-static state, a_m = β_m
+q/λ_m, m > M: R_p = 1/Bi − Σ_{m≤M} β_m sin μ_m/(μ_m λ_m) (all modes sum to the steady
+1/Bi), and likewise R_w = 2/Bi − Σ_{m≤M} 2 β_m cos μ_m/λ_m. The remaining error is
+the truncated modes' lag, O(q'/μ_M⁴) in θ(±1) and O(q'/μ_M⁶) in p
+(``docs/models.md`` has the measured rates).
+
+Where it is valid: everywhere the 1-D FE model is (any Bi ≥ 0, ε1, both friction
+modes and drives); it is a discretization of the same PDE, converging in M. The odd
+part of a non-symmetric θ0 is dropped: it decays on its own and changes neither p nor
+θ(−1) + θ(1), the only quantities that enter the coupling and the series output.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fe_frog.models.base import DiagonalThermal, theta0_samples
+from fe_frog.scene import Scene
+
+__all__ = ["ModalThermal", "robin_roots"]
+
+
+def robin_roots(Bi: float, M: int) -> np.ndarray:
+    """The first M roots μ_m ≥ 0 of tan μ = Bi/μ (eq. 28), i.e. μ sin μ = Bi cos μ.
+
+    Solved as μ = (m−1)π + arctan(Bi/μ) by vectorized bisection and Newton polishing.
+    For Bi = 0 the roots are (m−1)π (μ_1 = 0: the uniform mode).
+    """
+    k = np.arange(M, dtype=float) * math.pi
+    if Bi == 0.0:
+        return k
+    lo, hi = k.copy(), k + 0.5 * math.pi
+
+    def h(mu):
+        return mu - k - np.arctan2(Bi, mu)
+
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        neg = h(mid) < 0.0
+        lo = np.where(neg, mid, lo)
+        hi = np.where(neg, hi, mid)
+    mu = 0.5 * (lo + hi)
+    for _ in range(3):
+        mu = mu - h(mu) / (1.0 + Bi / (mu * mu + Bi * Bi))
+    return mu
+
+
+class ModalThermal(DiagonalThermal):
+    """M Robin eigenmodes with the static correction (see the module docstring).
+
+    Args:
+        comm: communicator (redundant computation on every rank).
+        scene: the scene (``modes``, Bi, θ0).
+        static_correction: add the quasi-static response of the modes left out.
+        modes: override ``scene["modes"]``.
+    """
+
+    model_name = "modal"
+
+    def __init__(
+        self, comm, scene: Scene, *, static_correction: bool = True, modes: int | None = None
+    ) -> None:
+        super().__init__(comm, scene)
+        M = int(scene["modes"] if modes is None else modes)
+        Bi = self.Bi
+        mu = robin_roots(Bi, M)
+        self.mu = mu
+        pos = mu > 0.0
+        safe = np.where(pos, mu, 1.0)
+        sinc = np.where(pos, np.sin(mu) / safe, 1.0)  # ½ ∫ cos(μx) dx
+        self.norm = np.where(pos, 1.0 + np.sin(mu) * np.cos(mu) / safe, 2.0)  # ∫ cos²(μx) dx
+        self.lam = mu * mu
+        self.beta = 2.0 * np.cos(mu) / self.norm
+        self.s = sinc
+        self.w = 2.0 * np.cos(mu)
+        self.static_correction = bool(static_correction)
+        self.R_p, self.R_w = self._tail() if static_correction else (0.0, 0.0)
+        self._setup(np.linspace(0.0, 1.0, min(2 * M + 1, 65)))
+
+    def _tail(self) -> tuple[float, float]:
+        """Quasi-static pressure and wall-sum response of the modes m > M to a unit q."""
+        lam, beta = self.lam, self.beta
+        if self.Bi > 0.0:
+            R_p = 1.0 / self.Bi - float(np.sum(beta * self.s / lam))
+            R_w = 2.0 / self.Bi - float(np.sum(beta * self.w / lam))
+            return max(R_p, 0.0), max(R_w, 0.0)
+        # Bi = 0: μ_m = (m−1)π, sin μ_m = 0 for m > 1 (no pressure tail); the wall tail
+        # Σ_{k ≥ M} 2·2/(kπ)² = (4/π²) ψ1(M)
+        from scipy.special import polygamma
+
+        return 0.0, float(4.0 / math.pi**2 * polygamma(1, lam.size))
+
+    def project(self, theta0) -> np.ndarray:  # noqa: D102
+        if not isinstance(theta0, str):
+            # a constant: ∫ cos(μ x) dx = 2 sin μ / μ
+            return float(theta0) * 2.0 * self.s / self.norm
+        x, wts, vals = theta0_samples(theta0, n=max(400, 16 * self.lam.size))
+        return (np.cos(np.outer(self.mu, x)) @ (wts * vals)) / self.norm
+
+    def evaluate_matrix(self, x: np.ndarray) -> np.ndarray:  # noqa: D102
+        return np.cos(np.outer(np.asarray(x, float), self.mu))
+
+    def describe(self) -> dict:  # noqa: D102
+        fields = "fields" in self.scene["outputs"] and self.scene["fields"]
+        skipped = ["elasticity: p from eq. (9), p = Σ a_m sin μ_m/μ_m"]
+        if fields:
+            skipped.append("fields: not written by reduced models (use model = 'fe')")
+        return {
+            "name": self.model_name,
+            "pressure": "eq9",
+            "modes": self.M,
+            "mu_1": float(self.mu[0]),
+            "mu_M": float(self.mu[-1]),
+            "static_correction": self.static_correction,
+            "R_p": self.R_p,
+            "R_w": self.R_w,
+            "computed": [
+                f"heat: {self.M} Robin eigenmodes cos(mu_m x), tan mu = Bi/mu (eq. 28)"
+                + (" + static correction of the rest" if self.static_correction else ""),
+                "pressure from eq. (9) on the modes",
+            ],
+            "skipped": skipped,
+            "validity": "same PDE as the FE model (any Bi, eps1); converges in modes",
+        }

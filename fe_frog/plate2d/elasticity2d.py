@@ -1,0 +1,316 @@
+"""Plane-strain thermo-elasticity of the plate and the wall pressure as a reaction density.
+
+Non-dimensional form (lengths by L, θ = T/T0, stresses by P* = T0 E α/(1 − 2ν), u by
+U* = L α T0 (1 + ν)/(1 − ν), as in :mod:`fe_frog.elasticity`). Plane strain across the
+width (ε_yy = 0) gives, with ν' = ν/(1 − ν),
+
+    s = λ' tr(e) I + 2 μ' e − θ I,   λ' = ν',  2 μ' = 1 − ν' = (1 − 2ν)/(1 − ν),
+    s_yy = ν' tr(e) − θ,
+
+so s_xx = e_xx + ν' e_zz − θ: with e_zz = 0 this is the 1-D law (8), s = u_x − θ.
+Boundary conditions: u_x = 0 on the walls x = ±1 (frictionless in the elastic problem);
+the ends z = 0, A are traction free (``ends = "free"``; the translation in z is then a
+zero-energy mode, removed by pinning u_z at the corner (-1, 0) for the direct solver, or
+by a null space on the operator for CG) or have u_z = 0 (``ends = "constrained"``).
+
+**Pressure from reactions.** With the unconstrained residual r = A_full u − C θ, the
+nodal reaction at a wall dof is r_x,i; the traction density is P_i = ∓ r_x,i / ∫ v_i ds
+(right/left wall, compression positive) and the mean pressure
+
+    p̄ = (1/A) ∫_wall P dz = (Σ_left r_x − Σ_right r_x) / (2A),
+
+the average of both walls (equal by equilibrium). Testing the residual with w = (x+1)/2 e_x
+gives the discrete identity p̄ = θ̄ − ν' ē_zz, θ̄ = ∫θ dΩ/(2A), ē_zz = ∫(u_z(A) − u_z(0))
+dx/(2A): with constrained ends p̄ = θ̄, eq. (9), on every mesh.
+
+**Unilateral contact** (``contact = "unilateral"``): u_x(+1) ≤ 0, u_x(−1) ≥ 0, P ≥ 0 and
+P·(gap) = 0 nodally. The wall x-dofs of the *active set* carry u_x = 0; the others are
+free (P = 0). The active set is updated by the primal-dual active-set rule (release where
+P < 0, activate where the wall is penetrated), see :meth:`PlateElasticity.update_contact`.
+For a fixed active set the map θ → (u, P) is linear, which the time loop relies on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from fe_frog._dolfinx import MPI, PETSc, fem, ufl
+from fe_frog.linalg import SolveError, check_solve
+from fe_frog.plate2d.mesh import BOTTOM, LEFT, RIGHT, TOP
+from fe_frog.plate2d.solvers import ITERATIVE, make_solver, orthonormal_nullspace
+
+__all__ = ["PlateElasticity", "WallState", "lame"]
+
+
+def lame(nu: float) -> tuple[float, float]:
+    """Non-dimensional Lamé pair (λ', μ') of the plane-strain law above."""
+    nup = nu / (1.0 - nu)
+    return nup, 0.5 * (1.0 - nup)
+
+
+@dataclass
+class WallState:
+    """Wall quantities of one displacement solve, on the owned wall dofs (heat layout).
+
+    Attributes:
+        P: traction density (compression positive); 0 where the wall is inactive.
+        pen: penetration u·n_wall (> 0 is inadmissible); 0 where the wall is active.
+        pbar: mean pressure (collective value).
+    """
+
+    P: np.ndarray
+    pen: np.ndarray
+    pbar: float
+
+    def combine(self, g: float, other: WallState) -> WallState:
+        """self + g other (all three are linear in θ for a fixed active set)."""
+        return WallState(self.P + g * other.P, self.pen + g * other.pen, self.pbar + g * other.pbar)
+
+
+class _ElasticOp:
+    __slots__ = ("A", "ksp", "rows_local")
+
+    def __init__(self, A, ksp, rows_local):
+        self.A, self.ksp, self.rows_local = A, ksp, rows_local
+
+
+class PlateElasticity:
+    """Plane-strain thermo-elasticity, reactions and (optionally) unilateral contact.
+
+    Args:
+        W: vector P1 space (the displacement).
+        V: the scalar temperature space, collapsed from ``W.sub(0)``.
+        v_to_w: map from V dofs to the x-dofs of W (local, unrolled).
+        facet_tags: :data:`~fe_frog.plate2d.mesh.LEFT`, ``RIGHT``, ``BOTTOM``, ``TOP``.
+        wall_measure: ∫ v_i ds over the walls (a V vector).
+        aspect: A = H/L.
+        nu: Poisson's ratio.
+        ends: ``"free"`` or ``"constrained"``.
+        contact: ``"bilateral"`` or ``"unilateral"``.
+        solver: ``"mumps"`` or ``"cg-gamg"``.
+        rtol: iterative tolerance.
+        contact_tol: relative tolerance of the active-set rule.
+        prefix: PETSc options prefix.
+    """
+
+    def __init__(
+        self, W: fem.FunctionSpace, V: fem.FunctionSpace, v_to_w: np.ndarray, facet_tags,
+        wall_measure: PETSc.Vec, *, aspect: float, nu: float, ends: str = "free",
+        contact: str = "bilateral", solver: str = "mumps", rtol: float = 1e-10,
+        contact_tol: float = 1e-9, prefix: str = "fe_frog_elast2d_",
+    ) -> None:  # fmt: skip
+        self.W, self.V = W, V
+        self.comm = W.mesh.comm
+        self.aspect = float(aspect)
+        self.nu = float(nu)
+        self.ends, self.contact, self.solver_kind = ends, contact, solver
+        self.rtol, self.contact_tol, self.prefix = rtol, contact_tol, prefix
+        msh = W.mesh
+        fdim = msh.topology.dim - 1
+        lam, mu = lame(nu)
+        self.lam, self.mu = lam, mu
+        u, w = ufl.TrialFunction(W), ufl.TestFunction(W)
+        th = ufl.TrialFunction(V)
+        dx = ufl.dx(domain=msh)
+
+        def eps(v):
+            return ufl.sym(ufl.grad(v))
+
+        a = (lam * ufl.tr(eps(u)) * ufl.tr(eps(w)) + 2.0 * mu * ufl.inner(eps(u), eps(w))) * dx
+        petsc = fem.petsc
+        self.A_full = petsc.assemble_matrix(fem.form(a))
+        self.A_full.assemble()
+        self.C = petsc.assemble_matrix(fem.form(th * ufl.div(w) * dx))
+        self.C.assemble()
+        imap = W.dofmap.index_map
+        self._n_owned = imap.size_local * 2
+        self._row0 = imap.local_range[0] * 2
+        nv_owned = V.dofmap.index_map.size_local
+        # wall dofs (owned, heat layout) and their x-dofs in W
+        walls, sgn = [], []
+        for tag, s in ((LEFT, 1.0), (RIGHT, -1.0)):
+            d = fem.locate_dofs_topological(V, fdim, facet_tags.find(tag))
+            d = d[d < nv_owned]
+            walls.append(d)
+            sgn.append(np.full(d.size, s))
+        self.wall = np.concatenate(walls).astype(np.int32)
+        self.sgn = np.concatenate(sgn)
+        self.wall_x = np.asarray(v_to_w, dtype=np.int32).reshape(-1)[self.wall]
+        self.m = wall_measure.array_r[self.wall].copy()
+        self.z = V.tabulate_dof_coordinates()[self.wall, 1].copy()
+        # fixed Dirichlet rows: u_z on the ends (constrained) or a pin (free + direct)
+        fixed = []
+        if ends == "constrained":
+            for tag in (BOTTOM, TOP):
+                d = fem.locate_dofs_topological(W.sub(1), fdim, facet_tags.find(tag))
+                fixed.append(d[d < self._n_owned])
+        elif solver not in ITERATIVE:
+            V1, _ = W.sub(1).collapse()
+            d = fem.locate_dofs_geometrical(
+                (W.sub(1), V1), lambda x: np.isclose(x[0], -1.0) & np.isclose(x[1], 0.0)
+            )[0]
+            fixed.append(d[d < self._n_owned])
+        self._fixed = (
+            np.unique(np.concatenate(fixed)).astype(np.int32) if fixed else np.zeros(0, np.int32)
+        )
+        self._nullspace = None
+        self._near = None
+        if ends == "free" and solver in ITERATIVE:
+            nz = self.A_full.createVecRight()
+            nz.set(0.0)
+            nz.array[1::2] = 1.0
+            self._nullspace = orthonormal_nullspace([nz])
+            nz.destroy()
+        if solver == "cg-gamg":
+            self._near = self._rigid_modes()
+        self.active = np.ones(self.wall.size, dtype=bool)
+        self._ops: dict = {}
+        self._op_order: list = []
+        self.builds = 0
+        self.solves = 0
+        self.iterations = 0
+        self.solve_time = 0.0  #: seconds in KSPSolve (benchmarks)
+        self._f = self.A_full.createVecLeft()
+        self._r = self.A_full.createVecLeft()
+        self.u_vec = self.A_full.createVecRight()
+        self.u = fem.Function(W, name="u")
+        # ∫ u_z dΩ / |Ω| as a dot product (the gauge of the translation in z)
+        one = ufl.TestFunction(W)
+        vz = petsc.assemble_vector(fem.form(one[1] * dx))
+        vz.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        vz.scale(1.0 / (2.0 * self.aspect))
+        self._uz_mean = vz
+
+    # ------------------------------------------------------------------ operators
+    def _rigid_modes(self) -> PETSc.NullSpace:
+        x = self.W.tabulate_dof_coordinates()[: self._n_owned // 2]
+        vecs = [self.A_full.createVecRight() for _ in range(3)]
+        for v in vecs:
+            v.set(0.0)
+        vecs[0].array[0::2] = 1.0
+        vecs[1].array[1::2] = 1.0
+        vecs[2].array[0::2] = -x[:, 1]
+        vecs[2].array[1::2] = x[:, 0]
+        ns = orthonormal_nullspace(vecs)
+        for v in vecs:
+            v.destroy()
+        return ns
+
+    def _key(self) -> tuple:
+        h = hashlib.sha1(np.packbits(self.active).tobytes()).hexdigest()
+        return tuple(self.comm.allgather(h))
+
+    def _op(self) -> _ElasticOp:
+        key = self._key()
+        op = self._ops.get(key)
+        if op is not None:
+            return op
+        rows = np.concatenate([self._fixed, self.wall_x[self.active]]).astype(np.int32)
+        A = self.A_full.copy()
+        A.zeroRowsColumns((rows + self._row0).astype(PETSc.IntType), 1.0)
+        if self._nullspace is not None:
+            A.setNullSpace(self._nullspace)
+        ksp = make_solver(A, self.prefix, self.solver_kind, rtol=self.rtol,
+                          near_nullspace=self._near)  # fmt: skip
+        if self.solver_kind in ITERATIVE:
+            ksp.setInitialGuessNonzero(True)  # callers pass u holding a nearby solution
+        op = _ElasticOp(A, ksp, rows)
+        self._ops[key] = op
+        self._op_order.append(key)
+        self.builds += 1
+        if len(self._op_order) > 4:  # contact sets seen recently (flip-backs hit)
+            old = self._ops.pop(self._op_order.pop(0))
+            old.ksp.destroy()
+            old.A.destroy()
+        return op
+
+    # ------------------------------------------------------------------ solves
+    def solve(self, theta: PETSc.Vec, u: PETSc.Vec | None = None) -> tuple[PETSc.Vec, WallState]:
+        """Displacement driven by θ for the current active set, and its wall state.
+
+        Iterative solvers start from the content of ``u`` (a nearby solution, or zero).
+        """
+        u = self.u_vec if u is None else u
+        op = self._op()
+        f, r = self._f, self._r
+        self.C.mult(theta, f)
+        f.copy(r)
+        r.array[op.rows_local] = 0.0
+        if self._nullspace is not None:
+            self._nullspace.remove(r)
+        t0 = time.perf_counter()
+        op.ksp.solve(r, u)
+        self.solve_time += time.perf_counter() - t0
+        check_solve(op.ksp, "elasticity (2-D)")
+        self.solves += 1
+        self.iterations += op.ksp.getIterationNumber()
+        self.A_full.mult(u, r)
+        r.axpy(-1.0, f)
+        rx = r.array_r[self.wall_x]
+        ux = u.array_r[self.wall_x]
+        act = self.active
+        P = np.where(act, self.sgn * rx / self.m, 0.0)
+        pen = np.where(act, 0.0, -self.sgn * ux)
+        pbar = self.comm.allreduce(float(np.sum(self.sgn * rx * act)), op=MPI.SUM)
+        return u, WallState(P, pen, pbar / (2.0 * self.aspect))
+
+    def update_contact(self, state: WallState) -> bool:
+        """Primal-dual active-set update from a (total) wall state; True if it changed.
+
+        Release an active dof whose pressure is tensile (P < −tol·scale); activate an
+        inactive one that penetrates the wall (pen > tol·scale); scale = max(|p̄|, max P).
+        """
+        if self.contact != "unilateral":
+            return False
+        pmax = self.comm.allreduce(float(np.max(np.abs(state.P), initial=0.0)), op=MPI.MAX)
+        tol = self.contact_tol * max(abs(state.pbar), pmax, 1e-300)
+        new = np.where(self.active, state.P > -tol, state.pen > tol)
+        changed = self.comm.allreduce(bool(np.any(new != self.active)), op=MPI.LOR)
+        if changed and not self.comm.allreduce(bool(new.any()), op=MPI.LOR):
+            raise SolveError(
+                "unilateral contact: the plate separates from both walls everywhere "
+                "(p = 0); this state is not supported"
+            )
+        if changed:
+            self.active = new
+        return changed
+
+    def solve_contact(self, theta: PETSc.Vec, *, max_it: int = 100) -> WallState:
+        """Solve the (unilateral) contact problem for θ by active-set iterations."""
+        for _ in range(max_it):
+            _, st = self.solve(theta)
+            if not self.update_contact(st):
+                return st
+        raise RuntimeError(f"contact active set did not settle in {max_it} iterations")
+
+    def set_all_active(self) -> None:
+        """Every wall dof in contact (the plate fits the slot: the initial state)."""
+        self.active[:] = True
+
+    # ------------------------------------------------------------------ fields
+    def displacement(self, theta: PETSc.Vec) -> fem.Function:
+        """u for θ (current active set) as a Function, gauge ∫ u_z dΩ = 0 for free ends."""
+        u, _ = self.solve(theta, self.u.x.petsc_vec)
+        if self.ends == "free":
+            mean = self._uz_mean.dot(u)
+            u.array[1::2] -= mean
+        self.u.x.scatter_forward()
+        return self.u
+
+    def stress_expression(self, u: fem.Function, theta: fem.Function) -> ufl.core.expr.Expr:
+        """s = λ' tr(e) I + 2 μ' e − θ I (in-plane, 2×2)."""
+        e = ufl.sym(ufl.grad(u))
+        return self.lam * ufl.tr(e) * ufl.Identity(2) + 2.0 * self.mu * e - theta * ufl.Identity(2)
+
+    def destroy(self) -> None:
+        """Free the PETSc objects."""
+        for op in self._ops.values():
+            op.ksp.destroy()
+            op.A.destroy()
+        self._ops.clear()
+        for obj in (self.A_full, self.C, self._f, self._r, self.u_vec, self._uz_mean):
+            obj.destroy()

@@ -1,0 +1,151 @@
+"""Output of the 2-D plate model: XDMF fields for ParaView, wall profiles P(z) in CSV/PNG.
+
+``fields.xdmf``: θ, T_K, u, U_m (vector), and per cell the stresses s_xx, s_zz, s_xz, s_yy
+(non-dimensional, by P*) with s_xx in Pa. ``profiles.csv`` (rank 0): one row per wall
+node and output time, columns ``tau, wall, z, P, gap, theta`` (non-dimensional; z = Z/L,
+P by P*, gap by U* = L α T0 (1 + ν)/(1 − ν)). ``profiles.png``: P(z) at the output times.
+Open ``fields.xdmf`` with ParaView's "Xdmf3ReaderT".
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from fe_frog._dolfinx import fem, io
+
+__all__ = ["PlateFieldWriter", "plot_profiles"]
+
+_PROFILE_HEADER = "tau,wall,z,P,gap,theta"
+
+
+class PlateFieldWriter:
+    """Fields (XDMF) and wall profiles (CSV, PNG) of a :class:`FrogSlider2D` run.
+
+    Args:
+        problem: the 2-D model.
+        path: the ``.xdmf`` file; ``profiles.csv``/``.png`` go beside it.
+        append: continue existing files (restart into the same directory).
+    """
+
+    def __init__(self, problem, path: Path, *, append: bool = False) -> None:
+        self.problem = problem
+        msh = problem.msh
+        self.path = Path(path)
+        self.rank0 = msh.comm.rank == 0
+        p = problem.scene.params
+        self._U_scale = p.L * p.alpha1 * p.T0 * (1.0 + p.nu1) / (1.0 - p.nu1)
+        self._T0, self._P = p.T0, p.P_star
+        V1 = fem.functionspace(msh, ("Lagrange", 1))
+        W1 = fem.functionspace(msh, ("Lagrange", 1, (2,)))
+        D0 = fem.functionspace(msh, ("DG", 0))
+        self.f = {
+            "theta": fem.Function(V1, name="theta"),
+            "T_K": fem.Function(V1, name="T_K"),
+            "u": fem.Function(W1, name="u"),
+            "U_m": fem.Function(W1, name="U_m"),
+        }
+        for comp in ("s_xx", "s_zz", "s_xz", "s_yy", "sigma_xx_Pa"):
+            self.f[comp] = fem.Function(D0, name=comp)
+        fields = problem.update_fields()
+        theta, u = fields["theta"], fields["u"]
+        el = problem.fe.el
+        s = el.stress_expression(u, theta)
+        e = 0.5 * (u[0].dx(0) + u[1].dx(1))
+        pts = D0.element.interpolation_points
+        self._expr = {
+            "s_xx": fem.Expression(s[0, 0], pts),
+            "s_zz": fem.Expression(s[1, 1], pts),
+            "s_xz": fem.Expression(s[0, 1], pts),
+            "s_yy": fem.Expression(el.lam * 2.0 * e - theta, pts),
+        }
+        self._xdmf = io.XDMFFile(msh.comm, str(self.path), "a" if append else "w")
+        if not append:
+            self._xdmf.write_mesh(msh)
+        self._csv = None
+        self._profiles: list[tuple[float, dict]] = []
+        if self.rank0:
+            csv = self.path.with_name("profiles.csv")
+            fresh = not append or not csv.is_file()
+            self._csv = open(csv, "w" if fresh else "a")  # closed in close()
+            if fresh:
+                self._csv.write(_PROFILE_HEADER + "\n")
+
+    def __enter__(self) -> PlateFieldWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def write(self, tau: float) -> None:
+        """Write fields and wall profiles at time τ (collective)."""
+        fields = self.problem.update_fields()
+        f = self.f
+        f["theta"].interpolate(fields["theta"])
+        f["u"].interpolate(fields["u"])
+        for name, expr in self._expr.items():
+            f[name].interpolate(expr)
+        f["T_K"].x.array[:] = self._T0 * f["theta"].x.array
+        f["U_m"].x.array[:] = self._U_scale * f["u"].x.array
+        f["sigma_xx_Pa"].x.array[:] = self._P * f["s_xx"].x.array
+        for fn in f.values():
+            self._xdmf.write_function(fn, tau)
+        self._xdmf.flush()
+        prof = self.problem.wall_profile()
+        if self.rank0:
+            for wall in ("left", "right"):
+                w = prof[wall]
+                for z, P, gap, th in zip(w["z"], w["P"], w["gap"], w["theta"], strict=True):
+                    self._csv.write(f"{tau:.10g},{wall},{z:.10g},{P:.10g},{gap:.10g},{th:.10g}\n")
+            self._csv.flush()
+            self._profiles.append((tau, prof))
+
+    def close(self) -> None:
+        """Close the files; rank 0 draws ``profiles.png``."""
+        if self._xdmf is not None:
+            self._xdmf.close()
+            self._xdmf = None
+        if self._csv is not None:
+            self._csv.close()
+            self._csv = None
+            if self._profiles and self.problem.scene["plots"]:
+                plot_profiles(self._profiles, self.path.with_name("profiles.png"),
+                              title=self._title())  # fmt: skip
+
+    def _title(self) -> str:
+        sc = self.problem.scene
+        g = sc.groups
+        return (
+            f"plate2d H/L = {self.problem.fe.aspect:g}, ends {sc['ends']}, {sc['contact']}; "
+            f"eps1 = {g['eps1']:g}, Bi = {g['Bi']:g}, m0 = {g['m0']:g}"
+        )
+
+
+def plot_profiles(profiles: list[tuple[float, dict]], path: Path, *, title: str = "",
+                  max_curves: int = 8) -> Path:  # fmt: skip
+    """P(z)/p̄ on the right wall at up to ``max_curves`` output times (rank 0 only)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pick = np.unique(np.linspace(0, len(profiles) - 1, min(max_curves, len(profiles))).astype(int))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.5), sharey=True)
+    cmap = plt.get_cmap("viridis")
+    for k, i in enumerate(pick):
+        tau, prof = profiles[i]
+        w = prof["right"]
+        col = cmap(k / max(1, len(pick) - 1))
+        axes[0].plot(w["P"], w["z"], color=col, label=f"τ = {tau:g}")
+        axes[1].plot(w["theta"], w["z"], color=col)
+    axes[0].set_xlabel("contact pressure P(z) / P*")
+    axes[0].set_ylabel("z = Z/L")
+    axes[0].axvline(0.0, color="k", lw=0.5)
+    axes[1].set_xlabel("wall temperature θ(1, z)")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)

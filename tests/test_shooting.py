@@ -1,0 +1,206 @@
+"""Periodic orbits by shooting: the stick-slip cycle, Floquet multipliers, the Hopf branch."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from fe_frog import stability
+from fe_frog.parameters import ParameterError
+from fe_frog.scene import Scene
+from fe_frog.shooting import (
+    ShootingProblem,
+    continue_orbits,
+    locate_fold,
+    stop_at_grazing,
+    stop_at_stability_change,
+)
+
+#: ERRATA 11 / stability.py: the Hopf point of case 4.
+EPS_TILDE, OMEGA_TILDE = 586.52, 1.290
+#: The cheap discretization of the branch tests: 16 Robin modes, BDF2, dt = 5e-3
+#: (docs/bifurcation.md: its stick-slip period at eps1 = 800 is 4.56778, the 64-cell FE
+#: default 4.56783).
+MODAL = {"model": "modal", "modes": 16, "dt": 5e-3}
+
+
+def _diag_period(scene: Scene, tau_end: float) -> float:
+    from mpi4py import MPI
+
+    from fe_frog.diagnostics import diagnose
+    from fe_frog.models import make_coupler
+
+    m = make_coupler(MPI.COMM_SELF, scene.replace(outputs=["series"], fields=False))
+    rows = [(0.0, m.now.zd, m.now.p, 0.5 * m.now.wall)]
+    for i in m.evolve(tau_end=tau_end):
+        rows.append((i.tau, i.zdot, i.p, i.theta_wall))
+    m.destroy()
+    a = np.array(rows)
+    d = diagnose(a[:, 0], a[:, 1], a[:, 2], a[:, 3])
+    assert d["regime"] == "stick-slip"
+    return d["period"]
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"friction": "set-valued"}, "regularized"),
+        ({"drive": "velocity", "zdot_drive": 1.0}, "drive = 'force'"),
+        ({"adaptive": True, "scheme": "sdirk2"}, "adaptive = false"),
+        ({"h_F": "1 - exp(-tau)"}, "autonomous"),
+        ({"model": "auto"}, "use fe, modal or lumped"),
+    ],
+)
+def test_shooting_rejects_what_it_cannot_do(comm, change, message):
+    with pytest.raises(ParameterError, match=message):
+        ShootingProblem(comm, Scene.default().replace(**change))
+
+
+def test_equilibrium_and_its_monodromy_match_eq41(comm):
+    """At the stationary state, the FD monodromy over T0 has the eigenvalues exp(s T0)."""
+    sc = Scene.default().replace(**MODAL)
+    pb = ShootingProblem(comm, sc)
+    x_eq = pb.equilibrium(400.0)
+    # eq. (33): v_st = 27.797, p_st = 2.4542 (the discrete equilibrium is exact)
+    assert x_eq[-1] == pytest.approx(pb.state.v_st, rel=1e-10)
+    assert pb.pressure(x_eq) == pytest.approx(pb.state.p_st, rel=1e-10)
+    T0 = 2 * math.pi / OMEGA_TILDE
+    for eps1 in (400.0, 800.0):
+        _w, mult, _c = pb.hopf_plane(eps1, T0, x_eq)
+        s = stability.leading_roots(pb.state, eps1, n=2)
+        want = np.sort_complex(np.exp(s * T0))
+        got = np.sort_complex(mult[:2])
+        # BDF2 at dt = 5e-3 moves s by O((|s| dt)^2) ~ 1e-5 relative; measured 4e-5
+        assert np.max(np.abs(got - want) / np.abs(want)) < 1e-3
+        assert abs(mult[2]) < 1e-6  # the other roots of (41) have Re s < -15
+
+
+def test_stable_stick_slip_cycle_at_800(comm):
+    """Shooting = time stepping on the same (16-cell FE) discretization; multipliers ~ 0."""
+    sc = Scene.default().replace(cells=16)
+    pb = ShootingProblem(comm, sc)
+    x0, T0 = pb.guess_from_run(800.0, tau=40.0)
+    orb = pb.solve(x0, T0, 800.0)
+    T_ts = _diag_period(sc, 40.0)
+    # the BE restart of BDF2 at the section changes one step by O(dt^2): measured 4e-7
+    assert orb.T == pytest.approx(T_ts, rel=1e-5)
+    # converged period 4.5678 (README, 64 -> 128 cells); 16 P1 cells: 4.56815 (7.6e-5 off)
+    assert orb.T == pytest.approx(4.5678, rel=1e-4)
+    assert orb.residual < 1e-10
+    assert orb.stable
+    # the stick phase resets the state: every nontrivial multiplier is ~e^{-mu_2^2 t_stick}
+    # ~ 1e-9, below the finite-difference noise
+    assert np.all(np.abs(orb.nontrivial) < 1e-3)
+    # the trivial one is 1 up to the unresolved stick transitions (measured 6e-3)
+    assert abs(orb.trivial - 1.0) < 0.02
+    st = orb.stats
+    assert st["zdot_min"] < pb.eps0 < st["zdot_max"]
+    assert 0.2 < st["stick_fraction"] < 0.4  # stick 1.35 of 4.57 (README)
+
+
+@pytest.mark.slow
+def test_stable_cycle_at_800_fe_default(comm):
+    """The FE default discretization (64 P1, BDF2, dt 2e-3): T = 4.5678 (README)."""
+    sc = Scene.default()
+    pb = ShootingProblem(comm, sc)
+    x0, T0 = pb.guess_from_run(800.0, tau=40.0)
+    orb = pb.solve(x0, T0, 800.0)
+    assert orb.T == pytest.approx(_diag_period(sc, 40.0), rel=1e-5)
+    assert orb.T == pytest.approx(4.5678, rel=2e-5)
+    assert np.all(np.abs(orb.nontrivial) < 1e-3)
+    assert abs(orb.trivial - 1.0) < 0.02
+
+
+def test_unstable_cycles_born_at_the_hopf_point(comm):
+    """Subcritical Hopf: small unstable cycles below eps_tilde, A^2 ~ eps_tilde - eps1."""
+    sc = Scene.default().replace(**MODAL)
+    br = continue_orbits(comm, sc, ds=0.02, ds_max=0.02, max_points=3)
+    orbs = br.orbits
+    assert len(orbs) == 3
+    eps = np.array([o.eps1 for o in orbs])
+    amp = np.array([o.amplitude for o in orbs])
+    assert np.all(eps < EPS_TILDE) and np.all(np.diff(eps) < 0) and np.all(np.diff(amp) > 0)
+    for o in orbs:
+        assert not o.stable and o.leading.imag == 0.0 and o.leading.real > 1.0
+        assert abs(o.trivial - 1.0) < 1e-4  # smooth cycles: the FD monodromy is accurate
+        assert o.stats["stick_fraction"] == 0.0
+    lead = np.array([o.leading.real for o in orbs])
+    assert np.all(np.diff(lead) > 0)  # -> 1 as the cycle shrinks onto the Hopf point
+    # eps1 = eps_h - c A^2: the intercept is the Hopf point of (41)
+    c = np.polyfit(amp**2, eps, 1)
+    assert c[0] < 0
+    assert c[1] == pytest.approx(EPS_TILDE, abs=0.05)
+    slope = np.polyfit(np.log(c[1] - eps), np.log(amp), 1)[0]
+    assert slope == pytest.approx(0.5, abs=0.03)
+    # the frequency tends to Im s = 1.290 of (41)
+    om = 2 * math.pi / np.array([o.T for o in orbs])
+    om0 = np.polyval(np.polyfit(amp**2, om, 1), 0.0)
+    assert om0 == pytest.approx(OMEGA_TILDE, rel=1e-3)
+
+
+@pytest.mark.slow
+def test_fold_of_cycles_ends_the_bistable_window(comm):
+    """Unstable (from Hopf) and stable (from 800) branches meet at the fold; time stepping
+    from the stable cycle stays on it just above the fold and leaves it just below."""
+    sc = Scene.default().replace(**MODAL)
+    pb = ShootingProblem(comm, sc)
+    unstable = continue_orbits(comm, sc, problem=pb, ds=0.02, stop=stop_at_grazing(pb.eps0))
+    # followed until it (nearly) grazes zdot = 0: measured zdot_min = 3.9e-3 at the end
+    assert unstable.orbits[-1].stats["zdot_min"] < 0.01
+    assert all(not o.stable for o in unstable.orbits)
+    x0, T0 = pb.guess_from_run(800.0, tau=60.0)
+    start = pb.solve(x0, T0, 800.0)
+    stable = continue_orbits(comm, sc, problem=pb, start=start, direction=-1, ds=0.1,
+                             ds_max=0.1, stop=stop_at_stability_change(True), max_points=200)
+    fold = locate_fold(unstable, stable)
+    e_f = fold["eps1"]
+    # ERRATA 13: from rest, runs from about 440 up end on the cycle
+    assert 430.0 < e_f < 445.0
+    assert fold["eps1_grazing"] == pytest.approx(e_f, abs=0.5)
+    assert fold["unstable_side"]["leading_multiplier"] > 1.0
+    assert abs(fold["stable_side"]["leading_multiplier"]) < 1.0
+    # time stepping from the stable cycle nearest the fold
+    near = min((o for o in stable.orbits if o.stable), key=lambda o: o.eps1)
+    for eps1, stays in ((e_f + 1.0, True), (e_f - 1.0, False)):
+        m = pb.model(eps1)
+        pb.set_state(m, near.x)
+        zd = []
+        for info in m.evolve(tau_end=300.0):
+            zd.append(info.zdot)
+        tail = np.array(zd[-len(zd) // 5 :])
+        assert (tail.max() - tail.min() > 10.0) == stays
+
+
+@pytest.mark.slow
+@pytest.mark.serial
+def test_bifurcation_demo_quick(tmp_path):
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "PMIX_", "HYDRA"))}
+    r = subprocess.run([sys.executable, str(ROOT / "demos" / "bifurcation.py"), "--quick",
+                        "--out", str(tmp_path)], capture_output=True, text=True, timeout=1800,
+                       env={**env, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"})  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    for name in ("bifurcation.png", "continuation.csv", "orbits.csv", "stationary.csv"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert "Hopf eps_tilde = 586.52" in r.stdout
+
+
+@pytest.mark.serial
+def test_cli_shoot(tmp_path):
+    import json
+
+    from conftest import run_cli
+
+    r = run_cli("shoot", "--set", 'model="modal"', "--set", "dt=5e-3", "--set", "eps1=700",
+                "--out", str(tmp_path))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    orb = json.loads((tmp_path / "orbit.json").read_text())
+    assert orb["eps1"] == pytest.approx(700.0, rel=1e-12) and orb["stable"]
+    # the stable branch of docs/bifurcation.md: T(692.76) = 4.9246, T(744.57) = 4.7379
+    assert 4.7379 < orb["T"] < 4.9246
+    assert "stable: leading multiplier" in r.stdout
