@@ -1,11 +1,15 @@
 """Figs. 3, 4, 5a, 5b of section 5 (PNG + CSV) into results/stability.
 
     python demos/stability_figures.py [--out DIR] [--m0 0.14] [--Bi-min 1] [--Bi-max 10]
+
+The analysis is a few seconds of scalar work: under mpirun, rank 0 does it and writes.
 """
 
 import argparse
 import sys
 import time
+
+from mpi4py import MPI
 
 from fe_frog.stability_figures import make_figures
 
@@ -18,6 +22,8 @@ def main(argv=None) -> int:
     ap.add_argument("--Bi-max", type=float, default=10.0)
     ap.add_argument("--n-Bi", type=int, default=181, help="number of Bi values")
     args = ap.parse_args(argv)
+    if MPI.COMM_WORLD.rank != 0:
+        return 0
     t0 = time.perf_counter()
     paths = make_figures(args.out, m0=args.m0, Bi_range=(args.Bi_min, args.Bi_max),
                          n_Bi=args.n_Bi)

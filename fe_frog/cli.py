@@ -112,7 +112,7 @@ def _cmd_keys() -> int:
         if key.section != section:
             section = key.section
             print(f"[{section}]")
-        print(f"  {name:12s} default {key.default!r:14}  {key.doc}")
+        print(f"  {name:20s} {key.default!r:26}  {key.doc}")
     return 0
 
 

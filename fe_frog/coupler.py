@@ -8,7 +8,9 @@ Each implicit stage of the time scheme (:mod:`fe_frog.timestepping`) is advanced
    P = P_hom + g P_unit;
 4. **body** (:mod:`fe_frog.body`): the implicit stage velocity ż and the frictional flux
    g = γ F(ż) ż p, with the coupling iterated to zero residual (``coupling =
-   "implicit"``) or lagged by one stage (``"staggered"``);
+   "implicit"``: Newton on the scalar coupling residual), or by fixed-point
+   sub-iterations until the residual is below ``coupling_tol`` (``"fixed-point"``), or
+   lagged by one stage (``"staggered"``);
 
 then Θ = Θ_hom + g Θ_unit. Steps 1-3 belong to a :class:`Thermal` backend: the 1-D FE
 model (:mod:`fe_frog.problem`) or a reduced model. The coupler owns the body, the
@@ -22,6 +24,7 @@ switching instants are located inside the step by root finding.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -34,7 +37,9 @@ from fe_frog.timestepping import SCHEMES, Controller, StageSpec
 
 _BACKWARD_EULER = SCHEMES["be"]()
 
-__all__ = ["STICK", "Counters", "Coupler", "RunStopped", "Snapshot", "StepInfo", "Thermal"]
+__all__ = [
+    "STICK", "Counters", "Coupler", "RunStopped", "Snapshot", "State", "StepInfo", "Thermal",
+]  # fmt: skip
 
 #: Body modes. Regularized friction and velocity drive have no modes (``None``).
 STICK, SLIP_FWD, SLIP_BWD = 0, 1, -1
@@ -124,6 +129,60 @@ class Counters:
     stick_to_slip: int = 0
     slip_to_stick: int = 0
     extra: dict = field(default_factory=dict)
+
+
+@dataclass(eq=False)
+class State:
+    """Everything needed to continue a run, in one object.
+
+    θ and the scalars at τ (``now``) and at the previous time level (``prev``: BDF2's
+    history), the previous and next step sizes, the body's stick/slip mode, the stored
+    heat at τ = 0 (``E0``, for the energy balance), the counters, and the bounds of the
+    maximum-principle monitor. :meth:`Coupler.state` returns a copy;
+    :meth:`Coupler.set_state` continues from one; :mod:`fe_frog.checkpoint` writes one
+    to disk and reads it back.
+    """
+
+    tau: float
+    now: Snapshot
+    prev: Snapshot
+    dt_prev: float | None
+    dt_next: float
+    mode: int | None
+    E0: float
+    counters: Counters
+    bounds: tuple[float, float] = (-math.inf, math.inf)
+
+    def scalars(self) -> dict:
+        """The JSON-serializable part (everything but the two θ vectors)."""
+        from dataclasses import asdict
+
+        return {
+            "tau": self.tau,
+            "dt_prev": self.dt_prev,
+            "dt_next": self.dt_next,
+            "mode": self.mode,
+            "E0": self.E0,
+            "counters": asdict(self.counters),
+            "bounds": list(self.bounds),
+            "now": {k: getattr(self.now, k) for k in _SNAPSHOT_SCALARS},
+            "prev": {k: getattr(self.prev, k) for k in _SNAPSHOT_SCALARS},
+        }
+
+    @classmethod
+    def from_scalars(cls, d: dict, theta_now: Any, theta_prev: Any) -> State:
+        """Rebuild from :meth:`scalars` and the two θ vectors."""
+        snaps = []
+        for key, theta in (("now", theta_now), ("prev", theta_prev)):
+            snap = Snapshot(theta)
+            for k, val in d[key].items():
+                setattr(snap, k, val)
+            snaps.append(snap)
+        return cls(
+            tau=d["tau"], now=snaps[0], prev=snaps[1], dt_prev=d["dt_prev"],
+            dt_next=d["dt_next"], mode=d["mode"], E0=d["E0"],
+            counters=Counters(**d["counters"]), bounds=tuple(d["bounds"]),
+        )  # fmt: skip
 
 
 class Thermal:
@@ -244,6 +303,9 @@ class Coupler:
         self.velocity_drive = scene.zdot_drive
         self.set_valued = scene.friction.mode == "set-valued" and self.velocity_drive is None
         self.staggered = v["coupling"] == "staggered"
+        self.fixed_point = v["coupling"] == "fixed-point"
+        self.coupling_tol = v["coupling_tol"]
+        self.coupling_max_iter = v["coupling_max_iter"]
         self.scheme = SCHEMES[v["scheme"]]()
         self.adaptive = bool(v["adaptive"])
         self.rtol, self.atol = v["rtol"], v["atol"]
@@ -410,15 +472,31 @@ class Coupler:
         dG = 1.0
         if self.velocity_drive is not None:
             w = self.velocity_drive(t)
+            F = self.body.coefficient(w)[0]
             if self.staggered:
                 P = P_hom + prior.g * P_unit
+            elif self.fixed_point:
+                _, g_fp = self._fixed_point(
+                    lambda g_in: (None, self.gamma * F * w * (P_hom + g_in * P_unit)), prior.g
+                )
+                P = P_hom + g_fp * P_unit
             else:
                 P = self.body.coupled_pressure(w, P_hom, P_unit)
-            F = self.body.coefficient(w)[0]
             g = self.gamma * F * w * P
         elif mode == STICK:
             w, P, g = 0.0, P_hom, 0.0
             F = self.m0 * hF / P if P > 0.0 else 0.0
+        elif self.fixed_point:
+            branch = 0 if mode is None else mode
+
+            def body_at(g_in: float):
+                r = self.body.solve_stage(zd_r, c, hF, P_hom, P_unit, prior.zd,
+                                          branch=branch, P_fixed=P_hom + g_in * P_unit)
+                return r, r.g  # fmt: skip
+
+            res, g = self._fixed_point(body_at, prior.g)
+            w, F, dG = res.w, res.F, res.dG
+            P = P_hom + g * P_unit
         else:
             branch = 0 if mode is None else mode
             res = self.body.solve_stage(
@@ -443,6 +521,34 @@ class Coupler:
         Y.Q, Y.Qc = now.Q + Y.dQ, 0.0
         Y.p, Y.g, Y.F, Y.hF, Y.dG, Y.hT = P, g, F, hF, dG, hT
         return Y
+
+    def _fixed_point(self, step, g0: float):
+        """Sub-iterate heat -> elasticity -> pressure -> body on the flux g (``fixed-point``).
+
+        ``step(g)`` returns (result, g_new): the body solved with the pressure the heat
+        stage gives for the flux g, and the flux that body produces. The heat and the
+        pressure are affine in g (cached unit responses), so a sub-iteration costs no
+        linear solve. Plain iteration g <- g_new, accelerated by Aitken's Δ² (the secant
+        on the coupling residual g_new − g, as in partitioned fluid-structure coupling),
+        until |g_new − g| ≤ coupling_tol · max(1, |g_new|).
+        """
+        g, g_prev, r_prev = g0, None, None
+        extra = self.counters.extra
+        for k in range(1, self.coupling_max_iter + 1):
+            res, g_new = step(g)
+            r = g_new - g
+            if abs(r) <= self.coupling_tol * max(1.0, abs(g_new)):
+                extra["coupling_iterations"] = extra.get("coupling_iterations", 0) + k
+                return res, g_new
+            if r_prev is not None and r != r_prev:
+                g_next = g - r * (g - g_prev) / (r - r_prev)
+            else:
+                g_next = g_new
+            g_prev, r_prev, g = g, r, g_next
+        raise StepTooLarge(
+            f"fixed-point coupling did not converge in {self.coupling_max_iter} sub-iterations "
+            f"(|g_new - g| = {abs(r):.3g}); shorten the step or use coupling = 'implicit'"
+        )
 
     def _trial(self, dt: float, mode, keep: bool = True, scheme=None) -> list[Snapshot]:
         scheme = self.scheme if scheme is None else scheme
@@ -700,21 +806,30 @@ class Coupler:
                 )
 
     # ----------------------------------------------------------------- state
-    def checkpoint_extra(self) -> dict:
-        """State a checkpoint needs beyond the snapshot scalars: the energy compensations."""
-        return {
-            "energy_compensation": {k: [s.Wc, s.Qc] for k, s in
-                                    (("now", self.now), ("prev", self.prev))},
-            "max_principle_bounds": [self._mp_lo, self._mp_hi],
-        }  # fmt: skip
+    def state(self) -> State:
+        """A copy of the current :class:`State`."""
+        snaps = []
+        for src in (self.now, self.prev):
+            snap = Snapshot(self.th.vector())
+            self.th.combine(snap.theta, [(1.0, src.theta)])
+            snap.copy_scalars(src)
+            snaps.append(snap)
+        return State(
+            tau=self.tau, now=snaps[0], prev=snaps[1], dt_prev=self.dt_prev,
+            dt_next=self.dt_next, mode=self.mode, E0=self.E0,
+            counters=copy.deepcopy(self.counters), bounds=(self._mp_lo, self._mp_hi),
+        )  # fmt: skip
 
-    def restore_extra(self, meta: dict) -> None:
-        """Restore :meth:`checkpoint_extra` from a checkpoint's metadata (absent: zero)."""
-        comp = meta.get("energy_compensation", {})
-        for k, s in (("now", self.now), ("prev", self.prev)):
-            s.Wc, s.Qc = comp.get(k, (0.0, 0.0))
-        # unknown past data (an older checkpoint): the monitor is off rather than wrong
-        self._mp_lo, self._mp_hi = meta.get("max_principle_bounds", (-math.inf, math.inf))
+    def set_state(self, st: State) -> None:
+        """Continue from ``st`` (a :meth:`state` taken earlier, or a checkpoint's)."""
+        for dst, src in ((self.now, st.now), (self.prev, st.prev)):
+            if dst.theta is not src.theta:
+                self.th.combine(dst.theta, [(1.0, src.theta)])
+            dst.copy_scalars(src)
+        self.tau, self.dt_prev, self.dt_next = st.tau, st.dt_prev, st.dt_next
+        self.mode, self.E0 = st.mode, st.E0
+        self.counters = copy.deepcopy(st.counters)
+        self._mp_lo, self._mp_hi = st.bounds
 
     def operators_built(self) -> int:
         """Operator factorizations of the backend so far."""

@@ -30,7 +30,7 @@ __all__ = [
 ]
 
 SCHEMA_VERSION = 1
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
 
 #: (CSV header, unit, how to get it from a StepInfo and the scales)
 SERIES_COLUMNS: list[tuple[str, str]] = [

@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-__all__ = ["plot_fields", "plot_phase", "plot_run", "plot_timeseries"]
+__all__ = ["decimate", "plot_fields", "plot_phase", "plot_run", "plot_timeseries"]
 
 
 def _title(summary: dict) -> str:
@@ -137,9 +137,35 @@ def plot_fields(times: np.ndarray, x: np.ndarray, theta: np.ndarray, summary: di
     return Path(path)
 
 
+def decimate(series: dict, n_max: int = 3000) -> dict:
+    """At most about ``n_max`` samples for drawing, keeping every bin's min and max.
+
+    Each bin of consecutive samples contributes its first sample and the samples where
+    ż, p, θ(±1) and the friction force reach their minimum and maximum, so spikes (the
+    friction peak at the end of a slip) and extremes survive.
+    """
+    n = len(series["tau"])
+    if n <= n_max:
+        return series
+    k = max(1, (6 * n) // n_max)
+    idx = {0, n - 1}
+    for key in ("zdot", "p", "theta_wall", "friction_force"):
+        y = np.asarray(series[key])
+        m = (n // k) * k
+        blocks = y[:m].reshape(-1, k)
+        base = np.arange(0, m, k)
+        idx.update((base + blocks.argmin(axis=1)).tolist())
+        idx.update((base + blocks.argmax(axis=1)).tolist())
+        idx.update(range(m, n))
+    idx.update(range(0, n, k))
+    keep = np.array(sorted(idx))
+    return {key: np.asarray(val)[keep] for key, val in series.items()}
+
+
 def plot_run(run_dir: Path, series: dict, summary: dict) -> list[Path]:
     """All PNGs of a run directory; returns their paths."""
     run_dir = Path(run_dir)
+    series = decimate(series)
     out = [
         plot_timeseries(series, summary, run_dir / "timeseries.png"),
         plot_phase(series, summary, run_dir / "phase.png"),

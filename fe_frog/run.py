@@ -360,6 +360,7 @@ def run_scene(
                 "slip_to_stick": c.slip_to_stick,
                 "operators_built": problem.operators_built(),
                 "monotone_fallbacks": c.extra.get("monotone_fallbacks", 0),
+                "coupling_iterations": c.extra.get("coupling_iterations", 0),
                 "newton_iterations": problem.body.newton_iterations,
             },
             "energy_balance": {

@@ -181,7 +181,16 @@ SPEC: dict[str, SceneKey] = {
         "p from the elasticity reaction, or eq. (9); auto: reaction when fields are output",
     ),
     "coupling": SceneKey(
-        "model", "implicit", _choice("implicit", "staggered"), "coupling of heat and body"
+        "model",
+        "implicit",
+        _choice("implicit", "fixed-point", "staggered"),
+        "heat-body coupling: exact (Newton), fixed-point sub-iterations, or one lagged pass",
+    ),
+    "coupling_tol": SceneKey(
+        "model", 1e-12, _num(1e-16, 1e-2), "fixed-point: relative tolerance on the flux g"
+    ),
+    "coupling_max_iter": SceneKey(
+        "model", 50, _int(1, 10_000), "fixed-point: sub-iterations before the step is too long"
     ),
     "runaway_p": SceneKey("model", 1e6, _POS, "stop when p exceeds this (runaway)"),
     # friction law

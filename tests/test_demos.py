@@ -1,4 +1,8 @@
-"""Demos are tests: each runs serially and under mpirun -n 2 at a small size."""
+"""Demos are tests: each runs serially and under mpirun -n 2 at a small size.
+
+The plate demos are run by tests/test_plate2d.py, regime_map.py by tests/test_sweep.py
+and bifurcation.py by tests/test_shooting.py; the rest are here.
+"""
 
 from __future__ import annotations
 
@@ -13,8 +17,11 @@ from conftest import ROOT, VENV_BIN
 
 pytestmark = pytest.mark.serial
 
-SMALL = {
-    "default_scene.py": ["--set", "tau_end=6", "--set", "cells=16"],
+#: demo -> (small arguments, expected output file, slow?)
+DEMOS = {
+    "default_scene.py": (["--set", "tau_end=6", "--set", "cells=16"], "summary.json", False),
+    "stability_figures.py": (["--n-Bi", "19"], "fig4_eps_tilde.png", False),
+    "convergence_study.py": (["--quick"], "convergence.json", True),
 }
 
 
@@ -23,14 +30,23 @@ def _env():
     return {**base, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
 
 
-@pytest.mark.parametrize("np", [1, 2])
-@pytest.mark.parametrize("demo", sorted(SMALL))
+def _cases():
+    for demo, (_, _, slow) in sorted(DEMOS.items()):
+        for np in (1, 2):
+            marks = [pytest.mark.slow] if slow else []
+            yield pytest.param(demo, np, marks=marks, id=f"{demo}-{np}")
+
+
+@pytest.mark.parametrize(("demo", "np"), list(_cases()))
 def test_demo(tmp_path, demo, np):
-    cmd = [sys.executable, str(ROOT / "demos" / demo), "--out", str(tmp_path), *SMALL[demo]]
+    args, product, _ = DEMOS[demo]
+    cmd = [sys.executable, str(ROOT / "demos" / demo), "--out", str(tmp_path), *args]
     if np > 1:
         cmd = [str(VENV_BIN / "mpirun"), "-n", str(np), *cmd]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=_env())
-    assert res.returncode == 0, res.stderr
-    assert "regime" in res.stdout
-    summary = json.loads((Path(tmp_path) / "summary.json").read_text())
-    assert summary["provenance"]["mpi_size"] == np
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=1800, env=_env())
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert (Path(tmp_path) / product).is_file()
+    if demo == "default_scene.py":
+        assert "regime" in res.stdout
+        summary = json.loads((Path(tmp_path) / "summary.json").read_text())
+        assert summary["provenance"]["mpi_size"] == np

@@ -120,3 +120,22 @@ def test_cli_restart_into_same_directory(tmp_path, np_restart):
         seg = summary["files"]["fields"]
         assert seg == "fields_from_tau_5.xdmf" and (a / seg).is_file()
         assert np.array_equal(ta, tb[tb <= 5.0])  # the first segment is untouched
+
+
+def test_state_object_continues_a_run(comm):
+    """Coupler.state() holds everything: set_state(st) replays the run bit for bit."""
+    scene = Scene.default([*SHORT, ("friction", "set-valued"), ("scheme", "bdf2"),
+                           ("tau_end", 8.0)])  # fmt: skip
+    pb = FrogSlider1D(comm, scene)
+    it = pb.evolve()
+    for info in it:
+        if info.milestone and abs(info.tau - 3.0) < 1e-12:
+            break
+    st = pb.state()
+    first = np.array([(i.tau, i.z, i.zdot, i.p, i.energy_residual) for i in it])
+    assert pb.tau == 8.0 and st.tau == 3.0
+    pb.set_state(st)
+    again = np.array([(i.tau, i.z, i.zdot, i.p, i.energy_residual) for i in pb.evolve()])
+    pb.destroy()
+    assert np.array_equal(first, again)
+    assert st.counters.steps < pb.counters.steps  # the State held its own copy

@@ -7,8 +7,8 @@ import pytest
 
 from fe_frog.problem import FrogSlider1D
 from fe_frog.scene import Scene
+from fe_frog.studies import CASE1, slope
 from fe_frog.studies import coupled_final_state as _final
-from fe_frog.studies import slope
 
 
 @pytest.fixture(scope="module")
@@ -20,6 +20,7 @@ def reference(comm):
 @pytest.mark.parametrize(
     ("scheme", "coupling", "order"),
     [("be", "implicit", 1.0), ("bdf2", "implicit", 2.0), ("sdirk2", "implicit", 2.0),
+     ("bdf2", "fixed-point", 2.0),
      # a one-pass lagged coupling is first order whatever the scheme
      ("bdf2", "staggered", 1.0)],
 )  # fmt: skip
@@ -80,3 +81,25 @@ def test_long_transient_reaches_the_stationary_state(comm):
     assert F * (1 + g["gamma"] * g["m0"] * zd / g["Bi"]) == pytest.approx(g["m0"], rel=1e-6)
     nu = g["gamma"] * F * zd / g["Bi"]
     assert p == pytest.approx(1 / (1 - nu), rel=1e-6)
+
+
+def test_fixed_point_subiterations_converge_to_the_implicit_coupling(comm):
+    """Sub-iterating heat -> elasticity -> pressure -> body reaches the exact coupling."""
+    a = _final(comm, 0.002, "sdirk2", "implicit")
+    b = _final(comm, 0.002, "sdirk2", "fixed-point")
+    assert np.max(np.abs(a - b) / np.abs(a)) < 1e-10  # coupling_tol = 1e-12 on g
+    c = _final(comm, 0.002, "sdirk2", "staggered")
+    assert np.max(np.abs(a - c) / np.abs(a)) > 1e-5  # while one lagged pass is not
+
+
+def test_fixed_point_gives_up_with_a_diagnosis(comm):
+    """Too few sub-iterations for a long step: the run stops, it does not drift."""
+    from fe_frog.coupler import RunStopped
+
+    sc = Scene.default([*CASE1, ("dt", 0.05), ("tau_end", 2.0), ("coupling", "fixed-point"),
+                        ("coupling_max_iter", 2), ("coupling_tol", 1e-14)])  # fmt: skip
+    pb = FrogSlider1D(comm, sc)
+    with pytest.raises(RunStopped, match="fixed-point coupling did not converge"):
+        for _ in pb.evolve():
+            pass
+    pb.destroy()

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -97,6 +99,40 @@ def fig_8(run: dict, out: Path) -> Path:
     return path
 
 
+def fig_plate(out: Path, tau_end: float) -> Path:
+    """p(τ) and ż(τ) of case 4: the 1-D model against 2-D plates with constrained and free ends.
+
+    Constrained ends recover eq. (9) and the 1-D stick-slip; free ends build only
+    (1 − 2ν)/(1 − ν) = 0.571 of the pressure (ERRATA 14), and the plate slides steadily.
+    """
+    from fe_frog.studies import _run_to_end
+
+    cases = [("1-D (eq. 9)", [("model", "fe"), ("cells", 32)]),
+             ("2-D, H/L = 4, ends constrained", [("model", "plate2d"), ("ends", "constrained")]),
+             ("2-D, H/L = 4, ends free", [("model", "plate2d"), ("ends", "free")])]
+    plate = [("plate_mesh", "structured"), ("cells", 16), ("mesh_nz", 32), ("aspect", 4.0)]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True, constrained_layout=True)
+    for label, keys in cases:
+        extra = plate if keys[0][1] == "plate2d" else []
+        sc = Scene.default([("tau_end", tau_end), ("outputs", ["series"]), *keys, *extra])
+        pb, rows = _run_to_end(MPI.COMM_SELF, sc)
+        pb.destroy()
+        axes[0].plot(rows[:, 0], rows[:, 3], lw=1.1, label=label)
+        axes[1].plot(rows[:, 0], rows[:, 2], lw=1.1, label=label)
+    axes[0].set_ylabel("mean contact pressure p̄")
+    axes[1].set_ylabel("velocity ż")
+    axes[1].set_xlabel("τ")
+    axes[0].legend(fontsize=8)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.suptitle("case 4, ε1 = 800: the 1-D model against a 2-D plate (plane strain)",
+                 fontsize=10)  # fmt: skip
+    path = out / "plate_1d_vs_2d.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def optional(module: str, func: str, out: Path, **kw) -> list[Path]:
     """Call module.func(out, **kw) if it exists; returns the paths it reports."""
     try:
@@ -129,9 +165,22 @@ def main() -> None:
     runs = {eps1: transient(eps1, tau_end) for eps1 in EPS1}
     made += figs_6_7(runs, out)
     made.append(fig_8(runs[800.0], out))
-    for module, func in (("fe_frog.bifurcation", "gallery"),
-                         ("fe_frog.plate2d.figures", "gallery")):  # fmt: skip
-        made += optional(module, func, out, quick=args.quick)
+    made.append(fig_plate(out, 12.0 if args.quick else 40.0))
+    # bifurcation diagram and regime map: their sweeps and caches live in results/figures
+    work = ROOT / "results" / "figures"
+    for func in ("bifurcation_diagram", "regime_map"):
+        for p in optional("fe_frog.bifurcation", func, work / func, quick=args.quick):
+            target = out / p.name
+            target.write_bytes(p.read_bytes())
+            made.append(target)
+    aspect = work / "plate2d_aspect"
+    res = subprocess.run([sys.executable, str(ROOT / "demos" / "plate2d_aspect.py"), "--out",
+                          str(aspect)], capture_output=True, text=True)  # fmt: skip
+    if res.returncode == 0 and (aspect / "aspect.png").is_file():
+        (out / "plate2d_aspect.png").write_bytes((aspect / "aspect.png").read_bytes())
+        made.append(out / "plate2d_aspect.png")
+    else:
+        print(f"  plate2d_aspect failed: {res.stderr[-500:]}")
     for p in made:
         print(f"wrote {p}")
     print(f"{len(made)} figures in {time.perf_counter() - t0:.0f} s")
