@@ -32,9 +32,10 @@ def slope(x, y) -> float:
 
 
 def _run_to_end(comm, scene: Scene):
-    from fe_frog.problem import FrogSlider1D
+    """Build the scene's model (its ``model`` key) and run it; (model, rows of τ, z, ż, p, θ)."""
+    from fe_frog.run import make_model
 
-    pb = FrogSlider1D(comm, scene)
+    pb = make_model(comm, scene)
     rows = [(i.tau, i.z, i.zdot, i.p, i.theta_wall) for i in pb.evolve()]
     return pb, np.array(rows)
 

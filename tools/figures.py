@@ -145,7 +145,11 @@ def optional(module: str, func: str, out: Path, **kw) -> list[Path]:
         print(f"  {module}.{func}: not available, skipped")
         return []
     res = fn(out, **kw)
-    vals = res.values() if isinstance(res, dict) else (res or [])
+    if isinstance(res, dict):  # {name: path}, or {"paths": {name: path}, ...}
+        res = res.get("paths", res)
+        vals = res.values() if isinstance(res, dict) else res
+    else:
+        vals = res or []
     return [Path(p) for p in vals if str(p).endswith(".png")]
 
 
