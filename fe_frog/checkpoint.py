@@ -10,12 +10,12 @@ renames it. No DOLFINx here: the backend gathers and scatters its own vectors.
 from __future__ import annotations
 
 import json
-import os
+from io import BytesIO
 from pathlib import Path
 
 import numpy as np
 
-from fe_frog.io import CHECKPOINT_VERSION
+from fe_frog.io import CHECKPOINT_VERSION, atomic_write
 from fe_frog.parameters import ParameterError
 
 __all__ = ["load_checkpoint", "read_checkpoint", "save_checkpoint"]
@@ -45,10 +45,9 @@ def save_checkpoint(model, path: Path, *, series_rows: int, extra: dict | None =
         **(extra or {}),
     }
     meta["tau"] = st.tau
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, meta=np.array(json.dumps(meta)), x=now[0], theta=now[1], theta_prev=prev[1])
-    os.replace(tmp, path)
+    buf = BytesIO()
+    np.savez(buf, meta=np.array(json.dumps(meta)), x=now[0], theta=now[1], theta_prev=prev[1])
+    atomic_write(Path(path), buf.getvalue())
 
 
 def read_checkpoint(path: Path) -> dict:

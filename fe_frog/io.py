@@ -25,6 +25,8 @@ __all__ = [
     "SERIES_COLUMNS",
     "Run",
     "SeriesWriter",
+    "atomic_write",
+    "json_default",
     "load_run",
     "write_json",
 ]
@@ -174,15 +176,31 @@ class SeriesWriter:
             self._fh = None
 
 
-def write_json(path: Path, data: Any) -> None:
-    """Write JSON atomically (temporary file, then rename)."""
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically and durably (temporary file, fsync, rename).
+
+    A reader sees either the old file or the whole new one, also after a crash.
+    """
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
     os.replace(tmp, path)
+    _fsync_dir(path.parent)
 
 
-def _json_default(obj):
+def json_default(obj):
+    """JSON encoding of NumPy scalars and arrays, complex numbers ([re, im]) and paths."""
     if isinstance(obj, np.integer):
         return int(obj)
     if isinstance(obj, np.floating):
@@ -194,6 +212,11 @@ def _json_default(obj):
     if isinstance(obj, Path):
         return str(obj)
     raise TypeError(f"not JSON serializable: {type(obj).__name__}")
+
+
+def write_json(path: Path, data: Any, *, indent: int = 2) -> None:
+    """Write JSON atomically and durably (:func:`atomic_write`)."""
+    atomic_write(path, (json.dumps(data, indent=indent, default=json_default) + "\n").encode())
 
 
 def xdmf_times(path: Path) -> list[float]:

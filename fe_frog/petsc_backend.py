@@ -13,10 +13,10 @@ from __future__ import annotations
 import numpy as np
 
 from fe_frog._dolfinx import MPI, PETSc
-from fe_frog.coupler import Thermal
+from fe_frog.coupler import Coupler, Thermal
 from fe_frog.expressions import Expression
 
-__all__ = ["PETScThermal"]
+__all__ = ["FEModel", "PETScThermal"]
 
 
 class PETScThermal(Thermal):
@@ -96,3 +96,31 @@ class PETScThermal(Thermal):
     def destroy(self) -> None:  # noqa: D102
         for w in (self._w1, self._w2):
             w.destroy()
+
+
+class FEModel(Coupler):
+    """A coupler on a FE backend: the class attribute ``backend`` builds it.
+
+    Args:
+        comm: MPI communicator.
+        scene: the validated scene.
+        fields: whether field output is needed (default from ``scene["outputs"]``);
+            it decides what the backend computes (e.g. the reaction pressure).
+    """
+
+    backend: type[PETScThermal]
+
+    def __init__(self, comm: MPI.Comm, scene, *, fields: bool | None = None) -> None:
+        v = scene.values
+        if fields is None:
+            fields = "fields" in v["outputs"] and v["fields"]
+        self.want_fields = fields
+        self.fe = self.backend(comm, scene, fields=fields)
+        super().__init__(comm, scene, self.fe)
+        self.msh, self.V, self.facet_tags = self.fe.msh, self.fe.V, self.fe.facet_tags
+        self.heat = self.fe.heat
+        self.theta = self.fe.theta
+
+    def update_fields(self) -> dict:
+        """θ and u of the current state as Functions (collective; output times only)."""
+        return self.fe.update_fields(self.now.theta)

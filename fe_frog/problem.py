@@ -10,12 +10,11 @@ the scene needs no fields. :class:`FrogSlider1D` is the coupler on that backend.
 from __future__ import annotations
 
 from fe_frog._dolfinx import MPI, PETSc, fem, ufl
-from fe_frog.coupler import Coupler
 from fe_frog.elasticity import Elasticity, MeanPressure
 from fe_frog.heat import Heat
 from fe_frog.linalg import OperatorCache
 from fe_frog.mesh import interval
-from fe_frog.petsc_backend import PETScThermal
+from fe_frog.petsc_backend import FEModel, PETScThermal
 from fe_frog.scene import Scene
 
 __all__ = ["FEThermal", "FrogSlider1D"]
@@ -117,25 +116,10 @@ class FEThermal(PETScThermal):
             self.elasticity.destroy()
 
 
-class FrogSlider1D(Coupler):
-    """The 1-D FE frog-slider (eqs. (13)-(17), (2), (8), (9), (14)).
+class FrogSlider1D(FEModel):
+    """The 1-D FE frog-slider (eqs. (13)-(17), (2), (8), (9), (14)) on :class:`FEThermal`."""
 
-    Args:
-        comm: MPI communicator.
-        scene: the validated scene.
-        fields: whether field output is needed (default from ``scene["outputs"]``).
-    """
-
-    def __init__(self, comm: MPI.Comm, scene: Scene, *, fields: bool | None = None) -> None:
-        v = scene.values
-        if fields is None:
-            fields = "fields" in v["outputs"] and v["fields"]
-        self.want_fields = fields
-        self.fe = FEThermal(comm, scene, fields=fields)
-        super().__init__(comm, scene, self.fe)
-        self.msh, self.V, self.facet_tags = self.fe.msh, self.fe.V, self.fe.facet_tags
-        self.heat = self.fe.heat
-        self.theta = self.fe.theta
+    backend = FEThermal
 
     @property
     def pressure_mode(self) -> str:
@@ -146,7 +130,3 @@ class FrogSlider1D(Coupler):
     def elasticity(self) -> Elasticity | None:
         """The elasticity problem, if built."""
         return self.fe.elasticity
-
-    def update_fields(self) -> dict[str, fem.Function]:
-        """θ and u of the current state (collective)."""
-        return self.fe.update_fields(self.now.theta)

@@ -93,6 +93,7 @@ from typing import Any
 
 import numpy as np
 
+from fe_frog.io import atomic_write, json_default
 from fe_frog.parameters import ParameterError
 from fe_frog.scene import SPEC, Scene
 
@@ -470,40 +471,8 @@ def _check_chains(points: list[Point], chains: dict[str, list[str]]) -> None:
 
 
 # --------------------------------------------------------------------------- files
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically and durably (temporary file, fsync, rename)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    _fsync_dir(path.parent)
-
-
-def _json_default(obj):
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.floating):
-        return float(obj)
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
-
-
 def _dumps(obj) -> bytes:
-    return (json.dumps(obj, indent=1, default=_json_default, allow_nan=True) + "\n").encode()
+    return (json.dumps(obj, indent=1, default=json_default, allow_nan=True) + "\n").encode()
 
 
 def _read_record(path: Path) -> dict | None:

@@ -32,9 +32,8 @@ from collections import OrderedDict
 import numpy as np
 
 from fe_frog._dolfinx import MPI, PETSc, fem, ufl
-from fe_frog.coupler import Coupler
 from fe_frog.linalg import SolveError
-from fe_frog.petsc_backend import PETScThermal
+from fe_frog.petsc_backend import FEModel, PETScThermal
 from fe_frog.plate2d.elasticity2d import PlateElasticity, WallState
 from fe_frog.plate2d.heat2d import Heat2D
 from fe_frog.plate2d.mesh import LEFT, RIGHT, PlateMeshSpec, gmsh_plate, structured_plate
@@ -316,24 +315,10 @@ class PlateThermal(PETScThermal):
             w.destroy()
 
 
-class FrogSlider2D(Coupler):
-    """The 2-D plate frog-slider: the coupler on :class:`PlateThermal`.
+class FrogSlider2D(FEModel):
+    """The 2-D plate frog-slider: the coupler on :class:`PlateThermal` (``model = "plate2d"``)."""
 
-    Args:
-        comm: MPI communicator.
-        scene: the validated scene (``model = "plate2d"``).
-        fields: whether field output is needed (default from ``scene["outputs"]``).
-    """
-
-    def __init__(self, comm: MPI.Comm, scene: Scene, *, fields: bool | None = None) -> None:
-        v = scene.values
-        if fields is None:
-            fields = "fields" in v["outputs"] and v["fields"]
-        self.want_fields = fields
-        self.fe = PlateThermal(comm, scene, fields=fields)
-        super().__init__(comm, scene, self.fe)
-        self.msh, self.V, self.facet_tags = self.fe.msh, self.fe.V, self.fe.facet_tags
-        self.theta = self.fe.theta
+    backend = PlateThermal
 
     @property
     def field_writer(self):
@@ -341,10 +326,6 @@ class FrogSlider2D(Coupler):
         from fe_frog.plate2d.writer import PlateFieldWriter
 
         return PlateFieldWriter
-
-    def update_fields(self) -> dict:
-        """θ and u of the current state (collective)."""
-        return self.fe.update_fields(self.now.theta)
 
     def wall_profile(self) -> dict | None:
         """P(z) etc. of the current state on rank 0 (collective)."""

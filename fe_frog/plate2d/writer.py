@@ -13,14 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
-from fe_frog._dolfinx import fem, io
+from fe_frog._dolfinx import fem
+from fe_frog.output import XdmfSeries
 
 __all__ = ["PlateFieldWriter", "plot_profiles"]
 
 _PROFILE_HEADER = "tau,wall,z,P,gap,theta"
 
 
-class PlateFieldWriter:
+class PlateFieldWriter(XdmfSeries):
     """Fields (XDMF) and wall profiles (CSV, PNG) of a :class:`FrogSlider2D` run.
 
     Args:
@@ -30,13 +31,9 @@ class PlateFieldWriter:
     """
 
     def __init__(self, problem, path: Path, *, append: bool = False) -> None:
-        self.problem = problem
+        super().__init__(problem, path, append=append)
         msh = problem.msh
-        self.path = Path(path)
         self.rank0 = msh.comm.rank == 0
-        p = problem.scene.params
-        self._U_scale = p.L * p.alpha1 * p.T0 * (1.0 + p.nu1) / (1.0 - p.nu1)
-        self._T0, self._P = p.T0, p.P_star
         V1 = fem.functionspace(msh, ("Lagrange", 1))
         W1 = fem.functionspace(msh, ("Lagrange", 1, (2,)))
         D0 = fem.functionspace(msh, ("DG", 0))
@@ -60,9 +57,6 @@ class PlateFieldWriter:
             "s_xz": fem.Expression(s[0, 1], pts),
             "s_yy": fem.Expression(el.lam * 2.0 * e - theta, pts),
         }
-        self._xdmf = io.XDMFFile(msh.comm, str(self.path), "a" if append else "w")
-        if not append:
-            self._xdmf.write_mesh(msh)
         self._csv = None
         self._profiles: list[tuple[float, dict]] = []
         if self.rank0:
@@ -71,12 +65,6 @@ class PlateFieldWriter:
             self._csv = open(csv, "w" if fresh else "a")  # closed in close()
             if fresh:
                 self._csv.write(_PROFILE_HEADER + "\n")
-
-    def __enter__(self) -> PlateFieldWriter:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
     def write(self, tau: float) -> None:
         """Write fields and wall profiles at time τ (collective)."""
@@ -89,9 +77,7 @@ class PlateFieldWriter:
         f["T_K"].x.array[:] = self._T0 * f["theta"].x.array
         f["U_m"].x.array[:] = self._U_scale * f["u"].x.array
         f["sigma_xx_Pa"].x.array[:] = self._P * f["s_xx"].x.array
-        for fn in f.values():
-            self._xdmf.write_function(fn, tau)
-        self._xdmf.flush()
+        self.write_all(tau)
         prof = self.problem.wall_profile()
         if self.rank0:
             for wall in ("left", "right"):
@@ -103,9 +89,7 @@ class PlateFieldWriter:
 
     def close(self) -> None:
         """Close the files; rank 0 draws ``profiles.png``."""
-        if self._xdmf is not None:
-            self._xdmf.close()
-            self._xdmf = None
+        super().close()
         if self._csv is not None:
             self._csv.close()
             self._csv = None
