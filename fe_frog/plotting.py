@@ -13,10 +13,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-__all__ = ["decimate", "plot_fields", "plot_phase", "plot_run", "plot_timeseries"]
+__all__ = ["decimate", "plot_fields", "plot_phase", "plot_run", "plot_timeseries", "title_of"]
 
 
-def _title(summary: dict) -> str:
+def title_of(summary: dict) -> str:
+    """A one-line plot title: the groups, the regime and the period of a run summary."""
     g = summary.get("groups", {})
     d = summary.get("diagnostics", {})
     parts = [f"{k} = {g[k]:.4g}" for k in ("eps1", "Bi", "m0", "gamma") if k in g]
@@ -73,7 +74,7 @@ def plot_timeseries(series: dict, summary: dict, path: Path) -> Path:
         sec = axes[0].secondary_xaxis("top", functions=(lambda x: x * st, lambda x: x / st))
         sec.set_xlabel("t [s]", fontsize=8)
         sec.tick_params(labelsize=7)
-    fig.suptitle(_title(summary) + "   (grey: stick)", fontsize=10)
+    fig.suptitle(title_of(summary) + "   (grey: stick)", fontsize=10)
     for a in axes:
         a.grid(alpha=0.3)
     fig.savefig(path, dpi=110)
@@ -107,7 +108,7 @@ def plot_phase(series: dict, summary: dict, path: Path) -> Path:
     ax.set_ylabel("pressure p")
     ax.set_title("tail of the run: p against θ(±1)")
     ax.grid(alpha=0.3)
-    fig.suptitle(_title(summary), fontsize=10)
+    fig.suptitle(title_of(summary), fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
@@ -131,7 +132,7 @@ def plot_fields(times: np.ndarray, x: np.ndarray, theta: np.ndarray, summary: di
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     ax.set_title("profiles")
-    fig.suptitle(_title(summary), fontsize=10)
+    fig.suptitle(title_of(summary), fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)

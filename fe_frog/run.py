@@ -394,11 +394,17 @@ def run_scene(
             if getattr(problem, "field_writer", None) is None:
                 plots = plot_run(out, series_dict, summary)
             else:  # the 2-D model draws its own profiles.png; fields.png is a 1-D plot
-                from fe_frog.plotting import plot_phase, plot_timeseries
+                from fe_frog.plotting import plot_phase, plot_timeseries, title_of
 
                 plots = [plot_timeseries(series_dict, summary, out / "timeseries.png"),
                          plot_phase(series_dict, summary, out / "phase.png")]  # fmt: skip
                 plots += [out / "profiles.png"] if (out / "profiles.png").is_file() else []
+                h5 = Path(fields_name).with_suffix(".h5").name if fields_on else None
+                if h5 is not None and (out / h5).is_file():
+                    from fe_frog.plate2d.render import render_fields
+
+                    tau_pmax = float(arr["tau"][int(np.argmax(arr["p"]))])  # near the peak
+                    plots.append(render_fields(out, h5=h5, tau=tau_pmax, title=title_of(summary)))
             summary["files"]["plots"] = [q.name for q in plots]
             summary["timing"]["plots_s"] = time.perf_counter() - t1
         summary["timing"]["wall_s"] = time.perf_counter() - t_start

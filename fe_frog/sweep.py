@@ -15,7 +15,7 @@ initial-state policy for every point::
                               # names a model)
     tau_end = 100.0           # optional: how long each point runs (its own duration)
     settle = {chunk = 50.0, rtol = 1e-3, atol = 1e-6, tau_max = 2000.0}   # optional
-    format = "csv"            # "csv" or "parquet" (needs pyarrow)
+    format = "csv"            # "csv" or "parquet" (needs pyarrow: pip install "fe-frog[parquet]")
     group_size = 1            # ranks per point (default 1; plate2d points: every rank)
     keep_series = false       # also write each point's analysed tail as CSV
 

@@ -496,6 +496,28 @@ def test_demos_run_small(tmp_path, np_):
         cmd = [*pre, sys.executable, str(ROOT / "demos" / demo), "--out", str(out), *extra]
         res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
         assert res.returncode == 0, res.stdout + res.stderr
-    assert (tmp_path / "plate2d.py" / "profiles.png").is_file()
-    assert (tmp_path / "plate2d.py" / "fields.xdmf").is_file()
+    run_dir = tmp_path / "plate2d.py"
+    assert (run_dir / "profiles.png").is_file()
+    assert (run_dir / "fields.xdmf").is_file()
+    _check_fields_png(run_dir)
     assert (tmp_path / "plate2d_aspect.py" / "aspect_table.csv").is_file()
+
+
+def _check_fields_png(run_dir):
+    """fields_2d.png (pyvista, off-screen) is listed, drawn from the data, and not blank."""
+    from matplotlib.image import imread
+
+    from fe_frog.io import xdmf_times
+    from fe_frog.plate2d.render import read_plate_fields
+
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert "fields_2d.png" in summary["files"]["plots"]
+    img = imread(run_dir / "fields_2d.png")
+    colours = np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)
+    assert len(colours) > 200  # two colour maps with their bars, not an empty frame
+    times = xdmf_times(run_dir / "fields.xdmf")
+    d = read_plate_fields(run_dir / "fields.h5", tau=times[1] + 0.1 * (times[2] - times[1]))
+    assert d["tau"] == pytest.approx(times[1])
+    assert d["theta"].shape == (d["points"].shape[0],)
+    assert d["s_xx"].shape == (d["cells"].shape[0],)
+    assert read_plate_fields(run_dir / "fields.h5")["tau"] == pytest.approx(times[-1])

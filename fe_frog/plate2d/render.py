@@ -1,0 +1,98 @@
+"""Pictures of the 2-D plate fields, drawn off-screen with pyvista from ``fields.h5``.
+
+``render_fields(run_dir)`` reads the mesh and one output time of a 2-D run's XDMF heavy
+data (h5py, no DOLFINx needed) and draws ``fields_2d.png``: the temperature θ and the
+normal stress −σ_xx/P* (the wall pressure where it meets x = ±1) on the cross-section,
+deformed by the displacement (magnified so the largest one is 5 % of L), at the output
+time nearest a chosen τ (the last one by default). It reads the files, so it sees the
+whole mesh however many ranks wrote them; call it on one rank only.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["read_plate_fields", "render_fields"]
+
+_VTK_TRIANGLE = 5
+_WARP_FRACTION = 0.05  # largest drawn displacement, in units of L
+
+
+def _time_key(k: str) -> float:
+    return float(re.sub(r"_", ".", k))
+
+
+def read_plate_fields(h5_path: Path, tau: float | None = None) -> dict:
+    """Mesh and fields of the output time nearest ``tau`` (None: the last) of a 2-D run.
+
+    Returns ``points`` (N, 2), ``cells`` (C, 3), ``tau``, and the point data ``theta``,
+    ``u`` (N, 2) and the cell data ``s_xx`` at that time.
+    """
+    import h5py
+
+    with h5py.File(h5_path, "r") as f:
+        geo = np.asarray(f["Mesh/mesh/geometry"][:, :2])
+        top = np.asarray(f["Mesh/mesh/topology"][:])
+        if top.shape[1] != 3:
+            raise ValueError(f"{h5_path}: expected a triangle mesh, got {top.shape[1]} nodes/cell")
+        keys = sorted(f["Function/theta"].keys(), key=_time_key)
+        if not keys:
+            raise ValueError(f"{h5_path}: no output times")
+        key = keys[-1] if tau is None else min(keys, key=lambda k: abs(_time_key(k) - tau))
+        return {
+            "points": geo,
+            "cells": top,
+            "tau": _time_key(key),
+            "theta": np.asarray(f[f"Function/theta/{key}"][:, 0]),
+            "u": np.asarray(f[f"Function/u/{key}"][:, :2]),
+            "s_xx": np.asarray(f[f"Function/s_xx/{key}"][:, 0]),
+        }
+
+
+def render_fields(run_dir: str | Path, path: str | Path | None = None, *, h5: str = "fields.h5",
+                  tau: float | None = None, title: str = "") -> Path:  # fmt: skip
+    """Draw θ and −σ_xx on the deformed cross-section into ``path`` (default fields_2d.png).
+
+    ``h5``: the heavy-data file in ``run_dir`` (a restarted run writes a new segment).
+    """
+    import pyvista as pv
+    import vtk
+
+    pv.OFF_SCREEN = True
+    vtk.vtkLogger.SetStderrVerbosity(vtk.vtkLogger.VERBOSITY_ERROR)  # no X-server chatter
+    run_dir = Path(run_dir)
+    path = Path(path) if path is not None else run_dir / "fields_2d.png"
+    d = read_plate_fields(run_dir / h5, tau)
+    pts, u = d["points"], d["u"]
+    umax = float(np.max(np.abs(u))) if u.size else 0.0
+    scale = _WARP_FRACTION / umax if umax > 0.0 else 0.0
+    xyz = np.zeros((pts.shape[0], 3))
+    xyz[:, :2] = pts + scale * u
+    cells = np.hstack([np.full((d["cells"].shape[0], 1), 3), d["cells"]]).astype(np.int64)
+    grid = pv.UnstructuredGrid(cells.ravel(), np.full(cells.shape[0], _VTK_TRIANGLE), xyz)
+    grid.point_data["theta"] = d["theta"]
+    grid.cell_data["-s_xx"] = -d["s_xx"]
+    aspect = float(np.ptp(pts[:, 1])) / max(float(np.ptp(pts[:, 0])), 1e-300)
+    panel_h = int(np.clip(560 * aspect, 420, 900))
+    plotter = pv.Plotter(off_screen=True, shape=(1, 2), window_size=(1200, panel_h))
+    # VTK's default font has no Greek letters: the labels are spelled out.
+    panels = (("theta", "temperature theta", "inferno"),
+              ("-s_xx", "-sigma_xx / P* (per cell)", "viridis"))  # fmt: skip
+    for col, (name, label, cmap) in enumerate(panels):
+        plotter.subplot(0, col)
+        plotter.add_mesh(grid.copy(), scalars=name, cmap=cmap, show_edges=False, lighting=False,
+                         scalar_bar_args={"title": label, "vertical": False,
+                                          "position_x": 0.2, "position_y": 0.04,
+                                          "width": 0.6, "title_font_size": 12})  # fmt: skip
+        plotter.add_text(f"{label} at tau = {d['tau']:g}", font_size=10)
+        plotter.view_xy()
+        plotter.camera.zoom(1.05)
+    if title:
+        plotter.subplot(0, 0)
+        plotter.add_text(title, position="upper_right", font_size=7)
+    plotter.screenshot(str(path))
+    plotter.close()
+    return path
