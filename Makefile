@@ -18,12 +18,19 @@ OUT ?= results/default
 export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 
-.PHONY: all venv demo test test-all test-serial test-mpi lint bench figures verify clean distclean
+.PHONY: FORCE all venv demo test test-all test-serial test-mpi lint bench figures verify clean distclean
 
 all: test
 
-# The venv is stale when its interpreter is gone or older than 3.12, or when
-# pyproject.toml / the constraints changed since the last install.
+# The venv is stale when its interpreter is gone or older than 3.12 (checked on every
+# make run: a removed base Python breaks the venv without touching any file here), or
+# when pyproject.toml / the constraints changed since the last install.
+VENV_OK := $(shell [ -x $(VPY) ] && $(VPY) -c 'import sys; sys.exit(sys.version_info < (3, 12))' 2>/dev/null && echo yes)
+ifneq ($(VENV_OK),yes)
+$(STAMP): FORCE
+endif
+FORCE:
+
 $(STAMP): pyproject.toml $(CONSTRAINTS)
 	@if [ -z "$(PYTHON)" ]; then exit 1; fi
 	@if [ ! -x $(VPY) ] || ! $(VPY) -c 'import sys; sys.exit(sys.version_info < (3, 12))' 2>/dev/null; then \

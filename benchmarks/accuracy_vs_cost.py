@@ -84,6 +84,11 @@ def rel_errors(m: dict, ref: dict) -> dict:
 
 
 # ------------------------------------------------------------------ runs
+#: the keys of a configuration that are scene keys (the rest are benchmark bookkeeping)
+_SCENE_KEYS = ("model", "cells", "degree", "modes", "scheme", "dt", "adaptive", "rtol",
+               "friction", "pressure")  # fmt: skip
+
+
 def make_scene(scene_name: str, cfg: dict, tau_end: float | None = None) -> Scene:
     """The scene of a benchmark run: series only, milestones only at the end."""
     over, t_end, _ = SCENES.get(scene_name, ({}, 40.0, ""))
@@ -99,18 +104,7 @@ def make_scene(scene_name: str, cfg: dict, tau_end: float | None = None) -> Scen
         plots=False,
         checkpoint=False,
     )
-    for k in (
-        "model",
-        "cells",
-        "degree",
-        "modes",
-        "scheme",
-        "dt",
-        "adaptive",
-        "rtol",
-        "friction",
-        "pressure",
-    ):
+    for k in _SCENE_KEYS:
         if k in cfg:
             ov[k] = cfg[k]
     if cfg.get("adaptive"):
@@ -308,8 +302,14 @@ def time_reference(cfg: dict) -> dict | None:
 
 
 # ------------------------------------------------------------------ study
-def run_study(scene_name: str, cfgs: list[dict], repeats: int, log) -> tuple[dict, list[dict]]:
-    """Reference, cross-checks and every configuration of one scene."""
+def run_study(scene_name: str, cfgs: list[dict], repeats: int, log, *,
+              whole: bool = True) -> tuple[dict, list[dict]]:  # fmt: skip
+    """Reference, cross-checks and every configuration of one scene.
+
+    ``whole``: also time every configuration once as a subprocess (``fe-frog run`` or
+    the baseline script); the plain modal truncation (``static_correction=False``) is
+    not a scene setting and gets no whole-process time.
+    """
     log(f"[{scene_name}] reference {label(REFERENCE)}")
     ref_run = run_config(scene_name, REFERENCE)
     ref = metrics(ref_run["tau"], ref_run["zdot"], ref_run["p"])
@@ -349,6 +349,11 @@ def run_study(scene_name: str, cfgs: list[dict], repeats: int, log) -> tuple[dic
             else:
                 row["solve_s"] = min(row["solve_s"], r["solve_s"])
         log(f"[{scene_name}] repeat {rep + 1}/{repeats} done")
+    if whole:  # every run once more as a whole process: imports, JIT (cached), set-up, I/O
+        for row, cfg in zip(rows, cfgs, strict=True):
+            row["whole_s"] = (whole_process(scene_name, cfg, 1)
+                              if cfg.get("static_correction", True) else None)  # fmt: skip
+        log(f"[{scene_name}] whole-process times done")
     for row in rows:
         row["label"] = label(row)
         row["family"] = family(row)
@@ -572,9 +577,11 @@ def whole_process(scene_name: str, cfg: dict, repeats: int) -> float:
                     "plots": False,
                     "checkpoint": False,
                 }
-                for k in ("model", "cells", "degree", "modes", "scheme", "dt"):
+                for k in _SCENE_KEYS:
                     if k in cfg:
                         sets[k] = cfg[k]
+                if cfg.get("adaptive"):
+                    sets.setdefault("dt_max", 0.5)
                 cmd = [str(bindir / "fe-frog"), "run", "--out", tmp, "--no-progress"]
                 for k, v in sets.items():
                     cmd += ["--set", f"{k}={json.dumps(v)}"]
@@ -624,6 +631,7 @@ def write_outputs(out: Path, report: dict, all_rows: dict[str, list[dict]]) -> P
                 "steps",
                 "unknowns",
                 "solve_s",
+                "whole_s",
                 "err_period",
                 "err_zdot_max",
                 "err_p_max",
@@ -642,6 +650,7 @@ def write_outputs(out: Path, report: dict, all_rows: dict[str, list[dict]]) -> P
                         r["steps"],
                         r["unknowns"],
                         f"{r['solve_s']:.6f}",
+                        "" if r.get("whole_s") is None else f"{r['whole_s']:.4f}",
                         e["period"],
                         e["zdot_max"],
                         e["p_max"],

@@ -10,10 +10,11 @@ stick-to-slip events): period T, stick time, max ż, max p, min p. For each stud
 observed order is the slope of log|q_k − q_(k+1)| against log(parameter); the table also
 shows the last successive difference (the error of the second-finest run, roughly).
 
-Studies: dt (SDIRK2, BDF2), h (P1, P2), the adaptive tolerance, the regularization
+Studies: dt (SDIRK2, BDF2), h (P1, P2), the degree (P1 on 2c cells against P2 on c cells,
+the same unknowns), the adaptive tolerance, the regularization
 ε0 → 0 against the set-valued law, the located event times against dt, and the growth
 rate of a velocity-driven run (ν = 2) against the root s1 of Δ1(s) − Bi ν S̄(s) = 0.
-Writes convergence.csv, convergence.json and convergence.png.
+Writes convergence.csv, convergence_degree.csv, convergence.json and convergence.png.
 """
 
 from __future__ import annotations
@@ -127,6 +128,20 @@ def main(argv=None) -> int:
     cells2 = [2 * 2**k for k in range(n)]
     study("h (P2)", "h", [2 / c for c in cells2],
           lambda h: cycle(comm, [("dt", 5e-4), ("cells", round(2 / h)), ("degree", 2)]))
+    # degree: P1 on 2c cells against P2 on c cells (the same unknowns), against P2 on 64
+    # cells; refining the degree at fixed unknowns must cut every error
+    ref = cycle(comm, [("dt", 5e-4), ("cells", 64), ("degree", 2)])[0]
+    unknowns, e_p1, e_p2 = [], [], []
+    for c in (4 * 2**k for k in range(n - 1)):
+        unknowns.append(2 * c + 1)
+        e_p1.append((np.abs(cycle(comm, [("dt", 5e-4), ("cells", 2 * c)])[0] - ref)
+                     / np.abs(ref)).tolist())  # fmt: skip
+        e_p2.append((np.abs(cycle(comm, [("dt", 5e-4), ("cells", c), ("degree", 2)])[0] - ref)
+                     / np.abs(ref)).tolist())  # fmt: skip
+    gain = np.array(e_p1) / np.maximum(np.array(e_p2), 1e-300)
+    studies["degree (P1 vs P2, equal unknowns)"] = {
+        "parameter": "unknowns", "values": unknowns, "rel_error_P1": e_p1,
+        "rel_error_P2": e_p2, "error_ratio_P1_over_P2": gain.tolist(), "orders": []}
     rtols = [1e-3 / 10**k for k in range(n)]
     study("rtol (adaptive)", "rtol", rtols,
           lambda r: cycle(comm, [("adaptive", True), ("rtol", r), ("atol", 1e-2 * r)]))
@@ -171,6 +186,8 @@ def main(argv=None) -> int:
         print(f"{'study':42s} " + " ".join(f"{q:>9s}" for q in QUANTITIES))
         for name, s in studies.items():
             o = s["orders"]
+            if not o:  # the degree study has error ratios, printed below
+                continue
             cells = " ".join(f"{x:9.2f}" for x in o)
             print(f"{name:42s} {cells}")
         print("last successive differences (error scale of the second-finest run):")
@@ -183,6 +200,10 @@ def main(argv=None) -> int:
         print(f"  {'event times: max diff / dt':40s} "
               + " ".join(f"{x:9.2e}" for x in studies["event times (SDIRK2)"][
                   "difference_over_dt"]))
+        g = studies["degree (P1 vs P2, equal unknowns)"]
+        for nu, r in zip(g["values"], g["error_ratio_P1_over_P2"], strict=True):
+            print(f"  {f'degree: err P1 / err P2, {nu} unknowns':40s} "
+                  + " ".join(f"{x:9.2e}" for x in r))
         print(f"  {'velocity drive: |rate - s1|':40s} "
               + " ".join(f"{x:9.2e}" for x in studies[
                   "velocity drive growth rate (P1, nu = 2)"]["abs_error"]))
@@ -193,10 +214,18 @@ def main(argv=None) -> int:
                 qs = QUANTITIES if len(s["orders"]) == len(QUANTITIES) else ("rate",)
                 for q, o in zip(qs, s["orders"], strict=False):
                     w.writerow([name, q, f"{o:.4f}"])
+        g = studies["degree (P1 vs P2, equal unknowns)"]
+        with (out / "convergence_degree.csv").open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["unknowns", "degree", *(f"rel_err_{q}" for q in QUANTITIES)])
+            for nu, e1, e2 in zip(g["values"], g["rel_error_P1"], g["rel_error_P2"], strict=True):
+                w.writerow([nu, 1, *(f"{x:.4e}" for x in e1)])
+                w.writerow([nu, 2, *(f"{x:.4e}" for x in e2)])
         (out / "convergence.json").write_text(json.dumps(
             {"studies": studies, "wall_s": wall, "mpi_size": comm.size}, indent=1) + "\n")
         _plot(out / "convergence.png", studies)
-        print(f"wrote {out / 'convergence.csv'}, convergence.json, convergence.png "
+        print(f"wrote {out / 'convergence.csv'}, convergence_degree.csv, convergence.json, "
+              "convergence.png "
               f"({wall:.1f} s)")
     return 0
 

@@ -20,9 +20,9 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import traceback
 from pathlib import Path
 
+from fe_frog.parallel import abort_on_error
 from fe_frog.parameters import ParameterError
 
 __all__ = ["main"]
@@ -258,20 +258,13 @@ def main(argv: list[str] | None = None) -> int:
     from mpi4py import MPI
 
     comm = MPI.COMM_WORLD
+    commands = {"scene": lambda: _cmd_scene(args), "mesh": lambda: _cmd_mesh(args, comm),
+                "stability": lambda: _cmd_stability(args, comm),
+                "plan": lambda: _cmd_plan(args, comm), "sweep": lambda: _cmd_sweep(args, comm),
+                "shoot": lambda: _cmd_shoot(args, comm)}  # fmt: skip
     try:
-        if args.command == "scene":
-            return _cmd_scene(args)
-        if args.command == "mesh":
-            return _cmd_mesh(args, comm)
-        if args.command == "stability":
-            return _cmd_stability(args, comm)
-        if args.command == "plan":
-            return _cmd_plan(args, comm)
-        if args.command == "sweep":
-            return _cmd_sweep(args, comm)
-        if args.command == "shoot":
-            return _cmd_shoot(args, comm)
-        return _cmd_run(args, comm)
+        with abort_on_error(comm):  # an error on one rank ends the job, never a hang
+            return commands.get(args.command, lambda: _cmd_run(args, comm))()
     except ParameterError as exc:  # raised identically on every rank, before collectives
         if comm.rank == 0:
             print(f"fe-frog: error: {exc}", file=sys.stderr)
@@ -280,12 +273,6 @@ def main(argv: list[str] | None = None) -> int:
         if comm.rank == 0:
             print("fe-frog: interrupted during set-up; no checkpoint written", file=sys.stderr)
         return 130
-    except Exception:
-        if comm.size > 1:  # do not leave the other ranks waiting in a collective
-            traceback.print_exc()
-            sys.stderr.flush()
-            comm.Abort(1)
-        raise
 
 
 if __name__ == "__main__":

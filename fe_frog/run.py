@@ -190,7 +190,19 @@ def run_scene(
         restart: checkpoint to continue from.
         progress: show a progress bar (default: when stdout is a terminal).
         timings: times measured by the caller (e.g. imports), merged into the summary.
+
+    Under MPI an unexpected exception on one rank aborts the job (:mod:`fe_frog.parallel`)
+    rather than leaving the other ranks waiting; a ParameterError or a RunStopped
+    diagnosis is raised on every rank and propagates.
     """
+    from fe_frog.parallel import abort_on_error
+
+    with abort_on_error(comm, collective=(RunStopped,)):
+        return _run_scene(comm, scene, out_dir, restart=restart, progress=progress,
+                          timings=timings)  # fmt: skip
+
+
+def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
     t_start = time.perf_counter()
     out = Path(out_dir)
     rank0 = comm.rank == 0

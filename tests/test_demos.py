@@ -50,3 +50,17 @@ def test_demo(tmp_path, demo, np):
         assert "regime" in res.stdout
         summary = json.loads((Path(tmp_path) / "summary.json").read_text())
         assert summary["provenance"]["mpi_size"] == np
+
+
+def test_every_readme_image_is_drawn_by_make_figures():
+    """The README gallery and tools/figures.py's list agree, and every image exists."""
+    import re
+
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        from figures import GALLERY
+    finally:
+        sys.path.pop(0)
+    shown = set(re.findall(r"docs/img/([\w.-]+\.png)", (ROOT / "README.md").read_text()))
+    assert shown == set(GALLERY)
+    assert all((ROOT / "docs" / "img" / name).is_file() for name in shown)

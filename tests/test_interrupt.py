@@ -123,3 +123,44 @@ def test_interrupt_right_after_start_leaves_a_restartable_checkpoint(tmp_path):
                 "--no-progress", "--set", "tau_end=1", timeout=300)  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert json.loads((out / "summary.json").read_text())["status"] == "completed"
+
+
+# ------------------------------------------------------------ an error on one rank only
+_ONE_RANK_FAILS = """
+import sys
+from mpi4py import MPI
+import fe_frog.run as run
+from fe_frog.scene import Scene
+
+make_model = run.make_model
+
+def failing_on_rank_1(comm, scene):
+    model = make_model(comm, scene)
+    if comm.rank == 1:
+        raise RuntimeError("injected failure on rank 1")
+    return model  # rank 0 goes on into the collectives of the run
+
+run.make_model = failing_on_rank_1
+run.run_scene(MPI.COMM_WORLD, Scene.default([("tau_end", 1.0)]), sys.argv[1], progress=False)
+print("not reached")
+"""
+
+
+def test_an_error_on_one_rank_ends_the_job_instead_of_hanging(tmp_path):
+    """run_scene (the Python API, as used by the demos) under mpirun -n 2: rank 1 raises
+    while rank 0 is in a collective; the job ends with the error instead of hanging."""
+    import sys
+
+    script = tmp_path / "one_rank_fails.py"
+    script.write_text(_ONE_RANK_FAILS)
+    cmd = [str(VENV_BIN / "mpirun"), "-n", "2", sys.executable, str(script), str(tmp_path / "o")]
+    t0 = time.perf_counter()
+    try:
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=_env())
+    except subprocess.TimeoutExpired:
+        pytest.fail("a failure on one rank left the other rank waiting (hang)")
+    assert res.returncode != 0
+    assert "injected failure on rank 1" in res.stderr
+    assert "rank 1 of 2 failed; aborting the job" in res.stderr
+    assert "not reached" not in res.stdout
+    assert time.perf_counter() - t0 < 120

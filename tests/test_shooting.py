@@ -204,3 +204,28 @@ def test_cli_shoot(tmp_path):
     # the stable branch of docs/bifurcation.md: T(692.76) = 4.9246, T(744.57) = 4.7379
     assert 4.7379 < orb["T"] < 4.9246
     assert "stable: leading multiplier" in r.stdout
+
+
+def test_continuation_up_and_down_shows_the_hysteresis_window(comm, shared_tmp):
+    """Continuation in ε1 (fe_frog.continuation): at ε1 = 500, between the fold of cycles
+    (436.4, docs/bifurcation.md) and the subcritical Hopf ε̃ (computed here from (41)), the
+    upward chain stays on the stationary state and the downward chain on the stick-slip
+    cycle; below the fold both chains are stationary, above ε̃ both are on the cycle."""
+    from fe_frog.continuation import classify, hysteresis_edges, hysteresis_spec, run_hysteresis
+
+    sc = Scene.default()
+    g = sc.groups
+    (crit,) = stability.critical_eps1(sc.friction, g["m0"], g["Bi"], g["gamma"])
+    eps_tilde = crit.eps_tilde
+    eps = (400.0, 500.0, 800.0)
+    assert eps[0] < 436.4 < eps[1] < eps_tilde < eps[2]
+    spec = hysteresis_spec(eps, scene={"modes": 8, "dt": 1e-2},
+                           settle={"chunk": 50.0, "tau_max": 600.0})  # fmt: skip
+    res = run_hysteresis(comm, shared_tmp / "hyst", spec)
+    up = {r["eps1"]: classify(r) for r in res["up"]}
+    down = {r["eps1"]: classify(r) for r in res["down"]}
+    assert up == {400.0: "stationary", 500.0: "stationary", 800.0: "cycle"}, up
+    assert down == {800.0: "cycle", 500.0: "cycle", 400.0: "stationary"}, down
+    edges = hysteresis_edges(res)
+    assert (edges["up_last_stationary"], edges["up_first_cycle"]) == (500.0, 800.0)
+    assert (edges["down_last_cycle"], edges["down_first_stationary"]) == (500.0, 400.0)

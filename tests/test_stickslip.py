@@ -195,6 +195,21 @@ def test_limit_cycle_converges_in_h(comm, degree, cells, order):
     assert np.all(_observed_orders(h, q[:, 2:]) > 1.7)
 
 
+def test_raising_the_degree_at_equal_unknowns_cuts_every_cycle_error(comm):
+    """Degree refinement: P2 on 8 cells against P1 on 16 (17 unknowns each), errors against
+    P2 on 64 cells (dt = 2e-3 for all, so the time error cancels to ~1e-6).
+
+    Measured (demos/convergence_study.py, dt = 5e-4): P1/P2 error ratios 5 (period),
+    830 (stick), 200 (max ż), 120 (max p), 54 (min p); the time error is far below
+    those at dt = 2e-3 as well (test_limit_cycle_converges_in_dt).
+    """
+    base = [("tau_end", TAU_END), ("scheme", "sdirk2"), ("dt", 2e-3)]
+    ref = np.array(_cycle(_run(comm, [*base, ("cells", 64), ("degree", 2)])[0]))
+    e1 = np.abs(np.array(_cycle(_run(comm, [*base, ("cells", 16), ("degree", 1)])[0])) - ref)
+    e2 = np.abs(np.array(_cycle(_run(comm, [*base, ("cells", 8), ("degree", 2)])[0])) - ref)
+    assert np.all(e2 < e1 / 3.0), (e1, e2)
+
+
 def _regularization_errors(comm, eps0s, rtol):
     """|T(ε0) − T_sv| and max_τ |p(ε0) − p_sv| for the regularization (44) vs set-valued.
 

@@ -91,13 +91,10 @@ def test_grid_order_ids_and_chains():
 
 
 def test_model_defaults_to_the_planner():
-    """Without a model anywhere, points use the planner (or the sweep is rejected)."""
+    """Without a model anywhere, points use the planner (its error models ship with the
+    package, fe_frog/data/error_models.json)."""
     data = {"sweep": {"tau_end": 10.0, "grid": {"eps1": [800.0]}}}
-    try:
-        spec = sweep_from_dict(data)
-    except ParameterError as exc:  # the planner's error models are not available
-        assert "planner" in str(exc)
-        return
+    spec = sweep_from_dict(data)
     pt = spec.points[0]
     assert pt.planned is not None
     assert pt.scene["model"] == pt.planned["model"] != "auto"

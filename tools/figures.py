@@ -30,6 +30,13 @@ from fe_frog.diagnostics import diagnose
 from fe_frog.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the figures the README shows; `make figures` fails when one of them is not drawn
+GALLERY = (
+    "default_timeseries.png", "fig3_stationary.png", "fig4_eps_tilde.png", "fig5a_period.png",
+    "fig5b_v_st.png", "fig6_velocity_friction.png", "fig7_pressure_temperature.png",
+    "fig8_periodic_orbit.png", "bifurcation.png", "regime_map.png", "plate_1d_vs_2d.png",
+    "plate2d_aspect.png",
+)  # fmt: skip
 EPS1 = (800.0, 586.5, 400.0)  # curves 1, 2, 3 of Figs. 6-7
 
 
@@ -42,6 +49,16 @@ def transient(eps1: float, tau_end: float) -> dict[str, np.ndarray]:
     rows = np.array([[getattr(i, k) for k in keys] for i in pb.evolve()])
     pb.destroy()
     return {k: rows[:, j] for j, k in enumerate(keys)}
+
+
+def default_scene(out: Path, work: Path) -> Path:
+    """The README's picture of the default scene: ``fe-frog run``'s own timeseries.png."""
+    from fe_frog.run import run_scene
+
+    run_scene(MPI.COMM_SELF, Scene.default(), work, progress=False)
+    target = out / "default_timeseries.png"
+    target.write_bytes((work / "timeseries.png").read_bytes())
+    return target
 
 
 def figs_6_7(runs: dict, out: Path) -> list[Path]:
@@ -137,12 +154,12 @@ def optional(module: str, func: str, out: Path, **kw) -> list[Path]:
     """Call module.func(out, **kw) if it exists; returns the paths it reports."""
     try:
         mod = importlib.import_module(module)
-    except ImportError:
-        print(f"  {module}: not available, skipped")
+    except ImportError as exc:
+        print(f"  {module}: cannot be imported ({exc})")
         return []
     fn = getattr(mod, func, None)
     if fn is None:
-        print(f"  {module}.{func}: not available, skipped")
+        print(f"  {module}.{func}: not available")
         return []
     res = fn(out, **kw)
     if isinstance(res, dict):  # {name: path}, or {"paths": {name: path}, ...}
@@ -172,6 +189,7 @@ def main() -> None:
     made.append(fig_plate(out, 12.0 if args.quick else 40.0))
     # bifurcation diagram and regime map: their sweeps and caches live in results/figures
     work = ROOT / "results" / "figures"
+    made.append(default_scene(out, work / "default"))
     for func in ("bifurcation_diagram", "regime_map"):
         for p in optional("fe_frog.bifurcation", func, work / func, quick=args.quick):
             target = out / p.name
@@ -188,6 +206,9 @@ def main() -> None:
     for p in made:
         print(f"wrote {p}")
     print(f"{len(made)} figures in {time.perf_counter() - t0:.0f} s")
+    missing = sorted(set(GALLERY) - {p.name for p in made})
+    if missing:  # a gallery figure the README shows was not drawn: fail `make figures`
+        sys.exit(f"make figures: not drawn: {', '.join(missing)}")
 
 
 if __name__ == "__main__":
