@@ -349,10 +349,10 @@ def run_study(scene_name: str, cfgs: list[dict], repeats: int, log, *,
             else:
                 row["solve_s"] = min(row["solve_s"], r["solve_s"])
         log(f"[{scene_name}] repeat {rep + 1}/{repeats} done")
-    if whole:  # every run once more as a whole process: imports, JIT (cached), set-up, I/O
+    if whole:  # every completed run once more as a whole process: imports, JIT, set-up, I/O
         for row, cfg in zip(rows, cfgs, strict=True):
-            row["whole_s"] = (whole_process(scene_name, cfg, 1)
-                              if cfg.get("static_correction", True) else None)  # fmt: skip
+            ok = row["status"] == "completed" and cfg.get("static_correction", True)
+            row["whole_s"] = whole_process(scene_name, cfg, 1) if ok else None
         log(f"[{scene_name}] whole-process times done")
     for row in rows:
         row["label"] = label(row)
@@ -750,12 +750,16 @@ def markdown(report: dict, all_rows: dict[str, list[dict]]) -> str:
     L += ["", "## Every run", ""]
     for sc, rows in all_rows.items():
         L += ["", f"### {sc}", ""]
-        L.append("| study | run | steps | solve [s] | err period | err zdot_max | err p_max |")
-        L.append("|---|---|---|---|---|---|---|")
+        L.append(
+            "| study | run | steps | solve [s] | whole process [s] "
+            "| err period | err zdot_max | err p_max |"
+        )
+        L.append("|---|---|---|---|---|---|---|---|")
         for r in rows:
             e = r["err"]
+            whole = "—" if r.get("whole_s") is None else f"{r['whole_s']:.3f}"
             L.append(
-                f"| {r['study']} | {r['label']} | {r['steps']} | {r['solve_s']:.4f} | "
+                f"| {r['study']} | {r['label']} | {r['steps']} | {r['solve_s']:.4f} | {whole} | "
                 f"{_fmt(e['period'])} | {_fmt(e['zdot_max'])} | {_fmt(e['p_max'])} |"
             )
     return "\n".join(L) + "\n"

@@ -31,16 +31,18 @@ RUNS = {
     "modal M=4 sdirk2 dt=0.125": {"model": "modal", "modes": 4, "scheme": "sdirk2",
                                   "dt": 0.125},
     "lumped sdirk2 dt=0.125": {"model": "lumped", "scheme": "sdirk2", "dt": 0.125},
-    "FE P2 8c sdirk2 dt=0.125": {"model": "fe", "degree": 2, "cells": 8, "scheme": "sdirk2",
+    "FE P2 4c sdirk2 dt=0.125": {"model": "fe", "degree": 2, "cells": 4, "scheme": "sdirk2",
                                  "dt": 0.125},
 }  # fmt: skip
 #: module path fragments -> component
 GROUPS = (
     ("fe_frog/coupler.py", "coupler (stages, steps, guards)"),
+    ("fe_frog/timestepping.py", "coupler (stages, steps, guards)"),
     ("fe_frog/body.py", "body (14): Newton on ż"),
     ("fe_frog/friction.py", "friction law (43)/(44)"),
     ("fe_frog/models/", "heat: reduced backend"),
     ("fe_frog/problem.py", "heat: FE backend"),
+    ("fe_frog/heat.py", "heat: FE backend"),
     ("fe_frog/petsc_backend.py", "heat: FE backend"),
     ("fe_frog/linalg.py", "heat: FE backend"),
     ("petsc4py", "heat: FE backend"),
@@ -55,7 +57,7 @@ def component(filename: str) -> str:
         if frag in filename:
             return name
     if filename.startswith("~") or filename.startswith("<"):
-        return "builtins (abs, max, len, ...)"
+        return "built-ins and C methods (abs, max, PETSc calls)"
     return "other"
 
 
@@ -68,10 +70,15 @@ def profile_run(scene_name: str, cfg: dict, repeats: int) -> dict:
     out = {"solve_s": best, "steps": r.get("steps"), "shares": {}}
     if cfg["model"] == "baseline":
         return out
-    sc = avc.make_scene(scene_name, cfg)
+    from mpi4py import MPI
+
+    from fe_frog.models import make_coupler
+
+    model = make_coupler(MPI.COMM_SELF, avc.make_scene(scene_name, cfg))  # set-up: not profiled
     prof = cProfile.Profile()
     prof.enable()
-    avc.run_inprocess(sc)
+    for _info in model.evolve():
+        pass
     prof.disable()
     st = pstats.Stats(prof)
     total = 0.0
@@ -91,11 +98,11 @@ def main() -> None:
     res = {name: profile_run(args.scene, cfg, args.repeats) for name, cfg in RUNS.items()}
     base = res[next(iter(RUNS))]["solve_s"]
     print(f"scene {args.scene}; solve times: min of {args.repeats}, without the profiler")
-    print(f"{'run':32s} {'solve [s]':>10s} {'ratio':>7s} {'steps':>6s} {'us/stage':>9s}")
+    print(f"{'run':48s} {'solve [s]':>10s} {'ratio':>7s} {'steps':>6s} {'us/stage':>9s}")
     for name, r in res.items():
         stages = 2 * r["steps"] if r["steps"] and "sdirk2" in name else None
         per = f"{1e6 * r['solve_s'] / stages:9.1f}" if stages else f"{'':9s}"
-        print(f"{name:32s} {r['solve_s']:10.4f} {r['solve_s'] / base:7.2f} "
+        print(f"{name:48s} {r['solve_s']:10.4f} {r['solve_s'] / base:7.2f} "
               f"{r['steps'] or '':>6} {per}")  # fmt: skip
     modal = res["modal M=4 sdirk2 dt=0.125"]
     allowed = 1e6 * 0.05 * base / (2 * modal["steps"])
@@ -106,7 +113,7 @@ def main() -> None:
             continue
         print(f"\n{name}: own time by component (cProfile)")
         for comp, share in r["shares"].items():
-            print(f"  {comp:34s} {100 * share:5.1f} %")
+            print(f"  {comp:48s} {100 * share:5.1f} %")
 
 
 if __name__ == "__main__":
