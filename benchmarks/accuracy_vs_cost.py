@@ -86,7 +86,7 @@ def rel_errors(m: dict, ref: dict) -> dict:
 # ------------------------------------------------------------------ runs
 #: the keys of a configuration that are scene keys (the rest are benchmark bookkeeping)
 _SCENE_KEYS = ("model", "cells", "degree", "modes", "scheme", "dt", "adaptive", "rtol",
-               "friction", "pressure")  # fmt: skip
+               "friction", "pressure", "engine")  # fmt: skip
 
 
 def make_scene(scene_name: str, cfg: dict, tau_end: float | None = None) -> Scene:
@@ -104,6 +104,7 @@ def make_scene(scene_name: str, cfg: dict, tau_end: float | None = None) -> Scen
         plots=False,
         checkpoint=False,
     )
+    ov["engine"] = "python"  # the Python loop unless a run asks for the compiled one
     for k in _SCENE_KEYS:
         if k in cfg:
             ov[k] = cfg[k]
@@ -194,14 +195,15 @@ def label(cfg: dict) -> str:
     tstep = f"rtol={cfg['rtol']:g}" if cfg.get("adaptive") else f"dt={cfg['dt']:g}"
     fr = " set-valued" if cfg.get("friction") == "set-valued" else ""
     pr = " reaction-p" if cfg.get("pressure") == "reaction" else ""
-    return f"{disc} {cfg['scheme']} {tstep}{fr}{pr}"
+    loop = " compiled" if cfg.get("engine") == "compiled" else ""
+    return f"{disc} {cfg['scheme']} {tstep}{fr}{pr}{loop}"
 
 
 def family(cfg: dict) -> str:
     """Model family of a configuration (for tables and plots)."""
     if cfg["model"] == "fe":
         return f"fe P{cfg.get('degree', 1)}"
-    return cfg["model"]
+    return cfg["model"] + (" compiled" if cfg.get("engine") == "compiled" else "")
 
 
 # ------------------------------------------------------------------ grids
@@ -226,6 +228,7 @@ def grid(quick: bool) -> list[dict]:
             add("time", model="fe", degree=1, cells=16, scheme="sdirk2", dt=dt)
             add("time", model="modal", modes=8, scheme="sdirk2", dt=dt)
             add("time", model="modal", modes=8, scheme="etd2", dt=dt)
+            add("combo", model="modal", modes=8, scheme="sdirk2", dt=dt, engine="compiled")
         for N, rtol in ((16, 1e-4), (32, 1e-4), (32, 1e-5)):
             add("baseline", model="baseline", N=N, rtol=rtol)
         return cfgs
@@ -267,6 +270,13 @@ def grid(quick: bool) -> list[dict]:
     for M in (2, 4, 8):
         for dt in DT_LADDER[1:5]:
             add("combo", model="modal", modes=M, scheme="sdirk2", dt=dt)
+    # the same modal runs on the compiled loop (same results to round-off, other cost)
+    for M in (2, 4, 8, 16, 32):
+        for dt in DT_LADDER[1:7]:
+            add("combo", model="modal", modes=M, scheme="sdirk2", dt=dt, engine="compiled")
+    for dt in DT_LADDER[1:5]:
+        add("combo", model="modal", modes=8, scheme="be", dt=dt, engine="compiled")
+        add("combo", model="lumped", scheme="sdirk2", dt=dt, engine="compiled")
     for rtol in (1e-2, 3e-3, 1e-3, 3e-4, 1e-4):
         add(
             "tolerance",
@@ -496,7 +506,9 @@ def cost_models(all_rows: dict[str, list[dict]]) -> dict:
                 or r.get("status") != "completed"
             ):
                 continue
-            key = f"{family(r).split()[0]}|{r['scheme']}"
+            key = f"{r['model']}|{r['scheme']}"
+            if r.get("engine") == "compiled":
+                key += "|compiled"
             pts.setdefault(key, []).append((r["unknowns"], r["solve_s"] / max(r["steps"], 1)))
     out = {}
     for key, p in pts.items():
@@ -576,6 +588,7 @@ def whole_process(scene_name: str, cfg: dict, repeats: int) -> float:
                     "fields": False,
                     "plots": False,
                     "checkpoint": False,
+                    "engine": "python",
                 }
                 for k in _SCENE_KEYS:
                     if k in cfg:
@@ -599,7 +612,7 @@ def tau_scaling(scene_name: str, cfg: dict, repeats: int) -> dict:
     base = SCENES[scene_name][1]
     taus = [base, 2 * base, 4 * base]
     times = [math.inf] * len(taus)
-    keys = ("model", "cells", "degree", "modes", "scheme", "dt", "N", "rtol")
+    keys = ("model", "cells", "degree", "modes", "scheme", "dt", "N", "rtol", "engine")
     for _ in range(max(repeats, 3)):  # interleaved, min kept
         for i, t in enumerate(taus):
             c = {k: v for k, v in cfg.items() if k in keys}
@@ -780,6 +793,8 @@ def pareto_png(path: Path, all_rows: dict[str, list[dict]]) -> None:
         "fe P2": ("tab:cyan", "D"),
         "modal": ("tab:red", "^"),
         "lumped": ("tab:green", "v"),
+        "modal compiled": ("tab:purple", "*"),
+        "lumped compiled": ("tab:olive", "v"),
     }
     for ax, sc in zip(axes[0], scenes, strict=True):
         rows = all_rows[sc]
@@ -871,7 +886,7 @@ def main(argv: list[str] | None = None) -> int:
         ]
         red = [
             r[f]["ratio_to_baseline"]
-            for f in ("modal", "lumped")
+            for f in ("modal", "lumped", "modal compiled", "lumped compiled")
             if r.get(f) and "ratio_to_baseline" in r[f]
         ]
         targets[f"{sc}: 1-D FE / baseline (target <= 1.0)"] = (
@@ -885,7 +900,7 @@ def main(argv: list[str] | None = None) -> int:
     # whole-process times and tau_end scaling of the cheapest 1e-3 runs (first scene)
     sc0 = scenes[0]
     wp, ts = [], []
-    for fam in ("baseline", "fe P1", "fe P2", "modal"):
+    for fam in ("baseline", "fe P1", "fe P2", "modal", "modal compiled"):
         best = cheapest(all_rows[sc0], 1e-3 if not quick else 1e-2, fam)
         if best is None:
             continue

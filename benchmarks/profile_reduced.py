@@ -31,6 +31,8 @@ RUNS = {
     "modal M=4 sdirk2 dt=0.125": {"model": "modal", "modes": 4, "scheme": "sdirk2",
                                   "dt": 0.125},
     "lumped sdirk2 dt=0.125": {"model": "lumped", "scheme": "sdirk2", "dt": 0.125},
+    "modal M=4 sdirk2 dt=0.125 compiled": {"model": "modal", "modes": 4, "scheme": "sdirk2",
+                                           "dt": 0.125, "engine": "compiled"},
     "FE P2 4c sdirk2 dt=0.125": {"model": "fe", "degree": 2, "cells": 4, "scheme": "sdirk2",
                                  "dt": 0.125},
 }  # fmt: skip
@@ -40,6 +42,7 @@ GROUPS = (
     ("fe_frog/timestepping.py", "coupler (stages, steps, guards)"),
     ("fe_frog/body.py", "body (14): Newton on ż"),
     ("fe_frog/friction.py", "friction law (43)/(44)"),
+    ("fe_frog/models/compiled.py", "compiled loop: its Python wrapper (StepInfo rows)"),
     ("fe_frog/models/", "heat: reduced backend"),
     ("fe_frog/problem.py", "heat: FE backend"),
     ("fe_frog/heat.py", "heat: FE backend"),

@@ -312,6 +312,8 @@ class Coupler:
         dt_max = v["dt_max"] if v["dt_max"] is not None else v["output_dtau"]
         self.controller = Controller(max(dt_max, v["dt"]), v["dt_min"])
         self.runaway_p = v["runaway_p"]
+        #: why a reduced model runs the Python loop under engine = "auto" (for the summary)
+        self.engine_why: list[str] = []
         make = thermal.vector
         self.now = Snapshot(make())
         self.prev = Snapshot(make())
@@ -776,11 +778,7 @@ class Coupler:
                 if keep:
                     dt = self.dt_next
             if dt < self.controller.dt_min:
-                raise RunStopped(
-                    "dt-underflow",
-                    f"step size {dt:.3g} fell below dt_min = {self.controller.dt_min:g} "
-                    f"at tau = {self.tau:.6g}",
-                )
+                raise self._dt_underflow(dt)
             accepted, taken, event = self.advance(dt, keep=keep)
             if not accepted:
                 continue
@@ -792,18 +790,29 @@ class Coupler:
             info = self.info(taken, milestone=milestone, event=event)
             yield info
             if info.p > self.runaway_p or abs(info.zdot) > 1e12:
-                nu = self.gamma * abs(info.F * info.zdot) / self.Bi if self.Bi > 0 else math.inf
-                what = (
-                    "frictional thermo-elastic instability"
-                    if nu > 1.0
-                    else "not the frictional instability: the loads drive it"
-                )
-                raise RunStopped(
-                    "runaway",
-                    f"runaway at tau = {self.tau:.6g}: p = {info.p:.4g} > runaway_p = "
-                    f"{self.runaway_p:g}, |zdot| = {abs(info.zdot):.4g} ({what}, "
-                    f"nu = gamma F v / Bi = {nu:.3g})",
-                )
+                raise self._runaway(info.p, info.zdot, info.F)
+
+    def _dt_underflow(self, dt: float) -> RunStopped:
+        return RunStopped(
+            "dt-underflow",
+            f"step size {dt:.3g} fell below dt_min = {self.controller.dt_min:g} "
+            f"at tau = {self.tau:.6g}",
+        )
+
+    def _runaway(self, p: float, zdot: float, F: float) -> RunStopped:
+        """The diagnosis of a run whose p (or ż) left every physical scale."""
+        nu = self.gamma * abs(F * zdot) / self.Bi if self.Bi > 0 else math.inf
+        what = (
+            "frictional thermo-elastic instability"
+            if nu > 1.0
+            else "not the frictional instability: the loads drive it"
+        )
+        return RunStopped(
+            "runaway",
+            f"runaway at tau = {self.tau:.6g}: p = {p:.4g} > runaway_p = "
+            f"{self.runaway_p:g}, |zdot| = {abs(zdot):.4g} ({what}, "
+            f"nu = gamma F v / Bi = {nu:.3g})",
+        )
 
     # ----------------------------------------------------------------- state
     def state(self) -> State:
@@ -837,7 +846,10 @@ class Coupler:
 
     def describe(self) -> dict:
         """The model, as the summary reports it."""
-        return {**self.th.describe(), "coupling": self.scene["coupling"]}
+        d = {**self.th.describe(), "coupling": self.scene["coupling"], "engine": "python"}
+        if self.engine_why:
+            d["engine_why"] = self.engine_why
+        return d
 
     def destroy(self) -> None:
         """Free the backend's resources."""

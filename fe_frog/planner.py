@@ -204,10 +204,11 @@ def _space_error(models: dict, family: str, size: int | None, q: str) -> float:
     return _power(m[q], 1.0 / size)
 
 
-def _cost_per_step(models: dict, model: str, scheme: str, n: int) -> float:
-    c = models["cost"].get(f"{model}|{scheme}")
+def _cost_per_step(models: dict, model: str, scheme: str, n: int, engine: str = "python") -> float:
+    suffix = "|compiled" if engine == "compiled" else ""
+    c = models["cost"].get(f"{model}|{scheme}{suffix}")
     if c is None:  # e.g. lumped: as modal with n = 1
-        c = models["cost"].get(f"modal|{scheme}")
+        c = models["cost"].get(f"modal|{scheme}{suffix}")
     if c is None:
         return math.inf
     return c["a_s"] + c["b_s"] * n
@@ -274,6 +275,9 @@ def plan_scene(
             "the scene writes fields: only the FE model writes them "
             "(set outputs = ['series'] to allow the reduced models)"
         )
+    if v["engine"] == "compiled":
+        families = tuple(f for f in families if f != "fe")
+        reasoning.append("engine = 'compiled': only the reduced models run the compiled loop")
     if not families:
         raise ParameterError("planner: no model is allowed for this scene")
     # -------------------------------------------------------- where the models came from
@@ -293,6 +297,13 @@ def plan_scene(
         )
     if scene.zdot_drive is not None:
         warnings.append("velocity drive: the error models were measured on force-driven scenes")
+    compiled_ok = _compiled_schemes(v, em)
+    if compiled_ok:
+        reasoning.append(
+            "the reduced models run their compiled loop here (engine = "
+            f"{v['engine']!r}; schemes {', '.join(sorted(compiled_ok))}): costed with its "
+            "measured time per step"
+        )
     # -------------------------------------------------------- candidates
     cands = []
     for fam_model in families:
@@ -326,12 +337,17 @@ def plan_scene(
                     continue
                 e_time = {q: _power(em["time"][tk][q], dt) for q in quantities}
                 steps = tau_end / dt
-                cost = steps * _cost_per_step(em, fam_model, scheme, n)
+                engine = "compiled" if fam_model != "fe" and scheme in compiled_ok else "python"
+                if v["engine"] == "compiled" and engine != "compiled":
+                    continue
+                loop = {} if fam_model == "fe" else {"engine": engine}
+                cost = steps * _cost_per_step(em, fam_model, scheme, n, engine)
                 pred = {q: e_space[q] + e_time[q] for q in quantities}
                 cands.append(
                     {
                         "family": family,
-                        "keys": {**keys, "scheme": scheme, "dt": dt},
+                        "engine": engine,
+                        "keys": {**keys, "scheme": scheme, "dt": dt, **loop},
                         "predicted": pred,
                         "cost": cost,
                         "time_model": tk,
@@ -404,6 +420,26 @@ def plan_scene(
     )
 
 
+def _compiled_schemes(values: dict, em: dict) -> set[str]:
+    """The schemes whose reduced-model runs take the compiled loop (engine auto/compiled).
+
+    Only where the loop applies to the scene, the loop can be built and the benchmark
+    measured its cost per step.
+    """
+    if values["engine"] == "python":
+        return set()
+    from fe_frog.models.compiled import available, unsupported
+
+    if not available():
+        return set()
+    out = set()
+    for scheme in ("be", "sdirk2"):
+        trial = {**values, "model": "modal", "scheme": scheme, "adaptive": False}
+        if not unsupported(trial) and f"modal|{scheme}|compiled" in em["cost"]:
+            out.add(scheme)
+    return out
+
+
 def _sizes(family: str):
     if family == "modal":
         return MODAL_MODES
@@ -420,4 +456,5 @@ def _label(keys: dict) -> str:
         disc = f"modal M={keys['modes']}"
     else:
         disc = "lumped"
-    return f"{disc}, {keys['scheme']}, dt = {keys['dt']:.4g}"
+    loop = ", compiled" if keys.get("engine") == "compiled" else ""
+    return f"{disc}, {keys['scheme']}, dt = {keys['dt']:.4g}{loop}"

@@ -193,6 +193,14 @@ SPEC: dict[str, SceneKey] = {
         "model", 50, _int(1, 10_000), "fixed-point: sub-iterations before the step is too long"
     ),
     "runaway_p": SceneKey("model", 1e6, _POS, "stop when p exceeds this (runaway)"),
+    "engine": SceneKey(
+        "model",
+        "auto",
+        _choice("auto", "python", "compiled"),
+        "time loop of modal/lumped: compiled (C: fixed be/sdirk2 steps, regularized"
+        " friction, force drive, constant or step loads), python (every feature), or auto:"
+        " compiled where it applies and can be built",
+    ),
     # friction law
     "law": SceneKey("friction", "stribeck", _choice("stribeck", "coulomb", "table"), "law"),
     "F0": SceneKey("friction", 0.12, _POS, "static coefficient, eq. (43)"),
@@ -405,6 +413,12 @@ class Scene:
         unknown = set(v["outputs"]) - {"series", "fields"}
         if unknown:
             raise ParameterError(f"outputs: unknown entries {sorted(unknown)}; use series, fields")
+        if v["engine"] == "compiled":
+            from fe_frog.models.compiled import unsupported
+
+            why = unsupported(v)
+            if why:
+                raise ParameterError("engine = 'compiled' cannot run this scene: " + "; ".join(why))
         if v["model"] == "plate2d":
             self._plate_checks()
         if isinstance(v["theta0"], str):

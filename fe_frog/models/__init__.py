@@ -12,6 +12,8 @@ model         heat and pressure                          valid for
 
 Every model runs on the same :class:`~fe_frog.coupler.Coupler`, so each gets both
 friction modes, both drives, every time scheme, events, adaptivity and checkpoints.
+For the reduced models the loop of fixed-step runs is compiled (``engine``, see
+:mod:`fe_frog.models.compiled`) where the scene allows it and the loop can be built (a C compiler).
 The reduced models (and this module) import no DOLFINx; the FE model is imported
 only when asked for.
 """
@@ -45,6 +47,20 @@ def make_thermal(comm, scene: Scene) -> Thermal:
 
 def make_coupler(comm, scene: Scene) -> Coupler:
     """The coupled model of a scene: the FE model (DOLFINx) or a reduced one (NumPy)."""
+    if scene["model"] in REDUCED and scene["engine"] != "python":
+        from fe_frog.models.compiled import (
+            CompiledCoupler,
+            available,
+            unavailable_reason,
+            unsupported,
+        )
+
+        why = unsupported(scene.values)
+        if scene["engine"] == "compiled" or (not why and available()):
+            return CompiledCoupler(comm, scene, make_thermal(comm, scene))
+        model = Coupler(comm, scene, make_thermal(comm, scene))
+        model.engine_why = why or [unavailable_reason()]
+        return model
     if scene["model"] == "fe":
         from fe_frog.problem import FrogSlider1D
 

@@ -1,0 +1,197 @@
+"""The compiled engine of the reduced models against the Python coupler it re-implements.
+
+The reference is always the Python engine run in the same test on the same scene: the
+compiled loop is the same algorithm, so every accepted step must agree to round-off
+(the only difference is the summation order of the dot products over the modes; with
+one mode, the lumped model, the results are bit for bit). The diagnoses (runaway,
+step-too-large, the backward-Euler redo of an overshooting step) must be the same too.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from mpi4py import MPI
+
+import numpy as np
+import pytest
+
+from fe_frog.coupler import RunStopped
+from fe_frog.models import make_coupler
+from fe_frog.models.compiled import CompiledCoupler, available
+from fe_frog.parameters import ParameterError
+from fe_frog.scene import Scene
+
+SELF = MPI.COMM_SELF
+BASE = {"model": "modal", "modes": 8, "scheme": "sdirk2", "dt": 0.125, "tau_end": 40.0,
+        "outputs": ["series"], "plots": False, "checkpoint": False}  # fmt: skip
+COLUMNS = ("tau", "z", "zdot", "p", "theta_wall", "F", "friction_force", "energy_residual")
+
+
+def _run(engine: str, **kw):
+    """(rows of every accepted step, status, the coupler) of one engine."""
+    model = make_coupler(SELF, Scene.from_dict({**BASE, **kw, "engine": engine}))
+    rows, status = [], "completed"
+    model.stop_message = None
+    try:
+        for info in model.evolve():
+            rows.append([getattr(info, k) for k in COLUMNS] + [info.milestone])
+    except RunStopped as exc:
+        status, model.stop_message = exc.status, str(exc)
+    return np.array(rows, dtype=float), status, model
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest difference, relative to each column's size; the energy residual (already
+    scaled, round-off sized) absolutely."""
+    e = COLUMNS.index("energy_residual")
+    scale = np.maximum(np.abs(a).max(axis=0), 1e-300)
+    scale[e] = 1.0
+    return float((np.abs(a - b).max(axis=0) / scale).max())
+
+
+@pytest.mark.parametrize(
+    "kw, tol",
+    [
+        ({}, 1e-11),  # the default stick-slip scene, 8 modes
+        ({"model": "lumped"}, 0.0),  # one mode: the same operations in the same order
+        ({"scheme": "be"}, 1e-11),
+        ({"modes": 16, "dt": 0.0625, "eps1": 1200.0, "Bi": 4.0, "m0": 0.15}, 1e-10),
+        ({"law": "coulomb", "fc": 0.1, "eps1": 500.0, "tau_end": 10.0}, 1e-11),
+    ],
+)
+def test_compiled_engine_reproduces_the_python_coupler(kw, tol):
+    a, sa, ma = _run("python", **kw)
+    b, sb, mb = _run("compiled", **kw)
+    assert sa == sb == "completed"
+    assert a.shape == b.shape and a.shape[0] == ma.counters.steps == mb.counters.steps
+    assert np.array_equal(a[:, 0], b[:, 0])  # the same step times, milestones hit exactly
+    assert np.array_equal(a[:, -1], b[:, -1])
+    assert _rel(a, b) <= tol
+    # the state left behind is the Python coupler's (what checkpoints write)
+    assert ma.tau == mb.tau
+    assert np.allclose(ma.now.theta, mb.now.theta, rtol=1e-11, atol=1e-14)
+    assert abs(ma.now.W - mb.now.W) <= 1e-11 * abs(ma.now.W)
+
+
+def test_the_backward_euler_redo_of_an_overshooting_step_is_the_same():
+    # dt far longer than the thermal time: SDIRK2 overshoots the data bounds on the Robin
+    # jump and the step is redone with backward Euler (counted), in both engines
+    kw = {"dt": 1.0, "tau_end": 20.0, "output_dtau": 1.0, "h_T": 1.0, "h_F": 0.0}
+    a, _, ma = _run("python", **kw)
+    b, _, mb = _run("compiled", **kw)
+    assert ma.counters.extra["monotone_fallbacks"] > 0
+    assert mb.counters.extra == ma.counters.extra
+    assert _rel(a, b) <= 1e-12
+
+
+@pytest.mark.parametrize(
+    "kw, status",
+    [
+        ({"runaway_p": 2.0}, "runaway"),  # p passes 2 in the first slip
+        ({"dt": 4.0, "output_dtau": 4.0}, "step-too-large"),  # longer than the heating time
+    ],
+)
+def test_the_compiled_engine_stops_with_the_same_diagnosis(kw, status):
+    a, sa, ma = _run("python", **kw)
+    b, sb, mb = _run("compiled", **kw)
+    assert sa == sb == status
+    assert mb.stop_message == ma.stop_message  # the same words, the same numbers
+    assert a.shape == b.shape
+    assert ma.tau == mb.tau
+    if a.size:
+        assert _rel(a, b) <= 1e-11
+
+
+def test_a_consumer_that_stops_early_leaves_the_state_of_the_last_step_it_took():
+    sc = {**BASE, "tau_end": 10.0, "output_dtau": 5.0}
+    states = []
+    for engine in ("python", "compiled"):
+        model = make_coupler(SELF, Scene.from_dict({**sc, "engine": engine}))
+        for k, info in enumerate(model.evolve()):  # noqa: B007 - used below
+            if k == 13:  # inside the first output interval (40 steps)
+                break
+        assert model.tau == info.tau and model.now.zd == pytest.approx(info.zdot, rel=0, abs=0)
+        states.append(model.state())
+        # and it continues from there as if never stopped
+        rest = [i.p for i in model.evolve()]
+        states.append(rest)
+    (s_py, rest_py), (s_c, rest_c) = states[:2], states[2:]
+    assert s_py.tau == s_c.tau and s_py.counters.steps == s_c.counters.steps == 14
+    assert np.allclose(s_py.now.theta, s_c.now.theta, rtol=1e-12, atol=1e-15)
+    assert np.allclose(s_py.prev.theta, s_c.prev.theta, rtol=1e-12, atol=1e-15)
+    assert np.allclose(rest_py, rest_c, rtol=1e-11, atol=0)
+
+
+def test_restarting_from_a_state_continues_the_same_run():
+    one = make_coupler(SELF, Scene.from_dict({**BASE, "engine": "compiled"}))
+    whole = [i.p for i in one.evolve()]
+    two = make_coupler(SELF, Scene.from_dict({**BASE, "engine": "compiled"}))
+    first = [i.p for i in two.evolve(tau_end=20.0)]
+    st = two.state()
+    three = make_coupler(SELF, Scene.from_dict({**BASE, "engine": "compiled"}))
+    three.set_state(st)
+    second = [i.p for i in three.evolve()]
+    assert first + second == whole  # bit for bit
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("friction", "set-valued"),
+        ("adaptive", True),
+        ("scheme", "bdf2"),
+        ("h_F", "1 + 0.1*sin(tau)"),
+        ("model", "fe"),
+    ],
+)
+def test_a_scene_the_compiled_engine_cannot_run_is_rejected_naming_the_key(key, value):
+    with pytest.raises(ParameterError, match=f"engine = 'compiled' cannot run.*{key}"):
+        Scene.from_dict({**BASE, "engine": "compiled", key: value})
+
+
+@pytest.mark.serial  # spawns its own process
+def test_the_compiled_engine_is_used_by_fe_frog_run(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "fe_frog.cli", "run", "--out", str(out), "--no-progress",
+           "--set", 'model="modal"', "--set", 'engine="compiled"', "--set", 'scheme="sdirk2"',
+           "--set", "dt=0.125", "--set", "tau_end=10", "--set", "plots=false"]  # fmt: skip
+    subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=300)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["model"]["engine"].startswith("compiled")
+    assert summary["status"] == "completed"
+    assert "dolfinx" not in json.dumps(summary["provenance"]).lower() or (
+        summary["provenance"]["dolfinx"] is None
+    )
+    series = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    assert series["tau"][-1] == 10.0 and series.size == 81  # τ = 0 and 80 steps
+
+
+def test_the_compiled_coupler_is_what_make_coupler_builds():
+    model = make_coupler(SELF, Scene.from_dict({**BASE, "engine": "compiled"}))
+    assert isinstance(model, CompiledCoupler)
+    assert "compiled" in model.describe()["engine"]
+
+
+def test_the_loop_builds_on_this_machine_and_auto_takes_it():
+    # cffi and the C compiler are what DOLFINx's form JIT needs too
+    assert available()
+    model = make_coupler(SELF, Scene.from_dict(BASE))  # engine = "auto"
+    assert isinstance(model, CompiledCoupler)
+    bdf2 = make_coupler(SELF, Scene.from_dict({**BASE, "scheme": "bdf2"}))
+    assert not isinstance(bdf2, CompiledCoupler)
+    assert any("scheme = 'bdf2'" in w for w in bdf2.describe()["engine_why"])
+
+
+def test_without_a_compiler_auto_falls_back_and_compiled_says_why(monkeypatch):
+    import fe_frog.models.compiled as compiled
+
+    monkeypatch.setattr(compiled, "_LIB", None)
+    monkeypatch.setattr(compiled, "_LIB_ERROR", "CompileError: command 'cc' failed")
+    model = make_coupler(SELF, Scene.from_dict(BASE))
+    assert not isinstance(model, CompiledCoupler)
+    assert "could not be built" in model.describe()["engine_why"][0]
+    with pytest.raises(ParameterError, match="needs cffi and a C compiler"):
+        make_coupler(SELF, Scene.from_dict({**BASE, "engine": "compiled"}))
