@@ -60,6 +60,8 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
         ({"scheme": "be"}, 1e-11),
         ({"modes": 16, "dt": 0.0625, "eps1": 1200.0, "Bi": 4.0, "m0": 0.15}, 1e-10),
         ({"law": "coulomb", "fc": 0.1, "eps1": 500.0, "tau_end": 10.0}, 1e-11),
+        # 10 000 steps in one output interval: the loop hands them back in three batches
+        ({"dt": 1e-3, "tau_end": 10.0, "output_dtau": 10.0}, 1e-11),
     ],
 )
 def test_compiled_engine_reproduces_the_python_coupler(kw, tol):
