@@ -64,3 +64,20 @@ def test_every_readme_image_is_drawn_by_make_figures():
     shown = set(re.findall(r"docs/img/([\w.-]+\.png)", (ROOT / "README.md").read_text()))
     assert shown == set(GALLERY)
     assert all((ROOT / "docs" / "img" / name).is_file() for name in shown)
+
+
+@pytest.mark.slow
+@pytest.mark.serial  # spawns its own processes
+def test_make_figures_quick_draws_the_whole_gallery(tmp_path):
+    """tools/figures.py --quick (the smoke run of `make figures`) draws every README image."""
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        from figures import GALLERY
+    finally:
+        sys.path.pop(0)
+    res = subprocess.run([sys.executable, str(ROOT / "tools" / "figures.py"), "--quick",
+                          "--out", str(tmp_path)], capture_output=True, text=True,
+                         timeout=1800)  # fmt: skip
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    missing = [name for name in GALLERY if not (tmp_path / name).is_file()]
+    assert not missing, missing

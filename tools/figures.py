@@ -90,6 +90,8 @@ def fig_8(run: dict, out: Path) -> Path:
     d = diagnose(run["tau"], run["zdot"], run["p"], run["theta_wall"])
     T = d["period"]
     t_end = run["tau"][-1]
+    if T is None:
+        raise SystemExit(f"fig 8: no periodic orbit found up to tau = {t_end:g} ({d['regime']})")
     m = run["tau"] >= t_end - 2 * T
     t = run["tau"][m] - (t_end - 2 * T)
     fig, axes = plt.subplots(2, 3, figsize=(12, 6.5), constrained_layout=True)
@@ -182,7 +184,7 @@ def main() -> None:
     from fe_frog.stability_figures import make_figures
 
     made += [Path(p) for p in make_figures(out).values() if str(p).endswith(".png")]
-    tau_end = 12.0 if args.quick else 60.0
+    tau_end = 60.0  # also in quick mode: the regime detection needs the cycles (about 4 s)
     runs = {eps1: transient(eps1, tau_end) for eps1 in EPS1}
     made += figs_6_7(runs, out)
     made.append(fig_8(runs[800.0], out))
