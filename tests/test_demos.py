@@ -76,8 +76,8 @@ def test_make_figures_quick_draws_the_whole_gallery(tmp_path):
     finally:
         sys.path.pop(0)
     res = subprocess.run([sys.executable, str(ROOT / "tools" / "figures.py"), "--quick",
-                          "--out", str(tmp_path)], capture_output=True, text=True,
-                         timeout=1800)  # fmt: skip
+                          "--out", str(tmp_path), "--work", str(tmp_path / "work")],
+                         capture_output=True, text=True, timeout=1800)  # fmt: skip
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     missing = [name for name in GALLERY if not (tmp_path / name).is_file()]
     assert not missing, missing

@@ -176,6 +176,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "docs" / "img"))
     ap.add_argument("--quick", action="store_true", help="short transients (smoke test)")
+    ap.add_argument("--work", default=None, help="sweeps and caches (default "
+                    "results/figures; quick: results/figures-quick)")  # fmt: skip
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -190,7 +192,9 @@ def main() -> None:
     made.append(fig_8(runs[800.0], out))
     made.append(fig_plate(out, 12.0 if args.quick else 40.0))
     # bifurcation diagram and regime map: their sweeps and caches live in results/figures
-    work = ROOT / "results" / "figures"
+    work = Path(args.work) if args.work else ROOT / "results" / (
+        "figures-quick" if args.quick else "figures"
+    )  # quick and full runs keep separate caches (a sweep directory holds one sweep)
     made.append(default_scene(out, work / "default"))
     for func in ("bifurcation_diagram", "regime_map"):
         for p in optional("fe_frog.bifurcation", func, work / func, quick=args.quick):
