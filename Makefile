@@ -25,7 +25,8 @@ all: test
 # The venv is stale when its interpreter is gone or older than 3.12 (checked on every
 # make run: a removed base Python breaks the venv without touching any file here), or
 # when pyproject.toml / the constraints changed since the last install.
-VENV_OK := $(shell [ -x $(VPY) ] && $(VPY) -c 'import sys; sys.exit(sys.version_info < (3, 12))' 2>/dev/null && echo yes)
+VPY_WORKS := [ -x $(VPY) ] && $(VPY) -c 'import sys; sys.exit(sys.version_info < (3, 12))' 2>/dev/null
+VENV_OK := $(shell $(VPY_WORKS) && echo yes)
 ifneq ($(VENV_OK),yes)
 $(STAMP): FORCE
 endif
@@ -33,7 +34,7 @@ FORCE:
 
 $(STAMP): pyproject.toml $(CONSTRAINTS)
 	@if [ -z "$(PYTHON)" ]; then exit 1; fi
-	@if [ ! -x $(VPY) ] || ! $(VPY) -c 'import sys; sys.exit(sys.version_info < (3, 12))' 2>/dev/null; then \
+	@if ! { $(VPY_WORKS); }; then \
 	  echo "creating $(VENV) with $(PYTHON)"; rm -rf $(VENV); $(PYTHON) -m venv $(VENV) || exit 1; \
 	fi
 	$(VPY) -m pip install --quiet --upgrade pip

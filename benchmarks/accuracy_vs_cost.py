@@ -89,28 +89,26 @@ _SCENE_KEYS = ("model", "cells", "degree", "modes", "scheme", "dt", "adaptive", 
                "friction", "pressure", "engine")  # fmt: skip
 
 
+def run_keys(over: dict, tau_end: float, cfg: dict) -> dict:
+    """Scene keys of a run (in process or as ``fe-frog run --set``): series only, no files
+    beyond it, the Python loop unless the configuration asks for the compiled one."""
+    ov = {**over, "tau_end": tau_end, "outputs": ["series"], "fields": False, "plots": False,
+          "checkpoint": False, "engine": "python"}  # fmt: skip
+    for k in _SCENE_KEYS:
+        if k in cfg:
+            ov[k] = cfg[k]
+    if cfg.get("adaptive"):
+        ov.setdefault("dt_max", 0.5)
+    return ov
+
+
 def make_scene(scene_name: str, cfg: dict, tau_end: float | None = None) -> Scene:
     """The scene of a benchmark run: series only, milestones only at the end."""
     over, t_end, _ = SCENES.get(scene_name, ({}, 40.0, ""))
     if scene_name.startswith("custom:"):
         over, t_end = json.loads(scene_name[7:]), 40.0
     t_end = tau_end or cfg.get("tau_end") or t_end
-    ov = dict(over)
-    ov.update(
-        tau_end=t_end,
-        output_dtau=t_end,
-        outputs=["series"],
-        fields=False,
-        plots=False,
-        checkpoint=False,
-    )
-    ov["engine"] = "python"  # the Python loop unless a run asks for the compiled one
-    for k in _SCENE_KEYS:
-        if k in cfg:
-            ov[k] = cfg[k]
-    if cfg.get("adaptive"):
-        ov.setdefault("dt_max", 0.5)
-    return Scene.from_dict(ov)
+    return Scene.from_dict({**run_keys(over, t_end, cfg), "output_dtau": t_end})
 
 
 def run_inprocess(scene: Scene, *, static_correction: bool = True) -> dict:
@@ -581,22 +579,8 @@ def whole_process(scene_name: str, cfg: dict, repeats: int) -> float:
                 for k in ("eps1", "m0", "Bi", "gamma"):
                     cmd += [f"--{k}", repr(g[k])]
             else:
-                sets = {
-                    **over,
-                    "tau_end": tau_end,
-                    "outputs": ["series"],
-                    "fields": False,
-                    "plots": False,
-                    "checkpoint": False,
-                    "engine": "python",
-                }
-                for k in _SCENE_KEYS:
-                    if k in cfg:
-                        sets[k] = cfg[k]
-                if cfg.get("adaptive"):
-                    sets.setdefault("dt_max", 0.5)
                 cmd = [str(bindir / "fe-frog"), "run", "--out", tmp, "--no-progress"]
-                for k, v in sets.items():
+                for k, v in run_keys(over, tau_end, cfg).items():
                     cmd += ["--set", f"{k}={json.dumps(v)}"]
             t0 = time.perf_counter()
             proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)

@@ -43,6 +43,25 @@ D_MIN = 0.5
 class StepTooLarge(ArithmeticError):
     """The implicit coupled stage has no admissible solution at this step size."""
 
+    @classmethod
+    def not_converged(cls, it: int, w: float) -> StepTooLarge:
+        """Newton ran out of iterations (only for absurd stage data)."""
+        return cls(f"body stage solve did not converge in {it} iterations (w = {w!r})")
+
+    @classmethod
+    def inadmissible(cls, w: float) -> StepTooLarge:
+        """The last iterate left the admissible set 1 − γ F ż P_unit > 0."""
+        return cls(f"body stage solve ended outside the admissible set (w = {w!r})")
+
+    @classmethod
+    def heating_too_fast(cls, D: float, w: float, c: float) -> StepTooLarge:
+        """The frictional feedback 1/D exceeds 1/D_MIN within one stage."""
+        return cls(
+            f"frictional heating amplifies p by 1/{D:.3g} within one step "
+            f"(zdot = {w:.4g}, c = {c:.3g}): the step is longer than the heating time "
+            f"1/(gamma F zdot); reduce dt"
+        )
+
 
 @dataclass
 class BodyStage:
@@ -182,15 +201,11 @@ class RigidBody:
                     w_new = hi - max(1.0, 2.0 * abs(hi))
             w = w_new
         else:  # only for absurd stage data (|w| ~ 1e55 and beyond): a shorter step helps
-            raise StepTooLarge(f"body stage solve did not converge in {it} iterations (w = {w!r})")
+            raise StepTooLarge.not_converged(it, w)
         if r is None:
-            raise StepTooLarge(f"body stage solve ended outside the admissible set (w = {w!r})")
+            raise StepTooLarge.inadmissible(w)
         self.newton_iterations += it
         G, dG, P, F, D = r
         if D < D_MIN and P_hom != 0.0:  # with no pressure there is nothing to amplify
-            raise StepTooLarge(
-                f"frictional heating amplifies p by 1/{D:.3g} within one step "
-                f"(zdot = {w:.4g}, c = {c:.3g}): the step is longer than the heating time "
-                f"1/(gamma F zdot); reduce dt"
-            )
+            raise StepTooLarge.heating_too_fast(D, w, c)
         return BodyStage(w=w, P=P, g=gam * F * w * P, F=F, dG=dG, iterations=it)

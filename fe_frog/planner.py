@@ -346,7 +346,6 @@ def plan_scene(
                 cands.append(
                     {
                         "family": family,
-                        "engine": engine,
                         "keys": {**keys, "scheme": scheme, "dt": dt, **loop},
                         "predicted": pred,
                         "cost": cost,

@@ -414,11 +414,9 @@ class Scene:
         if unknown:
             raise ParameterError(f"outputs: unknown entries {sorted(unknown)}; use series, fields")
         if v["engine"] == "compiled":
-            from fe_frog.models.compiled import unsupported
+            from fe_frog.models.compiled import check_supported
 
-            why = unsupported(v)
-            if why:
-                raise ParameterError("engine = 'compiled' cannot run this scene: " + "; ".join(why))
+            check_supported(v)
         if v["model"] == "plate2d":
             self._plate_checks()
         if isinstance(v["theta0"], str):

@@ -44,22 +44,21 @@ from pathlib import Path
 
 import numpy as np
 
-from fe_frog.body import D_MIN
+from fe_frog.body import D_MIN, StepTooLarge
 from fe_frog.coupler import _SNAPSHOT_SCALARS, MP_RTOL, Coupler, RunStopped, StepInfo
 from fe_frog.parameters import ParameterError
 from fe_frog.scene import Scene
 from fe_frog.timestepping import SDIRK2
 
-__all__ = ["CompiledCoupler", "available", "cache_dir", "unavailable_reason", "unsupported"]
+__all__ = [
+    "CompiledCoupler", "available", "cache_dir", "check_supported", "unavailable_reason",
+    "unsupported",
+]  # fmt: skip
 
 #: scheme codes of the kernel
 _SCHEMES = {"be": 0, "sdirk2": 1}
 #: status codes of the kernel
 OK, MILESTONE, FULL, DONE, STEP_TOO_LARGE, RUNAWAY, NON_FINITE, DT_UNDERFLOW = range(8)
-_BODY_MESSAGES = {  # RigidBody.solve_stage's StepTooLarge, by the loop's code
-    1: "body stage solve did not converge in 299 iterations",
-    2: "body stage solve ended outside the admissible set",
-}
 _ROWS = 4096  #: steps handed back per kernel call at most
 
 #: the C source of the loop, next to this module
@@ -133,7 +132,7 @@ def unavailable_reason() -> str:
     return f"the compiled loop could not be built ({_LIB_ERROR}); it needs cffi and a C compiler"
 
 
-def _load_code(key: str, value) -> tuple[float, float] | None:
+def _load_code(value) -> tuple[float, float] | None:
     """(kind, value) of a load the loop evaluates: 0 = constant, 1 = step; else None."""
     if isinstance(value, bool):
         return None
@@ -142,6 +141,13 @@ def _load_code(key: str, value) -> tuple[float, float] | None:
     if isinstance(value, str) and value.strip() == "step":
         return 1.0, 1.0
     return None
+
+
+def check_supported(values: dict) -> None:
+    """Raise a :class:`ParameterError` naming every key the compiled loop cannot run."""
+    why = unsupported(values)
+    if why:
+        raise ParameterError("engine = 'compiled' cannot run this scene: " + "; ".join(why))
 
 
 def unsupported(values: dict) -> list[str]:
@@ -165,7 +171,7 @@ def unsupported(values: dict) -> list[str]:
     if v["law"] not in ("stribeck", "coulomb"):
         why.append(f"law = {v['law']!r} (stribeck or coulomb)")
     for key in ("h_T", "h_F"):
-        if _load_code(key, v[key]) is None:
+        if _load_code(v[key]) is None:
             why.append(f"{key} = {v[key]!r} (a number or 'step')")
     return why
 
@@ -178,9 +184,7 @@ class CompiledCoupler(Coupler):
     """
 
     def __init__(self, comm, scene: Scene, thermal) -> None:
-        why = unsupported(scene.values)
-        if why:
-            raise ParameterError("engine = 'compiled' cannot run this scene: " + "; ".join(why))
+        check_supported(scene.values)
         lib = _library()
         if lib is None:
             raise ParameterError("engine = 'compiled': " + unavailable_reason())
@@ -194,8 +198,7 @@ class CompiledCoupler(Coupler):
             lp = [1.0, law.fc, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         else:
             lp = [0.0, law.F0, law.fmin, law.b1, law.b2, law.b3, law.vmin, law._f_at_vmin]
-        hT = _load_code("h_T", v["h_T"])
-        hF = _load_code("h_F", v["h_F"])
+        hT, hF = _load_code(v["h_T"]), _load_code(v["h_F"])
         self._lp = np.array(lp)
         self._prm = np.array([
             self.Bi, self.gamma, self.eps1, self.m0, fr.v_star, fr.eps0, self.runaway_p,
@@ -302,16 +305,14 @@ class CompiledCoupler(Coupler):
     def _stop(self, status: int) -> None:
         now = self.now
         if status == STEP_TOO_LARGE:
-            code = int(self._res[6])
-            msg = _BODY_MESSAGES.get(code, f"body stage failed ({code})")
-            if code == 3:  # the words of RigidBody.solve_stage
-                w, c, D = self._res[0], self._res[1], self._res[2]
-                msg = (
-                    f"frictional heating amplifies p by 1/{D:.3g} within one step "
-                    f"(zdot = {w:.4g}, c = {c:.3g}): the step is longer than the heating time "
-                    "1/(gamma F zdot); reduce dt"
-                )
-            raise RunStopped("step-too-large", f"at tau = {self.tau:.6g}: {msg}")
+            code, w = int(self._res[6]), float(self._res[0])
+            if code == 1:  # RigidBody.solve_stage's own diagnoses, by the loop's code
+                exc = StepTooLarge.not_converged(int(self._res[5]), w)
+            elif code == 2:
+                exc = StepTooLarge.inadmissible(w)
+            else:
+                exc = StepTooLarge.heating_too_fast(self._res[2], w, self._res[1])
+            raise RunStopped("step-too-large", f"at tau = {self.tau:.6g}: {exc}")
         if status == NON_FINITE:
             self._check_finite(now)
         if status == DT_UNDERFLOW:

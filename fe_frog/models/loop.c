@@ -62,8 +62,8 @@ static void friction(double w, const double *lp, double vstar, double eps0, doub
     *dF = ds * f + (w >= 0.0 ? s : -s) * df;
 }
 
-/* RigidBody.solve_stage, branch 0, implicit coupling. res: 0 w, 1 P (c if 3), 2 g (D if
- * 3), 3 F, 4 dG, 5 iterations, 7 iterations summed. Returns 0, or 1 (no convergence), 2 (outside the
+/* RigidBody.solve_stage, branch 0, implicit coupling. res: 0 w (also on failure), 1 P
+ * (c if 3), 2 g (D if 3), 3 F, 4 dG, 5 iterations, 7 iterations summed. Returns 0, or 1 (no convergence), 2 (outside the
  * admissible set), 3 (D < D_MIN: the step is longer than the heating time). */
 static int body(double zd_r, double c, double hF, double P_hom, double P_unit, double guess,
                 const double *prm, const double *lp, double *res)
@@ -112,10 +112,10 @@ static int body(double zd_r, double c, double hF, double P_hom, double P_unit, d
     if (!broke) it = 299; /* Python's loop variable after range(1, 300) ran out */
     res[5] = it;
     res[7] += it;
+    res[0] = w;
     if (!broke) return 1;
     if (!have) return 2;
     if (D < prm[13] && P_hom != 0.0) {
-        res[0] = w;
         res[1] = c;
         res[2] = D;
         return 3;
