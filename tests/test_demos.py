@@ -52,15 +52,21 @@ def test_demo(tmp_path, demo, np):
         assert summary["provenance"]["mpi_size"] == np
 
 
-def test_every_readme_image_is_drawn_by_make_figures():
-    """The README gallery and tools/figures.py's list agree, and every image exists."""
-    import re
-
+def _gallery() -> tuple[str, ...]:
+    """tools/figures.py's list of the README's images."""
     sys.path.insert(0, str(ROOT / "tools"))
     try:
         from figures import GALLERY
     finally:
         sys.path.pop(0)
+    return GALLERY
+
+
+def test_every_readme_image_is_drawn_by_make_figures():
+    """The README gallery and tools/figures.py's list agree, and every image exists."""
+    import re
+
+    GALLERY = _gallery()
     shown = set(re.findall(r"docs/img/([\w.-]+\.png)", (ROOT / "README.md").read_text()))
     assert shown == set(GALLERY)
     assert all((ROOT / "docs" / "img" / name).is_file() for name in shown)
@@ -70,11 +76,7 @@ def test_every_readme_image_is_drawn_by_make_figures():
 @pytest.mark.serial  # spawns its own processes
 def test_make_figures_quick_draws_the_whole_gallery(tmp_path):
     """tools/figures.py --quick (the smoke run of `make figures`) draws every README image."""
-    sys.path.insert(0, str(ROOT / "tools"))
-    try:
-        from figures import GALLERY
-    finally:
-        sys.path.pop(0)
+    GALLERY = _gallery()
     res = subprocess.run([sys.executable, str(ROOT / "tools" / "figures.py"), "--quick",
                           "--out", str(tmp_path), "--work", str(tmp_path / "work")],
                          capture_output=True, text=True, timeout=1800)  # fmt: skip

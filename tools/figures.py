@@ -191,7 +191,7 @@ def main() -> None:
     made += figs_6_7(runs, out)
     made.append(fig_8(runs[800.0], out))
     made.append(fig_plate(out, 12.0 if args.quick else 40.0))
-    # bifurcation diagram and regime map: their sweeps and caches live in results/figures
+    # bifurcation diagram and regime map: their sweeps and caches live in the work dir
     work = Path(args.work) if args.work else ROOT / "results" / (
         "figures-quick" if args.quick else "figures"
     )  # quick and full runs keep separate caches (a sweep directory holds one sweep)
