@@ -1,6 +1,6 @@
 # fe_frog: all set-up goes through this file.
 #   make demo      create/refresh .venv, run the default scene (paper case 4) on 2 ranks
-#   make test      create/refresh .venv, run the fast test tier serially and on 2 ranks
+#   make test      create/refresh .venv, run the fast test tier serially, its mpi tests on 2 ranks
 #   make test-all  the fast tier plus the slow studies
 #   make bench     the benchmarks (tables in results/benchmarks)
 #   make verify    docs/verification.md from the convergence studies
@@ -54,12 +54,14 @@ lint: $(STAMP)
 test-serial: $(STAMP)
 	$(VPY) -m pytest -m "not slow" tests
 
+# only the tests whose behaviour depends on the communicator (marked mpi); every other
+# test runs once, serially, in test-serial
 test-mpi: $(STAMP)
-	$(PYTEST_MPI) -m "not slow and not serial" tests
+	$(PYTEST_MPI) -m "mpi and not slow and not serial" tests
 
 test-all: $(STAMP) lint
 	$(VPY) -m pytest tests
-	$(PYTEST_MPI) -m "not serial" tests
+	$(PYTEST_MPI) -m "mpi and not serial" tests
 
 bench: $(STAMP)
 	$(VPY) benchmarks/run_all.py $(if $(QUICK),--quick,)
@@ -68,7 +70,7 @@ bench: $(STAMP)
 verify: $(STAMP)
 	$(VPY) tools/verify.py
 
-# the gallery: the paper's Figs. 3-8 and what it lacks, into docs/img (README)
+# the gallery: the paper's Figs. 3-8 and what it lacks, into docs/img (docs/gallery.md)
 figures: $(STAMP)
 	$(VPY) tools/figures.py
 

@@ -1,7 +1,7 @@
 """Accuracy against cost of every model, and of the NumPy/SciPy baseline a user would write.
 
 For each stick-slip scene (the default scene = paper case 4; a bistable one below ε̃,
-ERRATA 13; a faster one at other Bi, m0) it runs
+paper notes §13; a faster one at other Bi, m0) it runs
 
 * the 1-D FE model over cells × degree, and over schemes × dt (and adaptive tolerances),
 * the modal model over the number of modes M, and over schemes (including the
@@ -56,7 +56,7 @@ SCENES = {
     "bistable": (
         {"eps1": 500.0},
         80.0,
-        "eps1 = 500 < eps~ = 586.5: bistable, from rest on the stick-slip cycle (ERRATA 13)",
+        "eps1 = 500 < eps~ = 586.5: bistable, from rest on the stick-slip cycle (paper notes §13)",
     ),
     "fast": (
         {"eps1": 1200.0, "Bi": 4.0, "m0": 0.15},

@@ -1,4 +1,4 @@
-"""Core benchmark (issue 2): wall time of the default scene, per step, and where it goes.
+"""Core benchmark: wall time of the default scene, per step, and where it goes.
 
 For 1 and 2 ranks it runs ``fe-frog run`` (the default scene: case 4, tau in [0, 40],
 dt = 2e-3, 20000 steps) twice: once with an empty JIT cache (cold) and once warm, and

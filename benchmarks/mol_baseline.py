@@ -1,7 +1,7 @@
 """The baseline a user would otherwise write: method of lines with NumPy/SciPy.
 
 The same equations as fe_frog, eqs. (13)-(17) and (14) with the Stribeck law (43)
-regularized by (44) on the non-dimensional ż (ERRATA 8), written the way a competent
+regularized by (44) on the non-dimensional ż (paper notes §8), written the way a competent
 user would write them without fe_frog:
 
 * θ on N + 1 equispaced points of [-1, 1]; second-order central differences; the
@@ -14,7 +14,7 @@ user would write them without fe_frog:
 * :func:`scipy.integrate.solve_ivp` with ``method="LSODA"`` (it switches to BDF in the
   stiff stick phases, where ∂ż'/∂ż ~ −ε1 p 2F0/ε0 ~ −10⁶).
 
-The loads are the paper's unit steps (ERRATA 9), started from rest with θ = 0.
+The loads are the paper's unit steps (paper notes §9), started from rest with θ = 0.
 The module depends only on NumPy and SciPy, so its whole-process time is what a user
 of this baseline pays::
 
@@ -39,7 +39,7 @@ class _GaveUp(RuntimeError):
     """LSODA exceeded the evaluation budget (it can stall in tiny steps at loose rtol)."""
 
 
-#: the paper's steel: v* = a1 / L (ERRATA 10)
+#: the paper's steel: v* = a1 / L (paper notes §10)
 V_STAR = 5.9e-6 / 0.01
 
 

@@ -1,6 +1,6 @@
 """Where the solve time of the cheapest runs at 1e-3 goes, against the SciPy baseline.
 
-Issue 5 asks the best reduced model to solve in 0.05× the time of the SciPy method-of-
+The target: the best reduced model solves in 0.05× the time of the SciPy method-of-
 lines baseline at equal accuracy. This profile shows what bounds it: for each run (the
 cheapest configurations meeting 1e-3 in period, max ż and max p, from
 ``benchmarks/accuracy_vs_cost.py``) it times the loop without a profiler, then splits a

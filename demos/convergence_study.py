@@ -1,4 +1,4 @@
-"""Convergence study of the stick-slip limit cycle (issue 4, item 4) into results/convergence.
+"""Convergence study of the stick-slip limit cycle into results/convergence.
 
     python demos/convergence_study.py [--out DIR] [--quick]
     mpirun -n 2 python demos/convergence_study.py --quick

@@ -5,7 +5,7 @@
 Runs the default scene with ``model = "plate2d"`` (free ends, unilateral contact, H/L = 4,
 graded gmsh mesh) and writes timeseries.csv, fields.xdmf (θ, u, stresses: open with
 ParaView's Xdmf3ReaderT), profiles.csv and profiles.png (P(z) and θ(1, z) at the output
-times) and summary.json. It also runs the 1-D model with the ERRATA 14 scaled groups
+times) and summary.json. It also runs the 1-D model with the paper notes §14 scaled groups
 (P* → κ P*: ε1 → κ ε1, γ → κ γ, m0 → m0/κ), which a bilateral free plate reproduces, and
 prints both.
 """

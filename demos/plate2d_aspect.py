@@ -6,7 +6,7 @@
 For a wall-heated temperature θ = cosh(k x)/cosh(k) (the shape of the transient: heat
 enters through the walls) it solves the plane-strain contact problem on structured meshes
 (nx cells across the thickness, square cells) for H/L from 0.5 to 16, and reports, by
-κ θ̄ with κ = (1 − 2ν)/(1 − ν) (ERRATA 14):
+κ θ̄ with κ = (1 − 2ν)/(1 − ν) (paper notes §14):
 
 * bilateral: p̄ (= 1 exactly, for every H/L), P at mid-height, at the corner, min/max, and
   the length of the edge zone where |P/(κθ̄) − 1| > 1 %;
@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from fe_frog._dolfinx import MPI
+from fe_frog.io import write_csv
 from fe_frog.plate2d.mesh import structured_plate
 from fe_frog.plate2d.static import StaticPlate
 
@@ -94,8 +95,7 @@ def main(argv=None) -> int:
         profiles[A] = (bi, uni)
     if comm.rank == 0:
         keys = list(rows[0])
-        lines = [",".join(keys)] + [",".join(f"{r[c]:.6g}" for c in keys) for r in rows]
-        (out / "aspect_table.csv").write_text("\n".join(lines) + "\n")
+        write_csv(out / "aspect_table.csv", keys, ([f"{r[c]:.6g}" for c in keys] for r in rows))
         md = ["| " + " | ".join(keys) + " |", "|" + "---:|" * len(keys)]
         md += ["| " + " | ".join(f"{r[c]:.4g}" for c in keys) + " |" for r in rows]
         text = "\n".join(md)

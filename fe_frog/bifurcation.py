@@ -22,13 +22,13 @@ sweeps resume from their point files, and the orbits are cached in ``orbits.json
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
 
 import numpy as np
 
+from fe_frog.io import write_csv
 from fe_frog.scene import Scene
 
 __all__ = ["REGIME_STYLE", "bifurcation_diagram", "orbit_branches", "regime_map",
@@ -48,15 +48,12 @@ def _comm(comm):
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
+    """The rows (dicts with the first row's keys as columns) as a CSV table."""
     if not rows:
         path.write_text("")
         return
     cols = list(rows[0])
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, cols)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in cols})
+    write_csv(path, cols, ([r.get(k) for k in cols] for r in rows))
 
 
 # --------------------------------------------------------------------------- pieces
@@ -267,13 +264,10 @@ def _sliding_state(sc: Scene):
 
 def _plot_diagram(path: Path, cont: list[dict], orbits: list[dict], stat: list[dict],
                   summary: dict) -> None:  # fmt: skip
-    import matplotlib
+    from fe_frog.plotting import new_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 10.5), sharex=True,
-                             gridspec_kw={"height_ratios": [3, 2, 1.6]})  # fmt: skip
+    fig = new_figure(figsize=(7.5, 10.5))
+    axes = fig.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [3, 2, 1.6]})
     ax_a, ax_t, ax_m = axes
     eh, fold = summary["eps_tilde"], summary.get("fold") or {}
     ef = fold.get("eps1")
@@ -344,7 +338,6 @@ def _plot_diagram(path: Path, cont: list[dict], orbits: list[dict], stat: list[d
                    + f", dt = {sc.get('dt')}; bistable window shaded", fontsize=9)  # fmt: skip
     fig.tight_layout()
     fig.savefig(path, dpi=130)
-    plt.close(fig)
 
 
 # --------------------------------------------------------------------------- regime map
@@ -432,12 +425,10 @@ def regime_map(
 
 
 def _plot_map(path, rows, curves, Bi_kink, v_kink, sc: Scene, tau_end) -> None:
-    import matplotlib
+    from fe_frog.plotting import new_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(9.5, 5.5))
+    fig = new_figure(figsize=(9.5, 5.5))
+    ax = fig.subplots()
     seen = set()
     for r in rows:
         key = r["regime"] if r["status"] == "completed" else "failed"
@@ -472,4 +463,3 @@ def _plot_map(path, rows, curves, Bi_kink, v_kink, sc: Scene, tau_end) -> None:
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
-    plt.close(fig)

@@ -32,6 +32,12 @@ import math
 from dataclasses import dataclass
 
 from fe_frog.friction import Friction
+from fe_frog.models.loop_layout import (
+    NEWTON_MAX_ITER,
+    NEWTON_RTOL,
+    NEWTON_SCALE_FLOOR,
+    NEWTON_SCALE_FRACTION,
+)
 
 __all__ = ["D_MIN", "BodyStage", "RigidBody", "StepTooLarge"]
 
@@ -129,7 +135,7 @@ class RigidBody:
         *,
         branch: int = 0,
         P_fixed: float | None = None,
-        tol: float = 1e-14,
+        tol: float = NEWTON_RTOL,
     ) -> BodyStage:
         """Solve G(w) = 0 for the stage velocity (see the module docstring).
 
@@ -167,10 +173,10 @@ class RigidBody:
         # where G -> +inf on the right and -inf on the left) the iterate counts as a
         # bracket end. A root always exists; Newton from the predictor picks the
         # nearest one when the Stribeck branch makes G non-monotone.
-        scale = max(abs(zd_r), abs(drive), abs(guess), 1e-12)
+        scale = max(abs(zd_r), abs(drive), abs(guess), NEWTON_SCALE_FLOOR)
         lo, hi = -math.inf, math.inf
         w, w_ok, r = guess, 0.0, None
-        for it in range(1, 300):  # noqa: B007 - reported
+        for it in range(1, NEWTON_MAX_ITER):  # noqa: B007 - reported
             r = residual(w)
             if r is None:
                 if w > 0.0:
@@ -188,7 +194,7 @@ class RigidBody:
             else:
                 hi = min(hi, w)
             w_new = w - G / dG if dG > 0.0 else math.nan
-            if abs(w_new - w) <= tol * max(abs(w), 1e-3 * scale):
+            if abs(w_new - w) <= tol * max(abs(w), NEWTON_SCALE_FRACTION * scale):
                 break
             if not lo < w_new < hi:
                 if math.isfinite(lo) and math.isfinite(hi):

@@ -92,7 +92,11 @@ def _load_scene(args, *, restart: str | None = None):
         from fe_frog.checkpoint import read_checkpoint
 
         ck = Path(restart)
-        if not ck.is_file():
+        try:
+            found = ck.is_file()
+        except (OSError, ValueError) as exc:  # a name too long, a NUL byte
+            raise ParameterError(f"restart: {restart!r} is not a usable path: {exc}") from None
+        if not found:
             raise ParameterError(f"restart: checkpoint not found: {ck}")
         try:
             given = read_checkpoint(ck)["scene"]
@@ -126,7 +130,7 @@ def _cmd_plan(args, comm) -> int:
 
     from fe_frog.planner import plan_scene
 
-    plan = plan_scene(_load_scene(args))
+    plan = plan_scene(_load_scene(args), comm=comm)
     if comm.rank == 0:
         if args.json:
             print(json.dumps(plan.report(), indent=1))
@@ -195,7 +199,7 @@ def _cmd_shoot(args, comm) -> int:
 def _cmd_sweep(args, comm) -> int:
     from fe_frog.sweep import load_sweep, run_sweep
 
-    spec = load_sweep(args.sweep)
+    spec = load_sweep(args.sweep, comm=comm)
     res = run_sweep(
         comm,
         spec,
@@ -216,7 +220,11 @@ def _cmd_sweep(args, comm) -> int:
 def _cmd_run(args, comm) -> int:
     scene = _load_scene(args, restart=args.restart)
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
+    try:
+        not_a_dir = out.exists() and not out.is_dir()
+    except (OSError, ValueError) as exc:  # a name too long, a NUL byte
+        raise ParameterError(f"--out {args.out!r} is not a usable path: {exc}") from None
+    if not_a_dir:
         raise ParameterError(f"--out {out} exists and is not a directory")
     if args.restart:
         from fe_frog.run import check_restart_scene
@@ -246,6 +254,13 @@ def _cmd_run(args, comm) -> int:
         print(line)
         if summary["message"]:
             print(summary["message"])
+        est = summary.get("error_estimate") or {}
+        if est.get("method", "none") != "none":
+            from fe_frog.error_estimate import format_estimate, quantities_of
+
+            q = quantities_of(d, summary["final_state"])
+            print(f"error estimate ({100 * (est['cost_fraction'] or 0):.0f} % of the solve): "
+                  + format_estimate(q, est))  # fmt: skip
     codes = {"completed": 0, "interrupted": 130}
     return codes.get(summary["status"], 3)
 

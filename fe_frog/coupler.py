@@ -20,6 +20,14 @@ DOLFINx. Stepping knows nothing about files: :meth:`Coupler.evolve` yields a
 
 Set-valued friction (``friction = "set-valued"``) adds stick/slip modes whose
 switching instants are located inside the step by root finding.
+
+Unilateral contact (``contact = "unilateral"``, the default) adds a second pair of
+events: the walls can only push, p = max(0, wall reaction). While the contact is open
+p = 0, there is no friction and no frictional heat, the body moves under the applied
+force alone, and the walls exchange heat with the Biot number ``Bi_gap``. Contact loss
+(the reaction of the closed stage turns negative) and closure (the reaction the free
+plate would have turns positive: its thermal expansion fills the gap) are located
+inside the step with the same root finder as stick and slip.
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from fe_frog.body import RigidBody, StepTooLarge
+from fe_frog.models import loop_layout
 from fe_frog.scene import Scene
 from fe_frog.timestepping import SCHEMES, Controller, StageSpec
 
@@ -76,6 +85,10 @@ class Snapshot:
     dW: float = 0.0
     dQ: float = 0.0
     hT: float = 0.0  #: h_T at the stage time (the data of the maximum principle)
+    #: The wall reaction of the stage (= p while in contact; while the contact is open the
+    #: reaction the plate would have if held at the walls: minus the gap). Not part of the
+    #: state: it is recomputed from θ where needed.
+    reaction: float = 0.0
 
     def copy_scalars(self, other: Snapshot) -> None:
         """Copy every scalar field from ``other``."""
@@ -83,13 +96,13 @@ class Snapshot:
             setattr(self, name, getattr(other, name))
 
 
-_SNAPSHOT_SCALARS = (
-    "z", "zd", "W", "Q", "p", "g", "F", "wall", "hF", "dG", "Wc", "Qc", "dW", "dQ", "hT",
-)  # fmt: skip
+#: The scalar fields of a Snapshot, in the order the compiled loop shares them
+#: (one table: :mod:`fe_frog.models.loop_layout`).
+_SNAPSHOT_SCALARS = loop_layout.SNAPSHOT_SCALARS
 
 #: Relative slack of the maximum-principle monitor (see :meth:`Coupler._mp_excess`):
 #: round-off only. A false alarm costs one backward-Euler step, a missed one an overshoot.
-MP_RTOL = 1e-14
+MP_RTOL = loop_layout.MP_RTOL
 
 
 def _two_sum(a: float, b: float) -> tuple[float, float]:
@@ -116,6 +129,10 @@ class StepInfo:
     energy_residual: float
     milestone: bool = False
     event: str | None = None
+    contact: bool = True  #: False while the plate is off the walls (unilateral contact)
+    gap: float = 0.0  #: the gap at each wall while open, by U* (−(wall reaction))
+    #: the model's own energy defect (the static correction of modal truncation, eq. (28))
+    energy_defect: float = 0.0
 
 
 @dataclass
@@ -128,6 +145,8 @@ class Counters:
     event_trials: int = 0
     stick_to_slip: int = 0
     slip_to_stick: int = 0
+    contact_loss: int = 0
+    contact_closure: int = 0
     extra: dict = field(default_factory=dict)
 
 
@@ -137,10 +156,10 @@ class State:
 
     θ and the scalars at τ (``now``) and at the previous time level (``prev``: BDF2's
     history), the previous and next step sizes, the body's stick/slip mode, the stored
-    heat at τ = 0 (``E0``, for the energy balance), the counters, and the bounds of the
-    maximum-principle monitor. :meth:`Coupler.state` returns a copy;
-    :meth:`Coupler.set_state` continues from one; :mod:`fe_frog.checkpoint` writes one
-    to disk and reads it back.
+    heat at τ = 0 (``E0``, for the energy balance), the counters, the bounds of the
+    maximum-principle monitor, and whether the contact is open. :meth:`Coupler.state`
+    returns a copy; :meth:`Coupler.set_state` continues from one;
+    :mod:`fe_frog.checkpoint` writes one to disk and reads it back.
     """
 
     tau: float
@@ -152,6 +171,9 @@ class State:
     E0: float
     counters: Counters
     bounds: tuple[float, float] = (-math.inf, math.inf)
+    contact_open: bool = False
+    #: the model's static heat at τ = 0 (see :meth:`Thermal.balance_integral`)
+    S0: float = 0.0
 
     def scalars(self) -> dict:
         """The JSON-serializable part (everything but the two θ vectors)."""
@@ -163,8 +185,10 @@ class State:
             "dt_next": self.dt_next,
             "mode": self.mode,
             "E0": self.E0,
+            "S0": self.S0,
             "counters": asdict(self.counters),
             "bounds": list(self.bounds),
+            "contact_open": self.contact_open,
             "now": {k: getattr(self.now, k) for k in _SNAPSHOT_SCALARS},
             "prev": {k: getattr(self.prev, k) for k in _SNAPSHOT_SCALARS},
         }
@@ -182,6 +206,7 @@ class State:
             tau=d["tau"], now=snaps[0], prev=snaps[1], dt_prev=d["dt_prev"],
             dt_next=d["dt_next"], mode=d["mode"], E0=d["E0"],
             counters=Counters(**d["counters"]), bounds=tuple(d["bounds"]),
+            contact_open=bool(d.get("contact_open", False)), S0=float(d.get("S0", 0.0)),
         )  # fmt: skip
 
 
@@ -195,6 +220,9 @@ class Thermal:
 
     comm: Any
     model_name = "base"
+    #: True for a backend that resolves unilateral contact itself (the 2-D plate's active
+    #: set): the coupler then applies no contact complementarity of its own.
+    own_contact = False
 
     def vector(self) -> Any:
         """A new temperature vector."""
@@ -235,6 +263,19 @@ class Thermal:
     def pressure(self, theta: Any) -> float:
         """Contact pressure p(θ)."""
         raise NotImplementedError
+
+    #: True when :meth:`integral` holds heat outside the discrete balance (see below)
+    static_energy = False
+
+    def balance_integral(self, theta: Any) -> float:
+        """The heat ∫θ dx that the discrete energy balance tracks (collective).
+
+        It is :meth:`integral` for every model but the modal one with its static
+        correction, whose quasi-static tail R_p q follows the flux q instantly: that part
+        of ∫θ is no heat any flux brought in, and is reported as the model's energy
+        defect (``StepInfo.energy_defect``) apart from the discrete residual.
+        """
+        return self.integral(theta)
 
     def restage(self, p: float) -> bool:
         """After a stage whose pressure came out as p: True if the stage must be solved again.
@@ -310,10 +351,22 @@ class Coupler:
         self.adaptive = bool(v["adaptive"])
         self.rtol, self.atol = v["rtol"], v["atol"]
         dt_max = v["dt_max"] if v["dt_max"] is not None else v["output_dtau"]
+        #: the output interval honoured: a fixed step longer than output_dtau is kept, and
+        #: the outputs then fall on every step boundary (never a silently shorter step)
+        self.output_dtau = (
+            v["dt"] if not v["adaptive"] and v["dt"] > v["output_dtau"] else v["output_dtau"]
+        )
         self.controller = Controller(max(dt_max, v["dt"]), v["dt_min"])
         self.runaway_p = v["runaway_p"]
+        #: p = max(0, wall reaction) with contact loss and closure as events (1-D models)
+        self.unilateral = v["contact"] == "unilateral" and not thermal.own_contact
+        self.Bi_gap = self.Bi if v["Bi_gap"] is None else float(v["Bi_gap"])
+        self.contact_open = False
         #: why a reduced model runs the Python loop under engine = "auto" (for the summary)
         self.engine_why: list[str] = []
+        #: called as f(scheme, dt, dt_prev, specs, stages, mode) after every trial step
+        #: (the last call before an accepted step is that step); see fe_frog.floquet
+        self.trial_observer = None
         make = thermal.vector
         self.now = Snapshot(make())
         self.prev = Snapshot(make())
@@ -326,6 +379,7 @@ class Coupler:
         self.dt_next = v["dt"] if not self.adaptive else self.controller.level(v["dt"])
         self.counters = Counters()
         self.E0 = 0.0
+        self.S0 = 0.0
         self._set_initial_state()
 
     def _set_initial_state(self) -> None:
@@ -347,15 +401,19 @@ class Coupler:
         th = self.th
         now = self.now
         now.z, now.zd = z, zd
-        now.p = th.pressure(now.theta)
+        now.p = now.reaction = th.pressure(now.theta)
+        self.contact_open = self.unilateral and now.p < 0.0
+        if self.contact_open:
+            now.p = 0.0
         now.wall = th.wall_sum(now.theta)
         now.hF = self.h_F(tau)
         now.hT = self.h_T(tau)
-        now.F = self.body.coefficient(now.zd)[0]
+        now.F = self.body.coefficient(now.zd)[0] if not self.contact_open else 0.0
         now.g = self.gamma * now.F * now.zd * now.p
         for k in ("W", "Q", "Wc", "Qc", "dW", "dQ"):
             setattr(now, k, 0.0)
-        self.E0 = th.integral(now.theta)
+        self.E0 = th.balance_integral(now.theta)
+        self.S0 = th.integral(now.theta) - self.E0 if th.static_energy else 0.0
         self.tau, self.dt_prev, self.mode = tau, None, None
         if self.set_valued:
             h_next = self.h_F(tau + 1e-12 * max(1.0, self.scene["dt"]))
@@ -363,6 +421,7 @@ class Coupler:
             if now.zd != 0.0:
                 self.mode = SLIP_FWD if now.zd > 0 else SLIP_BWD
             now.F = self._stick_coefficient(now) if self.mode == STICK else now.F
+            now.F = 0.0 if self.contact_open else now.F
         self.prev.copy_scalars(now)
         th.combine(self.prev.theta, [(1.0, now.theta)])
         self.counters = Counters()
@@ -455,13 +514,15 @@ class Coupler:
                 dQ_r += a * X.dQ
         hT = self.h_T(t)
         hF = self.h_F(t)
+        gap = self.contact_open
+        Bi_wall = self.Bi_gap if gap else self.Bi  # the wall exchange of this stage
         # 1. heat (homogeneous part: history and wall temperature)
         if spec.exp:  # exponential heat step from the step's start (diagonal models)
             h = spec.tfac * dt
-            th.stage_exp(h, self.now.theta, self.Bi * hT, Y.theta, order=spec.exp, keep=keep)
+            th.stage_exp(h, self.now.theta, Bi_wall * hT, Y.theta, order=spec.exp, keep=keep)
         else:
             th.combine(r, terms)
-            th.stage_hom(c, r, self.Bi * hT, Y.theta, keep=keep)
+            th.stage_hom(c, r, Bi_wall * hT, Y.theta, keep=keep)
         # 2.-3. elasticity and the pressure reaction, affine in the flux g
         P_hom = th.pressure(Y.theta)
         wall_hom = th.wall_sum(Y.theta)
@@ -469,6 +530,9 @@ class Coupler:
             unit, P_unit, wall_unit = th.unit_exp(h, order=spec.exp, keep=keep)
         else:
             unit, P_unit, wall_unit = th.unit(c, keep=keep)
+        if gap:
+            return self._open_stage(Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom, wall_hom,
+                                    unit, P_unit, wall_unit)  # fmt: skip
         # 4. body
         prior = stages[i - 1] if i > 0 else self.now
         dG = 1.0
@@ -522,6 +586,39 @@ class Coupler:
         Y.W, Y.Wc = now.W + Y.dW, 0.0  # the compensated total is formed on acceptance
         Y.Q, Y.Qc = now.Q + Y.dQ, 0.0
         Y.p, Y.g, Y.F, Y.hF, Y.dG, Y.hT = P, g, F, hF, dG, hT
+        Y.reaction = P
+        return Y
+
+    def _open_stage(self, Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom, wall_hom, unit,
+                    P_unit, wall_unit) -> Snapshot:  # fmt: skip
+        """Steps 2-4 of a stage while the contact is open: p = 0, g = 0, Bi_gap at the walls.
+
+        The heat operator keeps its Biot number Bi; the open gap's exchange Bi_gap (h_T − θ)
+        differs from it by the wall flux (Bi − Bi_gap) θ(±1). That flux is affine in itself
+        (θ = Θ_hom + g_gap Θ_unit), so it is solved for exactly, like the frictional flux:
+        g_gap = k wall_hom / (1 − k wall_unit), k = (Bi − Bi_gap)/2, with the stage's known
+        flux Bi_gap h_T already in Θ_hom. It is the same flux at both walls, which is exact
+        for the symmetric part of θ (all of it for the reduced models; for the FE model all
+        of it unless θ0 is not even in x). No friction acts; the body feels the drive alone.
+        """
+        th = self.th
+        k = 0.5 * (self.Bi - self.Bi_gap)
+        g_gap = k * wall_hom / (1.0 - k * wall_unit) if k != 0.0 else 0.0
+        if g_gap != 0.0:
+            th.axpy(Y.theta, g_gap, unit)
+        if self.velocity_drive is not None:
+            w = self.velocity_drive(t)
+        else:
+            w = zd_r + c * self.eps1 * self.m0 * hF  # G(w) = w − zd_r − c ε1 m0 h_F = 0
+        Y.zd = w
+        Y.z = z_r + c * w
+        Y.wall = wall_hom + g_gap * wall_unit
+        Y.dW = dW_r
+        Y.dQ = dQ_r + c * self.Bi_gap * (2.0 * hT - Y.wall)
+        Y.W, Y.Wc = self.now.W + Y.dW, 0.0
+        Y.Q, Y.Qc = self.now.Q + Y.dQ, 0.0
+        Y.p, Y.g, Y.F, Y.hF, Y.dG, Y.hT = 0.0, 0.0, 0.0, hF, 1.0, hT
+        Y.reaction = P_hom + g_gap * P_unit
         return Y
 
     def _fixed_point(self, step, g0: float):
@@ -561,6 +658,9 @@ class Coupler:
             while self.th.restage(Y.p):  # the backend's flux distribution moved: again
                 Y = self._stage_solve(i, spec, dt, stages, mode, keep)
             stages.append(Y)
+        if self.trial_observer is not None:  # the tangent-linear model (fe_frog.floquet)
+            self.trial_observer(scheme, dt, self.dt_prev if scheme.uses_history else None,
+                                specs, stages, mode)  # fmt: skip
         return stages
 
     # ----------------------------------------------------------------- error
@@ -591,10 +691,23 @@ class Coupler:
             return abs(self.m0 * end.hF) - self.body.F0 * end.p
         return -mode * end.zd
 
-    def _locate_event(self, dt: float, mode: int, phi_dt: float, scheme=None) -> float:
-        """Locate the switching instant in (0, dt] by the Illinois method on step length."""
+    def _contact_function(self, stages: list[Snapshot]) -> float:
+        """> 0 once the contact must change: p < 0 in contact, reaction > 0 while open."""
+        end = stages[-1]
+        return end.reaction if self.contact_open else -end.p
+
+    def _locate_event(
+        self, dt: float, mode: int, phi_dt: float, scheme=None, *, contact: bool = False
+    ) -> float:
+        """Locate the switching instant in (0, dt] by the Illinois method on step length.
+
+        ``contact``: the event of :meth:`_contact_function` (loss or closure) instead of
+        the body's stick/slip switch.
+        """
         now = self.now
-        if mode == STICK:
+        if contact:
+            fa = self.th.pressure(now.theta) if self.contact_open else -now.p
+        elif mode == STICK:
             fa = abs(self.m0 * self.h_F(self.tau)) - self.body.F0 * now.p
         else:
             fa = -mode * now.zd
@@ -609,7 +722,8 @@ class Coupler:
             if not a < m < b or fb - fa == 0.0:
                 m = 0.5 * (a + b)
             trial = self._trial(m, mode, keep=False, scheme=scheme)
-            (fm,) = self._agree(self._event_function(trial, mode))
+            phi = self._contact_function(trial) if contact else self._event_function(trial, mode)
+            (fm,) = self._agree(phi)
             self.counters.event_trials += 1
             if fm > 0.0:
                 b, fb = m, fm
@@ -681,9 +795,14 @@ class Coupler:
             self.dt_next = self.controller.level(0.25 * dt)
             return False, 0.0, None
         err = self._error_norm(stages, dt, keep) if self.adaptive else 0.0
-        phi = self._event_function(stages, mode) if self.set_valued else -1.0
+        modes = self.set_valued and not self.contact_open  # no stick or slip off the walls
+        phi = self._event_function(stages, mode) if modes else -1.0
         excess = self._mp_excess(stages)
-        err, phi, excess = self._agree(err, phi, excess)
+        if self.unilateral:
+            err, phi, excess, phi_c = self._agree(err, phi, excess, self._contact_function(stages))
+        else:
+            err, phi, excess = self._agree(err, phi, excess)
+            phi_c = -1.0
         scheme = None
         if excess > 0.0 and self.adaptive:  # an overshoot is an error like any other
             lo, hi = self._mp_bounds(stages)
@@ -698,8 +817,10 @@ class Coupler:
                 raise RunStopped("step-too-large", f"at tau = {self.tau:.6g}: {exc}") from None
             fb = self.counters.extra
             fb["monotone_fallbacks"] = fb.get("monotone_fallbacks", 0) + 1
-            if self.set_valued:
+            if modes:
                 (phi,) = self._agree(self._event_function(stages, mode))
+            if self.unilateral:
+                (phi_c,) = self._agree(self._contact_function(stages))
         if self.adaptive:
             if err > 1.0:
                 self.counters.rejected += 1
@@ -709,15 +830,47 @@ class Coupler:
             # a step shortened to hit an output time says little about the next one
             self.dt_next = proposal if keep else max(proposal, self.dt_next)
         event = None
-        if self.set_valued:
+        if phi_c > 0.0:  # contact loss or closure inside the step
+            dt = self._locate_event(dt, mode, phi_c, scheme, contact=True)
+            stages = self._trial(dt, mode, keep=False, scheme=scheme)
+            event = "contact-closure" if self.contact_open else "contact-loss"
+            if modes:  # a stick/slip switch before the contact event comes first
+                (phi,) = self._agree(self._event_function(stages, mode))
+        if modes:
             if phi > 0.0:
                 dt = self._locate_event(dt, mode, phi, scheme)
                 stages = self._trial(dt, mode, keep=False, scheme=scheme)
                 event = "stick-to-slip" if mode == STICK else "slip-to-stop"
         self._accept(stages, dt)
-        if event is not None:
+        if event in ("contact-loss", "contact-closure"):
+            self._switch_contact(event)
+        elif event is not None:
             self._switch_mode(event)
         return True, dt, event
+
+    def _switch_contact(self, event: str) -> None:
+        """After a located contact loss or closure: p = 0 at that instant, the new phase."""
+        now = self.now
+        self.counters.events += 1
+        now.p = now.g = 0.0
+        if event == "contact-loss":
+            self.counters.contact_loss += 1
+            self.contact_open = True
+            now.F = 0.0
+        else:
+            self.counters.contact_closure += 1
+            self.contact_open = False
+            now.F = self.body.coefficient(now.zd)[0]
+            if self.set_valued:
+                self.mode = self._mode_at_rest(now, now.hF)
+                if now.zd != 0.0:
+                    self.mode = SLIP_FWD if now.zd > 0 else SLIP_BWD
+                now.F = (
+                    self._stick_coefficient(now)
+                    if self.mode == STICK
+                    else self.body.coefficient(now.zd, self.mode)[0]
+                )
+        self.dt_prev = None  # a kink: restart multistep history
 
     def _switch_mode(self, event: str) -> None:
         now = self.now
@@ -738,10 +891,12 @@ class Coupler:
     def info(self, dt: float, *, milestone: bool = False, event: str | None = None) -> StepInfo:
         """A :class:`StepInfo` of the current state (collective: one dot product)."""
         now = self.now
-        E = self.th.integral(now.theta)
+        th = self.th
+        E = th.balance_integral(now.theta)
         scale = max(1.0, abs(now.W) + abs(now.Q), abs(E))
+        defect = ((th.integral(now.theta) - E) - self.S0) / scale if th.static_energy else 0.0
         net = (now.W + now.Q) + (now.Wc + now.Qc)  # W + Q of opposite sign: exact sum
-        stick = self.mode == STICK if self.set_valued else False
+        stick = self.mode == STICK if self.set_valued and not self.contact_open else False
         return StepInfo(
             tau=self.tau,
             z=now.z,
@@ -754,8 +909,11 @@ class Coupler:
             stick=stick,
             dt=dt,
             energy_residual=((E - self.E0) - net) / scale,
+            energy_defect=defect,
             milestone=milestone,
             event=event,
+            contact=not self.contact_open,
+            gap=-now.reaction if self.contact_open else 0.0,
         )
 
     # ----------------------------------------------------------------- run
@@ -766,7 +924,7 @@ class Coupler:
         """
         v = self.scene.values
         tau_end = v["tau_end"] if tau_end is None else tau_end
-        out_dt = v["output_dtau"] if output_dtau is None else output_dtau
+        out_dt = self.output_dtau if output_dtau is None else output_dtau
         k_next = math.floor(self.tau / out_dt + 1e-9) + 1
         while self.tau < tau_end * (1.0 - 1e-14):
             mark = min(k_next * out_dt, tau_end)
@@ -827,6 +985,7 @@ class Coupler:
             tau=self.tau, now=snaps[0], prev=snaps[1], dt_prev=self.dt_prev,
             dt_next=self.dt_next, mode=self.mode, E0=self.E0,
             counters=copy.deepcopy(self.counters), bounds=(self._mp_lo, self._mp_hi),
+            contact_open=self.contact_open, S0=self.S0,
         )  # fmt: skip
 
     def set_state(self, st: State) -> None:
@@ -836,9 +995,12 @@ class Coupler:
                 self.th.combine(dst.theta, [(1.0, src.theta)])
             dst.copy_scalars(src)
         self.tau, self.dt_prev, self.dt_next = st.tau, st.dt_prev, st.dt_next
-        self.mode, self.E0 = st.mode, st.E0
+        self.mode, self.E0, self.S0 = st.mode, st.E0, st.S0
         self.counters = copy.deepcopy(st.counters)
         self._mp_lo, self._mp_hi = st.bounds
+        self.contact_open = st.contact_open
+        if self.contact_open:
+            self.now.reaction = self.th.pressure(self.now.theta)
 
     def operators_built(self) -> int:
         """Operator factorizations of the backend so far."""

@@ -5,7 +5,7 @@ All thresholds are module constants, stated here once:
 * The analysis looks at the *tail*, the last :data:`TAIL_FRACTION` of the run.
 * A sample *sticks* when the body is in the set-valued stick mode, or, with the
   regularization (44), when |ż| ≤ ε0: there "stick" is creep at ż ≈ ε0 m0/(2 F0 p)
-  ~ 10⁻⁵ (ERRATA 8), not zero.
+  ~ 10⁻⁵ (paper notes §8), not zero.
 * **rest**: every tail sample sticks.
 * **steady sliding**: max ż − min ż ≤ :data:`STEADY_RTOL` · mean ż over the tail.
 * **stick-slip**: oscillating, with stick samples in every tail cycle.
@@ -13,6 +13,10 @@ All thresholds are module constants, stated here once:
   changes at a fitted rate below −:data:`RATE_TOL` / above +:data:`RATE_TOL` per unit τ;
   **periodic oscillation** in between (a limit cycle without sticking).
 * **undetermined**: fewer than :data:`MIN_CYCLES` complete cycles in the tail.
+* **off the walls**: with unilateral contact, no tail sample touches the walls: no
+  friction acts and the body moves under the applied force alone (no regime of the
+  frictional loop). Samples off the walls never count as sticking, and the fraction of
+  the tail spent off the walls is reported (``open_fraction``) whenever it is not zero.
 
 Cycles are found from the alternating extrema of ż (extrema whose swing is below
 :data:`NOISE_FRACTION` of the tail range are merged away, which removes the creep
@@ -179,6 +183,7 @@ def diagnose(
     *,
     eps0: float = 1e-4,
     tail_fraction: float = TAIL_FRACTION,
+    contact: np.ndarray | None = None,
 ) -> dict:
     """Classify the regime of a run and measure period, amplitudes and stick fractions.
 
@@ -190,6 +195,7 @@ def diagnose(
         stick: set-valued stick flags (None for regularized friction).
         eps0: regularization width; |ż| ≤ eps0 counts as sticking.
         tail_fraction: the part of the run analysed.
+        contact: per sample, True while the plate touches the walls (None: always).
 
     Returns:
         A JSON-serializable dict: ``regime``, ``period``, amplitudes, ``stick_fraction``,
@@ -215,10 +221,21 @@ def diagnose(
     m = tau >= t0
     t, v, pp, th = tau[m], zdot[m], p[m], theta_wall[m]
     sticks = np.abs(v) <= eps0 if stick is None else np.asarray(stick, bool)[m]
+    on = np.ones(tau.size, bool) if contact is None else np.asarray(contact, bool)
+    if stick is None and not np.all(on):  # off the walls |zdot| <= eps0 is no sticking
+        stick = (np.abs(zdot) <= eps0) & on
+        sticks = stick[m]
     intervals = stick_intervals(tau, zdot, stick, eps0=eps0)
     out["tail"] = [float(t[0]), float(t[-1])]
     out["stick_fraction"] = _overlap(intervals, t[0], t[-1]) / max(t[-1] - t[0], 1e-300)
     kinks = None if stick is None else np.r_[False, sticks[1:] != sticks[:-1]]
+    if not np.all(on):  # contact loss and closure are located events (kinks) too
+        on_t = on[m]
+        # a flag holds from its sample to the next (a sample at an event has the new one)
+        open_d = float(np.sum(np.diff(t)[~on_t[:-1]]))
+        out["open_fraction"] = float(open_d / max(t[-1] - t[0], 1e-300))
+        ck = np.r_[False, on_t[1:] != on_t[:-1]]
+        kinks = ck if kinks is None else kinks | ck
     amp = {
         "zdot_max": _extreme(t, v, 1, kinks),
         "zdot_min": _extreme(t, v, -1, kinks),
@@ -230,6 +247,10 @@ def diagnose(
     out["amplitudes"] = amp
     out["zdot_mean"] = _trapz(v, t) / max(t[-1] - t[0], 1e-300)
     out["p_mean"] = _trapz(pp, t) / max(t[-1] - t[0], 1e-300)
+    if not np.any(on[m]):
+        out.update(regime="off the walls", period=None,
+                   reason="no contact in the tail: no friction, the drive alone moves the body")
+        return out
     if np.all(sticks):
         out.update(regime="rest", period=None)
         return out

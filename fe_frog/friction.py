@@ -1,6 +1,6 @@
 """Friction laws f(v_r) and the non-dimensional friction F(ż) = f(v* ż) of eq. (12).
 
-A *law* gives the magnitude f(v) ≥ 0 for a sliding speed v ≥ 0 in m/s (ERRATA 5):
+A *law* gives the magnitude f(v) ≥ 0 for a sliding speed v ≥ 0 in m/s (paper notes §5):
 
 * :class:`Stribeck` -- the paper's eq. (43), which falls from F0 to a minimum at
   v_min and then rises again;
@@ -11,7 +11,7 @@ A *law* gives the magnitude f(v) ≥ 0 for a sliding speed v ≥ 0 in m/s (ERRAT
 :class:`Friction` turns a law into the non-dimensional, signed F(ż):
 
 * ``mode = "regularized"``: sgn is replaced by eq. (44) acting on the
-  non-dimensional ż with width ε0 (ERRATA 8), so F is continuous and
+  non-dimensional ż with width ε0 (paper notes §8), so F is continuous and
   F'(0) = 2 F0 / ε0;
 * ``mode = "set-valued"``: F(ż) = sgn(ż) f(v*|ż|) for ż ≠ 0, and at ż = 0 the
   friction coefficient may take any value in [-F0, F0]; the rigid-body solver
@@ -25,12 +25,14 @@ from __future__ import annotations
 
 import bisect
 import csv
+import io
 import math
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from fe_frog.inputfiles import read_text
 from fe_frog.parameters import ParameterError, check_range
 
 __all__ = [
@@ -199,11 +201,10 @@ class Tabulated(FrictionLaw):
     def from_csv(cls, path: str | Path) -> Tabulated:
         """Read a two-column CSV (speed in m/s, coefficient); a header row is allowed."""
         path = Path(path)
-        if not path.is_file():
-            raise ParameterError(f"friction table file not found: {path}")
+        text = read_text(path, "friction table file")
         rows = []
-        with path.open(newline="") as fh:
-            for row in csv.reader(fh):
+        try:
+            for row in csv.reader(io.StringIO(text, newline="")):
                 if not row or row[0].strip().startswith("#"):
                     continue
                 try:
@@ -211,6 +212,8 @@ class Tabulated(FrictionLaw):
                 except (ValueError, IndexError):
                     if rows:
                         raise ParameterError(f"friction table {path}: bad row {row!r}") from None
+        except csv.Error as exc:  # e.g. a field longer than the csv module's limit
+            raise ParameterError(f"friction table {path} is not CSV: {exc}") from None
         if not rows:
             raise ParameterError(f"friction table {path} has no data rows")
         arr = np.array(rows)
@@ -280,7 +283,7 @@ class Friction:
         law: the magnitude f(v) in SI.
         v_star: velocity scale v* [m/s].
         mode: ``"regularized"`` (eq. 44) or ``"set-valued"``.
-        eps0: regularization width on the non-dimensional ż (ERRATA 8).
+        eps0: regularization width on the non-dimensional ż (paper notes §8).
     """
 
     MODES = ("regularized", "set-valued")

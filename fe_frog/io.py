@@ -1,5 +1,10 @@
 """Writers (CSV, XDMF, JSON, checkpoints) as context managers, and a run reader.
 
+Every CSV table of the package goes through :class:`CsvWriter` (the stdlib :mod:`csv`
+module: RFC 4180 quoting, one line feed per row) and :func:`csv_cell`: floats as their
+shortest round-trip ``repr`` (``nan``, ``inf``), so the parsed numbers are the values
+written; booleans as ``true``/``false``; None as an empty cell.
+
 Only rank 0 writes the small files (CSV, JSON, PNG, checkpoint); the XDMF file is
 written collectively. Files that are complete only at the end (JSON, checkpoint) are
 written to a temporary name and renamed atomically, so no half-written file is ever
@@ -8,14 +13,17 @@ left behind; the CSV is appended in whole lines and flushed at every output time
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 import os
 import re
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -23,11 +31,15 @@ __all__ = [
     "CHECKPOINT_VERSION",
     "SCHEMA_VERSION",
     "SERIES_COLUMNS",
+    "CsvWriter",
     "Run",
     "SeriesWriter",
     "atomic_write",
+    "csv_cell",
+    "csv_text",
     "json_default",
     "load_run",
+    "write_csv",
     "write_json",
 ]
 
@@ -54,6 +66,8 @@ SERIES_COLUMNS: list[tuple[str, str]] = [
     ("T_wall [K]", "K"),
     ("friction_stress [Pa]", "Pa"),
     ("applied_stress [Pa]", "Pa"),
+    ("contact", "-"),
+    ("gap", "-"),
 ]
 SERIES_UNITS = {
     "tau": "tau = t / t*",
@@ -74,6 +88,8 @@ SERIES_UNITS = {
     "T_wall [K]": "wall temperature rise T1(±L)",
     "friction_stress [Pa]": "2 f P: friction force of both walls per contact area",
     "applied_stress [Pa]": "F* h_F: drive per contact area",
+    "contact": "1 while the plate touches the walls, 0 while the contact is open (unilateral)",
+    "gap": "gap at each wall while the contact is open, by U* = L alpha1 T0 (1+nu1)/(1-nu1)",
 }
 
 
@@ -99,11 +115,62 @@ def series_row(info, scales: dict[str, float]) -> list[float]:
         info.theta_wall * T0,
         2.0 * info.F * info.p * Ps,
         info.applied_force / scales["eps1"] * 2.0 * Ps if scales["eps1"] else 0.0,
+        1.0 if getattr(info, "contact", True) else 0.0,
+        getattr(info, "gap", 0.0),
     ]
 
 
-def _fmt(x: float) -> str:
-    return repr(float(x)) if math.isfinite(x) else "nan"
+def csv_cell(value: Any) -> str:
+    """The text of one CSV cell (before the csv module's quoting).
+
+    Floats (also NumPy's) are written as ``repr``, the shortest text that parses back to
+    the same double (``nan``, ``inf``, ``-inf`` when not finite); booleans as ``true`` /
+    ``false``; None as an empty cell; anything else as ``str``.
+    """
+    if value is None:
+        return ""
+    if isinstance(value, bool | np.bool_):
+        return "true" if value else "false"
+    if isinstance(value, float | np.floating):
+        return repr(float(value))
+    return str(value)
+
+
+class CsvWriter:
+    """Rows of one table written to an open text file with the stdlib :mod:`csv` module.
+
+    Args:
+        fh: a text stream, opened with ``newline=""``.
+        header: column names, written first (None: no header, e.g. appending).
+    """
+
+    def __init__(self, fh: IO[str], header: Sequence[str] | None = None) -> None:
+        self._writer = csv.writer(fh, lineterminator="\n")
+        if header is not None:
+            self._writer.writerow(header)
+
+    def writerow(self, row: Iterable[Any]) -> None:
+        """Write one row (cells as :func:`csv_cell`)."""
+        self._writer.writerow([csv_cell(v) for v in row])
+
+    def writerows(self, rows: Iterable[Iterable[Any]]) -> None:
+        """Write several rows."""
+        for row in rows:
+            self.writerow(row)
+
+
+def csv_text(header: Sequence[str], rows: Iterable[Iterable[Any]]) -> str:
+    """The whole CSV table as text (header line first)."""
+    buf = io.StringIO(newline="")
+    CsvWriter(buf, header).writerows(rows)
+    return buf.getvalue()
+
+
+def write_csv(path: str | Path, header: Sequence[str], rows: Iterable[Iterable[Any]]) -> Path:
+    """Write a CSV table atomically (:func:`atomic_write`); returns the path."""
+    path = Path(path)
+    atomic_write(path, csv_text(header, rows).encode())
+    return path
 
 
 class SeriesWriter:
@@ -132,12 +199,13 @@ class SeriesWriter:
         self.active = active
         self.rows = 0
         self._last_tau = -math.inf
-        self._buf: list[str] = []
+        self._buf: list[list[float]] = []
         self._fh = None
+        self._csv: CsvWriter | None = None
         if active:
-            self._fh = self.path.open("w")
-            self._fh.write(",".join(name for name, _ in SERIES_COLUMNS) + "\n")
-            for line in keep_rows or []:
+            self._fh = self.path.open("w", newline="")
+            self._csv = CsvWriter(self._fh, [name for name, _ in SERIES_COLUMNS])
+            for line in keep_rows or []:  # lines of the earlier file, copied as they are
                 self._fh.write(line if line.endswith("\n") else line + "\n")
                 self.rows += 1
             if keep_rows:
@@ -155,7 +223,7 @@ class SeriesWriter:
         if not self.active:
             return
         if info.milestone or info.event or info.tau - self._last_tau >= self.every * (1 - 1e-9):
-            self._buf.append(",".join(_fmt(x) for x in series_row(info, self.scales)) + "\n")
+            self._buf.append([float(x) for x in series_row(info, self.scales)])
             self.rows += 1
             self._last_tau = info.tau
         if info.milestone:
@@ -164,7 +232,7 @@ class SeriesWriter:
     def flush(self) -> None:
         """Write buffered rows out."""
         if self._fh is not None and self._buf:
-            self._fh.write("".join(self._buf))
+            self._csv.writerows(self._buf)
             self._buf.clear()
             self._fh.flush()
 

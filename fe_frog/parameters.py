@@ -47,7 +47,7 @@ def check_finite(name: str, value: float) -> float:
         raise ParameterError(f"{name} must be a number, got {value!r}")
     try:
         v = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"{name} must be a number, got {value!r}") from None
     if not math.isfinite(v):
         raise ParameterError(f"{name} must be finite, got {value!r}")

@@ -122,5 +122,10 @@ class FEModel(Coupler):
         self.theta = self.fe.theta
 
     def update_fields(self) -> dict:
-        """θ and u of the current state as Functions (collective; output times only)."""
+        """θ and u of the current state as Functions (collective; output times only).
+
+        While the contact is open u is the free thermal expansion (σ_xx = 0), centred.
+        """
+        if self.contact_open:
+            return self.fe.update_fields(self.now.theta, free=True)
         return self.fe.update_fields(self.now.theta)

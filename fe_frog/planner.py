@@ -244,6 +244,7 @@ def plan_scene(
     safety: float = SAFETY,
     models_path: str | Path | None = None,
     allowed: tuple[str, ...] | None = None,
+    comm=None,
 ) -> Plan:
     """Choose model and discretization for ``scene`` (see the module docstring).
 
@@ -252,6 +253,10 @@ def plan_scene(
         safety: plan for rtol / safety.
         models_path: the error-model file (default: the packaged one).
         allowed: restrict the models considered (e.g. ``("fe",)``).
+        comm: the communicator of the run the plan is for. Whether the compiled loop
+            can be built enters the costs, so on several ranks pass it: the planner then
+            asks every rank (collectively) and all of them make the same plan. None: this
+            process alone.
 
     Returns:
         The :class:`Plan`; ``plan.scene`` is the scene with the chosen keys set.
@@ -297,7 +302,7 @@ def plan_scene(
         )
     if scene.zdot_drive is not None:
         warnings.append("velocity drive: the error models were measured on force-driven scenes")
-    compiled_ok = _compiled_schemes(v, em)
+    compiled_ok = _compiled_schemes(v, em, comm)
     if compiled_ok:
         reasoning.append(
             "the reduced models run their compiled loop here (engine = "
@@ -419,24 +424,21 @@ def plan_scene(
     )
 
 
-def _compiled_schemes(values: dict, em: dict) -> set[str]:
+def _compiled_schemes(values: dict, em: dict, comm=None) -> set[str]:
     """The schemes whose reduced-model runs take the compiled loop (engine auto/compiled).
 
-    Only where the loop applies to the scene, the loop can be built and the benchmark
-    measured its cost per step.
+    Only where the loop applies to the scene (:func:`~fe_frog.models.capabilities.
+    compiled_schemes`), the benchmark measured its cost per step, and the loop can be
+    built on every rank of ``comm`` (collective then, as the engine choice itself).
     """
-    if values["engine"] == "python":
-        return set()
-    from fe_frog.models.compiled import available, unsupported
+    from fe_frog.models.capabilities import compiled_schemes
 
-    if not available():
-        return set()
-    out = set()
-    for scheme in ("be", "sdirk2"):
-        trial = {**values, "model": "modal", "scheme": scheme, "adaptive": False}
-        if not unsupported(trial) and f"modal|{scheme}|compiled" in em["cost"]:
-            out.add(scheme)
-    return out
+    out = {s for s in compiled_schemes(values) if f"modal|{s}|compiled" in em["cost"]}
+    if not out:  # decided by the scene alone: the same on every rank, no collective
+        return out
+    from fe_frog.models.cloop import load
+
+    return out if load(comm)[0] is not None else set()
 
 
 def _sizes(family: str):

@@ -1,19 +1,32 @@
 """Figures of a run: time histories (as the paper's Figs. 6-7), phase portrait, θ(x, τ).
 
-Matplotlib with the Agg backend; rank 0 only. No DOLFINx.
+Drawn on :class:`matplotlib.figure.Figure` objects with their own Agg canvas
+(:func:`new_figure`), never through pyplot: importing or calling this module leaves the
+user's backend (a notebook's inline or widget backend, say) as it was. Rank 0 only.
+No DOLFINx.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-__all__ = ["decimate", "plot_fields", "plot_phase", "plot_run", "plot_timeseries", "title_of"]
+__all__ = ["decimate", "new_figure", "plot_fields", "plot_phase", "plot_run", "plot_timeseries",
+           "title_of"]  # fmt: skip
+
+
+def new_figure(**kwargs) -> Figure:
+    """A Figure (keyword arguments as :class:`~matplotlib.figure.Figure`) on an Agg canvas.
+
+    It belongs to no pyplot state and no global backend: ``fig.savefig`` renders with
+    Agg, and the figure is freed with its last reference (nothing to close).
+    """
+    fig = Figure(**kwargs)
+    FigureCanvasAgg(fig)
+    return fig
 
 
 def title_of(summary: dict) -> str:
@@ -29,7 +42,7 @@ def title_of(summary: dict) -> str:
     return ",  ".join(parts)
 
 
-def _stick_spans(ax, tau, stick):
+def _stick_spans(ax, tau, stick, color="0.9"):
     if stick is None or not np.any(stick):
         return
     s = np.asarray(stick, bool)
@@ -38,18 +51,32 @@ def _stick_spans(ax, tau, stick):
     starts += [i + 1 for i in edges if not s[i]]
     ends = [i for i in edges if s[i]] + ([s.size - 1] if s[-1] else [])
     for a, b in zip(starts, ends, strict=False):
-        ax.axvspan(tau[a], tau[b], color="0.9", lw=0)
+        ax.axvspan(tau[a], tau[b], color=color, lw=0)
 
 
 def plot_timeseries(series: dict, summary: dict, path: Path) -> Path:
-    """ż, friction and drive, p and θ(±1) against τ, with stick phases shaded."""
+    """ż, friction and drive, p and θ(±1) against τ, stick (grey) and open contact shaded.
+
+    The contact is open (light blue) from a sample flagged open to the next sample: a
+    contact loss or closure is itself a sample, so the shading starts and ends at the
+    located events.
+    """
     tau = series["tau"]
     stick = series.get("stick")
     stick = stick > 0.5 if stick is not None else None
+    contact = series.get("contact")
+    off = None if contact is None else np.asarray(contact) < 0.5
     eps0 = summary.get("scene", {}).get("friction", {}).get("eps0", 1e-4)
     creep = np.abs(series["zdot"]) <= eps0
+    if off is not None:
+        creep &= ~off
     shade = creep if stick is None or not np.any(stick) else stick
-    fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True, constrained_layout=True)
+    if off is not None and np.any(off):  # open from an open sample to the next one
+        off = off | np.r_[False, off[:-1]]
+    fig = new_figure(figsize=(10, 9), constrained_layout=True)
+    axes = fig.subplots(4, 1, sharex=True)
+    for a in axes:
+        _stick_spans(a, tau, off, color="#dceefb")
     ax = axes[0]
     _stick_spans(ax, tau, shade)
     ax.plot(tau, series["zdot"], color="C0", lw=1.2)
@@ -74,18 +101,19 @@ def plot_timeseries(series: dict, summary: dict, path: Path) -> Path:
         sec = axes[0].secondary_xaxis("top", functions=(lambda x: x * st, lambda x: x / st))
         sec.set_xlabel("t [s]", fontsize=8)
         sec.tick_params(labelsize=7)
-    fig.suptitle(title_of(summary) + "   (grey: stick)", fontsize=10)
+    legend = "grey: stick" + (", blue: contact open" if off is not None and off.any() else "")
+    fig.suptitle(title_of(summary) + f"   ({legend})", fontsize=10)
     for a in axes:
         a.grid(alpha=0.3)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return Path(path)
 
 
 def plot_phase(series: dict, summary: dict, path: Path) -> Path:
     """Phase portrait ż against p, coloured by τ; the stationary state if known."""
     tau, zd, p = series["tau"], series["zdot"], series["p"]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
+    fig = new_figure(figsize=(11, 4.6), constrained_layout=True)
+    axes = fig.subplots(1, 2)
     ax = axes[0]
     sc = ax.scatter(p, zd, c=tau, s=2, cmap="viridis", rasterized=True)
     ax.plot(p, zd, color="0.6", lw=0.3)
@@ -110,13 +138,13 @@ def plot_phase(series: dict, summary: dict, path: Path) -> Path:
     ax.grid(alpha=0.3)
     fig.suptitle(title_of(summary), fontsize=10)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return Path(path)
 
 
 def plot_fields(times: np.ndarray, x: np.ndarray, theta: np.ndarray, summary: dict, path):
     """θ(x, τ) as a space-time map, with profiles at a few times."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    fig = new_figure(figsize=(11, 4.4), constrained_layout=True)
+    axes = fig.subplots(1, 2)
     ax = axes[0]
     mesh = ax.pcolormesh(times, x, theta.T, shading="auto", cmap="inferno")
     fig.colorbar(mesh, ax=ax, label="θ")
@@ -134,7 +162,6 @@ def plot_fields(times: np.ndarray, x: np.ndarray, theta: np.ndarray, summary: di
     ax.set_title("profiles")
     fig.suptitle(title_of(summary), fontsize=10)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return Path(path)
 
 

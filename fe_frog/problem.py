@@ -73,14 +73,25 @@ class FEThermal(PETScThermal):
         return self.heat.integral(theta)
 
     # ------------------------------------------------------------- fields
-    def update_fields(self, theta: PETSc.Vec) -> dict[str, fem.Function]:
-        """θ and u of a state as Functions (collective; at output times only)."""
+    def update_fields(self, theta: PETSc.Vec, *, free: bool = False) -> dict[str, fem.Function]:
+        """θ and u of a state as Functions (collective; at output times only).
+
+        ``free``: the contact is open, so u is the free thermal expansion, centred
+        (u_x = θ, σ_xx = 0, u(−1) = −u(1)). It differs from the held plate's u by p x,
+        with p that plate's wall reaction (u_x − θ = −p there), which P1/P2 represent
+        exactly.
+        """
         theta.copy(self.theta.x.petsc_vec)
         self.theta.x.scatter_forward()
         if self.elasticity is None:
             self.elasticity = Elasticity(self.V, self.facet_tags)
         el = self.elasticity
         el.solve(theta)
+        if free:
+            r_left, r_right = el.reactions(el.u.x.petsc_vec, theta)
+            x = self.V.tabulate_dof_coordinates()[: self.V.dofmap.index_map.size_local, 0]
+            n = x.size
+            el.u.x.array[:n] += 0.5 * (r_left - r_right) * x
         el.u.x.scatter_forward()
         return {"theta": self.theta, "u": el.u}
 

@@ -168,7 +168,7 @@ def make_model(comm: MPI.Comm, scene: Scene):
     if scene["model"] == "auto":
         from fe_frog.planner import plan_scene
 
-        scene = plan_scene(scene).scene
+        scene = plan_scene(scene, comm=comm).scene
     return make_coupler(comm, scene)
 
 
@@ -210,7 +210,7 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
     if scene["model"] == "auto":  # the planner picks model and discretization
         from fe_frog.planner import plan_scene
 
-        plan = plan_scene(scene)
+        plan = plan_scene(scene, comm=comm)
         scene = plan.scene
     v = scene.values
     # ---------------------------------------------------------------- set-up
@@ -231,15 +231,17 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
         out.mkdir(parents=True, exist_ok=True)
     comm.barrier()
     scales = {**scene.params.scales(), "eps1": scene.groups["eps1"]}
-    history = {k: [] for k in (*_HISTORY, "stick")}
+    history = {k: [] for k in (*_HISTORY, "stick", "dt", "contact")}
     for line in keep_rows:
         vals = [float(x) for x in line.split(",")]
         for i, k in enumerate(_HISTORY):
             history[k].append(vals[i])
         history["stick"].append(vals[8] > 0.5)
+        history["dt"].append(vals[9])
+        history["contact"].append(vals[18] > 0.5 if len(vals) > 18 else True)
     status, message = "completed", ""
     t_solve = t_output = 0.0
-    energy_max = 0.0
+    energy_max = defect_max = 0.0
     fields_on = getattr(problem, "want_fields", False)
     same_dir = restart is not None and Path(restart).parent.resolve() == out.resolve()
     with ExitStack() as stack, _sigint_flag() as sigint:
@@ -274,6 +276,8 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
             for k in _HISTORY:
                 history[k].append(getattr(info0, k))
             history["stick"].append(info0.stick)
+            history["contact"].append(info0.contact)
+            history["dt"].append(0.0)
             if v["checkpoint"]:  # τ = 0 is an output step: an interrupt always leaves one
                 save_checkpoint(problem, out / "checkpoint.npz", series_rows=series.rows)
         show = sys.stdout.isatty() if progress is None else progress
@@ -288,7 +292,10 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
                 for k in _HISTORY:
                     history[k].append(getattr(info, k))
                 history["stick"].append(info.stick)
+                history["contact"].append(info.contact)
+                history["dt"].append(info.dt)
                 energy_max = max(energy_max, abs(info.energy_residual))
+                defect_max = max(defect_max, abs(info.energy_defect))
                 if info.milestone:
                     t1 = time.perf_counter()
                     if fields is not None:
@@ -313,9 +320,11 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
     if rank0:
         arr = {k: np.asarray(history[k], dtype=float) for k in _HISTORY}
         stick = np.asarray(history["stick"], bool)
+        in_contact = np.asarray(history["contact"], bool)
         diag = diagnose(
             arr["tau"], arr["zdot"], arr["p"], arr["theta_wall"],
             stick if problem.set_valued else None, eps0=scene.friction.eps0,
+            contact=None if in_contact.all() else in_contact,
         )
         p = scene.params
         if diag.get("period"):
@@ -329,6 +338,12 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
             "T_wall [K]": final["theta_wall"] * p.T0,
         }
         c = problem.counters
+        stepping_dt = _steps_taken(np.asarray(history["dt"], float), v, c.events)
+        t_est = time.perf_counter()
+        model_desc = problem.describe()
+        est = _error_estimate(scene, model_desc, diag, final, arr, stick, problem, t_solve,
+                              status)  # fmt: skip
+        t_est = time.perf_counter() - t_est
         t_diag = time.perf_counter()
         stationary = _stationary_for_summary(scene)
         summary = {
@@ -355,7 +370,7 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
                 "alpha_T": "W/(m^2 K)",
             },
             "friction": scene.friction.describe(),
-            "model": problem.describe(),
+            "model": model_desc,
             "planner": plan.report() if plan is not None else None,
             "final_state": final,
             "final_state_si": final_si,
@@ -370,14 +385,24 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
                 "event_trials": c.event_trials,
                 "stick_to_slip": c.stick_to_slip,
                 "slip_to_stick": c.slip_to_stick,
+                "contact_loss": c.contact_loss,
+                "contact_closure": c.contact_closure,
                 "operators_built": problem.operators_built(),
                 "monotone_fallbacks": c.extra.get("monotone_fallbacks", 0),
                 "coupling_iterations": c.extra.get("coupling_iterations", 0),
                 "newton_iterations": problem.body.newton_iterations,
+                **stepping_dt,
             },
+            "error_estimate": est,
             "energy_balance": {
                 "max_relative_residual": energy_max,
                 "meaning": SERIES_UNITS["energy_residual"],
+                "model_energy_defect": defect_max,
+                "model_energy_defect_meaning": (
+                    "a model error, not a discrete one: the heat of the modal model's static "
+                    "correction, 2 R_p (q - q(0)), which follows the flux q instantly and which "
+                    "no flux brought in (0 for the FE and lumped models); relative as the residual"
+                ),
             },
             "timing": {
                 **(timings or {}),
@@ -385,6 +410,7 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
                 "solve_s": t_solve,
                 "output_s": t_output,
                 "stability_s": time.perf_counter() - t_diag,
+                "error_estimate_s": t_est,
                 "wall_s": time.perf_counter() - t_start,
             },
             "restarted_from": restarted_from,
@@ -395,6 +421,12 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
                 "checkpoint": "checkpoint.npz" if v["checkpoint"] else None,
             },
         }
+        from fe_frog.validity import run_warnings
+
+        summary["warnings"] = run_warnings(scene, model_desc, diag, summary["stepping"], est,
+                                           summary["planner"])  # fmt: skip
+        for w in summary["warnings"]:
+            print(w, file=sys.stderr)
         if meta is not None and not meta.get("exact_dofs", True):
             summary["restart_note"] = "checkpoint mesh differs: theta was interpolated"
         if v["plots"]:
@@ -403,6 +435,7 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
 
             series_dict = {k: arr[k] for k in _HISTORY}
             series_dict["stick"] = stick.astype(float)
+            series_dict["contact"] = in_contact.astype(float)
             if getattr(problem, "field_writer", None) is None:
                 plots = plot_run(out, series_dict, summary)
             else:  # the 2-D model draws its own profiles.png; fields.png is a 1-D plot
@@ -426,6 +459,46 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
     if old_handler is not None:
         signal.signal(signal.SIGINT, old_handler)
     return summary
+
+
+def _steps_taken(dts: np.ndarray, v: dict, events: int) -> dict:
+    """The steps actually taken: smallest and largest, and how many a fixed step shortened.
+
+    The last step (to tau_end) and the steps ended at a located event do not count as
+    shortened: only those cut to land on an output time do.
+    """
+    taken = dts[dts > 0.0]
+    if taken.size == 0:
+        return {"dt_min_taken": None, "dt_max_taken": None, "dt_shortened": 0}
+    short = 0
+    if not v["adaptive"]:
+        short = max(int(np.count_nonzero(taken[:-1] < v["dt"] * (1.0 - 1e-9))) - events, 0)
+    return {"dt_min_taken": float(taken.min()), "dt_max_taken": float(taken.max()),
+            "dt_shortened": short}  # fmt: skip
+
+
+def _error_estimate(scene, model_desc, diag, final, arr, stick, problem, solve_s, status):
+    """The summary's ``error_estimate`` (:mod:`fe_frog.error_estimate`), or why there is none."""
+    from fe_frog import error_estimate as ee
+
+    if not scene["error_estimate"]:
+        return ee.unavailable("error_estimate = false")
+    if status != "completed":
+        return ee.unavailable(f"the run did not complete ({status})")
+    if model_desc.get("name", scene["model"]) not in ("fe", "modal", "lumped"):
+        return ee.unavailable(
+            f"model = {scene['model']!r} has no companion model (the estimator covers the "
+            "1-D models fe, modal and lumped)", warn=True,
+        )
+    eps0 = scene.friction.eps0
+    flags = stick if problem.set_valued else None
+    q = ee.quantities_of(diag, final)
+    events = ee.events_per_cycle(arr["tau"], arr["zdot"], flags, diag, eps0)
+    return ee.estimate_errors(
+        scene, q, regime=diag.get("regime"), events=events,
+        dt_fixed=None if scene["adaptive"] else scene["dt"], solve_s=solve_s,
+        modes=scene["modes"] if scene["model"] == "modal" else None,
+    )  # fmt: skip
 
 
 #: Keys a restart may not change besides the checkpoint's ``discretization``: the body

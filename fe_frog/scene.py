@@ -21,8 +21,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fe_frog.expressions import Expression, parse_load
+from fe_frog.expressions import EVAL_ERRORS, Expression, eval_error, parse_load
 from fe_frog.friction import Friction, FrictionLaw, make_law
+from fe_frog.inputfiles import read_toml
+from fe_frog.models.capabilities import ENGINES, check_supported
 from fe_frog.parameters import STEEL, ParameterError, Parameters, check_range
 
 __all__ = ["ACCURACY_QUANTITIES", "SPEC", "Scene", "SceneKey", "builtin_scenes", "parse_set"]
@@ -52,7 +54,9 @@ def _num(lo=None, hi=None, *, lo_open=False, hi_open=False, optional=False):
 
 def _int(lo, hi):
     def check(name, v):
-        if isinstance(v, bool) or not isinstance(v, int | float) or float(v) != int(v):
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ParameterError(f"{name} must be an integer in [{lo}, {hi}], got {v!r}")
+        if isinstance(v, float) and not (math.isfinite(v) and v == int(v)):
             raise ParameterError(f"{name} must be an integer in [{lo}, {hi}], got {v!r}")
         v = int(v)
         if not lo <= v <= hi:
@@ -161,6 +165,10 @@ SPEC: dict[str, SceneKey] = {
     "gamma": SceneKey("groups", None, _POS_OPT, "gamma (default: from the material)"),
     "Bi": SceneKey("groups", None, _NONNEG_OPT, "Biot number (default 5)"),
     "m0": SceneKey("groups", None, _NONNEG_OPT, "m0 = F*/(2 P*) (default 0.14)"),
+    "Bi_gap": SceneKey(
+        "groups", None, _NONNEG_OPT,
+        "Biot number of the wall exchange while the contact is open (default: Bi; 0: insulated)",
+    ),
     # what is modelled
     "model": SceneKey(
         "model",
@@ -192,12 +200,19 @@ SPEC: dict[str, SceneKey] = {
     "coupling_max_iter": SceneKey(
         "model", 50, _int(1, 10_000), "fixed-point: sub-iterations before the step is too long"
     ),
+    "contact": SceneKey(
+        "model",
+        "unilateral",
+        _choice("unilateral", "bilateral"),
+        "wall contact: unilateral (p = max(0, wall reaction); the plate can leave the walls) "
+        "or bilateral (the paper's: the walls also pull)",
+    ),
     "runaway_p": SceneKey("model", 1e6, _POS, "stop when p exceeds this (runaway)"),
     "engine": SceneKey(
         "model",
         "auto",
-        _choice("auto", "python", "compiled"),
-        "time loop of modal/lumped: compiled (C: fixed be/sdirk2 steps, regularized"
+        _choice(*ENGINES),
+        "time loop of modal/lumped: compiled (C: fixed steps of every scheme, regularized"
         " friction, force drive, constant or step loads), python (every feature), or auto:"
         " compiled where it applies and can be built",
     ),
@@ -241,9 +256,6 @@ SPEC: dict[str, SceneKey] = {
     "ends": SceneKey(
         "plate", "free", _choice("free", "constrained"), "top/bottom: traction free or u_z = 0"
     ),
-    "contact": SceneKey(
-        "plate", "bilateral", _choice("bilateral", "unilateral"), "wall contact (Signorini)"
-    ),
     "plate_mesh": SceneKey(
         "plate", "gmsh", _choice("gmsh", "structured"), "gmsh graded, or tensor grid (cells x nz)"
     ),
@@ -274,6 +286,12 @@ SPEC: dict[str, SceneKey] = {
     "fields": SceneKey("output", True, _bool, "write fields.xdmf"),
     "plots": SceneKey("output", True, _bool, "write PNG plots"),
     "checkpoint": SceneKey("output", True, _bool, "write a checkpoint at output steps"),
+    "error_estimate": SceneKey(
+        "output",
+        True,
+        _bool,
+        "measure the error of period, amplitudes and final state on companions (1-D models)",
+    ),
     "outputs": SceneKey(
         "output",
         ["series", "fields"],
@@ -296,6 +314,9 @@ SPEC: dict[str, SceneKey] = {
     ),
 }
 
+#: Keys that moved to another section and are still read from their old one.
+_FORMER_SECTIONS = {"contact": "plate"}
+
 #: Short names accepted inside the [accuracy] section (``accuracy.rtol``).
 _ACCURACY_ALIASES = {"quantities": "accuracy_quantities", "rtol": "accuracy_rtol"}
 
@@ -308,10 +329,16 @@ def _suggest(name: str) -> str:
 
 
 def parse_set(item: str) -> tuple[str, Any]:
-    """Parse a ``NAME=VALUE`` override. VALUE is read as TOML, else as a bare string."""
+    """Parse a ``NAME=VALUE`` override. VALUE is read as TOML, else as a bare string.
+
+    VALUE must be one TOML value: a VALUE that goes on to a second line with another
+    key (``eps1=400``, newline, ``Bi=3``) is an error, not two keys.
+    """
     if "=" not in item:
         raise ParameterError(f"--set expects NAME=VALUE, got {item!r}")
     name, raw = (s.strip() for s in item.split("=", 1))
+    if not name:
+        raise ParameterError(f"--set expects NAME=VALUE, got {item!r} (no NAME)")
     if "." in name:
         section, name = name.split(".", 1)
         if section not in _SECTIONS:
@@ -319,10 +346,12 @@ def parse_set(item: str) -> tuple[str, Any]:
         if section == "accuracy":
             name = _ACCURACY_ALIASES.get(name, name)
     try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw
-    return name, value
+        doc = tomllib.loads(f"v = {raw}")
+    except (tomllib.TOMLDecodeError, ValueError, RecursionError):
+        doc = {"v": raw}  # not TOML: a bare string, which the key's check accepts or not
+    if list(doc) != ["v"]:
+        raise ParameterError(f"--set {name}: the value must be one TOML value, got {raw!r}")
+    return name, doc["v"]
 
 
 class Scene:
@@ -414,8 +443,6 @@ class Scene:
         if unknown:
             raise ParameterError(f"outputs: unknown entries {sorted(unknown)}; use series, fields")
         if v["engine"] == "compiled":
-            from fe_frog.models.compiled import check_supported
-
             check_supported(v)
         if v["model"] == "plate2d":
             self._plate_checks()
@@ -442,9 +469,9 @@ class Scene:
                 tau = v["tau_end"] * k / (samples - 1)
                 try:
                     val = fun(tau)
-                except (ValueError, ZeroDivisionError, OverflowError) as exc:
+                except EVAL_ERRORS as exc:
                     raise ParameterError(
-                        f"{key} = {v[key]!r} fails at tau = {tau:g}: {exc}"
+                        f"{key} = {v[key]!r} fails at tau = {tau:g}: {eval_error(exc)}"
                     ) from None
                 if not math.isfinite(val):
                     raise ParameterError(f"{key} = {v[key]!r} is not finite at tau = {tau:g}")
@@ -461,6 +488,11 @@ class Scene:
             raise ParameterError("model = 'plate2d' takes p from reactions, not pressure = 'eq9'")
         if v["scheme"] in SCHEMES_EXPONENTIAL:
             raise ParameterError(f"model = 'plate2d' cannot use scheme = {v['scheme']!r}")
+        if v["Bi_gap"] is not None and v["Bi_gap"] != self.groups["Bi"]:
+            raise ParameterError(
+                f"Bi_gap = {v['Bi_gap']:g}: model = 'plate2d' exchanges heat with Bi at every "
+                f"wall node, in contact or not; Bi_gap must be left at Bi = {self.groups['Bi']:g}"
+            )
         if v["mesh_h_corner"] > v["mesh_h"]:
             raise ParameterError(
                 f"mesh_h_corner = {v['mesh_h_corner']:g} must be <= mesh_h = {v['mesh_h']:g}"
@@ -492,7 +524,9 @@ class Scene:
                 for name, item in value.items():
                     if key == "accuracy":
                         name = _ACCURACY_ALIASES.get(name, name)
-                    if name in SPEC and SPEC[name].section != key:
+                    if name in SPEC and SPEC[name].section != key and (
+                        _FORMER_SECTIONS.get(name) != key
+                    ):
                         raise ParameterError(
                             f"scene key {name!r} belongs in [{SPEC[name].section}], not [{key}]"
                         )
@@ -514,16 +548,11 @@ class Scene:
         Overrides are (name, value) pairs applied on top.
         """
         path = Path(path)
-        if not path.is_file() and str(path) in builtin_scenes():
+        if str(path) in builtin_scenes() and not path.is_file():  # names are short
             path = _BUILTIN_DIR / f"{path}.toml"
-        if not path.is_file():
-            raise ParameterError(
-                f"scene file not found: {path} (built-in scenes: {', '.join(builtin_scenes())})"
-            )
-        try:
-            data = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise ParameterError(f"scene file {path} is not valid TOML: {exc}") from None
+        data = read_toml(
+            path, "scene file", missing=f" (built-in scenes: {', '.join(builtin_scenes())})"
+        )
         return cls.from_dict(data, overrides=overrides, source=str(path))
 
     def replace(self, **changes: Any) -> Scene:
@@ -572,7 +601,7 @@ class Scene:
         pairs.update({g: s for s, g in pairs.items()})
         p = self.params
         derived = {**p.as_dict(), **p.groups()}
-        lines = [f"# fe_frog scene (from: {self.source})"]
+        lines = [f"# fe_frog scene (from: {_toml_escape(self.source)})"]  # one comment line
         section = None
         for name, key in SPEC.items():
             if key.section != section:
@@ -612,13 +641,34 @@ def builtin_scenes() -> list[str]:
     return sorted(p.stem for p in _BUILTIN_DIR.glob("*.toml"))
 
 
+#: TOML's short escapes (spec 1.0, basic strings); other control characters are \\uXXXX
+_TOML_ESCAPES = {"\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r",
+                 '"': '\\"', "\\": "\\\\"}  # fmt: skip
+
+
+def _toml_escape(text: str) -> str:
+    """``text`` with every character a TOML basic string may not hold escaped."""
+    out = []
+    for ch in text:
+        if ch in _TOML_ESCAPES:
+            out.append(_TOML_ESCAPES[ch])
+        elif ch < " " or ch == "\x7f":
+            out.append(f"\\u{ord(ch):04X}")
+        else:
+            out.append(ch)  # any other Unicode character stands for itself (UTF-8)
+    return "".join(out)
+
+
 def _toml_value(value: Any) -> str:
+    """A TOML value that ``tomllib`` reads back as ``value`` (bool, int, float, str, list)."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return '"' + _toml_escape(value) + '"'
     if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else '"nan"'
+        if math.isfinite(value):
+            return repr(value)
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
     if isinstance(value, list):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     return str(value)

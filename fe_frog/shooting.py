@@ -212,16 +212,28 @@ class ShootingProblem:
         scene: the scene (model, discretization, scheme, dt; ε1 is an unknown of the
             continuation and a parameter of :meth:`solve`).
         p_ref: the section p = p_ref (default: p_st of the stationary state).
-        fd_rel: relative finite-difference step.
+        fd_rel: relative finite-difference step (``monodromy = "fd"``).
+        monodromy: ``"exact"`` (default): M, ∂φ/∂T and ∂φ/∂ε1 from the tangent-linear
+            model of the discrete step (:mod:`fe_frog.floquet`), including the located
+            stick/slip events of set-valued friction; ``"fd"``: finite differences
+            (N + 1 integrations spread over ``comm``; regularized friction only).
     """
 
     def __init__(self, comm, scene: Scene, *, p_ref: float | None = None,
-                 fd_rel: float = 1e-7) -> None:  # fmt: skip
+                 fd_rel: float = 1e-7, monodromy: str = "exact") -> None:  # fmt: skip
         v = scene.values
         if v["model"] not in ("fe", "modal", "lumped"):
             raise ParameterError(f"shooting: model = {v['model']!r}; use fe, modal or lumped")
-        if v["friction"] != "regularized":
-            raise ParameterError("shooting needs friction = 'regularized' (a smooth flow)")
+        if monodromy not in ("exact", "fd"):
+            raise ParameterError(f"shooting: monodromy = {monodromy!r}; use 'exact' or 'fd'")
+        self.set_valued = v["friction"] == "set-valued"
+        if self.set_valued and monodromy == "fd":
+            raise ParameterError("shooting with friction = 'set-valued' needs "
+                                 "monodromy = 'exact' (the saltation of its events)")  # fmt: skip
+        if monodromy == "exact":
+            from fe_frog.floquet import check_supported
+
+            check_supported(v)
         if v["drive"] != "force":
             raise ParameterError("shooting needs drive = 'force'")
         if v["adaptive"]:
@@ -234,6 +246,7 @@ class ShootingProblem:
                                    checkpoint=False, tau_end=1e6)  # fmt: skip
         self.dt = float(v["dt"])
         self.fd_rel = fd_rel
+        self.monodromy = monodromy
         from fe_frog import stability
 
         g = scene.groups
@@ -246,6 +259,7 @@ class ShootingProblem:
         self.v_st, self.p_st = self.state.v_st, self.state.p_st
         self.p_ref = self.p_st if p_ref is None else float(p_ref)
         self._models: OrderedDict = OrderedDict()
+        self._tls: dict = {}
         m = self.model(float(g["eps1"]))
         self._coords = m.th.gather(m.now.theta)[0]
         self.n = self._coords.size + 1
@@ -276,6 +290,7 @@ class ShootingProblem:
         self._models[key] = (m, _Saved(m))
         while len(self._models) > 4:
             _k, (old, _s) = self._models.popitem(last=False)
+            self._tls.pop(_k, None)
             old.destroy()
         return self._models[key][0]
 
@@ -308,42 +323,78 @@ class ShootingProblem:
         return float(self.grad_s[:-1] @ x[:-1])
 
     # ------------------------------------------------------------------ the map
+    def tangent(self, eps1: float):
+        """The :class:`~fe_frog.floquet.TangentLinear` of the model at ε1 (cached)."""
+        key = float(eps1)
+        m = self.model(key)
+        tl = self._tls.get(key)
+        if tl is None or tl.m is not m:
+            from fe_frog.floquet import TangentLinear
+
+            tl = self._tls[key] = TangentLinear(m, self._coords, self.grad_s[:-1])
+        return tl
+
     def flow(self, x: np.ndarray, T: float, eps1: float, *, record: bool = False,
-             dT: float = 0.0):  # fmt: skip
+             dT: float = 0.0, tangent: bool = False):  # fmt: skip
         """φ_T(x) at ε1; with ``dT`` also φ_{T+dT}(x) (the last step lengthened).
+
+        With ``tangent`` the tangent-linear model is stepped along; its
+        :meth:`~fe_frog.floquet.TangentLinear.result` is then (M, ∂φ/∂T, ∂φ/∂ε1).
+        With set-valued friction a step that meets a stick/slip event ends there
+        (located), the following steps keep dt from the event on, and the last one ends
+        at T.
 
         Returns (x_T, x_{T+dT} or None, samples or None); samples are rows
         (τ, ż, p, θ_wall) of every step when ``record``.
         """
         m = self.model(eps1)
         self.set_state(m, x)
-        n_full = max(math.ceil(T / self.dt - 1e-9) - 1, 0)
+        advance = m.advance
+        if tangent:
+            tl = self.tangent(eps1)
+            tl.start(np.asarray(x, float))
+            advance = tl.step
         rows = [] if record else None
         if record:
             rows.append((0.0, m.now.zd, m.now.p, 0.5 * m.now.wall))
+        if self.set_valued:
+            if dT:
+                raise ParameterError("shooting: dT needs regularized friction")
+            while True:
+                rem = T - m.tau
+                if rem <= 1e-12 * max(T, 1.0):
+                    break
+                last = rem <= self.dt * (1.0 + 1e-9)
+                h = rem if last else self.dt
+                taken = self._step(m, h, rows, abs(h - self.dt) <= 1e-12 * self.dt, advance)
+                if last and taken == h:
+                    break
+            return self.get_state(m), None, (np.array(rows) if record else None)
+        n_full = max(math.ceil(T / self.dt - 1e-9) - 1, 0)
         for _ in range(n_full):
-            self._step(m, self.dt, rows)
+            self._step(m, self.dt, rows, True, advance)
         last = T - n_full * self.dt
         saver = self._saver(eps1) if dT else None
         if saver is not None:
             saver.save()
-        self._step(m, last, rows, keep=abs(last - self.dt) <= 1e-12 * self.dt)
+        self._step(m, last, rows, abs(last - self.dt) <= 1e-12 * self.dt, advance)
         xT = self.get_state(m)
         xT2 = None
         if saver is not None:
             saver.restore()
-            self._step(m, last + dT, None, keep=False)
+            self._step(m, last + dT, None, False, m.advance)
             xT2 = self.get_state(m)
         return xT, xT2, (np.array(rows) if record else None)
 
-    def _step(self, m, dt: float, rows, keep: bool = True) -> None:
+    def _step(self, m, dt: float, rows, keep: bool, advance) -> float:
         from fe_frog.coupler import RunStopped
 
-        ok, _taken, _ev = m.advance(dt, keep=keep)
+        ok, taken, _ev = advance(dt, keep=keep)
         if not ok:
             raise RunStopped("step-rejected", f"shooting: a step of {dt:g} was rejected")
         if rows is not None:
             rows.append((m.tau, m.now.zd, m.now.p, 0.5 * m.now.wall))
+        return taken
 
     def _h(self, x: np.ndarray) -> np.ndarray:
         return self.fd_rel * np.maximum(np.abs(x), self.xscale)
@@ -351,8 +402,14 @@ class ShootingProblem:
     def jacobian(self, x: np.ndarray, T: float, eps1: float, *, want_eps: bool = False):
         """(φ_T(x), M, f, g): the map, monodromy, ∂φ/∂T and ∂φ/∂ε1 (None unless asked).
 
-        Collective over ``comm``: the columns are spread over the ranks.
+        ``monodromy = "exact"``: one integration with the tangent-linear model, the same
+        on every rank. ``"fd"``: collective over ``comm``, the columns are spread over
+        the ranks.
         """
+        if self.monodromy == "exact":
+            xT, _x2, _rows = self.flow(x, T, eps1, tangent=True)
+            M, f, g = self.tangent(eps1).result()
+            return xT, M, f, (g if want_eps else None)
         dT = 1e-7 * max(T, 1.0)
         xT, xT2, _ = self.flow(x, T, eps1, dT=dT)
         f = (xT2 - xT) / dT

@@ -850,7 +850,7 @@ class StationaryState:
         v_st_SI: dimensional speed [m/s].
         p_st: pressure p_st = 1/(1 − ν).
         theta_st: temperature θ_st = p_st.
-        nu: ν = γ F(v_st) v_st / Bi (ERRATA 2).
+        nu: ν = γ F(v_st) v_st / Bi (paper notes §2).
         F: F(v_st).
         F_prime: F′(v_st) (right derivative at a kink).
         beta1: β1 = F(v_st)/v_st, eq. (39).
@@ -985,7 +985,7 @@ def _make_state(friction: Friction, w: float, mult: int, *, m0: float, Bi: float
 
 
 def characteristic_function(state: StationaryState, eps1: float) -> CharacteristicFunction:
-    """Δ(s) of eq. (41) for ``state`` at ε1 (ERRATA 4: the −F′ p_st ż* term)."""
+    """Δ(s) of eq. (41) for ``state`` at ε1 (paper notes §4: the −F′ p_st ż* term)."""
     eps1 = check_range("eps1", eps1, 0.0, None, lo_open=True)
     if state.zone == "stick":
         raise ParameterError("the state at rest (set-valued friction) has no eq. (41)")

@@ -12,8 +12,6 @@ one MPI rank.
 
 from __future__ import annotations
 
-import csv
-import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -22,6 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from fe_frog.friction import Friction, Stribeck
+from fe_frog.io import write_csv
 from fe_frog.parameters import Parameters
 from fe_frog.stability import BiSweep, stationary_solutions, sweep_Bi
 
@@ -41,22 +40,6 @@ def _save(fig: Figure, path: Path) -> Path:
     FigureCanvasAgg(fig)
     fig.savefig(path, dpi=130)
     return path
-
-
-def _write_csv(path: Path, header: Sequence[str], rows) -> Path:
-    with path.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for r in rows:
-            w.writerow([_csv_value(v) for v in r])
-    return path
-
-
-def _csv_value(v):
-    if isinstance(v, (float, np.floating)):
-        return repr(float(v)) if math.isfinite(v) else ("inf" if v > 0 else
-                                                        ("-inf" if v < 0 else "nan"))
-    return v
 
 
 def _fig3(out: Path, friction: Friction, gamma: float,
@@ -103,9 +86,9 @@ def _fig3(out: Path, friction: Friction, gamma: float,
     order = np.argsort(v_all)
     F_all = np.concatenate([F_log, F_lin])[order]
     cols = [np.concatenate([gl, gi])[order] for gi, gl in curves]
-    csv_path = _write_csv(out / "fig3_stationary.csv", header,
+    csv_path = write_csv(out / "fig3_stationary.csv", header,
                           zip(v_all[order], F_all, *cols, strict=True))
-    roots_csv = _write_csv(out / "fig3_roots.csv",
+    roots_csv = write_csv(out / "fig3_roots.csv",
                            ["case", "m0", "Bi", "v_st", "v_st_SI", "F", "F_prime", "p_st",
                             "nu", "zone"], roots_rows)
     return {"fig3": png, "fig3_csv": csv_path, "fig3_roots_csv": roots_csv}
@@ -115,7 +98,7 @@ def _sweep_csv(out: Path, sweep: BiSweep) -> Path:
     keys = ["Bi", "branch", "v_st", "v_st_SI", "F_prime", "c0", "zone", "eps_exact",
             "omega_exact", "period_exact", "eps_cubic", "omega_cubic", "period_cubic",
             "eps_formula", "eps_second", "eps_cubic_hurwitz", "verdict"]
-    return _write_csv(out / "stability_vs_Bi.csv", keys, ([r[k] for k in keys]
+    return write_csv(out / "stability_vs_Bi.csv", keys, ([r[k] for k in keys]
                                                           for r in sweep.rows))
 
 

@@ -15,11 +15,13 @@ from fe_frog.scene import Scene
 
 __all__ = [
     "CASE1",
+    "converged_cycle",
     "coupled_final_state",
     "cycle_metrics",
     "fe_vs_linear",
     "heat_mms_error",
     "pressure_errors",
+    "richardson",
     "slope",
 ]
 
@@ -29,6 +31,15 @@ __all__ = [
 def slope(x, y) -> float:
     """Least-squares slope of log y against log x."""
     return float(np.polyfit(np.log(np.asarray(x, float)), np.log(np.asarray(y, float)), 1)[0])
+
+
+def richardson(coarse: float, fine: float, ratio: float = 2.0, order: float = 2.0) -> float:
+    """Richardson extrapolation of two values at steps ``h`` and ``h/ratio`` (error ∝ h^order).
+
+    ``fine + (fine - coarse)/(ratio^order - 1)``; its distance from ``fine`` estimates the
+    error of ``fine``.
+    """
+    return fine + (fine - coarse) / (ratio**order - 1.0)
 
 
 def _run_to_end(comm, scene: Scene):
@@ -200,3 +211,35 @@ def cycle_metrics(comm, scene: Scene) -> dict:
         "p_max": d["amplitudes"]["p_max"],
         "steps": steps,
     }
+
+
+def converged_cycle(eps1: float = 800.0, *, modes: int = 32, dt: float = 2e-3,
+                    tau_end: float = 60.0) -> dict:  # fmt: skip
+    """Case 4's attractor from rest, converged: the reference the tests compare cycles with.
+
+    Computed independently of the FE discretization: the Robin-eigenmode model (28) with
+    ``modes`` modes (error M⁻⁵ in p; M = 32 and 64 differ by 4e-10 in the period), SDIRK2
+    (second order) at ``dt`` and ``dt/2``, Richardson-extrapolated to dt → 0 with order 2.
+    Runs on COMM_SELF (no DOLFINx; the compiled loop where it can be built).
+
+    Returns:
+        ``period``, ``zdot_max``, ``p_max`` extrapolated, and ``error``: for each, the
+        relative distance between the extrapolated and the finer run (an upper estimate
+        of the extrapolated value's error; measured 4e-8 for the period at ε1 = 800
+        with the defaults, where a run at dt/4 agrees with the extrapolation to 3e-8).
+    """
+    from mpi4py import MPI
+
+    keys = ("period", "zdot_max", "p_max")
+    runs = []
+    for step in (dt, dt / 2):
+        sc = Scene.default([("model", "modal"), ("modes", modes), ("scheme", "sdirk2"),
+                            ("dt", step), ("eps1", eps1), ("tau_end", tau_end),
+                            ("outputs", ["series"]), ("output_dtau", 1.0)])  # fmt: skip
+        m = cycle_metrics(MPI.COMM_SELF, sc)
+        if m["regime"] != "stick-slip" or m["period"] is None:
+            raise RuntimeError(f"converged_cycle: no stick-slip cycle at eps1 = {eps1}")
+        runs.append(m)
+    out = {k: richardson(runs[0][k], runs[1][k]) for k in keys}
+    out["error"] = {k: abs(out[k] / runs[1][k] - 1.0) for k in keys}
+    return out

@@ -18,6 +18,7 @@ initial-state policy for every point::
     format = "csv"            # "csv" or "parquet" (needs pyarrow: pip install "fe-frog[parquet]")
     group_size = 1            # ranks per point (default 1; plate2d points: every rank)
     keep_series = false       # also write each point's analysed tail as CSV
+    error_estimate = false    # measure each point's error bars (fe_frog.error_estimate)
 
     [sweep.set]               # scene keys shared by every point
     m0 = 0.14
@@ -84,7 +85,6 @@ import os
 import shutil
 import sys
 import time
-import tomllib
 import traceback
 import uuid
 from dataclasses import asdict, dataclass, field
@@ -93,7 +93,8 @@ from typing import Any
 
 import numpy as np
 
-from fe_frog.io import atomic_write, json_default
+from fe_frog.inputfiles import read_toml
+from fe_frog.io import atomic_write, json_default, write_csv
 from fe_frog.parameters import ParameterError
 from fe_frog.scene import SPEC, Scene
 
@@ -111,7 +112,7 @@ __all__ = [
 SCHEMA = 1
 _SWEEP_KEYS = (
     "base", "out", "initial", "along", "directions", "model", "tau_end", "settle", "format",
-    "group_size", "keep_series", "fail_timeout", "set", "grid", "points",
+    "group_size", "keep_series", "fail_timeout", "set", "grid", "points", "error_estimate",
 )  # fmt: skip
 #: Keys that a continuation chain must keep fixed (the checkpoint's discretization).
 _CHAIN_FIXED = ("model", "cells", "degree", "mass", "modes", "scheme", "dt", "adaptive",
@@ -179,6 +180,7 @@ class SweepSpec:
     out: str | None = None
     keep_series: bool = False
     fail_timeout: float = 300.0
+    error_estimate: bool = False
 
     def point(self, pid: str) -> Point:
         """The point with id ``pid``."""
@@ -206,16 +208,14 @@ class SweepSpec:
 
 
 # --------------------------------------------------------------------------- reading
-def load_sweep(path: str | Path) -> SweepSpec:
-    """Read and validate a sweep file (see the module docstring)."""
+def load_sweep(path: str | Path, *, comm=None) -> SweepSpec:
+    """Read and validate a sweep file (see the module docstring).
+
+    ``comm``: the communicator the sweep runs on, for the planner (see :func:`sweep_from_dict`).
+    """
     path = Path(path)
-    if not path.is_file():
-        raise ParameterError(f"sweep file not found: {path}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"sweep file {path} is not valid TOML: {exc}") from None
-    return sweep_from_dict(data, source=str(path), base_dir=path.parent)
+    data = read_toml(path, "sweep file")
+    return sweep_from_dict(data, source=str(path), base_dir=path.parent, comm=comm)
 
 
 def _err(where: str, msg: str) -> ParameterError:
@@ -228,9 +228,14 @@ def _explicit_model(data: dict) -> bool:
 
 
 def sweep_from_dict(
-    data: dict, *, source: str = "<dict>", base_dir: str | Path | None = None
+    data: dict, *, source: str = "<dict>", base_dir: str | Path | None = None, comm=None
 ) -> SweepSpec:
-    """Validate a parsed sweep file (``{"sweep": {...}}``) and build its points."""
+    """Validate a parsed sweep file (``{"sweep": {...}}``) and build its points.
+
+    ``comm``: the communicator the sweep runs on. Points with ``model = "auto"`` are
+    planned on every rank; with ``comm`` the ranks agree on whether the compiled loop can
+    be built (collective), so they make the same plans (None: this process alone).
+    """
     if set(data) != {"sweep"}:
         extra = sorted(set(data) - {"sweep"})
         raise _err(source, f"a sweep file has one table [sweep]; found {extra or 'none'}")
@@ -247,7 +252,7 @@ def sweep_from_dict(
         bpath = Path(sw["base"])
         bpath = bpath if bpath.is_absolute() else base_dir / bpath
         base = Scene.from_toml(bpath)
-        base_model_explicit = _explicit_model(tomllib.loads(bpath.read_text()))
+        base_model_explicit = _explicit_model(read_toml(bpath, "scene file"))
     else:
         base = Scene.default()
     # ------------------------------------------------------------------ options
@@ -283,6 +288,9 @@ def sweep_from_dict(
     keep_series = sw.get("keep_series", False)
     if not isinstance(keep_series, bool):
         raise _err("[sweep] keep_series", f"must be true or false, got {keep_series!r}")
+    error_estimate = sw.get("error_estimate", False)
+    if not isinstance(error_estimate, bool):
+        raise _err("[sweep] error_estimate", f"must be true or false, got {error_estimate!r}")
     fail_timeout = sw.get("fail_timeout", 300.0)
     if isinstance(fail_timeout, bool) or not isinstance(fail_timeout, int | float) \
             or not fail_timeout > 0:  # fmt: skip
@@ -409,7 +417,7 @@ def sweep_from_dict(
             raise _err("[[sweep.points]] id", f"{pt.id!r} is used twice (ids p0000, ... are "
                                               "taken by points without an id)")  # fmt: skip
         seen_ids.add(pt.id)
-    _plan(points, chains)
+    _plan(points, chains, comm)
     _check_chains(points, chains)
     group_size = sw.get("group_size")
     if group_size is None:
@@ -419,7 +427,7 @@ def sweep_from_dict(
     return SweepSpec(
         source=source, points=points, names=names, initial=initial, chains=chains,
         tau_end=tau_end, settle=settle, format=fmt, group_size=group_size, out=out,
-        keep_series=keep_series, fail_timeout=fail_timeout,
+        keep_series=keep_series, fail_timeout=fail_timeout, error_estimate=error_estimate,
     )  # fmt: skip
 
 
@@ -427,7 +435,7 @@ def _fmt_params(params: dict) -> str:
     return ", ".join(f"{k}={v}" for k, v in params.items())
 
 
-def _plan(points: list[Point], chains: dict[str, list[str]]) -> None:
+def _plan(points: list[Point], chains: dict[str, list[str]], comm=None) -> None:
     """Resolve model = "auto" with the planner (a chain shares the costliest plan)."""
     auto = [p for p in points if p.scene["model"] == "auto"]
     if not auto:
@@ -437,7 +445,7 @@ def _plan(points: list[Point], chains: dict[str, list[str]]) -> None:
     plans = {}
     for p in auto:
         try:
-            plans[p.id] = plan_scene(p.scene)
+            plans[p.id] = plan_scene(p.scene, comm=comm)
         except ParameterError as exc:
             raise _err(f"point {p.id} ({_fmt_params(p.params)}): planner", str(exc)) from None
     by_id = {p.id: p for p in points}
@@ -820,6 +828,9 @@ def _run_unit(gcomm, agree: _Agreement, unit: _Unit, spec: SweepSpec, pdir: Path
         all_ok = agree.agree(ok, on_timeout=record_failure)
         if all_ok:
             _fill(rec, diag, info, model)
+            if spec.error_estimate and leader:
+                rec["error_estimate"] = _point_estimate(pt, rec, rows, diag, info, model,
+                                                        time.perf_counter() - t0)  # fmt: skip
             if rec["status"] == "completed" and has_next:
                 save_checkpoint(model, ck, series_rows=0, extra={"sweep_point": pid})
         else:
@@ -839,14 +850,37 @@ def _run_unit(gcomm, agree: _Agreement, unit: _Unit, spec: SweepSpec, pdir: Path
         start = ck
 
 
+def _point_estimate(pt: Point, rec: dict, rows: list, diag: dict, info: dict, model,
+                    solve_s: float) -> dict:  # fmt: skip
+    """A point's ``error_estimate`` (:mod:`fe_frog.error_estimate`), from rest only."""
+    from fe_frog import error_estimate as ee
+
+    sc = pt.scene
+    if rec["status"] != "completed" or not rows:
+        return ee.unavailable(f"the point did not complete ({rec['status']})")
+    if pt.prev or info.get("settle"):
+        return ee.unavailable("continued or settled points have no companions from rest")
+    if sc["model"] not in ("fe", "modal", "lumped"):
+        return ee.unavailable(f"model = {sc['model']!r} has no companion model")
+    a = np.array([r[:5] for r in rows], float)
+    stick = np.array([r[5] for r in rows], bool) if model.set_valued else None
+    q = ee.quantities_of(diag, {"zdot": a[-1, 2], "p": a[-1, 3]})
+    events = ee.events_per_cycle(a[:, 0], a[:, 2], stick, diag, sc.friction.eps0)
+    return ee.estimate_errors(
+        sc.replace(error_estimate=True), q, regime=diag.get("regime"), events=events,
+        dt_fixed=None if sc["adaptive"] else sc["dt"], solve_s=solve_s,
+        modes=sc["modes"] if sc["model"] == "modal" else None,
+    )  # fmt: skip
+
+
 def _write_series(path: Path, rows: list, every: float) -> None:
-    lines = ["tau,z,zdot,p,theta_wall,stick"]
+    out = []
     last = -math.inf
     for r in rows:
         if r[0] - last >= every * (1 - 1e-9) or r is rows[-1]:
-            lines.append(",".join(repr(float(x)) for x in r[:5]) + f",{int(r[5])}")
+            out.append([*(float(x) for x in r[:5]), int(r[5])])
             last = r[0]
-    atomic_write(path, ("\n".join(lines) + "\n").encode())
+    write_csv(path, ["tau", "z", "zdot", "p", "theta_wall", "stick"], out)
 
 
 # --------------------------------------------------------------------------- the sweep
@@ -1002,7 +1036,8 @@ COLUMNS = (
     "p_amp", "p_max", "p_min", "theta_wall_max", "theta_wall_min", "zdot_mean", "p_mean",
     "stick_fraction", "model", "cells", "degree", "modes", "scheme", "dt", "planned",
     "initial", "from", "chain", "step", "settled", "tau_start", "tau_end", "steps", "error",
-    "wall_s", "group",
+    "wall_s", "group", "period_err", "zdot_max_err", "p_max_err", "p_min_err",
+    "zdot_final_err", "p_final_err", "err_reliable",
 )  # fmt: skip
 
 
@@ -1033,6 +1068,10 @@ def _row(spec: SweepSpec, pt: Point, rec: dict | None) -> dict:
         "steps": rec.get("steps"), "error": rec.get("error"), "wall_s": rec.get("wall_s"),
         "group": rec.get("group"),
     }  # fmt: skip
+    est = rec.get("error_estimate") or {}
+    for q in ("period", "zdot_max", "p_max", "p_min", "zdot_final", "p_final"):
+        vals[f"{q}_err"] = (est.get(q) or {}).get("absolute")
+    vals["err_reliable"] = est.get("reliable") if est.get("method", "none") != "none" else None
     if vals["zdot_max"] is not None and vals["zdot_min"] is not None:
         vals["zdot_amp"] = vals["zdot_max"] - vals["zdot_min"]
     if vals["p_max"] is not None and vals["p_min"] is not None:
@@ -1066,24 +1105,7 @@ def assemble_table(spec: SweepSpec, out_dir: str | Path) -> Path:
         atomic_write(path, buf.getvalue())
         return path
     cols = ["id", *spec.names, *(c for c in COLUMNS if c not in spec.names)]
-    lines = [",".join(cols)]
-    for r in rows:
-        lines.append(",".join(_csv_cell(r.get(c)) for c in cols))
-    atomic_write(path, ("\n".join(lines) + "\n").encode())
-    return path
-
-
-def _csv_cell(v) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v)
-    s = str(v)
-    if any(c in s for c in ',"\n'):
-        s = '"' + s.replace('"', '""') + '"'
-    return s
+    return write_csv(path, cols, ([r.get(c) for c in cols] for r in rows))
 
 
 def read_table(path: str | Path) -> list[dict]:

@@ -1,4 +1,4 @@
-"""Adaptive SDIRK2 stepping (issue 4, item 2): the tolerance controls the accuracy,
+"""Adaptive SDIRK2 stepping (docs/theory.md §6): the tolerance controls the accuracy,
 milestones are hit exactly, steps shrink at switching events and grow in smooth phases,
 operators are cached per dt level (no form is compiled while adapting), and the summary
 reports steps, rejections and events.
@@ -153,6 +153,7 @@ def test_error_estimate_is_second_order_in_dt(comm):
     assert slope == pytest.approx(2.0, abs=0.15)
 
 
+@pytest.mark.mpi
 def test_summary_reports_steps_rejections_events(comm, shared_tmp):
     """run_scene's summary counts what the run did (CSV with a row per step)."""
     from fe_frog.io import load_run

@@ -15,7 +15,7 @@ EXPECTED = {
     "case3": ("rest", None),  # only the regularized rest state
     "case4": ("stick-slip", None),  # eps1 = 800 > eps~ = 586.5
     "case4_damped": ("steady sliding", 27.8),  # eps1 = 400, s = -0.118 +- 1.06i
-    "case4_bistable": ("stick-slip", None),  # eps1 = 500 < eps~, from rest (ERRATA 13)
+    "case4_bistable": ("stick-slip", None),  # eps1 = 500 < eps~, from rest (paper notes §13)
 }
 
 

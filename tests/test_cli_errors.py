@@ -1,4 +1,4 @@
-"""Bad input (issue 4, item 6): every rejected input exits with status 2 and a one-line
+"""Bad input: every rejected input exits with status 2 and a one-line
 message that names the parameter, and the output directory is not created.
 
 Most cases call ``fe_frog.cli.main`` in-process (it returns the exit status; validation
@@ -53,6 +53,18 @@ BAD_SETS = [
     (["--set", 'h_T="1/(tau-20)"'], "h_T"),  # fails inside the run (τ ≤ 40), found upfront
     (["--set", 'h_F="sqrt(30-tau)"'], "h_F"),
     (["--set", 'theta0="1/x"'], "theta0"),
+    (["--set", 'theta0="1/0"'], "theta0 = '1/0' is not finite"),
+    # integer constants are floats before evaluation: an overflow at once, not a 7e6-digit int
+    (["--set", 'h_F="(10**7)**(10**6)"'], "h_F = '(10**7)**(10**6)' fails at tau = 0: overflow"),
+    (["--set", 'h_F="9**9**9**9"'], "overflow"),
+    (["--set", 'h_T="1/0"'], "h_T = '1/0' fails at tau = 0: division by zero"),
+    (["--set", 'h_F="(-1)**0.5"'], "complex"),
+    (["--set", 'h_F="exp(tau, 2)"'], "exp() takes one argument"),
+    (["--set", 'h_F="min(tau)"'], "min() takes two or more arguments"),
+    (["--set", f'h_F="{"1+" * 1000}1"'], "at most 2000 characters"),
+    (["--set", f"cells={'9' * 400}"], "cells"),
+    (["--set", f"eps1={'9' * 400}"], "eps1"),
+    (["--set", "eps1=400\nBi = 3"], "one TOML value"),
     (["--set", 'outputs=["foo"]'], "outputs"),
     (["--set", "noequals"], "--set"),
     (["--set", "bogus.eps1=1"], "bogus"),
@@ -71,12 +83,14 @@ def _check_rejected(capsys, comm, argv, expect, out):
         assert expect in line, line
 
 
+@pytest.mark.mpi
 @pytest.mark.parametrize(("args", "expect"), BAD_SETS, ids=[" ".join(a) for a, _ in BAD_SETS])
 def test_bad_value_is_rejected(capsys, comm, shared_tmp, args, expect):
     out = shared_tmp / "out"
     _check_rejected(capsys, comm, ["run", "--out", str(out), "--no-progress", *args], expect, out)
 
 
+@pytest.mark.mpi
 def test_bad_scene_files(capsys, comm, shared_tmp):
     files = {
         "bad.toml": ("eps1 = 400\n[time\ntau_end = 3\n", "not valid TOML"),
@@ -97,6 +111,40 @@ def test_bad_scene_files(capsys, comm, shared_tmp):
                     "scene file not found", out)  # fmt: skip
 
 
+@pytest.mark.mpi
+def test_scene_files_that_are_not_text(capsys, comm, shared_tmp):
+    """Not UTF-8, binary, empty, a directory, a path that cannot be read: one line, status 2."""
+    raw = {
+        "utf16.toml": ("eps1 = 400\n".encode("utf-16"), "UTF-16"),
+        "ffe.toml": (b"\xff\xfe[groups]\n", "UTF-16"),
+        "latin1.toml": ("# café\neps1 = 400\n".encode("latin-1"), "not UTF-8 text (byte 0xe9"),
+        "binary.toml": (bytes(range(256)), "binary file"),
+        "empty.toml": (b"", "is empty"),
+        "blank.toml": (b"  \n\t\n", "is empty"),
+    }
+    if comm.rank == 0:
+        for name, (data, _) in raw.items():
+            (shared_tmp / name).write_bytes(data)
+        (shared_tmp / "adir.toml").mkdir()
+    comm.barrier()
+    cases = [(name, expect) for name, (_, expect) in raw.items()]
+    cases += [("adir.toml", "is a directory"), ("empty.toml/x.toml", "cannot be read"),
+              ("x" * 300 + ".toml", "cannot be read")]  # fmt: skip
+    for k, (name, expect) in enumerate(cases):
+        out = shared_tmp / f"out_raw{k}"
+        _check_rejected(capsys, comm, ["run", str(shared_tmp / name), "--out", str(out)],
+                        expect, out)  # fmt: skip
+    # the same reader serves sweep files and friction tables
+    out = shared_tmp / "out_sweep"
+    _check_rejected(capsys, comm, ["sweep", str(shared_tmp / "ffe.toml"), "--out", str(out)],
+                    "sweep file", out)  # fmt: skip
+    out = shared_tmp / "out_table"
+    _check_rejected(capsys, comm, ["run", "--out", str(out), "--set", 'law="table"', "--set",
+                                   f'table="{shared_tmp / "binary.toml"}"'],
+                    "friction table file", out)  # fmt: skip
+
+
+@pytest.mark.mpi
 def test_out_is_a_file(capsys, comm, shared_tmp):
     f = shared_tmp / "a_file"
     if comm.rank == 0:
@@ -126,6 +174,7 @@ def checkpoint(tmp_path_factory, comm):
     return Path(path) / "checkpoint.npz"
 
 
+@pytest.mark.mpi
 def test_bad_restarts(capsys, comm, shared_tmp, checkpoint):
     if comm.rank == 0:
         raw = checkpoint.read_bytes()
@@ -155,6 +204,7 @@ def test_bad_restarts(capsys, comm, shared_tmp, checkpoint):
                         expect, out)  # fmt: skip
 
 
+@pytest.mark.mpi
 def test_restart_may_change_the_end_time(comm, shared_tmp, checkpoint):
     """The contrast: tau_end (and physics) may change on restart; it runs."""
     out = shared_tmp / "restart_ok"

@@ -18,7 +18,7 @@ from mpi4py import MPI
 import numpy as np
 import pytest
 
-from fe_frog.coupler import RunStopped
+from fe_frog.coupler import RunStopped, State
 from fe_frog.models import make_coupler
 from fe_frog.models.compiled import CompiledCoupler, available
 from fe_frog.parameters import ParameterError
@@ -62,6 +62,29 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
         ({"law": "coulomb", "fc": 0.1, "eps1": 500.0, "tau_end": 10.0}, 1e-11),
         # 10 000 steps in one output interval: the loop hands them back in three batches
         ({"dt": 1e-3, "tau_end": 10.0, "output_dtau": 10.0}, 1e-11),
+        # BDF2 (variable step, backward-Euler start): its history (θ, scalars, dt_prev) is
+        # carried across milestones and kernel calls. Measured max relative difference:
+        # 0.0 (bit for bit) for the lumped model and for modal M = 8; 2.2e-13 for M = 32
+        # and for M = 16 (the stiff scene), the summation order of the mode sums.
+        ({"scheme": "bdf2"}, 1e-11),
+        ({"scheme": "bdf2", "model": "lumped"}, 0.0),
+        ({"scheme": "bdf2", "dt": 0.05, "modes": 32}, 1e-11),
+        # dt does not divide output_dtau: a short step before every milestone, w != 1
+        ({"scheme": "bdf2", "dt": 0.3, "output_dtau": 1.0}, 1e-11),
+        ({"scheme": "bdf2", "model": "lumped", "dt": 0.3, "output_dtau": 1.0}, 0.0),
+        (
+            {"scheme": "bdf2", "modes": 16, "dt": 0.0625, "eps1": 1200.0, "Bi": 4.0, "m0": 0.15},
+            1e-10,
+        ),
+        ({"scheme": "bdf2", "law": "coulomb", "fc": 0.1, "eps1": 500.0, "tau_end": 10.0}, 1e-11),
+        # more than _ROWS = 4096 steps between milestones: dt_prev across the kernel calls
+        ({"scheme": "bdf2", "dt": 1e-3, "tau_end": 10.0, "output_dtau": 10.0}, 1e-11),
+        # the exponential schemes (etd2 restarts with etd1, as BDF2 with BE); measured 0.0
+        # (the same libm exp/expm1 as NumPy's on this machine)
+        ({"scheme": "etd1"}, 1e-11),
+        ({"scheme": "etd2", "dt": 0.3, "output_dtau": 1.0}, 1e-11),
+        ({"scheme": "etd1", "model": "lumped"}, 0.0),
+        ({"scheme": "etd2", "model": "lumped"}, 0.0),
     ],
 )
 def test_compiled_engine_reproduces_the_python_coupler(kw, tol):
@@ -74,18 +97,24 @@ def test_compiled_engine_reproduces_the_python_coupler(kw, tol):
     assert _rel(a, b) <= tol
     # the state left behind is the Python coupler's (what checkpoints write)
     assert ma.tau == mb.tau
+    assert ma.dt_prev == mb.dt_prev  # BDF2's history step (None for one-step schemes)
     assert np.allclose(ma.now.theta, mb.now.theta, rtol=1e-11, atol=1e-14)
+    assert np.allclose(ma.prev.theta, mb.prev.theta, rtol=1e-11, atol=1e-14)
     assert abs(ma.now.W - mb.now.W) <= 1e-11 * abs(ma.now.W)
 
 
-def test_the_backward_euler_redo_of_an_overshooting_step_is_the_same():
-    # dt far longer than the thermal time: SDIRK2 overshoots the data bounds on the Robin
-    # jump and the step is redone with backward Euler (counted), in both engines
-    kw = {"dt": 1.0, "tau_end": 20.0, "output_dtau": 1.0, "h_T": 1.0, "h_F": 0.0}
+@pytest.mark.parametrize("scheme", ["sdirk2", "bdf2"])
+def test_the_backward_euler_redo_of_an_overshooting_step_is_the_same(scheme):
+    # dt far longer than the thermal time: the second-order step overshoots the data
+    # bounds on the Robin jump and is redone with backward Euler (counted), in both
+    # engines; BDF2 keeps dt_prev after a redo. Measured: bit for bit (0.0) for both.
+    kw = {"dt": 1.0, "tau_end": 20.0, "output_dtau": 1.0, "h_T": 1.0, "h_F": 0.0,
+          "scheme": scheme}  # fmt: skip
     a, _, ma = _run("python", **kw)
     b, _, mb = _run("compiled", **kw)
     assert ma.counters.extra["monotone_fallbacks"] > 0
     assert mb.counters.extra == ma.counters.extra
+    assert ma.dt_prev == mb.dt_prev
     assert _rel(a, b) <= 1e-12
 
 
@@ -107,8 +136,9 @@ def test_the_compiled_engine_stops_with_the_same_diagnosis(kw, status):
         assert _rel(a, b) <= 1e-11
 
 
-def test_a_consumer_that_stops_early_leaves_the_state_of_the_last_step_it_took():
-    sc = {**BASE, "tau_end": 10.0, "output_dtau": 5.0}
+@pytest.mark.parametrize("scheme", ["sdirk2", "bdf2"])
+def test_a_consumer_that_stops_early_leaves_the_state_of_the_last_step_it_took(scheme):
+    sc = {**BASE, "tau_end": 10.0, "output_dtau": 5.0, "scheme": scheme}
     states = []
     for engine in ("python", "compiled"):
         model = make_coupler(SELF, Scene.from_dict({**sc, "engine": engine}))
@@ -116,6 +146,7 @@ def test_a_consumer_that_stops_early_leaves_the_state_of_the_last_step_it_took()
             if k == 13:  # inside the first output interval (40 steps)
                 break
         assert model.tau == info.tau and model.now.zd == pytest.approx(info.zdot, rel=0, abs=0)
+        assert model.dt_prev == (info.dt if scheme == "bdf2" else None)
         states.append(model.state())
         # and it continues from there as if never stopped
         rest = [i.p for i in model.evolve()]
@@ -127,16 +158,25 @@ def test_a_consumer_that_stops_early_leaves_the_state_of_the_last_step_it_took()
     assert np.allclose(rest_py, rest_c, rtol=1e-11, atol=0)
 
 
-def test_restarting_from_a_state_continues_the_same_run():
-    one = make_coupler(SELF, Scene.from_dict({**BASE, "engine": "compiled"}))
+@pytest.mark.parametrize("scheme", ["sdirk2", "bdf2"])
+def test_restarting_from_a_state_continues_the_same_run(scheme):
+    sc = {**BASE, "scheme": scheme, "engine": "compiled"}
+    one = make_coupler(SELF, Scene.from_dict(sc))
     whole = [i.p for i in one.evolve()]
-    two = make_coupler(SELF, Scene.from_dict({**BASE, "engine": "compiled"}))
+    two = make_coupler(SELF, Scene.from_dict(sc))
     first = [i.p for i in two.evolve(tau_end=20.0)]
     st = two.state()
-    three = make_coupler(SELF, Scene.from_dict({**BASE, "engine": "compiled"}))
+    # through what a checkpoint writes: the JSON scalars (dt_prev: BDF2's history) and θ
+    st = State.from_scalars(json.loads(json.dumps(st.scalars())), st.now.theta, st.prev.theta)
+    assert st.dt_prev == (BASE["dt"] if scheme == "bdf2" else None)
+    three = make_coupler(SELF, Scene.from_dict(sc))
     three.set_state(st)
     second = [i.p for i in three.evolve()]
     assert first + second == whole  # bit for bit
+    # and the Python engine's run, restarted the same way, is that run too
+    py = make_coupler(SELF, Scene.from_dict({**sc, "engine": "python"}))
+    py.set_state(st)
+    assert np.allclose([i.p for i in py.evolve()], second, rtol=1e-11, atol=0)
 
 
 @pytest.mark.parametrize(
@@ -144,7 +184,7 @@ def test_restarting_from_a_state_continues_the_same_run():
     [
         ("friction", "set-valued"),
         ("adaptive", True),
-        ("scheme", "bdf2"),
+        ("coupling", "staggered"),
         ("h_F", "1 + 0.1*sin(tau)"),
         ("model", "fe"),
     ],
@@ -182,16 +222,18 @@ def test_the_loop_builds_on_this_machine_and_auto_takes_it():
     assert available()
     model = make_coupler(SELF, Scene.from_dict(BASE))  # engine = "auto"
     assert isinstance(model, CompiledCoupler)
-    bdf2 = make_coupler(SELF, Scene.from_dict({**BASE, "scheme": "bdf2"}))
-    assert not isinstance(bdf2, CompiledCoupler)
-    assert any("scheme = 'bdf2'" in w for w in bdf2.describe()["engine_why"])
+    bdf2 = make_coupler(SELF, Scene.from_dict({**BASE, "scheme": "bdf2"}))  # the default
+    assert isinstance(bdf2, CompiledCoupler)
+    staggered = make_coupler(SELF, Scene.from_dict({**BASE, "coupling": "staggered"}))
+    assert not isinstance(staggered, CompiledCoupler)
+    assert any("coupling = 'staggered'" in w for w in staggered.describe()["engine_why"])
 
 
 def test_without_a_compiler_auto_falls_back_and_compiled_says_why(monkeypatch):
-    import fe_frog.models.compiled as compiled
+    import fe_frog.models.cloop as cloop
 
-    monkeypatch.setattr(compiled, "_LIB", None)
-    monkeypatch.setattr(compiled, "_LIB_ERROR", "CompileError: command 'cc' failed")
+    monkeypatch.setattr(cloop, "_LIB", None)
+    monkeypatch.setattr(cloop, "_LIB_ERROR", "CompileError: command 'cc' failed")
     model = make_coupler(SELF, Scene.from_dict(BASE))
     assert not isinstance(model, CompiledCoupler)
     assert "could not be built" in model.describe()["engine_why"][0]

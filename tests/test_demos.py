@@ -53,7 +53,7 @@ def test_demo(tmp_path, demo, np):
 
 
 def _gallery() -> tuple[str, ...]:
-    """tools/figures.py's list of the README's images."""
+    """tools/figures.py's list of the gallery's images (docs/gallery.md, and the README's)."""
     sys.path.insert(0, str(ROOT / "tools"))
     try:
         from figures import GALLERY
@@ -62,20 +62,23 @@ def _gallery() -> tuple[str, ...]:
     return GALLERY
 
 
-def test_every_readme_image_is_drawn_by_make_figures():
-    """The README gallery and tools/figures.py's list agree, and every image exists."""
+def test_every_gallery_image_is_drawn_by_make_figures():
+    """docs/gallery.md shows exactly tools/figures.py's list, the README's figure is one of
+    them, and every image exists (so `make figures` redraws every picture the docs show)."""
     import re
 
     GALLERY = _gallery()
-    shown = set(re.findall(r"docs/img/([\w.-]+\.png)", (ROOT / "README.md").read_text()))
-    assert shown == set(GALLERY)
-    assert all((ROOT / "docs" / "img" / name).is_file() for name in shown)
+    page = set(re.findall(r"\]\(img/([\w.-]+\.png)\)", (ROOT / "docs" / "gallery.md").read_text()))
+    readme = set(re.findall(r"\]\(docs/img/([\w.-]+\.png)\)", (ROOT / "README.md").read_text()))
+    assert page == set(GALLERY)
+    assert readme and readme <= page
+    assert all((ROOT / "docs" / "img" / name).is_file() for name in page)
 
 
 @pytest.mark.slow
 @pytest.mark.serial  # spawns its own processes
 def test_make_figures_quick_draws_the_whole_gallery(tmp_path):
-    """tools/figures.py --quick (the smoke run of `make figures`) draws every README image."""
+    """tools/figures.py --quick (the smoke run of `make figures`) draws every gallery image."""
     GALLERY = _gallery()
     res = subprocess.run([sys.executable, str(ROOT / "tools" / "figures.py"), "--quick",
                           "--out", str(tmp_path), "--work", str(tmp_path / "work")],

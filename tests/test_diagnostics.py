@@ -23,7 +23,7 @@ def test_steady_sliding():
 
 
 def test_rest_is_creep():
-    v = 5e-5 * (1 + 0.1 * np.sin(TAU))  # regularized "stick" creeps at ~1e-5 (ERRATA 8)
+    v = 5e-5 * (1 + 0.1 * np.sin(TAU))  # regularized "stick" creeps at ~1e-5 (paper notes §8)
     assert diagnose(TAU, v, 1 + 0 * v, 1 + 0 * v, eps0=1e-4)["regime"] == "rest"
 
 

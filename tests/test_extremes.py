@@ -1,4 +1,4 @@
-"""Stability at the extremes (issue 4, item 5).
+"""Stability at the extremes of the parameters, the step and the mesh.
 
 Every corner either completes with a result that passes the checks below, or stops
 early with a documented diagnosis (:class:`~fe_frog.coupler.RunStopped` status
@@ -96,7 +96,7 @@ def run_checked(comm, extra):
     return out
 
 
-#: (id, scene, expected status). Fast representatives of every corner of the issue.
+#: (id, scene, expected status). Fast representatives of every corner.
 CORNERS = [
     # Bi from 1e-3 to 1e3: insulated (heat stays in, p grows, the body brakes to rest)
     # and isothermal walls (θ(±1) pinned near h_T + g/Bi).
@@ -177,7 +177,7 @@ def test_static_threshold(comm, margin):
     """m0 just below / above F0 p at rest with θ0 = h_T = 1 (p ≡ 1): stick forever / slip.
 
     Set-valued: exact at any margin. The regularized law (44) cannot hold a load above
-    max F(ż) = f(v* ε0) = F0 − 5.8e-7 (ERRATA 8): between that and F0 it creeps away,
+    max F(ż) = f(v* ε0) = F0 − 5.8e-7 (paper notes §8): between that and F0 it creeps away,
     so it is checked only at the 1e-3 margin.
     """
     F0 = 0.12
@@ -263,7 +263,7 @@ def _energy_drift(comm, tau_end):
 
 
 # --------------------------------------------------------------------------------------
-# slow: the full sweeps of the issue's corners
+# slow: the full sweeps over the corners
 # --------------------------------------------------------------------------------------
 
 

@@ -1,4 +1,4 @@
-"""Friction laws as plug-ins (issue 4, item 1): the paper's (43), Coulomb, and a tabulated
+"""Friction laws as plug-ins: the paper's (43), Coulomb, and a tabulated
 f(v) from a CSV with monotone cubic interpolation; each with the regularization (44) or
 set-valued at ż = 0.
 
@@ -17,11 +17,11 @@ from scipy.interpolate import PchipInterpolator
 from fe_frog.friction import Coulomb, Friction, Stribeck, Tabulated, make_law, sgn_eps
 from fe_frog.parameters import ParameterError
 
-V_STAR = 5.9e-4  # m/s, ERRATA 10
+V_STAR = 5.9e-4  # m/s, paper notes §10
 
 
 def eq43(v, F0=0.12, fmin=0.05, b1=140.0, b2=10.0, b3=2.0, vmin=0.035):
-    """Eq. (43) for v > 0 (m/s, b in s/m, ERRATA 5)."""
+    """Eq. (43) for v > 0 (m/s, b in s/m, paper notes §5)."""
     if v < vmin:
         return fmin + (F0 - fmin) * math.exp(-b1 * v)
     d = v - vmin
@@ -71,7 +71,7 @@ def test_sgn_eps_is_eq_44_and_c1(eps0):
         if abs(abs(x) - eps0) > 2 * h:
             fd = (eq44(x + h, eps0) - eq44(x - h, eps0)) / (2 * h)
             assert ds == pytest.approx(fd, rel=1e-6, abs=1e-6 / eps0)
-    assert sgn_eps(0.0, eps0)[1] == pytest.approx(2.0 / eps0)  # F'(0) = 2 F0 / ε0 (ERRATA 8)
+    assert sgn_eps(0.0, eps0)[1] == pytest.approx(2.0 / eps0)  # F'(0) = 2 F0 / ε0 (paper notes §8)
     assert sgn_eps(eps0 * (1 - 1e-12), eps0)[1] == pytest.approx(0.0, abs=1e-9 / eps0)  # C¹
 
 
@@ -192,6 +192,7 @@ def _events(comm, scene):
     return ev, stick_zd
 
 
+@pytest.mark.mpi
 @pytest.mark.parametrize("mode", ["regularized", "set-valued"])
 def test_scene_laws_end_to_end(comm, shared_tmp, mode):
     """law = stribeck | coulomb | table runs; a table sampled from (43) reproduces (43)."""

@@ -14,7 +14,13 @@ from fe_frog.studies import heat_mms_error, slope
 
 @pytest.mark.parametrize(
     ("degree", "mass", "rate"),
-    [(1, "consistent", 2.0), (2, "consistent", 3.0), (1, "lumped", 2.0), (2, "lumped", 3.0)],
+    [
+        (1, "consistent", 2.0),
+        (2, "consistent", 3.0),
+        # the default discretization also on a distributed mesh: the norms are allreduced
+        pytest.param(1, "lumped", 2.0, marks=pytest.mark.mpi),
+        (2, "lumped", 3.0),
+    ],
 )
 def test_space_rate(comm, degree, mass, rate):
     """L2 error in h: k+1 for P_k (dt small enough that time error is negligible)."""

@@ -1,4 +1,4 @@
-"""Interruption (issue 4, item 6): SIGINT leaves valid, flushed files and a checkpoint up
+"""Interruption: SIGINT leaves valid, flushed files and a checkpoint up
 to the last output step, exits 130, and ``--restart`` continues to the uninterrupted
 result. Serially and under ``mpirun -n 2`` (hydra forwards SIGINT to every rank; the
 ranks agree on the flag, so none is left waiting). Spawns processes: marked serial.

@@ -278,6 +278,7 @@ def test_auto_pressure_follows_outputs():
 
 
 # ---------------------------------------------------------------- MPI and processes
+@pytest.mark.mpi
 def test_reduced_model_is_redundant_on_every_rank(comm):
     """On several ranks every rank computes the same history (COMM_SELF semantics)."""
     m = make_coupler(comm, _scene(model="modal", modes=8, tau_end=2.0, dt=1e-2))
@@ -287,6 +288,7 @@ def test_reduced_model_is_redundant_on_every_rank(comm):
         assert np.array_equal(other, h)
 
 
+@pytest.mark.mpi
 def test_reduced_checkpoint_restart_is_bit_identical(comm, shared_tmp):
     from fe_frog.run import run_scene
 

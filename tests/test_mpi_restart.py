@@ -31,6 +31,7 @@ def _history(comm, scene):
     return np.array(rows), events
 
 
+@pytest.mark.mpi
 @pytest.mark.parametrize(
     "extra",
     [[("pressure", "reaction")], [("friction", "set-valued"), ("scheme", "sdirk2"),
@@ -42,12 +43,13 @@ def test_distributed_equals_serial(comm, extra):
     ser, ev_s = _history(MPI.COMM_SELF, scene)
     assert dist.shape == ser.shape and ev_d == ev_s  # same steps, same events
     scale = np.abs(ser).max(axis=0)
-    assert np.max(np.abs(dist - ser) / scale) < 1e-8  # issue 2: relative 1e-8
+    assert np.max(np.abs(dist - ser) / scale) < 1e-8  # round-off of the parallel LU: relative 1e-8
     # every rank took the same decisions: identical histories on all ranks
     all_hist = comm.allgather(dist)
     assert all(np.array_equal(all_hist[0], h) for h in all_hist)
 
 
+@pytest.mark.mpi
 def test_restart_is_bit_identical(comm, shared_tmp):
     scene = Scene.default([*SHORT, ("friction", "set-valued"), ("scheme", "bdf2")])
     ck = shared_tmp / "ck.npz"
@@ -122,6 +124,7 @@ def test_cli_restart_into_same_directory(tmp_path, np_restart):
         assert np.array_equal(ta, tb[tb <= 5.0])  # the first segment is untouched
 
 
+@pytest.mark.mpi
 def test_state_object_continues_a_run(comm):
     """Coupler.state() holds everything: set_state(st) replays the run bit for bit."""
     scene = Scene.default([*SHORT, ("friction", "set-valued"), ("scheme", "bdf2"),

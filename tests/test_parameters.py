@@ -14,7 +14,7 @@ from fe_frog.parameters import ParameterError, Parameters
 
 def test_steel_scales_and_groups():
     p = Parameters.resolve()
-    # ERRATA 10: γ = 1.868, t* = 16.95 s, v* = 5.9e-4 m/s, P* = 3.325e7 Pa
+    # paper notes §10: γ = 1.868, t* = 16.95 s, v* = 5.9e-4 m/s, P* = 3.325e7 Pa
     assert p.gamma == pytest.approx(1.868, abs=5e-4)
     assert p.t_star == pytest.approx(16.95, abs=5e-3)
     assert p.v_star == pytest.approx(5.9e-4, rel=1e-12)
@@ -25,7 +25,7 @@ def test_steel_scales_and_groups():
 
 @pytest.mark.parametrize(("eps1", "m"), [(800.0, 2.4e9), (586.5, 3.25e9), (400.0, 4.8e9)])
 def test_eps1_mass_section6(eps1, m):
-    # section 6 masses (ERRATA 7: 4.8e9, not 4.8e10), eps1 = 2 P* t*^2 / (m L)
+    # section 6 masses (paper notes §7: 4.8e9, not 4.8e10), eps1 = 2 P* t*^2 / (m L)
     assert Parameters.resolve(m=m).eps1 == pytest.approx(eps1, rel=0.01)
     assert Parameters.resolve(eps1=eps1).m == pytest.approx(m, rel=0.01)
 
@@ -76,7 +76,7 @@ def test_stribeck_values_case4():
 
 def test_regularization_44():
     eps0 = 1e-4
-    # eq. (44): 1 outside, (2 - |x|/ε)(x/ε) inside, slope 2/ε at 0 (ERRATA 8: β ≈ 2F0/ε0)
+    # eq. (44): 1 outside, (2 - |x|/ε)(x/ε) inside, slope 2/ε at 0 (paper notes §8: β ≈ 2F0/ε0)
     assert sgn_eps(2 * eps0, eps0) == (1.0, 0.0)
     assert sgn_eps(-0.5 * eps0, eps0)[0] == pytest.approx(-0.75)
     assert sgn_eps(0.0, eps0)[1] == pytest.approx(2 / eps0)

@@ -117,6 +117,7 @@ def test_extrapolation_is_flagged():
     assert any("Bi" in w for w in plan.warnings)
 
 
+@pytest.mark.mpi
 def test_auto_run_records_the_plan(comm, shared_tmp):
     from fe_frog.run import run_scene
 

@@ -1,13 +1,14 @@
 """Tests of the 2-D plate model (fe_frog.plate2d): the plane-strain law, the mean pressure
-against eq. (9) and the ERRATA 14 factor, edge effects, unilateral contact, the transient
-against the 1-D model, mesh convergence, the coupling tolerance, MPI.
+against eq. (9) and the free-ends factor κ (paper notes §14), edge effects, unilateral
+contact, the transient against the 1-D model, mesh convergence, the coupling tolerance, MPI.
 
 Reference values and where they come from:
 
-* eq. (9) / ERRATA 1: p = θ̄ (constrained ends); ERRATA 14: p = (1 − 2ν)/(1 − ν) θ̄ for a plate
-  free to expand along its height (κ = 0.571 for ν = 0.3). docs/plate2d.md derives both as
-  discrete identities (test functions (x + 1)/2 e_x and z e_z), so they hold to solver
-  precision on every mesh, for every θ, for every H/L.
+* eq. (9) / paper notes §1: p = θ̄ (constrained ends); paper notes §14:
+  p = (1 − 2ν)/(1 − ν) θ̄ for a plate free to expand along its height (κ = 0.571 for
+  ν = 0.3). docs/plate2d.md derives both as discrete identities (test functions
+  (x + 1)/2 e_x and z e_z), so they hold to solver precision on every mesh, for every θ,
+  for every H/L.
 * The 1-D FE model (fe_frog.problem) on the same x-nodes: on a tensor (quadrilateral)
   mesh, a θ(x) state stays θ(x) exactly, and on free ends the z-averaged heat problem is
   the 1-D one with P* → κ P* (γ → κγ, ε1 → κε1, m0 → m0/κ, eqs. (11)-(12)).
@@ -43,7 +44,7 @@ from fe_frog.plate2d.static import StaticPlate
 from fe_frog.scene import Scene
 
 NU = 0.3
-KAPPA = (1.0 - 2.0 * NU) / (1.0 - NU)  # ERRATA 14
+KAPPA = (1.0 - 2.0 * NU) / (1.0 - NU)  # paper notes §14
 
 
 def boundary_layer(x):
@@ -87,7 +88,7 @@ def test_plane_strain_law_in_units_of_pstar_and_its_1d_limit():
 
 
 # --------------------------------------------------------------------------------------
-# mean pressure: eq. (9) (constrained) and the ERRATA 14 factor (free), any θ, any mesh
+# mean pressure: eq. (9) (constrained) and the paper notes §14 factor (free), any θ, any mesh
 # --------------------------------------------------------------------------------------
 
 
@@ -118,7 +119,7 @@ def test_mean_pressure_of_an_x_profile_is_eq9_as_in_1d(gmsh_A2):
 
 
 def test_free_uniform_theta_gives_factor_everywhere(gmsh_A2):
-    """Uniform θ, free ends: u = (0, θ z) is exact, P(z) ≡ κ θ (ERRATA 14) on every node."""
+    """Uniform θ, free ends: u = (0, θ z) is exact, P(z) ≡ κ θ (paper notes §14) on every node."""
     msh, ft = gmsh_A2
     sp = StaticPlate(msh, ft, 2.0, ends="free")
     w = sp.solve(lambda x: 1.0 + 0.0 * x[0])
@@ -335,6 +336,7 @@ def test_free_transient_equals_scaled_1d_on_tensor_mesh(comm):
     np.testing.assert_allclose(b[:, 4], a[:, 4], rtol=1e-9, atol=1e-9 * np.abs(a[:, 4]).max())
 
 
+@pytest.mark.mpi
 def test_plate_energy_balance_closes(comm):
     """(1/A)∫θ dΩ − W − Q stays at round-off on a graded gmsh mesh, unilateral contact."""
     _, m = _run_2d(comm, {**BASE, "contact": "unilateral", "aspect": 2.0, "mesh_h": 0.2,
@@ -364,6 +366,7 @@ def test_flux_shape_tolerance_controls_the_coupling_error(comm):
 # --------------------------------------------------------------------------------------
 
 
+@pytest.mark.mpi
 def test_gmsh_mesh_tags_measure_and_corner_grading(comm, shared_tmp):
     spec = PlateMeshSpec(3.0, 0.2, 0.02)
     if comm.rank == 0:
@@ -501,6 +504,43 @@ def test_demos_run_small(tmp_path, np_):
     assert (run_dir / "fields.xdmf").is_file()
     _check_fields_png(run_dir)
     assert (tmp_path / "plate2d_aspect.py" / "aspect_table.csv").is_file()
+
+
+@pytest.mark.serial
+@pytest.mark.parametrize(
+    ("plate_mesh", "cell"),
+    [("structured", None), ("structured", "triangle"), ("gmsh", "quadrilateral")],
+    ids=["structured-quadrilateral", "structured-triangle", "gmsh-quadrilateral"],
+)
+def test_every_mesh_and_cell_type_runs_to_the_end_and_renders(tmp_path, plate_mesh, cell):
+    """The run reaches summary.json and draws fields_2d.png on every mesh and cell type
+    (the structured mesh defaults to quadrilaterals; gmsh triangles: test_demos_run_small).
+
+    The quadrilaterals are drawn as read from fields.h5: their nodes go round the cell
+    (not DOLFINx's tensor-product order), so the shoelace areas of the cells sum to the
+    plate's area 2 H/L, and a bow-tie would give less.
+    """
+    sets = ["--set", "model='plate2d'", "--set", f"plate_mesh='{plate_mesh}'",
+            "--set", "aspect=1.0", "--set", "tau_end=0.2", "--set", "output_dtau=0.05"]  # fmt: skip
+    if plate_mesh == "structured":
+        sets += ["--set", "cells=8", "--set", "mesh_nz=4"]
+    else:
+        sets += ["--set", "mesh_h=0.25", "--set", "mesh_h_corner=0.1"]
+    if cell is not None:
+        sets += ["--set", f"mesh_cell='{cell}'"]
+    r = run_cli("run", *sets, "--out", str(tmp_path), "--no-progress")
+    assert r.returncode == 0, r.stdout + r.stderr
+    _check_fields_png(tmp_path)
+    from fe_frog.plate2d.render import read_plate_fields
+
+    d = read_plate_fields(tmp_path / "fields.h5")
+    nodes = 3 if cell == "triangle" else 4
+    assert d["cells"].shape[1] == nodes
+    xy = d["points"][d["cells"]]  # (C, nodes, 2)
+    x, y = xy[..., 0], xy[..., 1]
+    area = 0.5 * np.abs(np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1))
+    assert area.min() > 0.0
+    assert area.sum() == pytest.approx(2.0 * 1.0, rel=1e-12)
 
 
 def _check_fields_png(run_dir):

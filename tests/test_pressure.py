@@ -18,6 +18,7 @@ from fe_frog.mesh import interval
 from fe_frog.studies import pressure_errors, slope
 
 
+@pytest.mark.mpi
 @pytest.mark.parametrize("degree", [1, 2])
 @pytest.mark.parametrize("cells", [1, 2, 3, 4, 8, 16, 64])
 def test_reaction_equals_eq9(comm, cells, degree):

@@ -15,12 +15,12 @@ from fe_frog.scene import SPEC, Scene, parse_set
 def test_default_scene_is_case_4():
     s = Scene.default()
     g = s.groups
-    # the paper's fourth case, from rest with θ = 0, τ ∈ [0, 40] (issue 2 item 8)
+    # the paper's fourth case, from rest with θ = 0, τ ∈ [0, 40] (paper notes §9)
     assert g["m0"] == 0.14 and g["Bi"] == 5.0 and g["eps1"] == 800.0
     assert g["gamma"] == pytest.approx(1.868, abs=5e-4)
     assert s["theta0"] == 0.0 and s["z0"] == 0.0 and s["zdot0"] == 0.0
     assert s["tau_end"] == 40.0
-    assert s.h_T(0.0) == 0.0 and s.h_T(1e-9) == 1.0  # unit steps, ERRATA 9
+    assert s.h_T(0.0) == 0.0 and s.h_T(1e-9) == 1.0  # unit steps, paper notes §9
 
 
 def test_set_overrides_the_paper_symbols():
@@ -74,6 +74,59 @@ def test_toml_round_trip(tmp_path):
     # the SI form is loadable too, and gives the same groups
     u = Scene.from_dict({"m": s.params.m, "alpha_T": s.params.alpha_T, "F_star": s.params.F_star})
     assert u.groups["eps1"] == pytest.approx(555.0)
+
+
+#: strings TOML must escape (newline, tab, quotes, backslash, other control characters)
+#: and Unicode it may hold as is
+AWKWARD = 'a "quoted" \\path\\ with\nnewline,\ttab, \r\x01\x1f\x7f and ε1 ∆ 😀 \u00e9'
+
+
+def _round_trip(tmp_path, s: Scene) -> Scene:
+    import tomllib
+
+    text = s.to_toml()
+    tomllib.loads(text)  # valid TOML, else this raises
+    path = tmp_path / "scene.toml"
+    path.write_text(text, encoding="utf-8")
+    return Scene.from_toml(path)
+
+
+@pytest.mark.parametrize(
+    "items",
+    [
+        [],
+        # an expression over two lines (Python continues it inside the parentheses)
+        [("h_F", "(1 +\n 0*tau)"), ("theta0", "0.5*(1 -\tx**2)")],
+        # a free string value: the friction table path (read only with law = "table")
+        [("table", AWKWARD)],
+        [("outputs", ["series"]), ("accuracy_rtol", 1e-3), ("mesh_cell", "quadrilateral")],
+    ],
+    ids=["default", "multi-line formulas", "awkward string", "lists and optionals"],
+)
+def test_to_toml_round_trips_every_value(tmp_path, items):
+    s = Scene.default(items)
+    t = _round_trip(tmp_path, s)
+    assert t.resolved() == s.resolved()  # defaults become explicit values
+    assert t.to_toml().split("\n", 1)[1] == s.to_toml().split("\n", 1)[1]
+    for name, value in items:
+        assert t.values[name] == value  # the string itself, not an escaped form of it
+
+
+def test_to_toml_round_trips_every_builtin_scene(tmp_path):
+    from fe_frog.scene import builtin_scenes
+
+    names = builtin_scenes()
+    assert "case4" in names
+    for name in names:
+        s = Scene.from_toml(name)
+        assert _round_trip(tmp_path, s).resolved() == s.resolved(), name
+
+
+def test_to_toml_header_comment_stays_one_line(tmp_path):
+    """The source (a path may hold a newline) is escaped in the header comment."""
+    s = Scene(Scene.default().values, source="dir\nname = 1\n[x]\n.toml")
+    assert _round_trip(tmp_path, s).resolved() == s.resolved()
+    assert s.to_toml().splitlines()[0].startswith("# fe_frog scene (from: dir\\nname")
 
 
 def test_from_toml_errors(tmp_path):

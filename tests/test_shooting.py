@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from fe_frog import stability
+from fe_frog import stability, studies
 from fe_frog.parameters import ParameterError
 from fe_frog.scene import Scene
 from fe_frog.shooting import (
@@ -22,15 +22,25 @@ from fe_frog.shooting import (
     stop_at_stability_change,
 )
 
-#: ERRATA 11 / stability.py: the Hopf point of case 4.
-EPS_TILDE, OMEGA_TILDE = 586.52, 1.290
-#: The cheap discretization of the branch tests: 16 Robin modes, BDF2, dt = 5e-3
-#: (docs/bifurcation.md: its stick-slip period at eps1 = 800 is 4.56778, the 64-cell FE
-#: default 4.56783).
+#: The cheap discretization of the branch tests: 16 Robin modes, BDF2, dt = 5e-3 (its
+#: stick-slip period at ε1 = 800 is 1.4e-5 below the converged one of
+#: studies.converged_cycle).
 MODAL = {"model": "modal", "modes": 16, "dt": 5e-3}
 
 
-def _diag_period(scene: Scene, tau_end: float) -> float:
+@pytest.fixture(scope="module")
+def hopf():
+    """The Hopf point of case 4 from (41): ``eps_tilde`` and ``omega`` (critical_eps1).
+
+    test_stability.py holds it to the paper's section 6 (ε̃ = 586.5, s = ±1.29i).
+    """
+    sc = Scene.default()
+    g = sc.groups
+    (crit,) = stability.critical_eps1(sc.friction, g["m0"], g["Bi"], g["gamma"])
+    return crit
+
+
+def _diagnosis(scene: Scene, tau_end: float) -> dict:
     from mpi4py import MPI
 
     from fe_frog.diagnostics import diagnose
@@ -44,7 +54,7 @@ def _diag_period(scene: Scene, tau_end: float) -> float:
     a = np.array(rows)
     d = diagnose(a[:, 0], a[:, 1], a[:, 2], a[:, 3])
     assert d["regime"] == "stick-slip"
-    return d["period"]
+    return d
 
 
 @pytest.mark.parametrize(
@@ -62,7 +72,7 @@ def test_shooting_rejects_what_it_cannot_do(comm, change, message):
         ShootingProblem(comm, Scene.default().replace(**change))
 
 
-def test_equilibrium_and_its_monodromy_match_eq41(comm):
+def test_equilibrium_and_its_monodromy_match_eq41(comm, hopf):
     """At the stationary state, the FD monodromy over T0 has the eigenvalues exp(s T0)."""
     sc = Scene.default().replace(**MODAL)
     pb = ShootingProblem(comm, sc)
@@ -70,14 +80,15 @@ def test_equilibrium_and_its_monodromy_match_eq41(comm):
     # eq. (33): v_st = 27.797, p_st = 2.4542 (the discrete equilibrium is exact)
     assert x_eq[-1] == pytest.approx(pb.state.v_st, rel=1e-10)
     assert pb.pressure(x_eq) == pytest.approx(pb.state.p_st, rel=1e-10)
-    T0 = 2 * math.pi / OMEGA_TILDE
-    for eps1 in (400.0, 800.0):
+    T0 = 2 * math.pi / hopf.omega
+    for eps1, tol in ((400.0, 5e-4), (800.0, 1e-3)):
         _w, mult, _c = pb.hopf_plane(eps1, T0, x_eq)
         s = stability.leading_roots(pb.state, eps1, n=2)
         want = np.sort_complex(np.exp(s * T0))
         got = np.sort_complex(mult[:2])
-        # BDF2 at dt = 5e-3 moves s by O((|s| dt)^2) ~ 1e-5 relative; measured 4e-5
-        assert np.max(np.abs(got - want) / np.abs(want)) < 1e-3
+        # BDF2 at dt = 5e-3 moves s by O((|s| dt)^2) ~ 1e-5 relative, over T0; measured
+        # 5.1e-5 (ε1 = 400) and 1.5e-4 (800)
+        assert np.max(np.abs(got - want) / np.abs(want)) < tol
         assert abs(mult[2]) < 1e-6  # the other roots of (41) have Re s < -15
 
 
@@ -87,11 +98,13 @@ def test_stable_stick_slip_cycle_at_800(comm):
     pb = ShootingProblem(comm, sc)
     x0, T0 = pb.guess_from_run(800.0, tau=40.0)
     orb = pb.solve(x0, T0, 800.0)
-    T_ts = _diag_period(sc, 40.0)
-    # the BE restart of BDF2 at the section changes one step by O(dt^2): measured 4e-7
-    assert orb.T == pytest.approx(T_ts, rel=1e-5)
-    # converged period 4.5678 (README, 64 -> 128 cells); 16 P1 cells: 4.56815 (7.6e-5 off)
-    assert orb.T == pytest.approx(4.5678, rel=1e-4)
+    d = _diagnosis(sc, 40.0)
+    # the BE restart of BDF2 at the section changes one step by O(dt^2): measured 1.9e-8
+    assert orb.T == pytest.approx(d["period"], rel=1.5e-7)
+    # the converged period (Robin modes, extrapolated to dt -> 0, to 4e-8): 16 P1 cells
+    # are measured 7.3e-5 above it
+    ref = studies.converged_cycle(800.0)
+    assert orb.T == pytest.approx(ref["period"], rel=1e-4)
     assert orb.residual < 1e-10
     assert orb.stable
     # the stick phase resets the state: every nontrivial multiplier is ~e^{-mu_2^2 t_stick}
@@ -101,23 +114,28 @@ def test_stable_stick_slip_cycle_at_800(comm):
     assert abs(orb.trivial - 1.0) < 0.02
     st = orb.stats
     assert st["zdot_min"] < pb.eps0 < st["zdot_max"]
-    assert 0.2 < st["stick_fraction"] < 0.4  # stick 1.35 of 4.57 (README)
+    # it sticks for part of the cycle, as the time-stepped run does: measured 0.294 (ż < ε0
+    # on the orbit) against 0.315 (the diagnosis's own stick threshold)
+    assert 0.1 < st["stick_fraction"] == pytest.approx(d["stick_fraction"], abs=0.05)
 
 
 @pytest.mark.slow
 def test_stable_cycle_at_800_fe_default(comm):
-    """The FE default discretization (64 P1, BDF2, dt 2e-3): T = 4.5678 (README)."""
+    """The FE default discretization (64 P1, BDF2, dt 2e-3): shooting = time stepping, and
+    the period is converged."""
     sc = Scene.default()
     pb = ShootingProblem(comm, sc)
     x0, T0 = pb.guess_from_run(800.0, tau=40.0)
     orb = pb.solve(x0, T0, 800.0)
-    assert orb.T == pytest.approx(_diag_period(sc, 40.0), rel=1e-5)
-    assert orb.T == pytest.approx(4.5678, rel=2e-5)
+    assert orb.T == pytest.approx(_diagnosis(sc, 40.0)["period"], rel=1e-5)
+    # against the converged period of studies.converged_cycle: the 64-cell time-stepped
+    # period (τ = 60) is measured 2.6e-6 above it
+    assert orb.T == pytest.approx(studies.converged_cycle(800.0)["period"], rel=2e-5)
     assert np.all(np.abs(orb.nontrivial) < 1e-3)
     assert abs(orb.trivial - 1.0) < 0.02
 
 
-def test_unstable_cycles_born_at_the_hopf_point(comm):
+def test_unstable_cycles_born_at_the_hopf_point(comm, hopf):
     """Subcritical Hopf: small unstable cycles below eps_tilde, A^2 ~ eps_tilde - eps1."""
     sc = Scene.default().replace(**MODAL)
     br = continue_orbits(comm, sc, ds=0.02, ds_max=0.02, max_points=3)
@@ -125,23 +143,25 @@ def test_unstable_cycles_born_at_the_hopf_point(comm):
     assert len(orbs) == 3
     eps = np.array([o.eps1 for o in orbs])
     amp = np.array([o.amplitude for o in orbs])
-    assert np.all(eps < EPS_TILDE) and np.all(np.diff(eps) < 0) and np.all(np.diff(amp) > 0)
+    assert np.all(eps < hopf.eps_tilde) and np.all(np.diff(eps) < 0) and np.all(np.diff(amp) > 0)
     for o in orbs:
         assert not o.stable and o.leading.imag == 0.0 and o.leading.real > 1.0
         assert abs(o.trivial - 1.0) < 1e-4  # smooth cycles: the FD monodromy is accurate
         assert o.stats["stick_fraction"] == 0.0
     lead = np.array([o.leading.real for o in orbs])
     assert np.all(np.diff(lead) > 0)  # -> 1 as the cycle shrinks onto the Hopf point
-    # eps1 = eps_h - c A^2: the intercept is the Hopf point of (41)
+    # eps1 = eps_h - c A^2: the intercept is the Hopf point of (41); measured 0.0092 above
+    # it (the discretization: 16 modes, BDF2 at dt = 5e-3)
     c = np.polyfit(amp**2, eps, 1)
     assert c[0] < 0
-    assert c[1] == pytest.approx(EPS_TILDE, abs=0.05)
+    assert c[1] == pytest.approx(hopf.eps_tilde, abs=0.05)
+    # A ∝ (ε̃ − ε1)^(1/2): measured slope 0.49944
     slope = np.polyfit(np.log(c[1] - eps), np.log(amp), 1)[0]
-    assert slope == pytest.approx(0.5, abs=0.03)
-    # the frequency tends to Im s = 1.290 of (41)
+    assert slope == pytest.approx(0.5, abs=5e-3)
+    # the frequency tends to Im s of (41) at ε̃: measured 5.7e-6 relative
     om = 2 * math.pi / np.array([o.T for o in orbs])
     om0 = np.polyval(np.polyfit(amp**2, om, 1), 0.0)
-    assert om0 == pytest.approx(OMEGA_TILDE, rel=1e-3)
+    assert om0 == pytest.approx(hopf.omega, rel=5e-5)
 
 
 @pytest.mark.slow
@@ -160,7 +180,7 @@ def test_fold_of_cycles_ends_the_bistable_window(comm):
                              ds_max=0.1, stop=stop_at_stability_change(True), max_points=200)
     fold = locate_fold(unstable, stable)
     e_f = fold["eps1"]
-    # ERRATA 13: from rest, runs from about 440 up end on the cycle
+    # paper notes §13: from rest, runs from about 440 up end on the cycle
     assert 430.0 < e_f < 445.0
     assert fold["eps1_grazing"] == pytest.approx(e_f, abs=0.5)
     assert fold["unstable_side"]["leading_multiplier"] > 1.0
@@ -179,7 +199,7 @@ def test_fold_of_cycles_ends_the_bistable_window(comm):
 
 @pytest.mark.slow
 @pytest.mark.serial
-def test_bifurcation_demo_quick(tmp_path):
+def test_bifurcation_demo_quick(tmp_path, hopf):
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "PMIX_", "HYDRA"))}
     r = subprocess.run([sys.executable, str(ROOT / "demos" / "bifurcation.py"), "--quick",
                         "--out", str(tmp_path)], capture_output=True, text=True, timeout=1800,
@@ -187,7 +207,7 @@ def test_bifurcation_demo_quick(tmp_path):
     assert r.returncode == 0, r.stderr
     for name in ("bifurcation.png", "continuation.csv", "orbits.csv", "stationary.csv"):
         assert (tmp_path / name).stat().st_size > 0
-    assert "Hopf eps_tilde = 586.52" in r.stdout
+    assert f"Hopf eps_tilde = {hopf.eps_tilde:.3f}" in r.stdout  # the value of (41)
 
 
 @pytest.mark.serial
@@ -201,14 +221,17 @@ def test_cli_shoot(tmp_path):
     assert r.returncode == 0, r.stderr
     orb = json.loads((tmp_path / "orbit.json").read_text())
     assert orb["eps1"] == pytest.approx(700.0, rel=1e-12) and orb["stable"]
-    # the stable branch of docs/bifurcation.md: T(692.76) = 4.9246, T(744.57) = 4.7379
-    assert 4.7379 < orb["T"] < 4.9246
+    # the period of time stepping (τ = 60) on the same discretization: measured 1.7e-7
+    d = _diagnosis(Scene.default().replace(model="modal", dt=5e-3, eps1=700.0), 60.0)
+    assert orb["T"] == pytest.approx(d["period"], rel=1.5e-6)
     assert "stable: leading multiplier" in r.stdout
 
 
+@pytest.mark.mpi
 def test_continuation_up_and_down_shows_the_hysteresis_window(comm, shared_tmp):
     """Continuation in ε1 (fe_frog.continuation): at ε1 = 500, between the fold of cycles
-    (436.4, docs/bifurcation.md) and the subcritical Hopf ε̃ (computed here from (41)), the
+    (located by test_fold_of_cycles_ends_the_bistable_window between 430 and 445) and the
+    subcritical Hopf ε̃ (computed here from (41)), the
     upward chain stays on the stationary state and the downward chain on the stick-slip
     cycle; below the fold both chains are stationary, above ε̃ both are on the cycle."""
     from fe_frog.continuation import classify, hysteresis_edges, hysteresis_spec, run_hysteresis
@@ -218,7 +241,7 @@ def test_continuation_up_and_down_shows_the_hysteresis_window(comm, shared_tmp):
     (crit,) = stability.critical_eps1(sc.friction, g["m0"], g["Bi"], g["gamma"])
     eps_tilde = crit.eps_tilde
     eps = (400.0, 500.0, 800.0)
-    assert eps[0] < 436.4 < eps[1] < eps_tilde < eps[2]
+    assert eps[0] < 430.0 and 445.0 < eps[1] < eps_tilde < eps[2]
     spec = hysteresis_spec(eps, scene={"modes": 8, "dt": 1e-2},
                            settle={"chunk": 50.0, "tau_max": 600.0})  # fmt: skip
     res = run_hysteresis(comm, shared_tmp / "hyst", spec)

@@ -1,8 +1,9 @@
 """Tests of fe_frog.stability: stationary states (33), the characteristic equation (41),
 its roots with the argument-principle guarantee, and the critical ε̃ (exact and (45)).
 
-Reference numbers come from the paper's section 5 (quoted to its printed digits),
-ERRATA 8 (regularized root) and ERRATA 11 (case 4, and Bi = 8). Pure numpy: no
+Reference numbers come from the paper's sections 5 and 6 (quoted to their printed
+digits), paper notes §8 (regularized root), closed forms, or computations inside the test
+(root counts by the argument principle, root finding in Bi). Pure numpy: no
 DOLFINx, no MPI; files only under tmp_path, so it runs under ``mpirun -n 2`` too.
 """
 
@@ -19,7 +20,7 @@ from fe_frog import stability as st
 from fe_frog.friction import Coulomb, Friction, Stribeck
 from fe_frog.parameters import ParameterError, Parameters
 
-GAMMA = Parameters.resolve().gamma  # steel, ERRATA 10: γ = 1.868
+GAMMA = Parameters.resolve().gamma  # steel, paper notes §10: γ = 1.868
 V_STAR = Parameters.resolve().v_star  # 5.9e-4 m/s
 
 
@@ -101,7 +102,7 @@ def test_delta_near_zero_has_no_cancellation(fr):
 
 
 def test_delta_large_s_finite_and_accurate(fr):
-    # regularized state of case 2 (ERRATA 8): ε1 p_st β2 ≈ 7.8e5, so roots lie at |s| ~ 1e6
+    # regularized state of case 2 (paper notes §8): ε1 p_st β2 ≈ 7.8e5, so roots lie at |s| ~ 1e6
     reg = states(fr, 0.1, 20.0)[0]
     ch = st.characteristic_function(reg, 800.0)
     assert ch.p0 > 5e5
@@ -139,7 +140,7 @@ def test_every_root_satisfies_eq33(fr):
         for s in states(fr, m0, Bi):
             F, dF = fr.value_and_slope(s.v_st)
             assert abs(F - m0 / (1 + GAMMA * m0 * s.v_st / Bi)) < 1e-14
-            assert s.nu == pytest.approx(GAMMA * F * s.v_st / Bi, rel=1e-14)  # ERRATA 2
+            assert s.nu == pytest.approx(GAMMA * F * s.v_st / Bi, rel=1e-14)  # paper notes §2
             assert s.p_st == pytest.approx(1 / (1 - s.nu), rel=1e-14)
             assert s.beta1 == pytest.approx(F / s.v_st) and s.beta2 == dF
 
@@ -157,9 +158,9 @@ def test_case1_stationary(fr):
 
 
 def test_case2_three_stationary(fr):
-    # section 5, case 2 (m0 = 0.1, Bi = 20): 87.1 (p_st = 1.81 by ERRATA 6, ν = 0.45),
+    # section 5, case 2 (m0 = 0.1, Bi = 20): 87.1 (p_st = 1.81 by paper notes §6, ν = 0.45),
     # 5.26 (ν = 0.05, β1 = 0.2e-1, β2 = -0.4e-2), and the regularized one, whose value with
-    # (44) itself is ż ≈ 5.9e-5, β1 ≈ 1690, β2 ≈ 980 (ERRATA 8)
+    # (44) itself is ż ≈ 5.9e-5, β1 ≈ 1690, β2 ≈ 980 (paper notes §8)
     s1, s2, s3 = states(fr, 0.1, 20.0)
     assert s1.zone == "regularization"
     assert s1.v_st == pytest.approx(5.9e-5, rel=0.01)
@@ -401,7 +402,7 @@ def test_case1_roots(fr):
 
 def test_case2_roots(fr):
     s1, s2, s3 = states(fr, 0.1, 20.0)
-    # ERRATA 8: the regularized state has roots -2.24 and -20.2
+    # paper notes §8: the regularized state has roots -2.24 and -20.2
     a = st.analyse_state(s1, 800.0)
     assert a.verdict == "stable"
     assert a.leading[0] == pytest.approx(-2.24, abs=0.005)
@@ -422,7 +423,7 @@ def test_case2_roots(fr):
 
 
 def test_case3_roots(fr):
-    # ERRATA 8: -1.73 and -16.3 (paper: -1.7, -16.3)
+    # paper notes §8: -1.73 and -16.3 (paper: -1.7, -16.3)
     (s,) = states(fr, 0.1, 5.0)
     r = st.leading_roots(s, 800.0, 2)
     assert r[0] == pytest.approx(-1.73, abs=0.005)
@@ -430,7 +431,8 @@ def test_case3_roots(fr):
 
 
 def test_case4_roots_errata11(fr):
-    # ERRATA 11 regression targets; periods from section 6: 5.94, 4.87, 4.18
+    # the paper's section 6, case 4: s = -0.12 ± 1.06i (T = 5.94) at ε1 = 400, ±1.29i
+    # (T = 4.87) at 586.5, 0.14 ± 1.5i (T = 4.18) at 800
     (s,) = states(fr, 0.14, 5.0)
     a = st.analyse_state(s, 400.0)
     assert a.verdict == "stable"
@@ -479,11 +481,12 @@ def test_cubic_coefficients_match_b1b2_minus_b0b3(fr):
 
 def test_critical_eps1_case4(fr):
     (cr,) = st.critical_eps1(fr, 0.14, 5.0, GAMMA)
-    # ERRATA 11 / section 6: ε̃ ≈ 586.5 with s = ±1.29i, T = 4.87
+    # the paper's section 6: ε̃ = 586.5 with s = ±1.29i, T = 4.87, compared to half a unit
+    # of the last printed digit (computed: 586.523, 1.29025, 4.8697)
     assert cr.verdict == "hopf"
-    assert cr.eps_tilde == pytest.approx(586.5, rel=5e-4)
+    assert cr.eps_tilde == pytest.approx(586.5, abs=0.05)
     assert cr.omega == pytest.approx(1.29, abs=0.005)
-    assert cr.period == pytest.approx(4.87, abs=0.01)
+    assert cr.period == pytest.approx(4.87, abs=0.005)
     # section 6 quotes ε̃ = 587 from the cubic (45): it is within a few % (here 0.2 %)
     assert cr.cubic.eps_tilde == pytest.approx(587.0, abs=1.0)
     assert abs(cr.relative_difference) < 0.01
@@ -498,24 +501,41 @@ def test_critical_eps1_case4(fr):
 
 
 def test_bi8_is_not_always_stable(fr):
-    # ERRATA 11: at Bi = 8 the exact ε̃ ≈ 1.7e4 (finite), while (45) has no real root
-    # (B² < 4AC: the paper's "Bi > 8 is always stable")
+    # at Bi = 8 the exact ε̃ of (41) is finite, while (45) has no real root (B² < 4AC: the
+    # paper's "Bi > 8 is always stable")
     (cr,) = st.critical_eps1(fr, 0.14, 8.0, GAMMA)
-    assert cr.verdict == "hopf"
-    assert cr.eps_tilde == pytest.approx(1.7e4, rel=0.05)
+    assert cr.verdict == "hopf" and math.isfinite(cr.eps_tilde)
+    # ε̃ is a true crossing: the guaranteed root count of (41) goes from 0 to 2 across it
+    (s,) = states(fr, 0.14, 8.0)
+    assert n_unstable(s, cr.eps_tilde * (1 - 1e-3)) == 0
+    assert n_unstable(s, cr.eps_tilde * (1 + 1e-3)) == 2
     assert cr.cubic.second_root == "complex" and math.isinf(cr.cubic.eps_tilde)
     # the cubic's own Hurwitz test fails much later, where b3 turns negative
     assert cr.cubic.hurwitz_reason == "b3 < 0" and cr.cubic.eps_hurwitz > 20 * cr.eps_tilde
-    (s,) = states(fr, 0.14, 8.0)
     assert n_unstable(s, 2e4) == 2
 
 
+def _bi_kink(fr, m0=0.14):
+    """Bi where the stationary speed of (33) reaches the kink of (43), v_st = v_min/v*.
+
+    Closed form: at w = v_min/v*, (33) F(w)(1 + γ m0 w/Bi) = m0 gives
+    Bi = γ m0 w/(m0/F(w) − 1).
+    """
+    w_k = fr.law.vmin / V_STAR
+    return GAMMA * m0 * w_k / (m0 / fr.law.value(fr.law.vmin) - 1), w_k
+
+
 def test_always_stable_begins_at_the_kink(fr):
-    # ERRATA 11: stability for every ε1 begins where v_st passes v_min/v* and F' changes sign
-    law = fr.law
-    w_k = law.vmin / V_STAR
-    Bi_k = GAMMA * 0.14 * w_k / (0.14 / law.value(law.vmin) - 1)
-    assert Bi_k == pytest.approx(8.761, abs=1e-3)
+    # stability for every ε1 begins where v_st passes v_min/v* and F'(v_st) changes sign
+    Bi_k, w_k = _bi_kink(fr)
+    # the same point from the stationary states found by root finding in Bi: v_st(Bi) = w_k
+    # (measured: equal to the closed form to 4e-16)
+    Bi_root = brentq(lambda b: states(fr, 0.14, b)[0].v_st - w_k, 8.0, 9.5, xtol=1e-13)
+    assert Bi_root == pytest.approx(Bi_k, rel=1e-12)
+    # and there F' of the law changes sign: falling below, rising above
+    (lo,) = states(fr, 0.14, Bi_k * (1 - 1e-6))
+    (hi,) = states(fr, 0.14, Bi_k * (1 + 1e-6))
+    assert lo.F_prime < 0.0 < hi.F_prime and (lo.zone, hi.zone) == ("falling", "rising")
     (below,) = st.critical_eps1(fr, 0.14, Bi_k * (1 - 1e-6), GAMMA)
     (above,) = st.critical_eps1(fr, 0.14, Bi_k * (1 + 1e-6), GAMMA)
     assert below.verdict == "hopf" and 3e4 < below.eps_tilde < 1e5  # finite, large
@@ -533,13 +553,16 @@ def test_sweep_over_Bi(fr):
     ex, cu = d["eps_exact"], d["eps_cubic"]
     assert np.all(np.diff(ex[np.isfinite(ex)]) > 0)  # paper: ε̃ grows with Bi
     i5 = int(np.nonzero(d["Bi"] == 5.0)[0][0])
-    assert ex[i5] == pytest.approx(586.5, rel=5e-4)
+    assert ex[i5] == pytest.approx(586.5, abs=0.05)  # the paper's section 6, as printed
     assert np.all(np.isinf(ex[d["Bi"] >= 9.0]))
     trans = {t["kind"]: t["Bi"] for t in sw.transitions}
-    assert trans["exact"] == pytest.approx(8.761, abs=1e-3)
+    # the exact "always stable" starts at the kink of (43) (closed form above); the sweep
+    # locates it by bisection: measured 1.35e-7 relative
+    Bi_k, _ = _bi_kink(fr)
+    assert trans["exact"] == pytest.approx(Bi_k, rel=1.3e-6)
     assert 7.5 < trans["cubic"] < 8.0  # the cubic's "always stable" starts before Bi = 8
     assert np.all(np.isinf(cu[d["Bi"] >= 8.0]))
-    assert sw.Bi_kink[-1] == pytest.approx(trans["exact"], rel=1e-5)
+    assert sw.Bi_kink[-1] == pytest.approx(Bi_k, rel=1e-12)  # the same closed form
     # cubic and exact agree to a few % up to Bi = 6
     ok = d["Bi"] <= 6.0
     assert np.all(np.abs(cu[ok] / ex[ok] - 1) < 0.03)
@@ -609,7 +632,7 @@ def test_scene_entry_points():
     rep = st.report_for_scene(scene)
     (ss,) = rep.states
     assert ss.verdict == "unstable" and not ss.stable
-    assert ss.s1 == pytest.approx(0.14 + 1.50j, abs=0.006)  # ERRATA 11
+    assert ss.s1 == pytest.approx(0.14 + 1.50j, abs=0.006)  # the paper's section 6
     again = st.analyse_state(ss.state, eps1=400.0, Bi=scene.groups["Bi"])
     assert again.stable
     with pytest.raises(ParameterError):

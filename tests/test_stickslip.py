@@ -1,4 +1,4 @@
-"""Set-valued friction (issue 4, items 1 and 4): exact stick, located switching events,
+"""Set-valued friction, eq. (43) at ż = 0: exact stick, located switching events,
 and the convergence of the stick-slip limit cycle.
 
 The scene is the paper's case 4 (m0 = 0.14, Bi = 5, ε1 = 800, from rest), on 16 cells
@@ -126,6 +126,7 @@ def test_event_times_are_located_not_snapped(comm, scheme, order):
     assert slope == pytest.approx(order, abs=0.2)
 
 
+@pytest.mark.mpi
 def test_mpi_gives_the_serial_events(comm):
     """The distributed set-valued adaptive run takes the serial decisions (same events, steps)."""
     extra = [("tau_end", 9.0), ("scheme", "sdirk2"), ("adaptive", True)]
@@ -156,7 +157,7 @@ def test_summary_durations_are_the_event_spacings(comm):
 
 
 # --------------------------------------------------------------------------------------
-# item 4: convergence of the limit cycle, and of the regularization (44) as ε0 -> 0
+# convergence of the limit cycle, and of the regularization (44) as ε0 -> 0
 # --------------------------------------------------------------------------------------
 
 

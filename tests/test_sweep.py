@@ -16,8 +16,8 @@ from conftest import ROOT, VENV_BIN
 from fe_frog.parameters import ParameterError
 from fe_frog.sweep import load_sweep, read_table, run_sweep, sweep_from_dict
 
-# The cheap, validated model of the sweeps (docs/bifurcation.md: modal M = 16 matches
-# the FE period at eps1 = 800 to 5e-6); dt = 5e-3 keeps the points fast.
+# The cheap, validated model of the sweeps: modal M = 16 (its period at eps1 = 800 is
+# checked against the converged one below); dt = 5e-3 keeps the points fast.
 FAST = {"dt": 5e-3}
 
 #: Columns that describe where and when a point ran, not what it computed.
@@ -101,6 +101,7 @@ def test_model_defaults_to_the_planner():
 
 
 # --------------------------------------------------------------------------- results
+@pytest.mark.mpi
 def test_point_equals_a_single_run(comm, shared_tmp):
     """A sweep point from rest gives the diagnostics of `fe-frog run` of its scene, exactly."""
     from mpi4py import MPI
@@ -121,12 +122,15 @@ def test_point_equals_a_single_run(comm, shared_tmp):
         assert r["p_min"] == d["amplitudes"]["p_min"]
         assert r["stick_fraction"] == d["stick_fraction"]
         assert r["model"] == "modal" and r["modes"] == 16
-        # converged stick-slip period at eps1 = 800 (README: 4.5678, 64 cells, dt 2e-3); the
-        # modal model with dt = 5e-3 differs by ~1e-5
-        assert r["period"] == pytest.approx(4.5678, rel=1e-4)
+        # the converged stick-slip period at eps1 = 800 (Robin modes extrapolated to dt -> 0,
+        # studies.converged_cycle): 16 modes at dt = 5e-3 are measured 1.4e-5 below it
+        from fe_frog.studies import converged_cycle
+
+        assert r["period"] == pytest.approx(converged_cycle(800.0)["period"], rel=1e-4)
         assert rows[400.0]["regime"] != "stick-slip"
 
 
+@pytest.mark.mpi
 def test_continuation_equals_a_restart(comm, shared_tmp):
     """A continued point = `fe-frog run --restart` from its predecessor's checkpoint."""
     from mpi4py import MPI
@@ -154,6 +158,7 @@ def test_continuation_equals_a_restart(comm, shared_tmp):
         assert rows[2]["regime"] == d["regime"] == "stick-slip"
 
 
+@pytest.mark.mpi
 def test_failing_point_is_recorded_and_the_sweep_carries_on(comm, shared_tmp):
     # p0001 asks for steps below dt_min: RunStopped("dt-underflow"), raised on every rank
     bad = {"adaptive": True, "scheme": "sdirk2", "rtol": 1e-12, "atol": 1e-14, "dt_min": 1e-3}
@@ -176,6 +181,7 @@ def test_failing_point_is_recorded_and_the_sweep_carries_on(comm, shared_tmp):
     assert retry["computed_now"] == 2 and retry["failed"] == 2
 
 
+@pytest.mark.mpi
 def test_resume_computes_only_missing_points(comm, shared_tmp):
     spec = _spec(initial="continue", tau_end=4.0, points=[
         {"eps1": 800.0, "chain": "c"}, {"eps1": 700.0, "chain": "c"},
@@ -202,6 +208,7 @@ def test_resume_computes_only_missing_points(comm, shared_tmp):
         assert _results(read_table(res["table"])) == _results(table1)
 
 
+@pytest.mark.mpi
 def test_resume_refuses_another_sweep_and_a_second_run(comm, shared_tmp):
     import fcntl
 
@@ -220,6 +227,7 @@ def test_resume_refuses_another_sweep_and_a_second_run(comm, shared_tmp):
                 run_sweep(comm, spec, out, resume=True, progress=False)
 
 
+@pytest.mark.mpi
 def test_parquet_table(comm, shared_tmp):
     pytest.importorskip("pyarrow")
     spec = _spec(tau_end=2.0, format="parquet", grid={"eps1": [800.0, 700.0]})
@@ -229,6 +237,7 @@ def test_parquet_table(comm, shared_tmp):
         assert [r["eps1"] for r in read_table(res["table"])] == [800.0, 700.0]
 
 
+@pytest.mark.mpi
 def test_group_of_two_ranks_survives_a_failing_point(comm, shared_tmp):
     """group_size = 2: the FE points run distributed; a failing point does not hang."""
     if comm.size != 2:
@@ -247,6 +256,7 @@ def test_group_of_two_ranks_survives_a_failing_point(comm, shared_tmp):
         assert rec["ranks"] == 2
 
 
+@pytest.mark.mpi
 def test_group_size_must_divide_the_ranks(comm, shared_tmp):
     spec = _spec(tau_end=2.0, group_size=comm.size + 1, grid={"eps1": [800.0]})
     with pytest.raises(ParameterError, match="does not divide"):
@@ -391,15 +401,23 @@ def test_example_sweep_file_and_regime_map_demo(tmp_path):
     rows = read_table(tmp_path / "regime_map.csv")
     assert len(rows) == 25 and all(r["status"] == "completed" for r in rows)
     by = {(r["Bi"], r["eps1"]): r["regime"] for r in rows}
-    # far above the exact critical curve stick-slip, beyond Bi = 8.761 steady sliding
-    # (docs/stability.md: eps_tilde(5) = 586.5, stable for every eps1 beyond Bi = 8.761)
+    # far above the exact critical curve of (41) stick-slip; beyond the Bi where v_st of
+    # (33) reaches the kink of (43) (8.76, test_stability.py) stable for every eps1
     assert by[(5.0, 3000.0)] == "stick-slip"
     assert by[(9.0, 10000.0)] == "steady sliding"
     assert (tmp_path / "regime_map.png").stat().st_size > 10_000
     curves = [c for c in read_table(tmp_path / "critical_curves.csv") if c["branch"] == 0]
     bi = [c["Bi"] for c in curves]
     e5 = float(np.interp(5.0, bi, [c["eps_exact"] for c in curves]))
-    assert e5 == pytest.approx(586.52, rel=5e-3)  # docs/stability.md, eq. (41)
+    from fe_frog import stability
+    from fe_frog.scene import Scene
+
+    sc = Scene.default()
+    g = sc.groups
+    (crit,) = stability.critical_eps1(sc.friction, g["m0"], g["Bi"], g["gamma"])
+    # the demo's curve, linearly interpolated between its Bi nodes 0.039 apart, against
+    # (41) at Bi = 5: measured 7.1e-5 relative
+    assert e5 == pytest.approx(crit.eps_tilde, rel=7e-4)
 
 
 @pytest.mark.serial
@@ -414,6 +432,7 @@ def test_cli_rejects_bad_sweep_before_running(tmp_path):
 
 
 
+@pytest.mark.mpi
 def test_plate2d_points_run_on_a_group_of_all_ranks(comm, shared_tmp):
     """2-D points default to one group of every rank, and continue through checkpoints."""
     spec = sweep_from_dict({"sweep": {

@@ -57,7 +57,7 @@ def _min():
 
 
 def test_long_transient_reaches_the_stationary_state(comm):
-    """Case 4 at eps1 = 400 (below the bistable window, ERRATA 13), tau_end = 150.
+    """Case 4 at eps1 = 400 (below the bistable window, paper notes §13), tau_end = 150.
 
     Section 5: v_st = 27.8, p_st = theta_st = 2.45. Re s1 = -0.118, so after tau = 150
     the perturbation has decayed by e^-17.7. The stationary θ is uniform, which P1

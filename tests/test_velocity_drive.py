@@ -1,7 +1,7 @@
-"""Prescribed-velocity runs (issue 4, item 3): drive = "velocity".
+"""Prescribed-velocity runs: drive = "velocity" (docs/theory.md §5, eqs. (23), (32)).
 
 With ż = v held constant, the problem is linear in θ: the wall flux is
-q = Bi h_T + γ F(v) v p = Bi (1 + ν p), ν = γ F(v) v / Bi (ERRATA 2). Then
+q = Bi h_T + γ F(v) v p = Bi (1 + ν p), ν = γ F(v) v / Bi (paper notes §2). Then
 p(τ) = p_st + Σ A_m exp(s_m τ) with p_st = 1/(1 − ν) (eq. 32, continued to ν > 1) and
 s_m the roots of the velocity-driven characteristic equation Δ1(s) − Bi ν S̄(s) = 0,
 Δ1 = s S̄ + Bi C̄ (eq. 23). For ν > 1 the leading root s1 is real and positive: the
@@ -25,7 +25,7 @@ from fe_frog.coupler import RunStopped
 from fe_frog.problem import FrogSlider1D
 from fe_frog.scene import Scene
 
-GAMMA = Scene.default().groups["gamma"]  # steel, ERRATA 10: 1.868
+GAMMA = Scene.default().groups["gamma"]  # steel, paper notes §10: 1.868
 BASE = [("outputs", ["series"]), ("fields", False), ("plots", False), ("checkpoint", False),
         ("drive", "velocity"), ("law", "coulomb"), ("fc", 0.1), ("Bi", 5.0),
         ("scheme", "sdirk2"), ("runaway_p", 1e30)]  # fmt: skip
@@ -147,6 +147,7 @@ def test_stribeck_velocity_drive_rate(comm):
 # --------------------------------------------------------------------------------------
 
 
+@pytest.mark.mpi
 @pytest.mark.parametrize("adaptive", [False, True])
 def test_runaway_stops_with_a_diagnosis(comm, shared_tmp, adaptive):
     from fe_frog.io import load_run

@@ -30,7 +30,7 @@ from fe_frog.diagnostics import diagnose
 from fe_frog.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
-#: the figures the README shows; `make figures` fails when one of them is not drawn
+#: the figures docs/gallery.md (and the README) show; `make figures` fails when one is not drawn
 GALLERY = (
     "default_timeseries.png", "fig3_stationary.png", "fig4_eps_tilde.png", "fig5a_period.png",
     "fig5b_v_st.png", "fig6_velocity_friction.png", "fig7_pressure_temperature.png",
@@ -52,7 +52,7 @@ def transient(eps1: float, tau_end: float) -> dict[str, np.ndarray]:
 
 
 def default_scene(out: Path, work: Path) -> Path:
-    """The README's picture of the default scene: ``fe-frog run``'s own timeseries.png."""
+    """The default scene's picture (gallery, README): ``fe-frog run``'s own timeseries.png."""
     from fe_frog.run import run_scene
 
     run_scene(MPI.COMM_SELF, Scene.default(), work, progress=False)
@@ -122,7 +122,7 @@ def fig_plate(out: Path, tau_end: float) -> Path:
     """p(τ) and ż(τ) of case 4: the 1-D model against 2-D plates with constrained and free ends.
 
     Constrained ends recover eq. (9) and the 1-D stick-slip; free ends build only
-    (1 − 2ν)/(1 − ν) = 0.571 of the pressure (ERRATA 14), and the plate slides steadily.
+    (1 − 2ν)/(1 − ν) = 0.571 of the pressure (paper notes §14), and the plate slides steadily.
     """
     from fe_frog.studies import _run_to_end
 
@@ -213,7 +213,7 @@ def main() -> None:
         print(f"wrote {p}")
     print(f"{len(made)} figures in {time.perf_counter() - t0:.0f} s")
     missing = sorted(set(GALLERY) - {p.name for p in made})
-    if missing:  # a gallery figure the README shows was not drawn: fail `make figures`
+    if missing:  # a figure docs/gallery.md shows was not drawn: fail `make figures`
         sys.exit(f"make figures: not drawn: {', '.join(missing)}")
 
 

@@ -111,11 +111,11 @@ def linear_section(comm) -> list[str]:
 def section5_section() -> list[str]:
     lines = ["## 5. Section 5 against the paper's printed numbers", "",
              "`fe_frog.stability` (exact roots of (33) and (41)); the paper's values as printed "
-             "(ERRATA 6, 8, 11 applied).", ""]  # fmt: skip
+             "(corrected as [paper-notes.md](paper-notes.md) §6, §8, §11 say).", ""]  # fmt: skip
     base = Scene.default()
     cases = [("1", 0.14, 20.0, 800.0, "v_st 101.1, p_st 2.32, ν 0.57; s = −1.02 ± 1.57i"),
              ("2", 0.1, 20.0, 800.0, "v_st 87.1 (s = −0.93 ± 1.1i), 5.26 (s1 = 2.84), 0.4e-4"),
-             ("3", 0.1, 5.0, 800.0, "v_st ≈ 0 (ERRATA 8: 5.9e-5): s = −1.73, −16.3"),
+             ("3", 0.1, 5.0, 800.0, "v_st ≈ 0 (paper notes §8: 5.9e-5): s = −1.73, −16.3"),
              ("4", 0.14, 5.0, 800.0, "v_st 27.8, p_st 2.45, ν 0.59; s = 0.14 ± 1.50i")]
     rows = []
     for name, m0, Bi, eps1, paper in cases:

@@ -20,8 +20,11 @@ only when asked for.
 
 from __future__ import annotations
 
-from fe_frog.coupler import Coupler, Thermal
-from fe_frog.scene import Scene
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # imported where used: the scene imports models.capabilities
+    from fe_frog.coupler import Coupler, Thermal
+    from fe_frog.scene import Scene
 
 __all__ = ["MODELS", "REDUCED", "make_coupler", "make_thermal"]
 
@@ -46,23 +49,26 @@ def make_thermal(comm, scene: Scene) -> Thermal:
 
 
 def make_coupler(comm, scene: Scene) -> Coupler:
-    """The coupled model of a scene: the FE model (DOLFINx) or a reduced one (NumPy)."""
-    if scene["model"] in REDUCED and scene["engine"] != "python":
-        from fe_frog.models.compiled import (
-            CompiledCoupler,
-            available,
-            unavailable_reason,
-            unsupported,
-        )
+    """The coupled model of a scene: the FE model (DOLFINx) or a reduced one (NumPy).
 
-        why = unsupported(scene.values)
-        if scene["engine"] == "compiled" or (not why and available()):
-            return CompiledCoupler(comm, scene, make_thermal(comm, scene))
-        model = Coupler(comm, scene, make_thermal(comm, scene))
-        model.engine_why = why or [unavailable_reason()]
-        return model
+    The engine of a reduced model is chosen collectively
+    (:func:`~fe_frog.models.capabilities.choose_engine`): every rank of ``comm`` gets the
+    same one, or every rank raises the same :class:`~fe_frog.parameters.ParameterError`.
+    """
     if scene["model"] == "fe":
         from fe_frog.problem import FrogSlider1D
 
         return FrogSlider1D(comm, scene)
-    return Coupler(comm, scene, make_thermal(comm, scene))
+    from fe_frog.coupler import Coupler
+    from fe_frog.models.capabilities import choose_engine
+
+    if scene["model"] not in REDUCED:
+        return Coupler(comm, scene, make_thermal(comm, scene))  # make_thermal says why not
+    engine, why = choose_engine(comm, scene.values)
+    if engine == "compiled":
+        from fe_frog.models.compiled import CompiledCoupler
+
+        return CompiledCoupler(comm, scene, make_thermal(comm, scene))
+    model = Coupler(comm, scene, make_thermal(comm, scene))
+    model.engine_why = why
+    return model

@@ -216,6 +216,21 @@ class DiagonalThermal(Thermal):
     def integral(self, theta) -> float:  # noqa: D102
         return 2.0 * float(self.sx @ theta)
 
+    @property
+    def static_energy(self) -> bool:  # noqa: D102
+        return self.R_p != 0.0
+
+    def balance_integral(self, theta) -> float:
+        """2 Σ s_m a_m: the heat of the modes kept, without the quasi-static tail R_p q.
+
+        The kept modes obey the balance exactly: μ_m sin μ_m = Bi cos μ_m (eq. 28) makes
+        Σ λ_m s_m a_m = (Bi/2) Σ w_m a_m, and the static correction's R_w makes
+        Σ s_m β_m = 1 − (Bi/2) R_w, so d/dτ (2 Σ s_m a_m) = 2q − Bi (θ(−1) + θ(1)) with
+        θ(±1) including R_w q. The tail 2 R_p q changes with q and no flux brings that
+        heat in: it is the model's energy defect, 2 R_p (q − q(0)).
+        """
+        return 2.0 * float(self.s @ theta[1:])
+
     def error_norm(self, e, c, now, new, rtol, atol, *, keep) -> float:  # noqa: D102
         D = self._res(c, keep)[0]
         Phi = self._Phi

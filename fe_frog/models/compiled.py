@@ -8,172 +8,86 @@ algorithm in C (``loop.c``, next to this module) runs at a few hundred nanosecon
 stage.
 
 This module is that algorithm, not an approximation of it: the same stages (backward
-Euler or SDIRK2, the resolvent heat stage of :mod:`fe_frog.models.base`), the same
+Euler, SDIRK2, variable-step BDF2 with its backward-Euler start, and the exponential
+schemes etd1/etd2; the resolvent and exponential heat stages of
+:mod:`fe_frog.models.base`), the same
 safeguarded Newton of :meth:`fe_frog.body.RigidBody.solve_stage` on the coupled body
 stage, the same maximum-principle monitor with the backward-Euler redo, the same
 compensated energy sums, milestones, runaway and step-too-large diagnoses. It gives the
 Python coupler's results to round-off (``tests/test_compiled.py``).
 
 What it covers is what a fast parameter study needs, and a scene asking for more is
-rejected with the reason (:func:`unsupported`): fixed steps of ``be`` or ``sdirk2``,
-regularized friction with the Stribeck (43) or Coulomb law, the force drive, implicit
-coupling, and loads h_T, h_F that are constants or ``"step"``. Set-valued friction (event
-location), adaptivity, the velocity drive and the exponential schemes stay with the
-Python engine.
+rejected with the reason (:func:`unsupported`): fixed steps of any scheme (``be``,
+``bdf2``, ``sdirk2``, ``etd1``, ``etd2``), regularized friction with the Stribeck (43) or
+Coulomb law, the force drive, implicit coupling, and loads h_T, h_F that are constants or
+``"step"``. Set-valued friction (event location), adaptivity and the velocity drive stay
+with the Python engine. The multistep history (the previous θ and scalars and
+``Coupler.dt_prev``) goes into every kernel call and comes back out of it.
 
 Between output milestones the loop runs compiled; at each milestone it hands the
 accepted steps back as :class:`~fe_frog.coupler.StepInfo`, and the coupler's state
 (``state()``, checkpoints, restart) is the Python coupler's own.
 
 The loop is built with cffi and the system C compiler, the same tools DOLFINx's form
-JIT uses, on first use, and kept in :func:`cache_dir` (``$FE_FROG_CACHE``, default
-``$XDG_CACHE_HOME/fe_frog``). Where it cannot be built, ``engine = "auto"`` falls back to
-the Python loop and says why in the summary; ``engine = "compiled"`` is an error.
+JIT uses, when the package is installed, and on first use where it was not (kept in
+:func:`cache_dir`, ``$FE_FROG_CACHE``, default ``$XDG_CACHE_HOME/fe_frog``); see
+:mod:`fe_frog.models.cloop`. The layouts of the arrays it shares with this module come
+from :mod:`fe_frog.models.loop_layout`. Where it cannot be built, ``engine = "auto"``
+falls back to the Python loop and says why in the summary; ``engine = "compiled"`` is an
+error. Both are decided on every rank alike (:mod:`fe_frog.models.capabilities`).
 """
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
 import math
-import os
-import platform
-import sys
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
 from fe_frog.body import D_MIN, StepTooLarge
-from fe_frog.coupler import _SNAPSHOT_SCALARS, MP_RTOL, Coupler, RunStopped, StepInfo
+from fe_frog.coupler import MP_RTOL, Coupler, RunStopped, StepInfo
+from fe_frog.models import cloop, loop_layout
+from fe_frog.models.capabilities import check_supported, unsupported
+from fe_frog.models.capabilities import load_code as _load_code
+from fe_frog.models.cloop import CFLAGS, SOURCE, cache_dir
+from fe_frog.models.loop_layout import SNAPSHOT_SCALARS as _SNAPSHOT_SCALARS
 from fe_frog.parameters import ParameterError
 from fe_frog.scene import Scene
 from fe_frog.timestepping import SDIRK2
 
 __all__ = [
-    "CompiledCoupler", "available", "cache_dir", "check_supported", "unavailable_reason",
-    "unsupported",
+    "CFLAGS", "SOURCE", "CompiledCoupler", "available", "cache_dir", "check_supported",
+    "unavailable_reason", "unsupported",
 ]  # fmt: skip
 
 #: scheme codes of the kernel
-_SCHEMES = {"be": 0, "sdirk2": 1}
+_SCHEMES = loop_layout.index(loop_layout.SCHEMES)
 #: status codes of the kernel
-OK, MILESTONE, FULL, DONE, STEP_TOO_LARGE, RUNAWAY, NON_FINITE, DT_UNDERFLOW = range(8)
-_ROWS = 4096  #: steps handed back per kernel call at most
-
-#: the C source of the loop, next to this module
-SOURCE = Path(__file__).with_name("loop.c")
-_CDEF = """
-int fe_frog_run(double *xn, double *xp, int n, double *Sn, double *Sp, double *ctl,
-                double *mp, long *cnt, const double *lam, const double *beta,
-                const double *sx, const double *wx, const double *prm, const double *lp,
-                double *out, int out_rows, double *sbuf, double *res);
-"""
-#: flags: no floating-point contraction (FMA), so every operation rounds as in Python
-CFLAGS = ["-O2", "-ffp-contract=off", "-fno-fast-math"]
-_LIB: tuple | None = None
-_LIB_ERROR: str | None = None
+OK, MILESTONE, FULL, DONE, STEP_TOO_LARGE, RUNAWAY, NON_FINITE, DT_UNDERFLOW = (
+    loop_layout.STATUS.index(name)
+    for name in ("OK", "MILESTONE", "FULL", "DONE", "STEP_TOO_LARGE", "RUNAWAY", "NON_FINITE",
+                 "DT_UNDERFLOW")
+)  # fmt: skip
+_ROWS = loop_layout.ROWS  #: steps handed back per kernel call at most
+#: {name: index} of the kernel's arrays and codes (one table: loop_layout)
+_PRM, _LP, _CTL, _CNT, _RES, _OUT, _SB, _BODY = (
+    loop_layout.index(t)
+    for t in (loop_layout.PRM, loop_layout.LP, loop_layout.CTL, loop_layout.CNT, loop_layout.RES,
+              loop_layout.OUT, loop_layout.SBUF, loop_layout.BODY_CODES)
+)  # fmt: skip
+_NS = len(_SNAPSHOT_SCALARS)
 
 
-def cache_dir() -> Path:
-    """Where the compiled loop is kept: $FE_FROG_CACHE, else $XDG_CACHE_HOME/fe_frog."""
-    if os.environ.get("FE_FROG_CACHE"):
-        return Path(os.environ["FE_FROG_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "fe_frog"
+def available(comm=None) -> bool:
+    """True when the compiled loop is installed or can be built (on every rank of ``comm``).
 
-
-def _library():
-    """(ffi, lib) of the compiled loop: built with cffi on first use, then cached on disk.
-
-    The file name carries a hash of the source, the cffi and Python versions and the
-    flags, so a changed source is rebuilt. Ranks that build at the same time each build
-    in their own directory and move the result into place atomically.
+    Collective on ``comm`` (see :func:`fe_frog.models.cloop.load`).
     """
-    global _LIB, _LIB_ERROR
-    if _LIB is not None or _LIB_ERROR is not None:
-        return _LIB
-    try:
-        import cffi
-
-        src = SOURCE.read_text()
-        tag = "|".join([src, cffi.__version__, sys.version, platform.machine(), *CFLAGS])
-        name = "_fe_frog_loop_" + hashlib.sha256(tag.encode()).hexdigest()[:16]
-        cache = cache_dir()
-        found = sorted(cache.glob(name + ".*so")) if cache.is_dir() else []
-        if found:
-            path = found[0]
-        else:
-            cache.mkdir(parents=True, exist_ok=True)
-            ffi = cffi.FFI()
-            ffi.cdef(_CDEF)
-            ffi.set_source(name, src, extra_compile_args=CFLAGS, libraries=["m"])
-            with tempfile.TemporaryDirectory(dir=cache) as tmp:
-                built = Path(ffi.compile(tmpdir=tmp, verbose=False))
-                path = cache / built.name
-                os.replace(built, path)
-        spec = importlib.util.spec_from_file_location(name, path)
-        mod = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
-        _LIB = (mod.ffi, mod.lib)
-    except Exception as exc:  # no compiler, no cffi, unwritable cache: say which
-        _LIB_ERROR = f"{type(exc).__name__}: {exc}".strip()[:300]
-    return _LIB
+    return cloop.load(comm)[0] is not None
 
 
-def available() -> bool:
-    """True when the compiled loop can be built (or was) on this machine."""
-    return _library() is not None
-
-
-def unavailable_reason() -> str:
-    """Why :func:`available` is False."""
-    _library()
-    return f"the compiled loop could not be built ({_LIB_ERROR}); it needs cffi and a C compiler"
-
-
-def _load_code(value) -> tuple[float, float] | None:
-    """(kind, value) of a load the loop evaluates: 0 = constant, 1 = step; else None."""
-    if isinstance(value, bool):
-        return None
-    if isinstance(value, int | float):
-        return 0.0, float(value)
-    if isinstance(value, str) and value.strip() == "step":
-        return 1.0, 1.0
-    return None
-
-
-def check_supported(values: dict) -> None:
-    """Raise a :class:`ParameterError` naming every key the compiled loop cannot run."""
-    why = unsupported(values)
-    if why:
-        raise ParameterError("engine = 'compiled' cannot run this scene: " + "; ".join(why))
-
-
-def unsupported(values: dict) -> list[str]:
-    """Why a scene (its resolved values) cannot run on the compiled loop ([] if it can)."""
-    v = values
-    why = []
-    if v["model"] not in ("modal", "lumped", "auto"):
-        why.append(f"model = {v['model']!r} (the compiled loop runs 'modal' and 'lumped')")
-    if v["scheme"] not in _SCHEMES:
-        why.append(f"scheme = {v['scheme']!r} (allowed: {sorted(_SCHEMES)})")
-    if v["adaptive"]:
-        why.append("adaptive = true (fixed steps only)")
-    if v["friction"] != "regularized":
-        why.append(
-            f"friction = {v['friction']!r} (regularized only; events need the Python engine)"
-        )
-    if v["drive"] != "force":
-        why.append(f"drive = {v['drive']!r} (force drive only)")
-    if v["coupling"] != "implicit":
-        why.append(f"coupling = {v['coupling']!r} (implicit only)")
-    if v["law"] not in ("stribeck", "coulomb"):
-        why.append(f"law = {v['law']!r} (stribeck or coulomb)")
-    for key in ("h_T", "h_F"):
-        if _load_code(v[key]) is None:
-            why.append(f"{key} = {v[key]!r} (a number or 'step')")
-    return why
+def unavailable_reason(comm=None) -> str:
+    """Why :func:`available` is False (collective on ``comm``, as :func:`available`)."""
+    return cloop.load(comm)[1] or "the compiled loop is available"
 
 
 class CompiledCoupler(Coupler):
@@ -185,25 +99,31 @@ class CompiledCoupler(Coupler):
 
     def __init__(self, comm, scene: Scene, thermal) -> None:
         check_supported(scene.values)
-        lib = _library()
+        lib, reason = cloop.load(comm)  # collective: the same outcome on every rank
         if lib is None:
-            raise ParameterError("engine = 'compiled': " + unavailable_reason())
+            raise ParameterError("engine = 'compiled': " + reason)
         super().__init__(comm, scene, thermal)
         self._ffi, self._lib = lib
         v = scene.values
         th = thermal
         fr = scene.friction
         law = fr.law
+        lp = dict.fromkeys(loop_layout.LP, 0.0)
+        lp["kind"] = float(loop_layout.LAWS.index(law.name))
         if law.name == "coulomb":
-            lp = [1.0, law.fc, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+            lp["F0"] = law.fc
         else:
-            lp = [0.0, law.F0, law.fmin, law.b1, law.b2, law.b3, law.vmin, law._f_at_vmin]
+            lp.update(F0=law.F0, fmin=law.fmin, b1=law.b1, b2=law.b2, b3=law.b3, vmin=law.vmin,
+                      f_vmin=law._f_at_vmin)  # fmt: skip
         hT, hF = _load_code(v["h_T"]), _load_code(v["h_F"])
-        self._lp = np.array(lp)
-        self._prm = np.array([
-            self.Bi, self.gamma, self.eps1, self.m0, fr.v_star, fr.eps0, self.runaway_p,
-            MP_RTOL, hT[0], hT[1], hF[0], hF[1], SDIRK2.gamma, D_MIN,
-        ])  # fmt: skip
+        prm = {
+            "Bi": self.Bi, "gamma": self.gamma, "eps1": self.eps1, "m0": self.m0,
+            "vstar": fr.v_star, "eps0": fr.eps0, "runaway_p": self.runaway_p, "mp_rtol": MP_RTOL,
+            "hT_kind": hT[0], "hT_value": hT[1], "hF_kind": hF[0], "hF_value": hF[1],
+            "sdirk2_gamma": SDIRK2.gamma, "d_min": D_MIN,
+        }  # fmt: skip
+        self._lp = np.array([lp[k] for k in loop_layout.LP])
+        self._prm = np.array([prm[k] for k in loop_layout.PRM])
         self._arrays = (
             np.ascontiguousarray(th.lam, dtype=float),
             np.ascontiguousarray(th.beta, dtype=float),
@@ -211,15 +131,15 @@ class CompiledCoupler(Coupler):
             np.ascontiguousarray(th.wx, dtype=float),
         )
         self._scheme = _SCHEMES[v["scheme"]]
-        self._out = np.empty((_ROWS, 12))
-        self._sbuf = np.empty((_ROWS, thermal.vector().size + 17))
-        self._res = np.zeros(8)
-        self._cnt = np.zeros(3, dtype=np.int64)
+        self._out = np.empty((_ROWS, len(loop_layout.OUT)))
+        self._sbuf = np.empty((_ROWS, thermal.vector().size + len(loop_layout.SBUF)))
+        self._res = np.zeros(len(loop_layout.RES))
+        self._cnt = np.zeros(len(loop_layout.CNT), dtype=np.int64)
 
     def _pointers(self, *arrays) -> list:
         """C pointers to the (contiguous) arrays; the arrays must outlive the call."""
         fb = self._ffi.from_buffer
-        return [fb("long[]" if a.dtype == np.int64 else "double[]", a) for a in arrays]
+        return [fb("int64_t[]" if a.dtype == np.int64 else "double[]", a) for a in arrays]
 
     def describe(self) -> dict:  # noqa: D102
         d = super().describe()
@@ -232,18 +152,61 @@ class CompiledCoupler(Coupler):
 
         The coupler's state is the Python coupler's at every milestone and at the end. A
         consumer that stops early (``break``) leaves it at the last step it received.
+
+        Unilateral contact: the loop runs while the plate is in contact. The first step
+        whose pressure comes out negative is not taken from it (the rows from there on are
+        dropped and the state rewound); the Python engine takes that step instead, locates
+        the contact loss inside it, and runs the open phase (Bi_gap, no friction) up to and
+        including the located closure; then the loop takes over again.
         """
+        python = self.contact_open
+        while True:
+            if python:
+                for info in Coupler.evolve(self, tau_end, output_dtau):
+                    yield info
+                    if not self.contact_open:
+                        break
+                else:
+                    return
+            if (yield from self._evolve_compiled(tau_end, output_dtau)) != "contact":
+                return
+            python = True
+
+    def _contact_rows(self, rows: int, status: int, start, pre, n: int) -> tuple[int, bool]:
+        """(rows to hand out, hand over to Python) after a kernel call (see :meth:`evolve`).
+
+        A call that stopped (step too large, runaway) stops as the Python engine would
+        have, at the same step: the Python engine's trial of that step fails the same way
+        before any event is looked for.
+        """
+        if not self.unilateral:
+            return rows, False
+        neg = np.flatnonzero(self._out[:rows, _OUT["p"]] < 0.0)
+        if neg.size == 0:
+            return rows, False
+        keep = int(neg[0])
+        if keep > 0:
+            self._rewind(keep - 1, start, n)
+        else:
+            self.set_state(pre)
+        return keep, True
+
+    def _evolve_compiled(self, tau_end: float | None = None, output_dtau: float | None = None):
+        """The compiled loop from the current state; returns "contact" on a hand-over."""
         v = self.scene.values
         tau_end = v["tau_end"] if tau_end is None else tau_end
-        out_dt = v["output_dtau"] if output_dtau is None else output_dtau
+        out_dt = self.output_dtau if output_dtau is None else output_dtau
         k_next = math.floor(self.tau / out_dt + 1e-9) + 1
         n = self.now.theta.size
         Sn = np.array([getattr(self.now, k) for k in _SNAPSHOT_SCALARS])
         Sp = np.array([getattr(self.prev, k) for k in _SNAPSHOT_SCALARS])
         mp = np.array([self._mp_lo, self._mp_hi])
         cnt = self._cnt
-        ctl = np.array([self.tau, k_next, out_dt, tau_end, self.dt_next,
-                        self.controller.dt_min, self.E0, self._scheme])  # fmt: skip
+        dt_prev = -1.0 if self.dt_prev is None else self.dt_prev  # < 0: None
+        control = {"tau": self.tau, "k_next": k_next, "out_dt": out_dt, "tau_end": tau_end,
+                   "dt": self.dt_next, "dt_min": self.controller.dt_min, "E0": self.E0,
+                   "scheme": self._scheme, "dt_prev": dt_prev}  # fmt: skip
+        ctl = np.array([float(control[k]) for k in loop_layout.CTL])
         out, res, sbuf = self._out, self._res, self._sbuf
         x_now, x_prev = self.now.theta, self.prev.theta
         args = self._pointers(x_now, x_prev, Sn, Sp, ctl, mp, cnt, *self._arrays, self._prm,
@@ -251,33 +214,56 @@ class CompiledCoupler(Coupler):
         run = self._lib.fe_frog_run
         while True:
             start = (x_now.copy(), Sn.copy(), self.counters.steps,
-                     self.counters.extra.get("monotone_fallbacks", 0))  # fmt: skip
+                     self.counters.extra.get("monotone_fallbacks", 0), self.dt_prev)  # fmt: skip
             cnt[:] = 0
-            res[7] = 0.0
+            res[_RES["newton_iterations"]] = 0.0
+            pre = self.state() if self.unilateral else None
             status = run(args[0], args[1], n, *args[2:14], _ROWS, args[14], args[15])
-            rows = int(cnt[2])
-            self._sync(Sn, Sp, mp, float(ctl[0]), start[2] + int(cnt[0]), start[3] + int(cnt[1]))
-            self.body.newton_iterations += int(res[7])
+            rows = int(cnt[_CNT["rows"]])
+            steps = start[2] + int(cnt[_CNT["steps"]])
+            fallbacks = start[3] + int(cnt[_CNT["redos"]])
+            self._sync(Sn, Sp, mp, float(ctl[_CTL["tau"]]), steps, fallbacks,
+                       float(ctl[_CTL["dt_prev"]]))  # fmt: skip
+            self.body.newton_iterations += int(res[_RES["newton_iterations"]])
+            rows, handover = self._contact_rows(rows, status, start, pre, n)
             j = -1
+            defects = self._energy_defects(rows, n)
             try:
-                for j, o in enumerate(out[:rows].tolist()):  # noqa: B007 - used below
+                for j, o in enumerate(out[:rows].tolist()):  # columns: loop_layout.OUT
                     yield StepInfo(
                         tau=o[0], z=o[1], zdot=o[2], p=o[3], theta_wall=o[4], F=o[5],
                         friction_force=o[6], applied_force=o[7], stick=False, dt=o[8],
                         energy_residual=o[9], milestone=o[10] == 1.0,
+                        energy_defect=defects[j],
                     )  # fmt: skip
             except GeneratorExit:  # the consumer stopped at row j: the state of that step
                 if j < rows - 1:
                     self._rewind(j, start, n)
                 raise
+            if handover:
+                return "contact"
             if status in (MILESTONE, FULL):
                 continue
             if status == DONE:
                 return
             self._stop(status)
 
-    def _sync(self, Sn, Sp, mp, tau: float, steps: int, fallbacks: int) -> None:
-        """The Python coupler's state from the kernel's (θ vectors are shared)."""
+    def _energy_defects(self, rows: int, n: int) -> list[float]:
+        """Coupler.info's energy_defect of each row, from the states in the row buffer."""
+        th = self.th
+        if not th.static_energy:
+            return [0.0] * rows
+        b = self._sbuf[:rows]
+        E = 2.0 * (b[:, 1:n] @ th.s)
+        W, Q = b[:, n + _SB["W"]], b[:, n + _SB["Q"]]
+        scale = np.maximum(np.maximum(1.0, np.abs(W) + np.abs(Q)), np.abs(E))
+        return ((2.0 * th.R_p * b[:, 0] - self.S0) / scale).tolist()
+
+    def _sync(self, Sn, Sp, mp, tau: float, steps: int, fallbacks: int, dt_prev) -> None:
+        """The Python coupler's state from the kernel's (θ vectors are shared).
+
+        dt_prev: the kernel's (< 0 for None), or a step size or None from Python.
+        """
         for k, name in enumerate(_SNAPSHOT_SCALARS):
             setattr(self.now, name, float(Sn[k]))
             setattr(self.prev, name, float(Sp[k]))
@@ -286,37 +272,42 @@ class CompiledCoupler(Coupler):
         self.counters.steps = steps
         if fallbacks:
             self.counters.extra["monotone_fallbacks"] = fallbacks
-        self.dt_prev = None
+        self.dt_prev = None if dt_prev is None or dt_prev < 0.0 else dt_prev
 
     def _rewind(self, j: int, start, n: int) -> None:
         """Back to the state after row j of the last kernel call (prev: the row before)."""
-        theta0, S0, steps0, fb0 = start
+        theta0, S0, steps0, fb0, dt_prev0 = start
         b = self._sbuf[j]
         if j == 0:
             self.prev.theta[:] = theta0
             Sp = S0
         else:
             self.prev.theta[:] = self._sbuf[j - 1, :n]
-            Sp = self._sbuf[j - 1, n : n + 15]
+            Sp = self._sbuf[j - 1, n + _SB["z"] : n + _SB["z"] + _NS]
         self.now.theta[:] = b[:n]
-        self._sync(b[n : n + 15], Sp, b[n + 15 : n + 17], float(self._out[j, 0]),
-                   steps0 + j + 1, fb0 + int(self._out[j, 11]))  # fmt: skip
+        # Coupler._accept: dt_prev is the step just taken when the scheme has history
+        row = self._out[j]
+        dt_prev = float(row[_OUT["dt"]]) if self.scheme.uses_history else dt_prev0
+        S, mp = b[n + _SB["z"] : n + _SB["z"] + _NS], b[n + _SB["mp_lo"] : n + _SB["mp_hi"] + 1]
+        self._sync(S, Sp, mp, float(row[_OUT["tau"]]), steps0 + j + 1,
+                   fb0 + int(row[_OUT["redos"]]), dt_prev)  # fmt: skip
 
     def _stop(self, status: int) -> None:
         now = self.now
         if status == STEP_TOO_LARGE:
-            code, w = int(self._res[6]), float(self._res[0])
-            if code == 1:  # RigidBody.solve_stage's own diagnoses, by the loop's code
-                exc = StepTooLarge.not_converged(int(self._res[5]), w)
-            elif code == 2:
+            res = self._res
+            code, w = int(res[_RES["code"]]), float(res[_RES["w"]])
+            if code == _BODY["NOT_CONVERGED"]:  # RigidBody.solve_stage's own diagnoses
+                exc = StepTooLarge.not_converged(int(res[_RES["iterations"]]), w)
+            elif code == _BODY["INADMISSIBLE"]:
                 exc = StepTooLarge.inadmissible(w)
-            else:
-                exc = StepTooLarge.heating_too_fast(self._res[2], w, self._res[1])
+            else:  # HEATING_TOO_FAST: D and c in the slots of g and P
+                exc = StepTooLarge.heating_too_fast(res[_RES["g"]], w, res[_RES["P"]])
             raise RunStopped("step-too-large", f"at tau = {self.tau:.6g}: {exc}")
         if status == NON_FINITE:
             self._check_finite(now)
         if status == DT_UNDERFLOW:
-            raise self._dt_underflow(float(self._res[0]))
+            raise self._dt_underflow(float(self._res[_RES["w"]]))  # the step, in w's slot
         if status == RUNAWAY:
             raise self._runaway(now.p, now.zd, now.F)
         raise RunStopped("non-finite", f"compiled loop stopped with status {status}")

@@ -45,7 +45,9 @@ __all__ = [
 #: Facet tags: the walls (contact faces) x = ∓1 and the ends z = 0, z = A.
 LEFT, RIGHT, BOTTOM, TOP = 1, 2, 3, 4
 
-_VERSION = 1  # bump when the generator changes (invalidates cached files)
+# per cell type; bump when the generator changes (invalidates cached files).
+# quadrilateral 2: full-quad recombination (1 left triangles: a mixed mesh).
+_VERSION = {"triangle": 1, "quadrilateral": 2}
 
 
 @dataclass(frozen=True)
@@ -79,7 +81,7 @@ class PlateMeshSpec:
 
     def key(self) -> str:
         """A file-name key unique to the spec and the generator version."""
-        text = repr(sorted(asdict(self).items())) + f"v{_VERSION}"
+        text = repr(sorted(asdict(self).items())) + f"v{_VERSION[self.cell]}"
         digest = hashlib.sha1(text.encode()).hexdigest()[:10]
         return f"plate_A{self.aspect:g}_h{self.h:g}_hc{self.h_corner:g}_{self.cell[:3]}_{digest}"
 
@@ -152,7 +154,9 @@ def _build_gmsh_model(spec: PlateMeshSpec) -> None:
     gmsh.option.setNumber("Mesh.Algorithm", 6)  # Frontal-Delaunay
     if spec.cell == "quadrilateral":
         gmsh.option.setNumber("Mesh.RecombineAll", 1)
-        gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 1)  # Blossom
+        # Blossom full-quad: plain Blossom leaves a few triangles, a mixed mesh that
+        # dolfinx.io.gmsh.model_to_mesh cannot read as one cell type.
+        gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 3)
         gmsh.option.setNumber("Mesh.Algorithm", 8)  # Frontal-Delaunay for quads
     gmsh.model.mesh.generate(2)
 

@@ -81,6 +81,7 @@ class PlateThermal(PETScThermal):
     """
 
     model_name = "plate2d"
+    own_contact = True  #: the per-node active set of PlateElasticity is the contact model
 
     def __init__(self, comm: MPI.Comm, scene: Scene, *, fields: bool) -> None:
         v = scene.values

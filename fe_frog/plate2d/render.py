@@ -6,6 +6,12 @@ normal stress −σ_xx/P* (the wall pressure where it meets x = ±1) on the cros
 deformed by the displacement (magnified so the largest one is 5 % of L), at the output
 time nearest a chosen τ (the last one by default). It reads the files, so it sees the
 whole mesh however many ranks wrote them; call it on one rank only.
+
+Triangles and quadrilaterals are drawn (linear geometry: 3 or 4 nodes per cell). DOLFINx
+numbers a quadrilateral's nodes as a tensor product, (0, 0), (0, 1), (1, 0), (1, 1) in the
+reference cell, but its XDMF writer stores the topology in XDMF/VTK order, going round the
+cell; that order is what ``fields.h5`` holds and what VTK_QUAD expects, so the cells are
+passed on as read.
 """
 
 from __future__ import annotations
@@ -17,7 +23,7 @@ import numpy as np
 
 __all__ = ["read_plate_fields", "render_fields"]
 
-_VTK_TRIANGLE = 5
+_VTK_CELL = {3: 5, 4: 9}  # nodes per cell -> VTK_TRIANGLE, VTK_QUAD
 _WARP_FRACTION = 0.05  # largest drawn displacement, in units of L
 
 
@@ -28,16 +34,24 @@ def _time_key(k: str) -> float:
 def read_plate_fields(h5_path: Path, tau: float | None = None) -> dict:
     """Mesh and fields of the output time nearest ``tau`` (None: the last) of a 2-D run.
 
-    Returns ``points`` (N, 2), ``cells`` (C, 3), ``tau``, and the point data ``theta``,
+    Returns ``points`` (N, 2), ``cells`` (C, 3) for triangles or (C, 4) for
+    quadrilaterals (nodes in order round the cell), ``tau``, and the point data ``theta``,
     ``u`` (N, 2) and the cell data ``s_xx`` at that time.
+
+    Raises:
+        ValueError: the mesh is neither linear triangles nor linear quadrilaterals, or the
+            file holds no output time.
     """
     import h5py
 
     with h5py.File(h5_path, "r") as f:
         geo = np.asarray(f["Mesh/mesh/geometry"][:, :2])
         top = np.asarray(f["Mesh/mesh/topology"][:])
-        if top.shape[1] != 3:
-            raise ValueError(f"{h5_path}: expected a triangle mesh, got {top.shape[1]} nodes/cell")
+        if top.ndim != 2 or top.shape[1] not in _VTK_CELL:
+            raise ValueError(
+                f"{h5_path}: expected linear triangles or quadrilaterals, "
+                f"got {top.shape[1] if top.ndim == 2 else '?'} nodes/cell"
+            )
         keys = sorted(f["Function/theta"].keys(), key=_time_key)
         if not keys:
             raise ValueError(f"{h5_path}: no output times")
@@ -71,8 +85,9 @@ def render_fields(run_dir: str | Path, path: str | Path | None = None, *, h5: st
     scale = _WARP_FRACTION / umax if umax > 0.0 else 0.0
     xyz = np.zeros((pts.shape[0], 3))
     xyz[:, :2] = pts + scale * u
-    cells = np.hstack([np.full((d["cells"].shape[0], 1), 3), d["cells"]]).astype(np.int64)
-    grid = pv.UnstructuredGrid(cells.ravel(), np.full(cells.shape[0], _VTK_TRIANGLE), xyz)
+    ncell, nodes = d["cells"].shape
+    cells = np.hstack([np.full((ncell, 1), nodes), d["cells"]]).astype(np.int64)
+    grid = pv.UnstructuredGrid(cells.ravel(), np.full(ncell, _VTK_CELL[nodes], np.uint8), xyz)
     grid.point_data["theta"] = d["theta"]
     grid.cell_data["-s_xx"] = -d["s_xx"]
     aspect = float(np.ptp(pts[:, 1])) / max(float(np.ptp(pts[:, 0])), 1e-300)

@@ -14,11 +14,12 @@ from pathlib import Path
 import numpy as np
 
 from fe_frog._dolfinx import fem
+from fe_frog.io import CsvWriter
 from fe_frog.output import XdmfSeries
 
 __all__ = ["PlateFieldWriter", "plot_profiles"]
 
-_PROFILE_HEADER = "tau,wall,z,P,gap,theta"
+_PROFILE_HEADER = ["tau", "wall", "z", "P", "gap", "theta"]
 
 
 class PlateFieldWriter(XdmfSeries):
@@ -58,13 +59,13 @@ class PlateFieldWriter(XdmfSeries):
             "s_yy": fem.Expression(el.lam * 2.0 * e - theta, pts),
         }
         self._csv = None
+        self._table: CsvWriter | None = None
         self._profiles: list[tuple[float, dict]] = []
         if self.rank0:
             csv = self.path.with_name("profiles.csv")
             fresh = not append or not csv.is_file()
-            self._csv = open(csv, "w" if fresh else "a")  # closed in close()
-            if fresh:
-                self._csv.write(_PROFILE_HEADER + "\n")
+            self._csv = open(csv, "w" if fresh else "a", newline="")  # closed in close()
+            self._table = CsvWriter(self._csv, _PROFILE_HEADER if fresh else None)
 
     def write(self, tau: float) -> None:
         """Write fields and wall profiles at time τ (collective)."""
@@ -83,7 +84,8 @@ class PlateFieldWriter(XdmfSeries):
             for wall in ("left", "right"):
                 w = prof[wall]
                 for z, P, gap, th in zip(w["z"], w["P"], w["gap"], w["theta"], strict=True):
-                    self._csv.write(f"{tau:.10g},{wall},{z:.10g},{P:.10g},{gap:.10g},{th:.10g}\n")
+                    self._table.writerow((float(tau), wall, float(z), float(P), float(gap),
+                                          float(th)))  # fmt: skip
             self._csv.flush()
             self._profiles.append((tau, prof))
 
@@ -109,14 +111,14 @@ class PlateFieldWriter(XdmfSeries):
 def plot_profiles(profiles: list[tuple[float, dict]], path: Path, *, title: str = "",
                   max_curves: int = 8) -> Path:  # fmt: skip
     """P(z)/p̄ on the right wall at up to ``max_curves`` output times (rank 0 only)."""
-    import matplotlib
+    from matplotlib import colormaps
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from fe_frog.plotting import new_figure
 
     pick = np.unique(np.linspace(0, len(profiles) - 1, min(max_curves, len(profiles))).astype(int))
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.5), sharey=True)
-    cmap = plt.get_cmap("viridis")
+    fig = new_figure(figsize=(10, 4.5))
+    axes = fig.subplots(1, 2, sharey=True)
+    cmap = colormaps["viridis"]
     for k, i in enumerate(pick):
         tau, prof = profiles[i]
         w = prof["right"]
@@ -131,5 +133,4 @@ def plot_profiles(profiles: list[tuple[float, dict]], path: Path, *, title: str 
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return Path(path)

@@ -1,0 +1,145 @@
+"""The one table of what the compiled loop and Python share. Standard library only.
+
+``loop.c`` and :mod:`fe_frog.models.compiled` exchange flat arrays of doubles and a few
+codes. Their layouts (which entry of ``prm`` is Bi, which status means "milestone"), the
+order of the snapshot scalars and the tolerances of the algorithm are defined here once:
+Python reads the tuples below, and C reads ``loop_layout.h``, which :func:`header`
+generates from them when the loop is built (at install time by ``setup.py``, or on first
+use, see :mod:`fe_frog.models.cloop`). ``python -m fe_frog.models.loop_layout`` prints it.
+
+Every layout is a tuple of names; an entry's index is its position. A code is the index
+of its name too (``STATUS.index("DONE") == 3``).
+
+This module imports nothing (the build runs it by path, before the package is
+installed), so it can be imported from anywhere in :mod:`fe_frog` without a cycle.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "BODY_CODES", "CNT", "CTL", "END_RTOL", "LAWS", "LOADS", "LP", "MP_RTOL",
+    "NEWTON_MAX_ITER", "NEWTON_RTOL", "NEWTON_SCALE_FLOOR", "NEWTON_SCALE_FRACTION", "OUT",
+    "PRM", "RES", "ROWS", "RUNAWAY_ZDOT", "SBUF", "SCHEMES", "SNAPSHOT_SCALARS", "STATUS",
+    "STEP_RTOL", "header", "index",
+]  # fmt: skip
+
+#: The scalars of a :class:`~fe_frog.coupler.Snapshot`, in the order of the C arrays
+#: ``Sn``/``Sp`` (and of the coupler's state dictionaries).
+SNAPSHOT_SCALARS = (
+    "z", "zd", "W", "Q", "p", "g", "F", "wall", "hF", "dG", "Wc", "Qc", "dW", "dQ", "hT",
+)  # fmt: skip
+#: What ``fe_frog_run`` returns.
+STATUS = (
+    "OK", "MILESTONE", "FULL", "DONE", "STEP_TOO_LARGE", "RUNAWAY", "NON_FINITE", "DT_UNDERFLOW",
+)  # fmt: skip
+#: How the body stage failed (``res[code]`` after STEP_TOO_LARGE), as
+#: :class:`~fe_frog.body.StepTooLarge` names the three diagnoses.
+BODY_CODES = ("OK", "NOT_CONVERGED", "INADMISSIBLE", "HEATING_TOO_FAST")
+#: The time schemes of the loop (``ctl[scheme]``).
+SCHEMES = ("be", "sdirk2", "bdf2", "etd1", "etd2")
+#: The friction laws of the loop (``lp[kind]``).
+LAWS = ("stribeck", "coulomb")
+#: The loads h_T, h_F of the loop (``prm[hT_kind]``, ``prm[hF_kind]``).
+LOADS = ("constant", "step")
+
+#: Parameters: the groups, the regularization, the loads and two constants of the engine.
+PRM = (
+    "Bi", "gamma", "eps1", "m0", "vstar", "eps0", "runaway_p", "mp_rtol", "hT_kind",
+    "hT_value", "hF_kind", "hF_value", "sdirk2_gamma", "d_min",
+)  # fmt: skip
+#: The friction law: Stribeck (43) coefficients, or the Coulomb coefficient in ``F0``.
+LP = ("kind", "F0", "fmin", "b1", "b2", "b3", "vmin", "f_vmin")
+#: Control of one call (``tau``, ``k_next`` and ``dt_prev`` are updated by the call;
+#: ``dt_prev`` < 0 stands for None: no previous step).
+#: ``dt_prev`` is the coupler's (BDF2's and etd2's history), < 0 for None; it is updated too.
+CTL = ("tau", "k_next", "out_dt", "tau_end", "dt", "dt_min", "E0", "scheme", "dt_prev")
+#: Counters of one call (int64).
+CNT = ("steps", "redos", "rows")
+#: Results of the last body stage (``c`` and ``D`` after HEATING_TOO_FAST are in the
+#: slots of ``P`` and ``g``, the step after DT_UNDERFLOW in that of ``w``), the body code
+#: of a STEP_TOO_LARGE and the Newton iterations summed over the call.
+RES = ("w", "P", "g", "F", "dG", "iterations", "code", "newton_iterations")
+#: One row per accepted step: the :class:`~fe_frog.coupler.StepInfo` fields and the
+#: backward-Euler redos so far.
+OUT = (
+    "tau", "z", "zdot", "p", "theta_wall", "F", "friction_force", "applied_force", "dt",
+    "energy_residual", "milestone", "redos",
+)  # fmt: skip
+#: The state after each row, after its n entries of θ.
+SBUF = (*SNAPSHOT_SCALARS, "mp_lo", "mp_hi")
+#: Rows handed back per call at most.
+ROWS = 4096
+
+#: Relative tolerance of the body's Newton on w (:meth:`~fe_frog.body.RigidBody.solve_stage`).
+NEWTON_RTOL = 1e-14
+#: Newton iterations are ``range(1, NEWTON_MAX_ITER)``.
+NEWTON_MAX_ITER = 300
+#: Floor of the scale of w in the Newton stopping test.
+NEWTON_SCALE_FLOOR = 1e-12
+#: The stopping test is relative to max(|w|, NEWTON_SCALE_FRACTION · scale).
+NEWTON_SCALE_FRACTION = 1e-3
+#: Relative slack of the maximum-principle monitor (round-off only).
+MP_RTOL = 1e-14
+#: The run ends at τ ≥ τ_end (1 − END_RTOL) (``Coupler.evolve``).
+END_RTOL = 1e-14
+#: Relative tolerance of a step landing on a milestone (``Coupler.evolve``).
+STEP_RTOL = 1e-9
+#: |ż| above this is a runaway (``Coupler.evolve``).
+RUNAWAY_ZDOT = 1e12
+
+#: (C prefix, layout) of every index table in the header.
+_TABLES = (
+    ("S", SNAPSHOT_SCALARS), ("PRM", PRM), ("LP", LP), ("CTL", CTL), ("CNT", CNT),
+    ("RES", RES), ("OUT", OUT), ("SB", SBUF), ("SCHEME", SCHEMES), ("LAW", LAWS),
+    ("LOAD", LOADS), ("BODY", BODY_CODES),
+)  # fmt: skip
+_CONSTANTS = (
+    "NEWTON_RTOL", "NEWTON_MAX_ITER", "NEWTON_SCALE_FLOOR", "NEWTON_SCALE_FRACTION",
+    "END_RTOL", "STEP_RTOL", "RUNAWAY_ZDOT",
+)  # fmt: skip
+
+
+def index(layout: tuple[str, ...]) -> dict[str, int]:
+    """{name: index} of a layout (for readable indexing from Python)."""
+    return {name: i for i, name in enumerate(layout)}
+
+
+def _c_name(prefix: str, name: str) -> str:
+    return f"{prefix}_{name.upper()}"
+
+
+def _literal(value: float | int) -> str:
+    """A C literal of exactly this value (repr round-trips, C parses correctly rounded)."""
+    if isinstance(value, int):
+        return str(value)
+    text = repr(float(value))
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
+def header() -> str:
+    """The text of ``loop_layout.h``: every table above as C macros and an enum."""
+    lines = [
+        "/* Generated from fe_frog/models/loop_layout.py at build time: do not edit. */",
+        "#ifndef FE_FROG_LOOP_LAYOUT_H",
+        "#define FE_FROG_LOOP_LAYOUT_H",
+        "#include <stdint.h>",
+        "",
+        f"#define NS {len(SNAPSHOT_SCALARS)}",
+        f"#define OUT_COLS {len(OUT)}",
+        f"#define SBUF_COLS {len(SBUF)} /* a row of sbuf is n + SBUF_COLS */",
+        "",
+        "enum { " + ", ".join(f"{name} = {i}" for i, name in enumerate(STATUS)) + " };",
+    ]
+    for prefix, layout in _TABLES:
+        lines.append("")
+        lines += [f"#define {_c_name(prefix, name)} {i}" for i, name in enumerate(layout)]
+    lines += ["", "/* after BODY_HEATING_TOO_FAST: the stage coefficient c and D */",
+              "#define RES_C RES_P", "#define RES_D RES_G",
+              "/* after DT_UNDERFLOW: the step */", "#define RES_DT RES_W", ""]  # fmt: skip
+    lines += [f"#define {name} {_literal(globals()[name])}" for name in _CONSTANTS]
+    lines += ["", "#endif", ""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(header(), end="")

@@ -1,0 +1,166 @@
+"""Error bars measured on the run (fe_frog.error_estimate), validity warnings, no silent dt.
+
+The bracket: where the estimator says ``reliable``, its estimate is at least half the
+true error and at most ten times it (plus 1e-6). The true error is against a converged
+reference computed here: the modal model with 96 modes (eq. 28), SDIRK2 at dt/8 and
+dt/16 of the base scene, Richardson-extrapolated. These scenes (case 4 at ε1 = 700,
+Bi = 4, and at ε1 = 400) were not used to design the estimator, which was written
+against the default scene.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+from mpi4py import MPI
+
+import pytest
+
+from fe_frog import error_estimate as ee
+from fe_frog.diagnostics import diagnose
+from fe_frog.models import make_coupler
+from fe_frog.scene import Scene
+
+QUIET = {"fields": False, "plots": False, "checkpoint": False, "outputs": ["series"],
+         "error_estimate": False}  # fmt: skip
+
+
+def _run(scene):
+    model = make_coupler(MPI.COMM_SELF, scene)
+    s = ee.series_of(model, scene["tau_end"])
+    model.destroy()
+    stick = s["stick"] if scene.friction.mode == "set-valued" else None
+    d = diagnose(s["tau"], s["zdot"], s["p"], s["theta_wall"], stick, eps0=scene.friction.eps0)
+    q = ee.quantities_of(d, {"zdot": s["zdot"][-1], "p": s["p"][-1]})
+    return q, d, ee.events_per_cycle(s["tau"], s["zdot"], stick, d, scene.friction.eps0)
+
+
+_REFS: dict = {}
+
+
+def _reference(base_kw: tuple) -> dict:
+    if base_kw not in _REFS:
+        base = Scene.default(list(base_kw)).replace(**QUIET)
+        fine = base.replace(model="modal", modes=96, scheme="sdirk2", dt=base["dt"] / 8,
+                            output_dtau=base["tau_end"])  # fmt: skip
+        q1 = _run(fine)[0]
+        q2 = _run(fine.replace(dt=fine["dt"] / 2))[0]
+        _REFS[base_kw] = {k: q2[k] + (q2[k] - q1[k]) / 3.0 for k in q2 if k in q1}
+    return _REFS[base_kw]
+
+
+STICK_SLIP = (("tau_end", 40.0), ("eps1", 700.0), ("Bi", 4.0))
+DAMPED = (("tau_end", 30.0), ("eps1", 400.0))
+# (base, run, band of the true relative errors): "coarse" 1e-3..3e-2, "fine" 1e-5..1e-4
+CASES = [
+    (STICK_SLIP, {"cells": 6, "dt": 0.02}, "coarse"),  # FE P1, BDF2
+    (STICK_SLIP, {"model": "modal", "modes": 3, "dt": 0.005, "scheme": "be"}, "coarse"),
+    (DAMPED, {"cells": 4, "dt": 0.02}, "coarse"),  # FE, a damped oscillation: finals only
+    (STICK_SLIP, {"cells": 16, "dt": 0.01, "scheme": "sdirk2"}, "coarse"),
+    (STICK_SLIP, {"model": "modal", "modes": 8, "dt": 0.004}, "fine"),  # BDF2
+    (STICK_SLIP, {"cells": 32, "dt": 0.004}, "fine"),
+]
+BANDS = {"coarse": (1e-3, 3e-2), "fine": (1e-6, 1e-4)}
+
+
+@pytest.mark.parametrize(("base_kw", "run_kw", "band"), CASES)
+def test_the_estimate_brackets_the_true_error(base_kw, run_kw, band):
+    ref = _reference(base_kw)
+    scene = Scene.default(list(base_kw)).replace(**QUIET, **run_kw)
+    q, d, events = _run(scene)
+    est = ee.estimate_errors(scene, q, regime=d.get("regime"), events=events,
+                             dt_fixed=scene["dt"], solve_s=1.0,
+                             modes=scene["modes"] if scene["model"] == "modal" else None)
+    reliable = [k for k in q if k in ref and est[k]["reliable"]]
+    # the estimator must vouch for some quantities (it is conservative: with the kinks of
+    # the regularized stick the observed order of the period and of the final state is
+    # often off by more than 30 %, and it then says "unreliable")
+    assert len(reliable) >= 2, (est["reasons"], est)
+    rel_true = []
+    for k in reliable:
+        true = abs(q[k] - ref[k])
+        a = est[k]["absolute"]
+        assert 0.5 * true <= a <= 10.0 * true + 1e-6, (k, true, a)
+        rel_true.append(true / abs(ref[k]))
+    lo, hi = BANDS[band]  # the case covers its band of true errors
+    assert min(rel_true) <= hi and max(rel_true) >= lo, (band, rel_true)
+
+
+def test_a_reduced_model_in_another_regime_is_flagged():
+    """The lumped model slides steadily where the PDE stick-slips: never 'reliable'."""
+    scene = Scene.default([("tau_end", 30.0), ("model", "lumped")]).replace(**QUIET)
+    q, d, events = _run(scene)
+    assert d["regime"] == "steady sliding"
+    est = ee.estimate_errors(scene, q, regime=d["regime"], events=events, dt_fixed=scene["dt"],
+                             solve_s=1.0)  # fmt: skip
+    assert not est["reliable"]
+    assert any("another regime" in r for r in est["reasons"])
+
+
+def test_grid_locked_period_is_detected():
+    """T/dt an integer to 1e-5 steps: locked; a generic period is not."""
+    assert ee.grid_locked(782 * 0.002 + 1e-10, 0.002)
+    assert not ee.grid_locked(4.5678168, 0.002)
+    assert not ee.grid_locked(None, 0.002)
+
+
+def test_time_error_from_levels_recovers_a_power_law():
+    """Q(m) = 3 + 0.01 m²: e_t at m = 1 is 0.01 and the observed order is 2, exactly."""
+    levels = [(m, 3.0 + 0.01 * m * m) for m in (1.0, 2.0, 4.0)]
+    e_t, p_obs, why = ee._time_error(levels, 2.0, 3.0)
+    assert math.isclose(e_t, 0.01, rel_tol=1e-12)
+    assert math.isclose(p_obs, 2.0, rel_tol=1e-12)
+    assert why == []
+    # order 1 data against an expected 2: flagged
+    levels = [(m, 3.0 + 0.01 * m) for m in (1.0, 2.0, 4.0)]
+    assert ee._time_error(levels, 2.0, 3.0)[2]
+
+
+def _cli(tmp_path, capsys, *sets):
+    from fe_frog.cli import main
+
+    args = ["run", "--no-progress", "--out", str(tmp_path / "out")]
+    for s in sets:
+        args += ["--set", s]
+    rc = main(args)
+    cap = capsys.readouterr()
+    return rc, cap, json.loads((tmp_path / "out" / "summary.json").read_text())
+
+
+def test_cli_prints_error_bars_and_warnings(tmp_path, capsys):
+    rc, cap, summary = _cli(tmp_path, capsys, 'model="lumped"', "tau_end=20", "plots=false")
+    assert rc == 0
+    est = summary["error_estimate"]
+    for k in ("zdot_final", "p_final"):
+        assert set(est[k]) >= {"relative", "absolute", "reliable"}
+    assert {"method", "cost_fraction"} <= set(est)
+    assert "±" in cap.out.splitlines()[-1]
+    lines = [w for w in cap.err.splitlines() if w.startswith("warning:")]
+    assert any("lumped" in w and "Bi = 5" in w for w in lines)
+    assert lines == summary["warnings"]
+
+
+def test_a_fixed_step_longer_than_the_output_interval_is_honoured(tmp_path, capsys):
+    """dt = 0.75 > output_dtau = 0.5: every step is 0.75 (the last one ends on tau_end)."""
+    rc, _cap, summary = _cli(tmp_path, capsys, 'model="modal"', "m0=0", "dt=0.75",
+                             "tau_end=6", "plots=false", 'scheme="be"')  # fmt: skip
+    assert rc == 0
+    st = summary["stepping"]
+    assert st["dt_min_taken"] == st["dt_max_taken"] == 0.75
+    assert st["steps"] == 8
+
+
+def test_modal_energy_defect_is_reported_apart_from_the_discrete_balance():
+    """The static correction's heat 2 R_p (q − q0) is a model error; the balance is round-off."""
+    for modes, engine in ((1, "python"), (4, "auto")):
+        scene = Scene.default([("tau_end", 10.0), ("model", "modal"), ("modes", modes),
+                               ("engine", engine)]).replace(**QUIET)  # fmt: skip
+        model = make_coupler(MPI.COMM_SELF, scene)
+        res = defect = 0.0
+        for info in model.evolve():
+            res = max(res, abs(info.energy_residual))
+            defect = max(defect, abs(info.energy_defect))
+        model.destroy()
+        assert res < 1e-12  # measured 1.5e-14 (M = 1) and 1.2e-14 (M = 4)
+        assert defect > 1e-3  # measured 0.25 (M = 1) and 8e-3 (M = 4) over tau = 40

@@ -1,0 +1,122 @@
+"""The library's writers: one CSV writer (fe_frog.io.CsvWriter), figures without pyplot.
+
+The CSV cells are the shortest round-trip text of each double, so a table parsed back
+holds exactly the numbers the writer was given; strings are quoted by the csv module.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import subprocess
+import sys
+
+from mpi4py import MPI
+
+import numpy as np
+import pytest
+
+import fe_frog.io as ffio
+from fe_frog.io import csv_cell, csv_text, load_run, write_csv
+from fe_frog.scene import Scene
+
+
+@pytest.mark.parametrize(
+    "items",
+    [
+        [("tau_end", 2.0)],  # the default scene (1-D FE, case 4), its first slip
+        [("model", "modal"), ("tau_end", 10.0), ("series_dtau", 0.0)],  # reduced, every step
+    ],
+    ids=["default-fe", "modal-every-step"],
+)
+def test_series_csv_parses_to_the_values_the_writer_was_given(tmp_path, monkeypatch, items):
+    from fe_frog.run import run_scene
+
+    given = []
+    row_of = ffio.series_row
+
+    def recording(info, scales):
+        row = row_of(info, scales)
+        given.append([float(x) for x in row])
+        return row
+
+    monkeypatch.setattr(ffio, "series_row", recording)
+    scene = Scene.default([*items, ("plots", False), ("fields", False), ("checkpoint", False)])
+    run_scene(MPI.COMM_SELF, scene, tmp_path, progress=False)
+    parsed = np.loadtxt(tmp_path / "timeseries.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert parsed.shape == (len(given), len(ffio.SERIES_COLUMNS)) and len(given) > 10
+    assert np.array_equal(parsed, np.array(given), equal_nan=True)  # bit for bit
+    series = load_run(tmp_path).series
+    assert list(series) == [name for name, _ in ffio.SERIES_COLUMNS]
+
+
+def test_cells_round_trip_through_the_csv_module(tmp_path):
+    rows = [
+        [0.1, 1 / 3, -0.0, 1e-300, math.inf, -math.inf, np.float64(2.5), 7, True, None],
+        ['with, comma', 'a "quote"', "two\nlines", "cr\rhere", "ε1 ∆", "", False, np.nan, 0, 1.0],
+    ]
+    header = [f"c{i}" for i in range(10)]
+    path = write_csv(tmp_path / "t.csv", header, rows)
+    with open(path, newline="") as f:
+        back = list(csv.reader(f))
+    assert back[0] == header
+    assert len(back) == 3  # the newlines inside cells are quoted, not new rows
+    assert back[2][:5] == rows[1][:5]
+    for got, want in zip(back[1], rows[0], strict=True):
+        if isinstance(want, float):
+            assert float(got) == want and got == repr(float(want))
+    assert back[1][7:] == ["7", "true", ""]
+    assert back[2][6:] == ["false", "nan", "0", "1.0"]
+    assert csv_text(header, rows) == path.read_text(newline="")
+    assert csv_cell(np.bool_(True)) == "true" and csv_cell(None) == ""
+
+
+def test_sweep_table_reads_back_what_was_written(tmp_path):
+    """The sweep table's reader (read_table) parses the shared writer's cells."""
+    from fe_frog.sweep import read_table
+
+    rows = [["p0001", 800.0, "stick-slip", True, None, 'x, "y"']]
+    write_csv(tmp_path / "s.csv", ["id", "eps1", "regime", "ok", "period", "note"], rows)
+    (r,) = read_table(tmp_path / "s.csv")
+    assert r == {"id": "p0001", "eps1": 800.0, "regime": "stick-slip", "ok": True,
+                 "period": None, "note": 'x, "y"'}  # fmt: skip
+
+
+def test_figures_leave_the_users_backend_alone(tmp_path):
+    """Importing and drawing with the library's plotting keeps the backend a user chose
+    (here svg; in a notebook the inline one); the PNGs are still drawn (Agg canvases)."""
+    code = f"""
+import matplotlib
+matplotlib.use("svg")
+import numpy as np
+import fe_frog.plotting as pl, fe_frog.bifurcation, fe_frog.stability_figures
+from fe_frog.plate2d.writer import plot_profiles
+tau = np.linspace(0.0, 5.0, 200)
+s = {{"tau": tau, "zdot": np.sin(tau), "p": 1 + 0.1 * np.cos(tau), "theta_wall": tau / 5,
+     "friction_force": np.cos(tau), "applied_force": 0 * tau + 1.0, "stick": 0 * tau}}
+pl.plot_timeseries(s, {{}}, r"{tmp_path}/t.png")
+pl.plot_phase(s, {{}}, r"{tmp_path}/p.png")
+w = {{"z": np.linspace(0, 1, 5), "P": np.ones(5), "theta": np.ones(5)}}
+plot_profiles([(0.0, {{"right": w}}), (1.0, {{"right": w}})], r"{tmp_path}/q.png")
+print(matplotlib.get_backend())
+"""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "PMIX_", "HYDRA",
+                                                                      "MPLBACKEND"))}  # fmt: skip
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=300, env=env)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split()[-1] == "svg"
+    for name in ("t.png", "p.png", "q.png"):
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_no_global_backend_switch_in_the_package():
+    """No module of the package calls matplotlib.use or imports pyplot."""
+    from pathlib import Path
+
+    root = Path(ffio.__file__).parent
+    needles = ("matplotlib.use(", "import matplotlib.pyplot", "from matplotlib import pyplot")
+    bad = [str(p.relative_to(root)) for p in root.rglob("*.py")
+           if any(n in p.read_text() for n in needles)]  # fmt: skip
+    assert bad == []
