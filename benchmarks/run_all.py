@@ -15,7 +15,9 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-BENCHMARKS = ["bench_core.py", "accuracy_vs_cost.py", "plate2d_scaling.py", "error_estimate_cost.py"]
+BENCHMARKS = [
+    "bench_core.py", "accuracy_vs_cost.py", "plate2d_scaling.py", "error_estimate_cost.py",
+]
 
 
 def main() -> int:

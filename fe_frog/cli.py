@@ -79,6 +79,9 @@ def _parser() -> argparse.ArgumentParser:
     sh.add_argument("--out", default="results/shoot", help="output directory (orbit.json)")
     sh.add_argument("--tau-guess", type=float, default=60.0,
                     help="time stepping from the scene's initial state for the first guess")
+    sh.add_argument("--monodromy", choices=("exact", "fd"), default="exact",
+                    help="monodromy from the tangent-linear step (exact, default) or by "
+                         "finite differences (fd, regularized friction only)")
     return ap
 
 
@@ -178,7 +181,7 @@ def _cmd_shoot(args, comm) -> int:
     from fe_frog.shooting import ShootingProblem
 
     scene = _load_scene(args)
-    pb = ShootingProblem(comm, scene)
+    pb = ShootingProblem(comm, scene, monodromy=args.monodromy)
     eps1 = scene.groups["eps1"]
     x0, T0 = pb.guess_from_run(eps1, tau=args.tau_guess)
     orb = pb.solve(x0, T0, eps1)
@@ -190,7 +193,8 @@ def _cmd_shoot(args, comm) -> int:
         print(f"periodic orbit at eps1 = {eps1:g}: T = {orb.T:.7g} ({orb.iterations} Newton "
               f"iterations), {'stable' if orb.stable else 'unstable'}: leading multiplier "
               f"{lead.real:.4g}{lead.imag:+.3g}i (|mu| = {abs(lead):.3g}), trivial "
-              f"{orb.trivial.real:.6f}; zdot {orb.stats['zdot_min']:.4g}..."
+              f"{orb.trivial.real:.6f} (|mu - 1| = {orb.trivial_distance:.2e}, "
+              f"{orb.monodromy} monodromy); zdot {orb.stats['zdot_min']:.4g}..."
               f"{orb.stats['zdot_max']:.4g}, stick fraction {orb.stats['stick_fraction']:.3f}"
               f" -> {out / 'orbit.json'}")
     return 0

@@ -516,10 +516,15 @@ class Coupler:
         hF = self.h_F(t)
         gap = self.contact_open
         Bi_wall = self.Bi_gap if gap else self.Bi  # the wall exchange of this stage
+        # a backend with its own Bi_gap operator takes the open stage exactly (1-D FE)
+        own_gap = gap and self.Bi_gap != self.Bi and hasattr(th, "stage_hom_open")
         # 1. heat (homogeneous part: history and wall temperature)
         if spec.exp:  # exponential heat step from the step's start (diagonal models)
             h = spec.tfac * dt
             th.stage_exp(h, self.now.theta, Bi_wall * hT, Y.theta, order=spec.exp, keep=keep)
+        elif own_gap:
+            th.combine(r, terms)
+            th.stage_hom_open(c, r, Bi_wall * hT, Y.theta, keep=keep)
         else:
             th.combine(r, terms)
             th.stage_hom(c, r, Bi_wall * hT, Y.theta, keep=keep)
@@ -532,7 +537,7 @@ class Coupler:
             unit, P_unit, wall_unit = th.unit(c, keep=keep)
         if gap:
             return self._open_stage(Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom, wall_hom,
-                                    unit, P_unit, wall_unit)  # fmt: skip
+                                    unit, P_unit, wall_unit, exact=own_gap)  # fmt: skip
         # 4. body
         prior = stages[i - 1] if i > 0 else self.now
         dG = 1.0
@@ -590,19 +595,21 @@ class Coupler:
         return Y
 
     def _open_stage(self, Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom, wall_hom, unit,
-                    P_unit, wall_unit) -> Snapshot:  # fmt: skip
+                    P_unit, wall_unit, *, exact: bool = False) -> Snapshot:  # fmt: skip
         """Steps 2-4 of a stage while the contact is open: p = 0, g = 0, Bi_gap at the walls.
 
-        The heat operator keeps its Biot number Bi; the open gap's exchange Bi_gap (h_T − θ)
-        differs from it by the wall flux (Bi − Bi_gap) θ(±1). That flux is affine in itself
-        (θ = Θ_hom + g_gap Θ_unit), so it is solved for exactly, like the frictional flux:
-        g_gap = k wall_hom / (1 − k wall_unit), k = (Bi − Bi_gap)/2, with the stage's known
-        flux Bi_gap h_T already in Θ_hom. It is the same flux at both walls, which is exact
-        for the symmetric part of θ (all of it for the reduced models; for the FE model all
-        of it unless θ0 is not even in x). No friction acts; the body feels the drive alone.
+        ``exact``: the backend solved the stage with its own Bi_gap operator (the 1-D FE
+        model). Otherwise the heat operator keeps its Biot number Bi, and the open gap's
+        exchange Bi_gap (h_T − θ) differs from it by the wall flux (Bi − Bi_gap) θ(±1).
+        That flux is affine in itself (θ = Θ_hom + g_gap Θ_unit), so it is solved for
+        exactly, like the frictional flux: g_gap = k wall_hom / (1 − k wall_unit),
+        k = (Bi − Bi_gap)/2, with the stage's known flux Bi_gap h_T already in Θ_hom. It
+        is the same flux at both walls, which is exact for the part of θ even in x: all of
+        it for the reduced models, which keep only that part. No friction acts; the body
+        feels the drive alone.
         """
         th = self.th
-        k = 0.5 * (self.Bi - self.Bi_gap)
+        k = 0.0 if exact else 0.5 * (self.Bi - self.Bi_gap)
         g_gap = k * wall_hom / (1.0 - k * wall_unit) if k != 0.0 else 0.0
         if g_gap != 0.0:
             th.axpy(Y.theta, g_gap, unit)
@@ -998,7 +1005,7 @@ class Coupler:
         self.mode, self.E0, self.S0 = st.mode, st.E0, st.S0
         self.counters = copy.deepcopy(st.counters)
         self._mp_lo, self._mp_hi = st.bounds
-        self.contact_open = st.contact_open
+        self.contact_open = st.contact_open and self.unilateral
         if self.contact_open:
             self.now.reaction = self.th.pressure(self.now.theta)
 

@@ -18,9 +18,11 @@ implicit function theorem,
     G_w = 1 + c ε1 (F' P + F P_w),   P_w = P γ P_unit (F' w + F) / D,   G_P = c ε1 F / D,
 
 and then δP = δP_hom / D + P_w δw, δg = γ ((F' w + F) P δw + F w δP), δΘ = δΘ_hom +
-δg Θ_unit. The same stage, differentiated in its length h (c = cfac(h) h, the BDF2
-weights α_j(h) by a complex step, ∂Θ_hom/∂c = H_c (Θ_hom − r)/c and ∂Θ_unit/∂c =
-H_c Θ_unit / c), gives ∂φ_T/∂T exactly, and the derivative in ε1 comes with
+δg Θ_unit (with c varied, P_unit and Θ_unit vary too: ∂P/∂P_unit = P γ F w / D). A stick
+stage (set-valued law) has w = 0, g = 0: δΘ = δΘ_hom. The same stage, differentiated in
+its length h (c = cfac(h) h, the BDF2 weights α_j(h) by a complex step, ∂Θ_hom/∂c =
+H_c (Θ_hom − r)/c and ∂Θ_unit/∂c = H_c Θ_unit / c), gives ∂φ_T/∂T exactly, and the
+derivative in ε1 comes with
 G_ε = c (F P − m0 h_F). H_c is built once per distinct c by putting unit vectors through
 the backend's own stage solve, so every backend (FE, modal, lumped) is covered by the
 same code and the tangent is that of the discrete map, to round-off.
@@ -92,7 +94,8 @@ def check_supported(values: dict) -> None:
         why.append("drive = 'velocity' (use 'force')")
     if why:
         raise ParameterError(
-            "exact monodromy (tangent-linear step) does not support " + ", ".join(why)
+            "exact monodromy (tangent-linear step) does not support "
+            + ", ".join(why)
             + "; or use monodromy = 'fd'"
         )
 
@@ -146,10 +149,13 @@ class TangentLinear:
         #: apply the events' saltation (δh_e and the time-grid shift); False only to show
         #: what leaving it out costs (tests)
         self.with_events = True
+        self._active = False
         model.trial_observer = self._observe
 
     # ------------------------------------------------------------------ recording
     def _observe(self, scheme, dt, dt_prev, specs, stages, mode) -> None:
+        if not self._active:  # a plain integration of the same model: nothing to record
+            return
         th = self.m.th
         rec = [_Stage(np.array(th.gather(Y.theta)[1], float), Y.zd, Y.p, Y.F, Y.g, Y.hF)
                for Y in stages]  # fmt: skip
@@ -204,7 +210,11 @@ class TangentLinear:
     def step(self, dt: float, keep: bool = True):
         """One coupler step (``Coupler.advance``) and its tangent. Returns advance's tuple."""
         self._last = None
-        ok, taken, event = self.m.advance(dt, keep=keep)
+        self._active = True
+        try:
+            ok, taken, event = self.m.advance(dt, keep=keep)
+        finally:
+            self._active = False
         if not ok:
             return ok, taken, event
         rec = self._last
@@ -266,13 +276,13 @@ class TangentLinear:
         cspecs = rec.scheme.stages(dt + 1j * eta, rec.dt_prev)
         branch = 0 if rec.mode is None else rec.mode
         out = []
-        for i, (spec, cs) in enumerate(zip(rec.specs, cspecs)):
+        for i, (spec, cs) in enumerate(zip(rec.specs, cspecs, strict=True)):
             c = spec.cfac * dt
             dc = complex(cs.cfac * (dt + 1j * eta)).imag / eta
             r = np.zeros(N)
             R = np.zeros((N, k))
             zr = np.zeros(k)
-            for (name, a), (_n, ac) in zip(spec.sources, cs.sources):
+            for (name, a), (_n, ac) in zip(spec.sources, cs.sources, strict=True):
                 if name == "n":
                     th, zd, Dj, zj = self.th_now, self.zd_now, self.D_now, self.z_now
                 elif name == "n-1":
@@ -298,7 +308,7 @@ class TangentLinear:
             if rec.mode == STICK:
                 dw, dP, dg = np.zeros(k), dPh, np.zeros(k)
             else:
-                w, P, F, g = Y.zd, Y.p, Y.F, Y.g
+                w, P, F = Y.zd, Y.p, Y.F
                 dF = body.coefficient(w, branch)[1]
                 Dd = 1.0 - gam * F * w * Pu
                 ce = c * eps1
@@ -323,7 +333,7 @@ class TangentLinear:
         The last step's length is T minus the start of that step, which the located events
         moved by Σ δh_e: the correction −f Σ δh_e is added here.
         """
-        n, N = self.n, self.N
+        n = self.n
         J = np.vstack([self.D_now, self.z_now[None, :]])  # (n, k)
         f = np.append(self.rate[0], self.rate[1])
         J = J - np.outer(f, self.shift)

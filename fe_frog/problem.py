@@ -39,6 +39,8 @@ class FEThermal(PETScThermal):
         self.V = fem.functionspace(self.msh, ("Lagrange", v["degree"]))
         ds = ufl.Measure("ds", domain=self.msh, subdomain_data=self.facet_tags)
         self.heat = Heat(self.V, ds, scene.groups["Bi"], mass=v["mass"])
+        self._ds = ds
+        self._heat_gap: Heat | None = None  # the operator with Bi_gap, built when the gap opens
         mode = v["pressure"]
         if mode == "auto":
             mode = "reaction" if fields else "eq9"
@@ -54,6 +56,19 @@ class FEThermal(PETScThermal):
     # ------------------------------------------------------------- stages
     def stage_hom(self, c, r, q, out, *, keep) -> None:  # noqa: D102
         self.heat.solve_stage(c, r, q, out, keep=keep)
+
+    def stage_hom_open(self, c, r, q, out, *, keep) -> None:
+        """The stage while the contact is open: (M + c (K + Bi_gap B)) Θ = M r + c q b.
+
+        The FE model takes the gap's Biot number into its own operator (built and
+        factorized on first use, cached per c like the contact one), which is exact for
+        any θ, also one that is not even in x.
+        """
+        if self._heat_gap is None:
+            v = self.scene.values
+            self._heat_gap = Heat(self.V, self._ds, v["Bi_gap"], mass=v["mass"],
+                                  prefix="fe_frog_heat_gap_")  # fmt: skip
+        self._heat_gap.solve_stage(c, r, q, out, keep=keep)
 
     def _build_unit(self, c: float) -> tuple[PETSc.Vec, float, float]:
         unit = self.heat.unit(c, keep=self._keep)
@@ -96,7 +111,8 @@ class FEThermal(PETScThermal):
         return {"theta": self.theta, "u": el.u}
 
     def operators_built(self) -> int:  # noqa: D102
-        return self.heat.operators_built
+        gap = self._heat_gap.operators_built if self._heat_gap is not None else 0
+        return self.heat.operators_built + gap
 
     def describe(self) -> dict:  # noqa: D102
         computed, skipped = ["heat (FE)"], []
@@ -123,6 +139,8 @@ class FEThermal(PETScThermal):
         super().destroy()
         self._units.clear()
         self.heat.destroy()
+        if self._heat_gap is not None:
+            self._heat_gap.destroy()
         if self.elasticity is not None:
             self.elasticity.destroy()
 

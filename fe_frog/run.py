@@ -150,7 +150,8 @@ def _stationary_for_summary(scene: Scene) -> list[dict] | None:
             verdict = "stable" if st.stable else "unstable"
         except Exception:
             verdict = "unknown"
-        out.append({"v_st": s.v_st, "p_st": s.p_st, "verdict": verdict})
+        out.append({"v_st": s.v_st, "p_st": s.p_st, "verdict": verdict,
+                    "in_contact": s.in_contact})  # fmt: skip
     return out
 
 
@@ -165,6 +166,10 @@ def make_model(comm: MPI.Comm, scene: Scene):
         from fe_frog.plate2d.model import FrogSlider2D
 
         return FrogSlider2D(comm, scene)
+    if scene["model"] == "plate3d":  # the 3-D box (docs/plate3d.md)
+        from fe_frog.plate3d.model import FrogSlider3D
+
+        return FrogSlider3D(comm, scene)
     if scene["model"] == "auto":
         from fe_frog.planner import plan_scene
 
@@ -448,8 +453,10 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
                 if h5 is not None and (out / h5).is_file():
                     from fe_frog.plate2d.render import render_fields
 
+                    render_fields = getattr(problem, "render_fields", render_fields)  # 3-D: own
                     tau_pmax = float(arr["tau"][int(np.argmax(arr["p"]))])  # near the peak
-                    plots.append(render_fields(out, h5=h5, tau=tau_pmax, title=title_of(summary)))
+                    png = render_fields(out, h5=h5, tau=tau_pmax, title=title_of(summary))
+                    plots += [png] if png is not None else []  # 3-D: optional, None on failure
             summary["files"]["plots"] = [q.name for q in plots]
             summary["timing"]["plots_s"] = time.perf_counter() - t1
         summary["timing"]["wall_s"] = time.perf_counter() - t_start
@@ -464,15 +471,16 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
 def _steps_taken(dts: np.ndarray, v: dict, events: int) -> dict:
     """The steps actually taken: smallest and largest, and how many a fixed step shortened.
 
-    The last step (to tau_end) and the steps ended at a located event do not count as
-    shortened: only those cut to land on an output time do.
+    The last step (to tau_end) does not count as shortened, nor do the two steps a
+    located event shortens (the step it ends, and the step that lands on the next output
+    time again): only the steps a fixed dt that does not divide output_dtau cuts do.
     """
     taken = dts[dts > 0.0]
     if taken.size == 0:
         return {"dt_min_taken": None, "dt_max_taken": None, "dt_shortened": 0}
     short = 0
     if not v["adaptive"]:
-        short = max(int(np.count_nonzero(taken[:-1] < v["dt"] * (1.0 - 1e-9))) - events, 0)
+        short = max(int(np.count_nonzero(taken[:-1] < v["dt"] * (1.0 - 1e-9))) - 2 * events, 0)
     return {"dt_min_taken": float(taken.min()), "dt_max_taken": float(taken.max()),
             "dt_shortened": short}  # fmt: skip
 
@@ -504,7 +512,7 @@ def _error_estimate(scene, model_desc, diag, final, arr, stick, problem, solve_s
 #: Keys a restart may not change besides the checkpoint's ``discretization``: the body
 #: mode and the step history in a checkpoint belong to them (a fixed-step run keeps the
 #: checkpoint's step, so a new ``dt`` would be silently ignored).
-_RESTART_FIXED = ("friction", "drive", "coupling", "adaptive")
+_RESTART_FIXED = ("friction", "drive", "coupling", "adaptive", "contact")
 _RESTART_FIXED_STEP = {False: ("dt",), True: ("rtol", "atol", "dt_max")}
 
 

@@ -173,9 +173,9 @@ SPEC: dict[str, SceneKey] = {
     "model": SceneKey(
         "model",
         "fe",
-        _choice("fe", "modal", "lumped", "auto", "plate2d"),
+        _choice("fe", "modal", "lumped", "auto", "plate2d", "plate3d"),
         "fe (1-D FE, DOLFINx), modal (Robin eigenmodes), lumped (0-D); auto: the planner; "
-        "plate2d (2-D cross-section, DOLFINx, [plate] keys)",
+        "plate2d (2-D cross-section, DOLFINx, [plate] keys); plate3d (3-D box, docs/plate3d.md)",
     ),
     "drive": SceneKey("model", "force", _choice("force", "velocity"), "force or velocity drive"),
     "zdot_drive": SceneKey("model", None, _optional_load, "prescribed zdot(tau), velocity drive"),
@@ -265,10 +265,31 @@ SPEC: dict[str, SceneKey] = {
     "mesh_cell": SceneKey(
         "plate",
         None,
-        _choice(None, "triangle", "quadrilateral"),
-        "plate cells (default: triangle for gmsh, quadrilateral for structured)",
+        _choice(None, "triangle", "quadrilateral", "tetrahedron", "hexahedron"),
+        "plate cells (default: triangle for gmsh, quadrilateral for structured; plate3d: "
+        "tetrahedron for gmsh, hexahedron for structured)",
     ),
     "mesh_nz": SceneKey("plate", None, _optional_int(1, 100_000), "structured: cells along z"),
+    # generalized plane strain (plate2d) and the 3-D box (plate3d), see docs/plate3d.md
+    "plane": SceneKey(
+        "plate", None, _choice(None, "strain", "generalized"),
+        "plate2d: plane strain across the width (strain, the default) or generalized plane "
+        "strain (e_yy = e0 + e1 (z - H/2), zero force and moment across the width)",
+    ),
+    "width_aspect": SceneKey(
+        "plate", None, _num(0.0, 1e3, lo_open=True, optional=True),
+        "plate3d: W/L, width by half-thickness (default 4; or W)",
+    ),
+    "W": SceneKey(
+        "plate", None, _POS_OPT, "plate3d: width across the sliding [m] (or width_aspect)"
+    ),
+    "sides": SceneKey(
+        "plate", None, _choice(None, "free", "constrained"),
+        "plate3d: the y faces traction free (the default) or a frictionless roller u_y = 0",
+    ),
+    "mesh_ny": SceneKey(
+        "plate", None, _optional_int(1, 100_000), "plate3d structured: cells across the width"
+    ),
     "shape_tol": SceneKey("plate", 1e-4, _num(0.0, 1.0), "max change of P/p̄ before re-solving"),
     "contact_tol": SceneKey("plate", 1e-9, _num(0.0, 1e-2), "active-set tolerance (relative)"),
     "heat_solver": SceneKey(
@@ -444,8 +465,9 @@ class Scene:
             raise ParameterError(f"outputs: unknown entries {sorted(unknown)}; use series, fields")
         if v["engine"] == "compiled":
             check_supported(v)
-        if v["model"] == "plate2d":
+        if v["model"] in ("plate2d", "plate3d"):
             self._plate_checks()
+        self._plate_model_keys()
         if isinstance(v["theta0"], str):
             import numpy as np
 
@@ -478,19 +500,20 @@ class Scene:
 
     def _plate_checks(self) -> None:
         v = self.values
+        m = v["model"]
         if v["H"] is not None and v["aspect"] != SPEC["aspect"].default:
             raise ParameterError("give either H (SI) or aspect (H/L), not both")
         if v["degree"] != 1:
-            raise ParameterError(f"model = 'plate2d' needs degree = 1, got {v['degree']}")
+            raise ParameterError(f"model = {m!r} needs degree = 1, got {v['degree']}")
         if v["mass"] != "lumped":
-            raise ParameterError(f"model = 'plate2d' needs mass = 'lumped', got {v['mass']!r}")
+            raise ParameterError(f"model = {m!r} needs mass = 'lumped', got {v['mass']!r}")
         if v["pressure"] == "eq9":
-            raise ParameterError("model = 'plate2d' takes p from reactions, not pressure = 'eq9'")
+            raise ParameterError(f"model = {m!r} takes p from reactions, not pressure = 'eq9'")
         if v["scheme"] in SCHEMES_EXPONENTIAL:
-            raise ParameterError(f"model = 'plate2d' cannot use scheme = {v['scheme']!r}")
+            raise ParameterError(f"model = {m!r} cannot use scheme = {v['scheme']!r}")
         if v["Bi_gap"] is not None and v["Bi_gap"] != self.groups["Bi"]:
             raise ParameterError(
-                f"Bi_gap = {v['Bi_gap']:g}: model = 'plate2d' exchanges heat with Bi at every "
+                f"Bi_gap = {v['Bi_gap']:g}: model = {m!r} exchanges heat with Bi at every "
                 f"wall node, in contact or not; Bi_gap must be left at Bi = {self.groups['Bi']:g}"
             )
         if v["mesh_h_corner"] > v["mesh_h"]:
@@ -499,6 +522,30 @@ class Scene:
             )
         if v["mesh_h_wall"] is not None and v["mesh_h_wall"] > v["mesh_h"]:
             raise ParameterError(f"mesh_h_wall = {v['mesh_h_wall']:g} must be <= mesh_h")
+        cells = {"plate2d": ("triangle", "quadrilateral"), "plate3d": ("tetrahedron", "hexahedron")}
+        if v["mesh_cell"] is not None and v["mesh_cell"] not in cells[m]:
+            raise ParameterError(
+                f"mesh_cell = {v['mesh_cell']!r} is not a cell of model = {m!r}; choose one of "
+                f"{list(cells[m])}"
+            )
+        if m == "plate3d" and v["plate_mesh"] == "gmsh" and v["mesh_cell"] == "hexahedron":
+            raise ParameterError("model = 'plate3d': plate_mesh = 'gmsh' makes tetrahedra only; "
+                                 "use plate_mesh = 'structured' for mesh_cell = 'hexahedron'")
+
+    def _plate_model_keys(self) -> None:
+        """Keys of one plate model given with another model: an error (docs/plate3d.md)."""
+        v = self.values
+        m = v["model"]
+        own = {"plane": ("plate2d",), "sides": ("plate3d",), "width_aspect": ("plate3d",),
+               "W": ("plate3d",), "mesh_ny": ("plate3d",)}  # fmt: skip
+        for key, models in own.items():
+            if v[key] is not None and m not in models:
+                raise ParameterError(
+                    f"{key} = {v[key]!r} applies to model = {' or '.join(map(repr, models))} "
+                    f"only, not model = {m!r}"
+                )
+        if v["W"] is not None and v["width_aspect"] is not None:
+            raise ParameterError("give either W (SI) or width_aspect (W/L), not both")
 
     @classmethod
     def default(cls, overrides: Iterable[tuple[str, Any]] = ()) -> Scene:

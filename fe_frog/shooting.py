@@ -9,14 +9,17 @@ out. The unknowns (x, T) solve
 
 where the phase condition s fixes the point of the orbit on the section p = p_ref
 (default p_st of eq. (32), which every cycle of case 4 crosses). Newton's method uses
-the bordered Jacobian [[M − I, f], [∇s, 0]], with the monodromy matrix M = ∂φ_T/∂x
-by finite differences (N + 1 integrations of one period, spread over the ranks of
-``comm``: each rank integrates its columns on its own serial copy of the model) and
-f = ∂φ_T/∂T, the derivative of the discrete map in T (the last, partial step is
-repeated δ longer from the saved state). The Floquet multipliers are the eigenvalues
-of M at the solution; one of them belongs to the flow direction and is 1 for the
-exact map (reported as the check ``trivial``: the eigenvalue whose eigenvector is
-closest to f).
+the bordered Jacobian [[M − I, f], [∇s, 0]]. The monodromy matrix M = ∂φ_T/∂x,
+f = ∂φ_T/∂T and ∂φ_T/∂ε1 are, by default (``monodromy = "exact"``), the derivatives
+of the discrete map itself: the tangent-linear model of every stage, the body's
+implicit solve included, stepped along one integration (:mod:`fe_frog.floquet`), with
+the saltation of the located stick/slip events of set-valued friction. With
+``monodromy = "fd"`` they are finite differences (N + 1 integrations of one period,
+spread over the ranks of ``comm``; the last, partial step repeated δ longer for f).
+The Floquet multipliers are the eigenvalues of M at the solution; one of them belongs
+to the flow direction and is 1 for the exact flow (reported as ``trivial``, the
+eigenvalue whose eigenvector is closest to f, and ``trivial_distance`` = |μ − 1|: the
+time discretization's error, O(dt^p) on smooth orbits; docs/bifurcation.md).
 
 The discrete map is the scene's time scheme with its fixed step dt; a multistep
 scheme (BDF2) is restarted with one backward-Euler step at the start of every
@@ -28,8 +31,10 @@ the equilibrium's monodromy, through the fold of cycles (where ε1 turns and a
 multiplier passes +1) onto the stable stick-slip branch. The time stepping cannot
 see the unstable part of this branch.
 
-Only regularized friction (44), force drive and constant loads (an autonomous system)
-are supported; the models are ``fe``, ``modal`` and ``lumped``.
+The force drive and constant loads (an autonomous system) are required; friction is
+regularized (44) or set-valued (then a step that meets an event ends there and the
+steps after it keep dt from the event on); the models are ``fe``, ``modal`` and
+``lumped``.
 """
 
 from __future__ import annotations
@@ -73,6 +78,7 @@ class Orbit:
         iterations: Newton iterations.
         residual: max |φ_T(x) − x| (scaled) at the solution.
         stats: ż, p and θ(±1) extremes over the orbit, stick fraction (|ż| ≤ ε0).
+        monodromy: how the monodromy was computed (``exact`` or ``fd``).
     """
 
     eps1: float
@@ -83,6 +89,16 @@ class Orbit:
     iterations: int
     residual: float
     stats: dict = field(default_factory=dict)
+    monodromy: str = "exact"
+
+    @property
+    def trivial_distance(self) -> float:
+        """|μ_trivial − 1|: the time discretization's error in the flow direction.
+
+        With the exact monodromy it is the discrete map's own, O(dt^p) on smooth
+        orbits (docs/bifurcation.md says what limits it on stick-slip orbits).
+        """
+        return float(abs(self.trivial - 1.0))
 
     @property
     def nontrivial(self) -> np.ndarray:
@@ -111,6 +127,7 @@ class Orbit:
             "eps1": self.eps1, "T": self.T, "stable": self.stable,
             "leading_multiplier": [self.leading.real, self.leading.imag],
             "trivial_multiplier": [self.trivial.real, self.trivial.imag],
+            "trivial_distance": self.trivial_distance, "monodromy": self.monodromy,
             "multipliers": [[float(m.real), float(m.imag)] for m in self.multipliers[:8]],
             "iterations": self.iterations, "residual": self.residual, **self.stats,
         }  # fmt: skip
@@ -230,10 +247,6 @@ class ShootingProblem:
         if self.set_valued and monodromy == "fd":
             raise ParameterError("shooting with friction = 'set-valued' needs "
                                  "monodromy = 'exact' (the saltation of its events)")  # fmt: skip
-        if monodromy == "exact":
-            from fe_frog.floquet import check_supported
-
-            check_supported(v)
         if v["drive"] != "force":
             raise ParameterError("shooting needs drive = 'force'")
         if v["adaptive"]:
@@ -241,6 +254,10 @@ class ShootingProblem:
         for k in ("h_T", "h_F"):
             if v[k] not in ("step", 1, 1.0):
                 raise ParameterError(f"shooting needs an autonomous system: {k} = 'step'")
+        if monodromy == "exact":
+            from fe_frog.floquet import check_supported
+
+            check_supported(v)
         self.comm = comm
         self.scene = scene.replace(outputs=["series"], fields=False, plots=False,
                                    checkpoint=False, tau_end=1e6)  # fmt: skip
@@ -463,7 +480,7 @@ class ShootingProblem:
         w, triv = self.floquet(M, f)
         _xT, _x2, rows = self.flow(x, T, eps1, record=True)
         return Orbit(float(eps1), float(T), x.copy(), w, triv, iterations, residual,
-                     self.stats(rows))  # fmt: skip
+                     self.stats(rows), monodromy=self.monodromy)  # fmt: skip
 
     def residual(self, x: np.ndarray, xT: np.ndarray) -> float:
         """max |φ_T(x) − x| / scale."""
@@ -595,9 +612,10 @@ def continue_orbits(
     continuation stops when ε1 leaves ``eps_stop``, after ``max_points`` orbits, when
     the step falls below ``ds_min``, when ``stop(orbit)`` returns a reason (see
     :func:`stop_at_grazing`, :func:`stop_at_stability_change`), or when the trivial
-    multiplier is off 1 by more than ``trivial_tol`` (the finite-difference monodromy
-    is then not trustworthy: that happens where a cycle grazes ż = 0 inside one time
-    step, see docs/bifurcation.md). Collective over ``comm``.
+    multiplier is off 1 by more than ``trivial_tol`` (the time discretization then no
+    longer resolves the orbit: that happens where a cycle grazes ż = 0 and crosses the
+    band |ż| < ε0 of (44) inside one time step, see docs/bifurcation.md). Collective
+    over ``comm``.
     """
     pb = problem or ShootingProblem(comm, scene)
     n = pb.n

@@ -863,6 +863,10 @@ class StationaryState:
         multiplicity: 2 for a tangency (double root of (33)), else 1.
         m0, Bi, gamma: the groups the state was computed for.
         v_star: the velocity scale [m/s].
+        in_contact: whether the state presses on the walls (p_st > 0), i.e. exists as a
+            state of unilateral contact. With the walls at h_T = 1 every root of (33) with
+            m0 > 0 does (m0 = F p_st needs p_st > 0); a plate off the walls has no
+            friction and accelerates under the drive, so it has no stationary state.
     """
 
     v_st: float
@@ -881,6 +885,7 @@ class StationaryState:
     Bi: float
     gamma: float
     v_star: float
+    in_contact: bool = True
 
     def to_dict(self) -> dict:
         """JSON-ready form."""
@@ -975,7 +980,7 @@ def _make_state(friction: Friction, w: float, mult: int, *, m0: float, Bi: float
     return StationaryState(
         v_st=w, v_st_SI=w * friction.v_star, p_st=p, theta_st=p, nu=nu, F=F, F_prime=dF,
         beta1=beta1, beta2=dF, c0=Bi * (dF + nu * beta1), zone=zone, multiplicity=mult,
-        m0=m0, Bi=Bi, gamma=gamma, v_star=friction.v_star,
+        m0=m0, Bi=Bi, gamma=gamma, v_star=friction.v_star, in_contact=p > 0.0,
     )
 
 
@@ -1642,7 +1647,7 @@ def format_table(report: StabilityReport) -> str:
     head = (f"stationary states of eq. (33): eps1 = {report.eps1:g}, m0 = {report.m0:g}, "
             f"Bi = {report.Bi:g}, gamma = {report.gamma:.6g}, v* = {report.v_star:.4g} m/s")
     cols = ["#", "v_st", "v_st [m/s]", "p_st=θ_st", "ν", "β1", "β2=F′", "verdict", "s1",
-            "T=2π/Im s1", "ε̃ exact", "ω̃", "ε̃ cubic"]
+            "T=2π/Im s1", "ε̃ exact", "ω̃", "ε̃ cubic", "contact"]
     rows = []
     for i, ss in enumerate(report.states, 1):
         st, cr = ss.state, ss.critical
@@ -1651,6 +1656,7 @@ def format_table(report: StabilityReport) -> str:
             _fmt_f(st.beta1), f"{st.beta2:.4g}", ss.verdict, _fmt_c(ss.s1), _fmt_f(ss.period),
             _fmt_f(cr.eps_tilde if cr else None, 6), _fmt_f(cr.omega if cr else None),
             _fmt_f(cr.cubic.eps_tilde if cr else None, 6),
+            "yes" if st.in_contact else "no (p_st <= 0)",
         ])
     widths = [max(len(c), *(len(r[k]) for r in rows)) if rows else len(c)
               for k, c in enumerate(cols)]

@@ -421,7 +421,7 @@ def sweep_from_dict(
     _check_chains(points, chains)
     group_size = sw.get("group_size")
     if group_size is None:
-        group_size = 0 if any(p.scene["model"] == "plate2d" for p in points) else 1
+        group_size = 0 if any(p.scene["model"] in ("plate2d", "plate3d") for p in points) else 1
     elif isinstance(group_size, bool) or not isinstance(group_size, int) or group_size < 1:
         raise _err("[sweep] group_size", f"must be a positive integer, got {group_size!r}")
     return SweepSpec(
@@ -634,7 +634,8 @@ def _collect(model, duration: float, tick, rows: list) -> None:
     """Advance ``model`` by ``duration``, appending (tau, z, zdot, p, theta_wall, stick)."""
     n = 0
     for info in model.evolve(tau_end=model.tau + duration):
-        rows.append((info.tau, info.z, info.zdot, info.p, info.theta_wall, info.stick))
+        rows.append((info.tau, info.z, info.zdot, info.p, info.theta_wall, info.stick,
+                     info.contact))  # fmt: skip
         n += 1
         if tick is not None and n % 256 == 0:
             tick()
@@ -645,8 +646,9 @@ def _diagnose(rows: list, model, scene: Scene, tail_fraction: float) -> dict:
 
     a = np.array([r[:5] for r in rows], float)
     stick = np.array([r[5] for r in rows], bool) if model.set_valued else None
+    on = np.array([r[6] for r in rows], bool)
     return diagnose(a[:, 0], a[:, 2], a[:, 3], a[:, 4], stick, eps0=scene.friction.eps0,
-                    tail_fraction=tail_fraction)  # fmt: skip
+                    tail_fraction=tail_fraction, contact=None if on.all() else on)  # fmt: skip
 
 
 def _amp(d: dict) -> float:
@@ -688,7 +690,7 @@ def _run_model(
     rows: list = []
     if from_rest:
         i0 = model.info(0.0, milestone=True)
-        rows.append((i0.tau, i0.z, i0.zdot, i0.p, i0.theta_wall, i0.stick))
+        rows.append((i0.tau, i0.z, i0.zdot, i0.p, i0.theta_wall, i0.stick, i0.contact))
     info: dict = {"tau_start": model.tau}
     steps0 = model.counters.steps
     stopped = None

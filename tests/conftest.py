@@ -1,4 +1,13 @@
-"""Shared fixtures. Tests run serially and under ``mpirun -n 2 python -m mpi4py -m pytest``."""
+"""Shared fixtures.
+
+Every test runs serially (``make test-serial``). Tests whose behaviour depends on the
+communicator are marked ``mpi`` and also run under
+``mpirun -n 2 python -m mpi4py -m pytest -m mpi`` (``make test-mpi``): distributed =
+serial comparisons, parallel output and restarts across rank counts, sweeps over
+sub-communicators, errors that every rank must raise. A test that requests
+:func:`shared_tmp` is about several ranks sharing files: mark it ``mpi``. Tests marked
+``serial`` start their own processes and are skipped under mpirun.
+"""
 
 from __future__ import annotations
 

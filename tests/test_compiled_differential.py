@@ -13,19 +13,26 @@ dt             10^U(-2.5, -0.5)  (0.0032 .. 0.32)
 run            τ = 0 .. 8, milestones every 0.5; the rest as the default scene
 =============  ==============================================
 
-Asserted, per scene: the same status, the same step times and milestones exactly, and
-the outputs (z, ż, p, θ_wall, F, friction force; the energy residual absolutely) to
-:data:`MODAL_RTOL` relative to each column's size (modal), bit for bit (lumped, one mode:
-the same operations in the same order, and the final θ too).
+Asserted, per scene: the same status, the same step times and milestones exactly; for
+the lumped model (one mode: the same operations in the same order) every output and the
+final θ bit for bit; for the modal model, where only the order of the dot products over
+the modes differs,
 
-Measured before this test was written, on 2060 scenes of this domain drawn as below
-(seed 1: 60 scenes, seeds 2-6: 400 each; commit 9bcc048): the modal model agrees to at
-most 5.7e-12, the lumped model bit for bit. Only the order of the dot products over the
-modes differs; the largest differences are in F and the friction force (seed 5: 18 modes,
-sdirk2, ε1 = 543, Bi = 6.54, m0 = 0.097, dt = 0.0128), where the regularized law's slope
-2F0/ε0 ~ 10³ amplifies the round-off in ż. 99 % of the scenes agree to better than
-1e-12 (test_compiled.py's chosen scenes: ≤ 4e-12). MODAL_RTOL = 1e-11 is that worst case
-with a margin of 1.75.
+* the state z, ż, p, θ_wall to :data:`STATE_RTOL` relative to each column's size, the
+  energy residual absolutely;
+* the friction coefficient F and the friction force ε1 F p to what the difference in ż
+  (and p) makes of them through the law: near ż = 0 the regularization (44) has the
+  slope 2F0/ε0 ~ 2·10³, so F amplifies ż's round-off. Bound: |ΔF| ≤ 2 |F'(ż)| |Δż| +
+  STATE_RTOL max|F|, and likewise ε1 (|p| ΔF + |F| |Δp|) for the force.
+
+Measured before this test was written (commit 9bcc048 and this tree give the same
+numbers), relative to each column's size: on 504 modal scenes (the first 120 of seeds
+1-6) z 1.4e-14, ż 6.3e-14, p 1.9e-14, θ_wall 3.9e-14, energy residual 2.7e-15, but F
+and the friction force 5.7e-12; on 425 more (seeds 1002, 1003) F up to 2.4e-11 (20
+modes, sdirk2, ε1 = 938, Bi = 1.40, m0 = 0.185, dt = 0.00327), the state again below
+6e-14. So a plain bound on every column (test_compiled.py: 4e-12 on chosen scenes) does
+not hold over the domain; the state's does, by a margin of 60, and F's differences are
+all explained by ż's. The lumped model: bit for bit on every scene.
 """
 
 from __future__ import annotations
@@ -41,8 +48,9 @@ from fe_frog.models.compiled import CompiledCoupler
 from fe_frog.scene import Scene
 
 COLUMNS = ("tau", "z", "zdot", "p", "theta_wall", "F", "friction_force", "energy_residual")
-MODAL_RTOL = 1e-11  #: the agreement asserted for the modal model (measured: 5.7e-12)
-SCENES_PER_SEED = 20  #: ≈ 1 s per seed
+STATE = [COLUMNS.index(k) for k in ("z", "zdot", "p", "theta_wall", "energy_residual")]
+STATE_RTOL = 4e-12  #: asserted for the modal model's state (measured: 6.3e-14)
+SCENES_PER_SEED = 15  #: ≈ 0.7 s of CPU per seed
 
 
 def draw(rng: np.random.Generator) -> dict:
@@ -75,13 +83,30 @@ def run(engine: str, kw: dict):
     return np.array(rows, dtype=float).reshape(-1, len(COLUMNS)), milestones, status, model
 
 
-def relative_difference(a: np.ndarray, b: np.ndarray) -> float:
-    """Largest difference relative to each column's size; the energy residual absolutely."""
+def state_difference(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest difference of the state columns relative to each column's size (the energy
+    residual, already relative, absolutely)."""
     if a.size == 0:
         return 0.0
+    a, b = a[:, STATE], b[:, STATE]
     scale = np.maximum(np.abs(a).max(axis=0), 1e-300)
-    scale[COLUMNS.index("energy_residual")] = 1.0
+    scale[-1] = 1.0
     return float((np.abs(a - b).max(axis=0) / scale).max())
+
+
+def friction_excess(a: np.ndarray, b: np.ndarray, model) -> float:
+    """How far F and ε1 F p differ beyond what ż's and p's differences make of them (≤ 0)."""
+    if a.size == 0:
+        return 0.0
+    zd, F, p, ff = (COLUMNS.index(k) for k in ("zdot", "F", "p", "friction_force"))
+    slope = np.array([model.scene.friction.value_and_slope(w)[1] for w in a[:, zd]])
+    bound_F = 2.0 * np.abs(slope) * np.abs(a[:, zd] - b[:, zd]) + STATE_RTOL * np.abs(a[:, F]).max()
+    dF = np.abs(a[:, F] - b[:, F])
+    dp = np.abs(a[:, p] - b[:, p])
+    bound_ff = 2.0 * model.eps1 * (np.abs(a[:, p]) * bound_F + np.abs(a[:, F]) * dp)
+    bound_ff += STATE_RTOL * np.abs(a[:, ff]).max()
+    dff = np.abs(a[:, ff] - b[:, ff])
+    return float(max((dF - bound_F).max(), (dff - bound_ff).max()))
 
 
 def compare(seed: int, n: int) -> list[str]:
@@ -96,11 +121,13 @@ def compare(seed: int, n: int) -> list[str]:
             bad.append(f"{kw}: {sa} after {a.shape[0]} steps, compiled {sb} after {b.shape[0]}")
             continue
         if kw["model"] == "lumped":
-            same = np.array_equal(a, b) and np.array_equal(pa.now.theta, pb.now.theta)
-            if not same:
-                bad.append(f"{kw}: lumped not bit for bit ({relative_difference(a, b):.3g})")
-        elif (rel := relative_difference(a, b)) > MODAL_RTOL:
-            bad.append(f"{kw}: differs by {rel:.3g} > {MODAL_RTOL:g}")
+            if not (np.array_equal(a, b) and np.array_equal(pa.now.theta, pb.now.theta)):
+                bad.append(f"{kw}: lumped not bit for bit")
+            continue
+        if (rel := state_difference(a, b)) > STATE_RTOL:
+            bad.append(f"{kw}: the state differs by {rel:.3g} > {STATE_RTOL:g}")
+        if (excess := friction_excess(a, b, pa)) > 0.0:
+            bad.append(f"{kw}: F or the friction force beyond its bound by {excess:.3g}")
     return bad
 
 
@@ -110,16 +137,20 @@ def test_the_compiled_loop_agrees_with_the_python_coupler_on_random_scenes(seed)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", range(1, 7))
+@pytest.mark.parametrize("seed", range(1001, 1007))
 def test_the_compiled_loop_agrees_on_many_random_scenes(seed):
-    assert compare(1000 + seed, 300) == []
+    assert compare(seed, 300) == []
 
 
-def test_the_comparison_sees_a_difference_of_one_ulp():
-    # the check itself: one rounding step in one output is caught, for either model
+def test_the_checks_see_a_difference_beyond_the_bounds():
+    # 1e-10 in p, or in F with ż the same on both engines, is caught; nothing is not
     rng = np.random.default_rng(0)
     a = rng.uniform(-1.0, 1.0, (50, len(COLUMNS)))
+    model = make_coupler(MPI.COMM_SELF, Scene.from_dict({"model": "lumped", "engine": "python"}))
+    assert state_difference(a, a) == 0.0 and friction_excess(a, a, model) <= 0.0
     b = a.copy()
-    b[7, 3] = np.nextafter(b[7, 3], np.inf)
-    assert relative_difference(a, b) > 0.0 and not np.array_equal(a, b)
-    assert relative_difference(a, a) == 0.0
+    b[7, COLUMNS.index("p")] += 1e-10
+    assert state_difference(a, b) > STATE_RTOL
+    c = a.copy()
+    c[7, COLUMNS.index("F")] += 1e-10
+    assert state_difference(a, c) == 0.0 and friction_excess(a, c, model) > 0.0

@@ -111,19 +111,18 @@ if comm.rank == 1:  # the build fails here only
     cloop._LIB, cloop._LIB_ERROR = None, "CompileError: simulated"
 model = make_coupler(comm, Scene.from_dict({BASE!r}))
 steps = sum(1 for _ in model.evolve())
-print(comm.rank, type(model).__name__, steps, model.describe()["engine_why"], flush=True)
+line = f"{type(model).__name__} {steps} {model.describe()['engine_why']}"
+open(f"{OUT}/rank{comm.rank}.txt", "w").write(line)
 """
 
 
 @pytest.mark.serial  # starts its own 2-rank job
 def test_a_build_failing_on_rank_1_only_under_mpirun(tmp_path):
     script = tmp_path / "choice.py"
-    script.write_text(_SCRIPT.format(BASE=BASE))
+    script.write_text(_SCRIPT.replace("{BASE!r}", repr(BASE)).replace("{OUT}", str(tmp_path)))
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "PMIX_", "HYDRA"))}
     cmd = [str(VENV_BIN / "mpirun"), "-n", "2", sys.executable, str(script)]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, check=True)
-    lines = sorted(out.stdout.splitlines())
-    why = "['the compiled loop could not be built on rank 1 (CompileError: simulated); it needs"
-    assert len(lines) == 2
-    for rank, line in enumerate(lines):
-        assert line.startswith(f"{rank} Coupler 16 {why}")
+    subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, check=True)
+    lines = [(tmp_path / f"rank{r}.txt").read_text() for r in range(2)]
+    why = "the compiled loop could not be built on rank 1 (CompileError: simulated)"
+    assert lines == [f"Coupler 16 ['{why}; it needs cffi and a C compiler']"] * 2

@@ -276,13 +276,21 @@ class _Harness:
 
 def test_fuzz_cli_input(capsys, tmp_path, monkeypatch):
     """No input ends in a traceback, a hang, a status other than 0/2, or stray output."""
-    rng = random.Random(SEED)
-    inputs = tmp_path / "inputs"
-    inputs.mkdir()
     cwd = tmp_path / "cwd"
     cwd.mkdir()
     monkeypatch.chdir(cwd)  # a default --out (results/...) would land here and be seen
-    signal.signal(signal.SIGALRM, _on_alarm)
+    previous = signal.signal(signal.SIGALRM, _on_alarm)
+    try:
+        _fuzz(capsys, tmp_path, cwd)
+    finally:
+        signal.signal(signal.SIGALRM, previous)
+
+
+def _fuzz(capsys, tmp_path: Path, cwd: Path) -> None:
+    """The four families of cases; asserts at the end, after every case ran."""
+    rng = random.Random(SEED)
+    inputs = tmp_path / "inputs"
+    inputs.mkdir()
     h = _Harness(capsys, cwd)
     t_start = time.perf_counter()
 

@@ -308,10 +308,11 @@ def _run_2d(comm, overrides, tau_end):
     return out
 
 
-BASE = {"cells": 16, "outputs": ["series"], "fields": False}
+BASE = {"cells": 16, "outputs": ["series"], "fields": False, "contact": "bilateral"}
 TAU = 1.0  # paper case 4 from rest: the body accelerates to zdot ≈ 90 and heats the walls
 
 
+@pytest.mark.mpi
 def test_constrained_transient_equals_1d_on_tensor_mesh(comm):
     a = _run_1d(comm, BASE, TAU)
     b, _ = _run_2d(comm, {**BASE, "ends": "constrained", "plate_mesh": "structured",

@@ -60,7 +60,7 @@ def _diagnosis(scene: Scene, tau_end: float) -> dict:
 @pytest.mark.parametrize(
     "change, message",
     [
-        ({"friction": "set-valued"}, "regularized"),
+        ({"coupling": "staggered"}, "coupling = 'staggered'"),  # exact monodromy: implicit only
         ({"drive": "velocity", "zdot_drive": 1.0}, "drive = 'force'"),
         ({"adaptive": True, "scheme": "sdirk2"}, "adaptive = false"),
         ({"h_F": "1 - exp(-tau)"}, "autonomous"),

@@ -5,8 +5,11 @@ Start at the stationary state of case 4 plus a velocity perturbation of 1e-4, ru
 SDIRK2 (second order) at a step where the measured rate no longer changes, and
 compare the growth rate and frequency of ż − v_st with s1
 (:func:`fe_frog.studies.fe_vs_linear`). Measured (dt = 0.005, 32 P2 cells), relative
-differences from s1: ε1 = 400: σ 2.1e-7, ω 1.2e-6; ε1 = 800: σ 1.7e-4, ω 1.8e-5 (at
-ε1 = 800 the perturbation grows to 0.08 by τ = 50, so the nonlinear terms show).
+differences from s1: ε1 = 400: σ 2.1e-7 serially and 3.9e-6 on 2 ranks, ω 1.2e-6;
+ε1 = 800: σ 1.7e-4, ω 1.8e-5. At ε1 = 400 the perturbation decays to 3e-7 by τ = 50,
+where the round-off of ż ≈ 27.8 is a few 1e-6 of it, so σ there is round-off limited
+(it changes with the rank count); at ε1 = 800 it grows to 0.08, so the nonlinear terms
+show.
 """
 
 from __future__ import annotations
@@ -17,9 +20,10 @@ from fe_frog.studies import fe_vs_linear
 
 
 # tolerances: below 10x the measured relative differences stated in the module docstring
+# (for σ at ε1 = 400: the larger, 2-rank one)
 @pytest.mark.parametrize(
     ("eps1", "grows", "rtol_sigma", "rtol_omega"),
-    [(400.0, False, 2e-6, 1e-5), (800.0, True, 1.5e-3, 1.5e-4)],
+    [(400.0, False, 3e-5, 1e-5), (800.0, True, 1.5e-3, 1.5e-4)],
 )
 def test_perturbation_rate_matches_roots_of_41(comm, eps1, grows, rtol_sigma, rtol_omega):
     r = fe_vs_linear(comm, eps1)

@@ -447,3 +447,24 @@ def test_plate2d_points_run_on_a_group_of_all_ranks(comm, shared_tmp):
             rec = json.loads((shared_tmp / "sw" / "points" / f"{pid}.json").read_text())
             assert rec["ranks"] == comm.size and rec["model"] == "plate2d"
         assert rec["tau_start"] == pytest.approx(0.2)
+
+
+def test_error_estimate_per_point_equals_the_single_run(comm, shared_tmp):
+    """[sweep] error_estimate = true: each point's error bars, as `fe-frog run` gives them."""
+    from mpi4py import MPI
+
+    from fe_frog.run import run_scene
+
+    spec = _spec(tau_end=40.0, grid={"eps1": [800.0]}, error_estimate=True)
+    res = run_sweep(comm, spec, shared_tmp / "sw", progress=False)
+    assert res["completed"] == 1
+    if comm.rank == 0:
+        (row,) = read_table(res["table"])
+        s = run_scene(MPI.COMM_SELF, spec.points[0].scene.replace(error_estimate=True),
+                      shared_tmp / "run", progress=False)  # fmt: skip
+        est = s["error_estimate"]
+        for q in ("period", "zdot_max", "p_final"):
+            assert row[f"{q}_err"] == pytest.approx(est[q]["absolute"], rel=1e-12)
+        assert row["err_reliable"] == est["reliable"]
+    with pytest.raises(ParameterError, match="error_estimate"):
+        _spec(grid={"eps1": [800.0]}, error_estimate="yes")

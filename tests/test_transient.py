@@ -83,6 +83,7 @@ def test_long_transient_reaches_the_stationary_state(comm):
     assert p == pytest.approx(1 / (1 - nu), rel=1e-6)
 
 
+@pytest.mark.mpi
 def test_fixed_point_subiterations_converge_to_the_implicit_coupling(comm):
     """Sub-iterating heat -> elasticity -> pressure -> body reaches the exact coupling."""
     a = _final(comm, 0.002, "sdirk2", "implicit")
@@ -92,6 +93,7 @@ def test_fixed_point_subiterations_converge_to_the_implicit_coupling(comm):
     assert np.max(np.abs(a - c) / np.abs(a)) > 1e-5  # while one lagged pass is not
 
 
+@pytest.mark.mpi
 def test_fixed_point_gives_up_with_a_diagnosis(comm):
     """Too few sub-iterations for a long step: the run stops, it does not drift."""
     from fe_frog.coupler import RunStopped

@@ -18,15 +18,12 @@ import sys
 import time
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 from mpi4py import MPI
 
-import matplotlib.pyplot as plt
 import numpy as np
 
 from fe_frog.diagnostics import diagnose
+from fe_frog.plotting import new_figure
 from fe_frog.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,7 +66,8 @@ def figs_6_7(runs: dict, out: Path) -> list[Path]:
         ("fig7_pressure_temperature.png", (("p", "contact pressure p"),
                                            ("theta_wall", "temperature θ(±1, τ)"))),
     ):  # fmt: skip
-        fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True)
+        fig = new_figure(figsize=(9, 6.5), constrained_layout=True)
+        axes = fig.subplots(2, 1, sharex=True)
         for ax, (key, label) in zip(axes, panels, strict=True):
             for k, eps1 in enumerate(EPS1):
                 r = runs[eps1]
@@ -81,7 +79,6 @@ def figs_6_7(runs: dict, out: Path) -> list[Path]:
         fig.suptitle(f"case 4 (m0 = 0.14, Bi = 5) from rest: {name.split('_')[0]} of the paper",
                      fontsize=10)  # fmt: skip
         fig.savefig(out / name, dpi=110)
-        plt.close(fig)
         paths.append(out / name)
     return paths
 
@@ -94,7 +91,8 @@ def fig_8(run: dict, out: Path) -> Path:
         raise SystemExit(f"fig 8: no periodic orbit found up to tau = {t_end:g} ({d['regime']})")
     m = run["tau"] >= t_end - 2 * T
     t = run["tau"][m] - (t_end - 2 * T)
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5), constrained_layout=True)
+    fig = new_figure(figsize=(12, 6.5), constrained_layout=True)
+    axes = fig.subplots(2, 3)
     z = run["z"][m] - run["z"][m][0]
     series = [("z − z(τ0)", z), ("velocity ż", run["zdot"][m]), ("pressure p", run["p"][m]),
               ("temperature θ(±1)", run["theta_wall"][m]),
@@ -114,7 +112,6 @@ def fig_8(run: dict, out: Path) -> Path:
                  fontsize=10)  # fmt: skip
     path = out / "fig8_periodic_orbit.png"
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -129,8 +126,10 @@ def fig_plate(out: Path, tau_end: float) -> Path:
     cases = [("1-D (eq. 9)", [("model", "fe"), ("cells", 32)]),
              ("2-D, H/L = 4, ends constrained", [("model", "plate2d"), ("ends", "constrained")]),
              ("2-D, H/L = 4, ends free", [("model", "plate2d"), ("ends", "free")])]
-    plate = [("plate_mesh", "structured"), ("cells", 16), ("mesh_nz", 32), ("aspect", 4.0)]
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True, constrained_layout=True)
+    plate = [("plate_mesh", "structured"), ("cells", 16), ("mesh_nz", 32), ("aspect", 4.0),
+             ("contact", "bilateral")]
+    fig = new_figure(figsize=(9, 6), constrained_layout=True)
+    axes = fig.subplots(2, 1, sharex=True)
     for label, keys in cases:
         extra = plate if keys[0][1] == "plate2d" else []
         sc = Scene.default([("tau_end", tau_end), ("outputs", ["series"]), *keys, *extra])
@@ -148,7 +147,6 @@ def fig_plate(out: Path, tau_end: float) -> Path:
                  fontsize=10)  # fmt: skip
     path = out / "plate_1d_vs_2d.png"
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 

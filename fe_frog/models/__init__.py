@@ -55,12 +55,20 @@ def make_coupler(comm, scene: Scene) -> Coupler:
     (:func:`~fe_frog.models.capabilities.choose_engine`): every rank of ``comm`` gets the
     same one, or every rank raises the same :class:`~fe_frog.parameters.ParameterError`.
     """
-    if scene["model"] == "fe":
-        from fe_frog.problem import FrogSlider1D
-
-        return FrogSlider1D(comm, scene)
     from fe_frog.coupler import Coupler
     from fe_frog.models.capabilities import choose_engine
+
+    if scene["model"] == "fe":  # the compiled loop on DOLFINx's banded operators, or PETSc
+        engine, why = choose_engine(comm, scene.values)
+        if engine == "compiled":
+            from fe_frog.banded import CompiledFrogSlider1D
+
+            return CompiledFrogSlider1D(comm, scene)
+        from fe_frog.problem import FrogSlider1D
+
+        model = FrogSlider1D(comm, scene)
+        model.engine_why = why
+        return model
 
     if scene["model"] not in REDUCED:
         return Coupler(comm, scene, make_thermal(comm, scene))  # make_thermal says why not

@@ -152,7 +152,14 @@ class DiagonalThermal(Thermal):
         p_a = float(self.s @ theta[1:])
         # q = qT + k p,  p = p_a + R_p q  =>  q = (qT + k p_a) / (1 − k R_p)
         den = 1.0 - k * self.R_p
-        return (qT + k * p_a) / den if den > 0.0 else qT + k * p_a
+        q = (qT + k * p_a) / den if den > 0.0 else qT + k * p_a
+        if v["contact"] == "unilateral" and p_a + self.R_p * q < 0.0:
+            # off the walls from the start: no friction, the gap's exchange (see
+            # Coupler._open_stage): q = Bi_gap h_T + kg (θ(−1) + θ(1)), kg = (Bi − Bi_gap)/2
+            Bg = self.Bi if v["Bi_gap"] is None else float(v["Bi_gap"])
+            kg = 0.5 * (self.Bi - Bg)
+            q = (Bg * sc.h_T(0.0) + kg * float(self.w @ theta[1:])) / (1.0 - kg * self.R_w)
+        return q
 
     def combine(self, out: np.ndarray, terms) -> None:  # noqa: D102
         a, x = terms[0]

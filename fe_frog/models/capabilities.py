@@ -27,14 +27,18 @@ from fe_frog.models import loop_layout
 from fe_frog.parameters import ParameterError
 
 __all__ = [
-    "COMPILED_MODELS", "ENGINES", "check_supported", "choose_engine", "compiled_schemes",
-    "load_code", "unsupported",
+    "BANDED_MODELS", "BANDED_SCHEMES", "COMPILED_MODELS", "ENGINES", "check_supported",
+    "choose_engine", "compiled_schemes", "load_code", "unsupported",
 ]  # fmt: skip
 
 #: The values of the scene key ``engine``.
 ENGINES = ("auto", "python", "compiled")
 #: The models whose loop is compiled (``auto``: the planner picks one of them or ``fe``).
 COMPILED_MODELS = ("modal", "lumped")
+#: The FE models whose loop is compiled too, on their banded operators
+#: (:mod:`fe_frog.banded`), and the schemes it has for them (no exponential heat step).
+BANDED_MODELS = ("fe",)
+BANDED_SCHEMES = ("be", "sdirk2", "bdf2")
 
 
 def load_code(value) -> tuple[float, float] | None:
@@ -55,11 +59,12 @@ def unsupported(values: dict) -> list[str]:
     """Why a scene (its resolved values) cannot run on the compiled loop ([] if it can)."""
     v = values
     why = []
-    if v["model"] not in (*COMPILED_MODELS, "auto"):
-        models = " and ".join(repr(m) for m in COMPILED_MODELS)
+    if v["model"] not in (*COMPILED_MODELS, *BANDED_MODELS, "auto"):
+        models = " and ".join(repr(m) for m in (*COMPILED_MODELS, *BANDED_MODELS))
         why.append(f"model = {v['model']!r} (the compiled loop runs {models})")
-    if v["scheme"] not in loop_layout.SCHEMES:
-        why.append(f"scheme = {v['scheme']!r} (allowed: {sorted(loop_layout.SCHEMES)})")
+    schemes = BANDED_SCHEMES if v["model"] in BANDED_MODELS else loop_layout.SCHEMES
+    if v["scheme"] not in schemes:
+        why.append(f"scheme = {v['scheme']!r} (allowed: {sorted(schemes)})")
     if v["adaptive"]:
         why.append("adaptive = true (fixed steps only)")
     if v["friction"] != "regularized":

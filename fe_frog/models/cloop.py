@@ -48,12 +48,14 @@ else:
     from fe_frog.models import loop_layout as layout
 
 __all__ = [
-    "CDEF", "CFLAGS", "EXTENSION", "SOURCE", "cache_dir", "error", "ffibuilder", "library", "load",
-    "origin", "tag",
+    "CDEF", "CFLAGS", "EXTENSION", "SOURCE", "SOURCE_BANDED", "cache_dir", "error", "ffibuilder",
+    "library", "load", "origin", "tag",
 ]  # fmt: skip
 
 #: the C source of the loop
 SOURCE = _HERE / "loop.c"
+#: the banded FE heat stage and its loop (fe_frog.banded), appended to loop.c's text
+SOURCE_BANDED = _HERE / "loop_banded.c"
 #: the module the install-time build produces
 EXTENSION = "fe_frog.models._loop"
 #: what Python calls (cffi parses int64_t as the fixed-width type)
@@ -62,6 +64,16 @@ int fe_frog_run(double *xn, double *xp, int n, double *Sn, double *Sp, double *c
                 double *mp, int64_t *cnt, const double *lam, const double *beta,
                 const double *sx, const double *wx, const double *prm, const double *lp,
                 double *out, int out_rows, double *sbuf, double *res);
+int fe_frog_run_banded(double *xn, double *xp, int n, double *Sn, double *Sp, double *ctl,
+                       double *mp, int64_t *cnt, int kb, int lumped, const double *Kb,
+                       const double *Mb, const double *vec, double *cache, int slots,
+                       const double *prm, const double *lp, double *out, int out_rows,
+                       double *sbuf, double *res);
+void fe_frog_band_unit(int n, int kb, int lumped, const double *Kb, const double *Mb,
+                       const double *vec, double c, double *slot);
+void fe_frog_band_stage(int n, int kb, int lumped, const double *Mb, const double *vec,
+                        const double *slot, double c, const double *r, double q,
+                        double *out);
 const char *fe_frog_loop_tag(void);
 """
 #: flags: no floating-point contraction (FMA), so every operation rounds as in Python
@@ -80,9 +92,14 @@ def cache_dir() -> Path:
     return Path(base) / "fe_frog"
 
 
+def _source_text() -> str:
+    """What is compiled: ``loop.c``, then ``loop_banded.c`` (which uses loop.c's helpers)."""
+    return SOURCE.read_text() + "\n" + SOURCE_BANDED.read_text()
+
+
 def tag() -> str:
-    """The hash of what the loop is built from: ``loop.c``, the generated header, the flags."""
-    text = "|".join([SOURCE.read_text(), layout.header(), *CFLAGS])
+    """The hash of what the loop is built from: the C sources, the generated header, the flags."""
+    text = "|".join([_source_text(), layout.header(), *CFLAGS])
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -108,7 +125,7 @@ def ffibuilder(
         header_dir = tempfile.mkdtemp(prefix="fe_frog_loop_")
         atexit.register(shutil.rmtree, header_dir, ignore_errors=True)
     (Path(header_dir) / "loop_layout.h").write_text(layout.header())
-    src = SOURCE.read_text()
+    src = _source_text()
     src += f'\nconst char *fe_frog_loop_tag(void) {{ return "{tag()}"; }}\n'
     ffi = cffi.FFI()
     ffi.cdef(CDEF)

@@ -28,6 +28,11 @@ Between output milestones the loop runs compiled; at each milestone it hands the
 accepted steps back as :class:`~fe_frog.coupler.StepInfo`, and the coupler's state
 (``state()``, checkpoints, restart) is the Python coupler's own.
 
+Unilateral contact (the default) runs here too, as long as the plate touches the walls:
+the first step whose pressure comes out negative is dropped and taken again by the
+Python engine, which locates the contact loss and runs the open phase up to the located
+closure (:meth:`CompiledCoupler.evolve`). A scene that never opens never leaves the loop.
+
 The loop is built with cffi and the system C compiler, the same tools DOLFINx's form
 JIT uses, when the package is installed, and on first use where it was not (kept in
 :func:`cache_dir`, ``$FE_FROG_CACHE``, default ``$XDG_CACHE_HOME/fe_frog``); see
@@ -105,7 +110,6 @@ class CompiledCoupler(Coupler):
         super().__init__(comm, scene, thermal)
         self._ffi, self._lib = lib
         v = scene.values
-        th = thermal
         fr = scene.friction
         law = fr.law
         lp = dict.fromkeys(loop_layout.LP, 0.0)
@@ -124,17 +128,30 @@ class CompiledCoupler(Coupler):
         }  # fmt: skip
         self._lp = np.array([lp[k] for k in loop_layout.LP])
         self._prm = np.array([prm[k] for k in loop_layout.PRM])
-        self._arrays = (
-            np.ascontiguousarray(th.lam, dtype=float),
-            np.ascontiguousarray(th.beta, dtype=float),
-            np.ascontiguousarray(th.sx, dtype=float),
-            np.ascontiguousarray(th.wx, dtype=float),
-        )
+        self._arrays = self._model_arrays()
         self._scheme = _SCHEMES[v["scheme"]]
-        self._out = np.empty((_ROWS, len(loop_layout.OUT)))
-        self._sbuf = np.empty((_ROWS, thermal.vector().size + len(loop_layout.SBUF)))
+        n = thermal.vector().size
+        self._rows = self._row_count(n)
+        self._out = np.empty((self._rows, len(loop_layout.OUT)))
+        self._sbuf = np.empty((self._rows, n + len(loop_layout.SBUF)))
         self._res = np.zeros(len(loop_layout.RES))
         self._cnt = np.zeros(len(loop_layout.CNT), dtype=np.int64)
+
+    def _model_arrays(self) -> tuple:
+        """The heat model's arrays the kernel reads (diagonal: λ, β, the p and wall weights)."""
+        th = self.th
+        return tuple(np.ascontiguousarray(a, dtype=float) for a in (th.lam, th.beta, th.sx, th.wx))
+
+    def _row_count(self, n: int) -> int:
+        """Steps handed back per kernel call at most, for a state of n entries."""
+        return _ROWS
+
+    def _kernel(self, x_now, x_prev, Sn, Sp, ctl, mp, cnt, out, sbuf, res):
+        """The kernel call of one stretch of steps on these arrays, as a function of nothing."""
+        args = self._pointers(x_now, x_prev, Sn, Sp, ctl, mp, cnt, *self._arrays, self._prm,
+                              self._lp, out, sbuf, res)  # fmt: skip
+        run, n, rows = self._lib.fe_frog_run, x_now.size, self._rows
+        return lambda: run(args[0], args[1], n, *args[2:14], rows, args[14], args[15])
 
     def _pointers(self, *arrays) -> list:
         """C pointers to the (contiguous) arrays; the arrays must outlive the call."""
@@ -209,16 +226,14 @@ class CompiledCoupler(Coupler):
         ctl = np.array([float(control[k]) for k in loop_layout.CTL])
         out, res, sbuf = self._out, self._res, self._sbuf
         x_now, x_prev = self.now.theta, self.prev.theta
-        args = self._pointers(x_now, x_prev, Sn, Sp, ctl, mp, cnt, *self._arrays, self._prm,
-                              self._lp, out, sbuf, res)  # fmt: skip
-        run = self._lib.fe_frog_run
+        run = self._kernel(x_now, x_prev, Sn, Sp, ctl, mp, cnt, out, sbuf, res)
         while True:
             start = (x_now.copy(), Sn.copy(), self.counters.steps,
                      self.counters.extra.get("monotone_fallbacks", 0), self.dt_prev)  # fmt: skip
             cnt[:] = 0
             res[_RES["newton_iterations"]] = 0.0
             pre = self.state() if self.unilateral else None
-            status = run(args[0], args[1], n, *args[2:14], _ROWS, args[14], args[15])
+            status = run()
             rows = int(cnt[_CNT["rows"]])
             steps = start[2] + int(cnt[_CNT["steps"]])
             fallbacks = start[3] + int(cnt[_CNT["redos"]])

@@ -17,8 +17,9 @@ installed), so it can be imported from anywhere in :mod:`fe_frog` without a cycl
 from __future__ import annotations
 
 __all__ = [
-    "BODY_CODES", "CNT", "CTL", "END_RTOL", "LAWS", "LOADS", "LP", "MP_RTOL",
-    "NEWTON_MAX_ITER", "NEWTON_RTOL", "NEWTON_SCALE_FLOOR", "NEWTON_SCALE_FRACTION", "OUT",
+    "BAND_HEAD", "BAND_SLOT", "BODY_CODES", "CNT", "CTL", "END_RTOL", "LAWS", "LOADS", "LP",
+    "MP_RTOL", "NEWTON_MAX_ITER", "NEWTON_RTOL", "NEWTON_SCALE_FLOOR", "NEWTON_SCALE_FRACTION",
+    "OUT",
     "PRM", "RES", "ROWS", "RUNAWAY_ZDOT", "SBUF", "SCHEMES", "SNAPSHOT_SCALARS", "STATUS",
     "STEP_RTOL", "header", "index",
 ]  # fmt: skip
@@ -69,6 +70,11 @@ OUT = (
 SBUF = (*SNAPSHOT_SCALARS, "mp_lo", "mp_hi")
 #: Rows handed back per call at most.
 ROWS = 4096
+#: The banded FE model (``loop_banded.c``, :mod:`fe_frog.banded`): a factorization cache
+#: starts with these scalars, then holds its slots; a slot starts with these, then the
+#: band factors of (M + c Kt) and Θ_unit.
+BAND_HEAD = ("builds", "tick")
+BAND_SLOT = ("c", "used", "P_unit", "wall_unit")
 
 #: Relative tolerance of the body's Newton on w (:meth:`~fe_frog.body.RigidBody.solve_stage`).
 NEWTON_RTOL = 1e-14
@@ -91,7 +97,7 @@ RUNAWAY_ZDOT = 1e12
 _TABLES = (
     ("S", SNAPSHOT_SCALARS), ("PRM", PRM), ("LP", LP), ("CTL", CTL), ("CNT", CNT),
     ("RES", RES), ("OUT", OUT), ("SB", SBUF), ("SCHEME", SCHEMES), ("LAW", LAWS),
-    ("LOAD", LOADS), ("BODY", BODY_CODES),
+    ("LOAD", LOADS), ("BODY", BODY_CODES), ("BH", BAND_HEAD), ("BS", BAND_SLOT),
 )  # fmt: skip
 _CONSTANTS = (
     "NEWTON_RTOL", "NEWTON_MAX_ITER", "NEWTON_SCALE_FLOOR", "NEWTON_SCALE_FRACTION",
@@ -127,6 +133,8 @@ def header() -> str:
         f"#define NS {len(SNAPSHOT_SCALARS)}",
         f"#define OUT_COLS {len(OUT)}",
         f"#define SBUF_COLS {len(SBUF)} /* a row of sbuf is n + SBUF_COLS */",
+        f"#define BH_LEN {len(BAND_HEAD)}",
+        f"#define BS_LEN {len(BAND_SLOT)}",
         "",
         "enum { " + ", ".join(f"{name} = {i}" for i, name in enumerate(STATUS)) + " };",
     ]

@@ -28,6 +28,14 @@ P·(gap) = 0 nodally. The wall x-dofs of the *active set* carry u_x = 0; the oth
 free (P = 0). The active set is updated by the primal-dual active-set rule (release where
 P < 0, activate where the wall is penetrated), see :meth:`PlateElasticity.update_contact`.
 For a fixed active set the map θ → (u, P) is linear, which the time loop relies on.
+
+**A plate off both walls** (empty active set: a plate colder than the slot) has no
+x-stiffness: its x-translation (and, with free ends, its rotation) costs no energy. It
+gets a gauge instead of a singular solve: u_x is pinned at the left wall's lowest (and,
+with free ends, highest) node, which removes those modes without any force (the thermal
+load is self-equilibrated), and the solution is then centred, ∫ u_x dΩ = 0 and no mean
+rotation, so the gaps come out symmetric and a wall node re-enters the active set where
+the plate's free expansion reaches it.
 """
 
 from __future__ import annotations
@@ -39,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fe_frog._dolfinx import MPI, PETSc, fem, ufl
-from fe_frog.linalg import SolveError, check_solve
+from fe_frog.linalg import check_solve
 from fe_frog.plate2d.mesh import BOTTOM, LEFT, RIGHT, TOP
 from fe_frog.plate2d.solvers import ITERATIVE, make_solver, orthonormal_nullspace
 
@@ -184,6 +192,8 @@ class PlateElasticity:
         vz.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         vz.scale(1.0 / (2.0 * self.aspect))
         self._uz_mean = vz
+        self._rigid = None  # the rigid modes of a plate off both walls, built when needed
+        self._recent: list = []  # the last active sets of an unsettled active-set iteration
 
     # ------------------------------------------------------------------ operators
     def _rigid_modes(self) -> PETSc.NullSpace:
@@ -210,6 +220,8 @@ class PlateElasticity:
         if op is not None:
             return op
         rows = np.concatenate([self._fixed, self.wall_x[self.active]]).astype(np.int32)
+        if not self.comm.allreduce(bool(self.active.any()), op=MPI.LOR):
+            rows = np.concatenate([rows, self._gauge_rows()]).astype(np.int32)
         A = self.A_full.copy()
         A.zeroRowsColumns((rows + self._row0).astype(PETSc.IntType), 1.0)
         if self._nullspace is not None:
@@ -227,6 +239,40 @@ class PlateElasticity:
             old.ksp.destroy()
             old.A.destroy()
         return op
+
+    def _gauge_rows(self) -> np.ndarray:
+        """u_x pins of a plate off both walls: the left wall's lowest (and highest) node."""
+        left = self.sgn > 0.0
+        z = self.z[left]
+        zmin = self.comm.allreduce(float(z.min(initial=np.inf)), op=MPI.MIN)
+        zmax = self.comm.allreduce(float(z.max(initial=-np.inf)), op=MPI.MAX)
+        pick = z == zmin
+        if self.ends == "free":  # the rotation is free too
+            pick |= z == zmax
+        return self.wall_x[left][pick]
+
+    def _centre(self, u: PETSc.Vec) -> None:
+        """Remove the x-translation (and, free ends, the rotation) of a plate off the walls."""
+        if self._rigid is None:
+            one = ufl.TestFunction(self.W)
+            x = ufl.SpatialCoordinate(self.W.mesh)
+            rot = ufl.as_vector((-(x[1] - 0.5 * self.aspect), x[0]))
+            dx = ufl.dx(domain=self.W.mesh)
+            vecs = []
+            for form, norm in ((one[0] * dx, 1.0 * dx), (ufl.inner(rot, one) * dx,
+                                                         ufl.inner(rot, rot) * dx)):  # fmt: skip
+                vec = fem.petsc.assemble_vector(fem.form(form))
+                vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+                vec.scale(1.0 / self.comm.allreduce(fem.assemble_scalar(fem.form(norm))))
+                vecs.append(vec)
+            xy = self.W.tabulate_dof_coordinates()[: self._n_owned // 2]
+            self._rigid = (vecs, xy)
+        (vx, vr), xy = self._rigid
+        u.array[0::2] -= vx.dot(u)
+        if self.ends == "free":
+            w = vr.dot(u)
+            u.array[0::2] += w * (xy[:, 1] - 0.5 * self.aspect)
+            u.array[1::2] -= w * xy[:, 0]
 
     # ------------------------------------------------------------------ solves
     def solve(self, theta: PETSc.Vec, u: PETSc.Vec | None = None) -> tuple[PETSc.Vec, WallState]:
@@ -246,6 +292,10 @@ class PlateElasticity:
         op.ksp.solve(r, u)
         self.solve_time += time.perf_counter() - t0
         check_solve(op.ksp, "elasticity (2-D)")
+        if self.contact == "unilateral" and not self.comm.allreduce(
+            bool(self.active.any()), op=MPI.LOR
+        ):
+            self._centre(u)
         self.solves += 1
         self.iterations += op.ksp.getIterationNumber()
         self.A_full.mult(u, r)
@@ -270,14 +320,41 @@ class PlateElasticity:
         tol = self.contact_tol * max(abs(state.pbar), pmax, 1e-300)
         new = np.where(self.active, state.P > -tol, state.pen > tol)
         changed = self.comm.allreduce(bool(np.any(new != self.active)), op=MPI.LOR)
-        if changed and not self.comm.allreduce(bool(new.any()), op=MPI.LOR):
-            raise SolveError(
-                "unilateral contact: the plate separates from both walls everywhere "
-                "(p = 0); this state is not supported"
-            )
-        if changed:
+        if not changed:
+            self._recent.clear()
+        else:
+            key = self._set_key(new)
+            if key in self._recent:  # the full update cycles: one node per wall at a time
+                new = self._one_node_per_wall(state, tol)
+            self._recent = [*self._recent[-5:], self._set_key(self.active)]
             self.active = new
         return changed
+
+    def _set_key(self, active: np.ndarray) -> tuple:
+        h = hashlib.sha1(np.packbits(active).tobytes()).hexdigest()
+        return tuple(self.comm.allgather(h))
+
+    def _one_node_per_wall(self, state: WallState, tol: float) -> np.ndarray:
+        """A damped active-set step, taken when the full one would repeat a recent set.
+
+        Near a closure (or a release) the full primal-dual update can alternate between
+        two sets, each violating the other's conditions (most often when the plate comes
+        back to walls it had left entirely). Then only the worst violation of each wall
+        changes: release the most tensile node if there is one, else activate the most
+        penetrating one. Each such step changes the set by one node per wall, so the
+        iteration cannot cycle through the same pair again.
+        """
+        new = self.active.copy()
+        release = self.active & (state.P < -tol)
+        enter = ~self.active & (state.pen > tol)
+        use_release = self.comm.allreduce(bool(release.any()), op=MPI.LOR)
+        cand, val = (release, -state.P) if use_release else (enter, state.pen)
+        for side in (1.0, -1.0):
+            mask = cand & (self.sgn == side)
+            worst = self.comm.allreduce(float(val[mask].max(initial=-np.inf)), op=MPI.MAX)
+            if np.isfinite(worst):
+                new[mask & (val == worst)] = not use_release
+        return new
 
     def solve_contact(self, theta: PETSc.Vec, *, max_it: int = 100) -> WallState:
         """Solve the (unilateral) contact problem for θ by active-set iterations."""
@@ -306,6 +383,10 @@ class PlateElasticity:
         e = ufl.sym(ufl.grad(u))
         return self.lam * ufl.tr(e) * ufl.Identity(2) + 2.0 * self.mu * e - theta * ufl.Identity(2)
 
+    def syy_expression(self, u: fem.Function, theta: fem.Function) -> ufl.core.expr.Expr:
+        """The out-of-plane stress s_yy = ν' tr(e) − θ (plane strain, ε_yy = 0)."""
+        return self.lam * ufl.div(u) - theta
+
     def destroy(self) -> None:
         """Free the PETSc objects."""
         for op in self._ops.values():
@@ -314,3 +395,6 @@ class PlateElasticity:
         self._ops.clear()
         for obj in (self.A_full, self.C, self._f, self._r, self.u_vec, self._uz_mean):
             obj.destroy()
+        if self._rigid is not None:
+            for vec in self._rigid[0]:
+                vec.destroy()

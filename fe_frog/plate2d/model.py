@@ -89,19 +89,15 @@ class PlateThermal(PETScThermal):
         self.scene = scene
         self.fields = fields
         self.aspect = plate_aspect(scene)
-        self.msh, self.facet_tags = plate_mesh(comm, scene)
-        self.W = fem.functionspace(self.msh, ("Lagrange", 1, (2,)))
+        self.msh, self.facet_tags = self._make_mesh(comm, scene)
+        self.W = fem.functionspace(self.msh, ("Lagrange", 1, (self.msh.geometry.dim,)))
         self.V, v_to_w = self.W.sub(0).collapse()
         ds = ufl.Measure("ds", domain=self.msh, subdomain_data=self.facet_tags)
         self.heat = Heat2D(
             self.V, ds((LEFT, RIGHT)), scene.groups["Bi"], solver=v["heat_solver"],
             rtol=v["ksp_rtol"],
         )  # fmt: skip
-        self.el = PlateElasticity(
-            self.W, self.V, np.asarray(v_to_w), self.facet_tags, self.heat.b,
-            aspect=self.aspect, nu=scene.params.nu1, ends=v["ends"], contact=v["contact"],
-            solver=v["elastic_solver"], rtol=v["ksp_rtol"], contact_tol=v["contact_tol"],
-        )  # fmt: skip
+        self.el = self._make_elasticity(np.asarray(v_to_w))
         self.shape_tol = float(v["shape_tol"])
         self.s = np.ones(self.el.wall.size)  # the frozen flux shape P/p̄ on the wall dofs
         self.shape_version = 0
@@ -124,6 +120,22 @@ class PlateThermal(PETScThermal):
         self._hom_copy = self.vector()
         self._r_copy = self.vector()
         self.theta = fem.Function(self.V, name="theta")
+
+    def _make_mesh(self, comm: MPI.Comm, scene: Scene):
+        """The mesh and facet tags (the 3-D model overrides it)."""
+        return plate_mesh(comm, scene)
+
+    def _make_elasticity(self, v_to_w: np.ndarray) -> PlateElasticity:
+        """Plane strain, or generalized plane strain (``plane``; the 3-D model overrides it)."""
+        v = self.scene.values
+        cls = PlateElasticity
+        if v["plane"] == "generalized":
+            from fe_frog.plate2d.generalized import GeneralizedPlateElasticity as cls
+        return cls(
+            self.W, self.V, v_to_w, self.facet_tags, self.heat.b,
+            aspect=self.aspect, nu=self.scene.params.nu1, ends=v["ends"], contact=v["contact"],
+            solver=v["elastic_solver"], rtol=v["ksp_rtol"], contact_tol=v["contact_tol"],
+        )  # fmt: skip
 
     # ------------------------------------------------------------- vectors
     def set_initial(self, out: PETSc.Vec) -> None:  # noqa: D102
@@ -290,6 +302,7 @@ class PlateThermal(PETScThermal):
             "cells": int(self.msh.topology.index_map(2).size_global),
             "aspect": self.aspect,
             "ends": v["ends"],
+            "plane": v["plane"] or "strain",
             "contact": v["contact"],
             "mesh": v["plate_mesh"],
             "heat_solver": v["heat_solver"],

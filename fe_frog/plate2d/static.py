@@ -41,6 +41,7 @@ class StaticPlate:
         nu: Poisson's ratio.
         ends: ``"free"`` or ``"constrained"``.
         contact: ``"bilateral"`` or ``"unilateral"``.
+        plane: ``"strain"`` or ``"generalized"`` (:mod:`fe_frog.plate2d.generalized`).
         solver: elasticity solver kind.
         rtol: iterative tolerance.
     """
@@ -48,6 +49,7 @@ class StaticPlate:
     def __init__(
         self, msh, facet_tags, aspect: float, *, nu: float = 0.3, ends: str = "free",
         contact: str = "bilateral", solver: str = "mumps", rtol: float = 1e-12,
+        plane: str = "strain",
     ) -> None:  # fmt: skip
         self.comm = msh.comm
         self.aspect = aspect
@@ -55,7 +57,10 @@ class StaticPlate:
         self.V, v_to_w = self.W.sub(0).collapse()
         ds = ufl.Measure("ds", domain=msh, subdomain_data=facet_tags)
         self.heat = Heat2D(self.V, ds((LEFT, RIGHT)), 0.0)
-        self.el = PlateElasticity(
+        cls = PlateElasticity
+        if plane == "generalized":
+            from fe_frog.plate2d.generalized import GeneralizedPlateElasticity as cls
+        self.el = cls(
             self.W, self.V, np.asarray(v_to_w), facet_tags, self.heat.b, aspect=aspect, nu=nu,
             ends=ends, contact=contact, solver=solver, rtol=rtol,
         )  # fmt: skip

@@ -50,13 +50,12 @@ class PlateFieldWriter(XdmfSeries):
         theta, u = fields["theta"], fields["u"]
         el = problem.fe.el
         s = el.stress_expression(u, theta)
-        e = 0.5 * (u[0].dx(0) + u[1].dx(1))
         pts = D0.element.interpolation_points
         self._expr = {
             "s_xx": fem.Expression(s[0, 0], pts),
             "s_zz": fem.Expression(s[1, 1], pts),
             "s_xz": fem.Expression(s[0, 1], pts),
-            "s_yy": fem.Expression(el.lam * 2.0 * e - theta, pts),
+            "s_yy": fem.Expression(el.syy_expression(u, theta), pts),
         }
         self._csv = None
         self._table: CsvWriter | None = None

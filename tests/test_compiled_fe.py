@@ -1,0 +1,171 @@
+"""The 1-D FE model on the compiled loop equals the PETSc (Python) FE loop to round-off.
+
+The compiled FE engine (:mod:`fe_frog.banded`) runs ``loop_banded.c`` on the operators
+DOLFINx assembled, in band form, with the whole system on every rank. It is the Python
+coupler's algorithm on the same discretization; only the factorization of (M + c Kt)
+(a band LU instead of PETSc's) and the order of the dot products differ.
+
+Measured (this file's scene, 500 steps of stick-slip, 16 cells, P1/P2, lumped/consistent,
+be/sdirk2/bdf2, reaction/eq9): the largest difference, relative to each quantity's
+largest magnitude (at least 1), is 2.9e-12 (P2, lumped, sdirk2, in F: the regularized
+law amplifies ż's round-off by F/eps0 near ż = 0); θ at the end agrees to 2.1e-13. The
+tolerance below is 10x the worst.
+"""
+
+from __future__ import annotations
+
+from mpi4py import MPI
+
+import numpy as np
+import pytest
+
+from fe_frog.banded import CompiledFrogSlider1D
+from fe_frog.models import make_coupler
+from fe_frog.parameters import ParameterError
+from fe_frog.problem import FrogSlider1D
+from fe_frog.scene import Scene
+
+#: 10x the measured worst (see the module docstring)
+RTOL = 2.9e-11
+KEYS = ("tau", "z", "zdot", "p", "theta_wall", "F", "friction_force", "energy_residual")
+BASE = {"outputs": ["series"], "plots": False, "checkpoint": False, "tau_end": 5.0,
+        "dt": 0.01, "cells": 16, "output_dtau": 0.25}  # fmt: skip
+
+
+def _scene(**kw) -> Scene:
+    return Scene.from_dict({**BASE, **kw})
+
+
+def _run(comm, **kw):
+    model = make_coupler(comm, _scene(**kw))
+    rows = np.array([[getattr(i, k) for k in KEYS] for i in model.evolve()])
+    return model, rows
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    """max |a − b| relative to each column's largest magnitude (at least 1)."""
+    assert a.shape == b.shape
+    return float(np.max(np.abs(a - b) / np.maximum(np.abs(a).max(axis=0), 1.0)))
+
+
+def _theta_petsc_order(model: CompiledFrogSlider1D) -> np.ndarray:
+    return model.now.theta[model.th._own]
+
+
+@pytest.mark.parametrize("pressure", ["reaction", "eq9"])
+@pytest.mark.parametrize("scheme", ["be", "sdirk2", "bdf2"])
+@pytest.mark.parametrize("mass", ["lumped", "consistent"])
+@pytest.mark.parametrize("degree", [1, 2])
+def test_compiled_fe_equals_the_python_fe_loop(comm, degree, mass, scheme, pressure):
+    kw = {"degree": degree, "mass": mass, "scheme": scheme, "pressure": pressure}
+    py, a = _run(comm, engine="python", **kw)
+    cc, b = _run(comm, **kw)  # engine = "auto"
+    assert type(py) is FrogSlider1D and type(cc) is CompiledFrogSlider1D
+    assert _rel(a, b) <= RTOL
+    assert np.array_equal(a[:, 0], b[:, 0])  # the same steps, milestones hit alike
+    th_py = py.now.theta.array_r
+    assert np.max(np.abs(_theta_petsc_order(cc) - th_py)) <= RTOL * max(1.0, np.abs(th_py).max())
+    assert cc.counters.steps == py.counters.steps == 500
+    # the C loop kept its factorizations: one per distinct c (BDF2: its BE start too)
+    assert cc.operators_built() == (2 if scheme == "bdf2" else 1)
+
+
+@pytest.mark.parametrize("degree", [1, 2])
+def test_the_banded_operators_are_the_ones_dolfinx_assembled(comm, degree):
+    cc = make_coupler(comm, _scene(degree=degree, mass="consistent", pressure="reaction"))
+    th, heat = cc.th, cc.fe.heat
+    assert th.kb == degree  # sorted along x: tri- (P1) and pentadiagonal (P2)
+    assert np.all(np.diff(th.x) > 0)
+    n, w = th.n, 2 * th.kb + 1
+    for band, A in ((th.Kb, heat.Kt), (th.Mb, heat.M)):
+        r0, r1 = A.getOwnershipRange()
+        indptr, cols, vals = A.getValuesCSR()
+        rows = np.repeat(np.arange(r0, r1), np.diff(indptr))
+        i, j = th._pos[rows], th._pos[cols]
+        assert np.array_equal(band.reshape(n, w)[i, j - i + th.kb], vals)  # entry for entry
+    # p = s·θ: the wall reaction of the elasticity solve, and eq. (9)
+    theta = np.cos(1.3 * th.x) + 0.2 * th.x
+    p_react = cc.fe.elasticity(th.petsc_theta(theta))
+    assert th.pressure(theta) == pytest.approx(p_react, rel=1e-13)
+    assert th.pressure(theta) == pytest.approx(0.5 * th.integral(theta), rel=1e-13)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("scheme", ["be", "sdirk2", "bdf2"])
+@pytest.mark.parametrize(("degree", "mass"), [(1, "lumped"), (2, "consistent")])
+def test_on_several_ranks_every_rank_runs_the_serial_loop(comm, degree, mass, scheme):
+    kw = {"degree": degree, "mass": mass, "scheme": scheme, "pressure": "reaction"}
+    dist, b = _run(comm, **kw)
+    serial, c = _run(MPI.COMM_SELF, **kw)
+    assert type(dist) is CompiledFrogSlider1D
+    # the redundant small system: every rank the serial run, bit for bit
+    assert np.array_equal(b, c) and np.array_equal(dist.now.theta, serial.now.theta)
+    assert comm.allgather(b.tobytes()) == [b.tobytes()] * comm.size
+    # and the distributed PETSc loop to round-off
+    py, a = _run(comm, engine="python", **kw)
+    assert _rel(a, b) <= RTOL
+    th_py = py.now.theta.array_r
+    assert np.max(np.abs(_theta_petsc_order(dist) - th_py)) <= RTOL * max(1.0, np.abs(th_py).max())
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("degree", [1, 2])
+def test_fields_at_output_times_are_the_python_engines(comm, degree):
+    kw = {"degree": degree, "outputs": ["series", "fields"], "tau_end": 2.0}
+    models = [make_coupler(comm, _scene(engine=e, **kw)) for e in ("python", "auto")]
+    assert [type(m) for m in models] == [FrogSlider1D, CompiledFrogSlider1D]
+    fields = [[], []]
+    for k, m in enumerate(models):
+        for info in m.evolve():
+            if info.milestone:
+                f = m.update_fields()  # what FieldWriter writes
+                fields[k].append((info.tau, f["theta"].x.array.copy(), f["u"].x.array.copy()))
+    assert len(fields[0]) == len(fields[1]) == 8
+    for (t0, th0, u0), (t1, th1, u1) in zip(*fields, strict=True):
+        assert t0 == t1
+        assert np.max(np.abs(th1 - th0)) <= RTOL * max(1.0, np.abs(th0).max())
+        assert np.max(np.abs(u1 - u0)) <= RTOL * max(1.0, np.abs(u0).max())
+
+
+def test_a_contact_loss_hands_over_to_python_and_stays_equal(comm):
+    kw = {"theta0": 0.5, "h_T": -0.5, "tau_end": 3.0}  # the plate cools off the walls
+    py, a = _run(comm, engine="python", **kw)
+    cc, b = _run(comm, **kw)
+    assert type(cc) is CompiledFrogSlider1D
+    assert cc.counters.contact_loss == py.counters.contact_loss == 1
+    assert _rel(a, b) <= RTOL
+
+
+def test_checkpoints_restart_either_engine_from_the_other(comm, tmp_path):
+    from fe_frog.checkpoint import load_checkpoint, save_checkpoint
+
+    kw = {"degree": 2, "scheme": "bdf2", "tau_end": 2.0}
+    _, a = _run(comm, engine="python", **kw)
+    for first, then in (("auto", "python"), ("python", "auto")):
+        m = make_coupler(comm, _scene(engine=first, **{**kw, "tau_end": 1.0}))
+        for _ in m.evolve():
+            pass
+        path = tmp_path / f"{first}.npz"
+        save_checkpoint(m, path, series_rows=0)
+        m2 = make_coupler(comm, _scene(engine=then, **kw))
+        load_checkpoint(m2, path)
+        rest = np.array([[getattr(i, k) for k in KEYS] for i in m2.evolve()])
+        assert _rel(a[-len(rest) :], rest) <= RTOL
+
+
+def test_auto_takes_the_compiled_fe_loop_where_it_applies_and_says_why_not(comm):
+    assert type(make_coupler(comm, _scene())) is CompiledFrogSlider1D
+    assert "compiled" in make_coupler(comm, _scene()).describe()["engine"]
+    assert type(make_coupler(comm, _scene(engine="python"))) is FrogSlider1D
+    for change, why in (
+        ({"adaptive": True, "scheme": "sdirk2"}, "adaptive = true (fixed steps only)"),
+        ({"friction": "set-valued"}, "friction = 'set-valued'"),
+        ({"coupling": "staggered"}, "coupling = 'staggered' (implicit only)"),
+        ({"h_T": "0.5*sin(tau)"}, "h_T = '0.5*sin(tau)'"),
+    ):
+        m = make_coupler(comm, _scene(**change))
+        assert type(m) is FrogSlider1D
+        d = m.describe()
+        assert d["engine"] == "python" and any(w.startswith(why) for w in d["engine_why"])
+        with pytest.raises(ParameterError, match="engine = 'compiled' cannot run"):
+            _scene(engine="compiled", **change)
