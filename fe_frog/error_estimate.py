@@ -103,12 +103,13 @@ def grid_locked(period: float | None, dt: float | None) -> bool:
 def series_of(model, tau_end: float) -> dict[str, np.ndarray]:
     """Run a coupler to tau_end and return its per-step series (tau, zdot, p, theta_wall...)."""
     info0 = model.info(0.0, milestone=True)
-    rows = [(info0.tau, info0.zdot, info0.p, info0.theta_wall, info0.stick, 0.0)]
-    rows += [(i.tau, i.zdot, i.p, i.theta_wall, i.stick, i.dt) for i in model.evolve(tau_end)]
+    rows = [(info0.tau, info0.zdot, info0.p, info0.theta_wall, info0.stick, 0.0, info0.contact)]
+    rows += [(i.tau, i.zdot, i.p, i.theta_wall, i.stick, i.dt, i.contact)
+             for i in model.evolve(tau_end)]  # fmt: skip
     a = np.array(rows, dtype=float)
     return {
         "tau": a[:, 0], "zdot": a[:, 1], "p": a[:, 2], "theta_wall": a[:, 3],
-        "stick": a[:, 4] > 0.5, "dt": a[:, 5],
+        "stick": a[:, 4] > 0.5, "dt": a[:, 5], "contact": a[:, 6] > 0.5,
     }  # fmt: skip
 
 
@@ -143,7 +144,9 @@ def _run_companion(run_scene, modes: int, **changes) -> dict:
         return {"error": str(exc), "seconds": time.perf_counter() - t0}
     eps0 = scene.friction.eps0
     stick = s["stick"] if scene.friction.mode == "set-valued" else None
-    diag = diagnose(s["tau"], s["zdot"], s["p"], s["theta_wall"], stick, eps0=eps0)
+    on = s["contact"]
+    diag = diagnose(s["tau"], s["zdot"], s["p"], s["theta_wall"], stick, eps0=eps0,
+                    contact=None if on.all() else on)  # fmt: skip
     final = {"zdot": s["zdot"][-1], "p": s["p"][-1]}
     from fe_frog.validity import fastest_phase
 
@@ -226,52 +229,64 @@ def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
     Mc = max(COMPANION_MODES, 2 * int(modes or 0))
     space = _run_companion(scene, Mc)
     order = _expected_order(scene)
-    # coarser levels first (cheap); a level that fails is replaced by a finer one
-    coarse = {m: _run_companion(scene, Mc, **_level_changes(scene, m)) for m in (2.0, 4.0)}
-    for m in (0.5, 0.25):
-        if sum("error" not in c for c in coarse.values()) >= 2:
-            break
-        coarse = {k: c for k, c in coarse.items() if "error" not in c}
-        coarse[m] = _run_companion(scene, Mc, **_level_changes(scene, m))
     what = "tolerance rtol" if scene["adaptive"] else "step dt"
-    method = (
-        f"space: modal companion, {Mc} modes, same dt and scheme; time: Richardson on the "
-        f"companion at {what} x {', '.join(f'{m:g}' for m in sorted(coarse))} "
-        f"(expected order {order:g})"
-    )
-    reasons: list[str] = []
-    comps = [("the spatially converged companion", space)] + [
-        (f"the time companion at {what} x {m:g}", c) for m, c in sorted(coarse.items())
-    ]
-    for name, c in comps:
+    levels: dict[float, dict] = {}
+
+    def run_levels(ms):
+        for m in ms:
+            if m not in levels:
+                levels[m] = _run_companion(scene, Mc, **_level_changes(scene, m))
+
+    def problems(c: dict, name: str) -> list[str]:
+        """Why companion ``c`` cannot stand for the run (empty: it can)."""
         if "error" in c:
-            if c is space:
-                reasons.append(f"{name} stopped ({c['error']})")
-        elif c["regime"] != regime:
-            reasons.append(f"{name} is in another regime ({c['regime']!r}, the run {regime!r})")
-        elif events is not None and c["events_per_cycle"] is not None and (
+            return [f"{name} stopped ({c['error']})"]
+        if c["regime"] != regime:
+            return [f"{name} is in another regime ({c['regime']!r}, the run {regime!r})"]
+        if events is not None and c["events_per_cycle"] is not None and (
             round(c["events_per_cycle"]) != round(events)
         ):
-            reasons.append(
-                f"{name} has {c['events_per_cycle']:.3g} stick phases per cycle, "
-                f"the run {events:.3g}"
-            )
+            return [f"{name} has {c['events_per_cycle']:.3g} stick phases per cycle, "
+                    f"the run {events:.3g}"]  # fmt: skip
+        return []
+
+    def time_error(name: str, Q: float, qs: float, ms: tuple[float, ...]):
+        why = [w for m in ms for w in problems(levels[m], f"the time companion at {what} x {m:g}")]
+        lv = [(1.0, qs)] + [(m, levels[m]["q"][name]) for m in ms if name in levels[m].get("q", {})]
+        e_t, p_obs, why_t = _time_error(lv, order, Q)
+        return e_t, p_obs, why + why_t
+
+    # the coarser levels 2 dt, 4 dt first (cheapest); where they are not in the asymptotic
+    # range (or fail), the finer levels dt/2, dt/4 are run and preferred
+    COARSE, FINE = (2.0, 4.0), (0.5, 0.25)
+    run_levels(COARSE)
+    reasons = problems(space, "the spatially converged companion")
     if dt_fixed is not None and grid_locked(q_run.get("period"), dt_fixed):
         n = round(q_run["period"] / dt_fixed)
         reasons.append(
             f"the period is locked to the step grid (T = {n} dt): it converges at O(dt)"
         )
+    q_space = space.get("q", {})
+    coarse = {k: time_error(k, Q, q_space[k], COARSE) for k, Q in q_run.items() if k in q_space}
+    chosen = coarse
+    if any(r[2] for r in coarse.values()) or not coarse:
+        run_levels(FINE)
+        fine = {k: time_error(k, Q, q_space[k], FINE) for k, Q in q_run.items() if k in q_space}
+        chosen = {k: fine[k] if not fine[k][2] or coarse[k][2] else coarse[k] for k in fine}
+    method = (
+        f"space: modal companion, {Mc} modes, same dt and scheme; time: Richardson on the "
+        f"companion at {what} x {', '.join(f'{m:g}' for m in sorted(levels))} "
+        f"(the finest three levels that check out; expected order {order:g})"
+    )
     out: dict = {}
     for name, Q in q_run.items():
-        qs = space.get("q", {}).get(name)
+        qs = q_space.get(name)
         row: dict = {"reliable": False}
         e_s = Q - qs if qs is not None else None
         if qs is None:
             e_t, p_obs, why_q = None, None, ["the spatially converged companion has no value"]
         else:
-            lv = [(1.0, qs)] + [(m, c["q"][name]) for m, c in coarse.items()
-                                if name in c.get("q", {})]  # fmt: skip
-            e_t, p_obs, why_q = _time_error(lv, order, Q)
+            e_t, p_obs, why_q = chosen[name]
         if e_s is not None and e_t is not None:
             a = abs(e_s) + abs(e_t)
             row.update(absolute=a, relative=a / abs(Q) if Q != 0.0 else None,
@@ -288,7 +303,7 @@ def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
     out["companions"] = {
         "space": {k: space[k] for k in keys if k in space},
         "time": [{"multiplier": m, **{k: c[k] for k in keys if k in c}}
-                 for m, c in sorted(coarse.items())],
+                 for m, c in sorted(levels.items())],
         "modes": Mc,
     }
     extra = time.perf_counter() - t0

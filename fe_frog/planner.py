@@ -48,6 +48,8 @@ __all__ = [
 ]
 
 DATA_FILE = Path(__file__).resolve().parent / "data" / "error_models.json"
+#: the keys the planner chooses; any of them the scene gives explicitly is kept
+PLANNED_KEYS = ("model", "cells", "degree", "modes", "scheme", "dt", "engine")
 DEFAULT_RTOL = 1e-3
 SAFETY = 2.0
 
@@ -149,6 +151,17 @@ class Plan:
             "alternatives": self.alternatives,
             "error_models": self.provenance,
         }
+
+    def one_line(self) -> str:
+        """What was picked and why, in one line (``fe-frog run`` prints it)."""
+        c = self.choice
+        err = max(self.predicted_error.values())
+        return (
+            f"planned: {_label(c)}, {c['scheme']}, dt = {c['dt']:g} -- the cheapest choice "
+            f"predicted to reach rtol = {self.requested['rtol']:g} in "
+            f"{', '.join(self.requested['quantities'])} (predicted {err:.2g}, safety "
+            f"{self.requested['safety']:g}; fe-frog plan explains)"
+        )
 
     def format(self) -> str:
         """A human-readable account (``fe-frog plan``)."""
@@ -283,6 +296,22 @@ def plan_scene(
     if v["engine"] == "compiled":
         families = tuple(f for f in families if f != "fe")
         reasoning.append("engine = 'compiled': only the reduced models run the compiled loop")
+    # the keys the author set are kept: the planner chooses only the others
+    fixed = {k: v[k] for k in PLANNED_KEYS if k in scene.explicit and k != "model"}
+    if v["model"] != "auto":
+        fixed["model"] = v["model"]
+    if fixed.get("engine") == "python":
+        del fixed["engine"]  # the engine of the reduced models; FE has one loop
+    if "cells" in fixed or "degree" in fixed:
+        families = tuple(f for f in families if f == "fe")
+    if "modes" in fixed:
+        families = tuple(f for f in families if f == "modal")
+    if "model" in fixed:
+        families = tuple(f for f in families if f == fixed["model"])
+    if fixed:
+        reasoning.append(
+            "kept as given: " + ", ".join(f"{k} = {val!r}" for k, val in fixed.items())
+        )
     if not families:
         raise ParameterError("planner: no model is allowed for this scene")
     # -------------------------------------------------------- where the models came from
@@ -329,10 +358,15 @@ def plan_scene(
                 sizes.append(("modal", {"model": "modal", "modes": M}, M, M))
         else:
             sizes.append(("lumped", {"model": "lumped"}, None, 1))
+        sizes = [s for s in sizes
+                 if all(s[1].get(k, fixed[k]) == fixed[k] for k in ("cells", "degree", "modes")
+                        if k in fixed)]  # fmt: skip
         for family, keys, size, n in sizes:
             e_space = {q: _space_error(em, family, size, q) for q in quantities}
             budget = {q: target - e_space[q] for q in quantities}
             for scheme in SCHEMES[fam_model]:
+                if fixed.get("scheme", scheme) != scheme:
+                    continue
                 tk = _time_key(em, family, scheme, set_valued)
                 if tk is None:
                     continue
@@ -340,6 +374,10 @@ def plan_scene(
                 dt = _dt_for(budget, em["time"][tk], quantities, out_dt, tau_end, cap)
                 if dt is None:
                     continue
+                if "dt" in fixed:  # the given step, if it meets the budget
+                    if fixed["dt"] > dt * (1 + 1e-9):
+                        continue
+                    dt = fixed["dt"]
                 e_time = {q: _power(em["time"][tk][q], dt) for q in quantities}
                 steps = tau_end / dt
                 engine = "compiled" if fam_model != "fe" and scheme in compiled_ok else "python"
@@ -358,9 +396,12 @@ def plan_scene(
                     }
                 )
     if not cands:
+        kept = (" with the keys kept as given (" + ", ".join(f"{k} = {val!r}" for k, val in
+                fixed.items()) + ")") if fixed else ""  # fmt: skip
         raise ParameterError(
             f"planner: no candidate is predicted to reach rtol = {rtol:g} "
-            f"(with safety {safety:g}) in {quantities}; loosen accuracy_rtol"
+            f"(with safety {safety:g}) in {quantities}{kept}; loosen accuracy_rtol"
+            + (" or set fewer discretization keys" if fixed else "")
         )
     cands.sort(key=lambda c: c["cost"])
     best = cands[0]

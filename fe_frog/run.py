@@ -217,6 +217,8 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
 
         plan = plan_scene(scene, comm=comm)
         scene = plan.scene
+        if rank0:
+            print(plan.one_line(), file=sys.stderr)
     v = scene.values
     # ---------------------------------------------------------------- set-up
     t0 = time.perf_counter()

@@ -387,6 +387,9 @@ class Scene:
 
     def __init__(self, values: dict[str, Any], *, source: str = "built-in default") -> None:
         self.source = source
+        #: the keys the scene's author gave (file, --set, dict), whatever their values:
+        #: the planner (model = "auto") keeps them and chooses only the others
+        self.explicit = frozenset(values)
         self.values = self._validate(values)
         v = self.values
         self.params = Parameters.resolve(
@@ -606,7 +609,9 @@ class Scene:
         """A copy with some keys changed (validated again)."""
         given = {k: v for k, v in self.given().items() if k not in changes}
         given.update(changes)
-        return Scene(given, source=self.source)
+        out = Scene(given, source=self.source)
+        out.explicit = self.explicit | frozenset(changes)
+        return out
 
     # ------------------------------------------------------------------ views
     def __getitem__(self, name: str) -> Any:

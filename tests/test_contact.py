@@ -140,9 +140,10 @@ def test_loss_and_closure_are_located_at_the_schemes_order(kind, scheme, order):
 LOSS_AND_CLOSURE = {"h_T": "2*cos(2*tau)", "tau_end": 6.0, "Bi_gap": 1.0}
 
 
-@pytest.mark.parametrize(("model", "kw"), [("fe", {"cells": 32}), ("lumped", {}),
-                                           ("modal", {})])  # fmt: skip
-def test_the_energy_balance_holds_through_loss_and_closure(model, kw):
+@pytest.mark.parametrize(("model", "kw", "tol"), [("fe", {"cells": 32}, 3.5e-13),
+                                                  ("lumped", {}, 1.2e-13),
+                                                  ("modal", {}, 1.1e-13)])  # fmt: skip
+def test_the_energy_balance_holds_through_loss_and_closure(model, kw, tol):
     m, infos = _run(model=model, **LOSS_AND_CLOSURE, **kw)
     ev = _events(infos)
     assert {e for _, e in ev} == set(CONTACT_EVENTS)
@@ -152,8 +153,8 @@ def test_the_energy_balance_holds_through_loss_and_closure(model, kw):
             assert info.p == 0.0
         if not info.contact:
             assert info.p == 0.0 and info.friction_force == 0.0 and info.gap >= 0.0
-    # measured: fe 3.7e-14, lumped 1e-14, modal 7e-15 (round-off of the step increments)
-    assert max(abs(i.energy_residual) for i in infos) <= 4e-13
+    # measured: fe 3.7e-14, lumped 1.2e-14, modal 1.1e-14 (round-off of the increments)
+    assert max(abs(i.energy_residual) for i in infos) <= tol
 
 
 @pytest.mark.mpi
@@ -164,8 +165,8 @@ def test_mpi_gives_the_serial_result(comm):
     a = np.array([[i.tau, i.z, i.zdot, i.p, i.theta_wall, i.gap] for i in par])
     b = np.array([[i.tau, i.z, i.zdot, i.p, i.theta_wall, i.gap] for i in ser])
     assert a.shape == b.shape
-    # measured on 2 ranks: 4e-15 relative (the parallel LU's round-off)
-    assert np.max(np.abs(a - b) / np.maximum(np.abs(b).max(axis=0), 1e-300)) <= 1e-12
+    # measured on 2 ranks: 1.8e-14 relative (the parallel LU's round-off)
+    assert np.max(np.abs(a - b) / np.maximum(np.abs(b).max(axis=0), 1e-300)) <= 1.5e-13
 
 
 @pytest.mark.parametrize("start", [{"theta0": 1.0, "h_T": -1.0},  # in contact, then opens
@@ -178,8 +179,8 @@ def test_the_compiled_loop_hands_the_open_phases_to_the_python_engine(start):
     a = np.array([[i.tau, i.z, i.zdot, i.p, i.theta_wall, float(i.contact)] for i in rp])
     b = np.array([[i.tau, i.z, i.zdot, i.p, i.theta_wall, float(i.contact)] for i in rc])
     assert a.shape == b.shape
-    # measured: bit for bit (the same algorithm; the C dot products may differ in order)
-    assert np.max(np.abs(a - b) / np.maximum(np.abs(a).max(axis=0), 1e-300)) <= 1e-11
+    # measured: 3.4e-16, 1.5e-15 (the same algorithm; the dot products' order differs)
+    assert np.max(np.abs(a - b) / np.maximum(np.abs(a).max(axis=0), 1e-300)) <= 1.5e-14
     assert mc.counters.steps == mp_.counters.steps
 
 
@@ -232,13 +233,13 @@ def test_open_fields_are_the_free_thermal_expansion(tmp_path):
     run = load_run(tmp_path / "fe")
     _, _, s = run.fields("sigma_xx")
     _, xu, u = run.fields("u")
-    # σ_xx = u_x − θ of the free plate: measured 0 to 1e-15 on P1
-    assert np.max(np.abs(s)) <= 1e-13
+    # σ_xx = u_x − θ of the free plate: measured 2.8e-16 on P1
+    assert np.max(np.abs(s)) <= 2.8e-15
     # centred: u(−1) = −u(1) = the gap (the plate has shrunk), as the series says
     left, right = u[:, np.argmin(xu)], u[:, np.argmax(xu)]
-    assert np.allclose(left, -right, atol=1e-14)
+    assert np.array_equal(left, -right)  # measured: exactly
     gap = run.series["gap"][np.isin(run.series["tau"], [0.5])]
-    assert abs(-right[-1] - gap[-1]) <= 1e-12
+    assert gap[-1] > 0.0 and abs(-right[-1] - gap[-1]) <= 1e-15 * gap[-1]  # measured: 0
 
 
 BAD = [
