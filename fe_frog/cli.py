@@ -85,7 +85,7 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _load_scene(args, *, restart: str | None = None):
+def _load_scene(args, *, restart: str | None = None, planned_default: bool = False):
     from fe_frog.scene import Scene, parse_set
 
     overrides = [parse_set(s) for s in args.sets]
@@ -108,6 +108,8 @@ def _load_scene(args, *, restart: str | None = None):
         except Exception as exc:  # a truncated or foreign file: zip, JSON or key errors
             raise ParameterError(f"restart: cannot read checkpoint {ck}: {exc}") from None
         return Scene.from_dict(given, overrides=overrides, source=str(ck))
+    if planned_default:  # the built-in default scene asks for an accuracy (model = "auto")
+        return Scene.from_toml("default", overrides)
     return Scene.default(overrides)
 
 
@@ -124,7 +126,7 @@ def _cmd_keys() -> int:
 
 
 def _cmd_scene(args) -> int:
-    print(_load_scene(args).to_toml(), end="")
+    print(_load_scene(args, planned_default=True).to_toml(), end="")
     return 0
 
 
@@ -133,7 +135,7 @@ def _cmd_plan(args, comm) -> int:
 
     from fe_frog.planner import plan_scene
 
-    plan = plan_scene(_load_scene(args), comm=comm)
+    plan = plan_scene(_load_scene(args, planned_default=True), comm=comm)
     if comm.rank == 0:
         if args.json:
             print(json.dumps(plan.report(), indent=1))
@@ -222,7 +224,7 @@ def _cmd_sweep(args, comm) -> int:
 
 
 def _cmd_run(args, comm) -> int:
-    scene = _load_scene(args, restart=args.restart)
+    scene = _load_scene(args, restart=args.restart, planned_default=True)
     out = Path(args.out)
     try:
         not_a_dir = out.exists() and not out.is_dir()

@@ -179,14 +179,20 @@ def _expected_order(scene) -> float:
 def _time_error(levels: list[tuple[float, float]], order: float, Q: float):
     """(e_t at m = 1, observed order, why unreliable) from (multiplier, value) levels.
 
-    Q(m) ≈ Q(0) + C m^p: C from the two finest levels, p checked on the three.
+    The levels hold m = 1 (the run's own step) and others. With Q(m) ≈ Q(0) + C m^p on
+    the three finest levels m_a < m_b < m_c: Q(0) is extrapolated from m_a, m_b with the
+    expected order p, the observed order of the three is checked against p, and
+    e_t = Q(1) − Q(0). So m = 1 itself need not be in the asymptotic range when finer
+    levels are (the triple dt/8, dt/4, dt/2).
     """
     why: list[str] = []
     lv = sorted(levels)
-    if len(lv) < 2:
+    q1 = dict(lv).get(1.0)
+    if len(lv) < 2 or q1 is None:
         return None, None, ["a time companion has no value"]
     (ma, qa), (mb, qb) = lv[0], lv[1]
-    e_t = (qb - qa) / (mb**order - ma**order)  # C, the error at m = 1
+    C = (qb - qa) / (mb**order - ma**order)
+    e_t = q1 - (qa - C * ma**order)
     p_obs = None
     if len(lv) < 3:
         why.append("no third time level to check the order")
@@ -251,15 +257,19 @@ def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
         return []
 
     def time_error(name: str, Q: float, qs: float, ms: tuple[float, ...]):
-        why = [w for m in ms for w in problems(levels[m], f"the time companion at {what} x {m:g}")]
-        lv = [(1.0, qs)] + [(m, levels[m]["q"][name]) for m in ms if name in levels[m].get("q", {})]
-        e_t, p_obs, why_t = _time_error(lv, order, Q)
+        """The time error from the levels ``ms`` (besides m = 1, which is the space companion)."""
+        run_levels(m for m in ms if m != 1.0)
+        used = [m for m in ms if m != 1.0]
+        why = [w for m in used
+               for w in problems(levels[m], f"the time companion at {what} x {m:g}")]
+        vals = {1.0: qs}
+        vals.update((m, levels[m]["q"][name]) for m in used if name in levels[m].get("q", {}))
+        e_t, p_obs, why_t = _time_error(list(vals.items()), order, Q)
         return e_t, p_obs, why + why_t
 
     # the coarser levels 2 dt, 4 dt first (cheapest); where they are not in the asymptotic
-    # range (or fail), the finer levels dt/2, dt/4 are run and preferred
-    COARSE, FINE = (2.0, 4.0), (0.5, 0.25)
-    run_levels(COARSE)
+    # range (or fail), finer triples are tried, and the finest triple that checks out is used
+    TRIPLES = ((1.0, 2.0, 4.0), (0.25, 0.5, 1.0), (0.125, 0.25, 0.5))
     reasons = problems(space, "the spatially converged companion")
     if dt_fixed is not None and grid_locked(q_run.get("period"), dt_fixed):
         n = round(q_run["period"] / dt_fixed)
@@ -267,16 +277,19 @@ def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
             f"the period is locked to the step grid (T = {n} dt): it converges at O(dt)"
         )
     q_space = space.get("q", {})
-    coarse = {k: time_error(k, Q, q_space[k], COARSE) for k, Q in q_run.items() if k in q_space}
-    chosen = coarse
-    if any(r[2] for r in coarse.values()) or not coarse:
-        run_levels(FINE)
-        fine = {k: time_error(k, Q, q_space[k], FINE) for k, Q in q_run.items() if k in q_space}
-        chosen = {k: fine[k] if not fine[k][2] or coarse[k][2] else coarse[k] for k in fine}
+    names = [k for k in q_run if k in q_space]
+    chosen: dict = {}
+    for ms in TRIPLES:
+        res = {k: time_error(k, q_run[k], q_space[k], ms) for k in names}
+        for k in names:  # a finer triple replaces a coarser one unless only that checks out
+            if k not in chosen or not res[k][2] or chosen[k][2]:
+                chosen[k] = res[k]
+        if all(not chosen[k][2] for k in names):
+            break
     method = (
         f"space: modal companion, {Mc} modes, same dt and scheme; time: Richardson on the "
         f"companion at {what} x {', '.join(f'{m:g}' for m in sorted(levels))} "
-        f"(the finest three levels that check out; expected order {order:g})"
+        f"(the finest triple of levels that checks out; expected order {order:g})"
     )
     out: dict = {}
     for name, Q in q_run.items():

@@ -157,7 +157,7 @@ class Plan:
         c = self.choice
         err = max(self.predicted_error.values())
         return (
-            f"planned: {_label(c)}, {c['scheme']}, dt = {c['dt']:g} -- the cheapest choice "
+            f"planned: {_label(c)} -- the cheapest choice "
             f"predicted to reach rtol = {self.requested['rtol']:g} in "
             f"{', '.join(self.requested['quantities'])} (predicted {err:.2g}, safety "
             f"{self.requested['safety']:g}; fe-frog plan explains)"
@@ -297,9 +297,9 @@ def plan_scene(
         families = tuple(f for f in families if f != "fe")
         reasoning.append("engine = 'compiled': only the reduced models run the compiled loop")
     # the keys the author set are kept: the planner chooses only the others
-    fixed = {k: v[k] for k in PLANNED_KEYS if k in scene.explicit and k != "model"}
-    if v["model"] != "auto":
-        fixed["model"] = v["model"]
+    fixed = {k: v[k] for k in PLANNED_KEYS if k in scene.explicit}
+    if fixed.get("model") == "auto":
+        del fixed["model"]
     if fixed.get("engine") == "python":
         del fixed["engine"]  # the engine of the reduced models; FE has one loop
     if "cells" in fixed or "degree" in fixed:

@@ -16,6 +16,8 @@ EXPECTED = {
     "case4": ("stick-slip", None),  # eps1 = 800 > eps~ = 586.5
     "case4_damped": ("steady sliding", 27.8),  # eps1 = 400, s = -0.118 +- 1.06i
     "case4_bistable": ("stick-slip", None),  # eps1 = 500 < eps~, from rest (paper notes §13)
+    "default": ("stick-slip", None),  # case 4, planned for rtol = 1e-3 (model = auto)
+    "paper": ("stick-slip", None),  # case 4 at 64 P1 cells, BDF2, dt = 2e-3
 }
 
 

@@ -1,4 +1,8 @@
-"""The default scene end to end through `fe-frog run`, outputs checked for content."""
+"""The default scene end to end through `fe-frog run`, outputs checked for content.
+
+The default scene asks for an accuracy (model = "auto"); the planner's choice is read
+from the summary, so these checks hold for whatever discretization it picks.
+"""
 
 from __future__ import annotations
 
@@ -78,7 +82,10 @@ def test_summary(default_run):
     assert n >= 2 and all(x > 0 for x in sm["diagnostics"]["stick_durations"])
     assert sm["final_state"]["tau"] == pytest.approx(40.0)
     assert sm["timing"]["wall_s"] > sm["timing"]["solve_s"] > 0
-    assert sm["stepping"]["steps"] == 20000
+    sc = sm["scene"]
+    assert sm["planner"]["choice"]["model"] == sc["model"]["model"] == "fe"  # for the fields
+    assert sm["stepping"]["steps"] == round(40.0 / sc["time"]["dt"])
+    assert sm["error_estimate"]["period"]["relative"] < 1e-3  # the accuracy asked for
 
 
 def test_fields_xdmf(default_run):
@@ -96,10 +103,23 @@ def test_fields_xdmf(default_run):
     for i in (10, 40, 80):
         k = int(np.argmin(np.abs(s["tau"] - t[i])))
         assert 0.5 * (th[i, 0] + th[i, -1]) == pytest.approx(s["theta_wall"][k], rel=1e-10)
-    # σ_xx is (nearly) uniform = -p in the cell averages of P1 (reaction theory)
-    _, _, sig = run.fields("sigma_xx")
-    k = int(np.argmin(np.abs(s["tau"] - t[40])))
-    assert np.allclose(sig[40], -s["p"][k], rtol=1e-9)
+
+
+def test_sigma_is_uniform_on_the_paper_scene(tmp_path):
+    """σ_xx = u_x − θ is uniform and equal to −p on P1 cells (reaction theory, eq. (9)).
+
+    The built-in scene ``paper`` (64 P1 cells); on P2 cells the per-cell value is taken at
+    the midpoint, where u_x − θ is not uniform, so the default scene's P2 fields are not
+    checked this way.
+    """
+    res = run_cli("run", "paper", "--set", "tau_end=5", "--set", "plots=false",
+                  "--out", str(tmp_path), "--no-progress")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    run = load_run(tmp_path)
+    t, _, sig = run.fields("sigma_xx")
+    s = run.series
+    k = int(np.argmin(np.abs(s["tau"] - t[8])))
+    assert np.allclose(sig[8], -s["p"][k], rtol=1e-9)
 
 
 def test_pngs(default_run):
@@ -114,4 +134,6 @@ def test_checkpoint_written(default_run):
     from fe_frog.checkpoint import read_checkpoint
 
     meta = read_checkpoint(out / "checkpoint.npz")
-    assert meta["tau"] == pytest.approx(40.0) and meta["_theta"].size == 65
+    disc = json.loads((out / "summary.json").read_text())["scene"]["discretization"]
+    assert meta["tau"] == pytest.approx(40.0)
+    assert meta["_theta"].size == disc["cells"] * disc["degree"] + 1

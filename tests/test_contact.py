@@ -35,8 +35,12 @@ SELF = MPI.COMM_SELF
 CONTACT_EVENTS = ("contact-loss", "contact-closure")
 
 
+#: the discretization in time every measured number below was taken with
+TIME = {"dt": 2e-3, "scheme": "bdf2"}
+
+
 def _coupler(comm=SELF, **kw):
-    return make_coupler(comm, Scene.from_dict({"outputs": ["series"], **kw}))
+    return make_coupler(comm, Scene.from_dict({"outputs": ["series"], **TIME, **kw}))
 
 
 def _run(comm=SELF, **kw):
@@ -227,7 +231,8 @@ def test_the_issue_reproducer_writes_p_zero_and_names_the_regime(tmp_path):
 @pytest.mark.serial
 def test_open_fields_are_the_free_thermal_expansion(tmp_path):
     scene = Scene.from_dict({"model": "fe", "theta0": -1.0, "h_T": "0", "tau_end": 0.5,
-                             "cells": 16, "plots": False, "checkpoint": False})  # fmt: skip
+                             "cells": 16, "plots": False, "checkpoint": False,
+                             "error_estimate": False, **TIME})  # fmt: skip
     summary = run_scene(SELF, scene, tmp_path / "fe", progress=False)
     assert summary["status"] == "completed"
     run = load_run(tmp_path / "fe")
@@ -288,7 +293,8 @@ def test_a_plate_off_both_walls_gets_a_gauge_and_comes_back(comm, ends):
 
     kw = {"theta0": -1.0, "cells": 8, "tau_end": 0.4, "outputs": ["series"], "fields": False}
     m = FrogSlider2D(comm, Scene.from_dict({"model": "plate2d", "plate_mesh": "structured",
-                                            "mesh_nz": 8, "aspect": 2.0, "ends": ends, **kw}))
+                                            "mesh_nz": 8, "aspect": 2.0, "ends": ends,
+                                            **TIME, **kw}))  # fmt: skip
     rows = np.array([(i.tau, i.p) for i in m.evolve()])
     touch = rows[np.argmax(rows[:, 1] > 0.0), 0]
     assert np.all(rows[rows[:, 0] < touch, 1] == 0.0) and rows[-1, 1] > 0.0
@@ -310,3 +316,21 @@ def test_the_modal_gap_coupling_converges_to_the_fe_model_in_the_modes():
     rate = np.log2(err[0] / err[1])
     # measured: θ(±1) 1.2e-3 -> 1.7e-4 (rate 2.8), gap 2.6e-5 -> 3.1e-6 (rate 3.05)
     assert np.all(err[1] <= [1.7e-3, 3.1e-5]) and np.all(rate > 2.5), (err, rate)
+
+
+@pytest.mark.serial
+def test_the_series_has_a_row_at_each_located_event_with_p_zero(tmp_path):
+    scene = Scene.from_dict({"model": "modal", "h_T": "2*cos(2*tau)", "tau_end": 3.0,
+                             "Bi_gap": 1.0, "checkpoint": False, "error_estimate": False,
+                             **TIME})  # fmt: skip
+    _, infos = _run(model="modal", h_T="2*cos(2*tau)", tau_end=3.0, Bi_gap=1.0)
+    located = [t for t, _ in _events(infos)]
+    summary = run_scene(SELF, scene, tmp_path / "run", progress=False)
+    s = load_run(tmp_path / "run").series
+    assert summary["stepping"]["contact_loss"] == 1 and summary["stepping"]["contact_closure"] == 1
+    assert summary["stepping"]["events"] >= 2
+    for t in located:
+        (row,) = np.flatnonzero(s["tau"] == t)
+        assert s["p"][row] == 0.0
+        assert s["contact"][row] != s["contact"][row - 1]  # the phase changes on that row
+    assert "timeseries.png" in summary["files"]["plots"]

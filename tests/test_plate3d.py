@@ -207,6 +207,24 @@ def test_plate3d_unilateral_gap_identity(comm):
     sb.destroy()
 
 
+@pytest.mark.mpi
+def test_plate3d_interior_pressure_converges(comm):
+    """Wall-heated θ, every face free, nested hexahedral boxes n = 4, 8, 16 (W/L = H/L = 2):
+    the wall-centre pressure converges at rate ≥ 2 (observed 3.3: P/κθ̄ = 1.8179, 1.7073,
+    1.6961; docs/plate3d.md §5), while p̄ = κθ̄ at every n."""
+    vals = []
+    for n in (4, 8, 16):
+        msh, ft = structured_box(comm, 2.0, 2.0, n, n, n)
+        sb = StaticBox(msh, ft, 2.0, 2.0, nu=NU)
+        w = sb.solve(lambda x: np.cosh(5.0 * x[0]) / np.cosh(5.0))
+        assert w.pbar == pytest.approx(K_TWO * w.theta_bar, rel=1e-11)
+        sel = (w.wall < 0) & np.isclose(w.y, 1.0) & np.isclose(w.z, 1.0)
+        vals.append(float(w.P[sel][0]) / (K_TWO * w.theta_bar))
+        sb.destroy()
+    assert vals[2] == pytest.approx(1.6961314789360882, rel=1e-9)  # this module's n = 16
+    assert np.log2(abs(vals[1] - vals[0]) / abs(vals[2] - vals[1])) > 2.0
+
+
 # --------------------------------------------------------------------------------------
 # transients
 # --------------------------------------------------------------------------------------
@@ -330,6 +348,22 @@ def test_plate3d_mpi_two_ranks_equal_serial_with_outputs(tmp_path):
     # fields_3d.png is optional (pyvista off-screen); when drawn it is listed
     if (out[1] / "fields_3d.png").is_file():
         assert "fields_3d.png" in summary["files"]["plots"]
+
+
+@pytest.mark.serial
+def test_generalized_plane_strain_run_writes_its_fields(tmp_path):
+    """plate2d with plane = "generalized" through the CLI: fields (s_yy includes e_yy),
+    profiles and the summary's ``plane``."""
+    sets = ["model='plate2d'", "plane='generalized'", "plate_mesh='structured'", "cells=8",
+            "aspect=2.0", "tau_end=0.1", "output_dtau=0.05", "dt=0.01"]  # fmt: skip
+    out = tmp_path / "run"
+    r = run_cli("run", *[a for s in sets for a in ("--set", s)], "--out", str(out),
+                "--no-progress")  # fmt: skip
+    assert r.returncode == 0, r.stdout + r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["model"]["plane"] == "generalized"
+    for name in ("fields.xdmf", "profiles.csv", "fields_2d.png"):
+        assert (out / name).is_file(), name
 
 
 @pytest.mark.serial

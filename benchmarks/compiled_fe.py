@@ -1,0 +1,162 @@
+"""The 1-D FE model on the compiled loop: its cost per step, against the modal loop and PETSc.
+
+Two tables (issue 15, item 7's first target):
+
+1. **Compiled FE vs compiled modal at equal unknowns.** Both run the same C loop
+   (``loop.c`` / ``loop_banded.c``) on the same scene for the same steps; the FE model with
+   n dofs (P1: n − 1 cells, P2: (n − 1)/2 cells) against the modal model with n − 1 modes
+   (its vector holds n entries: the flux and the amplitudes). Time per step of the whole
+   ``evolve`` (kernel and the rows handed back), best of ``--repeats``. Target: FE within
+   3x of modal.
+2. **Compiled FE vs the Python (PETSc) FE loop on the default scene**:
+   ``fe-frog run --set tau_end=40 --set plots=false``, with ``engine`` auto (compiled) and
+   ``python``, the summary's ``timing.solve_s`` (the time loop and its consumers: series
+   rows, progress; fields and checkpoints are ``output_s``), best of ``--repeats``; and the
+   same with ``--set model="fe"``, since the default scene plans its model.
+
+    python benchmarks/compiled_fe.py [--repeats 3] [--steps 20000] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+BIN = Path(sys.executable).parent
+
+
+def _timed_kernel(m, spent: list) -> None:
+    """Accumulate the time of the C calls alone in spent[0] (wraps ``m._kernel``)."""
+    make = m._kernel
+
+    def kernel(*args):
+        run = make(*args)
+
+        def call():
+            t0 = time.perf_counter()
+            status = run()
+            spent[0] += time.perf_counter() - t0
+            return status
+
+        return call
+
+    m._kernel = kernel
+
+
+def _per_step(scene_kw: dict, steps: int, repeats: int) -> tuple[float, float, str]:
+    """Best µs per step of the C loop alone and of ``evolve``, and the engine's class."""
+    from mpi4py import MPI
+
+    from fe_frog.models import make_coupler
+    from fe_frog.scene import Scene
+
+    dt = 2e-3
+    kw = {"outputs": ["series"], "plots": False, "checkpoint": False, "dt": dt,
+          "tau_end": steps * dt, "output_dtau": steps * dt, **scene_kw}  # fmt: skip
+    best, best_c, name = float("inf"), float("inf"), ""
+    for _ in range(repeats):
+        m = make_coupler(MPI.COMM_SELF, Scene.from_dict(kw))
+        name = type(m).__name__
+        spent = [0.0]
+        _timed_kernel(m, spent)
+        t0 = time.perf_counter()
+        n = sum(1 for _ in m.evolve())
+        best = min(best, (time.perf_counter() - t0) / n * 1e6)
+        best_c = min(best_c, spent[0] / n * 1e6)
+        m.destroy()
+    return best_c, best, name
+
+
+def equal_unknowns(sizes, steps: int, repeats: int) -> list[dict]:
+    """Table 1: compiled FE (P1, P2; lumped, consistent) against compiled modal."""
+    rows = []
+    for n in sizes:
+        for scheme in ("be", "bdf2", "sdirk2"):
+            modal, modal_ev, eng_m = _per_step({"model": "modal", "modes": n - 1, "scheme": scheme,
+                                      "engine": "compiled"}, steps, repeats)  # fmt: skip
+            for degree, mass in ((1, "lumped"), (1, "consistent"), (2, "lumped")):
+                cells = (n - 1) // degree
+                fe, fe_ev, eng_f = _per_step({"model": "fe", "degree": degree, "cells": cells,
+                                       "mass": mass, "scheme": scheme, "pressure": "reaction",
+                                       "engine": "compiled"}, steps, repeats)  # fmt: skip
+                rows.append({"n": n, "scheme": scheme, "fe": f"P{degree} {mass}",
+                             "fe_us": fe, "modal_us": modal, "ratio": fe / modal,
+                             "fe_evolve_us": fe_ev, "modal_evolve_us": modal_ev,
+                             "engines": f"{eng_f}/{eng_m}"})  # fmt: skip
+    return rows
+
+
+#: the scenes of table 2: the default scene as `fe-frog run` runs it, and with model = "fe"
+#: (the default scene's own planner may pick another model; its FE resolution is then the
+#: scene keys' defaults: 64 P1 cells, BDF2, dt = 2e-3)
+SCENES = (("default", []), ("default, model=fe", ['model="fe"']))
+
+
+def default_scene(repeats: int) -> list[dict]:
+    """Table 2: the default scene with engine auto (compiled) and python."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "HYDRA"))}
+    env["OMP_NUM_THREADS"] = "1"
+    out = []
+    for label, sets in SCENES:
+        for engine in ("auto", "python"):
+            best = None
+            for _ in range(repeats):
+                with tempfile.TemporaryDirectory() as tmp:
+                    cmd = [str(BIN / "fe-frog"), "run", "--out", tmp, "--no-progress"]
+                    for kv in ("tau_end=40", "plots=false", f'engine="{engine}"', *sets):
+                        cmd += ["--set", kv]
+                    subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+                    s = json.loads((Path(tmp) / "summary.json").read_text())
+                t, md = s["timing"], s["model"]
+                if best is None or t["solve_s"] < best["solve_s"]:
+                    best = {"scene": label, "engine": engine, "solve_s": t["solve_s"],
+                            "output_s": t["output_s"], "setup_s": t["setup_s"],
+                            "steps": s["stepping"]["steps"], "final_p": s["final_state"]["p"],
+                            "model": f"{md['name']} {md.get('dofs', md.get('modes', ''))}",
+                            "compiled": md["engine"].startswith("compiled")}  # fmt: skip
+            out.append(best)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--quick", action="store_true", help="fewer sizes and steps")
+    a = ap.parse_args()
+    sizes = (17, 65) if a.quick else (17, 65, 257, 1025)
+    steps = 2000 if a.quick else a.steps
+    print(f"1. compiled FE vs compiled modal at equal unknowns n ({steps} steps, "
+          f"µs per step, best of {a.repeats})")  # fmt: skip
+    print("   C loop: the kernel calls alone; evolve: with the StepInfo rows handed back")
+    print(f"{'n':>6} {'scheme':>7} {'FE':>14} {'C FE':>8} {'C modal':>8} {'FE/modal':>9} "
+          f"{'evolve FE':>10} {'evolve modal':>13}")  # fmt: skip
+    worst = 0.0
+    for r in equal_unknowns(sizes, steps, a.repeats):
+        worst = max(worst, r["ratio"])
+        print(f"{r['n']:>6} {r['scheme']:>7} {r['fe']:>14} {r['fe_us']:>8.3f} "
+              f"{r['modal_us']:>8.3f} {r['ratio']:>9.2f} {r['fe_evolve_us']:>10.2f} "
+              f"{r['modal_evolve_us']:>13.2f}")  # fmt: skip
+    print(f"   worst FE/modal (C loop): {worst:.2f} (target: within 3)")
+    print("\n2. default scene (fe-frog run --set tau_end=40 --set plots=false), "
+          f"best of {a.repeats}")  # fmt: skip
+    rows = default_scene(a.repeats)
+    print(f"{'scene':>18} {'model dofs':>11} {'engine':>8} {'compiled':>8} {'steps':>6} "
+          f"{'solve_s':>8} {'µs/step':>8} {'output_s':>9} {'final p':>20}")  # fmt: skip
+    for r in rows:
+        print(f"{r['scene']:>18} {r['model']:>11} {r['engine']:>8} {r['compiled']!s:>8} "
+              f"{r['steps']:>6} {r['solve_s']:>8.3f} {1e6 * r['solve_s'] / r['steps']:>8.1f} "
+              f"{r['output_s']:>9.3f} {r['final_p']!r:>20}")  # fmt: skip
+    for k in range(0, len(rows), 2):
+        ratio = rows[k + 1]["solve_s"] / rows[k]["solve_s"]
+        print(f"   {rows[k]['scene']}: python / auto solve_s = {ratio:.1f}x")
+
+
+if __name__ == "__main__":
+    main()
