@@ -22,8 +22,12 @@ __all__ = ["load_checkpoint", "read_checkpoint", "save_checkpoint"]
 
 
 
-def save_checkpoint(model, path: Path, *, series_rows: int, extra: dict | None = None) -> None:
-    """Write the :class:`~fe_frog.coupler.State` of a coupler ``model`` (collective)."""
+def save_checkpoint(model, path: Path, *, series_rows: int, extra: dict | None = None,
+                    durable: bool = True) -> None:  # fmt: skip
+    """Write the :class:`~fe_frog.coupler.State` of a coupler ``model`` (collective).
+
+    ``durable``: fsync the file (see :func:`fe_frog.io.atomic_write`); it is atomic anyway.
+    """
     st = model.state()
     now = model.th.gather(st.now.theta)
     prev = model.th.gather(st.prev.theta)
@@ -47,7 +51,7 @@ def save_checkpoint(model, path: Path, *, series_rows: int, extra: dict | None =
     meta["tau"] = st.tau
     buf = BytesIO()
     np.savez(buf, meta=np.array(json.dumps(meta)), x=now[0], theta=now[1], theta_prev=prev[1])
-    atomic_write(Path(path), buf.getvalue())
+    atomic_write(Path(path), buf.getvalue(), durable=durable)
 
 
 def read_checkpoint(path: Path) -> dict:

@@ -252,19 +252,24 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically and durably (temporary file, fsync, rename).
+def atomic_write(path: Path, data: bytes, *, durable: bool = True) -> None:
+    """Write ``data`` to ``path`` atomically (temporary file, rename), and durably (fsync).
 
-    A reader sees either the old file or the whole new one, also after a crash.
+    A reader sees either the old file or the whole new one, also after a crash of the
+    process. ``durable`` adds the fsyncs that make this hold after a crash of the machine
+    too; a file rewritten often (the checkpoint at every output time) skips them until
+    its last write.
     """
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with open(tmp, "wb") as f:
         f.write(data)
         f.flush()
-        os.fsync(f.fileno())
+        if durable:
+            os.fsync(f.fileno())
     os.replace(tmp, path)
-    _fsync_dir(path.parent)
+    if durable:
+        _fsync_dir(path.parent)
 
 
 def json_default(obj):

@@ -73,7 +73,9 @@ def plot_timeseries(series: dict, summary: dict, path: Path) -> Path:
     shade = creep if stick is None or not np.any(stick) else stick
     if off is not None and np.any(off):  # open from an open sample to the next one
         off = off | np.r_[False, off[:-1]]
-    fig = new_figure(figsize=(10, 9), constrained_layout=True)
+    fig = new_figure(figsize=(10, 9))
+    # fixed margins: a constrained layout costs 40 % of the drawing time of these figures
+    fig.subplots_adjust(left=0.08, right=0.97, top=0.9, bottom=0.06, hspace=0.22)
     axes = fig.subplots(4, 1, sharex=True)
     for a in axes:
         _stick_spans(a, tau, off, color="#dceefb")
@@ -112,7 +114,8 @@ def plot_timeseries(series: dict, summary: dict, path: Path) -> Path:
 def plot_phase(series: dict, summary: dict, path: Path) -> Path:
     """Phase portrait ż against p, coloured by τ; the stationary state if known."""
     tau, zd, p = series["tau"], series["zdot"], series["p"]
-    fig = new_figure(figsize=(11, 4.6), constrained_layout=True)
+    fig = new_figure(figsize=(11, 4.6))
+    fig.subplots_adjust(left=0.06, right=0.98, top=0.88, bottom=0.12, wspace=0.22)
     axes = fig.subplots(1, 2)
     ax = axes[0]
     sc = ax.scatter(p, zd, c=tau, s=2, cmap="viridis", rasterized=True)
@@ -143,7 +146,8 @@ def plot_phase(series: dict, summary: dict, path: Path) -> Path:
 
 def plot_fields(times: np.ndarray, x: np.ndarray, theta: np.ndarray, summary: dict, path):
     """θ(x, τ) as a space-time map, with profiles at a few times."""
-    fig = new_figure(figsize=(11, 4.4), constrained_layout=True)
+    fig = new_figure(figsize=(11, 4.4))
+    fig.subplots_adjust(left=0.06, right=0.98, top=0.88, bottom=0.12, wspace=0.22)
     axes = fig.subplots(1, 2)
     ax = axes[0]
     mesh = ax.pcolormesh(times, x, theta.T, shading="auto", cmap="inferno")

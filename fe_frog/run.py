@@ -130,31 +130,6 @@ def _is_main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def _stationary_for_summary(scene: Scene) -> list[dict] | None:
-    """Section-5 stationary states (if the stability module is available)."""
-    try:
-        from fe_frog import stability
-    except ImportError:
-        return None
-    g = scene.groups
-    try:
-        states = stability.stationary_solutions(
-            scene.friction, m0=g["m0"], Bi=g["Bi"], gamma=g["gamma"]
-        )
-    except Exception:
-        return None
-    out = []
-    for s in states:
-        try:
-            st = stability.analyse_state(s, eps1=g["eps1"], Bi=g["Bi"])
-            verdict = "stable" if st.stable else "unstable"
-        except Exception:
-            verdict = "unknown"
-        out.append({"v_st": s.v_st, "p_st": s.p_st, "verdict": verdict,
-                    "in_contact": s.in_contact})  # fmt: skip
-    return out
-
-
 def make_model(comm: MPI.Comm, scene: Scene):
     """The model the scene asks for (``model`` key; ``auto`` is planned first).
 
@@ -219,6 +194,18 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
         scene = plan.scene
         if rank0:
             print(plan.one_line(), file=sys.stderr)
+    from fe_frog.postprocess import Worker
+
+    # stationary states and plots in a second process, beside the run (rank 0)
+    worker = Worker(scene, enabled=rank0)
+    try:
+        return _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_start)
+    finally:
+        worker.close()
+
+
+def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_start) -> dict:
+    rank0 = comm.rank == 0
     v = scene.values
     # ---------------------------------------------------------------- set-up
     t0 = time.perf_counter()
@@ -307,8 +294,10 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
                     t1 = time.perf_counter()
                     if fields is not None:
                         fields.write(info.tau)
-                    if v["checkpoint"]:
-                        save_checkpoint(problem, out / "checkpoint.npz", series_rows=series.rows)
+                    if v["checkpoint"]:  # fsync'd at the end only (atomic at every one)
+                        last = info.tau >= v["tau_end"] * (1.0 - 1e-12)
+                        save_checkpoint(problem, out / "checkpoint.npz", series_rows=series.rows,
+                                        durable=last)  # fmt: skip
                     t_output += time.perf_counter() - t1
                 prog.update(info, steps)
                 hit = sigint["hit"]
@@ -352,7 +341,7 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
                               status)  # fmt: skip
         t_est = time.perf_counter() - t_est
         t_diag = time.perf_counter()
-        stationary = _stationary_for_summary(scene)
+        stationary = worker.stationary()
         summary = {
             "schema_version": SCHEMA_VERSION,
             "status": status,
@@ -438,13 +427,11 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
             summary["restart_note"] = "checkpoint mesh differs: theta was interpolated"
         if v["plots"]:
             t1 = time.perf_counter()
-            from fe_frog.plotting import plot_run
-
             series_dict = {k: arr[k] for k in _HISTORY}
             series_dict["stick"] = stick.astype(float)
             series_dict["contact"] = in_contact.astype(float)
             if getattr(problem, "field_writer", None) is None:
-                plots = plot_run(out, series_dict, summary)
+                plots = [out / name for name in worker.plots(out, series_dict, summary)]
             else:  # the 2-D model draws its own profiles.png; fields.png is a 1-D plot
                 from fe_frog.plotting import plot_phase, plot_timeseries, title_of
 
@@ -461,6 +448,7 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
                     plots += [png] if png is not None else []  # 3-D: optional, None on failure
             summary["files"]["plots"] = [q.name for q in plots]
             summary["timing"]["plots_s"] = time.perf_counter() - t1
+        summary["timing"]["postprocess"] = worker.where
         summary["timing"]["wall_s"] = time.perf_counter() - t_start
         write_json(out / "summary.json", summary)
     summary = comm.bcast(summary, root=0)

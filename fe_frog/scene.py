@@ -212,9 +212,9 @@ SPEC: dict[str, SceneKey] = {
         "model",
         "auto",
         _choice(*ENGINES),
-        "time loop of modal/lumped: compiled (C: fixed steps of every scheme, regularized"
-        " friction, force drive, constant or step loads), python (every feature), or auto:"
-        " compiled where it applies and can be built",
+        "time loop of fe/modal/lumped: compiled (C: fixed steps of every scheme the model"
+        " has, regularized friction, force drive, constant or step loads), python (every"
+        " feature), or auto: compiled where it applies and can be built",
     ),
     # friction law
     "law": SceneKey("friction", "stribeck", _choice("stribeck", "coulomb", "table"), "law"),

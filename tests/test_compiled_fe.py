@@ -6,10 +6,11 @@ coupler's algorithm on the same discretization; only the factorization of (M + c
 (a band LU instead of PETSc's) and the order of the dot products differ.
 
 Measured (this file's scene, 500 steps of stick-slip, 16 cells, P1/P2, lumped/consistent,
-be/sdirk2/bdf2, reaction/eq9): the largest difference, relative to each quantity's
-largest magnitude (at least 1), is 2.9e-12 (P2, lumped, sdirk2, in F: the regularized
-law amplifies ż's round-off by F/eps0 near ż = 0); θ at the end agrees to 2.1e-13. The
-tolerance below is 10x the worst.
+be/sdirk2/bdf2, reaction/eq9; serially and on 2 ranks against the distributed PETSc loop),
+each quantity relative to its largest magnitude (at least 1): z, ż, p, θ(±1) and the
+energy residual agree to 2.8e-13, θ at the end to 2.1e-13; the friction coefficient F and
+the friction force to 2.5e-11 (P2, lumped, sdirk2: near ż = 0 the regularized law's slope,
+about F0/eps0, amplifies ż's round-off). The tolerances are 10x the worst of each.
 """
 
 from __future__ import annotations
@@ -25,8 +26,9 @@ from fe_frog.parameters import ParameterError
 from fe_frog.problem import FrogSlider1D
 from fe_frog.scene import Scene
 
-#: 10x the measured worst (see the module docstring)
-RTOL = 2.9e-11
+#: 10x the measured worst (see the module docstring): the state, and F and the friction force
+RTOL = 2.8e-12
+RTOL_F = 2.5e-10
 KEYS = ("tau", "z", "zdot", "p", "theta_wall", "F", "friction_force", "energy_residual")
 BASE = {"outputs": ["series"], "plots": False, "checkpoint": False, "tau_end": 5.0,
         "dt": 0.01, "cells": 16, "output_dtau": 0.25}  # fmt: skip
@@ -42,10 +44,12 @@ def _run(comm, **kw):
     return model, rows
 
 
-def _rel(a: np.ndarray, b: np.ndarray) -> float:
-    """max |a − b| relative to each column's largest magnitude (at least 1)."""
+def _agree(a: np.ndarray, b: np.ndarray) -> bool:
+    """|a − b| relative to each column's largest magnitude (at least 1) within the tolerances."""
     assert a.shape == b.shape
-    return float(np.max(np.abs(a - b) / np.maximum(np.abs(a).max(axis=0), 1.0)))
+    d = np.max(np.abs(a - b) / np.maximum(np.abs(a).max(axis=0), 1.0), axis=0)
+    f = [KEYS.index("F"), KEYS.index("friction_force")]
+    return bool(np.max(np.delete(d, f)) <= RTOL and np.max(d[f]) <= RTOL_F)
 
 
 def _theta_petsc_order(model: CompiledFrogSlider1D) -> np.ndarray:
@@ -61,7 +65,7 @@ def test_compiled_fe_equals_the_python_fe_loop(comm, degree, mass, scheme, press
     py, a = _run(comm, engine="python", **kw)
     cc, b = _run(comm, **kw)  # engine = "auto"
     assert type(py) is FrogSlider1D and type(cc) is CompiledFrogSlider1D
-    assert _rel(a, b) <= RTOL
+    assert _agree(a, b)
     assert np.array_equal(a[:, 0], b[:, 0])  # the same steps, milestones hit alike
     th_py = py.now.theta.array_r
     assert np.max(np.abs(_theta_petsc_order(cc) - th_py)) <= RTOL * max(1.0, np.abs(th_py).max())
@@ -103,7 +107,7 @@ def test_on_several_ranks_every_rank_runs_the_serial_loop(comm, degree, mass, sc
     assert comm.allgather(b.tobytes()) == [b.tobytes()] * comm.size
     # and the distributed PETSc loop to round-off
     py, a = _run(comm, engine="python", **kw)
-    assert _rel(a, b) <= RTOL
+    assert _agree(a, b)
     th_py = py.now.theta.array_r
     assert np.max(np.abs(_theta_petsc_order(dist) - th_py)) <= RTOL * max(1.0, np.abs(th_py).max())
 
@@ -133,7 +137,7 @@ def test_a_contact_loss_hands_over_to_python_and_stays_equal(comm):
     cc, b = _run(comm, **kw)
     assert type(cc) is CompiledFrogSlider1D
     assert cc.counters.contact_loss == py.counters.contact_loss == 1
-    assert _rel(a, b) <= RTOL
+    assert _agree(a, b)
 
 
 def test_checkpoints_restart_either_engine_from_the_other(comm, tmp_path):
@@ -150,7 +154,7 @@ def test_checkpoints_restart_either_engine_from_the_other(comm, tmp_path):
         m2 = make_coupler(comm, _scene(engine=then, **kw))
         load_checkpoint(m2, path)
         rest = np.array([[getattr(i, k) for k in KEYS] for i in m2.evolve()])
-        assert _rel(a[-len(rest) :], rest) <= RTOL
+        assert _agree(a[-len(rest) :], rest)
 
 
 def test_auto_takes_the_compiled_fe_loop_where_it_applies_and_says_why_not(comm):

@@ -265,10 +265,25 @@ def test_plate3d_bilateral_transient_equals_kappa_scaled_1d(comm):
              tau_end=0.5)  # fmt: skip
     b, m = _run(comm, BASE3, tau_end=0.5, model=True)
     assert m.fe.shape_updates > 0  # P(y, z) is not uniform: the edge effects are there
+    eq = m.fe.describe()["equivalent_1d"]
+    assert eq["eps1"] == pytest.approx(k * g["eps1"]) and eq["m0"] == pytest.approx(g["m0"] / k)
     assert a.shape == b.shape
     for col, fac in ((2, 1.0), (3, k), (4, 1.0)):  # zdot, p, theta_wall
         np.testing.assert_allclose(b[:, col], fac * a[:, col], rtol=1e-9,
                                    atol=1e-9 * np.abs(a[:, col]).max())  # fmt: skip
+
+
+@pytest.mark.mpi
+def test_plate3d_energy_balance_closes_unilateral_gmsh(comm):
+    """(1/(Wa A))∫θ dΩ − W − Q stays at round-off on a graded gmsh box with unilateral
+    contact (lift-off at the edges: the contact set changes during the run)."""
+    over = {**BASE3, "plate_mesh": "gmsh", "mesh_h": 0.4, "mesh_h_corner": 0.2,
+            "contact": "unilateral"}  # fmt: skip
+    for k in ("mesh_ny", "mesh_nz"):
+        over.pop(k)
+    _, m = _run(comm, over, tau_end=0.3, model=True)
+    assert abs(m.info(0.0).energy_residual) < 1e-12
+    assert m.fe.contact_updates > 0
 
 
 # --------------------------------------------------------------------------------------

@@ -28,6 +28,22 @@ Between output milestones the loop runs compiled; at each milestone it hands the
 accepted steps back as :class:`~fe_frog.coupler.StepInfo`, and the coupler's state
 (``state()``, checkpoints, restart) is the Python coupler's own.
 
+The 1-D FE model runs on the same loop (:class:`fe_frog.banded.CompiledFrogSlider1D`, a
+subclass that only swaps the kernel: ``loop_banded.c``'s ``fe_frog_run_banded``). In 1-D
+the assembled DOLFINx heat operators are banded once the dofs are sorted along x (P1:
+tridiagonal, P2: pentadiagonal); their entries are taken once from the PETSc matrices,
+with the wall vector b, the heat integral and the pressure as a weight vector s (the wall
+reaction, p = s·Θ), and the stage keeps the affine split Θ = Θ_hom + g Θ_unit over band
+LU factorizations of (M + c Kt), made once per distinct c and cached in the kernel. The
+schemes are ``be``, ``sdirk2`` and ``bdf2``; the limits of the scene are the same (the
+capabilities of :mod:`fe_frog.models.capabilities`), so ``engine = "auto"`` takes it for
+``model = "fe"`` wherever they allow, and ``engine = "python"`` keeps the PETSc loop. The
+whole system is on every rank (the redundant small-system path: no collective per step);
+at each milestone Θ is copied into the DOLFINx Function and the fields are written
+through DOLFINx. ``tests/test_compiled_fe.py`` holds it to the PETSc loop to round-off.
+A subclass sets :meth:`CompiledCoupler._model_arrays`, :meth:`CompiledCoupler._row_count`
+and :meth:`CompiledCoupler._kernel`; everything else is shared.
+
 Unilateral contact (the default) runs here too, as long as the plate touches the walls:
 the first step whose pressure comes out negative is dropped and taken again by the
 Python engine, which locates the contact loss and runs the open phase up to the located

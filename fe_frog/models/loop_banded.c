@@ -33,6 +33,8 @@ typedef struct {
     int n, kb, lumped, slots;
     const double *Kb, *Mb, *mv, *bv, *sv;
     double *cache;
+    int nb;         /* the nonzeros of b (the two wall dofs), for the fused stage */
+    const int *ib;
 } band_t;
 
 static double dot(const double *a, const double *b, int n)
@@ -152,6 +154,49 @@ static void band_stage_hom(const band_t *B, const double *slot, double c, const 
     band_solve(n, B->kb, slot + BS_LEN, out);
 }
 
+/* band_stage_hom fused into two sweeps, with P_hom = s . out and wall_hom = b . out: the
+ * right-hand side is formed row by row inside the forward substitution, the dot products
+ * accumulate in the backward one (so s . out is summed from the last row to the first),
+ * and b, zero but at the walls, enters by its nonzeros only (adding the zero terms would
+ * not change a sum). The same values as band_stage_hom and the dot products up to the
+ * order of the sum. */
+static void band_stage_fused(const band_t *B, const double *slot, double c, const double *r,
+                             double q, double *out, double *P_hom, double *wall_hom)
+{
+    int n = B->n, kb = B->kb, w = BAND_W(kb), i, j, k = 0;
+    const double *LU = slot + BS_LEN, *mv = B->mv, *Mb = B->Mb, *sv = B->sv;
+    double cq = c * q, P = 0.0, wall = 0.0;
+    int wall_next = q != 0.0 && B->nb > 0 ? B->ib[0] : -1; /* ib is ascending */
+    for (i = 0; i < n; ++i) { /* rhs_i = (M r)_i (+ c q b_i), then L y = rhs */
+        int j0 = i - kb > 0 ? i - kb : 0;
+        double rhs, s;
+        if (B->lumped) {
+            rhs = mv[i] * r[i];
+        } else {
+            int j1 = i + kb < n - 1 ? i + kb : n - 1;
+            rhs = 0.0;
+            for (j = j0; j <= j1; ++j) rhs += Mb[(size_t)i * w + (j - i + kb)] * r[j];
+        }
+        if (i == wall_next) {
+            rhs += cq * B->bv[i];
+            wall_next = ++k < B->nb ? B->ib[k] : -1;
+        }
+        s = rhs;
+        for (j = j0; j < i; ++j) s -= LU[(size_t)i * w + (j - i + kb)] * out[j];
+        out[i] = s;
+    }
+    for (i = n - 1; i >= 0; --i) { /* U x = y, and s . x */
+        int j1 = i + kb < n - 1 ? i + kb : n - 1;
+        double s = out[i];
+        for (j = i + 1; j <= j1; ++j) s -= LU[(size_t)i * w + (j - i + kb)] * out[j];
+        out[i] = s * LU[(size_t)i * w + kb];
+        P += sv[i] * out[i];
+    }
+    for (k = 0; k < B->nb; ++k) wall += B->bv[B->ib[k]] * out[B->ib[k]];
+    *P_hom = P;
+    *wall_hom = wall;
+}
+
 /* Coupler._stage_solve for one resolvent stage of the FE model (in contact, implicit
  * coupling): as stage() of loop.c with the banded heat. sh as there. */
 static int stage_banded(const band_t *B, const double *xr, double c, double t,
@@ -164,9 +209,7 @@ static int stage_banded(const band_t *B, const double *xr, double c, double t,
     const double *slot = band_slot(B, c), *unit;
     int n = B->n, i, st;
     /* 1. heat (homogeneous part), 2.-3. pressure and wall sum, the unit response */
-    band_stage_hom(B, slot, c, xr, Bi * hT, Yx);
-    P_hom = dot(B->sv, Yx, n);
-    wall_hom = dot(B->bv, Yx, n);
+    band_stage_fused(B, slot, c, xr, Bi * hT, Yx, &P_hom, &wall_hom);
     unit = slot + BS_LEN + (size_t)n * BAND_W(B->kb);
     P_unit = slot[BS_P_UNIT];
     wall_unit = slot[BS_WALL_UNIT];
@@ -233,7 +276,7 @@ static int trial_banded(const band_t *B, int scheme, double dt, double dtp, doub
 void fe_frog_band_unit(int n, int kb, int lumped, const double *Kb, const double *Mb,
                        const double *vec, double c, double *slot)
 {
-    band_t B = {n, kb, lumped, 1, Kb, Mb, vec, vec + n, vec + 2 * (size_t)n, NULL};
+    band_t B = {n, kb, lumped, 1, Kb, Mb, vec, vec + n, vec + 2 * (size_t)n, NULL, 0, NULL};
     band_build(&B, c, slot);
     slot[BS_USED] = 1.0;
 }
@@ -242,7 +285,7 @@ void fe_frog_band_stage(int n, int kb, int lumped, const double *Mb, const doubl
                         const double *slot, double c, const double *r, double q,
                         double *out)
 {
-    band_t B = {n, kb, lumped, 1, NULL, Mb, vec, vec + n, vec + 2 * (size_t)n, NULL};
+    band_t B = {n, kb, lumped, 1, NULL, Mb, vec, vec + n, vec + 2 * (size_t)n, NULL, 0, NULL};
     band_stage_hom(&B, slot, c, r, q, out);
 }
 
@@ -255,7 +298,8 @@ int fe_frog_run_banded(double *xn, double *xp, int n, double *Sn, double *Sp, do
                        const double *prm, const double *lp, double *out, int out_rows,
                        double *sbuf, double *res)
 {
-    band_t B = {n, kb, lumped, slots, Kb, Mb, vec, vec + n, vec + 2 * (size_t)n, cache};
+    band_t B = {n, kb, lumped, slots, Kb, Mb, vec, vec + n, vec + 2 * (size_t)n, cache, 0,
+                NULL};
     double tau = ctl[CTL_TAU], k_next = ctl[CTL_K_NEXT], out_dt = ctl[CTL_OUT_DT];
     double tau_end = ctl[CTL_TAU_END];
     double dt_next = ctl[CTL_DT], dt_min = ctl[CTL_DT_MIN], E0 = ctl[CTL_E0];
@@ -268,8 +312,16 @@ int fe_frog_run_banded(double *xn, double *xp, int n, double *Sn, double *Sp, do
     double Y0s[NS], Y1s[NS];
     double *Y0x = malloc(3 * (size_t)n * sizeof(double));
     double *Y1x = Y0x + n, *xr = Y1x + n;
+    int *ib = malloc((size_t)n * sizeof(int));
     int rows = 0, status = DONE, i;
-    if (!Y0x) return NON_FINITE;
+    if (!Y0x || !ib) {
+        free(Y0x);
+        free(ib);
+        return NON_FINITE;
+    }
+    for (i = 0; i < n; ++i)
+        if (B.bv[i] != 0.0) ib[B.nb++] = i;
+    B.ib = ib;
     while (tau < tau_end * (1.0 - END_RTOL)) {
         double mark = PYMIN(k_next * out_dt, tau_end), remaining = mark - tau, dt = dt_next;
         double lo, hi, tol, wall, excess, E, W, Q, scale, net, *o, *b;
@@ -365,6 +417,7 @@ int fe_frog_run_banded(double *xn, double *xp, int n, double *Sn, double *Sp, do
         }
     }
     free(Y0x);
+    free(ib);
     ctl[CTL_TAU] = tau;
     ctl[CTL_K_NEXT] = k_next;
     ctl[CTL_DT_PREV] = dtp;

@@ -121,6 +121,16 @@ class Plate3DThermal(PlateThermal):
             "mesh_cell": self.msh.topology.cell_type.name,
             "computed": ["heat (3-D FE)", "3-D elasticity every stage (reactions)"],
         })  # fmt: skip
+        if v["contact"] == "bilateral":
+            k = d["kappa_bilateral"]
+            g = self.scene.groups
+            d["equivalent_1d"] = {
+                "eps1": k * g["eps1"], "gamma": k * g["gamma"], "m0": g["m0"] / k, "Bi": g["Bi"],
+                "p_factor": k,
+                "why": "bilateral frictionless walls: p̄ = κ θ̄ for every θ (docs/plate3d.md §3), "
+                       "so the global dynamics are the 1-D model's with P* -> κ P* (exact on "
+                       "tensor meshes, a discretization error otherwise)",
+            }  # fmt: skip
         return d
 
 

@@ -1,0 +1,214 @@
+"""The run's post-processing in a second process: stationary states and the 1-D plots.
+
+The stationary analysis of section 5 needs SciPy, and the plots need Matplotlib; their
+imports alone cost about as much as a planned solve. A run therefore starts this worker
+on rank 0 before it builds its model (:class:`Worker`): while the run imports DOLFINx,
+solves and writes its fields, the worker imports SciPy, computes the stationary states
+of the scene, imports Matplotlib and loads its fonts; when the run ends it draws the
+PNGs from the run's series. The machine has two cores, so the two overlap.
+
+The protocol is one JSON line each way per request, over the worker's stdin and stdout:
+
+* ``{"scene": ..., "source": ...}`` → ``{"stationary": [...] | null, "seconds": s}``
+* ``{"plot": {"dir": ..., "series": path.npz, "summary": {...}}}`` →
+  ``{"plots": [names], "seconds": s}``
+
+Anything that goes wrong in the worker (it cannot start, dies, answers with an error)
+makes the run do the same work in its own process, so the files are the same either
+way; ``summary.json`` says where it ran (``timing.postprocess``). No DOLFINx, no MPI:
+the worker is started without the MPI launcher's environment.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["Worker", "plot_series", "stationary_states"]
+
+
+def stationary_states(scene) -> list[dict] | None:
+    """Section-5 stationary states of ``scene`` with their verdicts (None if unavailable)."""
+    try:
+        from fe_frog import stability
+    except ImportError:
+        return None
+    g = scene.groups
+    try:
+        states = stability.stationary_solutions(
+            scene.friction, m0=g["m0"], Bi=g["Bi"], gamma=g["gamma"]
+        )
+    except Exception:
+        return None
+    out = []
+    for s in states:
+        try:
+            st = stability.analyse_state(s, eps1=g["eps1"], Bi=g["Bi"])
+            verdict = "stable" if st.stable else "unstable"
+        except Exception:
+            verdict = "unknown"
+        out.append({"v_st": s.v_st, "p_st": s.p_st, "verdict": verdict,
+                    "in_contact": s.in_contact})  # fmt: skip
+    return out
+
+
+def plot_series(run_dir: Path, series_npz: Path, summary: dict) -> list[str]:
+    """The 1-D PNGs of a run directory from a series file; returns their names."""
+    import numpy as np
+
+    from fe_frog.plotting import plot_run
+
+    with np.load(series_npz) as d:
+        series = {k: d[k] for k in d.files}
+    return [p.name for p in plot_run(Path(run_dir), series, summary)]
+
+
+def _warm_up() -> None:
+    """Import Matplotlib and load its fonts (the first text layout) before the series come."""
+    try:
+        from fe_frog.plotting import new_figure
+
+        fig = new_figure(figsize=(1, 1))
+        fig.text(0.5, 0.5, "θ ż")
+        fig.canvas.draw()
+    except Exception:  # the real plot will raise it again, in the run
+        pass
+
+
+def _serve() -> int:
+    """The worker's loop (``python -m fe_frog.postprocess``)."""
+    from fe_frog.scene import Scene
+
+    warmed = False
+    for line in sys.stdin:
+        req = json.loads(line)
+        t0 = time.perf_counter()
+        try:
+            if "scene" in req:
+                scene = Scene.from_dict(req["scene"], source=req.get("source", "worker"))
+                reply = {"stationary": stationary_states(scene)}
+                if not warmed:
+                    _warm_up()
+                    warmed = True
+            elif "plot" in req:
+                p = req["plot"]
+                reply = {"plots": plot_series(Path(p["dir"]), Path(p["series"]), p["summary"])}
+            else:
+                reply = {"error": f"unknown request {sorted(req)}"}
+        except Exception as exc:
+            reply = {"error": f"{type(exc).__name__}: {exc}"}
+        reply["seconds"] = time.perf_counter() - t0
+        sys.stdout.write(json.dumps(reply) + "\n")
+        sys.stdout.flush()
+    return 0
+
+
+class Worker:
+    """The post-processing process of one run (rank 0); every method falls back in-process.
+
+    Args:
+        scene: the scene as run (its stationary states are computed at once).
+        enabled: start a process (False: do everything in this one).
+    """
+
+    def __init__(self, scene, *, enabled: bool = True) -> None:
+        self.scene = scene
+        self.proc = None
+        self.where = "in-process"
+        if not enabled or os.environ.get("FE_FROG_NO_WORKER"):
+            return
+        env = {k: v for k, v in os.environ.items()
+               if not k.startswith(("PMI_", "PMIX_", "HYDRA", "OMPI_"))}  # fmt: skip
+        env.update(OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+        try:
+            self.proc = subprocess.Popen(
+                [sys.executable, "-m", "fe_frog.postprocess"], stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env,
+            )  # fmt: skip
+            self._send({"scene": scene.given(), "source": scene.source})
+            self.where = "worker process"
+        except (OSError, ValueError):
+            self.close()
+
+    def _send(self, req: dict) -> None:
+        self.proc.stdin.write(json.dumps(req, default=_json_default) + "\n")
+        self.proc.stdin.flush()
+
+    def _receive(self, timeout: float = 300.0) -> dict | None:
+        """The worker's reply, or None (then the worker is ended) on an error or a timeout."""
+        import select
+
+        try:
+            ready, _, _ = select.select([self.proc.stdout], [], [], timeout)
+            line = self.proc.stdout.readline() if ready else ""
+            reply = json.loads(line) if line else None
+        except (OSError, ValueError):
+            reply = None
+        if reply is None or "error" in reply:
+            self.close()
+            return None
+        return reply
+
+    def stationary(self) -> list[dict] | None:
+        """The stationary states (from the worker, else computed here)."""
+        if self.proc is not None:
+            reply = self._receive()
+            if reply is not None:
+                return reply["stationary"]
+        self.where = "in-process"
+        return stationary_states(self.scene)
+
+    def plots(self, run_dir: Path, series: dict, summary: dict) -> list[str]:
+        """Draw the 1-D PNGs of ``run_dir`` (in the worker, else here); their names."""
+        import tempfile
+
+        import numpy as np
+
+        if self.proc is not None:
+            with tempfile.TemporaryDirectory() as tmp:
+                path = Path(tmp) / "series.npz"
+                np.savez(path, **{k: np.asarray(v) for k, v in series.items()})
+                try:
+                    self._send({"plot": {"dir": str(run_dir), "series": str(path),
+                                         "summary": summary}})  # fmt: skip
+                    reply = self._receive()
+                except (OSError, ValueError):
+                    self.close()
+                    reply = None
+            if reply is not None:
+                return reply["plots"]
+        self.where = "in-process"
+        from fe_frog.plotting import plot_run
+
+        return [p.name for p in plot_run(Path(run_dir), series, summary)]
+
+    def close(self) -> None:
+        """End the worker (idempotent)."""
+        proc, self.proc = self.proc, None
+        if proc is None:
+            return
+        try:
+            proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        if proc.stdout is not None:
+            proc.stdout.close()
+
+
+def _json_default(obj):
+    from fe_frog.io import json_default
+
+    return json_default(obj)
+
+
+if __name__ == "__main__":
+    sys.exit(_serve())
