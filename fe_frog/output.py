@@ -59,8 +59,17 @@ class XdmfSeries:
             self._xdmf = None
 
 
-class FieldWriter(XdmfSeries):
-    """θ, T, u, U, σ_xx (non-dimensional and SI) as time series in one XDMF file.
+class FieldWriter:
+    """θ, T, u, U, σ_xx (non-dimensional and SI) of the 1-D FE model as one XDMF series.
+
+    The file has the layout of DOLFINx's ``XDMFFile`` (a PolyLine mesh, one temporal
+    collection per field, HDF5 datasets ``/Function/<name>/<time>``), so ParaView's
+    Xdmf3ReaderT and :func:`fe_frog.io.load_run` read it the same way. It is written
+    with h5py by rank 0, from values gathered there (a 1-D mesh is small): DOLFINx
+    rewrites its XML document and reopens the HDF5 file for every Function it writes,
+    which cost five times the whole time step loop of a planned run. Nodes are stored
+    sorted by x; the XML is rewritten after every output time, so the file is complete
+    at each one.
 
     Args:
         problem: the FE problem (its ``update_fields`` gives θ and u).
@@ -68,23 +77,73 @@ class FieldWriter(XdmfSeries):
         append: continue an existing file (restart into the same directory).
     """
 
+    NODE = ("theta", "T_K", "u", "U_m")
+    CELL = ("sigma_xx", "sigma_xx_Pa")
+
     def __init__(self, problem, path: Path, *, append: bool = False) -> None:
-        super().__init__(problem, path, append=append)
+        import numpy as np
+
+        self.problem = problem
+        self.path = Path(path)
+        self.h5_path = self.path.with_suffix(".h5")
+        p = problem.scene.params
+        #: SI scales: displacement U* = L α T0 (1 + ν)/(1 − ν), temperature T0, stress P*
+        self._U_scale = p.L * p.alpha1 * p.T0 * (1.0 + p.nu1) / (1.0 - p.nu1)
+        self._T0, self._P = p.T0, p.P_star
         msh = problem.msh
+        self.comm = msh.comm
         V1 = fem.functionspace(msh, ("Lagrange", 1))
         W0 = fem.functionspace(msh, ("DG", 0))
-        self.f = {
-            "theta": fem.Function(V1, name="theta"),
-            "T_K": fem.Function(V1, name="T_K"),
-            "u": fem.Function(V1, name="u"),
-            "U_m": fem.Function(V1, name="U_m"),
-            "sigma_xx": fem.Function(W0, name="sigma_xx"),
-            "sigma_xx_Pa": fem.Function(W0, name="sigma_xx_Pa"),
-        }
+        self.f = {"theta": fem.Function(V1, name="theta"), "u": fem.Function(V1, name="u"),
+                  "sigma_xx": fem.Function(W0, name="sigma_xx")}  # fmt: skip
         theta, u = problem.theta, problem.update_fields()["u"]
-        self._sigma_expr = fem.Expression(
-            u.dx(0) - theta, W0.element.interpolation_points
-        )
+        self._sigma_expr = fem.Expression(u.dx(0) - theta, W0.element.interpolation_points)
+        # where each rank's owned values go in the file: nodes and cells sorted by x
+        xv = self._gather(V1.tabulate_dof_coordinates()[: self._owned(V1), 0])
+        xc = self._gather(W0.tabulate_dof_coordinates()[: self._owned(W0), 0])
+        self._times: list[float] = []
+        self._grids: dict = {}
+        self._h5 = None
+        if self.comm.rank != 0:
+            return
+        self._node_order, self._cell_order = np.argsort(xv), np.argsort(xc)
+        n = xv.size
+        import h5py
+
+        if append and self.h5_path.is_file():
+            from fe_frog.io import xdmf_times
+
+            self._h5 = h5py.File(self.h5_path, "a")
+            xf = self._h5["Mesh/mesh/geometry"][:, 0]  # keep the file's node order
+            self._node_order = self._node_order[np.argsort(np.argsort(xf))]
+            self._n, self._nc = n, xc.size
+            self._times = xdmf_times(self.path)
+            return
+        self._h5 = h5py.File(self.h5_path, "w")
+        geo = np.zeros((n, 2))
+        geo[:, 0] = xv[self._node_order]
+        self._h5.create_dataset("Mesh/mesh/geometry", data=geo)
+        cells = np.column_stack([np.arange(n - 1), np.arange(1, n)])
+        self._h5.create_dataset("Mesh/mesh/topology", data=cells)
+        self._n, self._nc = n, xc.size
+        self._write_xml()
+
+    @staticmethod
+    def _owned(V) -> int:
+        return V.dofmap.index_map.size_local * V.dofmap.index_map_bs
+
+    def _gather(self, a):
+        """The owned arrays of every rank, concatenated on rank 0 (collective)."""
+        import numpy as np
+
+        parts = self.comm.gather(np.ascontiguousarray(a, dtype=float), root=0)
+        return np.concatenate(parts) if self.comm.rank == 0 else None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def write(self, tau: float) -> None:
         """Write all fields at time τ (collective)."""
@@ -93,10 +152,80 @@ class FieldWriter(XdmfSeries):
         f["theta"].interpolate(fields["theta"])
         f["u"].interpolate(fields["u"])
         f["sigma_xx"].interpolate(self._sigma_expr)
-        for si, nd, s in (
-            ("T_K", "theta", self._T0),
-            ("U_m", "u", self._U_scale),
-            ("sigma_xx_Pa", "sigma_xx", self._P),
-        ):
-            f[si].x.array[:] = s * f[nd].x.array
-        self.write_all(tau)
+        vals = {k: self._gather(fn.x.array[: self._owned(fn.function_space)])
+                for k, fn in f.items()}  # fmt: skip
+        if self.comm.rank != 0:
+            return
+        node, cell = self._node_order, self._cell_order
+        out = {"theta": vals["theta"][node], "u": vals["u"][node],
+               "sigma_xx": vals["sigma_xx"][cell]}  # fmt: skip
+        out["T_K"] = self._T0 * out["theta"]
+        out["U_m"] = self._U_scale * out["u"]
+        out["sigma_xx_Pa"] = self._P * out["sigma_xx"]
+        key = _time_name(tau)
+        new = not self._times or tau > self._times[-1]
+        for name in (*self.NODE, *self.CELL):
+            ds = f"Function/{name}/{key}"
+            if not new and ds in self._h5:  # a restart writing its start time again
+                del self._h5[ds]
+            self._h5.create_dataset(ds, data=out[name].reshape(-1, 1))
+        self._h5.flush()
+        if new:
+            self._times.append(tau)
+        self._write_xml()
+
+    def _grid(self, name: str, t: float) -> str:
+        """The XML of one field at one time (cached: the document is rewritten per output)."""
+        item = self._grids.get((name, t))
+        if item is None:
+            center, size = ("Node", self._n) if name in self.NODE else ("Cell", self._nc)
+            inc = ("<xi:include xpointer=\"xpointer(/Xdmf/Domain/Grid[@GridType='Uniform'][1]"
+                   "/*[self::Topology or self::Geometry])\" />")  # fmt: skip
+            item = "\n".join([
+                f'      <Grid Name="{name}" GridType="Uniform">', f"        {inc}",
+                f'        <Time Value="{t:.17g}" />',
+                f'        <Attribute Name="{name}" AttributeType="Scalar" Center="{center}">',
+                f'          <DataItem Dimensions="{size} 1" Format="HDF">'
+                f"{self.h5_path.name}:/Function/{name}/{_time_name(t)}</DataItem>",
+                "        </Attribute>", "      </Grid>",
+            ])  # fmt: skip
+            self._grids[(name, t)] = item
+        return item
+
+    def _write_xml(self) -> None:
+        """The whole XML document for the times written so far (atomically replaced)."""
+        from fe_frog.io import atomic_write
+
+        h5 = self.h5_path.name
+        n = self._n
+        lines = [
+            '<?xml version="1.0"?>', '<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>',
+            '<Xdmf Version="3.0" xmlns:xi="https://www.w3.org/2001/XInclude">', "  <Domain>",
+            '    <Grid Name="mesh" GridType="Uniform">',
+            f'      <Topology TopologyType="PolyLine" NumberOfElements="{n - 1}" '
+            'NodesPerElement="2">',
+            f'        <DataItem Dimensions="{n - 1} 2" NumberType="Int" Format="HDF">'
+            f"{h5}:/Mesh/mesh/topology</DataItem>",
+            "      </Topology>", '      <Geometry GeometryType="XY">',
+            f'        <DataItem Dimensions="{n} 2" Format="HDF">{h5}:/Mesh/mesh/geometry'
+            "</DataItem>",
+            "      </Geometry>", "    </Grid>",
+        ]  # fmt: skip
+        for name in (*self.NODE, *self.CELL):
+            lines.append(f'    <Grid Name="{name}" GridType="Collection" '
+                         'CollectionType="Temporal">')  # fmt: skip
+            lines += [self._grid(name, t) for t in self._times]
+            lines.append("    </Grid>")
+        lines += ["  </Domain>", "</Xdmf>", ""]
+        atomic_write(self.path, "\n".join(lines).encode(), durable=False)
+
+    def close(self) -> None:
+        """Close the HDF5 file (idempotent)."""
+        if self._h5 is not None:
+            self._h5.close()
+            self._h5 = None
+
+
+def _time_name(t: float) -> str:
+    """DOLFINx's dataset name of a time: the shortest repr, '.' replaced by '_'."""
+    return repr(float(t)).rstrip("0").rstrip(".").replace(".", "_") if t != int(t) else str(int(t))

@@ -186,7 +186,7 @@ def test_restarting_from_a_state_continues_the_same_run(scheme):
         ("adaptive", True),
         ("coupling", "staggered"),
         ("h_F", "1 + 0.1*sin(tau)"),
-        ("model", "fe"),
+        ("model", "plate2d"),  # (model = "fe" runs compiled: tests/test_compiled_fe.py)
     ],
 )
 def test_a_scene_the_compiled_engine_cannot_run_is_rejected_naming_the_key(key, value):

@@ -231,9 +231,13 @@ def test_plate3d_interior_pressure_converges(comm):
 
 
 def _run(comm, overrides, *, tau_end=1.0, model=False):
+    """The series (τ, z, ż, p, θ_wall) of a plate model, or of the 1-D FE model (Python loop,
+    as tests/test_plate2d.py) when ``overrides`` names no model."""
+    from fe_frog.problem import FrogSlider1D
     from fe_frog.run import make_model
 
-    m = make_model(comm, Scene.from_dict(overrides))
+    scene = Scene.from_dict(overrides)
+    m = make_model(comm, scene) if "model" in overrides else FrogSlider1D(comm, scene)
     rows = np.array([(i.tau, i.z, i.zdot, i.p, i.theta_wall) for i in m.evolve(tau_end, 0.25)])
     return (rows, m) if model else rows
 

@@ -12,8 +12,9 @@ model         heat and pressure                          valid for
 
 Every model runs on the same :class:`~fe_frog.coupler.Coupler`, so each gets both
 friction modes, both drives, every time scheme, events, adaptivity and checkpoints.
-For the reduced models the loop of fixed-step runs is compiled (``engine``, see
-:mod:`fe_frog.models.compiled`) where the scene allows it and the loop can be built (a C compiler).
+For the reduced models and the FE model the loop of fixed-step runs is compiled (``engine``,
+see :mod:`fe_frog.models.compiled`; for ``fe`` on DOLFINx's banded operators,
+:mod:`fe_frog.banded`) where the scene allows it and the loop can be built (a C compiler).
 The reduced models (and this module) import no DOLFINx; the FE model is imported
 only when asked for.
 """
@@ -51,7 +52,7 @@ def make_thermal(comm, scene: Scene) -> Thermal:
 def make_coupler(comm, scene: Scene) -> Coupler:
     """The coupled model of a scene: the FE model (DOLFINx) or a reduced one (NumPy).
 
-    The engine of a reduced model is chosen collectively
+    The engine is chosen collectively
     (:func:`~fe_frog.models.capabilities.choose_engine`): every rank of ``comm`` gets the
     same one, or every rank raises the same :class:`~fe_frog.parameters.ParameterError`.
     """

@@ -1,13 +1,14 @@
 """What each time engine can run: the one source of the scene check, the factory and the planner.
 
-Two engines step the reduced models (``engine`` in a scene):
+Two engines step the reduced models and the 1-D FE model (``engine`` in a scene):
 
-* ``python``: the :class:`~fe_frog.coupler.Coupler`, every feature;
+* ``python``: the :class:`~fe_frog.coupler.Coupler`, every feature (for ``fe`` on PETSc);
 * ``compiled``: the C loop (:mod:`fe_frog.models.compiled`), the Python coupler's
-  algorithm for fixed steps of the diagonal models, and only that: the schemes of
-  :data:`~fe_frog.models.loop_layout.SCHEMES`, regularized friction with the laws of
-  :data:`~fe_frog.models.loop_layout.LAWS`, the force drive, implicit coupling, and loads
-  h_T, h_F that are constants or ``"step"``.
+  algorithm for fixed steps of the diagonal models and of the FE model on its banded
+  operators (:mod:`fe_frog.banded`), and only that: the schemes of
+  :data:`~fe_frog.models.loop_layout.SCHEMES` (for ``fe``: :data:`BANDED_SCHEMES`),
+  regularized friction with the laws of :data:`~fe_frog.models.loop_layout.LAWS`, the
+  force drive, implicit coupling, and loads h_T, h_F that are constants or ``"step"``.
 
 ``auto`` takes the compiled loop where the scene allows it and the loop can be built.
 :func:`unsupported` says why a scene cannot take it; :class:`~fe_frog.scene.Scene`
@@ -106,7 +107,7 @@ def compiled_schemes(values: dict) -> list[str]:
 
 
 def choose_engine(comm, values: dict) -> tuple[str, list[str]]:
-    """("compiled" or "python", why not compiled) for a reduced model: the same on every rank.
+    """("compiled" or "python", why not compiled) for a model: the same on every rank.
 
     Collective on ``comm`` when the scene could take the compiled loop (the loop is
     loaded with :func:`fe_frog.models.cloop.load`); otherwise the answer follows from the

@@ -19,7 +19,8 @@
  * entries outside the matrix zero. vec: the n-vectors mv (lumped mass and heat
  * integral), b (wall load and wall sum), s (pressure), one after the other.
  * A cache slot: the BS_* scalars (c, last use, P_unit, wall_unit), then the factors
- * (n w; the diagonal holds the reciprocal pivots), then Theta_unit (n). The cache starts
+ * (n w; the diagonal holds the reciprocal pivots, U's rows are scaled by them), then
+ * Theta_unit (n). The cache starts
  * with the BH_* scalars (factorizations made, the use counter).
  *
  * fe_frog_run_banded is fe_frog_run (loop.c) line by line, with trial_banded for trial
@@ -67,16 +68,18 @@ static void band_solve(int n, int kb, const double *LU, double *x)
         for (j = j0; j < i; ++j) s -= LU[(size_t)i * w + (j - i + kb)] * x[j];
         x[i] = s;
     }
-    for (i = n - 1; i >= 0; --i) { /* U x = y */
+    for (i = n - 1; i >= 0; --i) { /* U x = y, U's rows scaled by their pivots */
         int j1 = i + kb < n - 1 ? i + kb : n - 1;
-        double s = x[i];
+        double s = x[i] * LU[(size_t)i * w + kb];
         for (j = i + 1; j <= j1; ++j) s -= LU[(size_t)i * w + (j - i + kb)] * x[j];
-        x[i] = s * LU[(size_t)i * w + kb];
+        x[i] = s;
     }
 }
 
 /* LU of A = c Kt + M (Heat._build: Kt.copy(); scale(c); then + M, or + mv on the
- * diagonal for lumped mass), without pivoting; the diagonal keeps 1/pivot. */
+ * diagonal for lumped mass), without pivoting. The diagonal keeps 1/pivot and the rest of
+ * U's row is scaled by it, so the backward substitution's dependency chain is one
+ * multiply-subtract per row. */
 static void band_factor(const band_t *B, double c, double *LU)
 {
     int n = B->n, kb = B->kb, w = BAND_W(kb), i, j, k;
@@ -97,6 +100,7 @@ static void band_factor(const band_t *B, double c, double *LU)
                 LU[(size_t)i * w + (j - i + kb)] -= l * LU[(size_t)k * w + (j - k + kb)];
         }
         LU[(size_t)k * w + kb] = 1.0 / piv;
+        for (j = k + 1; j <= i1; ++j) LU[(size_t)k * w + (j - k + kb)] /= piv;
     }
 }
 
@@ -185,12 +189,12 @@ static void band_stage_fused(const band_t *B, const double *slot, double c, cons
         for (j = j0; j < i; ++j) s -= LU[(size_t)i * w + (j - i + kb)] * out[j];
         out[i] = s;
     }
-    for (i = n - 1; i >= 0; --i) { /* U x = y, and s . x */
+    for (i = n - 1; i >= 0; --i) { /* U x = y as band_solve, and s . x */
         int j1 = i + kb < n - 1 ? i + kb : n - 1;
-        double s = out[i];
+        double s = out[i] * LU[(size_t)i * w + kb];
         for (j = i + 1; j <= j1; ++j) s -= LU[(size_t)i * w + (j - i + kb)] * out[j];
-        out[i] = s * LU[(size_t)i * w + kb];
-        P += sv[i] * out[i];
+        out[i] = s;
+        P += sv[i] * s;
     }
     for (k = 0; k < B->nb; ++k) wall += B->bv[B->ib[k]] * out[B->ib[k]];
     *P_hom = P;

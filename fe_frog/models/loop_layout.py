@@ -17,7 +17,10 @@ installed), so it can be imported from anywhere in :mod:`fe_frog` without a cycl
 from __future__ import annotations
 
 __all__ = [
-    "BAND_HEAD", "BAND_SLOT", "BODY_CODES", "CNT", "CTL", "END_RTOL", "LAWS", "LOADS", "LP",
+    "BAND_HEAD", "BAND_SLOT", "BODY_CODES", "CNT", "CTL", "END_RTOL", "EVENTS", "EVENT_ATOL",
+    "EVENT_MAX_ITER", "EVENT_PHI_FLOOR", "EVENT_RTOL", "EXPR_OPS", "EXPR_STACK", "FRICTION_MODES",
+    "LAWS", "LEVEL_SLACK", "LOADS", "LP", "MODE_NONE", "MODE_SLIP_BWD", "MODE_SLIP_FWD",
+    "MODE_STICK", "REJECT_FAC_MAX", "REJECT_SHRINK",
     "MP_RTOL", "NEWTON_MAX_ITER", "NEWTON_RTOL", "NEWTON_SCALE_FLOOR", "NEWTON_SCALE_FRACTION",
     "OUT",
     "PRM", "RES", "ROWS", "RUNAWAY_ZDOT", "SBUF", "SCHEMES", "SNAPSHOT_SCALARS", "STATUS",
@@ -32,30 +35,64 @@ SNAPSHOT_SCALARS = (
 #: What ``fe_frog_run`` returns.
 STATUS = (
     "OK", "MILESTONE", "FULL", "DONE", "STEP_TOO_LARGE", "RUNAWAY", "NON_FINITE", "DT_UNDERFLOW",
+    "HANDOVER",
 )  # fmt: skip
+#: ``HANDOVER``: the loop stopped before a step the Python coupler must take itself (a
+#: contact loss, a formula load that fails to evaluate, a body stage that fails inside an
+#: event location); the state is that after the last row, exactly as before that step.
 #: How the body stage failed (``res[code]`` after STEP_TOO_LARGE), as
 #: :class:`~fe_frog.body.StepTooLarge` names the three diagnoses.
-BODY_CODES = ("OK", "NOT_CONVERGED", "INADMISSIBLE", "HEATING_TOO_FAST")
+BODY_CODES = ("OK", "NOT_CONVERGED", "INADMISSIBLE", "HEATING_TOO_FAST", "SINGULAR",
+              "LOAD_ERROR")
+#: ``SINGULAR``: the velocity drive's coupled pressure has 1 − γ F ż P_unit ≤ 0
+#: (:meth:`~fe_frog.body.RigidBody.coupled_pressure`); ``LOAD_ERROR``: a formula load
+#: failed to evaluate where Python raises (division by zero, domain, overflow, complex).
 #: The time schemes of the loop (``ctl[scheme]``).
 SCHEMES = ("be", "sdirk2", "bdf2", "etd1", "etd2")
 #: The friction laws of the loop (``lp[kind]``).
 LAWS = ("stribeck", "coulomb")
 #: The loads h_T, h_F of the loop (``prm[hT_kind]``, ``prm[hF_kind]``).
-LOADS = ("constant", "step")
+LOADS = ("constant", "step", "formula")
+#: ``formula``: ``prm[*_value]`` is the offset of its program in the code array, a list of
+#: (op, argument) pairs of :data:`EXPR_OPS` (:mod:`fe_frog.models.loadcode`).
+EXPR_OPS = (
+    "end", "const", "var", "add", "sub", "mul", "div", "pow", "mod", "neg", "pos", "lt",
+    "le", "gt", "ge", "jump", "jump_if_false", "exp", "log", "sqrt", "sin", "cos", "tan",
+    "tanh", "sinh", "cosh", "abs", "min", "max", "heaviside",
+)  # fmt: skip
+#: The evaluation stack of a formula program (deeper formulas stay with Python).
+EXPR_STACK = 64
+#: ``prm[friction_mode]``: :class:`~fe_frog.friction.Friction`'s modes.
+FRICTION_MODES = ("regularized", "set-valued")
+#: The row's event (``out[event]``), as :meth:`~fe_frog.coupler.Coupler.advance` names it.
+EVENTS = ("none", "stick-to-slip", "slip-to-stop")
+#: The body's modes (``ctl[mode]``), :data:`fe_frog.coupler.STICK` etc.; NONE is None.
+MODE_STICK = 0
+MODE_SLIP_FWD = 1
+MODE_SLIP_BWD = -1
+MODE_NONE = 2
 
 #: Parameters: the groups, the regularization, the loads and two constants of the engine.
 PRM = (
     "Bi", "gamma", "eps1", "m0", "vstar", "eps0", "runaway_p", "mp_rtol", "hT_kind",
     "hT_value", "hF_kind", "hF_value", "sdirk2_gamma", "d_min",
+    "friction_mode", "set_valued", "drive_kind", "drive_value", "unilateral", "adaptive",
+    "rtol", "atol", "dt_max", "per_octave", "safety", "fac_min", "fac_max", "exponent",
 )  # fmt: skip
+#: ``drive_kind`` < 0: the force drive; else the velocity drive ż(τ) as a load of LOADS.
+#: ``dt_max`` ... ``exponent``: the :class:`~fe_frog.timestepping.Controller`.
 #: The friction law: Stribeck (43) coefficients, or the Coulomb coefficient in ``F0``.
 LP = ("kind", "F0", "fmin", "b1", "b2", "b3", "vmin", "f_vmin")
 #: Control of one call (``tau``, ``k_next`` and ``dt_prev`` are updated by the call;
 #: ``dt_prev`` < 0 stands for None: no previous step).
 #: ``dt_prev`` is the coupler's (BDF2's and etd2's history), < 0 for None; it is updated too.
-CTL = ("tau", "k_next", "out_dt", "tau_end", "dt", "dt_min", "E0", "scheme", "dt_prev")
+CTL = ("tau", "k_next", "out_dt", "tau_end", "dt", "dt_min", "E0", "scheme", "dt_prev",
+       "mode")
+#: ``dt`` is ``Coupler.dt_next`` (updated by adaptive runs), ``mode`` ``Coupler.mode``
+#: (MODE_NONE for None; updated at events).
 #: Counters of one call (int64).
-CNT = ("steps", "redos", "rows")
+CNT = ("steps", "redos", "rows", "rejected", "events", "event_trials", "stick_to_slip",
+       "slip_to_stick")
 #: Results of the last body stage (``c`` and ``D`` after HEATING_TOO_FAST are in the
 #: slots of ``P`` and ``g``, the step after DT_UNDERFLOW in that of ``w``), the body code
 #: of a STEP_TOO_LARGE and the Newton iterations summed over the call.
@@ -64,10 +101,13 @@ RES = ("w", "P", "g", "F", "dG", "iterations", "code", "newton_iterations")
 #: backward-Euler redos so far.
 OUT = (
     "tau", "z", "zdot", "p", "theta_wall", "F", "friction_force", "applied_force", "dt",
-    "energy_residual", "milestone", "redos",
+    "energy_residual", "milestone", "redos", "stick", "event",
 )  # fmt: skip
 #: The state after each row, after its n entries of θ.
-SBUF = (*SNAPSHOT_SCALARS, "mp_lo", "mp_hi")
+SBUF = (*SNAPSHOT_SCALARS, "mp_lo", "mp_hi", "mode", "dt_prev", "dt_next", "rejected", "events",
+        "event_trials", "stick_to_slip", "slip_to_stick")
+#: (after mp_hi: the coupler's mode, dt_prev (< 0: None), dt_next and the event counters
+#: of the call so far; a kernel that does not write them leaves them NaN)
 #: Rows handed back per call at most.
 ROWS = 4096
 #: The banded FE model (``loop_banded.c``, :mod:`fe_frog.banded`): a factorization cache
@@ -92,16 +132,31 @@ END_RTOL = 1e-14
 STEP_RTOL = 1e-9
 #: |ż| above this is a runaway (``Coupler.evolve``).
 RUNAWAY_ZDOT = 1e12
+#: ``Coupler._locate_event``: the step-length tolerance EVENT_RTOL max(1, τ) + EVENT_ATOL,
+#: at most EVENT_MAX_ITER Illinois iterations, φ(0) ≤ −EVENT_PHI_FLOOR.
+EVENT_RTOL = 1e-12
+EVENT_ATOL = 1e-14
+EVENT_MAX_ITER = 100
+EVENT_PHI_FLOOR = 1e-300
+#: ``Controller.level``'s slack on the ladder index; ``Controller.propose`` caps a
+#: rejected step's factor at REJECT_FAC_MAX; ``Coupler.advance`` takes REJECT_SHRINK of
+#: a step whose body stage failed.
+LEVEL_SLACK = 1e-9
+REJECT_FAC_MAX = 0.9
+REJECT_SHRINK = 0.25
 
 #: (C prefix, layout) of every index table in the header.
 _TABLES = (
     ("S", SNAPSHOT_SCALARS), ("PRM", PRM), ("LP", LP), ("CTL", CTL), ("CNT", CNT),
     ("RES", RES), ("OUT", OUT), ("SB", SBUF), ("SCHEME", SCHEMES), ("LAW", LAWS),
     ("LOAD", LOADS), ("BODY", BODY_CODES), ("BH", BAND_HEAD), ("BS", BAND_SLOT),
+    ("OP", EXPR_OPS), ("FRICTION", FRICTION_MODES), ("EVENT", EVENTS),
 )  # fmt: skip
 _CONSTANTS = (
     "NEWTON_RTOL", "NEWTON_MAX_ITER", "NEWTON_SCALE_FLOOR", "NEWTON_SCALE_FRACTION",
-    "END_RTOL", "STEP_RTOL", "RUNAWAY_ZDOT",
+    "END_RTOL", "STEP_RTOL", "RUNAWAY_ZDOT", "EVENT_RTOL", "EVENT_ATOL", "EVENT_MAX_ITER",
+    "EVENT_PHI_FLOOR", "LEVEL_SLACK", "REJECT_FAC_MAX", "REJECT_SHRINK", "EXPR_STACK",
+    "MODE_STICK", "MODE_SLIP_FWD", "MODE_SLIP_BWD", "MODE_NONE",
 )  # fmt: skip
 
 
@@ -111,13 +166,13 @@ def index(layout: tuple[str, ...]) -> dict[str, int]:
 
 
 def _c_name(prefix: str, name: str) -> str:
-    return f"{prefix}_{name.upper()}"
+    return f"{prefix}_{name.upper().replace('-', '_')}"
 
 
 def _literal(value: float | int) -> str:
     """A C literal of exactly this value (repr round-trips, C parses correctly rounded)."""
     if isinstance(value, int):
-        return str(value)
+        return str(value) if value >= 0 else f"({value})"
     text = repr(float(value))
     return text if any(c in text for c in ".en") else text + ".0"
 
