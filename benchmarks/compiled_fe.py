@@ -5,9 +5,9 @@ Two tables (issue 15, item 7's first target):
 1. **Compiled FE vs compiled modal at equal unknowns.** Both run the same C loop
    (``loop.c`` / ``loop_banded.c``) on the same scene for the same steps; the FE model with
    n dofs (P1: n − 1 cells, P2: (n − 1)/2 cells) against the modal model with n − 1 modes
-   (its vector holds n entries: the flux and the amplitudes). Time per step of the whole
-   ``evolve`` (kernel and the rows handed back), best of ``--repeats``. Target: FE within
-   3x of modal.
+   (its vector holds n entries: the flux and the amplitudes). Time per step of the C calls
+   alone, and of the whole ``evolve`` (with the rows handed back), best of ``--repeats``,
+   the two models timed alternately. Target: FE within 3x of modal.
 2. **Compiled FE vs the Python (PETSc) FE loop on the default scene**:
    ``fe-frog run --set tau_end=40 --set plots=false``, with ``engine`` auto (compiled) and
    ``python``, the summary's ``timing.solve_s`` (the time loop and its consumers: series
@@ -49,8 +49,7 @@ def _timed_kernel(m, spent: list) -> None:
     m._kernel = kernel
 
 
-def _per_step(scene_kw: dict, steps: int, repeats: int) -> tuple[float, float, str]:
-    """Best µs per step of the C loop alone and of ``evolve``, and the engine's class."""
+def _model(scene_kw: dict, steps: int):
     from mpi4py import MPI
 
     from fe_frog.models import make_coupler
@@ -59,18 +58,31 @@ def _per_step(scene_kw: dict, steps: int, repeats: int) -> tuple[float, float, s
     dt = 2e-3
     kw = {"outputs": ["series"], "plots": False, "checkpoint": False, "dt": dt,
           "tau_end": steps * dt, "output_dtau": steps * dt, **scene_kw}  # fmt: skip
-    best, best_c, name = float("inf"), float("inf"), ""
+    return make_coupler(MPI.COMM_SELF, Scene.from_dict(kw))
+
+
+def _time_once(scene_kw: dict, steps: int) -> tuple[float, float, str]:
+    """µs per step of the C loop alone and of ``evolve``, and the engine's class."""
+    m = _model(scene_kw, steps)
+    name = type(m).__name__
+    spent = [0.0]
+    _timed_kernel(m, spent)
+    t0 = time.perf_counter()
+    n = sum(1 for _ in m.evolve())
+    total = (time.perf_counter() - t0) / n * 1e6
+    m.destroy()
+    return spent[0] / n * 1e6, total, name
+
+
+def _pair(fe_kw: dict, modal_kw: dict, steps: int, repeats: int):
+    """Best times of the two, measured alternately (the machine's load hits both alike)."""
+    best = {"fe": [float("inf")] * 2, "modal": [float("inf")] * 2}
+    names = {}
     for _ in range(repeats):
-        m = make_coupler(MPI.COMM_SELF, Scene.from_dict(kw))
-        name = type(m).__name__
-        spent = [0.0]
-        _timed_kernel(m, spent)
-        t0 = time.perf_counter()
-        n = sum(1 for _ in m.evolve())
-        best = min(best, (time.perf_counter() - t0) / n * 1e6)
-        best_c = min(best_c, spent[0] / n * 1e6)
-        m.destroy()
-    return best_c, best, name
+        for key, kw in (("modal", modal_kw), ("fe", fe_kw)):
+            c, e, names[key] = _time_once(kw, steps)
+            best[key] = [min(best[key][0], c), min(best[key][1], e)]
+    return best, names
 
 
 def equal_unknowns(sizes, steps: int, repeats: int) -> list[dict]:
@@ -78,17 +90,17 @@ def equal_unknowns(sizes, steps: int, repeats: int) -> list[dict]:
     rows = []
     for n in sizes:
         for scheme in ("be", "bdf2", "sdirk2"):
-            modal, modal_ev, eng_m = _per_step({"model": "modal", "modes": n - 1, "scheme": scheme,
-                                      "engine": "compiled"}, steps, repeats)  # fmt: skip
+            modal_kw = {"model": "modal", "modes": n - 1, "scheme": scheme, "engine": "compiled"}
             for degree, mass in ((1, "lumped"), (1, "consistent"), (2, "lumped")):
-                cells = (n - 1) // degree
-                fe, fe_ev, eng_f = _per_step({"model": "fe", "degree": degree, "cells": cells,
-                                       "mass": mass, "scheme": scheme, "pressure": "reaction",
-                                       "engine": "compiled"}, steps, repeats)  # fmt: skip
+                fe_kw = {"model": "fe", "degree": degree, "cells": (n - 1) // degree,
+                         "mass": mass, "scheme": scheme, "pressure": "reaction",
+                         "engine": "compiled"}  # fmt: skip
+                best, names = _pair(fe_kw, modal_kw, steps, repeats)
+                (fe, fe_ev), (modal, modal_ev) = best["fe"], best["modal"]
                 rows.append({"n": n, "scheme": scheme, "fe": f"P{degree} {mass}",
                              "fe_us": fe, "modal_us": modal, "ratio": fe / modal,
                              "fe_evolve_us": fe_ev, "modal_evolve_us": modal_ev,
-                             "engines": f"{eng_f}/{eng_m}"})  # fmt: skip
+                             "engines": f"{names['fe']}/{names['modal']}"})  # fmt: skip
     return rows
 
 

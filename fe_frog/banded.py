@@ -36,7 +36,7 @@ from fe_frog.models.compiled import CompiledCoupler
 from fe_frog.parameters import ParameterError
 from fe_frog.problem import FEThermal
 
-__all__ = ["BandedFEThermal", "CompiledFrogSlider1D"]
+__all__ = ["BandedFEThermal", "CompiledFrogSlider1D", "too_large_to_replicate"]
 
 _BH = loop_layout.index(loop_layout.BAND_HEAD)
 _BS = loop_layout.index(loop_layout.BAND_SLOT)
@@ -45,6 +45,25 @@ _BS = loop_layout.index(loop_layout.BAND_SLOT)
 SLOTS = 8
 #: doubles of the row buffer of one kernel call at most (its rows shrink as n grows)
 ROW_BUDGET = 1 << 22
+
+
+def too_large_to_replicate(comm, values: dict) -> str | None:
+    """Why ``engine = "auto"`` keeps a parallel FE run distributed (None: it replicates).
+
+    Every rank holds the whole system on this path, which pays while the system is small:
+    from :data:`fe_frog.linalg.REDUNDANT_BELOW` dofs on, as for the redundant LU, a run on
+    several ranks stays on the distributed PETSc loop (``engine = "compiled"`` replicates
+    it anyway).
+    """
+    from fe_frog.linalg import REDUNDANT_BELOW
+
+    dofs = values["cells"] * values["degree"] + 1
+    if comm.size == 1 or values["engine"] == "compiled" or dofs < REDUNDANT_BELOW:
+        return None
+    return (
+        f"{dofs} dofs on {comm.size} ranks (the compiled FE loop holds the whole system on "
+        f"every rank; below {REDUNDANT_BELOW} dofs it does)"
+    )
 
 
 class BandedFEThermal(Thermal):
@@ -93,6 +112,11 @@ class BandedFEThermal(Thermal):
         from fe_frog.linalg import OperatorCache
 
         self._units = OperatorCache(self._build_slot, lambda _s: None)
+        self._Kb_gap = self._gap_operator(scene)
+        if self._Kb_gap is not None:
+            self._p_Kb_gap = self._ffi.from_buffer("double[]", self._Kb_gap)
+            self._units_gap = OperatorCache(lambda c: self._build_slot(c, gap=True),
+                                            lambda _s: None)  # fmt: skip
         self._pvec = fe.vector()
         fb = self._ffi.from_buffer
         self._p_Kb = fb("double[]", self.Kb)
@@ -129,6 +153,25 @@ class BandedFEThermal(Thermal):
         out = np.zeros((self.n, 2 * self.kb + 1))
         out[rows, cols - rows + self.kb] = vals
         return np.ascontiguousarray(out.ravel())
+
+    def _gap_operator(self, scene) -> np.ndarray | None:
+        """K + Bi_gap B as DOLFINx assembles it (FEThermal.stage_hom_open), if it differs.
+
+        Assembled at set-up (collective) when the contact can open with another Biot number.
+        """
+        v = scene.values
+        Bi, Bi_gap = float(scene.groups["Bi"]), v["Bi_gap"]
+        if v["contact"] != "unilateral" or Bi_gap is None or float(Bi_gap) == Bi:
+            return None
+        from fe_frog.heat import Heat
+
+        fe = self.fe
+        heat = Heat(fe.V, fe._ds, float(Bi_gap), mass=v["mass"], prefix="fe_frog_heat_gap_")
+        rows, cols, vals = self._triplets(heat.Kt)
+        heat.destroy()
+        if np.max(np.abs(rows - cols)) > self.kb:
+            raise AssertionError("the gap operator's band is wider than the contact one's")
+        return self._band(rows, cols, vals)
 
     def _reaction_weights(self) -> np.ndarray:
         """s with s·θ = Elasticity(θ), the mean wall reaction: Cᵀ Z A⁻¹ w_a − w_c (collective).
@@ -170,16 +213,17 @@ class BandedFEThermal(Thermal):
         out += a * x
 
     # ------------------------------------------------------------- stages
-    def _build_slot(self, c: float):
+    def _build_slot(self, c: float, *, gap: bool = False):
         slot = np.zeros(self._slot_len)
         p_slot = self._ffi.from_buffer("double[]", slot)
-        self._lib.fe_frog_band_unit(self.n, self.kb, int(self.lumped), self._p_Kb, self._p_Mb,
+        Kb = self._p_Kb_gap if gap else self._p_Kb
+        self._lib.fe_frog_band_unit(self.n, self.kb, int(self.lumped), Kb, self._p_Mb,
                                     self._p_vec, c, p_slot)  # fmt: skip
         unit = slot[self._slot_len - self.n :]
         return slot, (unit, float(slot[_BS["P_unit"]]), float(slot[_BS["wall_unit"]]))
 
-    def stage_hom(self, c, r, q, out, *, keep) -> None:  # noqa: D102
-        slot = self._units(c, keep=keep)[0]
+    def stage_hom(self, c, r, q, out, *, keep, gap: bool = False) -> None:  # noqa: D102
+        slot = (self._units_gap if gap else self._units)(c, keep=keep)[0]
         fb = self._ffi.from_buffer
         r = np.ascontiguousarray(r, dtype=float)
         self._lib.fe_frog_band_stage(self.n, self.kb, int(self.lumped), self._p_Mb, self._p_vec,
@@ -188,6 +232,10 @@ class BandedFEThermal(Thermal):
 
     def unit(self, c, *, keep):  # noqa: D102
         return self._units(c, keep=keep)[1]
+
+    def stage_hom_open(self, c, r, q, out, *, keep) -> None:
+        """The open-contact stage on K + Bi_gap B (FEThermal.stage_hom_open; Python path)."""
+        self.stage_hom(c, r, q, out, keep=keep, gap=True)
 
     def pressure(self, theta) -> float:  # noqa: D102
         return float(self.sv @ theta)
@@ -230,7 +278,8 @@ class BandedFEThermal(Thermal):
         return bool(np.all(dist <= 1e-12))  # the same data on every rank: the same answer
 
     def operators_built(self) -> int:  # noqa: D102
-        return self._units.builds + int(self.cache[_BH["builds"]])
+        gap = self._units_gap.builds if self._Kb_gap is not None else 0
+        return self._units.builds + gap + int(self.cache[_BH["builds"]])
 
     def describe(self) -> dict:  # noqa: D102
         d = self.fe.describe()

@@ -60,6 +60,13 @@ class StepTooLarge(ArithmeticError):
         return cls(f"body stage solve ended outside the admissible set (w = {w!r})")
 
     @classmethod
+    def singular(cls, w: float, D: float) -> StepTooLarge:
+        """The prescribed velocity's coupled heat stage has 1 − γ F ż P_unit ≤ 0."""
+        return cls(
+            f"coupled heat stage singular at zdot = {w:.6g} (1 - gamma F zdot P_unit = {D:.3g})"
+        )
+
+    @classmethod
     def heating_too_fast(cls, D: float, w: float, c: float) -> StepTooLarge:
         """The frictional feedback 1/D exceeds 1/D_MIN within one stage."""
         return cls(
@@ -119,9 +126,7 @@ class RigidBody:
         F, _ = self.coefficient(w, branch)
         D = 1.0 - self.gamma * F * w * P_unit
         if D <= 0.0:
-            raise StepTooLarge(
-                f"coupled heat stage singular at zdot = {w:.6g} (1 - gamma F zdot P_unit = {D:.3g})"
-            )
+            raise StepTooLarge.singular(w, D)
         return P_hom / D
 
     def solve_stage(

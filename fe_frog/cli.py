@@ -161,6 +161,14 @@ def _cmd_stability(args, comm) -> int:
     from fe_frog import stability
 
     scene = _load_scene(args)
+    from fe_frog.walls import walls_active
+
+    if walls_active(scene.values):
+        raise ParameterError(
+            "stability: section 5's stationary states and characteristic function are those "
+            "of the paper's walls (constant Bi, sinks at h_T, all the heat in the plate); the "
+            "thermal-contact options (Bi_contact, Bi_gap_law, heat_partition, wall) are not in them"
+        )
     if comm.rank == 0:
         report = stability.report_for_scene(scene)
         print(stability.format_table(report))

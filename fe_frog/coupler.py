@@ -51,7 +51,10 @@ __all__ = [
 ]  # fmt: skip
 
 #: Body modes. Regularized friction and velocity drive have no modes (``None``).
-STICK, SLIP_FWD, SLIP_BWD = 0, 1, -1
+#: (The codes the compiled loop shares: :mod:`fe_frog.models.loop_layout`.)
+STICK, SLIP_FWD, SLIP_BWD = (
+    loop_layout.MODE_STICK, loop_layout.MODE_SLIP_FWD, loop_layout.MODE_SLIP_BWD
+)
 
 
 class RunStopped(RuntimeError):
@@ -89,6 +92,10 @@ class Snapshot:
     #: reaction the plate would have if held at the walls: minus the gap). Not part of the
     #: state: it is recomputed from θ where needed.
     reaction: float = 0.0
+    #: the wall model's part of the state (fe_frog.walls; None for the paper's walls): the
+    #: conducting layer's temperatures and the wall ledger. Not a dataclass field, so the
+    #: scalar tables (compiled loop, shooting) do not see it.
+    ext = None
 
     def copy_scalars(self, other: Snapshot) -> None:
         """Copy every scalar field from ``other``."""
@@ -174,6 +181,8 @@ class State:
     contact_open: bool = False
     #: the model's static heat at τ = 0 (see :meth:`Thermal.balance_integral`)
     S0: float = 0.0
+    #: the walls' stored heat at τ = 0 (conducting walls, fe_frog.walls)
+    H0: float = 0.0
 
     def scalars(self) -> dict:
         """The JSON-serializable part (everything but the two θ vectors)."""
@@ -191,7 +200,9 @@ class State:
             "contact_open": self.contact_open,
             "now": {k: getattr(self.now, k) for k in _SNAPSHOT_SCALARS},
             "prev": {k: getattr(self.prev, k) for k in _SNAPSHOT_SCALARS},
-        }
+            **({"walls": [_ext_json(self.now.ext), _ext_json(self.prev.ext)], "H0": self.H0}
+               if self.now.ext is not None else {}),
+        }  # fmt: skip
 
     @classmethod
     def from_scalars(cls, d: dict, theta_now: Any, theta_prev: Any) -> State:
@@ -201,13 +212,33 @@ class State:
             snap = Snapshot(theta)
             for k, val in d[key].items():
                 setattr(snap, k, val)
+            if "walls" in d:
+                snap.ext = _ext_load(d["walls"][len(snaps)])
             snaps.append(snap)
         return cls(
             tau=d["tau"], now=snaps[0], prev=snaps[1], dt_prev=d["dt_prev"],
             dt_next=d["dt_next"], mode=d["mode"], E0=d["E0"],
             counters=Counters(**d["counters"]), bounds=tuple(d["bounds"]),
             contact_open=bool(d.get("contact_open", False)), S0=float(d.get("S0", 0.0)),
+            H0=float(d.get("H0", 0.0)),
         )  # fmt: skip
+
+
+def _ext_json(ext: dict) -> dict:
+    """A snapshot's wall part as JSON (floats by repr: exact)."""
+    return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in ext.items()}
+
+
+def _ext_load(d: dict) -> dict:
+    return {k: (np.array(v, dtype=float) if isinstance(v, list) else v) for k, v in d.items()}
+
+
+def _ext_copy(dst: dict, src: dict) -> None:
+    for k, v in src.items():
+        if isinstance(v, np.ndarray):
+            dst[k][...] = v
+        else:
+            dst[k] = v
 
 
 class Thermal:
@@ -362,6 +393,11 @@ class Coupler:
         self.unilateral = v["contact"] == "unilateral" and not thermal.own_contact
         self.Bi_gap = self.Bi if v["Bi_gap"] is None else float(v["Bi_gap"])
         self.contact_open = False
+        #: thermal contact beyond the paper (h(p), h(gap), partition, conducting walls)
+        from fe_frog.walls import Walls, walls_active
+
+        self.walls = Walls(scene) if walls_active(v) else None
+        self.H0 = 0.0
         #: why a reduced model runs the Python loop under engine = "auto" (for the summary)
         self.engine_why: list[str] = []
         #: called as f(scheme, dt, dt_prev, specs, stages, mode) after every trial step
@@ -372,6 +408,11 @@ class Coupler:
         self.prev = Snapshot(make())
         self._stage = [Snapshot(make()), Snapshot(make())]
         self._r = [make(), make()]
+        if self.walls is not None:
+            for snap in (self.now, self.prev, *self._stage):
+                snap.ext = self._new_ext()
+            n = self.walls.layer.n + 1 if self.walls.layer is not None else 0
+            self._rl = [np.zeros(n), np.zeros(n)]
         self._e = make()
         self.tau = 0.0
         self.dt_prev: float | None = None
@@ -424,6 +465,14 @@ class Coupler:
             now.F = 0.0 if self.contact_open else now.F
         self.prev.copy_scalars(now)
         th.combine(self.prev.theta, [(1.0, now.theta)])
+        if self.walls is not None:
+            from fe_frog.walls import LEDGER
+
+            for k in LEDGER:
+                now.ext[k] = now.ext["d" + k] = 0.0
+            _ext_copy(self.prev.ext, now.ext)
+            lay = self.walls.layer
+            self.H0 = 2.0 * lay.heat(now.ext["layer"]) if lay is not None else 0.0
         self.counters = Counters()
         self._mp_lo, self._mp_hi = -math.inf, math.inf
         self._check_finite(now)
@@ -451,6 +500,8 @@ class Coupler:
         condition (15) gives Bi θ ≤ Bi h_T + g; so min(θ0, inf h_T) ≤ θ ≤ max(θ0,
         sup (h_T + g/Bi)) over the past, which lumped P1 keeps discretely (M-matrix).
         """
+        if self.walls is not None:  # the bounds assume the paper's walls (docs/thermal-contact)
+            return -math.inf, math.inf
         lo, hi = self._mp_lo, self._mp_hi
         for Y in (self.now, *stages):
             lo = min(lo, Y.hT)
@@ -514,10 +565,18 @@ class Coupler:
                 dQ_r += a * X.dQ
         hT = self.h_T(t)
         hF = self.h_F(t)
+        if getattr(th, "friction_shear", False):  # the 2-D plate's wall shear, frozen F
+            slip = self._shear_slip(mode)
+            prior = stages[i - 1] if i > 0 else self.now
+            F = (th.shear_F if th.shear_F != 0.0 else prior.F) if slip else 0.0
+            th.set_shear(F, self.m0 * hF if slip else 0.0)
         gap = self.contact_open
-        Bi_wall = self.Bi_gap if gap else self.Bi  # the wall exchange of this stage
+        walls = self.walls
+        # the wall exchange of this stage (the wall model corrects Bi itself)
+        Bi_wall = self.Bi_gap if gap and walls is None else self.Bi
         # a backend with its own Bi_gap operator takes the open stage exactly (1-D FE)
-        own_gap = gap and self.Bi_gap != self.Bi and hasattr(th, "stage_hom_open")
+        own_gap = (gap and self.Bi_gap != self.Bi and hasattr(th, "stage_hom_open")
+                   and walls is None)  # fmt: skip
         # 1. heat (homogeneous part: history and wall temperature)
         if spec.exp:  # exponential heat step from the step's start (diagonal models)
             h = spec.tfac * dt
@@ -535,6 +594,9 @@ class Coupler:
             unit, P_unit, wall_unit = th.unit_exp(h, order=spec.exp, keep=keep)
         else:
             unit, P_unit, wall_unit = th.unit(c, keep=keep)
+        if walls is not None:
+            return self._walls_stage(i, spec, Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom,
+                                     wall_hom, unit, P_unit, wall_unit, stages, mode)  # fmt: skip
         if gap:
             return self._open_stage(Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom, wall_hom,
                                     unit, P_unit, wall_unit, exact=own_gap)  # fmt: skip
@@ -628,6 +690,183 @@ class Coupler:
         Y.reaction = P_hom + g_gap * P_unit
         return Y
 
+    # ------------------------------------------------------- friction shear (plate2d)
+    def _shear_slip(self, mode) -> bool:
+        """Whether the wall shear acts in this step: slip (decided at the step's start).
+
+        In stick the tangential traction is indeterminate (it needs a tangential contact
+        problem), so the elastic problem stays normal-only there. Set-valued friction: the
+        body's mode; regularized: |ż| > ε0 at the step's start (outside the creep zone of
+        eq. 44; deciding per step keeps a stage from switching the shear on and off).
+        """
+        if self.set_valued:
+            return mode is not None and mode != STICK
+        return abs(self.now.zd) > self.scene["eps0"]
+
+    def _reshear(self, Y: Snapshot, mode) -> bool:
+        """True when the stage's own F left the frozen one by more than shape_tol (re-solve)."""
+        th = self.th
+        if not getattr(th, "friction_shear", False) or not self._shear_slip(mode):
+            return False
+        if abs(Y.F - th.shear_F) <= th.shape_tol * max(abs(Y.F), 1e-12):
+            return False
+        return th.reshear(Y.F)
+
+    # ------------------------------------------------------- thermal contact (walls)
+    def _new_ext(self) -> dict:
+        from fe_frog.walls import LEDGER
+
+        lay = self.walls.layer
+        ext: dict = {"layer": np.full(lay.n + 1, self.walls.theta0) if lay is not None else None}
+        for k in LEDGER:
+            ext[k] = ext["d" + k] = 0.0
+        return ext
+
+    def _walls_stage(self, i, spec, Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom, wall_hom,
+                     unit, P_unit, wall_unit, stages, mode) -> Snapshot:  # fmt: skip
+        """Steps 2-4 of a stage with the wall model of :mod:`fe_frog.walls`.
+
+        The operator keeps its Biot number Bo = Bi; the stage's Θ_hom carries Bo h_T. For a
+        frozen exchange coefficient h, every wall option makes the extra flux G of the
+        stage affine in the frictional flux g (:meth:`Walls.affine`): G = a0 + a1 g, with
+        the conducting layer's own stage (its surface temperature affine in its contact
+        flux) eliminated exactly. The body is then solved with P = (P_hom + a0 P_unit) +
+        g (a1 P_unit), the same scalar Newton as always; an exchange that depends on p
+        (closed) or on the gap width (open) is iterated on that scalar by the secant
+        method until it repeats to 1e-14 relative (round-off). The same flux goes to both
+        walls: exact for the part of θ that is even in x, which is all of p and θ(±1).
+        """
+        from fe_frog.walls import LEDGER
+
+        wl = self.walls
+        th = self.th
+        now = self.now
+        gap = self.contact_open
+        Bo = self.Bi
+        A, B = 0.5 * wall_hom, 0.5 * wall_unit
+        lay = wl.layer
+        S = U = 0.0
+        rl = lu = None
+        if lay is not None:
+            rl = self._rl[i]
+            rl[...] = 0.0
+            for name, a in spec.sources:
+                rl += a * self._source(name, stages).ext["layer"]
+            lay.stage_hom(c, rl, wl.theta_far(t), Y.ext["layer"])
+            lu = lay.unit(c)
+            S, U = float(Y.ext["layer"][0]), float(lu[0])
+        led = dict.fromkeys(LEDGER, 0.0)
+        for name, a in spec.sources:
+            X = self._source(name, stages)
+            if X is now:
+                continue
+            for k in LEDGER:
+                led[k] += a * ((X.ext[k] - now.ext[k]) if name == "n-1" else X.ext["d" + k])
+        prior = stages[i - 1] if i > 0 else now
+        if gap:
+            w = self.velocity_drive(t) if self.velocity_drive is not None else (
+                zd_r + c * self.eps1 * self.m0 * hF)  # fmt: skip
+
+            def phase(x):
+                coef = wl.affine(wl.exchange(True, x), Bo, hT, A, B, S, U, open_=True)
+                return -(P_hom + coef[0] * P_unit), (w, 0.0, 0.0, 0.0, 1.0, coef)
+
+            x0 = max(-prior.reaction, 0.0)
+        else:
+            body = self.body
+
+            def phase(x):
+                coef = wl.affine(wl.exchange(False, x), Bo, hT, A, B, S, U, open_=False)
+                Ph, Pu = P_hom + coef[0] * P_unit, coef[1] * P_unit
+                if self.velocity_drive is not None:
+                    w = self.velocity_drive(t)
+                    F = body.coefficient(w)[0]
+                    P = body.coupled_pressure(w, Ph, Pu)
+                    return P, (w, P, self.gamma * F * w * P, F, 1.0, coef)
+                if mode == STICK:
+                    F = self.m0 * hF / Ph if Ph > 0.0 else 0.0
+                    return Ph, (0.0, Ph, 0.0, F, 1.0, coef)
+                branch = 0 if mode is None else mode
+                res = body.solve_stage(zd_r, c, hF, Ph, Pu, prior.zd, branch=branch)
+                return res.P, (res.w, res.P, res.g, res.F, res.dG, coef)
+
+            x0 = max(prior.p, 0.0)
+        w, P, g, F, dG, coef = self._exchange_solve(phase, x0, wl.varies(gap))
+        a0, a1, _t0, _t1, f0, f1 = coef
+        G = a0 + a1 * g
+        th.axpy(Y.theta, G, unit)
+        phi = f0 + f1 * g  # the flux into each wall at its contact face
+        far = 0.0
+        if lay is not None:
+            Y.ext["layer"] += phi * lu
+            far = lay.far_flux(c, rl, Y.ext["layer"])
+        share = 0.0 if gap else wl.share(g)
+        Y.zd = w
+        Y.z = z_r + c * w
+        Y.wall = wall_hom + G * wall_unit
+        Y.dW = dW_r + c * 2.0 * share
+        Y.dQ = dQ_r + c * Bo * (2.0 * hT - Y.wall) + c * 2.0 * (G - share)
+        Y.W, Y.Wc = now.W + Y.dW, 0.0
+        Y.Q, Y.Qc = now.Q + Y.dQ, 0.0
+        Y.p, Y.g, Y.F, Y.hF, Y.dG, Y.hT = P, g, F, hF, dG, hT
+        Y.reaction = P if not gap else P_hom + G * P_unit
+        for k, inc in (("Fric", 2.0 * g), ("Win", 2.0 * phi), ("Far", 2.0 * far)):
+            Y.ext["d" + k] = led[k] + c * inc
+            Y.ext[k] = now.ext[k] + Y.ext["d" + k]
+        return Y
+
+    def _exchange_solve(self, phase, x0: float, varies: bool):
+        """The stage with an exchange h(x) of its own state x (p, or the gap): x = phase(x).
+
+        ``phase(x)`` solves the stage with h frozen at h(x) and returns (x_out, payload).
+        Secant iteration until |x_out − x| ≤ 1e-14 max(1, |x_out|) (one call when h is a
+        constant).
+        """
+        x = x0
+        out, pay = phase(x)
+        if not varies:
+            return pay
+        extra = self.counters.extra
+        tol = loop_layout.NEWTON_RTOL
+        x_prev = r_prev = None
+        for k in range(1, 61):
+            r = out - x
+            if abs(r) <= tol * max(1.0, abs(out)):
+                extra["exchange_iterations"] = extra.get("exchange_iterations", 0) + k
+                return pay
+            if r_prev is not None and r != r_prev:
+                x_new = x - r * (x - x_prev) / (r - r_prev)
+            else:
+                x_new = out
+            x_prev, r_prev, x = x, r, x_new
+            out, pay = phase(x)
+        raise StepTooLarge(
+            f"the wall exchange h(p) / h(gap) did not converge in 60 secant iterations "
+            f"(|x_out - x| = {abs(out - x):.3g}); shorten the step"
+        )
+
+    def walls_balance(self) -> dict | None:
+        """The wall ledger: heat put in by friction, into the walls, through their far sides."""
+        if self.walls is None:
+            return None
+        now = self.now
+        E = self.th.balance_integral(now.theta) - self.E0
+        lay = self.walls.layer
+        H = 2.0 * lay.heat(now.ext["layer"]) - self.H0 if lay is not None else 0.0
+        fric, win, far = now.ext["Fric"], now.ext["Win"], now.ext["Far"]
+        # conducting: plate + walls change = friction + far-side inflow; sink: the plate's
+        # change plus what went into the sinks = friction
+        total = (E + H) - (fric + far) if lay is not None else (E + win) - fric
+        scale = max(1.0, abs(fric), abs(E), abs(H), abs(win), abs(far))
+        return {
+            "friction_heat": fric, "into_walls": win, "far_side_inflow": far,
+            "plate_heat_change": E, "walls_heat_change": H,
+            "walls_residual": ((H - (win + far)) / scale) if lay is not None else 0.0,
+            "total_residual": total / scale,
+            "plate_share": (E / fric) if fric != 0.0 else None,
+            **self.walls.describe(),
+        }  # fmt: skip
+
     def _fixed_point(self, step, g0: float):
         """Sub-iterate heat -> elasticity -> pressure -> body on the flux g (``fixed-point``).
 
@@ -662,7 +901,8 @@ class Coupler:
         stages: list[Snapshot] = []
         for i, spec in enumerate(specs):
             Y = self._stage_solve(i, spec, dt, stages, mode, keep)
-            while self.th.restage(Y.p):  # the backend's flux distribution moved: again
+            # the backend's flux distribution (or its wall shear) moved: again
+            while self.th.restage(Y.p) or self._reshear(Y, mode):
                 Y = self._stage_solve(i, spec, dt, stages, mode, keep)
             stages.append(Y)
         if self.trial_observer is not None:  # the tangent-linear model (fe_frog.floquet)
@@ -718,11 +958,11 @@ class Coupler:
             fa = abs(self.m0 * self.h_F(self.tau)) - self.body.F0 * now.p
         else:
             fa = -mode * now.zd
-        fa = min(fa, -1e-300)  # φ(0) < 0: the mode was valid at the start of the step
+        fa = min(fa, -loop_layout.EVENT_PHI_FLOOR)  # φ(0) < 0: the mode was valid at the start
         a, b, fb = 0.0, dt, phi_dt
-        tol = 1e-12 * max(1.0, self.tau) + 1e-14
+        tol = loop_layout.EVENT_RTOL * max(1.0, self.tau) + loop_layout.EVENT_ATOL
         side = 0
-        for _ in range(100):
+        for _ in range(loop_layout.EVENT_MAX_ITER):
             if b - a <= tol:
                 break
             m = b - fb * (b - a) / (fb - fa)
@@ -779,6 +1019,9 @@ class Coupler:
         self._mp_lo, self._mp_hi = self._mp_bounds(stages)
         end.W, end.Wc = _two_sum(now.W, now.Wc + end.dW)
         end.Q, end.Qc = _two_sum(now.Q, now.Qc + end.dQ)
+        if end.ext is not None:
+            for k in ("Fric", "Win", "Far"):
+                end.ext[k] = now.ext[k] + end.ext["d" + k]
         # rotate buffers: prev <- now, now <- end, stage slot <- old prev
         old_prev = self.prev
         self.prev = self.now
@@ -799,7 +1042,7 @@ class Coupler:
             if not self.adaptive:
                 raise RunStopped("step-too-large", f"at tau = {self.tau:.6g}: {exc}") from None
             self.counters.rejected += 1
-            self.dt_next = self.controller.level(0.25 * dt)
+            self.dt_next = self.controller.level(loop_layout.REJECT_SHRINK * dt)
             return False, 0.0, None
         err = self._error_norm(stages, dt, keep) if self.adaptive else 0.0
         modes = self.set_valued and not self.contact_open  # no stick or slip off the walls
@@ -987,12 +1230,14 @@ class Coupler:
             snap = Snapshot(self.th.vector())
             self.th.combine(snap.theta, [(1.0, src.theta)])
             snap.copy_scalars(src)
+            if src.ext is not None:
+                snap.ext = copy.deepcopy(src.ext)
             snaps.append(snap)
         return State(
             tau=self.tau, now=snaps[0], prev=snaps[1], dt_prev=self.dt_prev,
             dt_next=self.dt_next, mode=self.mode, E0=self.E0,
             counters=copy.deepcopy(self.counters), bounds=(self._mp_lo, self._mp_hi),
-            contact_open=self.contact_open, S0=self.S0,
+            contact_open=self.contact_open, S0=self.S0, H0=self.H0,
         )  # fmt: skip
 
     def set_state(self, st: State) -> None:
@@ -1001,6 +1246,9 @@ class Coupler:
             if dst.theta is not src.theta:
                 self.th.combine(dst.theta, [(1.0, src.theta)])
             dst.copy_scalars(src)
+            if dst.ext is not None and src.ext is not None and dst.ext is not src.ext:
+                _ext_copy(dst.ext, src.ext)
+        self.H0 = st.H0
         self.tau, self.dt_prev, self.dt_next = st.tau, st.dt_prev, st.dt_next
         self.mode, self.E0, self.S0 = st.mode, st.E0, st.S0
         self.counters = copy.deepcopy(st.counters)
@@ -1018,6 +1266,8 @@ class Coupler:
         d = {**self.th.describe(), "coupling": self.scene["coupling"], "engine": "python"}
         if self.engine_why:
             d["engine_why"] = self.engine_why
+        if self.walls is not None:
+            d["walls"] = self.walls.describe()
         return d
 
     def destroy(self) -> None:

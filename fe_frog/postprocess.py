@@ -33,6 +33,10 @@ __all__ = ["Worker", "plot_series", "stationary_states"]
 
 def stationary_states(scene) -> list[dict] | None:
     """Section-5 stationary states of ``scene`` with their verdicts (None if unavailable)."""
+    from fe_frog.walls import walls_active
+
+    if walls_active(scene.values):  # section 5 is the paper's walls' (docs/thermal-contact.md)
+        return None
     try:
         from fe_frog import stability
     except ImportError:

@@ -386,6 +386,8 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
                 "operators_built": problem.operators_built(),
                 "monotone_fallbacks": c.extra.get("monotone_fallbacks", 0),
                 "coupling_iterations": c.extra.get("coupling_iterations", 0),
+                **({"exchange_iterations": c.extra["exchange_iterations"]}
+                   if "exchange_iterations" in c.extra else {}),
                 "newton_iterations": problem.body.newton_iterations,
                 **stepping_dt,
             },
@@ -399,6 +401,9 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
                     "correction, 2 R_p (q - q(0)), which follows the flux q instantly and which "
                     "no flux brought in (0 for the FE and lumped models); relative as the residual"
                 ),
+                # the wall ledger of the thermal-contact options (docs/thermal-contact.md)
+                **({"walls": problem.walls_balance()}
+                   if getattr(problem, "walls", None) is not None else {}),
             },
             "timing": {
                 **(timings or {}),

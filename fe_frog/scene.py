@@ -29,6 +29,9 @@ from fe_frog.parameters import STEEL, ParameterError, Parameters, check_range
 
 __all__ = ["ACCURACY_QUANTITIES", "SPEC", "Scene", "SceneKey", "builtin_scenes", "parse_set"]
 
+#: Largest structured plate3d mesh (elastic dofs) a scene may give the direct solver.
+PLATE3D_MUMPS_MAX_DOFS = 600_000
+
 #: Schemes that need a backend with an exponential heat step (modal, lumped).
 SCHEMES_EXPONENTIAL = ("etd1", "etd2")
 
@@ -138,6 +141,26 @@ def _optional_int(lo, hi):
     return opt
 
 
+def _exchange(var):
+    def check(name, v):
+        if v is None:
+            return None
+        from fe_frog.walls import ExchangeLaw
+
+        ExchangeLaw(name, v, var)
+        return v
+
+    return check
+
+
+def _partition(name, v):
+    if v == "contact":
+        return v
+    if isinstance(v, str):
+        raise ParameterError(f"{name} = {v!r}: a number in [0, 1] or 'contact'")
+    return check_range(name, v, 0.0, 1.0)
+
+
 _POS = _num(0.0, None, lo_open=True)
 _POS_OPT = _num(0.0, None, lo_open=True, optional=True)
 _NONNEG_OPT = _num(0.0, None, optional=True)
@@ -169,6 +192,34 @@ SPEC: dict[str, SceneKey] = {
         "groups", None, _NONNEG_OPT,
         "Biot number of the wall exchange while the contact is open (default: Bi; 0: insulated)",
     ),
+    # thermal contact beyond the paper (docs/thermal-contact.md; fe_frog/walls.py)
+    "Bi_contact": SceneKey(
+        "walls", None, _exchange("p"),
+        "wall exchange of the closed contact vs pressure: number, formula in p or table "
+        "[[p, Bi], ...] (default: Bi)",
+    ),
+    "Bi_gap_law": SceneKey(
+        "walls", None, _exchange("g"),
+        "wall exchange of the open gap vs gap width g (by U*): formula in g, e.g. "
+        "'k/(g + gr)', or table [[g, Bi], ...] (default: Bi_gap)",
+    ),
+    "heat_partition": SceneKey(
+        "walls", 1.0, _partition,
+        "fraction of the frictional heat entering the plate (1: the paper), or 'contact': "
+        "equal surface temperatures with conducting walls",
+    ),
+    "wall": SceneKey(
+        "walls", "sink", _choice("sink", "conducting"),
+        "the walls: heat sinks at h_T (the paper) or 1-D conducting layers",
+    ),
+    "wall_lambda": SceneKey("walls", None, _POS_OPT, "conducting wall: conductivity [W/(m K)]"),
+    "wall_a": SceneKey("walls", None, _POS_OPT, "conducting wall: diffusivity [m^2/s]"),
+    "wall_thickness": SceneKey("walls", None, _POS_OPT, "conducting wall: thickness [m]"),
+    "wall_theta_far": SceneKey(
+        "walls", None, _optional_load, "conducting wall: far-side temperature (default h_T)"
+    ),
+    "wall_theta0": SceneKey("walls", 0.0, _num(), "conducting wall: initial temperature"),
+    "wall_cells": SceneKey("walls", 32, _int(2, 100_000), "conducting wall: P1 cells"),
     # what is modelled
     "model": SceneKey(
         "model",
@@ -289,6 +340,16 @@ SPEC: dict[str, SceneKey] = {
     ),
     "mesh_ny": SceneKey(
         "plate", None, _optional_int(1, 100_000), "plate3d structured: cells across the width"
+    ),
+    "friction_shear": SceneKey(
+        "plate", False, _bool,
+        "plate2d: the wall friction traction -F(zdot) P(z) in the elastic problem, in slip "
+        "(docs/thermal-contact.md)",
+    ),
+    "drive_point": SceneKey(
+        "plate", None, _choice(None, "bottom", "top", "distributed"),
+        "plate2d with friction_shear: where the drive acts (bottom end pushing, the "
+        "default; top end pulling; distributed body force)",
     ),
     "shape_tol": SceneKey("plate", 1e-4, _num(0.0, 1.0), "max change of P/p̄ before re-solving"),
     "contact_tol": SceneKey("plate", 1e-9, _num(0.0, 1e-2), "active-set tolerance (relative)"),
@@ -471,6 +532,9 @@ class Scene:
         if v["model"] in ("plate2d", "plate3d"):
             self._plate_checks()
         self._plate_model_keys()
+        from fe_frog.walls import check_scene
+
+        check_scene(v, self.groups["Bi"])
         if isinstance(v["theta0"], str):
             import numpy as np
 
@@ -534,6 +598,24 @@ class Scene:
         if m == "plate3d" and v["plate_mesh"] == "gmsh" and v["mesh_cell"] == "hexahedron":
             raise ParameterError("model = 'plate3d': plate_mesh = 'gmsh' makes tetrahedra only; "
                                  "use plate_mesh = 'structured' for mesh_cell = 'hexahedron'")
+        if m == "plate3d" and v["plate_mesh"] == "structured" and v["elastic_solver"] == "mumps":
+            # a 3-D direct factorization: 1.4 GB at 1e5 dofs, growing like n^(4/3)
+            A = v["H"] / self.params.L if v["H"] is not None else float(v["aspect"])
+            if v["W"] is not None:
+                Wa = v["W"] / self.params.L
+            else:
+                Wa = 4.0 if v["width_aspect"] is None else float(v["width_aspect"])
+            nx = v["cells"]
+            ny = v["mesh_ny"] if v["mesh_ny"] is not None else max(1, round(nx * Wa / 2.0))
+            nz = v["mesh_nz"] if v["mesh_nz"] is not None else max(1, round(nx * A / 2.0))
+            dofs = 3 * (nx + 1) * (ny + 1) * (nz + 1)
+            if dofs > PLATE3D_MUMPS_MAX_DOFS:
+                raise ParameterError(
+                    f"model = 'plate3d': cells = {nx}, mesh_ny = {ny}, mesh_nz = {nz} give "
+                    f"{dofs:,} elastic dofs, more than {PLATE3D_MUMPS_MAX_DOFS:,} for the direct "
+                    "solver (elastic_solver = 'mumps'); lower cells (8-16 is typical), "
+                    "mesh_ny, mesh_nz, or use elastic_solver = 'cg-gamg'"
+                )
 
     def _plate_model_keys(self) -> None:
         """Keys of one plate model given with another model: an error (docs/plate3d.md)."""
@@ -547,6 +629,17 @@ class Scene:
                     f"{key} = {v[key]!r} applies to model = {' or '.join(map(repr, models))} "
                     f"only, not model = {m!r}"
                 )
+        if v["friction_shear"] and (m != "plate2d" or v["plane"] == "generalized"):
+            where = f"model = {m!r}" if m != "plate2d" else "plane = 'generalized'"
+            raise ParameterError(
+                f"friction_shear = true applies to model = 'plate2d' in plane strain only, not "
+                f"{where} (the 1-D models' stress is uniaxial, eq. 8: no shear to add)"
+            )
+        if v["drive_point"] is not None and not v["friction_shear"]:
+            raise ParameterError(
+                f"drive_point = {v['drive_point']!r} needs friction_shear = true (without the "
+                "wall shear the drive's point of application does not enter the model)"
+            )
         if v["W"] is not None and v["width_aspect"] is not None:
             raise ParameterError("give either W (SI) or width_aspect (W/L), not both")
 

@@ -243,6 +243,13 @@ class ShootingProblem:
             raise ParameterError(f"shooting: model = {v['model']!r}; use fe, modal or lumped")
         if monodromy not in ("exact", "fd"):
             raise ParameterError(f"shooting: monodromy = {monodromy!r}; use 'exact' or 'fd'")
+        from fe_frog.walls import walls_active
+
+        if walls_active(v):  # the wall layers and h(p) are not in the tangent-linear model
+            raise ParameterError(
+                "shooting: the thermal-contact options (Bi_contact, Bi_gap_law, heat_partition, "
+                "wall) are not in its state or tangent-linear model; run fe-frog run instead"
+            )
         self.set_valued = v["friction"] == "set-valued"
         if self.set_valued and monodromy == "fd":
             raise ParameterError("shooting with friction = 'set-valued' needs "

@@ -483,6 +483,16 @@ def _dumps(obj) -> bytes:
     return (json.dumps(obj, indent=1, default=json_default, allow_nan=True) + "\n").encode()
 
 
+def _write_record(path: Path, rec: dict) -> None:
+    """A point's result, atomically (resume reads it whole or not at all).
+
+    Not fsync'd: a record lost or truncated by a crash of the machine reads as missing
+    (:func:`_read_record`), and resume computes that point again. The fsyncs cost as
+    much as a 50 ms point's whole overhead budget.
+    """
+    atomic_write(path, _dumps(rec), durable=False)
+
+
 def _read_record(path: Path) -> dict | None:
     """A finished point's record, or None if missing or incomplete."""
     try:
@@ -808,7 +818,7 @@ def _run_unit(gcomm, agree: _Agreement, unit: _Unit, spec: SweepSpec, pdir: Path
         if broken is not None:
             rec.update(status="failed", error=f"not run: predecessor {broken} failed", wall_s=0.0)
             if leader:
-                atomic_write(pdir / f"{pid}.json", _dumps(rec))
+                _write_record(pdir / f"{pid}.json", rec)
             continue
         model = None
         ok, err, diag, rows, info = True, None, {}, [], {}
@@ -825,7 +835,7 @@ def _run_unit(gcomm, agree: _Agreement, unit: _Unit, spec: SweepSpec, pdir: Path
 
         def record_failure(rec=rec, err=err, t0=t0, pid=pid):
             rec.update(status="failed", error=err, wall_s=time.perf_counter() - t0)
-            atomic_write(pdir / f"{pid}.json", _dumps(rec))
+            _write_record(pdir / f"{pid}.json", rec)
 
         all_ok = agree.agree(ok, on_timeout=record_failure)
         if all_ok:
@@ -846,7 +856,7 @@ def _run_unit(gcomm, agree: _Agreement, unit: _Unit, spec: SweepSpec, pdir: Path
                     os.fsync(f.fileno())
             if spec.keep_series and rows:
                 _write_series(pdir / f"{pid}.csv", rows, pt.scene["series_dtau"])
-            atomic_write(pdir / f"{pid}.json", _dumps(rec))
+            _write_record(pdir / f"{pid}.json", rec)
         if rec["status"] != "completed":
             broken = pid
         start = ck

@@ -29,6 +29,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from fe_frog.models.loop_layout import LEVEL_SLACK, REJECT_FAC_MAX
+
 __all__ = ["SCHEMES", "Controller", "Scheme", "StageSpec"]
 
 
@@ -178,7 +180,7 @@ class Controller:
         """The largest ladder level ≤ dt (never above dt_max)."""
         if dt >= self.dt_max:
             return self.dt_max
-        k = math.ceil(-self.per_octave * math.log2(dt / self.dt_max) - 1e-9)
+        k = math.ceil(-self.per_octave * math.log2(dt / self.dt_max) - LEVEL_SLACK)
         return self.dt_max * 2.0 ** (-k / self.per_octave)
 
     def propose(self, dt: float, err: float) -> float:
@@ -188,5 +190,5 @@ class Controller:
         else:
             fac = min(self.fac_max, max(self.fac_min, self.safety * err**-self.exponent))
         if err > 1.0:
-            fac = min(fac, 0.9)
+            fac = min(fac, REJECT_FAC_MAX)
         return self.level(dt * fac)

@@ -182,10 +182,11 @@ def test_restarting_from_a_state_continues_the_same_run(scheme):
 @pytest.mark.parametrize(
     "key, value",
     [
-        ("friction", "set-valued"),
-        ("adaptive", True),
+        # (set-valued friction, adaptivity, the velocity drive and formula loads run
+        # compiled: tests/test_compiled_events.py)
         ("coupling", "staggered"),
-        ("h_F", "1 + 0.1*sin(tau)"),
+        ("h_F", "0 < tau < 1"),  # a chained comparison: Python short-circuits it
+        ("h_T", "-(tau > 1)"),  # a sign on a comparison: Python's int 0, not -0.0
         ("model", "plate2d"),  # (model = "fe" runs compiled: tests/test_compiled_fe.py)
     ],
 )

@@ -33,6 +33,20 @@ modes, sdirk2, ε1 = 938, Bi = 1.40, m0 = 0.185, dt = 0.00327), the state again 
 6e-14. So a plain bound on every column (test_compiled.py: 4e-12 on chosen scenes) does
 not hold over the domain; the state's does, by a margin of 60, and F's differences are
 all explained by ż's. The lumped model: bit for bit on every scene.
+
+The extended domain (issue 15, :func:`draw_features`): the scene above with the scheme
+any of ``be``, ``sdirk2``, ``bdf2``, ``etd1``, ``etd2``; set-valued friction (50 %);
+adaptive SDIRK2 with rtol 10^U(-5, -2), dt_max 0.5 (30 %); formula loads
+h_F = a (1 + b sin(w τ)), h_T = 1 + 0.2 H(τ − τ1) (30 %); the velocity drive
+ż = c cos τ (15 %). Asserted as above, and the event counters (steps, rejected, events,
+stick_to_slip, slip_to_stick; event_trials for the lumped model) and every row's event
+and stick flag equal. Measured on 360 scenes (seeds 101-104 and the first 100 of
+2001-2003): the lumped model bit for bit, rejections and events included; the modal
+model without events 4.0e-14 in the state; with located events 2.5e-12 (τ included):
+the event locator stops its Illinois iterations at b − a ≤ 1e-12 max(1, τ), and where
+inside that tolerance depends on round-off, which also changes the count of its trials
+by ±2 (so event_trials is not compared for the modal model). Asserted:
+:data:`EVENT_STATE_RTOL` = 10× that.
 """
 
 from __future__ import annotations
@@ -50,6 +64,13 @@ from fe_frog.scene import Scene
 COLUMNS = ("tau", "z", "zdot", "p", "theta_wall", "F", "friction_force", "energy_residual")
 STATE = [COLUMNS.index(k) for k in ("z", "zdot", "p", "theta_wall", "energy_residual")]
 STATE_RTOL = 4e-12  #: asserted for the modal model's state (measured: 6.3e-14)
+#: asserted for the modal model's state with located stick/slip events (τ included):
+#: measured 2.5e-12 on 360 scenes (seeds 101-104 and the first 100 of 2001-2003), the
+#: event locator's own tolerance (b - a <= 1e-12 max(1, τ)) on where its iterations stop;
+#: without events the extended domain measured 4.0e-14 (STATE_RTOL above)
+EVENT_STATE_RTOL = 2.5e-11
+#: the counters both engines must agree on exactly
+COUNTERS = ("steps", "rejected", "events", "event_trials", "stick_to_slip", "slip_to_stick")
 SCENES_PER_SEED = 15  #: ≈ 0.7 s of CPU per seed
 
 
@@ -69,6 +90,27 @@ def draw(rng: np.random.Generator) -> dict:
     }  # fmt: skip
 
 
+def draw_features(rng: np.random.Generator) -> dict:
+    """A scene of the extended domain (issue 15): draw()'s, with the features below."""
+    kw = draw(rng)
+    kw["scheme"] = str(rng.choice(["be", "sdirk2", "bdf2", "etd1", "etd2"]))
+    u = rng.random(4)
+    if u[0] < 0.5:
+        kw["friction"] = "set-valued"
+    if u[1] < 0.3:
+        kw.update(adaptive=True, scheme="sdirk2", rtol=float(10 ** rng.uniform(-5, -2)),
+                  dt_max=0.5)  # fmt: skip
+    if u[2] < 0.3:
+        a, b, w = rng.uniform(0.5, 1.5), rng.uniform(0.0, 0.3), rng.uniform(0.5, 3.0)
+        kw["h_F"] = f"{a:.3f}*(1 + {b:.3f}*sin({w:.3f}*tau))"
+        # (h_T > 0: with θ0 = 0 and h_T = 0 the plate has p = 0 up to round-off, whose
+        # sign then decides the body stage in either engine)
+        kw["h_T"] = f"1 + 0.2*heaviside(tau - {rng.uniform(0, 4):.3f})"
+    if u[3] < 0.15:
+        kw.update(drive="velocity", zdot_drive=f"{rng.uniform(0.05, 1):.3f}*cos(tau)")
+    return kw
+
+
 def run(engine: str, kw: dict):
     """(rows of every accepted step, milestones, status, the coupler) on one engine."""
     model = make_coupler(MPI.COMM_SELF, Scene.from_dict({**kw, "engine": engine}))
@@ -77,18 +119,19 @@ def run(engine: str, kw: dict):
     try:
         for info in model.evolve():
             rows.append([getattr(info, k) for k in COLUMNS])
-            milestones.append(info.milestone)
+            milestones.append((info.milestone, info.event, info.stick))
     except RunStopped as exc:
         status = exc.status
     return np.array(rows, dtype=float).reshape(-1, len(COLUMNS)), milestones, status, model
 
 
-def state_difference(a: np.ndarray, b: np.ndarray) -> float:
+def state_difference(a: np.ndarray, b: np.ndarray, with_tau: bool = False) -> float:
     """Largest difference of the state columns relative to each column's size (the energy
-    residual, already relative, absolutely)."""
+    residual, already relative, absolutely); ``with_tau``: τ too."""
     if a.size == 0:
         return 0.0
-    a, b = a[:, STATE], b[:, STATE]
+    cols = [0, *STATE] if with_tau else STATE
+    a, b = a[:, cols], b[:, cols]
     scale = np.maximum(np.abs(a).max(axis=0), 1e-300)
     scale[-1] = 1.0
     return float((np.abs(a - b).max(axis=0) / scale).max())
@@ -109,23 +152,34 @@ def friction_excess(a: np.ndarray, b: np.ndarray, model) -> float:
     return float(max((dF - bound_F).max(), (dff - bound_ff).max()))
 
 
-def compare(seed: int, n: int) -> list[str]:
+def compare(seed: int, n: int, features: bool = False) -> list[str]:
     """The scenes of one seed on which the engines disagree beyond today's agreement."""
     rng = np.random.default_rng(seed)
     bad = []
     for _ in range(n):
-        kw = draw(rng)
+        kw = draw_features(rng) if features else draw(rng)
         a, ma, sa, pa = run("python", kw)
         b, mb, sb, pb = run("compiled", kw)
-        if sa != sb or a.shape != b.shape or ma != mb or not np.array_equal(a[:, 0], b[:, 0]):
+        # located events move the step times by round-off (modal): then τ is state
+        events = kw.get("friction") == "set-valued" and kw["model"] == "modal"
+        same_t = a.shape == b.shape and (
+            np.array_equal(a[:, 0], b[:, 0])
+            or (events and np.abs(a[:, 0] - b[:, 0]).max() <= EVENT_STATE_RTOL * kw["tau_end"])
+        )
+        # the Illinois iterations of a located event stop on round-off (b - a <= tol, or
+        # φ = 0 exactly): their count is the same for the lumped model only
+        keys = [k for k in COUNTERS if k != "event_trials" or kw["model"] == "lumped"]
+        counts = [[getattr(p.counters, k) for k in keys] for p in (pa, pb)]
+        if sa != sb or not same_t or ma != mb or counts[0] != counts[1]:
             bad.append(f"{kw}: {sa} after {a.shape[0]} steps, compiled {sb} after {b.shape[0]}")
             continue
         if kw["model"] == "lumped":
             if not (np.array_equal(a, b) and np.array_equal(pa.now.theta, pb.now.theta)):
                 bad.append(f"{kw}: lumped not bit for bit")
             continue
-        if (rel := state_difference(a, b)) > STATE_RTOL:
-            bad.append(f"{kw}: the state differs by {rel:.3g} > {STATE_RTOL:g}")
+        rtol = EVENT_STATE_RTOL if events else STATE_RTOL
+        if (rel := state_difference(a, b, with_tau=events)) > rtol:
+            bad.append(f"{kw}: the state differs by {rel:.3g} > {rtol:g}")
         if (excess := friction_excess(a, b, pa)) > 0.0:
             bad.append(f"{kw}: F or the friction force beyond its bound by {excess:.3g}")
     return bad
@@ -140,6 +194,17 @@ def test_the_compiled_loop_agrees_with_the_python_coupler_on_random_scenes(seed)
 @pytest.mark.parametrize("seed", range(1001, 1007))
 def test_the_compiled_loop_agrees_on_many_random_scenes(seed):
     assert compare(seed, 300) == []
+
+
+@pytest.mark.parametrize("seed", range(101, 105))
+def test_events_adaptivity_and_formulas_agree_on_random_scenes(seed):
+    assert compare(seed, SCENES_PER_SEED, features=True) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(2001, 2005))
+def test_events_adaptivity_and_formulas_agree_on_many_random_scenes(seed):
+    assert compare(seed, 200, features=True) == []
 
 
 def test_the_checks_see_a_difference_beyond_the_bounds():

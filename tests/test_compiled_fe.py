@@ -131,8 +131,11 @@ def test_fields_at_output_times_are_the_python_engines(comm, degree):
         assert np.max(np.abs(u1 - u0)) <= RTOL * max(1.0, np.abs(u0).max())
 
 
-def test_a_contact_loss_hands_over_to_python_and_stays_equal(comm):
-    kw = {"theta0": 0.5, "h_T": -0.5, "tau_end": 3.0}  # the plate cools off the walls
+@pytest.mark.parametrize("Bi_gap", [None, 0.5])
+def test_a_contact_loss_hands_over_to_python_and_stays_equal(comm, Bi_gap):
+    # the plate cools off the walls; θ0 is not even in x, so with Bi_gap != Bi the open
+    # phase needs the gap operator K + Bi_gap B (BandedFEThermal.stage_hom_open)
+    kw = {"theta0": "0.5 + 0.2*x", "h_T": -0.5, "tau_end": 3.0, "Bi_gap": Bi_gap}
     py, a = _run(comm, engine="python", **kw)
     cc, b = _run(comm, **kw)
     assert type(cc) is CompiledFrogSlider1D
@@ -173,3 +176,16 @@ def test_auto_takes_the_compiled_fe_loop_where_it_applies_and_says_why_not(comm)
         assert d["engine"] == "python" and any(w.startswith(why) for w in d["engine_why"])
         with pytest.raises(ParameterError, match="engine = 'compiled' cannot run"):
             _scene(engine="compiled", **change)
+
+
+def test_a_large_parallel_system_stays_distributed():
+    from fe_frog.banded import too_large_to_replicate
+
+    class Two:
+        size = 2
+
+    big = _scene(cells=30_000).values
+    assert too_large_to_replicate(MPI.COMM_SELF, big) is None  # serially: always banded
+    assert too_large_to_replicate(Two(), big).startswith("30001 dofs on 2 ranks")
+    assert too_large_to_replicate(Two(), _scene().values) is None
+    assert too_large_to_replicate(Two(), _scene(cells=30_000, engine="compiled").values) is None

@@ -92,9 +92,9 @@ def test_a_scene_the_loop_cannot_run_needs_no_collective():
         def __getattr__(self, name):
             raise AssertionError(f"collective {name} called")
 
-    values = Scene.from_dict({**BASE, "adaptive": True}).values
+    values = Scene.from_dict({**BASE, "coupling": "staggered"}).values
     engine, why = capabilities.choose_engine(NoCollectives(), values)
-    assert engine == "python" and why == ["adaptive = true (fixed steps only)"]
+    assert engine == "python" and why == ["coupling = 'staggered' (implicit only)"]
     values = Scene.from_dict({**BASE, "engine": "python"}).values
     assert capabilities.choose_engine(NoCollectives(), values) == ("python", [])
     model = make_coupler(NoCollectives(), Scene.from_dict({**BASE, "engine": "python"}))

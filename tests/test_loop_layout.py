@@ -55,7 +55,7 @@ def test_the_layout_names_are_the_fields_python_reads():
     assert set(loop_layout.SNAPSHOT_SCALARS) <= scalars
     # compiled.py builds StepInfo from the first columns of a row, in this order
     info = [f.name for f in dataclasses.fields(StepInfo)]
-    assert list(loop_layout.OUT[:10]) == [n for n in info if n in loop_layout.OUT][:10]
+    assert list(loop_layout.OUT[:10]) == [n for n in info if n in loop_layout.OUT[:11]][:10]
     assert loop_layout.OUT[:11] == (
         "tau", "z", "zdot", "p", "theta_wall", "F", "friction_force", "applied_force", "dt",
         "energy_residual", "milestone",
@@ -103,9 +103,10 @@ def test_the_engine_modules_import_neither_the_scene_nor_the_coupler():
     import fe_frog.models
 
     here = Path(fe_frog.models.__file__).parent
+    # loadcode translates formulas: expressions (the validation) imports parameters only
     allowed = {"fe_frog.models", "fe_frog.models.loop_layout", "fe_frog.models.cloop",
-               "fe_frog.parameters"}  # fmt: skip
-    for name in ("capabilities", "cloop", "loop_layout"):
+               "fe_frog.parameters", "fe_frog.models.loadcode", "fe_frog.expressions"}  # fmt: skip
+    for name in ("capabilities", "cloop", "loop_layout", "loadcode"):
         tree = ast.parse((here / f"{name}.py").read_text())
         imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
         imported |= {a.name for node in ast.walk(tree) if isinstance(node, ast.Import)

@@ -290,6 +290,33 @@ def test_plate3d_energy_balance_closes_unilateral_gmsh(comm):
     assert m.fe.contact_updates > 0
 
 
+@pytest.mark.mpi
+def test_cheapest_tier_is_the_kappa_scaled_1d_model_where_exact(comm):
+    """fe_frog.plate3d.tiers: a bilateral series-only plate scene maps to the 1-D model with
+    P* → κ P*, and that model's run is the plate's (p = κ p_1D); unilateral or fields: the
+    plate model itself."""
+    from fe_frog.plate3d.tiers import cheapest_tier, plate_kappa
+
+    for over, k in (({"model": "plate3d"}, K_TWO),
+                    ({"model": "plate3d", "sides": "constrained"}, K_ONE),
+                    ({"model": "plate3d", "sides": "constrained", "ends": "constrained"}, 1.0),
+                    ({"model": "plate2d"}, K_ONE),
+                    ({"model": "plate2d", "plane": "generalized"}, K_TWO),
+                    ({"model": "plate2d", "plane": "generalized", "ends": "constrained"}, K_ONE),
+                    ({"model": "plate2d", "ends": "constrained"}, 1.0)):  # fmt: skip
+        assert plate_kappa(Scene.from_dict(over)) == pytest.approx(k, rel=1e-15)
+    assert cheapest_tier(Scene.from_dict({"model": "plate3d"})).scene["model"] == "plate3d"
+    assert cheapest_tier(Scene.from_dict({**BASE3, "contact": "unilateral"})).scene[
+        "model"] == "plate3d"  # fmt: skip
+    tier = cheapest_tier(Scene.from_dict(BASE3))
+    assert tier.scene["model"] == "fe" and tier.p_factor == pytest.approx(K_TWO)
+    assert "κ" in tier.why
+    m1 = _run(comm, tier.scene.given(), tau_end=0.5)
+    m3 = _run(comm, BASE3, tau_end=0.5)
+    np.testing.assert_allclose(m3[:, 3], tier.p_factor * m1[:, 3], rtol=1e-9,
+                               atol=1e-9 * np.abs(m1[:, 3]).max())  # fmt: skip
+
+
 # --------------------------------------------------------------------------------------
 # bad input, CLI, MPI = serial
 # --------------------------------------------------------------------------------------
@@ -311,6 +338,7 @@ def test_plate3d_energy_balance_closes_unilateral_gmsh(comm):
         {"model": "plate3d", "mesh_cell": "hexahedron"},  # gmsh makes tetrahedra
         {"model": "plate3d", "mesh_ny": 0},
         {"model": "plate3d", "degree": 2},
+        {"model": "plate3d", "plate_mesh": "structured"},  # cells = 64: 3.2e6 dofs for MUMPS
     ],
 )
 def test_plate_keys_reject_bad_input(bad):

@@ -25,10 +25,10 @@ from fe_frog.scene import Scene
 @pytest.mark.parametrize(
     "items",
     [
-        [("tau_end", 2.0)],  # the default scene (1-D FE, case 4), its first slip
+        [("tau_end", 2.0)],  # the default scene (case 4, its default model), its first slip
         [("model", "modal"), ("tau_end", 10.0), ("series_dtau", 0.0)],  # reduced, every step
     ],
-    ids=["default-fe", "modal-every-step"],
+    ids=["default", "modal-every-step"],
 )
 def test_series_csv_parses_to_the_values_the_writer_was_given(tmp_path, monkeypatch, items):
     from fe_frog.run import run_scene

@@ -62,9 +62,12 @@ def make_coupler(comm, scene: Scene) -> Coupler:
     if scene["model"] == "fe":  # the compiled loop on DOLFINx's banded operators, or PETSc
         engine, why = choose_engine(comm, scene.values)
         if engine == "compiled":
-            from fe_frog.banded import CompiledFrogSlider1D
+            from fe_frog.banded import CompiledFrogSlider1D, too_large_to_replicate
 
-            return CompiledFrogSlider1D(comm, scene)
+            big = too_large_to_replicate(comm, scene.values)
+            if not big:
+                return CompiledFrogSlider1D(comm, scene)
+            why = [big]
         from fe_frog.problem import FrogSlider1D
 
         model = FrogSlider1D(comm, scene)

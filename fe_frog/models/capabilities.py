@@ -4,11 +4,15 @@ Two engines step the reduced models and the 1-D FE model (``engine`` in a scene)
 
 * ``python``: the :class:`~fe_frog.coupler.Coupler`, every feature (for ``fe`` on PETSc);
 * ``compiled``: the C loop (:mod:`fe_frog.models.compiled`), the Python coupler's
-  algorithm for fixed steps of the diagonal models and of the FE model on its banded
+  algorithm for the diagonal models and for fixed steps of the FE model on its banded
   operators (:mod:`fe_frog.banded`), and only that: the schemes of
-  :data:`~fe_frog.models.loop_layout.SCHEMES` (for ``fe``: :data:`BANDED_SCHEMES`),
-  regularized friction with the laws of :data:`~fe_frog.models.loop_layout.LAWS`, the
-  force drive, implicit coupling, and loads h_T, h_F that are constants or ``"step"``.
+  :data:`~fe_frog.models.loop_layout.SCHEMES` (for ``fe``: :data:`BANDED_SCHEMES`), the
+  laws of :data:`~fe_frog.models.loop_layout.LAWS`, implicit coupling; for the diagonal
+  models regularized or set-valued friction (located stick/slip events), fixed or
+  adaptive steps, the force or velocity drive, and loads that are constants, ``"step"``
+  or formulas :mod:`~fe_frog.models.loadcode` translates (not a chained comparison, not
+  arithmetic on comparison results alone); for ``fe`` regularized friction, fixed steps,
+  the force drive and constant or step loads (:func:`_banded_limits`).
 
 ``auto`` takes the compiled loop where the scene allows it and the loop can be built.
 :func:`unsupported` says why a scene cannot take it; :class:`~fe_frog.scene.Scene`
@@ -25,6 +29,7 @@ This module imports nothing of the scene or the coupler: they import it.
 from __future__ import annotations
 
 from fe_frog.models import loop_layout
+from fe_frog.models.loadcode import load_program
 from fe_frog.parameters import ParameterError
 
 __all__ = [
@@ -66,6 +71,37 @@ def unsupported(values: dict) -> list[str]:
     schemes = BANDED_SCHEMES if v["model"] in BANDED_MODELS else loop_layout.SCHEMES
     if v["scheme"] not in schemes:
         why.append(f"scheme = {v['scheme']!r} (allowed: {sorted(schemes)})")
+    # the reduced models' loop (loop.c) has events, adaptivity, the velocity drive and
+    # formula loads (where loadcode translates them); the FE loop's limits: _banded_limits
+    fe = v["model"] in BANDED_MODELS
+    if v["drive"] != "force" and not fe:
+        _, reason = load_program("zdot_drive", v.get("zdot_drive"))
+        if reason:
+            why.append(f"drive = {v['drive']!r} with {reason}")
+    if v["coupling"] != "implicit":
+        why.append(f"coupling = {v['coupling']!r} (implicit only)")
+    if v["law"] not in loop_layout.LAWS:
+        why.append(f"law = {v['law']!r} ({' or '.join(loop_layout.LAWS)})")
+    for key in ("h_T", "h_F"):
+        if not fe and (reason := load_program(key, v[key])[1]):
+            why.append(f"{reason} (formulas are compiled where Python's result is certain)")
+    # thermal contact beyond the paper (fe_frog/walls.py): the Python stage only
+    for key, default in (("Bi_contact", None), ("Bi_gap_law", None), ("heat_partition", 1.0),
+                         ("wall", "sink")):  # fmt: skip
+        if v.get(key, default) != default:
+            why.append(f"{key} = {v[key]!r} (thermal-contact options run the Python loop)")
+    if v["model"] in BANDED_MODELS:
+        why.extend(w for w in _banded_limits(v) if w not in why)
+    return why
+
+
+def _banded_limits(v: dict) -> list[str]:
+    """What the FE model's compiled loop (``loop_banded.c``) does not run.
+
+    Whatever the diagonal models' loop covers, it is the fixed-step, regularized,
+    force-driven loop with constant or step loads.
+    """
+    why = []
     if v["adaptive"]:
         why.append("adaptive = true (fixed steps only)")
     if v["friction"] != "regularized":
@@ -74,13 +110,11 @@ def unsupported(values: dict) -> list[str]:
         )
     if v["drive"] != "force":
         why.append(f"drive = {v['drive']!r} (force drive only)")
-    if v["coupling"] != "implicit":
-        why.append(f"coupling = {v['coupling']!r} (implicit only)")
-    if v["law"] not in loop_layout.LAWS:
-        why.append(f"law = {v['law']!r} ({' or '.join(loop_layout.LAWS)})")
     for key in ("h_T", "h_F"):
-        if load_code(v[key]) is None:
-            why.append(f"{key} = {v[key]!r} (a number or 'step')")
+        val = v[key]
+        number = isinstance(val, int | float) and not isinstance(val, bool)
+        if not (number or (isinstance(val, str) and val.strip() == "step")):
+            why.append(f"{key} = {val!r} (a number or 'step')")
     return why
 
 

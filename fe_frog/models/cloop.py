@@ -63,7 +63,8 @@ CDEF = """
 int fe_frog_run(double *xn, double *xp, int n, double *Sn, double *Sp, double *ctl,
                 double *mp, int64_t *cnt, const double *lam, const double *beta,
                 const double *sx, const double *wx, const double *prm, const double *lp,
-                double *out, int out_rows, double *sbuf, double *res);
+                const double *phi, int nphi, const double *code, double *out, int out_rows,
+                double *sbuf, double *res);
 int fe_frog_run_banded(double *xn, double *xp, int n, double *Sn, double *Sp, double *ctl,
                        double *mp, int64_t *cnt, int kb, int lumped, const double *Kb,
                        const double *Mb, const double *vec, double *cache, int slots,
@@ -74,6 +75,7 @@ void fe_frog_band_unit(int n, int kb, int lumped, const double *Kb, const double
 void fe_frog_band_stage(int n, int kb, int lumped, const double *Mb, const double *vec,
                         const double *slot, double c, const double *r, double q,
                         double *out);
+double fe_frog_expr(const double *code, double t, int *err);
 const char *fe_frog_loop_tag(void);
 """
 #: flags: no floating-point contraction (FMA), so every operation rounds as in Python

@@ -17,12 +17,14 @@ compensated energy sums, milestones, runaway and step-too-large diagnoses. It gi
 Python coupler's results to round-off (``tests/test_compiled.py``).
 
 What it covers is what a fast parameter study needs, and a scene asking for more is
-rejected with the reason (:func:`unsupported`): fixed steps of any scheme (``be``,
-``bdf2``, ``sdirk2``, ``etd1``, ``etd2``), regularized friction with the Stribeck (43) or
-Coulomb law, the force drive, implicit coupling, and loads h_T, h_F that are constants or
-``"step"``. Set-valued friction (event location), adaptivity and the velocity drive stay
-with the Python engine. The multistep history (the previous θ and scalars and
-``Coupler.dt_prev``) goes into every kernel call and comes back out of it.
+rejected with the reason (:func:`unsupported`): every scheme (``be``, ``bdf2``,
+``sdirk2``, ``etd1``, ``etd2``), fixed steps or the adaptive controller (SDIRK2's embedded
+estimate, rejections, the level ladder), regularized or set-valued friction (exact stick,
+located stick/slip events, the mode switches and the event counters) with the Stribeck
+(43) or Coulomb law, the force or the velocity drive, implicit coupling, and loads that
+are constants, ``"step"`` or formulas (as programs, :mod:`fe_frog.models.loadcode`). The
+multistep history (the previous θ and scalars and ``Coupler.dt_prev``), the mode and
+``Coupler.dt_next`` go into every kernel call and come back out of it.
 
 Between output milestones the loop runs compiled; at each milestone it hands the
 accepted steps back as :class:`~fe_frog.coupler.StepInfo`, and the coupler's state
@@ -68,8 +70,8 @@ from fe_frog.body import D_MIN, StepTooLarge
 from fe_frog.coupler import MP_RTOL, Coupler, RunStopped, StepInfo
 from fe_frog.models import cloop, loop_layout
 from fe_frog.models.capabilities import check_supported, unsupported
-from fe_frog.models.capabilities import load_code as _load_code
 from fe_frog.models.cloop import CFLAGS, SOURCE, cache_dir
+from fe_frog.models.loadcode import load_program
 from fe_frog.models.loop_layout import SNAPSHOT_SCALARS as _SNAPSHOT_SCALARS
 from fe_frog.parameters import ParameterError
 from fe_frog.scene import Scene
@@ -83,10 +85,10 @@ __all__ = [
 #: scheme codes of the kernel
 _SCHEMES = loop_layout.index(loop_layout.SCHEMES)
 #: status codes of the kernel
-OK, MILESTONE, FULL, DONE, STEP_TOO_LARGE, RUNAWAY, NON_FINITE, DT_UNDERFLOW = (
+OK, MILESTONE, FULL, DONE, STEP_TOO_LARGE, RUNAWAY, NON_FINITE, DT_UNDERFLOW, HANDOVER = (
     loop_layout.STATUS.index(name)
     for name in ("OK", "MILESTONE", "FULL", "DONE", "STEP_TOO_LARGE", "RUNAWAY", "NON_FINITE",
-                 "DT_UNDERFLOW")
+                 "DT_UNDERFLOW", "HANDOVER")
 )  # fmt: skip
 _ROWS = loop_layout.ROWS  #: steps handed back per kernel call at most
 #: {name: index} of the kernel's arrays and codes (one table: loop_layout)
@@ -96,6 +98,11 @@ _PRM, _LP, _CTL, _CNT, _RES, _OUT, _SB, _BODY = (
               loop_layout.OUT, loop_layout.SBUF, loop_layout.BODY_CODES)
 )  # fmt: skip
 _NS = len(_SNAPSHOT_SCALARS)
+#: the Counters the kernel counts besides steps and redos
+_EVENT_COUNTERS = ("rejected", "events", "event_trials", "stick_to_slip", "slip_to_stick")
+_STICK, _EVENT = _OUT["stick"], _OUT["event"]
+#: StepInfo.event of a row's event code
+_EVENT_NAMES = [None, *loop_layout.EVENTS[1:]]
 
 
 def available(comm=None) -> bool:
@@ -135,21 +142,41 @@ class CompiledCoupler(Coupler):
         else:
             lp.update(F0=law.F0, fmin=law.fmin, b1=law.b1, b2=law.b2, b3=law.b3, vmin=law.vmin,
                       f_vmin=law._f_at_vmin)  # fmt: skip
-        hT, hF = _load_code(v["h_T"]), _load_code(v["h_F"])
+        # the loads (and a velocity drive): kind, value, and a formula's program in code
+        loads, code = {}, []
+        keys = ["h_T", "h_F"] + (["zdot_drive"] if self.velocity_drive is not None else [])
+        for key in keys:
+            (kind, value, prog), _ = load_program(key, v[key])
+            if prog:
+                value = float(len(code))
+                code.extend(prog)
+            loads[key] = (kind, value)
+        drive = loads.get("zdot_drive", (-1.0, 0.0))  # kind < 0: the force drive
+        ctrl = self.controller
         prm = {
             "Bi": self.Bi, "gamma": self.gamma, "eps1": self.eps1, "m0": self.m0,
             "vstar": fr.v_star, "eps0": fr.eps0, "runaway_p": self.runaway_p, "mp_rtol": MP_RTOL,
-            "hT_kind": hT[0], "hT_value": hT[1], "hF_kind": hF[0], "hF_value": hF[1],
+            "hT_kind": loads["h_T"][0], "hT_value": loads["h_T"][1],
+            "hF_kind": loads["h_F"][0], "hF_value": loads["h_F"][1],
             "sdirk2_gamma": SDIRK2.gamma, "d_min": D_MIN,
+            "friction_mode": float(loop_layout.FRICTION_MODES.index(fr.mode)),
+            "set_valued": float(self.set_valued), "drive_kind": drive[0],
+            "drive_value": drive[1], "unilateral": float(self.unilateral),
+            "adaptive": float(self.adaptive), "rtol": self.rtol, "atol": self.atol,
+            "dt_max": ctrl.dt_max, "per_octave": ctrl.per_octave, "safety": ctrl.safety,
+            "fac_min": ctrl.fac_min, "fac_max": ctrl.fac_max, "exponent": ctrl.exponent,
         }  # fmt: skip
+        self._code = np.array([*code, 0.0, 0.0])  # never empty
         self._lp = np.array([lp[k] for k in loop_layout.LP])
         self._prm = np.array([prm[k] for k in loop_layout.PRM])
         self._arrays = self._model_arrays()
         self._scheme = _SCHEMES[v["scheme"]]
         n = thermal.vector().size
         self._rows = self._row_count(n)
-        self._out = np.empty((self._rows, len(loop_layout.OUT)))
-        self._sbuf = np.empty((self._rows, n + len(loop_layout.SBUF)))
+        # zeros and NaN: what a kernel does not write (loop_banded.c: stick, event, the
+        # state after mp_hi) reads as no stick, no event, not carried (see _rewind)
+        self._out = np.zeros((self._rows, len(loop_layout.OUT)))
+        self._sbuf = np.full((self._rows, n + len(loop_layout.SBUF)), np.nan)
         self._res = np.zeros(len(loop_layout.RES))
         self._cnt = np.zeros(len(loop_layout.CNT), dtype=np.int64)
 
@@ -164,10 +191,13 @@ class CompiledCoupler(Coupler):
 
     def _kernel(self, x_now, x_prev, Sn, Sp, ctl, mp, cnt, out, sbuf, res):
         """The kernel call of one stretch of steps on these arrays, as a function of nothing."""
+        phi = np.ascontiguousarray(self.th._Phi, dtype=float)  # the error norm's points
+        self._phi = phi  # outlives the call
         args = self._pointers(x_now, x_prev, Sn, Sp, ctl, mp, cnt, *self._arrays, self._prm,
-                              self._lp, out, sbuf, res)  # fmt: skip
-        run, n, rows = self._lib.fe_frog_run, x_now.size, self._rows
-        return lambda: run(args[0], args[1], n, *args[2:14], rows, args[14], args[15])
+                              self._lp, phi, self._code, out, sbuf, res)  # fmt: skip
+        run, n, rows, nphi = self._lib.fe_frog_run, x_now.size, self._rows, phi.shape[0]
+        return lambda: run(args[0], args[1], n, *args[2:14], nphi, args[14], args[15], rows,
+                           args[16], args[17])  # fmt: skip
 
     def _pointers(self, *arrays) -> list:
         """C pointers to the (contiguous) arrays; the arrays must outlive the call."""
@@ -176,7 +206,7 @@ class CompiledCoupler(Coupler):
 
     def describe(self) -> dict:  # noqa: D102
         d = super().describe()
-        d["engine"] = "compiled (C, cffi): the Python coupler's algorithm, fixed steps"
+        d["engine"] = "compiled (C, cffi): the Python coupler's algorithm"
         d.pop("engine_why", None)
         return d
 
@@ -193,6 +223,9 @@ class CompiledCoupler(Coupler):
         including the located closure; then the loop takes over again.
         """
         python = self.contact_open
+        if self.trial_observer is not None:  # the tangent-linear model sees every trial
+            yield from Coupler.evolve(self, tau_end, output_dtau)
+            return
         while True:
             if python:
                 for info in Coupler.evolve(self, tau_end, output_dtau):
@@ -238,14 +271,17 @@ class CompiledCoupler(Coupler):
         dt_prev = -1.0 if self.dt_prev is None else self.dt_prev  # < 0: None
         control = {"tau": self.tau, "k_next": k_next, "out_dt": out_dt, "tau_end": tau_end,
                    "dt": self.dt_next, "dt_min": self.controller.dt_min, "E0": self.E0,
-                   "scheme": self._scheme, "dt_prev": dt_prev}  # fmt: skip
+                   "scheme": self._scheme, "dt_prev": dt_prev,
+                   "mode": loop_layout.MODE_NONE if self.mode is None else self.mode}  # fmt: skip
         ctl = np.array([float(control[k]) for k in loop_layout.CTL])
         out, res, sbuf = self._out, self._res, self._sbuf
         x_now, x_prev = self.now.theta, self.prev.theta
         run = self._kernel(x_now, x_prev, Sn, Sp, ctl, mp, cnt, out, sbuf, res)
         while True:
             start = (x_now.copy(), Sn.copy(), self.counters.steps,
-                     self.counters.extra.get("monotone_fallbacks", 0), self.dt_prev)  # fmt: skip
+                     self.counters.extra.get("monotone_fallbacks", 0), self.dt_prev,
+                     {k: getattr(self.counters, k) for k in _EVENT_COUNTERS}, self.mode,
+                     self.dt_next)  # fmt: skip
             cnt[:] = 0
             res[_RES["newton_iterations"]] = 0.0
             pre = self.state() if self.unilateral else None
@@ -255,17 +291,20 @@ class CompiledCoupler(Coupler):
             fallbacks = start[3] + int(cnt[_CNT["redos"]])
             self._sync(Sn, Sp, mp, float(ctl[_CTL["tau"]]), steps, fallbacks,
                        float(ctl[_CTL["dt_prev"]]))  # fmt: skip
+            self._sync_events(start[5], {k: int(cnt[_CNT[k]]) for k in _EVENT_COUNTERS},
+                              ctl[_CTL["mode"]], float(ctl[_CTL["dt"]]))  # fmt: skip
             self.body.newton_iterations += int(res[_RES["newton_iterations"]])
             rows, handover = self._contact_rows(rows, status, start, pre, n)
+            handover = handover or status == HANDOVER
             j = -1
             defects = self._energy_defects(rows, n)
             try:
                 for j, o in enumerate(out[:rows].tolist()):  # columns: loop_layout.OUT
                     yield StepInfo(
                         tau=o[0], z=o[1], zdot=o[2], p=o[3], theta_wall=o[4], F=o[5],
-                        friction_force=o[6], applied_force=o[7], stick=False, dt=o[8],
-                        energy_residual=o[9], milestone=o[10] == 1.0,
-                        energy_defect=defects[j],
+                        friction_force=o[6], applied_force=o[7], stick=o[_STICK] == 1.0,
+                        dt=o[8], energy_residual=o[9], milestone=o[10] == 1.0,
+                        energy_defect=defects[j], event=_EVENT_NAMES[int(o[_EVENT])],
                     )  # fmt: skip
             except GeneratorExit:  # the consumer stopped at row j: the state of that step
                 if j < rows - 1:
@@ -305,9 +344,16 @@ class CompiledCoupler(Coupler):
             self.counters.extra["monotone_fallbacks"] = fallbacks
         self.dt_prev = None if dt_prev is None or dt_prev < 0.0 else dt_prev
 
+    def _sync_events(self, counts0: dict, counts: dict, mode: float, dt_next: float) -> None:
+        """The coupler's event counters, mode and next step from the kernel's."""
+        for k in _EVENT_COUNTERS:
+            setattr(self.counters, k, counts0[k] + counts[k])
+        self.mode = None if mode == loop_layout.MODE_NONE else int(mode)
+        self.dt_next = dt_next
+
     def _rewind(self, j: int, start, n: int) -> None:
         """Back to the state after row j of the last kernel call (prev: the row before)."""
-        theta0, S0, steps0, fb0, dt_prev0 = start
+        theta0, S0, steps0, fb0, dt_prev0, counts0 = start[:6]
         b = self._sbuf[j]
         if j == 0:
             self.prev.theta[:] = theta0
@@ -322,6 +368,11 @@ class CompiledCoupler(Coupler):
         S, mp = b[n + _SB["z"] : n + _SB["z"] + _NS], b[n + _SB["mp_lo"] : n + _SB["mp_hi"] + 1]
         self._sync(S, Sp, mp, float(row[_OUT["tau"]]), steps0 + j + 1,
                    fb0 + int(row[_OUT["redos"]]), dt_prev)  # fmt: skip
+        if not math.isnan(b[n + _SB["mode"]]):  # the kernel carries mode, dt_prev, counters
+            counts = {k: int(b[n + _SB[k]]) for k in _EVENT_COUNTERS}
+            self._sync_events(counts0, counts, b[n + _SB["mode"]], float(b[n + _SB["dt_next"]]))
+            dtp = float(b[n + _SB["dt_prev"]])
+            self.dt_prev = None if dtp < 0.0 else dtp
 
     def _stop(self, status: int) -> None:
         now = self.now
@@ -332,6 +383,8 @@ class CompiledCoupler(Coupler):
                 exc = StepTooLarge.not_converged(int(res[_RES["iterations"]]), w)
             elif code == _BODY["INADMISSIBLE"]:
                 exc = StepTooLarge.inadmissible(w)
+            elif code == _BODY["SINGULAR"]:  # the velocity drive: D in the slot of g
+                exc = StepTooLarge.singular(w, res[_RES["g"]])
             else:  # HEATING_TOO_FAST: D and c in the slots of g and P
                 exc = StepTooLarge.heating_too_fast(res[_RES["g"]], w, res[_RES["P"]])
             raise RunStopped("step-too-large", f"at tau = {self.tau:.6g}: {exc}")

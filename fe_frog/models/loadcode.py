@@ -19,7 +19,12 @@ as Expression makes it), node by node:
   taken is not evaluated, as in Python.
 
 A failure sets a flag and the loop hands the step over to the Python coupler, which
-evaluates the formula itself and raises what it raises (``HANDOVER``).
+evaluates the formula itself and raises what it raises (``HANDOVER``). So where the
+program gives a value it is Python's, and where Python fails the program fails; the
+program also fails where Python goes on with a complex intermediate (a negative base to a
+fractional power, which Python's ``abs()`` or a conditional's test turns back into a
+float): that step, too, is Python's (``tests/test_compiled_events.py`` checks this on
+random formulas).
 
 What is *not* translated, because the two evaluations could differ, is refused with the
 reason (:func:`compile_formula` returns it; the scene runs the Python loop and the

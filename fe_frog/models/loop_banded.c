@@ -368,9 +368,16 @@ int fe_frog_run_banded(double *xn, double *xp, int n, double *Sn, double *Sp, do
         mp[1] = hi;
         two_sum(Sn[S_W], Sn[S_WC] + Y1s[S_DW], &Y1s[S_W], &Y1s[S_WC]);
         two_sum(Sn[S_Q], Sn[S_QC] + Y1s[S_DQ], &Y1s[S_Q], &Y1s[S_QC]);
+        /* one sweep: the rotation, the row's copy of theta, and E = mv . theta (the heat
+         * integral, Heat.integral, summed in the same order as dot()) */
+        b = sbuf + (size_t)(n + SBUF_COLS) * rows;
+        E = 0.0;
         for (i = 0; i < n; ++i) {
+            double v = Y1x[i];
             xp[i] = xn[i];
-            xn[i] = Y1x[i];
+            xn[i] = v;
+            b[i] = v;
+            E += B.mv[i] * v;
         }
         for (i = 0; i < NS; ++i) {
             Sp[i] = Sn[i];
@@ -389,7 +396,6 @@ int fe_frog_run_banded(double *xn, double *xp, int n, double *Sn, double *Sp, do
             tau = mark;
             k_next += 1.0;
         }
-        E = dot(B.mv, xn, n); /* Heat.integral: mvec . theta */
         W = Sn[S_W];
         Q = Sn[S_Q];
         scale = PYMAX(PYMAX(1.0, fabs(W) + fabs(Q)), fabs(E));
@@ -401,11 +407,20 @@ int fe_frog_run_banded(double *xn, double *xp, int n, double *Sn, double *Sp, do
         o[OUT_APPLIED_FORCE] = eps1 * m0 * Sn[S_HF]; o[OUT_DT] = dt;
         o[OUT_ENERGY_RESIDUAL] = ((E - E0) - net) / scale;
         o[OUT_MILESTONE] = milestone ? 1.0 : 0.0; o[OUT_REDOS] = cnt[CNT_REDOS];
-        b = sbuf + (size_t)(n + SBUF_COLS) * rows;
-        for (i = 0; i < n; ++i) b[i] = xn[i];
         for (i = 0; i < NS; ++i) b[n + i] = Sn[i];
         b[n + SB_MP_LO] = mp[0];
         b[n + SB_MP_HI] = mp[1];
+        /* what fe_frog_run's rows carry beyond: no modes, events or rejections here */
+        o[OUT_STICK] = 0.0;
+        o[OUT_EVENT] = EVENT_NONE;
+        b[n + SB_MODE] = ctl[CTL_MODE];
+        b[n + SB_DT_PREV] = dtp;
+        b[n + SB_DT_NEXT] = dt_next;
+        b[n + SB_REJECTED] = cnt[CNT_REJECTED];
+        b[n + SB_EVENTS] = cnt[CNT_EVENTS];
+        b[n + SB_EVENT_TRIALS] = cnt[CNT_EVENT_TRIALS];
+        b[n + SB_STICK_TO_SLIP] = cnt[CNT_STICK_TO_SLIP];
+        b[n + SB_SLIP_TO_STICK] = cnt[CNT_SLIP_TO_STICK];
         rows += 1;
         if (Sn[S_P] > runaway_p || fabs(Sn[S_ZD]) > RUNAWAY_ZDOT) {
             status = RUNAWAY;
@@ -425,6 +440,7 @@ int fe_frog_run_banded(double *xn, double *xp, int n, double *Sn, double *Sp, do
     ctl[CTL_TAU] = tau;
     ctl[CTL_K_NEXT] = k_next;
     ctl[CTL_DT_PREV] = dtp;
+    ctl[CTL_DT] = dt_next;
     cnt[CNT_ROWS] = rows;
     return status;
 }

@@ -194,6 +194,11 @@ class PlateElasticity:
         self._uz_mean = vz
         self._rigid = None  # the rigid modes of a plate off both walls, built when needed
         self._recent: list = []  # the last active sets of an unsettled active-set iteration
+        #: friction shear on the walls (``friction_shear``, :meth:`enable_shear`): off
+        self.shear_point: str | None = None
+        self.shear_F = 0.0  #: the frozen friction coefficient of the wall shear −F P(z)
+        self.shear_drive = 0.0  #: m0 h_F of the stage (the drive, per unit wall area)
+        self.shear_iterations = 0
 
     # ------------------------------------------------------------------ operators
     def _rigid_modes(self) -> PETSc.NullSpace:
@@ -274,16 +279,81 @@ class PlateElasticity:
             u.array[0::2] += w * (xy[:, 1] - 0.5 * self.aspect)
             u.array[1::2] -= w * xy[:, 0]
 
-    # ------------------------------------------------------------------ solves
-    def solve(self, theta: PETSc.Vec, u: PETSc.Vec | None = None) -> tuple[PETSc.Vec, WallState]:
+    # ------------------------------------------------------------------ friction shear
+    def enable_shear(self, point: str, facet_tags) -> None:
+        """Friction shear on the walls in slip: the tangential traction −F P(z) (both walls).
+
+        In the body frame the plate carries the drive (total 2 A m0 h_F per unit width,
+        applied at ``point``: a uniform traction on the ``bottom`` end pushing, on the
+        ``top`` end pulling, or ``distributed`` as a uniform body force), the wall shear
+        −F P(z) and the d'Alembert force of the body's acceleration, the uniform body force
+        −(m0 h_F − F p̄) per unit area; together they are in equilibrium. F and m0 h_F are
+        set per stage (:attr:`shear_F`, :attr:`shear_drive`); the shear, which depends on
+        the reaction it changes, is iterated to 1e-13 of max |P| (each iteration one
+        solve with the cached factorization; the contraction factor is about ν' F).
+        """
+        if point not in ("bottom", "top", "distributed"):
+            raise ValueError(f"drive point {point!r}")
+        self.shear_point = point
+        w = ufl.TestFunction(self.W)
+        msh = self.W.mesh
+        vecs = {"body": fem.form(w[1] * ufl.dx(domain=msh))}
+        ds = ufl.Measure("ds", domain=msh, subdomain_data=facet_tags)
+        if point != "distributed":
+            vecs["end"] = fem.form(w[1] * ds(BOTTOM if point == "bottom" else TOP))
+        self._shear_vecs = {}
+        for k, form in vecs.items():
+            vec = fem.petsc.assemble_vector(form)
+            vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+            self._shear_vecs[k] = vec
+        self._shear_load = self.A_full.createVecLeft()
+        self.wall_z = self.wall_x + 1  # the z-dof of each wall node (blocked, bs = 2)
+        self._shear_start: dict = {}
+
+    def solve(self, theta: PETSc.Vec, u: PETSc.Vec | None = None, *,
+              drive: bool = True) -> tuple[PETSc.Vec, WallState]:  # fmt: skip
         """Displacement driven by θ for the current active set, and its wall state.
 
         Iterative solvers start from the content of ``u`` (a nearby solution, or zero).
+        With the friction shear on (:meth:`enable_shear`) and F or the drive non-zero, the
+        wall shear is iterated; ``drive = False`` leaves out the drive's load (the part of
+        the map θ ↦ P that is not linear: for the unit responses of the affine split).
         """
+        if self.shear_point is None or (self.shear_F == 0.0 and self.shear_drive == 0.0):
+            return self._solve(theta, u)
+        F, D = self.shear_F, (self.shear_drive if drive else 0.0)
+        load = self._shear_load
+        # the lagged reaction magnitudes P_i ∫ v_i ds, started from the last solve of the
+        # same kind (the fixed point does not depend on the start, only its cost does)
+        R, pbar = self._shear_start.get(drive, (np.zeros(self.wall.size), 0.0))
+        if R.size != self.wall.size:
+            R, pbar = np.zeros(self.wall.size), 0.0
+        for _ in range(200):
+            load.set(0.0)
+            body = -(D - F * pbar) + (D if self.shear_point == "distributed" else 0.0)
+            load.axpy(body, self._shear_vecs["body"])
+            if self.shear_point != "distributed":
+                load.axpy(D * self.aspect, self._shear_vecs["end"])
+            load.array[self.wall_z] -= F * R
+            u, st = self._solve(theta, u, load)
+            self.shear_iterations += 1
+            R_new = st.P * self.m
+            change = self.comm.allreduce(float(np.max(np.abs(R_new - R), initial=0.0)), op=MPI.MAX)
+            scale = self.comm.allreduce(float(np.max(np.abs(R_new), initial=0.0)), op=MPI.MAX)
+            R, pbar = R_new, st.pbar
+            if change <= 1e-13 * max(scale, 1e-300):
+                self._shear_start[drive] = (R, pbar)
+                return u, st
+        raise RuntimeError("plate2d: the friction shear iteration did not converge in 200 solves")
+
+    def _solve(self, theta: PETSc.Vec, u: PETSc.Vec | None = None,
+               load: PETSc.Vec | None = None) -> tuple[PETSc.Vec, WallState]:  # fmt: skip
         u = self.u_vec if u is None else u
         op = self._op()
         f, r = self._f, self._r
         self.C.mult(theta, f)
+        if load is not None:  # tangential loads only (z rows): the x reactions keep their form
+            f.axpy(1.0, load)
         f.copy(r)
         r.array[op.rows_local] = 0.0
         if self._nullspace is not None:
@@ -395,6 +465,9 @@ class PlateElasticity:
         self._ops.clear()
         for obj in (self.A_full, self.C, self._f, self._r, self.u_vec, self._uz_mean):
             obj.destroy()
+        if self.shear_point is not None:
+            for vec in (*self._shear_vecs.values(), self._shear_load):
+                vec.destroy()
         if self._rigid is not None:
             for vec in self._rigid[0]:
                 vec.destroy()

@@ -43,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from fe_frog._dolfinx import PETSc, fem, ufl
+from fe_frog.linalg import SolveError
 from fe_frog.plate2d.elasticity2d import PlateElasticity, WallState
 
 __all__ = ["GeneralizedPlateElasticity"]
@@ -117,10 +118,14 @@ class GeneralizedPlateElasticity(PlateElasticity):
         return b
 
     # ------------------------------------------------------------------ solves
-    def solve(self, theta: PETSc.Vec, u: PETSc.Vec | None = None) -> tuple[PETSc.Vec, WallState]:
+    def solve(self, theta: PETSc.Vec, u: PETSc.Vec | None = None,
+              **kw) -> tuple[PETSc.Vec, WallState]:  # fmt: skip
         """u and the wall state of θ with the out-of-plane strain that makes N = M = 0."""
+        if getattr(self, "shear_point", None) is not None:
+            raise SolveError("plane = 'generalized' with the friction shear is not implemented "
+                             "(the shear iteration would see the plane-strain part only)")
         basis = self._basis()
-        u, st = super().solve(theta, u)
+        u, st = super().solve(theta, u, **kw)
         nup = self.lam
         rhs = np.array([self._w1.dot(theta) - nup * u.dot(self._f1),
                         self._wz.dot(theta) - nup * u.dot(self._fz)])  # fmt: skip

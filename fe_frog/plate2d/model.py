@@ -120,6 +120,34 @@ class PlateThermal(PETScThermal):
         self._hom_copy = self.vector()
         self._r_copy = self.vector()
         self.theta = fem.Function(self.V, name="theta")
+        #: friction shear on the walls in slip (``friction_shear``; docs/thermal-contact.md)
+        self.friction_shear = bool(v.get("friction_shear", False))
+        self.reshears = 0
+        if self.friction_shear:
+            self.el.enable_shear(v["drive_point"] or "bottom", self.facet_tags)
+
+    @property
+    def shear_F(self) -> float:
+        """The frozen friction coefficient of the wall shear (0: normal-only)."""
+        return self.el.shear_F
+
+    def set_shear(self, F: float, drive: float) -> None:
+        """The stage's wall-shear coefficient F and drive m0 h_F (0, 0: normal-only, stick)."""
+        self.el.shear_F, self.el.shear_drive = float(F), float(drive)
+
+    def reshear(self, F: float) -> bool:
+        """The stage's own F differs from the frozen one: adopt it and solve the stage again."""
+        self.el.shear_F = float(F)
+        self.reshears += 1
+        self.restages += 1
+        self._stage_restages += 1
+        if self._stage_restages > MAX_RESTAGES:
+            raise SolveError(
+                f"plate2d: the friction shear did not settle in {MAX_RESTAGES} stage re-solves "
+                f"(shape_tol = {self.shape_tol:g}); reduce dt"
+            )
+        self._redo = True
+        return True
 
     def _make_mesh(self, comm: MPI.Comm, scene: Scene):
         """The mesh and facet tags (the 3-D model overrides it)."""
@@ -197,7 +225,7 @@ class PlateThermal(PETScThermal):
 
     def pressure(self, theta) -> float:  # noqa: D102
         h = self._hom
-        key = self.el._key()
+        key = (self.el._key(), self.el.shear_F, self.el.shear_drive)
         if h.get("reuse") and h.get("key") == key and theta.equal(self._hom_copy):
             return self._hom_state.pbar  # a re-solved stage after a shape-only update
         _, st = self.el.solve(theta, self._u_hom)  # the last stage's u: a good start for CG
@@ -208,12 +236,12 @@ class PlateThermal(PETScThermal):
     def _build_unit(self, c: float, keep: bool) -> _Unit:
         vec = self.vector()
         self.heat.response(c, self._b_s, vec, keep=keep)
-        _, st = self.el.solve(vec, self._u_unit)
+        _, st = self.el.solve(vec, self._u_unit, drive=False)
         self._unit_builds += 1
         return _Unit(vec, st, self.wall_sum(vec))
 
     def unit(self, c, *, keep):  # noqa: D102
-        key = (c, self.shape_version, self.el._key())
+        key = (c, self.shape_version, self.el._key(), self.el.shear_F)
         u = self._units.get(key)
         if u is None:
             u = self._build_unit(c, keep)
@@ -311,6 +339,10 @@ class PlateThermal(PETScThermal):
             "shape_updates": self.shape_updates,
             "contact_updates": self.contact_updates,
             "stage_resolves": self.restages,
+            **({"friction_shear": {"drive_point": self.el.shear_point,
+                                   "shear_updates": self.reshears,
+                                   "shear_iterations": self.el.shear_iterations}}
+               if self.friction_shear else {}),
             "unit_builds": self._unit_builds,
             "heat_solves": self.heat.solves,
             "elastic_solves": self.el.solves,

@@ -160,9 +160,18 @@ class PlateElasticity3D(PlateElasticity):
         self._r = self.A_full.createVecLeft()
         self.u_vec = self.A_full.createVecRight()
         self.u = fem.Function(W, name="u")
-        # state of the 2-D active-set logic (PlateElasticity.update_contact)
+        # the state PlateElasticity's methods read (its __init__ is 2-D): active-set memory,
+        # the friction shear switched off
         self._rigid = None
         self._recent: list = []
+        self.shear_point = None
+        self.shear_F = 0.0
+        self.shear_drive = 0.0
+        self.shear_iterations = 0
+
+    def enable_shear(self, point: str, facet_tags) -> None:
+        """Friction shear on the walls: not implemented in 3-D."""
+        raise SolveError("plate3d: friction shear in the elastic problem is not implemented")
 
     def _gauge_rows(self) -> np.ndarray:
         """A plate off both walls (empty active set): not supported in 3-D."""
