@@ -2,7 +2,7 @@
 
 Issue 15, item 7's second target: set-valued and adaptive scenes within 3x of the
 fixed-step regularized ones at equal accuracy. The scene is the default stick-slip scene
-of the reduced models (modal, 8 modes, the paper's loads, τ = 0 .. 40, outputs every
+of the reduced models (modal, 8 modes, the paper's loads, τ = 0 .. 120, outputs every
 0.5). For each way of running it
 
 * ``regularized, fixed``: regularized friction (44), fixed SDIRK2 steps dt;
@@ -18,6 +18,7 @@ the table gives the cheapest run reaching each target error (time: the whole ``e
 best of ``--repeats``) and its cost against the fixed-step regularized one.
 
     python benchmarks/compiled_events.py [--repeats 3] [--targets 1e-2 1e-3 1e-4]
+                                         [--tau-end 120]
 """
 
 from __future__ import annotations
@@ -61,7 +62,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--targets", type=float, nargs="+", default=[1e-2, 1e-3, 1e-4])
+    ap.add_argument("--tau-end", type=float, default=120.0,
+                    help="run length (longer: steadier timings on a shared machine)")
     args = ap.parse_args()
+    BASE["tau_end"] = args.tau_end
     refs = {
         "regularized": milestones({"friction": "regularized", "dt": 1e-4})[0],
         "set-valued": milestones({"friction": "set-valued", "adaptive": True, "rtol": 1e-9,
@@ -78,7 +82,8 @@ def main() -> None:
             except Exception as exc:  # a run the ladder's coarse end cannot take
                 print(f"  ({way}, {key} = {val:g}: {type(exc).__name__})")
                 continue
-            err = float(np.abs(z - ref).max() / np.abs(ref).max()) if z.shape == ref.shape else np.inf
+            same = z.shape == ref.shape
+            err = float(np.abs(z - ref).max() / np.abs(ref).max()) if same else np.inf
             out.append((val, err, t, steps))
         runs[way] = out
     print(f"{'way':24s} {'target':>8s} {'dt/rtol':>9s} {'error':>9s} {'steps':>7s} "

@@ -58,8 +58,8 @@ def static_table(aspects=(0.5, 1.0, 2.0, 4.0, 8.0, 16.0)) -> None:
               flush=True)
 
 
-def transient_table(out: Path) -> None:
-    """Case 4 on the plate with and without the shear (Markdown)."""
+def transient_table(out: Path, only: list[str] | None = None) -> None:
+    """Case 4 on the plate with and without the shear (Markdown); ``only``: "A:point" rows."""
     from fe_frog.run import run_scene
     from fe_frog.scene import Scene
 
@@ -68,6 +68,8 @@ def transient_table(out: Path) -> None:
     print("|---:|---|---|---:|---:|---:|---:|---:|---:|")
     for A in (1.0, 4.0):
         for point in (None, "bottom", "top"):
+            if only and f"{A:g}:{point or 'off'}" not in only:
+                continue
             kw = {"model": "plate2d", "plate_mesh": "structured", "cells": 8, "aspect": A,
                   "fields": False, "plots": False, "checkpoint": False,
                   "error_estimate": False, "outputs": ["series"]}  # fmt: skip
@@ -89,10 +91,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--transient", action="store_true", help="also run case 4 (minutes)")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--only", nargs="*", help="transient rows only, as H/L:point (4:top)")
     args = ap.parse_args()
-    static_table()
-    if args.transient:
-        transient_table(Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="shear_")))
+    if not args.only:
+        static_table()
+    if args.transient or args.only:
+        transient_table(Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="shear_")),
+                        args.only)
 
 
 if __name__ == "__main__":

@@ -30,6 +30,8 @@ OPTIONS = [
     ("the paper (sink walls, Bi = 5, all heat in the plate)", {}),
     ("Bi_contact = 5 (constant = Bi)", {"Bi_contact": 5.0}),
     ("Bi_contact = '5*p**0.95' (h ∝ p^0.95, Mikić)", {"Bi_contact": "5*p**0.95"}),
+    ("Bi_contact = '1 + 4*p**0.95' (with a gas floor h(0) = 1)",
+     {"Bi_contact": "1 + 4*p**0.95"}),
     ("Bi_contact = table [[0, 1], [1, 5], [3, 8]]",
      {"Bi_contact": [[0.0, 1.0], [1.0, 5.0], [3.0, 8.0]]}),
     ("Bi_gap_law = '0.5/(g + 0.1)' (gas gap)", {"Bi_gap_law": "0.5/(g + 0.1)"}),
@@ -54,6 +56,7 @@ OPTIONS = [
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="fe", choices=["fe", "modal", "lumped"])
+    ap.add_argument("--only", type=int, nargs="*", help="run only these rows (0-based)")
     ap.add_argument("--out", default=None, help="keep the runs here (default: a temp dir)")
     args = ap.parse_args()
     root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="tc_case4_"))
@@ -64,6 +67,8 @@ def main() -> None:
           "| energy residual | h iterations / step |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for k, (name, kw) in enumerate(OPTIONS):
+        if args.only is not None and k not in args.only:
+            continue
         scene = Scene.from_toml("case4", overrides=list({**base, **kw}.items()))
         out = root / f"opt{k}"
         run_scene(MPI.COMM_WORLD, scene, out, progress=False)

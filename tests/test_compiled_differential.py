@@ -70,7 +70,8 @@ STATE_RTOL = 4e-12  #: asserted for the modal model's state (measured: 6.3e-14)
 #: without events the extended domain measured 4.0e-14 (STATE_RTOL above)
 EVENT_STATE_RTOL = 2.5e-11
 #: the counters both engines must agree on exactly
-COUNTERS = ("steps", "rejected", "events", "event_trials", "stick_to_slip", "slip_to_stick")
+COUNTERS = ("steps", "rejected", "events", "event_trials", "stick_to_slip", "slip_to_stick",
+            "contact_loss", "contact_closure")  # fmt: skip
 SCENES_PER_SEED = 15  #: ≈ 0.7 s of CPU per seed
 
 
@@ -94,7 +95,7 @@ def draw_features(rng: np.random.Generator) -> dict:
     """A scene of the extended domain (issue 15): draw()'s, with the features below."""
     kw = draw(rng)
     kw["scheme"] = str(rng.choice(["be", "sdirk2", "bdf2", "etd1", "etd2"]))
-    u = rng.random(4)
+    u = rng.random(5)
     if u[0] < 0.5:
         kw["friction"] = "set-valued"
     if u[1] < 0.3:
@@ -108,6 +109,8 @@ def draw_features(rng: np.random.Generator) -> dict:
         kw["h_T"] = f"1 + 0.2*heaviside(tau - {rng.uniform(0, 4):.3f})"
     if u[3] < 0.15:
         kw.update(drive="velocity", zdot_drive=f"{rng.uniform(0.05, 1):.3f}*cos(tau)")
+    if u[4] < 0.2:  # walls that cool below the stress-free state: contact loss, closure
+        kw.update(h_T=f"2*cos({rng.uniform(1, 3):.3f}*tau)", Bi_gap=float(rng.uniform(0, 3)))
     return kw
 
 

@@ -144,12 +144,34 @@ def test_formula_loads_and_the_velocity_drive_are_the_python_coupler(kw):
     _same_run(kw, 0.0)  # measured: bit for bit
 
 
-def test_contact_loss_and_closure_hand_over_to_python_with_events_and_adaptivity():
-    kw = {"h_T": "2*cos(2*tau)", "tau_end": 6.0, "Bi_gap": 1.0, "adaptive": True,
-          **SET_VALUED, "model": "lumped"}  # fmt: skip
-    ma, _, flags = _same_run(kw, 0.0)
-    assert ma.counters.contact_loss > 0 and ma.counters.contact_closure > 0
-    assert not all(f[3] for f in flags)
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"adaptive": True, **SET_VALUED, "model": "lumped"},
+        {"dt": 0.01, **SET_VALUED},
+        {"dt": 0.01, "scheme": "bdf2", "Bi_gap": 0.0, "model": "lumped"},
+        {"dt": 0.01, "drive": "velocity", "zdot_drive": "0.3*sin(tau)", "Bi_gap": 2.5},
+    ],
+)
+def test_contact_loss_and_closure_are_located_in_the_loop_as_in_python(kw, monkeypatch):
+    # the open phase (Bi_gap's rank-one exchange, no friction), the located loss and
+    # closure, the mode at closure: all in the loop, no step taken by Python
+    kw = {"h_T": "2*cos(2*tau)", "tau_end": 6.0, "Bi_gap": 1.0, **kw}
+    a, fa, _, ma = _run("python", **kw)
+    from fe_frog.coupler import Coupler
+
+    def no_python_step(*args, **kwargs):
+        raise AssertionError("a step was handed to the Python coupler")
+
+    monkeypatch.setattr(Coupler, "advance", no_python_step)
+    b, fb, _, mb = _run("compiled", **kw)
+    assert fa == fb and np.array_equal(a, b)  # measured: bit for bit
+    for k in COUNTERS:
+        assert getattr(ma.counters, k) == getattr(mb.counters, k), k
+    assert ma.counters.contact_loss > 0  # and closes again, but for the insulated gap
+    assert (ma.counters.contact_closure > 0) == (kw["Bi_gap"] > 0.0)
+    assert not all(f[3] for f in fa)
+    assert (ma.contact_open, ma.now.reaction) == (mb.contact_open, mb.now.reaction)
 
 
 def test_a_formula_that_fails_inside_the_run_fails_as_in_python():

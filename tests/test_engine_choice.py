@@ -69,7 +69,9 @@ def test_engine_compiled_fails_on_every_rank_with_one_message(monkeypatch, comm)
 
 @pytest.mark.mpi
 def test_the_planner_makes_the_same_plan_on_every_rank(monkeypatch, comm):
-    scene = Scene.from_dict({**BASE, "model": "auto", "tau_end": 40.0, "accuracy_rtol": 1e-2})
+    # the planner keeps discretization keys a scene gives: leave them all to it
+    given = {k: v for k, v in BASE.items() if k not in ("modes", "scheme", "dt")}
+    scene = Scene.from_dict({**given, "model": "auto", "tau_end": 40.0, "accuracy_rtol": 1e-2})
     good = plan_scene(scene, comm=comm).choice
     assert good.get("engine") == "compiled"  # the loop builds here: the plan takes it
     _fail_on(monkeypatch, comm, comm.size - 1)

@@ -17,6 +17,7 @@ import pytest
 from conftest import run_cli
 
 from fe_frog.models import make_coupler
+from fe_frog.parameters import ParameterError
 from fe_frog.planner import (
     limit_cycle_quantities,
     load_error_models,
@@ -140,3 +141,22 @@ def test_plan_command_shows_the_choice_without_running(tmp_path):
     rep = json.loads(j.stdout)
     assert rep["choice"]["model"] in ("fe", "modal", "lumped")
     assert rep["requested"]["rtol"] == 1e-3  # the default when accuracy_rtol is not given
+
+
+def test_keys_the_scene_gives_are_kept():
+    """model = "auto" chooses only what the scene leaves open; a given key stays, even at
+    its default value (cells = 64 is the default)."""
+    base = {"model": "auto", "accuracy_rtol": 1e-2}
+    for given, check in (
+        ({"cells": 16}, {"model": "fe", "cells": 16}),
+        ({"cells": 64}, {"model": "fe", "cells": 64}),
+        ({"scheme": "bdf2"}, {"scheme": "bdf2"}),
+        ({"model": "modal", "modes": 4, "outputs": ["series"]}, {"model": "modal", "modes": 4}),
+    ):
+        plan = plan_scene(Scene.from_dict({**base, **given}))
+        assert {k: plan.choice[k] for k in check} == check, (given, plan.choice)
+        assert any(r.startswith("kept as given") for r in plan.reasoning)
+    free = plan_scene(Scene.from_dict({**base, "outputs": ["series"]}))
+    assert not any(r.startswith("kept as given") for r in free.reasoning)
+    with pytest.raises(ParameterError, match="kept as given"):
+        plan_scene(Scene.from_dict({**base, "accuracy_rtol": 1e-6, "cells": 4}))

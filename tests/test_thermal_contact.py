@@ -297,3 +297,20 @@ def test_section_5_tools_reject_the_wall_options(capsys, tmp_path, command):
     code = main([command, "--set", "heat_partition=0.5", "--out", str(tmp_path / "x")])
     assert code == 2
     assert "heat_partition" in capsys.readouterr().err
+
+
+@pytest.mark.mpi
+def test_the_plate_with_friction_shear_on_several_ranks_is_the_serial_run(comm):
+    from fe_frog.plate2d.model import FrogSlider2D
+
+    kw = {"model": "plate2d", "plate_mesh": "structured", "cells": 8, "aspect": 2.0,
+          "tau_end": 0.1, "outputs": ["series"], "fields": False, "friction_shear": True,
+          "drive_point": "top", "contact": "bilateral"}  # fmt: skip
+    # (bilateral: pulled from the cold start, p̄ ≈ 0, the plate's Poisson contraction lifts
+    # it off both walls, the unilateral plate's limitation, docs/plate2d.md §8)
+    par = _rows(FrogSlider2D(comm, Scene.from_dict(kw)))
+    ser = _rows(FrogSlider2D(SELF, Scene.from_dict(kw)))
+    scale = np.maximum(np.abs(ser[:, :5]).max(axis=0), 1e-300)
+    # measured on 2 ranks: 4e-14 relative (MUMPS's parallel round-off, the shear iteration's
+    # stopping point)
+    assert np.max(np.abs(par[:, :5] - ser[:, :5]) / scale) <= 1e-10

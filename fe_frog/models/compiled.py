@@ -99,8 +99,11 @@ _PRM, _LP, _CTL, _CNT, _RES, _OUT, _SB, _BODY = (
 )  # fmt: skip
 _NS = len(_SNAPSHOT_SCALARS)
 #: the Counters the kernel counts besides steps and redos
-_EVENT_COUNTERS = ("rejected", "events", "event_trials", "stick_to_slip", "slip_to_stick")
-_STICK, _EVENT = _OUT["stick"], _OUT["event"]
+_EVENT_COUNTERS = ("rejected", "events", "event_trials", "stick_to_slip", "slip_to_stick",
+                   "contact_loss", "contact_closure")  # fmt: skip
+_STICK, _EVENT, _OPEN, _GAP = _OUT["stick"], _OUT["event"], _OUT["open"], _OUT["gap"]
+#: loop.c locates contact loss and closure itself (False: it hands those steps to Python)
+CONTACT_EVENTS = True
 #: StepInfo.event of a row's event code
 _EVENT_NAMES = [None, *loop_layout.EVENTS[1:]]
 
@@ -163,6 +166,7 @@ class CompiledCoupler(Coupler):
             "set_valued": float(self.set_valued), "drive_kind": drive[0],
             "drive_value": drive[1], "unilateral": float(self.unilateral),
             "adaptive": float(self.adaptive), "rtol": self.rtol, "atol": self.atol,
+            "Bi_gap": self.Bi_gap, "contact_events": float(self._kernel_contact),
             "dt_max": ctrl.dt_max, "per_octave": ctrl.per_octave, "safety": ctrl.safety,
             "fac_min": ctrl.fac_min, "fac_max": ctrl.fac_max, "exponent": ctrl.exponent,
         }  # fmt: skip
@@ -222,7 +226,7 @@ class CompiledCoupler(Coupler):
         the contact loss inside it, and runs the open phase (Bi_gap, no friction) up to and
         including the located closure; then the loop takes over again.
         """
-        python = self.contact_open
+        python = self.contact_open and not self._kernel_contact
         if self.trial_observer is not None:  # the tangent-linear model sees every trial
             yield from Coupler.evolve(self, tau_end, output_dtau)
             return
@@ -245,7 +249,7 @@ class CompiledCoupler(Coupler):
         have, at the same step: the Python engine's trial of that step fails the same way
         before any event is looked for.
         """
-        if not self.unilateral:
+        if not self.unilateral or self._kernel_contact:
             return rows, False
         neg = np.flatnonzero(self._out[:rows, _OUT["p"]] < 0.0)
         if neg.size == 0:
@@ -272,7 +276,8 @@ class CompiledCoupler(Coupler):
         control = {"tau": self.tau, "k_next": k_next, "out_dt": out_dt, "tau_end": tau_end,
                    "dt": self.dt_next, "dt_min": self.controller.dt_min, "E0": self.E0,
                    "scheme": self._scheme, "dt_prev": dt_prev,
-                   "mode": loop_layout.MODE_NONE if self.mode is None else self.mode}  # fmt: skip
+                   "mode": loop_layout.MODE_NONE if self.mode is None else self.mode,
+                   "contact_open": float(self.contact_open)}  # fmt: skip
         ctl = np.array([float(control[k]) for k in loop_layout.CTL])
         out, res, sbuf = self._out, self._res, self._sbuf
         x_now, x_prev = self.now.theta, self.prev.theta
@@ -293,6 +298,10 @@ class CompiledCoupler(Coupler):
                        float(ctl[_CTL["dt_prev"]]))  # fmt: skip
             self._sync_events(start[5], {k: int(cnt[_CNT[k]]) for k in _EVENT_COUNTERS},
                               ctl[_CTL["mode"]], float(ctl[_CTL["dt"]]))  # fmt: skip
+            if self._kernel_contact:
+                self.contact_open = bool(ctl[_CTL["contact_open"]])
+                if rows:
+                    self._sync_contact(rows - 1, n)
             self.body.newton_iterations += int(res[_RES["newton_iterations"]])
             rows, handover = self._contact_rows(rows, status, start, pre, n)
             handover = handover or status == HANDOVER
@@ -305,6 +314,7 @@ class CompiledCoupler(Coupler):
                         friction_force=o[6], applied_force=o[7], stick=o[_STICK] == 1.0,
                         dt=o[8], energy_residual=o[9], milestone=o[10] == 1.0,
                         energy_defect=defects[j], event=_EVENT_NAMES[int(o[_EVENT])],
+                        contact=o[_OPEN] != 1.0, gap=o[_GAP],
                     )  # fmt: skip
             except GeneratorExit:  # the consumer stopped at row j: the state of that step
                 if j < rows - 1:
@@ -344,6 +354,18 @@ class CompiledCoupler(Coupler):
             self.counters.extra["monotone_fallbacks"] = fallbacks
         self.dt_prev = None if dt_prev is None or dt_prev < 0.0 else dt_prev
 
+    @property
+    def _kernel_contact(self) -> bool:
+        """Whether the kernel locates contact events itself (loop.c; not loop_banded.c)."""
+        return CONTACT_EVENTS and type(self)._kernel is CompiledCoupler._kernel
+
+    def _sync_contact(self, row: int, n: int) -> None:
+        """contact_open and now.reaction after row ``row`` (a kernel that carries them)."""
+        b = self._sbuf[row]
+        if not math.isnan(b[n + _SB["contact_open"]]):
+            self.contact_open = bool(b[n + _SB["contact_open"]])
+            self.now.reaction = float(b[n + _SB["reaction"]])
+
     def _sync_events(self, counts0: dict, counts: dict, mode: float, dt_next: float) -> None:
         """The coupler's event counters, mode and next step from the kernel's."""
         for k in _EVENT_COUNTERS:
@@ -369,8 +391,10 @@ class CompiledCoupler(Coupler):
         self._sync(S, Sp, mp, float(row[_OUT["tau"]]), steps0 + j + 1,
                    fb0 + int(row[_OUT["redos"]]), dt_prev)  # fmt: skip
         if not math.isnan(b[n + _SB["mode"]]):  # the kernel carries mode, dt_prev, counters
-            counts = {k: int(b[n + _SB[k]]) for k in _EVENT_COUNTERS}
+            # (a counter the kernel does not write is NaN: nothing counted)
+            counts = {k: int(np.nan_to_num(b[n + _SB[k]])) for k in _EVENT_COUNTERS}
             self._sync_events(counts0, counts, b[n + _SB["mode"]], float(b[n + _SB["dt_next"]]))
+            self._sync_contact(j, n)
             dtp = float(b[n + _SB["dt_prev"]])
             self.dt_prev = None if dtp < 0.0 else dtp
 

@@ -312,6 +312,8 @@ typedef struct {
     double *xn, *xp, *Sn, *Sp, *mp; /* now.theta, prev.theta, their scalars, the bounds */
     double tau, dtp, dt_next, dt_min; /* dtp: dt_prev, < 0 for None */
     int mode;                         /* MODE_* (MODE_NONE: None) */
+    int open;                         /* contact_open */
+    double reaction, reaction_now;    /* the last stage's wall reaction, now.reaction */
     int64_t *cnt;
     double *res;
     double Y0s[NS], Y1s[NS];
@@ -363,11 +365,11 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
 {
     const double *prm = R->prm, *lam = R->lam, *beta = R->beta, *sx = R->sx, *wx = R->wx;
     double *unit = R->unit, *res = R->res;
-    int err = 0;
-    double Bi = prm[PRM_BI];
+    int err = 0, gap = R->open;
+    double Bi = prm[PRM_BI], Bi_wall = gap ? prm[PRM_BI_GAP] : Bi; /* this stage's exchange */
     double hT = load_at(prm, R->code, PRM_HT_KIND, PRM_HT_VALUE, t, &err);
     double hF = load_at(prm, R->code, PRM_HF_KIND, PRM_HF_VALUE, t, &err);
-    double q = Bi * hT, P_hom = 0.0, wall_hom = 0.0, P_unit = 0.0, wall_unit = 0.0;
+    double q = Bi_wall * hT, P_hom = 0.0, wall_hom = 0.0, P_unit = 0.0, wall_unit = 0.0;
     double w, P, g, F, dG, wall;
     int i, st, n = R->n, m = n - 1;
     if (err) return BODY_LOAD_ERROR;
@@ -392,6 +394,32 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
         wall_hom += wx[i] * Yx[i];
         P_unit += sx[i] * unit[i];
         wall_unit += wx[i] * unit[i];
+    }
+    if (gap) { /* Coupler._open_stage: p = 0, g = 0, Bi_gap at the walls (rank one) */
+        double k = 0.5 * (Bi - prm[PRM_BI_GAP]);
+        double g_gap = k != 0.0 ? k * wall_hom / (1.0 - k * wall_unit) : 0.0;
+        if (g_gap != 0.0)
+            for (i = 0; i < n; ++i) Yx[i] += g_gap * unit[i];
+        if (prm[PRM_DRIVE_KIND] >= 0.0) {
+            w = load_at(prm, R->code, PRM_DRIVE_KIND, PRM_DRIVE_VALUE, t, &err);
+            if (err) return BODY_LOAD_ERROR;
+        } else {
+            w = sh[1] + c * prm[PRM_EPS1] * prm[PRM_M0] * hF; /* G(w) = w - zd_r - c eps1 m0 hF */
+        }
+        wall = wall_hom + g_gap * wall_unit;
+        Ys[S_ZD] = w;
+        Ys[S_Z] = sh[0] + c * w;
+        Ys[S_WALL] = wall;
+        Ys[S_DW] = sh[2];
+        Ys[S_DQ] = sh[3] + c * prm[PRM_BI_GAP] * (2.0 * hT - wall);
+        Ys[S_W] = sh[5] + Ys[S_DW];
+        Ys[S_WC] = 0.0;
+        Ys[S_Q] = sh[6] + Ys[S_DQ];
+        Ys[S_QC] = 0.0;
+        Ys[S_P] = 0.0; Ys[S_G] = 0.0; Ys[S_F] = 0.0; Ys[S_HF] = hF; Ys[S_DG] = 1.0;
+        Ys[S_HT] = hT;
+        R->reaction = P_hom + g_gap * P_unit;
+        return BODY_OK;
     }
     /* 4. body */
     dG = 1.0;
@@ -429,6 +457,7 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
     Ys[S_QC] = 0.0;
     Ys[S_P] = P; Ys[S_G] = g; Ys[S_F] = F; Ys[S_WALL] = wall; Ys[S_HF] = hF; Ys[S_DG] = dG;
     Ys[S_HT] = hT;
+    R->reaction = P;
     return BODY_OK;
 }
 
@@ -585,13 +614,28 @@ static double event_function(const run_t *R, int mode)
     return -mode * end[S_ZD];
 }
 
-/* Coupler._locate_event (stick/slip): the Illinois method on the step length in (0, dt].
- * Returns the far end b, or -1 (a load or body stage failed: Python must take the step). */
-static double locate_event(run_t *R, double dt, int mode, double phi_dt, int scheme)
+/* Coupler._contact_function of the trial's end: > 0 once the contact must change. */
+static double contact_function(const run_t *R)
+{
+    return R->open ? R->reaction : -R->Y1s[S_P];
+}
+
+/* Coupler._locate_event: the Illinois method on the step length in (0, dt], for the
+ * stick/slip switch, or (contact) the contact loss or closure. Returns the far end b, or
+ * -1 (a load or body stage failed: Python must take the step). */
+static double locate_event(run_t *R, double dt, int mode, double phi_dt, int scheme,
+                           int contact)
 {
     double fa, a = 0.0, b = dt, fb = phi_dt, tol, m, fm;
-    int side = 0, it, err = 0;
-    if (mode == MODE_STICK) {
+    int side = 0, it, err = 0, i;
+    if (contact) {
+        if (R->open) { /* th.pressure(now.theta) */
+            fa = 0.0;
+            for (i = 0; i < R->n; ++i) fa += R->sx[i] * R->xn[i];
+        } else {
+            fa = -R->Sn[S_P];
+        }
+    } else if (mode == MODE_STICK) {
         double hF = load_at(R->prm, R->code, PRM_HF_KIND, PRM_HF_VALUE, R->tau, &err);
         if (err) return -1.0;
         fa = fabs(R->prm[PRM_M0] * hF) - R->lp[LP_F0] * R->Sn[S_P];
@@ -605,7 +649,7 @@ static double locate_event(run_t *R, double dt, int mode, double phi_dt, int sch
         m = b - fb * (b - a) / (fb - fa);
         if (!(a < m && m < b) || fb - fa == 0.0) m = 0.5 * (a + b);
         if (trial(R, scheme, m, mode) != BODY_OK) return -1.0;
-        fm = event_function(R, mode);
+        fm = contact ? contact_function(R) : event_function(R, mode);
         R->cnt[CNT_EVENT_TRIALS] += 1;
         if (fm > 0.0) {
             b = m; fb = fm;
@@ -653,6 +697,33 @@ static void switch_mode(run_t *R, int ev)
     R->dtp = -1.0; /* a kink: restart multistep history */
 }
 
+/* Coupler._switch_contact after the located contact loss or closure ev */
+static void switch_contact(run_t *R, int ev)
+{
+    double *now = R->Sn, dF;
+    R->cnt[CNT_EVENTS] += 1;
+    now[S_P] = 0.0;
+    now[S_G] = 0.0;
+    if (ev == EVENT_CONTACT_LOSS) {
+        R->cnt[CNT_CONTACT_LOSS] += 1;
+        R->open = 1;
+        now[S_F] = 0.0;
+    } else {
+        R->cnt[CNT_CONTACT_CLOSURE] += 1;
+        R->open = 0;
+        coefficient(now[S_ZD], 0, R->prm, R->lp, &now[S_F], &dF);
+        if (R->prm[PRM_SET_VALUED] != 0.0) {
+            R->mode = mode_at_rest(R, now, now[S_HF]);
+            if (now[S_ZD] != 0.0) R->mode = now[S_ZD] > 0 ? MODE_SLIP_FWD : MODE_SLIP_BWD;
+            if (R->mode == MODE_STICK)
+                now[S_F] = now[S_P] > 0.0 ? R->prm[PRM_M0] * now[S_HF] / now[S_P] : 0.0;
+            else
+                coefficient(now[S_ZD], R->mode, R->prm, R->lp, &now[S_F], &dF);
+        }
+    }
+    R->dtp = -1.0; /* a kink: restart multistep history */
+}
+
 /* Coupler._accept of the trial in Y0/Y1 (two: its stages are sdirk2's) */
 static int accept(run_t *R, int two, double dt)
 {
@@ -672,6 +743,7 @@ static int accept(run_t *R, int two, double dt)
         Sn[i] = Y1s[i];
     }
     if (history) R->dtp = dt;
+    R->reaction_now = R->reaction;
     R->tau += dt;
     R->cnt[CNT_STEPS] += 1;
     return isfinite(Sn[S_Z]) && isfinite(Sn[S_ZD]) && isfinite(Sn[S_P]) && isfinite(Sn[S_WALL]);
@@ -681,20 +753,26 @@ enum { ACCEPTED, REJECTED, STOPPED, NOT_FINITE, HANDED_OVER };
 
 /* Coupler.advance: try one step of size dt; *taken and *event of an accepted one.
  * STOPPED: a fixed-step body stage failed (res[RES_CODE]); HANDED_OVER: the step is the
- * Python coupler's (a contact loss inside it, a failed load or event trial), and what
- * this attempt changed (dt_next, the counters) is undone. */
+ * Python coupler's (a failed load or event trial; a contact event unless
+ * prm[PRM_CONTACT_EVENTS]), and what this attempt changed (dt_next, the counters) is
+ * undone. */
 static int advance(run_t *R, double dt, int keep, double *taken, int *event)
 {
     const double *prm = R->prm;
     int mode = R->mode, st, used = R->scheme, ev = EVENT_NONE;
-    int adaptive = prm[PRM_ADAPTIVE] != 0.0, modes = prm[PRM_SET_VALUED] != 0.0;
+    int adaptive = prm[PRM_ADAPTIVE] != 0.0;
+    int modes = prm[PRM_SET_VALUED] != 0.0 && !R->open; /* no stick or slip off the walls */
     int second = R->scheme == SCHEME_SDIRK2 || R->scheme == SCHEME_BDF2 ||
                  R->scheme == SCHEME_ETD2; /* Scheme.order > 1 */
     double err, phi, excess, phi_c = -1.0, lo, hi;
-    double dt_next0 = R->dt_next, dtp0 = R->dtp;
+    double dt_next0 = R->dt_next, dtp0 = R->dtp, newton0 = R->res[RES_NEWTON_ITERATIONS];
     int64_t redos0 = R->cnt[CNT_REDOS], trials0 = R->cnt[CNT_EVENT_TRIALS];
+    int unilateral = prm[PRM_UNILATERAL] != 0.0;
     st = trial(R, R->scheme, dt, mode);
-    if (st == BODY_LOAD_ERROR) return HANDED_OVER;
+    if (st == BODY_LOAD_ERROR) {
+        R->res[RES_NEWTON_ITERATIONS] = newton0;
+        return HANDED_OVER;
+    }
     if (st != BODY_OK) {
         if (!adaptive) {
             R->res[RES_CODE] = st;
@@ -707,7 +785,7 @@ static int advance(run_t *R, double dt, int keep, double *taken, int *event)
     err = adaptive ? error_norm(R, dt) : 0.0;
     phi = modes ? event_function(R, mode) : -1.0;
     excess = mp_excess(R, R->scheme == SCHEME_SDIRK2, &lo, &hi);
-    if (prm[PRM_UNILATERAL] != 0.0) phi_c = -R->Y1s[S_P]; /* _contact_function, in contact */
+    if (unilateral) phi_c = contact_function(R);
     if (excess > 0.0 && adaptive) { /* an overshoot is an error like any other */
         err = PYMAX(err, excess / (prm[PRM_ATOL] + prm[PRM_RTOL] *
                                    PYMAX(PYMAX(1.0, fabs(lo)), fabs(hi))));
@@ -716,6 +794,7 @@ static int advance(run_t *R, double dt, int keep, double *taken, int *event)
         st = trial(R, SCHEME_BE, dt, mode);
         if (st == BODY_LOAD_ERROR) {
             R->cnt[CNT_REDOS] = redos0;
+            R->res[RES_NEWTON_ITERATIONS] = newton0;
             return HANDED_OVER;
         }
         if (st != BODY_OK) {
@@ -724,7 +803,7 @@ static int advance(run_t *R, double dt, int keep, double *taken, int *event)
         }
         R->cnt[CNT_REDOS] += 1;
         if (modes) phi = event_function(R, mode);
-        if (prm[PRM_UNILATERAL] != 0.0) phi_c = -R->Y1s[S_P];
+        if (unilateral) phi_c = contact_function(R);
     }
     if (adaptive) {
         double proposal;
@@ -737,17 +816,32 @@ static int advance(run_t *R, double dt, int keep, double *taken, int *event)
         /* a step shortened to hit an output time says little about the next one */
         R->dt_next = keep ? proposal : PYMAX(proposal, R->dt_next);
     }
-    if (phi_c > 0.0) { /* contact loss inside the step: the Python coupler locates it */
+    if (phi_c > 0.0 && prm[PRM_CONTACT_EVENTS] == 0.0) { /* the Python coupler locates it */
         R->dt_next = dt_next0;
         R->cnt[CNT_REDOS] = redos0;
+        R->res[RES_NEWTON_ITERATIONS] = newton0;
         return HANDED_OVER;
     }
-    if (modes && phi > 0.0) {
-        dt = locate_event(R, dt, mode, phi, used);
+    if (phi_c > 0.0) { /* contact loss or closure inside the step */
+        dt = locate_event(R, dt, mode, phi_c, used, 1);
         if (dt < 0.0 || trial(R, used, dt, mode) != BODY_OK) {
             R->dt_next = dt_next0;
             R->cnt[CNT_REDOS] = redos0;
             R->cnt[CNT_EVENT_TRIALS] = trials0;
+            R->res[RES_NEWTON_ITERATIONS] = newton0;
+            return HANDED_OVER;
+        }
+        ev = R->open ? EVENT_CONTACT_CLOSURE : EVENT_CONTACT_LOSS;
+        /* a stick/slip switch before the contact event comes first */
+        if (modes) phi = event_function(R, mode);
+    }
+    if (modes && phi > 0.0) {
+        dt = locate_event(R, dt, mode, phi, used, 0);
+        if (dt < 0.0 || trial(R, used, dt, mode) != BODY_OK) {
+            R->dt_next = dt_next0;
+            R->cnt[CNT_REDOS] = redos0;
+            R->cnt[CNT_EVENT_TRIALS] = trials0;
+            R->res[RES_NEWTON_ITERATIONS] = newton0;
             R->dtp = dtp0;
             return HANDED_OVER;
         }
@@ -756,7 +850,8 @@ static int advance(run_t *R, double dt, int keep, double *taken, int *event)
     *taken = dt;
     *event = ev;
     if (!accept(R, used == SCHEME_SDIRK2, dt)) return NOT_FINITE;
-    if (ev != EVENT_NONE) switch_mode(R, ev);
+    if (ev == EVENT_CONTACT_LOSS || ev == EVENT_CONTACT_CLOSURE) switch_contact(R, ev);
+    else if (ev != EVENT_NONE) switch_mode(R, ev);
     return ACCEPTED;
 }
 
@@ -783,6 +878,7 @@ int fe_frog_run(double *xn, double *xp, int n, double *Sn, double *Sp, double *c
     R.xn = xn; R.xp = xp; R.Sn = Sn; R.Sp = Sp; R.mp = mp;
     R.tau = ctl[CTL_TAU]; R.dtp = ctl[CTL_DT_PREV]; R.dt_next = ctl[CTL_DT];
     R.dt_min = ctl[CTL_DT_MIN]; R.mode = (int)ctl[CTL_MODE];
+    R.open = ctl[CTL_CONTACT_OPEN] != 0.0; R.reaction = R.reaction_now = 0.0;
     R.cnt = cnt; R.res = res;
     R.Y0x = malloc((8 * (size_t)n + 2) * sizeof(double));
     if (!R.Y0x) return NON_FINITE;
@@ -829,8 +925,10 @@ int fe_frog_run(double *xn, double *xp, int n, double *Sn, double *Sp, double *c
         o[OUT_APPLIED_FORCE] = eps1 * m0 * Snow[S_HF]; o[OUT_DT] = taken;
         o[OUT_ENERGY_RESIDUAL] = ((E - E0) - net) / scale;
         o[OUT_MILESTONE] = milestone ? 1.0 : 0.0; o[OUT_REDOS] = cnt[CNT_REDOS];
-        o[OUT_STICK] = set_valued && R.mode == MODE_STICK ? 1.0 : 0.0;
+        o[OUT_STICK] = set_valued && !R.open && R.mode == MODE_STICK ? 1.0 : 0.0;
         o[OUT_EVENT] = event;
+        o[OUT_OPEN] = R.open;
+        o[OUT_GAP] = R.open ? -R.reaction_now : 0.0;
         b = sbuf + (size_t)(n + SBUF_COLS) * rows;
         for (i = 0; i < n; ++i) b[i] = xn[i];
         for (i = 0; i < NS; ++i) b[n + i] = Snow[i];
@@ -844,6 +942,10 @@ int fe_frog_run(double *xn, double *xp, int n, double *Sn, double *Sp, double *c
         b[n + SB_EVENT_TRIALS] = cnt[CNT_EVENT_TRIALS];
         b[n + SB_STICK_TO_SLIP] = cnt[CNT_STICK_TO_SLIP];
         b[n + SB_SLIP_TO_STICK] = cnt[CNT_SLIP_TO_STICK];
+        b[n + SB_CONTACT_LOSS] = cnt[CNT_CONTACT_LOSS];
+        b[n + SB_CONTACT_CLOSURE] = cnt[CNT_CONTACT_CLOSURE];
+        b[n + SB_CONTACT_OPEN] = R.open;
+        b[n + SB_REACTION] = R.reaction_now;
         rows += 1;
         if (Snow[S_P] > runaway_p || fabs(Snow[S_ZD]) > RUNAWAY_ZDOT) {
             status = RUNAWAY;
@@ -864,6 +966,7 @@ int fe_frog_run(double *xn, double *xp, int n, double *Sn, double *Sp, double *c
     ctl[CTL_DT_PREV] = R.dtp;
     ctl[CTL_DT] = R.dt_next;
     ctl[CTL_MODE] = R.mode;
+    ctl[CTL_CONTACT_OPEN] = R.open;
     cnt[CNT_ROWS] = rows;
     return status;
 }

@@ -98,7 +98,7 @@ EXPR_STACK = 64
 #: ``prm[friction_mode]``: :class:`~fe_frog.friction.Friction`'s modes.
 FRICTION_MODES = ("regularized", "set-valued")
 #: The row's event (``out[event]``), as :meth:`~fe_frog.coupler.Coupler.advance` names it.
-EVENTS = ("none", "stick-to-slip", "slip-to-stop")
+EVENTS = ("none", "stick-to-slip", "slip-to-stop", "contact-loss", "contact-closure")
 #: The body's modes (``ctl[mode]``), :data:`fe_frog.coupler.STICK` etc.; NONE is None.
 MODE_STICK = 0
 MODE_SLIP_FWD = 1
@@ -111,7 +111,10 @@ PRM = (
     "hT_value", "hF_kind", "hF_value", "sdirk2_gamma", "d_min",
     "friction_mode", "set_valued", "drive_kind", "drive_value", "unilateral", "adaptive",
     "rtol", "atol", "dt_max", "per_octave", "safety", "fac_min", "fac_max", "exponent",
+    "Bi_gap", "contact_events",
 )  # fmt: skip
+#: ``contact_events``: 1 the loop locates contact loss and closure itself, 0 it hands
+#: the step over to the Python coupler (status HANDOVER).
 #: ``drive_kind`` < 0: the force drive; else the velocity drive ż(τ) as a load of LOADS.
 #: ``dt_max`` ... ``exponent``: the :class:`~fe_frog.timestepping.Controller`.
 #: The friction law: Stribeck (43) coefficients, or the Coulomb coefficient in ``F0``.
@@ -120,12 +123,12 @@ LP = ("kind", "F0", "fmin", "b1", "b2", "b3", "vmin", "f_vmin")
 #: ``dt_prev`` < 0 stands for None: no previous step).
 #: ``dt_prev`` is the coupler's (BDF2's and etd2's history), < 0 for None; it is updated too.
 CTL = ("tau", "k_next", "out_dt", "tau_end", "dt", "dt_min", "E0", "scheme", "dt_prev",
-       "mode")
+       "mode", "contact_open")
 #: ``dt`` is ``Coupler.dt_next`` (updated by adaptive runs), ``mode`` ``Coupler.mode``
 #: (MODE_NONE for None; updated at events).
 #: Counters of one call (int64).
 CNT = ("steps", "redos", "rows", "rejected", "events", "event_trials", "stick_to_slip",
-       "slip_to_stick")
+       "slip_to_stick", "contact_loss", "contact_closure")
 #: Results of the last body stage (``c`` and ``D`` after HEATING_TOO_FAST are in the
 #: slots of ``P`` and ``g``, the step after DT_UNDERFLOW in that of ``w``), the body code
 #: of a STEP_TOO_LARGE and the Newton iterations summed over the call.
@@ -134,11 +137,12 @@ RES = ("w", "P", "g", "F", "dG", "iterations", "code", "newton_iterations")
 #: backward-Euler redos so far.
 OUT = (
     "tau", "z", "zdot", "p", "theta_wall", "F", "friction_force", "applied_force", "dt",
-    "energy_residual", "milestone", "redos", "stick", "event",
+    "energy_residual", "milestone", "redos", "stick", "event", "open", "gap",
 )  # fmt: skip
 #: The state after each row, after its n entries of θ.
 SBUF = (*SNAPSHOT_SCALARS, "mp_lo", "mp_hi", "mode", "dt_prev", "dt_next", "rejected", "events",
-        "event_trials", "stick_to_slip", "slip_to_stick")
+        "event_trials", "stick_to_slip", "slip_to_stick", "contact_loss", "contact_closure",
+        "contact_open", "reaction")
 #: (after mp_hi: the coupler's mode, dt_prev (< 0: None), dt_next and the event counters
 #: of the call so far; a kernel that does not write them leaves them NaN)
 #: Rows handed back per call at most.

@@ -341,6 +341,10 @@ class PlateElasticity:
             change = self.comm.allreduce(float(np.max(np.abs(R_new - R), initial=0.0)), op=MPI.MAX)
             scale = self.comm.allreduce(float(np.max(np.abs(R_new), initial=0.0)), op=MPI.MAX)
             R, pbar = R_new, st.pbar
+            # relative to the reactions, or to the largest nodal load (thermal and
+            # tangential) when the reactions are small: the solve's round-off floor
+            f_max = float(np.max(np.abs(self._f.array_r), initial=0.0))
+            scale = max(scale, self.comm.allreduce(f_max, op=MPI.MAX))
             if change <= 1e-13 * max(scale, 1e-300):
                 self._shear_start[drive] = (R, pbar)
                 return u, st
