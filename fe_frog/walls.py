@@ -141,12 +141,19 @@ def check_scene(v: dict, Bi: float) -> None:
     if all(v[k] == _DEFAULTS[k] for k in KEYS):
         return
     if m in ("plate2d", "plate3d"):
-        key = next(k for k in KEYS if v[k] != _DEFAULTS[k])
-        raise ParameterError(
-            f"{key} = {v[key]!r} is not available for model = {m!r}: the plate exchanges heat "
-            "with Bi at every wall node and takes all the frictional heat (docs/thermal-"
-            "contact.md); it applies to model = 'fe', 'modal', 'lumped'"
-        )
+        # a fixed partition scales the plate's local frictional flux κ P(z) exactly; an
+        # exchange law or a wall layer would be per wall node, which is not implemented
+        bad = [k for k in KEYS if k != "heat_partition" and v[k] != _DEFAULTS[k]]
+        if eta == "contact":
+            bad.insert(0, "heat_partition")
+        if bad:
+            key = bad[0]
+            raise ParameterError(
+                f"{key} = {v[key]!r} is not available for model = {m!r}: the plate exchanges "
+                "heat with Bi at every wall node, and a per-node exchange law or wall layer is "
+                "not implemented (docs/thermal-contact.md); it applies to model = 'fe', "
+                "'modal', 'lumped' (a numeric heat_partition applies to the plates too)"
+            )
     if v["coupling"] != "implicit":
         raise ParameterError(
             f"coupling = {v['coupling']!r}: the thermal-contact options (Bi_contact, "

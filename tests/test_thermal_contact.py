@@ -70,8 +70,8 @@ def test_a_constant_gap_law_is_the_constant_Bi_gap(model, tol):
     assert a.shape == b.shape
     scale = np.maximum(np.abs(a[:, :6]).max(axis=0), 1e-300)
     err = np.max(np.abs(a[:, :6] - b[:, :6]) / scale)
-    # measured: the Bi_gap operator (fe) or correction (reduced) against the law's exact
-    # correction, through located events (tolerance 1e-12 in τ)
+    # measured: lumped 3.7e-11, modal 6e-15, fe 1.5e-11 (the Bi_gap operator (fe) or
+    # correction (reduced) against the law's, through located events, tolerance 1e-12 in τ)
     assert err <= tol
 
 
@@ -178,7 +178,8 @@ BAD = [
     ({"wall": "conducting"}, "needs wall_lambda, wall_a, wall_thickness"),
     ({"wall_lambda": 50.0}, "wall_lambda applies to wall = 'conducting' only"),
     ({**WALL, "scheme": "etd1", "model": "modal"}, "scheme = 'etd1'"),
-    ({"model": "plate2d", "heat_partition": 0.5}, "model = 'plate2d'"),
+    ({"model": "plate2d", "Bi_contact": 3.0}, "model = 'plate2d'"),
+    ({"model": "plate2d", "wall": "conducting", **WALL}, "wall = 'conducting' is not available"),
     ({"model": "plate3d", "Bi_contact": 3.0}, "model = 'plate3d'"),
     ({"coupling": "staggered", "heat_partition": 0.5}, "coupling = 'staggered'"),
     ({"engine": "compiled", "model": "lumped", "heat_partition": 0.5}, "heat_partition"),
@@ -195,14 +196,14 @@ def test_bad_input_names_the_key(kw, expect):
 @pytest.mark.mpi
 def test_bad_input_exits_2(capsys, comm, shared_tmp):
     out = shared_tmp / "never"
-    code = main(["run", "--set", 'model="plate2d"', "--set", "heat_partition=0.5",
+    code = main(["run", "--set", 'model="plate2d"', "--set", "Bi_contact=3",
                  "--out", str(out), "--no-progress"])  # fmt: skip
     err = capsys.readouterr().err
     assert code == 2
     comm.barrier()
     assert not out.exists()
     if comm.rank == 0:
-        assert "heat_partition" in err and "plate2d" in err, err
+        assert "Bi_contact" in err and "plate2d" in err, err
 
 
 # ------------------------------------------------------------- friction shear (plate2d)
@@ -292,11 +293,14 @@ def test_bad_shear_input_names_the_key_and_model(kw, expect):
                                          or "drive_point" in str(exc.value))
 
 
+@pytest.mark.mpi
 @pytest.mark.parametrize("command", ["stability", "shoot"])
-def test_section_5_tools_reject_the_wall_options(capsys, tmp_path, command):
-    code = main([command, "--set", "heat_partition=0.5", "--out", str(tmp_path / "x")])
+def test_section_5_tools_reject_the_wall_options(capsys, comm, shared_tmp, command):
+    code = main([command, "--set", "heat_partition=0.5", "--out", str(shared_tmp / "x")])
     assert code == 2
-    assert "heat_partition" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    if comm.rank == 0:
+        assert "heat_partition" in err, err
 
 
 @pytest.mark.mpi
@@ -314,3 +318,84 @@ def test_the_plate_with_friction_shear_on_several_ranks_is_the_serial_run(comm):
     # measured on 2 ranks: 4e-14 relative (MUMPS's parallel round-off, the shear iteration's
     # stopping point)
     assert np.max(np.abs(par[:, :5] - ser[:, :5]) / scale) <= 1e-10
+
+
+def test_the_plates_heat_partition_equals_the_1d_models():
+    """A fixed partition scales the plate's local flux κ P(z): the constrained bilateral
+    plate on a tensor mesh is the 1-D model (docs/plate2d.md §3), with η as without."""
+    from fe_frog.plate2d.model import FrogSlider2D
+    from fe_frog.problem import FrogSlider1D
+
+    base = {"cells": 16, "outputs": ["series"], "fields": False, "contact": "bilateral",
+            "heat_partition": 0.7, "tau_end": 1.0}  # fmt: skip
+    a = _rows(FrogSlider1D(SELF, Scene.from_dict(base)))
+    m = FrogSlider2D(SELF, Scene.from_dict({"model": "plate2d", **base, "ends": "constrained",
+                                            "plate_mesh": "structured", "aspect": 2.0,
+                                            "mesh_nz": 6}))  # fmt: skip
+    b = _rows(m)
+    assert a.shape == b.shape
+    # measured: 3.3e-14 relative in z, ż, p, θ(±1)
+    assert np.max(np.abs(a[:, 1:5] - b[:, 1:5]) / np.abs(a[:, 1:5]).max(axis=0)) < 1e-11
+    assert abs(m.walls_balance()["total_residual"]) < 1e-12
+
+
+@pytest.mark.parametrize(("model", "theta0"), [("lumped", 0.0), ("lumped", "0.3*cos(2*x)"),
+                                               ("fe", 0.0), ("fe", "0.3*cos(2*x)"),
+                                               ("fe", "x")])  # fmt: skip
+def test_a_constant_contact_exchange_is_the_paper_with_that_Bi(model, theta0):
+    """Bi_contact = 2 on a scene of Bi = 5 is the scene of Bi = 2: the stage algebra of
+    fe_frog.walls is exact for p and θ(−1) + θ(1), also from an odd θ0 (its odd part never
+    reaches them)."""
+    kw = {"model": model, "cells": 16, "tau_end": 3.0, "theta0": theta0}
+    a = _rows(_model(**kw, Bi=2.0))
+    b = _rows(_model(**kw, Bi=5.0, Bi_contact=2.0, Bi_gap=2.0))
+    assert a.shape == b.shape
+    scale = np.maximum(np.abs(a[:, :5]).max(axis=0), 1e-300)
+    # measured: 5e-15 .. 5e-14 (round-off of the two stage algebras)
+    assert np.max(np.abs(a[:, :5] - b[:, :5]) / scale) < 1e-12
+
+
+def test_the_modal_model_converges_to_the_exchange_at_rate_3_in_the_modes():
+    """The modal basis stays the eigenbasis of Bi: an exchange h ≠ Bi converges in M."""
+    errs = []
+    for M in (8, 16, 32):
+        kw = {"model": "modal", "tau_end": 3.0, "modes": M}
+        a = _rows(_model(**kw, Bi=2.0))
+        b = _rows(_model(**kw, Bi=5.0, Bi_contact=2.0, Bi_gap=2.0))
+        scale = np.maximum(np.abs(a[:, :5]).max(axis=0), 1e-300)
+        errs.append(np.max(np.abs(a[:, :5] - b[:, :5]) / scale))
+    rates = [math.log2(errs[k] / errs[k + 1]) for k in range(2)]
+    # measured: 2.7e-3, 3.2e-4, 3.9e-5 (4.8e-6 at M = 64): rates 3.06, 3.05
+    assert min(rates) > 2.8, (errs, rates)
+
+
+@pytest.mark.mpi
+def test_a_restart_on_several_ranks_is_bit_for_bit(comm, shared_tmp):
+    kw = {"model": "fe", "cells": 16, **CONDUCTING, "tau_end": 1.0,
+          "friction": "set-valued"}  # fmt: skip
+    a = _rows(_model(comm, **kw))
+    first = _model(comm, **kw)
+    for _ in first.evolve(tau_end=0.5):
+        pass
+    ck = shared_tmp / "walls_ck.npz"
+    save_checkpoint(first, ck, series_rows=0)
+    comm.barrier()
+    second = _model(comm, **kw)
+    load_checkpoint(second, ck)
+    b = _rows(second)
+    assert np.array_equal(a[-len(b):], b)
+
+
+def test_the_run_summary_carries_the_wall_ledger(tmp_path):
+    from fe_frog.io import load_run
+    from fe_frog.run import run_scene
+
+    scene = Scene.from_dict({"model": "lumped", "tau_end": 2.0, "Bi_contact": "1 + 4*p",
+                             **WALL, "plots": False, "error_estimate": False})  # fmt: skip
+    run_scene(SELF, scene, tmp_path / "run", progress=False)
+    s = load_run(tmp_path / "run").summary
+    w = s["energy_balance"]["walls"]
+    assert w["wall"] == "conducting" and abs(w["total_residual"]) < 1e-12
+    assert s["stepping"]["exchange_iterations"] > 0
+    assert s["stationary"] is None  # section 5 is the paper's walls'
+    assert "thermal-contact" in " ".join(s["model"]["engine_why"])
