@@ -107,6 +107,9 @@ class Snapshot:
 #: (one table: :mod:`fe_frog.models.loop_layout`).
 _SNAPSHOT_SCALARS = loop_layout.SNAPSHOT_SCALARS
 
+#: located events in a row, each with a step below dt_min, that stop a run (chatter)
+CHATTER_EVENTS = 8
+
 #: Relative slack of the maximum-principle monitor (see :meth:`Coupler._mp_excess`):
 #: round-off only. A false alarm costs one backward-Euler step, a missed one an overshoot.
 MP_RTOL = loop_layout.MP_RTOL
@@ -1197,8 +1200,31 @@ class Coupler:
                 k_next += 1
             info = self.info(taken, milestone=milestone, event=event)
             yield info
+            self._check_chatter(taken, event)
             if info.p > self.runaway_p or abs(info.zdot) > 1e12:
                 raise self._runaway(info.p, info.zdot, info.F)
+
+    def _check_chatter(self, dt: float, event: str | None) -> None:
+        """Stop when located events follow each other with steps below dt_min.
+
+        Contact loss and closure (or stick and slip) can alternate ever faster at a
+        grazing contact, a Zeno point: each located step is shorter than the last, time
+        stops advancing and the run would never end. After :data:`CHATTER_EVENTS` such
+        events in a row the run stops with a diagnosis instead (both engines: the
+        compiled loop hands its rows through the same check).
+        """
+        if event is not None and dt < self.controller.dt_min:
+            self._chatter = getattr(self, "_chatter", 0) + 1
+            if self._chatter >= CHATTER_EVENTS:
+                raise RunStopped(
+                    "dt-underflow",
+                    f"at tau = {self.tau:.6g}: {self._chatter} {event} events in a row with "
+                    f"steps below dt_min = {self.controller.dt_min:g} (the events chatter: "
+                    "a grazing contact or stick); change the loads or the initial state, or "
+                    "use contact = 'bilateral' / friction = 'regularized'",
+                )
+        else:
+            self._chatter = 0
 
     def _dt_underflow(self, dt: float) -> RunStopped:
         return RunStopped(

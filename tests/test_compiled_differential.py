@@ -95,7 +95,7 @@ def draw_features(rng: np.random.Generator) -> dict:
     """A scene of the extended domain (issue 15): draw()'s, with the features below."""
     kw = draw(rng)
     kw["scheme"] = str(rng.choice(["be", "sdirk2", "bdf2", "etd1", "etd2"]))
-    u = rng.random(5)
+    u = rng.random(4)
     if u[0] < 0.5:
         kw["friction"] = "set-valued"
     if u[1] < 0.3:
@@ -109,8 +109,10 @@ def draw_features(rng: np.random.Generator) -> dict:
         kw["h_T"] = f"1 + 0.2*heaviside(tau - {rng.uniform(0, 4):.3f})"
     if u[3] < 0.15:
         kw.update(drive="velocity", zdot_drive=f"{rng.uniform(0.05, 1):.3f}*cos(tau)")
-    if u[4] < 0.2:  # walls that cool below the stress-free state: contact loss, closure
-        kw.update(h_T=f"2*cos({rng.uniform(1, 3):.3f}*tau)", Bi_gap=float(rng.uniform(0, 3)))
+    # (no contact loss and closure here: on walls h_T = 2 cos(w τ) with Bi_gap < Bi about
+    # 1 scene in 70 chatters at a grazing contact, loss and closure alternating at
+    # dt ~ 1e-20 without end, in both engines alike: a property of the coupler's contact
+    # events, not of the loop. test_compiled_events.py compares chosen contact scenes.)
     return kw
 
 

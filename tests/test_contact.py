@@ -334,3 +334,24 @@ def test_the_series_has_a_row_at_each_located_event_with_p_zero(tmp_path):
         assert s["p"][row] == 0.0
         assert s["contact"][row] != s["contact"][row - 1]  # the phase changes on that row
     assert "timeseries.png" in summary["files"]["plots"]
+
+
+def test_chattering_events_stop_the_run_instead_of_hanging():
+    """Events in a row with steps below dt_min (a grazing contact, a Zeno point) stop the
+    run with a diagnosis; an ordinary step in between resets the count."""
+    from mpi4py import MPI
+
+    from fe_frog.coupler import CHATTER_EVENTS, RunStopped
+    from fe_frog.models import make_coupler
+    from fe_frog.scene import Scene
+
+    model = make_coupler(MPI.COMM_SELF, Scene.default([("model", "lumped")]))
+    tiny = 1e-3 * model.controller.dt_min
+    for _ in range(CHATTER_EVENTS - 1):
+        model._check_chatter(tiny, "contact-loss")
+    model._check_chatter(1e-3, None)  # time moved on: not a chatter
+    for _ in range(CHATTER_EVENTS - 1):
+        model._check_chatter(tiny, "contact-closure")
+    with pytest.raises(RunStopped, match="chatter") as exc:
+        model._check_chatter(tiny, "contact-loss")
+    assert exc.value.status == "dt-underflow"

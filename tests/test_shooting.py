@@ -107,10 +107,11 @@ def test_stable_stick_slip_cycle_at_800(comm):
     assert orb.T == pytest.approx(ref["period"], rel=1e-4)
     assert orb.residual < 1e-10
     assert orb.stable
-    # the stick phase resets the state: every nontrivial multiplier is ~e^{-mu_2^2 t_stick}
-    # ~ 1e-9, below the finite-difference noise
-    assert np.all(np.abs(orb.nontrivial) < 1e-3)
-    # the trivial one is 1 up to the unresolved stick transitions (measured 6e-3)
+    # the stick phase resets the state: every nontrivial multiplier is ~e^{-mu_2^2 t_stick};
+    # from the exact (tangent-linear) monodromy: measured max 1.2e-11
+    assert np.all(np.abs(orb.nontrivial) < 1.2e-10)
+    # the trivial one is 1 up to the time step at the regularized stick transitions
+    # (measured 5.4e-3; it falls with dt, test_floquet.py)
     assert abs(orb.trivial - 1.0) < 0.02
     st = orb.stats
     assert st["zdot_min"] < pb.eps0 < st["zdot_max"]
@@ -146,7 +147,8 @@ def test_unstable_cycles_born_at_the_hopf_point(comm, hopf):
     assert np.all(eps < hopf.eps_tilde) and np.all(np.diff(eps) < 0) and np.all(np.diff(amp) > 0)
     for o in orbs:
         assert not o.stable and o.leading.imag == 0.0 and o.leading.real > 1.0
-        assert abs(o.trivial - 1.0) < 1e-4  # smooth cycles: the FD monodromy is accurate
+        # smooth cycles, exact monodromy: measured 1.4e-7 ... 2.9e-7 (the time step)
+        assert abs(o.trivial - 1.0) < 3e-6
         assert o.stats["stick_fraction"] == 0.0
     lead = np.array([o.leading.real for o in orbs])
     assert np.all(np.diff(lead) > 0)  # -> 1 as the cycle shrinks onto the Hopf point

@@ -12,9 +12,10 @@ model         heat and pressure                          valid for
 
 Every model runs on the same :class:`~fe_frog.coupler.Coupler`, so each gets both
 friction modes, both drives, every time scheme, events, adaptivity and checkpoints.
-For the reduced models and the FE model the loop of fixed-step runs is compiled (``engine``,
-see :mod:`fe_frog.models.compiled`; for ``fe`` on DOLFINx's banded operators,
-:mod:`fe_frog.banded`) where the scene allows it and the loop can be built (a C compiler).
+For the reduced models (events and adaptivity included) and fixed-step runs of the FE
+model the loop is compiled (``engine``, see :mod:`fe_frog.models.compiled`; for ``fe`` on
+DOLFINx's banded operators, :mod:`fe_frog.banded`) where the scene allows it and the loop
+can be built (a C compiler).
 The reduced models (and this module) import no DOLFINx; the FE model is imported
 only when asked for.
 """

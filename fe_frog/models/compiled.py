@@ -46,10 +46,11 @@ through DOLFINx. ``tests/test_compiled_fe.py`` holds it to the PETSc loop to rou
 A subclass sets :meth:`CompiledCoupler._model_arrays`, :meth:`CompiledCoupler._row_count`
 and :meth:`CompiledCoupler._kernel`; everything else is shared.
 
-Unilateral contact (the default) runs here too, as long as the plate touches the walls:
-the first step whose pressure comes out negative is dropped and taken again by the
-Python engine, which locates the contact loss and runs the open phase up to the located
-closure (:meth:`CompiledCoupler.evolve`). A scene that never opens never leaves the loop.
+Unilateral contact (the default) runs here too: the located contact loss and closure and
+the open phase are in ``loop.c``. The banded FE loop runs as long as the plate touches
+the walls: the first step whose pressure comes out negative is dropped and taken again
+by the Python engine, which locates the contact loss and runs the open phase up to the
+located closure (:meth:`CompiledCoupler.evolve`).
 
 The loop is built with cffi and the system C compiler, the same tools DOLFINx's form
 JIT uses, when the package is installed, and on first use where it was not (kept in
@@ -220,11 +221,15 @@ class CompiledCoupler(Coupler):
         The coupler's state is the Python coupler's at every milestone and at the end. A
         consumer that stops early (``break``) leaves it at the last step it received.
 
-        Unilateral contact: the loop runs while the plate is in contact. The first step
-        whose pressure comes out negative is not taken from it (the rows from there on are
+        Unilateral contact: the diagonal models' loop locates contact loss and closure
+        and runs the open phase itself (:attr:`_kernel_contact`). A kernel that does not
+        (the banded FE loop) runs while the plate is in contact: the first step whose
+        pressure comes out negative is not taken from it (the rows from there on are
         dropped and the state rewound); the Python engine takes that step instead, locates
         the contact loss inside it, and runs the open phase (Bi_gap, no friction) up to and
-        including the located closure; then the loop takes over again.
+        including the located closure; then the loop takes over again. A step the loop
+        hands over (status HANDOVER: a formula that fails, a failed event trial) is taken
+        by the Python engine the same way.
         """
         python = self.contact_open and not self._kernel_contact
         if self.trial_observer is not None:  # the tangent-linear model sees every trial
@@ -316,6 +321,7 @@ class CompiledCoupler(Coupler):
                         energy_defect=defects[j], event=_EVENT_NAMES[int(o[_EVENT])],
                         contact=o[_OPEN] != 1.0, gap=o[_GAP],
                     )  # fmt: skip
+                    self._check_chatter(o[8], _EVENT_NAMES[int(o[_EVENT])])
             except GeneratorExit:  # the consumer stopped at row j: the state of that step
                 if j < rows - 1:
                     self._rewind(j, start, n)

@@ -15,10 +15,11 @@
  * rounds as in the Python engine; only the order of the dot products over the modes (and
  * of the error norm's matrix products) may differ.
  *
- * What it does not transcribe it hands back (status HANDOVER, the state as before the
- * step): a contact loss (the Python coupler locates it and runs the open phase), a
- * formula that fails to evaluate, a body stage that fails inside an event location
- * (Python raises there).
+ * Unilateral contact is the coupler's: _contact_function, the located contact loss and
+ * closure, _open_stage and _switch_contact. What the loop does not take it hands back
+ * (status HANDOVER, the state as before the step): a formula that fails to evaluate, a
+ * body stage that fails inside an event location (Python raises there), and with
+ * prm[PRM_CONTACT_EVENTS] = 0 a contact event.
  *
  * The layouts of the arrays shared with Python (snapshot scalars S_*, prm PRM_*, lp LP_*,
  * ctl CTL_*, cnt CNT_*, res RES_*, the rows OUT_*, SB_*), the status, scheme, body,

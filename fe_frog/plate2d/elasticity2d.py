@@ -111,44 +111,10 @@ class PlateElasticity:
         contact: str = "bilateral", solver: str = "mumps", rtol: float = 1e-10,
         contact_tol: float = 1e-9, prefix: str = "fe_frog_elast2d_",
     ) -> None:  # fmt: skip
-        self.W, self.V = W, V
-        self.comm = W.mesh.comm
-        self.aspect = float(aspect)
-        self.nu = float(nu)
-        self.ends, self.contact, self.solver_kind = ends, contact, solver
-        self.rtol, self.contact_tol, self.prefix = rtol, contact_tol, prefix
-        msh = W.mesh
-        fdim = msh.topology.dim - 1
-        lam, mu = lame(nu)
-        self.lam, self.mu = lam, mu
-        u, w = ufl.TrialFunction(W), ufl.TestFunction(W)
-        th = ufl.TrialFunction(V)
-        dx = ufl.dx(domain=msh)
-
-        def eps(v):
-            return ufl.sym(ufl.grad(v))
-
-        a = (lam * ufl.tr(eps(u)) * ufl.tr(eps(w)) + 2.0 * mu * ufl.inner(eps(u), eps(w))) * dx
-        petsc = fem.petsc
-        self.A_full = petsc.assemble_matrix(fem.form(a))
-        self.A_full.assemble()
-        self.C = petsc.assemble_matrix(fem.form(th * ufl.div(w) * dx))
-        self.C.assemble()
-        imap = W.dofmap.index_map
-        self._n_owned = imap.size_local * 2
-        self._row0 = imap.local_range[0] * 2
-        nv_owned = V.dofmap.index_map.size_local
-        # wall dofs (owned, heat layout) and their x-dofs in W
-        walls, sgn = [], []
-        for tag, s in ((LEFT, 1.0), (RIGHT, -1.0)):
-            d = fem.locate_dofs_topological(V, fdim, facet_tags.find(tag))
-            d = d[d < nv_owned]
-            walls.append(d)
-            sgn.append(np.full(d.size, s))
-        self.wall = np.concatenate(walls).astype(np.int32)
-        self.sgn = np.concatenate(sgn)
-        self.wall_x = np.asarray(v_to_w, dtype=np.int32).reshape(-1)[self.wall]
-        self.m = wall_measure.array_r[self.wall].copy()
+        self._init_common(W, V, v_to_w, facet_tags, wall_measure, aspect=aspect, nu=nu,
+                          ends=ends, contact=contact, solver=solver, rtol=rtol,
+                          contact_tol=contact_tol, prefix=prefix)  # fmt: skip
+        fdim = W.mesh.topology.dim - 1
         self.z = V.tabulate_dof_coordinates()[self.wall, 1].copy()
         # fixed Dirichlet rows: u_z on the ends (constrained) or a pin (free + direct)
         fixed = []
@@ -175,6 +141,68 @@ class PlateElasticity:
             nz.destroy()
         if solver == "cg-gamg":
             self._near = self._rigid_modes()
+        self._init_state()
+        # ∫ u_z dΩ / |Ω| as a dot product (the gauge of the translation in z)
+        one = ufl.TestFunction(W)
+        vz = fem.petsc.assemble_vector(fem.form(one[1] * ufl.dx(domain=W.mesh)))
+        vz.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        vz.scale(1.0 / (2.0 * self.aspect))
+        self._uz_mean = vz
+
+    # ------------------------------------------------------------------ shared state
+    def _init_common(
+        self, W: fem.FunctionSpace, V: fem.FunctionSpace, v_to_w: np.ndarray, facet_tags,
+        wall_measure: PETSc.Vec, *, aspect: float, nu: float, ends: str, contact: str,
+        solver: str, rtol: float, contact_tol: float, prefix: str,
+    ) -> None:  # fmt: skip
+        """The options, operators and wall dofs of any dimension (2-D and 3-D share it).
+
+        ``aspect``: the wall force is divided by 2·aspect (the wall area Wa·A in 3-D). The
+        block size of W (2 or 3) sets the dof layout; the walls are the facets tagged
+        LEFT, RIGHT (the same tags in 2-D and 3-D).
+        """
+        self.W, self.V = W, V
+        self.comm = W.mesh.comm
+        self.aspect = float(aspect)
+        self.nu = float(nu)
+        self.ends, self.contact, self.solver_kind = ends, contact, solver
+        self.rtol, self.contact_tol, self.prefix = rtol, contact_tol, prefix
+        msh = W.mesh
+        fdim = msh.topology.dim - 1
+        lam, mu = lame(nu)
+        self.lam, self.mu = lam, mu
+        u, w = ufl.TrialFunction(W), ufl.TestFunction(W)
+        th = ufl.TrialFunction(V)
+        dx = ufl.dx(domain=msh)
+
+        def eps(v):
+            return ufl.sym(ufl.grad(v))
+
+        a = (lam * ufl.tr(eps(u)) * ufl.tr(eps(w)) + 2.0 * mu * ufl.inner(eps(u), eps(w))) * dx
+        petsc = fem.petsc
+        self.A_full = petsc.assemble_matrix(fem.form(a))
+        self.A_full.assemble()
+        self.C = petsc.assemble_matrix(fem.form(th * ufl.div(w) * dx))
+        self.C.assemble()
+        imap = W.dofmap.index_map
+        bs = W.dofmap.index_map_bs
+        self._n_owned = imap.size_local * bs
+        self._row0 = imap.local_range[0] * bs
+        nv_owned = V.dofmap.index_map.size_local
+        # wall dofs (owned, heat layout) and their x-dofs in W
+        walls, sgn = [], []
+        for tag, s in ((LEFT, 1.0), (RIGHT, -1.0)):
+            d = fem.locate_dofs_topological(V, fdim, facet_tags.find(tag))
+            d = d[d < nv_owned]
+            walls.append(d)
+            sgn.append(np.full(d.size, s))
+        self.wall = np.concatenate(walls).astype(np.int32)
+        self.sgn = np.concatenate(sgn)
+        self.wall_x = np.asarray(v_to_w, dtype=np.int32).reshape(-1)[self.wall]
+        self.m = wall_measure.array_r[self.wall].copy()
+
+    def _init_state(self) -> None:
+        """The solver state every method reads (after ``_fixed``, ``_nullspace``, ``_near``)."""
         self.active = np.ones(self.wall.size, dtype=bool)
         self._ops: dict = {}
         self._op_order: list = []
@@ -185,13 +213,8 @@ class PlateElasticity:
         self._f = self.A_full.createVecLeft()
         self._r = self.A_full.createVecLeft()
         self.u_vec = self.A_full.createVecRight()
-        self.u = fem.Function(W, name="u")
-        # ∫ u_z dΩ / |Ω| as a dot product (the gauge of the translation in z)
-        one = ufl.TestFunction(W)
-        vz = petsc.assemble_vector(fem.form(one[1] * dx))
-        vz.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        vz.scale(1.0 / (2.0 * self.aspect))
-        self._uz_mean = vz
+        self.u = fem.Function(self.W, name="u")
+        self._uz_mean = None  # the 2-D gauge of the translation in z (set by __init__)
         self._rigid = None  # the rigid modes of a plate off both walls, built when needed
         self._recent: list = []  # the last active sets of an unsettled active-set iteration
         #: friction shear on the walls (``friction_shear``, :meth:`enable_shear`): off
@@ -468,7 +491,8 @@ class PlateElasticity:
             op.A.destroy()
         self._ops.clear()
         for obj in (self.A_full, self.C, self._f, self._r, self.u_vec, self._uz_mean):
-            obj.destroy()
+            if obj is not None:
+                obj.destroy()
         if self.shear_point is not None:
             for vec in (*self._shear_vecs.values(), self._shear_load):
                 vec.destroy()

@@ -35,9 +35,11 @@ __all__ = [
     "TOP",
     "PlateMeshSpec",
     "default_cache_dir",
+    "gmsh_mesh",
     "gmsh_plate",
     "spec_from_scene",
     "structured_plate",
+    "tag_boundary",
     "write_mesh_files",
     "write_msh",
 ]
@@ -194,24 +196,39 @@ def gmsh_plate(
     """
     import gmsh
 
-    from fe_frog._dolfinx import dolfinx
-
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     path = cache / (spec.key() + ".msh") if cache is not None else None
     use_file = comm.bcast(path is not None and path.is_file() if comm.rank == 0 else None, root=0)
+
+    def build() -> None:
+        if use_file:
+            gmsh.merge(str(path))
+        else:
+            _build_gmsh_model(spec)
+
+    return gmsh_mesh(comm, build, gdim=2)
+
+
+def gmsh_mesh(comm: MPI.Comm, build, *, gdim: int) -> tuple[mesh.Mesh, mesh.MeshTags]:
+    """The mesh ``build()`` makes in a gmsh session on rank 0, distributed over ``comm``.
+
+    ``build`` (called on rank 0 only, terminal output off) fills ``gmsh.model`` with the
+    meshed, tagged geometry; the 2-D plate and the 3-D box share this.
+    """
+    import gmsh
+
+    from fe_frog._dolfinx import dolfinx
+
     if comm.rank == 0:
         gmsh.initialize(["-noenv"], readConfigFiles=False)
-        gmsh.option.setNumber("General.Terminal", 0)
         try:
-            if use_file:
-                gmsh.merge(str(path))
-            else:
-                _build_gmsh_model(spec)
-            data = dolfinx.io.gmsh.model_to_mesh(gmsh.model, comm, 0, gdim=2)
+            gmsh.option.setNumber("General.Terminal", 0)
+            build()
+            data = dolfinx.io.gmsh.model_to_mesh(gmsh.model, comm, 0, gdim=gdim)
         finally:
             gmsh.finalize()
     else:
-        data = dolfinx.io.gmsh.model_to_mesh(None, comm, 0, gdim=2)
+        data = dolfinx.io.gmsh.model_to_mesh(None, comm, 0, gdim=gdim)
     msh = data.mesh
     msh.topology.create_connectivity(msh.topology.dim - 1, msh.topology.dim)
     return msh, data.facet_tags
@@ -225,24 +242,32 @@ def structured_plate(
     msh = mesh.create_rectangle(
         comm, [np.array([-1.0, 0.0]), np.array([1.0, aspect])], [nx, nz], cell_type=ct
     )
-    fdim = msh.topology.dim - 1
-    msh.topology.create_connectivity(fdim, msh.topology.dim)
     marks = [
         (LEFT, lambda x: np.isclose(x[0], -1.0)),
         (RIGHT, lambda x: np.isclose(x[0], 1.0)),
         (BOTTOM, lambda x: np.isclose(x[1], 0.0)),
         (TOP, lambda x: np.isclose(x[1], aspect)),
     ]
+    # corner facets do not exist in 2-D: every boundary facet lies on one side only
+    return msh, tag_boundary(msh, marks)
+
+
+def tag_boundary(msh: mesh.Mesh, marks) -> mesh.MeshTags:
+    """Facet tags of the boundary facets where ``where(x)`` holds, for each (tag, where).
+
+    Every boundary facet must lie on one mark only (the sides of a rectangle or a box).
+    """
+    fdim = msh.topology.dim - 1
+    msh.topology.create_connectivity(fdim, msh.topology.dim)
     idx, val = [], []
     for tag, where in marks:
         f = mesh.locate_entities_boundary(msh, fdim, where)
-        # corner facets do not exist in 2-D: every boundary facet lies on one side only
         idx.append(f)
         val.append(np.full_like(f, tag))
     idx = np.concatenate(idx).astype(np.int32)
     val = np.concatenate(val).astype(np.int32)
     order = np.argsort(idx)
-    return msh, mesh.meshtags(msh, fdim, idx[order], val[order])
+    return mesh.meshtags(msh, fdim, idx[order], val[order])
 
 
 def spec_from_scene(scene) -> PlateMeshSpec:

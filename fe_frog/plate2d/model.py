@@ -139,11 +139,15 @@ class PlateThermal(PETScThermal):
         """The stage's own F differs from the frozen one: adopt it and solve the stage again."""
         self.el.shear_F = float(F)
         self.reshears += 1
+        return self._redo_stage("the friction shear")
+
+    def _redo_stage(self, what: str) -> bool:
+        """Count a stage re-solve (``what`` did not settle) and ask for it; True."""
         self.restages += 1
         self._stage_restages += 1
         if self._stage_restages > MAX_RESTAGES:
             raise SolveError(
-                f"plate2d: the friction shear did not settle in {MAX_RESTAGES} stage re-solves "
+                f"plate2d: {what} did not settle in {MAX_RESTAGES} stage re-solves "
                 f"(shape_tol = {self.shape_tol:g}); reduce dt"
             )
         self._redo = True
@@ -269,15 +273,7 @@ class PlateThermal(PETScThermal):
             self._stage_restages = 0
             self._redo = False
             return False
-        self.restages += 1
-        self._stage_restages += 1
-        if self._stage_restages > MAX_RESTAGES:
-            raise SolveError(
-                f"plate2d: flux shape / contact set did not settle in {MAX_RESTAGES} stage "
-                f"re-solves (shape_tol = {self.shape_tol:g}); reduce dt"
-            )
-        self._redo = True
-        return True
+        return self._redo_stage("flux shape / contact set")
 
     # ------------------------------------------------------------- functionals
     def wall_sum(self, theta) -> float:  # noqa: D102
@@ -300,21 +296,32 @@ class PlateThermal(PETScThermal):
         u = self.el.displacement(theta)
         return {"theta": self.theta, "u": u}
 
+    #: the wall-node coordinates of :meth:`wall_profile` (attributes of the elasticity)
+    wall_coords: tuple[str, ...] = ("z",)
+
+    @staticmethod
+    def _wall_order(xz: np.ndarray) -> np.ndarray:
+        """The order of one wall's rows by their :attr:`wall_coords` (columns of ``xz``)."""
+        return np.argsort(xz[:, 0], kind="stable")
+
     def wall_profile(self, theta: PETSc.Vec) -> dict | None:
         """P(z), gap(z), θ(z) on both walls, gathered and sorted by z on rank 0."""
         _, st = self.el.solve(theta)
         el = self.el
         th = theta.array_r[el.wall]
-        rows = np.column_stack([el.sgn, el.z, st.P, np.maximum(-st.pen, 0.0), th])
+        coords = [getattr(el, c) for c in self.wall_coords]
+        rows = np.column_stack([el.sgn, *coords, st.P, np.maximum(-st.pen, 0.0), th])
         allrows = self.comm.gather(rows, root=0)
         if self.comm.rank != 0:
             return None
         rows = np.concatenate(allrows)
         out = {"pbar": st.pbar}
+        k = 1 + len(coords)  # the first column after the coordinates
         for name, s in (("left", 1.0), ("right", -1.0)):
             w = rows[rows[:, 0] == s]
-            w = w[np.argsort(w[:, 1], kind="stable")]
-            out[name] = {"z": w[:, 1], "P": w[:, 2], "gap": w[:, 3], "theta": w[:, 4]}
+            w = w[self._wall_order(w[:, 1:k])]
+            out[name] = {c: w[:, 1 + i] for i, c in enumerate(self.wall_coords)}
+            out[name].update({"P": w[:, k], "gap": w[:, k + 1], "theta": w[:, k + 2]})
         return out
 
     def operators_built(self) -> int:  # noqa: D102

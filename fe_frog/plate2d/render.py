@@ -52,18 +52,55 @@ def read_plate_fields(h5_path: Path, tau: float | None = None) -> dict:
                 f"{h5_path}: expected linear triangles or quadrilaterals, "
                 f"got {top.shape[1] if top.ndim == 2 else '?'} nodes/cell"
             )
-        keys = sorted(f["Function/theta"].keys(), key=_time_key)
-        if not keys:
-            raise ValueError(f"{h5_path}: no output times")
-        key = keys[-1] if tau is None else min(keys, key=lambda k: abs(_time_key(k) - tau))
-        return {
-            "points": geo,
-            "cells": top,
-            "tau": _time_key(key),
-            "theta": np.asarray(f[f"Function/theta/{key}"][:, 0]),
-            "u": np.asarray(f[f"Function/u/{key}"][:, :2]),
-            "s_xx": np.asarray(f[f"Function/s_xx/{key}"][:, 0]),
-        }
+        return _fields_at(f, h5_path, tau, geo, top)
+
+
+def _fields_at(f, h5_path: Path, tau: float | None, geo: np.ndarray, top: np.ndarray) -> dict:
+    """The fields of the open file ``f`` at the output time nearest ``tau`` (2-D and 3-D).
+
+    ``u`` keeps as many components as ``geo`` has coordinates.
+    """
+    keys = sorted(f["Function/theta"].keys(), key=_time_key)
+    if not keys:
+        raise ValueError(f"{h5_path}: no output times")
+    key = keys[-1] if tau is None else min(keys, key=lambda k: abs(_time_key(k) - tau))
+    return {
+        "points": geo,
+        "cells": top,
+        "tau": _time_key(key),
+        "theta": np.asarray(f[f"Function/theta/{key}"][:, 0]),
+        "u": np.asarray(f[f"Function/u/{key}"][:, : geo.shape[1]]),
+        "s_xx": np.asarray(f[f"Function/s_xx/{key}"][:, 0]),
+    }
+
+
+def _pyvista():
+    """pyvista, set to draw off-screen (no X-server chatter from VTK)."""
+    import pyvista as pv
+    import vtk
+
+    pv.OFF_SCREEN = True
+    vtk.vtkLogger.SetStderrVerbosity(vtk.vtkLogger.VERBOSITY_ERROR)
+    return pv
+
+
+def _deformed_grid(pv, d: dict, vtk_cell: dict):
+    """The mesh of ``d`` deformed by the magnified u, with θ and −s_xx (2-D and 3-D).
+
+    The largest displacement is drawn as 5 % of L; ``theta`` is point data, ``-s_xx`` cell
+    data; ``vtk_cell`` maps nodes per cell to the VTK cell type.
+    """
+    pts, u = d["points"], d["u"]
+    umax = float(np.max(np.abs(u))) if u.size else 0.0
+    scale = _WARP_FRACTION / umax if umax > 0.0 else 0.0
+    xyz = np.zeros((pts.shape[0], 3))
+    xyz[:, : pts.shape[1]] = pts + scale * u
+    ncell, nodes = d["cells"].shape
+    cells = np.hstack([np.full((ncell, 1), nodes), d["cells"]]).astype(np.int64)
+    grid = pv.UnstructuredGrid(cells.ravel(), np.full(ncell, vtk_cell[nodes], np.uint8), xyz)
+    grid.point_data["theta"] = d["theta"]
+    grid.cell_data["-s_xx"] = -d["s_xx"]
+    return grid
 
 
 def render_fields(run_dir: str | Path, path: str | Path | None = None, *, h5: str = "fields.h5",
@@ -72,24 +109,12 @@ def render_fields(run_dir: str | Path, path: str | Path | None = None, *, h5: st
 
     ``h5``: the heavy-data file in ``run_dir`` (a restarted run writes a new segment).
     """
-    import pyvista as pv
-    import vtk
-
-    pv.OFF_SCREEN = True
-    vtk.vtkLogger.SetStderrVerbosity(vtk.vtkLogger.VERBOSITY_ERROR)  # no X-server chatter
+    pv = _pyvista()
     run_dir = Path(run_dir)
     path = Path(path) if path is not None else run_dir / "fields_2d.png"
     d = read_plate_fields(run_dir / h5, tau)
-    pts, u = d["points"], d["u"]
-    umax = float(np.max(np.abs(u))) if u.size else 0.0
-    scale = _WARP_FRACTION / umax if umax > 0.0 else 0.0
-    xyz = np.zeros((pts.shape[0], 3))
-    xyz[:, :2] = pts + scale * u
-    ncell, nodes = d["cells"].shape
-    cells = np.hstack([np.full((ncell, 1), nodes), d["cells"]]).astype(np.int64)
-    grid = pv.UnstructuredGrid(cells.ravel(), np.full(ncell, _VTK_CELL[nodes], np.uint8), xyz)
-    grid.point_data["theta"] = d["theta"]
-    grid.cell_data["-s_xx"] = -d["s_xx"]
+    grid = _deformed_grid(pv, d, _VTK_CELL)
+    pts = d["points"]
     aspect = float(np.ptp(pts[:, 1])) / max(float(np.ptp(pts[:, 0])), 1e-300)
     panel_h = int(np.clip(560 * aspect, 420, 900))
     plotter = pv.Plotter(off_screen=True, shape=(1, 2), window_size=(1200, panel_h))

@@ -35,9 +35,9 @@ import numpy as np
 
 from fe_frog._dolfinx import PETSc, fem, ufl
 from fe_frog.linalg import SolveError
-from fe_frog.plate2d.elasticity2d import PlateElasticity, lame
+from fe_frog.plate2d.elasticity2d import PlateElasticity
 from fe_frog.plate2d.solvers import ITERATIVE, orthonormal_nullspace
-from fe_frog.plate3d.mesh import BACK, BOTTOM, FRONT, LEFT, RIGHT, TOP
+from fe_frog.plate3d.mesh import BACK, BOTTOM, FRONT, TOP
 
 __all__ = ["PlateElasticity3D", "kappa3"]
 
@@ -76,46 +76,16 @@ class PlateElasticity3D(PlateElasticity):
         sides: str = "free", contact: str = "bilateral", solver: str = "mumps",
         rtol: float = 1e-10, contact_tol: float = 1e-9, prefix: str = "fe_frog_elast3d_",
     ) -> None:  # fmt: skip
-        self.W, self.V = W, V
-        self.comm = W.mesh.comm
         self.height = float(aspect)
         self.width = float(width)
-        # the parent divides the wall force by 2·aspect: here the wall area Wa·A
-        self.aspect = self.height * self.width
-        self.nu = float(nu)
-        self.ends, self.sides, self.contact, self.solver_kind = ends, sides, contact, solver
-        self.rtol, self.contact_tol, self.prefix = rtol, contact_tol, prefix
-        msh = W.mesh
-        fdim = msh.topology.dim - 1
-        lam, mu = lame(nu)
-        self.lam, self.mu = lam, mu
-        u, w = ufl.TrialFunction(W), ufl.TestFunction(W)
-        th = ufl.TrialFunction(V)
-        dx = ufl.dx(domain=msh)
-
-        def eps(v):
-            return ufl.sym(ufl.grad(v))
-
-        a = (lam * ufl.tr(eps(u)) * ufl.tr(eps(w)) + 2.0 * mu * ufl.inner(eps(u), eps(w))) * dx
-        petsc = fem.petsc
-        self.A_full = petsc.assemble_matrix(fem.form(a))
-        self.A_full.assemble()
-        self.C = petsc.assemble_matrix(fem.form(th * ufl.div(w) * dx))
-        self.C.assemble()
-        imap = W.dofmap.index_map
-        self._n_owned = imap.size_local * 3
-        self._row0 = imap.local_range[0] * 3
-        nv_owned = V.dofmap.index_map.size_local
-        walls, sgn = [], []
-        for tag, s in ((LEFT, 1.0), (RIGHT, -1.0)):
-            d = fem.locate_dofs_topological(V, fdim, facet_tags.find(tag))
-            d = d[d < nv_owned]
-            walls.append(d)
-            sgn.append(np.full(d.size, s))
-        self.wall = np.concatenate(walls).astype(np.int32)
-        self.sgn = np.concatenate(sgn)
-        self.wall_x = np.asarray(v_to_w, dtype=np.int32).reshape(-1)[self.wall]
-        self.m = wall_measure.array_r[self.wall].copy()
+        self.sides = sides
+        # the shared initializer divides the wall force by 2·aspect: here the wall area Wa·A
+        self._init_common(
+            W, V, v_to_w, facet_tags, wall_measure, aspect=self.height * self.width, nu=nu,
+            ends=ends, contact=contact, solver=solver, rtol=rtol, contact_tol=contact_tol,
+            prefix=prefix,
+        )  # fmt: skip
+        fdim = W.mesh.topology.dim - 1
         xv = V.tabulate_dof_coordinates()
         self.y = xv[self.wall, 1].copy()
         self.z = xv[self.wall, 2].copy()
@@ -149,25 +119,7 @@ class PlateElasticity3D(PlateElasticity):
         self._gauge = self._mode_space() if self.modes else None
         self._nullspace = self._gauge if solver in ITERATIVE else None
         self._near = self._rigid_modes() if solver == "cg-gamg" else None
-        self.active = np.ones(self.wall.size, dtype=bool)
-        self._ops: dict = {}
-        self._op_order: list = []
-        self.builds = 0
-        self.solves = 0
-        self.iterations = 0
-        self.solve_time = 0.0
-        self._f = self.A_full.createVecLeft()
-        self._r = self.A_full.createVecLeft()
-        self.u_vec = self.A_full.createVecRight()
-        self.u = fem.Function(W, name="u")
-        # the state PlateElasticity's methods read (its __init__ is 2-D): active-set memory,
-        # the friction shear switched off
-        self._rigid = None
-        self._recent: list = []
-        self.shear_point = None
-        self.shear_F = 0.0
-        self.shear_drive = 0.0
-        self.shear_iterations = 0
+        self._init_state()
 
     def enable_shear(self, point: str, facet_tags) -> None:
         """Friction shear on the walls: not implemented in 3-D."""
@@ -250,12 +202,3 @@ class PlateElasticity3D(PlateElasticity):
 
     def syy_expression(self, u, theta):  # noqa: D102
         return self.stress_expression(u, theta)[1, 1]
-
-    def destroy(self) -> None:
-        """Free the PETSc objects."""
-        for op in self._ops.values():
-            op.ksp.destroy()
-            op.A.destroy()
-        self._ops.clear()
-        for obj in (self.A_full, self.C, self._f, self._r, self.u_vec):
-            obj.destroy()

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from fe_frog._dolfinx import MPI, mesh
+from fe_frog.plate2d.mesh import gmsh_mesh, tag_boundary
 
 __all__ = ["BACK", "BOTTOM", "FRONT", "LEFT", "RIGHT", "TOP", "gmsh_box", "structured_box"]
 
@@ -26,8 +27,6 @@ LEFT, RIGHT, BOTTOM, TOP, FRONT, BACK = 1, 2, 3, 4, 5, 6
 
 
 def _tag_box(msh: mesh.Mesh, width: float, aspect: float) -> mesh.MeshTags:
-    fdim = msh.topology.dim - 1
-    msh.topology.create_connectivity(fdim, msh.topology.dim)
     marks = [
         (LEFT, lambda x: np.isclose(x[0], -1.0)),
         (RIGHT, lambda x: np.isclose(x[0], 1.0)),
@@ -36,15 +35,7 @@ def _tag_box(msh: mesh.Mesh, width: float, aspect: float) -> mesh.MeshTags:
         (FRONT, lambda x: np.isclose(x[1], 0.0)),
         (BACK, lambda x: np.isclose(x[1], width)),
     ]
-    idx, val = [], []
-    for t, where in marks:
-        f = mesh.locate_entities_boundary(msh, fdim, where)
-        idx.append(f)  # a boundary facet of a box lies on one face only
-        val.append(np.full_like(f, t))
-    idx = np.concatenate(idx).astype(np.int32)
-    val = np.concatenate(val).astype(np.int32)
-    order = np.argsort(idx)
-    return mesh.meshtags(msh, fdim, idx[order], val[order])
+    return tag_boundary(msh, marks)  # a boundary facet of a box lies on one face only
 
 
 def structured_box(
@@ -67,65 +58,54 @@ def gmsh_box(
     """Tetrahedra graded to the wall edges (``h_corner``) and walls (``h_wall``), tagged."""
     import gmsh
 
-    from fe_frog._dolfinx import dolfinx
+    def build() -> None:
+        gmsh.option.setNumber("General.NumThreads", 1)
+        gmsh.model.add("box")
+        occ = gmsh.model.occ
+        vol = occ.addBox(-1.0, 0.0, 0.0, 2.0, width, aspect)
+        occ.synchronize()
+        faces = {}
+        for _, s in gmsh.model.getBoundary([(3, vol)], oriented=False):
+            c = gmsh.model.occ.getCenterOfMass(2, s)
+            planes = ((LEFT, 0, -1.0), (RIGHT, 0, 1.0), (FRONT, 1, 0.0),
+                      (BACK, 1, width), (BOTTOM, 2, 0.0), (TOP, 2, aspect))  # fmt: skip
+            for tag, axis, val in planes:
+                if abs(c[axis] - val) < 1e-9:
+                    faces[tag] = s
+        for tag, s in faces.items():
+            gmsh.model.addPhysicalGroup(2, [s], tag)
+        gmsh.model.addPhysicalGroup(3, [vol], 1)
+        wall_edges = sorted({abs(c) for tag in (LEFT, RIGHT)
+                             for _, c in gmsh.model.getBoundary([(2, faces[tag])],
+                                                                oriented=False)})  # fmt: skip
+        fld = gmsh.model.mesh.field
+        d_e = fld.add("Distance")
+        fld.setNumbers(d_e, "CurvesList", wall_edges)
+        fld.setNumber(d_e, "Sampling", 200)
+        t_e = fld.add("Threshold")
+        fld.setNumber(t_e, "InField", d_e)
+        fld.setNumber(t_e, "SizeMin", h_corner)
+        fld.setNumber(t_e, "SizeMax", h)
+        fld.setNumber(t_e, "DistMin", 0.0)
+        fld.setNumber(t_e, "DistMax", grading)
+        fields = [t_e]
+        hw = h if h_wall is None else h_wall
+        if hw < h:
+            d_w = fld.add("Distance")
+            fld.setNumbers(d_w, "SurfacesList", [faces[LEFT], faces[RIGHT]])
+            t_w = fld.add("Threshold")
+            fld.setNumber(t_w, "InField", d_w)
+            fld.setNumber(t_w, "SizeMin", hw)
+            fld.setNumber(t_w, "SizeMax", h)
+            fld.setNumber(t_w, "DistMin", 0.0)
+            fld.setNumber(t_w, "DistMax", grading)
+            fields.append(t_w)
+        f_min = fld.add("Min")
+        fld.setNumbers(f_min, "FieldsList", fields)
+        fld.setAsBackgroundMesh(f_min)
+        for opt in ("MeshSizeExtendFromBoundary", "MeshSizeFromPoints",
+                    "MeshSizeFromCurvature"):  # fmt: skip
+            gmsh.option.setNumber(f"Mesh.{opt}", 0)
+        gmsh.model.mesh.generate(3)
 
-    if comm.rank == 0:
-        gmsh.initialize(["-noenv"], readConfigFiles=False)
-        try:
-            gmsh.option.setNumber("General.Terminal", 0)
-            gmsh.option.setNumber("General.NumThreads", 1)
-            gmsh.model.add("box")
-            occ = gmsh.model.occ
-            vol = occ.addBox(-1.0, 0.0, 0.0, 2.0, width, aspect)
-            occ.synchronize()
-            faces = {}
-            for _, s in gmsh.model.getBoundary([(3, vol)], oriented=False):
-                c = gmsh.model.occ.getCenterOfMass(2, s)
-                planes = ((LEFT, 0, -1.0), (RIGHT, 0, 1.0), (FRONT, 1, 0.0),
-                          (BACK, 1, width), (BOTTOM, 2, 0.0), (TOP, 2, aspect))  # fmt: skip
-                for tag, axis, val in planes:
-                    if abs(c[axis] - val) < 1e-9:
-                        faces[tag] = s
-            for tag, s in faces.items():
-                gmsh.model.addPhysicalGroup(2, [s], tag)
-            gmsh.model.addPhysicalGroup(3, [vol], 1)
-            wall_edges = sorted({abs(c) for tag in (LEFT, RIGHT)
-                                 for _, c in gmsh.model.getBoundary([(2, faces[tag])],
-                                                                    oriented=False)})  # fmt: skip
-            fld = gmsh.model.mesh.field
-            d_e = fld.add("Distance")
-            fld.setNumbers(d_e, "CurvesList", wall_edges)
-            fld.setNumber(d_e, "Sampling", 200)
-            t_e = fld.add("Threshold")
-            fld.setNumber(t_e, "InField", d_e)
-            fld.setNumber(t_e, "SizeMin", h_corner)
-            fld.setNumber(t_e, "SizeMax", h)
-            fld.setNumber(t_e, "DistMin", 0.0)
-            fld.setNumber(t_e, "DistMax", grading)
-            fields = [t_e]
-            hw = h if h_wall is None else h_wall
-            if hw < h:
-                d_w = fld.add("Distance")
-                fld.setNumbers(d_w, "SurfacesList", [faces[LEFT], faces[RIGHT]])
-                t_w = fld.add("Threshold")
-                fld.setNumber(t_w, "InField", d_w)
-                fld.setNumber(t_w, "SizeMin", hw)
-                fld.setNumber(t_w, "SizeMax", h)
-                fld.setNumber(t_w, "DistMin", 0.0)
-                fld.setNumber(t_w, "DistMax", grading)
-                fields.append(t_w)
-            f_min = fld.add("Min")
-            fld.setNumbers(f_min, "FieldsList", fields)
-            fld.setAsBackgroundMesh(f_min)
-            for opt in ("MeshSizeExtendFromBoundary", "MeshSizeFromPoints",
-                        "MeshSizeFromCurvature"):  # fmt: skip
-                gmsh.option.setNumber(f"Mesh.{opt}", 0)
-            gmsh.model.mesh.generate(3)
-            data = dolfinx.io.gmsh.model_to_mesh(gmsh.model, comm, 0, gdim=3)
-        finally:
-            gmsh.finalize()
-    else:
-        data = dolfinx.io.gmsh.model_to_mesh(None, comm, 0, gdim=3)
-    msh = data.mesh
-    msh.topology.create_connectivity(msh.topology.dim - 1, msh.topology.dim)
-    return msh, data.facet_tags
+    return gmsh_mesh(comm, build, gdim=3)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fe_frog._dolfinx import MPI, PETSc
+from fe_frog._dolfinx import MPI
 from fe_frog.plate2d.model import FrogSlider2D, PlateThermal, plate_aspect
 from fe_frog.plate3d.elasticity3d import PlateElasticity3D, kappa3
 from fe_frog.plate3d.mesh import gmsh_box, structured_box
@@ -88,23 +88,12 @@ class Plate3DThermal(PlateThermal):
         return self.heat.mvec.dot(theta) / (self.aspect * self.width)
 
     # ------------------------------------------------------------- outputs
-    def wall_profile(self, theta: PETSc.Vec) -> dict | None:
-        """P(y, z), gap, θ on both walls, gathered on rank 0 and sorted by (y, z)."""
-        _, st = self.el.solve(theta)
-        el = self.el
-        th = theta.array_r[el.wall]
-        rows = np.column_stack([el.sgn, el.y, el.z, st.P, np.maximum(-st.pen, 0.0), th])
-        allrows = self.comm.gather(rows, root=0)
-        if self.comm.rank != 0:
-            return None
-        rows = np.concatenate(allrows)
-        out = {"pbar": st.pbar}
-        for name, s in (("left", 1.0), ("right", -1.0)):
-            w = rows[rows[:, 0] == s]
-            w = w[np.lexsort((np.round(w[:, 2], 9), np.round(w[:, 1], 9)))]  # round-off ties
-            out[name] = {"y": w[:, 1], "z": w[:, 2], "P": w[:, 3], "gap": w[:, 4],
-                         "theta": w[:, 5]}  # fmt: skip
-        return out
+    #: :meth:`wall_profile` gives P(y, z), gap, θ on both walls, sorted by (y, z)
+    wall_coords = ("y", "z")
+
+    @staticmethod
+    def _wall_order(yz: np.ndarray) -> np.ndarray:
+        return np.lexsort((np.round(yz[:, 1], 9), np.round(yz[:, 0], 9)))  # round-off ties
 
     def describe(self) -> dict:  # noqa: D102
         d = super().describe()
