@@ -1,4 +1,4 @@
-"""The compiled loop's events, adaptivity, velocity drive and formula loads (issue 15).
+"""The compiled loop's events, adaptivity, velocity drive and formula loads.
 
 As in test_compiled.py the reference is the Python coupler run in the same test on the
 same scene. The compiled loop transcribes Coupler.advance line by line: exact stick, the

@@ -1,4 +1,4 @@
-"""Thermal contact beyond the paper (issue 17, fe_frog/walls.py, docs/thermal-contact.md).
+"""Thermal contact beyond the paper (fe_frog/walls.py, docs/thermal-contact.md).
 
 * A constant exchange equal to Bi (``Bi_contact = Bi``) is today's run bit for bit, and a
   constant ``Bi_gap_law`` is the constant ``Bi_gap`` (the FE model's own gap operator

@@ -109,30 +109,55 @@ def render_fields(run_dir: str | Path, path: str | Path | None = None, *, h5: st
 
     ``h5``: the heavy-data file in ``run_dir`` (a restarted run writes a new segment).
     """
-    pv = _pyvista()
-    run_dir = Path(run_dir)
-    path = Path(path) if path is not None else run_dir / "fields_2d.png"
-    d = read_plate_fields(run_dir / h5, tau)
-    grid = _deformed_grid(pv, d, _VTK_CELL)
+    pv, path, d, grid = _open_run(run_dir, path, "fields_2d.png", read_plate_fields, h5, tau,
+                                  _VTK_CELL)  # fmt: skip
     pts = d["points"]
     aspect = float(np.ptp(pts[:, 1])) / max(float(np.ptp(pts[:, 0])), 1e-300)
     panel_h = int(np.clip(560 * aspect, 420, 900))
     plotter = pv.Plotter(off_screen=True, shape=(1, 2), window_size=(1200, panel_h))
+
+    def view() -> None:
+        plotter.view_xy()
+        plotter.camera.zoom(1.05)
+
+    return _draw_panels(plotter, grid, path, caption=f"at tau = {d['tau']:g}", font_size=10,
+                        view=view, title=title, title_position="upper_right",
+                        mesh_kw={"show_edges": False})  # fmt: skip
+
+
+def _open_run(run_dir, path, default: str, read, h5: str, tau: float | None, vtk_cell: dict):
+    """pyvista, the picture's path, the fields and their deformed grid (2-D and 3-D).
+
+    ``read(h5_path, tau)`` reads the fields; the grid is :func:`_deformed_grid`'s.
+    """
+    pv = _pyvista()
+    run_dir = Path(run_dir)
+    path = Path(path) if path is not None else run_dir / default
+    d = read(run_dir / h5, tau)
+    return pv, path, d, _deformed_grid(pv, d, vtk_cell)
+
+
+def _draw_panels(plotter, grid, path: Path, *, caption: str, font_size: int, view, title: str,
+                 title_position: str, mesh_kw: dict) -> Path:  # fmt: skip
+    """θ and −σ_xx of ``grid`` side by side on ``plotter`` (1 × 2), saved to ``path``.
+
+    ``caption`` follows each panel's label, ``view()`` sets each panel's camera, ``title``
+    (if any) goes into the first panel at ``title_position`` (2-D and 3-D).
+    """
     # VTK's default font has no Greek letters: the labels are spelled out.
     panels = (("theta", "temperature theta", "inferno"),
               ("-s_xx", "-sigma_xx / P* (per cell)", "viridis"))  # fmt: skip
     for col, (name, label, cmap) in enumerate(panels):
         plotter.subplot(0, col)
-        plotter.add_mesh(grid.copy(), scalars=name, cmap=cmap, show_edges=False, lighting=False,
+        plotter.add_mesh(grid.copy(), scalars=name, cmap=cmap, **mesh_kw, lighting=False,
                          scalar_bar_args={"title": label, "vertical": False,
                                           "position_x": 0.2, "position_y": 0.04,
                                           "width": 0.6, "title_font_size": 12})  # fmt: skip
-        plotter.add_text(f"{label} at tau = {d['tau']:g}", font_size=10)
-        plotter.view_xy()
-        plotter.camera.zoom(1.05)
+        plotter.add_text(f"{label} {caption}", font_size=font_size)
+        view()
     if title:
         plotter.subplot(0, 0)
-        plotter.add_text(title, position="upper_right", font_size=7)
+        plotter.add_text(title, position=title_position, font_size=7)
     plotter.screenshot(str(path))
     plotter.close()
     return path

@@ -38,33 +38,17 @@ def read_box_fields(h5_path: Path, tau: float | None = None) -> dict:
 def render_fields(run_dir: str | Path, path: str | Path | None = None, *, h5: str = "fields.h5",
                   tau: float | None = None, title: str = "") -> Path:  # fmt: skip
     """Draw θ and −σ_xx on the deformed box, cut at mid-width, into ``fields_3d.png``."""
-    from fe_frog.plate2d.render import _deformed_grid, _pyvista
+    from fe_frog.plate2d.render import _draw_panels, _open_run
 
-    pv = _pyvista()
-    run_dir = Path(run_dir)
-    path = Path(path) if path is not None else run_dir / "fields_3d.png"
-    d = read_box_fields(run_dir / h5, tau)
-    grid = _deformed_grid(pv, d, _VTK_CELL)
+    pv, path, d, grid = _open_run(run_dir, path, "fields_3d.png", read_box_fields, h5, tau,
+                                  _VTK_CELL)  # fmt: skip
     pts = d["points"]
     ymid = 0.5 * (pts[:, 1].min() + pts[:, 1].max())
     cut = grid.clip(normal="y", origin=(0.0, ymid, 0.0), invert=False)
     plotter = pv.Plotter(off_screen=True, shape=(1, 2), window_size=(1100, 520))
-    panels = (("theta", "temperature theta", "inferno"),
-              ("-s_xx", "-sigma_xx / P* (per cell)", "viridis"))  # fmt: skip
-    for col, (name, label, cmap) in enumerate(panels):
-        plotter.subplot(0, col)
-        plotter.add_mesh(cut.copy(), scalars=name, cmap=cmap, lighting=False,
-                         scalar_bar_args={"title": label, "vertical": False, "position_x": 0.2,
-                                          "position_y": 0.04, "width": 0.6,
-                                          "title_font_size": 12})  # fmt: skip
-        plotter.add_text(f"{label} at tau = {d['tau']:g}, cut at y = W/2", font_size=9)
-        plotter.view_isometric()
-    if title:
-        plotter.subplot(0, 0)
-        plotter.add_text(title, position="lower_left", font_size=7)
-    plotter.screenshot(str(path))
-    plotter.close()
-    return path
+    return _draw_panels(plotter, cut, path, caption=f"at tau = {d['tau']:g}, cut at y = W/2",
+                        font_size=9, view=plotter.view_isometric, title=title,
+                        title_position="lower_left", mesh_kw={})  # fmt: skip
 
 
 def render_fields_safe(run_dir, *, h5: str = "fields.h5", tau: float | None = None,
