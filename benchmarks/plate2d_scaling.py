@@ -49,7 +49,8 @@ def worker(args) -> None:
         for name in args.configs:
             heat, elastic = CONFIGS[name]
             scene = Scene.from_dict({
-                "model": "plate2d", "contact": "bilateral", "aspect": 2.0, "plate_mesh": "structured",
+                "model": "plate2d", "contact": "bilateral", "aspect": 2.0,
+                "plate_mesh": "structured",
                 "mesh_cell": "triangle", "cells": n, "mesh_nz": n,
                 "heat_solver": heat, "elastic_solver": elastic,
                 "outputs": ["series"], "fields": False, "plots": False, "checkpoint": False,

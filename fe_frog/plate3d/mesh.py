@@ -82,24 +82,23 @@ def gmsh_box(
         d_e = fld.add("Distance")
         fld.setNumbers(d_e, "CurvesList", wall_edges)
         fld.setNumber(d_e, "Sampling", 200)
-        t_e = fld.add("Threshold")
-        fld.setNumber(t_e, "InField", d_e)
-        fld.setNumber(t_e, "SizeMin", h_corner)
-        fld.setNumber(t_e, "SizeMax", h)
-        fld.setNumber(t_e, "DistMin", 0.0)
-        fld.setNumber(t_e, "DistMax", grading)
-        fields = [t_e]
+
+        def threshold(dist: int, size_min: float) -> int:
+            """h grading from ``size_min`` at the distance field ``dist`` = 0 to h."""
+            t = fld.add("Threshold")
+            fld.setNumber(t, "InField", dist)
+            fld.setNumber(t, "SizeMin", size_min)
+            fld.setNumber(t, "SizeMax", h)
+            fld.setNumber(t, "DistMin", 0.0)
+            fld.setNumber(t, "DistMax", grading)
+            return t
+
+        fields = [threshold(d_e, h_corner)]
         hw = h if h_wall is None else h_wall
         if hw < h:
             d_w = fld.add("Distance")
             fld.setNumbers(d_w, "SurfacesList", [faces[LEFT], faces[RIGHT]])
-            t_w = fld.add("Threshold")
-            fld.setNumber(t_w, "InField", d_w)
-            fld.setNumber(t_w, "SizeMin", hw)
-            fld.setNumber(t_w, "SizeMax", h)
-            fld.setNumber(t_w, "DistMin", 0.0)
-            fld.setNumber(t_w, "DistMax", grading)
-            fields.append(t_w)
+            fields.append(threshold(d_w, hw))
         f_min = fld.add("Min")
         fld.setNumbers(f_min, "FieldsList", fields)
         fld.setAsBackgroundMesh(f_min)
