@@ -35,7 +35,8 @@ not hold over the domain; the state's does, by a margin of 60, and F's differenc
 all explained by ż's. The lumped model: bit for bit on every scene.
 
 The extended domain (:func:`draw_features`: events, adaptivity, formula loads): the
-scene above with the scheme any of ``be``, ``sdirk2``, ``bdf2``, ``etd1``, ``etd2``; set-valued friction (50 %);
+scene above with the scheme any of ``be``, ``sdirk2``, ``bdf2``, ``etd1``, ``etd2``;
+set-valued friction (50 %);
 adaptive SDIRK2 with rtol 10^U(-5, -2), dt_max 0.5 (30 %); formula loads
 h_F = a (1 + b sin(w τ)), h_T = 1 + 0.2 H(τ − τ1) (30 %); the velocity drive
 ż = c cos τ (15 %). Asserted as above, and the event counters (steps, rejected, events,
