@@ -52,6 +52,55 @@ class XdmfSeries:
             self._xdmf.write_function(fn, tau)
         self._xdmf.flush()
 
+    # ------------------------------------------------- the plate writers' shared steps
+    def _open_profiles(self, header: list[str], append: bool) -> None:
+        """``profiles.csv`` beside the XDMF file (rank 0; closed in the writer's close)."""
+        from fe_frog.io import CsvWriter
+
+        self._csv = self._table = None
+        self._profiles: list[tuple[float, dict]] = []  #: (tau, wall profile), rank 0
+        if self.problem.msh.comm.rank == 0:
+            csv = self.path.with_name("profiles.csv")
+            fresh = not append or not csv.is_file()
+            self._csv = open(csv, "w" if fresh else "a", newline="")  # closed by the writer
+            self._table = CsvWriter(self._csv, header if fresh else None)
+
+    def _write_plate(self, tau: float) -> dict:
+        """Write the plate's fields at τ and its ``profiles.csv`` rows (collective).
+
+        The fields are θ, u, the stress expressions ``self._expr`` and the SI copies; a
+        row per wall node holds tau, wall, the backend's ``wall_coords``, P, gap and θ.
+        Returns the wall profile.
+        """
+        fields = self.problem.update_fields()
+        f = self.f
+        f["theta"].interpolate(fields["theta"])
+        f["u"].interpolate(fields["u"])
+        for name, expr in self._expr.items():
+            f[name].interpolate(expr)
+        f["T_K"].x.array[:] = self._T0 * f["theta"].x.array
+        f["U_m"].x.array[:] = self._U_scale * f["u"].x.array
+        f["sigma_xx_Pa"].x.array[:] = self._P * f["s_xx"].x.array
+        self.write_all(tau)
+        prof = self.problem.wall_profile()
+        if self._table is not None:
+            keys = (*self.problem.fe.wall_coords, "P", "gap", "theta")
+            for wall in ("left", "right"):
+                w = prof[wall]
+                for row in zip(*(w[k] for k in keys), strict=True):
+                    self._table.writerow((float(tau), wall, *map(float, row)))
+            self._csv.flush()
+            self._profiles.append((tau, prof))
+        return prof
+
+    def _close_profiles(self) -> list[tuple[float, dict]]:
+        """Close ``profiles.csv``; the profiles to draw (empty: none, or plots = false)."""
+        if self._csv is None:
+            return []
+        self._csv.close()
+        self._csv = None
+        return self._profiles if self.problem.scene["plots"] else []
+
     def close(self) -> None:
         """Close the file."""
         if self._xdmf is not None:

@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 
 from fe_frog._dolfinx import fem
-from fe_frog.io import CsvWriter
 from fe_frog.output import XdmfSeries
 
 __all__ = ["PlateFieldWriter", "plot_profiles"]
@@ -34,7 +33,6 @@ class PlateFieldWriter(XdmfSeries):
     def __init__(self, problem, path: Path, *, append: bool = False) -> None:
         super().__init__(problem, path, append=append)
         msh = problem.msh
-        self.rank0 = msh.comm.rank == 0
         V1 = fem.functionspace(msh, ("Lagrange", 1))
         W1 = fem.functionspace(msh, ("Lagrange", 1, (2,)))
         D0 = fem.functionspace(msh, ("DG", 0))
@@ -57,46 +55,18 @@ class PlateFieldWriter(XdmfSeries):
             "s_xz": fem.Expression(s[0, 1], pts),
             "s_yy": fem.Expression(el.syy_expression(u, theta), pts),
         }
-        self._csv = None
-        self._table: CsvWriter | None = None
-        self._profiles: list[tuple[float, dict]] = []
-        if self.rank0:
-            csv = self.path.with_name("profiles.csv")
-            fresh = not append or not csv.is_file()
-            self._csv = open(csv, "w" if fresh else "a", newline="")  # closed in close()
-            self._table = CsvWriter(self._csv, _PROFILE_HEADER if fresh else None)
+        self._open_profiles(_PROFILE_HEADER, append)
 
     def write(self, tau: float) -> None:
         """Write fields and wall profiles at time τ (collective)."""
-        fields = self.problem.update_fields()
-        f = self.f
-        f["theta"].interpolate(fields["theta"])
-        f["u"].interpolate(fields["u"])
-        for name, expr in self._expr.items():
-            f[name].interpolate(expr)
-        f["T_K"].x.array[:] = self._T0 * f["theta"].x.array
-        f["U_m"].x.array[:] = self._U_scale * f["u"].x.array
-        f["sigma_xx_Pa"].x.array[:] = self._P * f["s_xx"].x.array
-        self.write_all(tau)
-        prof = self.problem.wall_profile()
-        if self.rank0:
-            for wall in ("left", "right"):
-                w = prof[wall]
-                for z, P, gap, th in zip(w["z"], w["P"], w["gap"], w["theta"], strict=True):
-                    self._table.writerow((float(tau), wall, float(z), float(P), float(gap),
-                                          float(th)))  # fmt: skip
-            self._csv.flush()
-            self._profiles.append((tau, prof))
+        self._write_plate(tau)
 
     def close(self) -> None:
         """Close the files; rank 0 draws ``profiles.png``."""
         super().close()
-        if self._csv is not None:
-            self._csv.close()
-            self._csv = None
-            if self._profiles and self.problem.scene["plots"]:
-                plot_profiles(self._profiles, self.path.with_name("profiles.png"),
-                              title=self._title())  # fmt: skip
+        profiles = self._close_profiles()
+        if profiles:
+            plot_profiles(profiles, self.path.with_name("profiles.png"), title=self._title())
 
     def _title(self) -> str:
         sc = self.problem.scene

@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 
 from fe_frog._dolfinx import fem
-from fe_frog.io import CsvWriter
 from fe_frog.output import XdmfSeries
 
 __all__ = ["BoxFieldWriter", "plot_wall_maps"]
@@ -30,7 +29,6 @@ class BoxFieldWriter(XdmfSeries):
     def __init__(self, problem, path: Path, *, append: bool = False) -> None:
         super().__init__(problem, path, append=append)
         msh = problem.msh
-        self.rank0 = msh.comm.rank == 0
         V1 = fem.functionspace(msh, ("Lagrange", 1))
         W1 = fem.functionspace(msh, ("Lagrange", 1, (3,)))
         D0 = fem.functionspace(msh, ("DG", 0))
@@ -46,49 +44,23 @@ class BoxFieldWriter(XdmfSeries):
         s = problem.fe.el.stress_expression(fields["u"], fields["theta"])
         pts = D0.element.interpolation_points
         self._expr = {k: fem.Expression(s[i, j], pts) for k, (i, j) in _COMPONENTS.items()}
-        self._csv = None
-        self._table: CsvWriter | None = None
-        self._maps: list[tuple[float, dict]] = []
-        if self.rank0:
-            csv = self.path.with_name("profiles.csv")
-            fresh = not append or not csv.is_file()
-            self._csv = open(csv, "w" if fresh else "a", newline="")  # closed in close()
-            self._table = CsvWriter(self._csv, _HEADER if fresh else None)
+        self._open_profiles(_HEADER, append)
 
     def write(self, tau: float) -> None:
         """Write fields and wall maps at time τ (collective)."""
-        fields = self.problem.update_fields()
-        f = self.f
-        f["theta"].interpolate(fields["theta"])
-        f["u"].interpolate(fields["u"])
-        for name, expr in self._expr.items():
-            f[name].interpolate(expr)
-        f["T_K"].x.array[:] = self._T0 * f["theta"].x.array
-        f["U_m"].x.array[:] = self._U_scale * f["u"].x.array
-        f["sigma_xx_Pa"].x.array[:] = self._P * f["s_xx"].x.array
-        self.write_all(tau)
-        prof = self.problem.wall_profile()
-        if self.rank0:
-            for wall in ("left", "right"):
-                w = prof[wall]
-                for row in zip(w["y"], w["z"], w["P"], w["gap"], w["theta"], strict=True):
-                    self._table.writerow((float(tau), wall, *map(float, row)))
-            self._csv.flush()
-            self._maps.append((tau, prof))
+        self._write_plate(tau)
 
     def close(self) -> None:
         """Close the files; rank 0 draws ``profiles.png``."""
         super().close()
-        if self._csv is not None:
-            self._csv.close()
-            self._csv = None
-            if self._maps and self.problem.scene["plots"]:
-                fe = self.problem.fe
-                sc = self.problem.scene
-                title = (f"plate3d W/L = {fe.width:g}, H/L = {fe.aspect:g}, "
-                         f"sides {sc['sides'] or 'free'}, ends {sc['ends']}, "
-                         f"{sc['contact']}")  # fmt: skip
-                plot_wall_maps(self._maps, self.path.with_name("profiles.png"), title=title)
+        maps = self._close_profiles()
+        if maps:
+            fe = self.problem.fe
+            sc = self.problem.scene
+            title = (f"plate3d W/L = {fe.width:g}, H/L = {fe.aspect:g}, "
+                     f"sides {sc['sides'] or 'free'}, ends {sc['ends']}, "
+                     f"{sc['contact']}")  # fmt: skip
+            plot_wall_maps(maps, self.path.with_name("profiles.png"), title=title)
 
 
 def plot_wall_maps(maps: list[tuple[float, dict]], path: Path, *, title: str = "",
