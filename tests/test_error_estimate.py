@@ -162,5 +162,5 @@ def test_modal_energy_defect_is_reported_apart_from_the_discrete_balance():
             res = max(res, abs(info.energy_residual))
             defect = max(defect, abs(info.energy_defect))
         model.destroy()
-        assert res < 1e-12  # measured 1.5e-14 (M = 1) and 1.2e-14 (M = 4)
+        assert res < 1.5e-13  # measured 1.5e-14 (M = 1) and 1.2e-14 (M = 4)
         assert defect > 1e-3  # measured 0.25 (M = 1) and 8e-3 (M = 4) over tau = 40
