@@ -357,6 +357,29 @@ static const double *exp_cached(double h, int order, int n, const double *lam,
     return ec + 2;
 }
 
+/* The end of Coupler._stage_solve, shared by stage() and the FE model's stage_banded():
+ * Θ = Θ_hom + g Θ_unit, the wall sum, and the stage scalars (z, ż, the W and Q increments,
+ * p, g, F, ...) from the body's w, P, g, F, dG. sh: 0 z_r, 2 dW_r, 3 dQ_r, 5 W, 6 Q. */
+static void stage_end(double *Yx, const double *unit, int n, double wall_hom,
+                      double wall_unit, const double *sh, double c, double Bi, double hT,
+                      double hF, double w, double P, double g, double F, double dG, double *Ys)
+{
+    double wall;
+    int i;
+    for (i = 0; i < n; ++i) Yx[i] += g * unit[i];
+    wall = wall_hom + g * wall_unit;
+    Ys[S_Z] = sh[0] + c * w;
+    Ys[S_ZD] = w;
+    Ys[S_DW] = sh[2] + c * 2.0 * g;
+    Ys[S_DQ] = sh[3] + c * Bi * (2.0 * hT - wall);
+    Ys[S_W] = sh[5] + Ys[S_DW];
+    Ys[S_WC] = 0.0;
+    Ys[S_Q] = sh[6] + Ys[S_DQ];
+    Ys[S_QC] = 0.0;
+    Ys[S_P] = P; Ys[S_G] = g; Ys[S_F] = F; Ys[S_WALL] = wall; Ys[S_HF] = hF; Ys[S_DG] = dG;
+    Ys[S_HT] = hT;
+}
+
 /* Coupler._stage_solve for one stage in a mode. ex = 0: the resolvent stage, xr the
  * history combination of θ; ex = 1, 2: the exponential heat step of that order from
  * xr = θ_n (DiagonalThermal.stage_exp), with the coefficients ec of exp_coefficients.
@@ -446,18 +469,7 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
         if (st != BODY_OK) return st;
         w = res[RES_W]; P = res[RES_P]; g = res[RES_G]; F = res[RES_F]; dG = res[RES_DG];
     }
-    for (i = 0; i < n; ++i) Yx[i] += g * unit[i];
-    wall = wall_hom + g * wall_unit;
-    Ys[S_Z] = sh[0] + c * w;
-    Ys[S_ZD] = w;
-    Ys[S_DW] = sh[2] + c * 2.0 * g;
-    Ys[S_DQ] = sh[3] + c * Bi * (2.0 * hT - wall);
-    Ys[S_W] = sh[5] + Ys[S_DW];
-    Ys[S_WC] = 0.0;
-    Ys[S_Q] = sh[6] + Ys[S_DQ];
-    Ys[S_QC] = 0.0;
-    Ys[S_P] = P; Ys[S_G] = g; Ys[S_F] = F; Ys[S_WALL] = wall; Ys[S_HF] = hF; Ys[S_DG] = dG;
-    Ys[S_HT] = hT;
+    stage_end(Yx, unit, n, wall_hom, wall_unit, sh, c, Bi, hT, hF, w, P, g, F, dG, Ys);
     R->reaction = P;
     return BODY_OK;
 }

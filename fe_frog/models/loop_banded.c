@@ -209,9 +209,9 @@ static int stage_banded(const band_t *B, const double *xr, double c, double t,
 {
     double Bi = prm[PRM_BI], hT = load(prm[PRM_HT_KIND], prm[PRM_HT_VALUE], t);
     double hF = load(prm[PRM_HF_KIND], prm[PRM_HF_VALUE], t);
-    double P_hom, wall_hom, P_unit, wall_unit, w, P, g, F, dG, wall;
+    double P_hom, wall_hom, P_unit, wall_unit, w, P, g, F, dG;
     const double *slot = band_slot(B, c), *unit;
-    int n = B->n, i, st;
+    int n = B->n, st;
     /* 1. heat (homogeneous part), 2.-3. pressure and wall sum, the unit response */
     band_stage_fused(B, slot, c, xr, Bi * hT, Yx, &P_hom, &wall_hom);
     unit = slot + BS_LEN + (size_t)n * BAND_W(B->kb);
@@ -221,18 +221,7 @@ static int stage_banded(const band_t *B, const double *xr, double c, double t,
     st = body(sh[1], c, hF, P_hom, P_unit, sh[4], prm, lp, res);
     if (st != BODY_OK) return st;
     w = res[RES_W]; P = res[RES_P]; g = res[RES_G]; F = res[RES_F]; dG = res[RES_DG];
-    for (i = 0; i < n; ++i) Yx[i] += g * unit[i];
-    wall = wall_hom + g * wall_unit;
-    Ys[S_Z] = sh[0] + c * w;
-    Ys[S_ZD] = w;
-    Ys[S_DW] = sh[2] + c * 2.0 * g;
-    Ys[S_DQ] = sh[3] + c * Bi * (2.0 * hT - wall);
-    Ys[S_W] = sh[5] + Ys[S_DW];
-    Ys[S_WC] = 0.0;
-    Ys[S_Q] = sh[6] + Ys[S_DQ];
-    Ys[S_QC] = 0.0;
-    Ys[S_P] = P; Ys[S_G] = g; Ys[S_F] = F; Ys[S_WALL] = wall; Ys[S_HF] = hF; Ys[S_DG] = dG;
-    Ys[S_HT] = hT;
+    stage_end(Yx, unit, n, wall_hom, wall_unit, sh, c, Bi, hT, hF, w, P, g, F, dG, Ys);
     return 0;
 }
 
