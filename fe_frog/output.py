@@ -53,6 +53,22 @@ class XdmfSeries:
         self._xdmf.flush()
 
     # ------------------------------------------------- the plate writers' shared steps
+    def _plate_functions(self, stresses) -> fem.FunctionSpace:
+        """Set ``self.f`` for a plate writer and return the cell space (DG0).
+
+        θ, T_K, u, U_m (P1, u a vector of the plate's dimension), then per cell each of
+        ``stresses`` and σ_xx in Pa, in that order (the XDMF order).
+        """
+        msh = self.problem.msh
+        V1 = fem.functionspace(msh, ("Lagrange", 1))
+        W1 = fem.functionspace(msh, ("Lagrange", 1, (msh.topology.dim,)))
+        D0 = fem.functionspace(msh, ("DG", 0))
+        self.f = {name: fem.Function(V, name=name)
+                  for name, V in (("theta", V1), ("T_K", V1), ("u", W1), ("U_m", W1))}  # fmt: skip
+        for comp in (*stresses, "sigma_xx_Pa"):
+            self.f[comp] = fem.Function(D0, name=comp)
+        return D0
+
     def _open_profiles(self, header: list[str], append: bool) -> None:
         """``profiles.csv`` beside the XDMF file (rank 0; closed in the writer's close)."""
         from fe_frog.io import CsvWriter

@@ -32,18 +32,7 @@ class PlateFieldWriter(XdmfSeries):
 
     def __init__(self, problem, path: Path, *, append: bool = False) -> None:
         super().__init__(problem, path, append=append)
-        msh = problem.msh
-        V1 = fem.functionspace(msh, ("Lagrange", 1))
-        W1 = fem.functionspace(msh, ("Lagrange", 1, (2,)))
-        D0 = fem.functionspace(msh, ("DG", 0))
-        self.f = {
-            "theta": fem.Function(V1, name="theta"),
-            "T_K": fem.Function(V1, name="T_K"),
-            "u": fem.Function(W1, name="u"),
-            "U_m": fem.Function(W1, name="U_m"),
-        }
-        for comp in ("s_xx", "s_zz", "s_xz", "s_yy", "sigma_xx_Pa"):
-            self.f[comp] = fem.Function(D0, name=comp)
+        D0 = self._plate_functions(("s_xx", "s_zz", "s_xz", "s_yy"))
         fields = problem.update_fields()
         theta, u = fields["theta"], fields["u"]
         el = problem.fe.el

@@ -28,18 +28,7 @@ class BoxFieldWriter(XdmfSeries):
 
     def __init__(self, problem, path: Path, *, append: bool = False) -> None:
         super().__init__(problem, path, append=append)
-        msh = problem.msh
-        V1 = fem.functionspace(msh, ("Lagrange", 1))
-        W1 = fem.functionspace(msh, ("Lagrange", 1, (3,)))
-        D0 = fem.functionspace(msh, ("DG", 0))
-        self.f = {
-            "theta": fem.Function(V1, name="theta"),
-            "T_K": fem.Function(V1, name="T_K"),
-            "u": fem.Function(W1, name="u"),
-            "U_m": fem.Function(W1, name="U_m"),
-        }
-        for comp in (*_COMPONENTS, "sigma_xx_Pa"):
-            self.f[comp] = fem.Function(D0, name=comp)
+        D0 = self._plate_functions(_COMPONENTS)
         fields = problem.update_fields()
         s = problem.fe.el.stress_expression(fields["u"], fields["theta"])
         pts = D0.element.interpolation_points
