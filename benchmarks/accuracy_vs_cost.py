@@ -17,7 +17,7 @@ and the minimum is kept, because the machine is shared. Whole-process times come
 ``fe-frog run`` / ``python mol_baseline.py`` subprocesses.
 
 Writes ``results/benchmarks/accuracy_vs_cost.{md,csv,json}``, ``pareto.png``, and (full
-mode) the planner's error and cost models ``fe_frog/data/error_models.json``::
+mode) the planner's error and cost models ``fe_frog/analysis/data/error_models.json``::
 
     python benchmarks/accuracy_vs_cost.py            # full, ~15 min on 2 cores
     python benchmarks/accuracy_vs_cost.py --quick    # smoke test, ~1-2 min
@@ -45,8 +45,8 @@ sys.path.insert(0, str(HERE))
 
 import mol_baseline  # noqa: E402
 
-from fe_frog.planner import N_CYCLES, limit_cycle_quantities, relative_errors  # noqa: E402
-from fe_frog.scene import Scene  # noqa: E402
+from fe_frog.analysis.planner import N_CYCLES, limit_cycle_quantities, relative_errors  # noqa: E402
+from fe_frog.config.scene import Scene  # noqa: E402
 
 QUANTITIES = ("period", "zdot_max", "p_max")
 LEVELS = (1e-2, 1e-3, 1e-4)
@@ -115,7 +115,7 @@ def run_inprocess(scene: Scene, *, static_correction: bool = True) -> dict:
     """Build the model (not timed), run the time loop (timed); samples at every step."""
     from mpi4py import MPI
 
-    from fe_frog.coupler import Coupler, RunStopped
+    from fe_frog.engine.coupler import Coupler, RunStopped
     from fe_frog.models import make_coupler
 
     comm = MPI.COMM_SELF
@@ -471,7 +471,7 @@ def dt_ok(all_rows: dict[str, list[dict]]) -> dict:
     """Per model|scheme: the largest fixed dt below the smallest dt that failed anywhere.
 
     Fixed steps longer than the frictional heating time stop with ``step-too-large``
-    (fe_frog.body.D_MIN); the planner does not go beyond what ran on every scene.
+    (fe_frog.physics.body.D_MIN); the planner does not go beyond what ran on every scene.
     """
     done: dict = {}
     failed: dict = {}
@@ -824,7 +824,7 @@ def main(argv: list[str] | None = None) -> int:
         "--error-models",
         default=None,
         help="write the planner's error models here (full mode default: "
-        "fe_frog/data/error_models.json)",
+        "fe_frog/analysis/data/error_models.json)",
     )
     a = ap.parse_args(argv)
     quick = a.quick

@@ -57,12 +57,12 @@ def baseline_loop(n_steps: int) -> tuple[float, float]:
     code = f"""
 import time, json
 import numpy as np
-from fe_frog._dolfinx import MPI, PETSc, fem, ufl
+from fe_frog.fem._dolfinx import MPI, PETSc, fem, ufl
 import dolfinx.fem.petsc as fp
-from fe_frog.mesh import interval, LEFT, RIGHT
-from fe_frog.scene import Scene
-from fe_frog.body import RigidBody
-from fe_frog.problem import FrogSlider1D
+from fe_frog.fem.mesh import interval, LEFT, RIGHT
+from fe_frog.config.scene import Scene
+from fe_frog.physics.body import RigidBody
+from fe_frog.models.fe.problem import FrogSlider1D
 N = {n_steps}
 sc = Scene.default([("scheme", "be"), ("tau_end", N * 2e-3), ("output_dtau", 1e9),
                     ("pressure", "reaction"), ("outputs", ["series"])])

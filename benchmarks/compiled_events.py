@@ -30,9 +30,9 @@ from mpi4py import MPI
 
 import numpy as np
 
+from fe_frog.config.scene import Scene
 from fe_frog.models import make_coupler
 from fe_frog.models.compiled import CompiledCoupler
-from fe_frog.scene import Scene
 
 BASE = {"model": "modal", "modes": 8, "scheme": "sdirk2", "tau_end": 40.0, "output_dtau": 0.5,
         "outputs": ["series"], "plots": False, "checkpoint": False, "dt": 0.125}  # fmt: skip

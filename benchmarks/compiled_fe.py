@@ -52,8 +52,8 @@ def _timed_kernel(m, spent: list) -> None:
 def _model(scene_kw: dict, steps: int):
     from mpi4py import MPI
 
+    from fe_frog.config.scene import Scene
     from fe_frog.models import make_coupler
-    from fe_frog.scene import Scene
 
     dt = 2e-3
     kw = {"outputs": ["series"], "plots": False, "checkpoint": False, "dt": dt,

@@ -27,8 +27,8 @@ F = 0.052
 
 def static_table(aspects=(0.5, 1.0, 2.0, 4.0, 8.0, 16.0)) -> None:
     """p̄/(κ θ̄) for each drive point and H/L (Markdown)."""
-    from fe_frog.plate2d.mesh import structured_plate
-    from fe_frog.plate2d.static import StaticPlate
+    from fe_frog.models.plate2d.mesh import structured_plate
+    from fe_frog.models.plate2d.static import StaticPlate
 
     nup = NU / (1.0 - NU)
     kappa = 1.0 - nup
@@ -60,8 +60,8 @@ def static_table(aspects=(0.5, 1.0, 2.0, 4.0, 8.0, 16.0)) -> None:
 
 def transient_table(out: Path, only: list[str] | None = None) -> None:
     """Case 4 on the plate with and without the shear (Markdown); ``only``: "A:point" rows."""
+    from fe_frog.config.scene import Scene
     from fe_frog.run import run_scene
-    from fe_frog.scene import Scene
 
     print("\ncase 4, model = plate2d, structured, 8 cells across, unilateral, free ends\n")
     print("| H/L | shear | regime | period | zdot max | zdot min | p̄ max | p̄ min | p̄ mean |")

@@ -39,9 +39,9 @@ QUICK_SIZES = [70, 122]
 
 
 def worker(args) -> None:
-    from fe_frog._dolfinx import MPI
-    from fe_frog.plate2d.model import FrogSlider2D
-    from fe_frog.scene import Scene
+    from fe_frog.config.scene import Scene
+    from fe_frog.fem._dolfinx import MPI
+    from fe_frog.models.plate2d.model import FrogSlider2D
 
     comm = MPI.COMM_WORLD
     rows = []

@@ -20,9 +20,9 @@ from pathlib import Path
 def main(argv=None) -> int:
     import numpy as np
 
-    from fe_frog._dolfinx import MPI
-    from fe_frog.plate3d.mesh import structured_box
-    from fe_frog.plate3d.static import StaticBox
+    from fe_frog.fem._dolfinx import MPI
+    from fe_frog.models.plate3d.mesh import structured_box
+    from fe_frog.models.plate3d.static import StaticBox
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--contact", default="bilateral", choices=["bilateral", "unilateral"])

@@ -24,10 +24,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(argv=None) -> int:
-    from fe_frog._dolfinx import MPI
-    from fe_frog.plate3d.elasticity3d import kappa3
+    from fe_frog.config.scene import Scene
+    from fe_frog.fem._dolfinx import MPI
+    from fe_frog.models.plate3d.elasticity3d import kappa3
     from fe_frog.run import run_scene
-    from fe_frog.scene import Scene
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cells", type=int, default=4)

@@ -4,7 +4,7 @@
 
 For each hexahedral box (2 × 2 × 2 in units of L, n cells per side: 3 (n + 1)^3 elastic
 dofs, 1e4 at n = 14, 1e5 at n = 31) and each solver it builds the 3-D elasticity of
-:mod:`fe_frog.plate3d.elasticity3d` (every face free: the 3 null modes; bilateral walls),
+:mod:`fe_frog.models.plate3d.elasticity3d` (every face free: the 3 null modes; bilateral walls),
 and measures
 
 * setup: the operator (Dirichlet rows) and the factorization or AMG hierarchy;
@@ -37,10 +37,10 @@ QUICK_SIZES = [14, 21]
 def worker(args) -> None:
     import numpy as np
 
-    from fe_frog._dolfinx import MPI, fem, ufl
-    from fe_frog.plate2d.heat2d import Heat2D
-    from fe_frog.plate3d.elasticity3d import PlateElasticity3D
-    from fe_frog.plate3d.mesh import LEFT, RIGHT, structured_box
+    from fe_frog.fem._dolfinx import MPI, fem, ufl
+    from fe_frog.models.plate2d.heat2d import Heat2D
+    from fe_frog.models.plate3d.elasticity3d import PlateElasticity3D
+    from fe_frog.models.plate3d.mesh import LEFT, RIGHT, structured_box
 
     comm = MPI.COMM_WORLD
     n, solver = args.size, args.solver

@@ -30,11 +30,11 @@ ROOT = Path(__file__).resolve().parents[1]
 def main(argv=None) -> int:
     import numpy as np
 
-    from fe_frog._dolfinx import MPI
-    from fe_frog.plate2d.mesh import structured_plate
-    from fe_frog.plate2d.static import StaticPlate
-    from fe_frog.plate3d.mesh import structured_box
-    from fe_frog.plate3d.static import StaticBox
+    from fe_frog.fem._dolfinx import MPI
+    from fe_frog.models.plate2d.mesh import structured_plate
+    from fe_frog.models.plate2d.static import StaticPlate
+    from fe_frog.models.plate3d.mesh import structured_box
+    from fe_frog.models.plate3d.static import StaticBox
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--nx", type=int, default=4, help="cells across the thickness")
@@ -86,7 +86,7 @@ def main(argv=None) -> int:
             wr = csv.DictWriter(f, fieldnames=list(rows[0]))
             wr.writeheader()
             wr.writerows(rows)
-        from fe_frog.plotting import new_figure
+        from fe_frog.output.plotting import new_figure
 
         fig = new_figure(figsize=(10, 4.2))
         ax = fig.subplots(1, 2)

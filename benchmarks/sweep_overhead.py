@@ -30,7 +30,7 @@ def main() -> int:
     from mpi4py import MPI
 
     from fe_frog.run import make_model
-    from fe_frog.sweep import run_sweep, sweep_from_dict
+    from fe_frog.studies.sweep import run_sweep, sweep_from_dict
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="40 points")

@@ -4,7 +4,7 @@
 
 Runs the built-in scene ``case4`` (m0 = 0.14, Bi = 5, ε1 = 800, τ ∈ [0, 40], BDF2,
 dt = 2e-3) once per option with the Python engine, and prints a Markdown table of the
-regime, the period and the amplitudes of the tail (``fe_frog.diagnostics``), the plate's
+regime, the period and the amplitudes of the tail (``fe_frog.analysis.diagnostics``), the plate's
 share of the frictional heat, and the wall ledger's energy residual.
 """
 
@@ -17,8 +17,8 @@ from pathlib import Path
 
 from mpi4py import MPI
 
+from fe_frog.config.scene import Scene
 from fe_frog.run import run_scene
-from fe_frog.scene import Scene
 
 #: a second steel as the walls (λ = 21 W/(m K), a = 5.9e-6 m²/s: the plate's own), 1 cm
 STEEL_WALL = {"wall": "conducting", "wall_lambda": 21.0, "wall_a": 5.9e-6, "wall_thickness": 0.01}

@@ -16,7 +16,7 @@ import time
 
 from mpi4py import MPI
 
-from fe_frog.bifurcation import bifurcation_diagram
+from fe_frog.studies.bifurcation import bifurcation_diagram
 
 
 def main(argv=None) -> int:

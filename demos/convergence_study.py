@@ -5,7 +5,7 @@
 
 Scene: the paper's case 4 (m0 = 0.14, Bi = 5, ε1 = 800, from rest), set-valued friction,
 16 cells unless refined. The cycle quantities are those of the run summary
-(fe_frog.diagnostics.diagnose over τ ∈ [3, 18]: 3 cycles started by the located
+(fe_frog.analysis.diagnostics.diagnose over τ ∈ [3, 18]: 3 cycles started by the located
 stick-to-slip events): period T, stick time, max ż, max p, min p. For each study the
 observed order is the slope of log|q_k − q_(k+1)| against log(parameter); the table also
 shows the last successive difference (the error of the second-finest run, roughly).
@@ -30,9 +30,9 @@ from mpi4py import MPI
 
 import numpy as np
 
-from fe_frog.diagnostics import crossings, diagnose
-from fe_frog.problem import FrogSlider1D
-from fe_frog.scene import Scene
+from fe_frog.analysis.diagnostics import crossings, diagnose
+from fe_frog.config.scene import Scene
+from fe_frog.models.fe.problem import FrogSlider1D
 
 BASE = [("outputs", ["series"]), ("fields", False), ("plots", False), ("checkpoint", False),
         ("cells", 16), ("friction", "set-valued"), ("scheme", "sdirk2")]

@@ -12,8 +12,8 @@ import argparse
 
 from mpi4py import MPI
 
+from fe_frog.config.scene import Scene, parse_set
 from fe_frog.run import run_scene
-from fe_frog.scene import Scene, parse_set
 
 
 def main() -> None:

@@ -14,9 +14,9 @@ import argparse
 import sys
 import time
 
-from fe_frog._dolfinx import MPI
+from fe_frog.config.scene import Scene, parse_set
+from fe_frog.fem._dolfinx import MPI
 from fe_frog.run import run_scene
-from fe_frog.scene import Scene, parse_set
 
 PLATE = {
     "model": "plate2d",

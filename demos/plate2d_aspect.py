@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fe_frog._dolfinx import MPI
-from fe_frog.io import write_csv
-from fe_frog.plate2d.mesh import structured_plate
-from fe_frog.plate2d.static import StaticPlate
+from fe_frog.fem._dolfinx import MPI
+from fe_frog.models.plate2d.mesh import structured_plate
+from fe_frog.models.plate2d.static import StaticPlate
+from fe_frog.output.series import write_csv
 
 NU = 0.3
 KAPPA = (1 - 2 * NU) / (1 - NU)

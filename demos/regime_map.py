@@ -13,7 +13,7 @@ import time
 
 from mpi4py import MPI
 
-from fe_frog.bifurcation import regime_map
+from fe_frog.studies.bifurcation import regime_map
 
 
 def main(argv=None) -> int:

@@ -11,7 +11,7 @@ import time
 
 from mpi4py import MPI
 
-from fe_frog.stability_figures import make_figures
+from fe_frog.analysis.stability_figures import make_figures
 
 
 def main(argv=None) -> int:

@@ -22,8 +22,8 @@ import sys
 import time
 from pathlib import Path
 
-from fe_frog.parallel import abort_on_error
-from fe_frog.parameters import ParameterError
+from fe_frog.core.parameters import ParameterError
+from fe_frog.engine.parallel import abort_on_error
 
 __all__ = ["main"]
 
@@ -69,7 +69,7 @@ def _parser() -> argparse.ArgumentParser:
     scene_args(me)
     me.add_argument("--out", default=None, help="folder (default: meshes/cache)")
     sw = sub.add_parser("sweep", help="run a parameter sweep (grid or list), resumable, MPI")
-    sw.add_argument("sweep", help="sweep TOML (see fe_frog/sweep.py, demos/sweep_example.toml)")
+    sw.add_argument("sweep", help="sweep TOML (see docs/sweeps.md, demos/sweep_example.toml)")
     sw.add_argument("--out", help="output directory (default: the file's out, results/sweep)")
     sw.add_argument("--resume", action="store_true", help="continue a sweep in --out")
     sw.add_argument("--retry-failed", action="store_true", help="recompute failed points")
@@ -86,13 +86,13 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _load_scene(args, *, restart: str | None = None, planned_default: bool = False):
-    from fe_frog.scene import Scene, parse_set
+    from fe_frog.config.scene import Scene, parse_set
 
     overrides = [parse_set(s) for s in args.sets]
     if args.scene:
         return Scene.from_toml(args.scene, overrides)
     if restart:
-        from fe_frog.checkpoint import read_checkpoint
+        from fe_frog.engine.checkpoint import read_checkpoint
 
         ck = Path(restart)
         try:
@@ -114,7 +114,7 @@ def _load_scene(args, *, restart: str | None = None, planned_default: bool = Fal
 
 
 def _cmd_keys() -> int:
-    from fe_frog.scene import SPEC
+    from fe_frog.config.scene import SPEC
 
     section = None
     for name, key in SPEC.items():
@@ -133,7 +133,7 @@ def _cmd_scene(args) -> int:
 def _cmd_plan(args, comm) -> int:
     import json
 
-    from fe_frog.planner import plan_scene
+    from fe_frog.analysis.planner import plan_scene
 
     plan = plan_scene(_load_scene(args, planned_default=True), comm=comm)
     if comm.rank == 0:
@@ -147,7 +147,7 @@ def _cmd_plan(args, comm) -> int:
 
 
 def _cmd_mesh(args, comm) -> int:
-    from fe_frog.plate2d.mesh import default_cache_dir, spec_from_scene, write_mesh_files
+    from fe_frog.models.plate2d.mesh import default_cache_dir, spec_from_scene, write_mesh_files
 
     spec = spec_from_scene(_load_scene(args))
     out = args.out or default_cache_dir() or "meshes/cache"
@@ -158,10 +158,9 @@ def _cmd_mesh(args, comm) -> int:
 
 
 def _cmd_stability(args, comm) -> int:
-    from fe_frog import stability
-
+    from fe_frog.analysis import stability
     scene = _load_scene(args)
-    from fe_frog.walls import walls_active
+    from fe_frog.physics.walls import walls_active
 
     if walls_active(scene.values):
         raise ParameterError(
@@ -176,7 +175,7 @@ def _cmd_stability(args, comm) -> int:
         out.mkdir(parents=True, exist_ok=True)
         stability.write_stability(report, out)
         if args.figures:
-            from fe_frog.stability_figures import make_figures
+            from fe_frog.analysis.stability_figures import make_figures
 
             paths = make_figures(out, friction=scene.friction, gamma=scene.groups["gamma"])
             for p in paths.values():
@@ -188,7 +187,7 @@ def _cmd_stability(args, comm) -> int:
 def _cmd_shoot(args, comm) -> int:
     import json
 
-    from fe_frog.shooting import ShootingProblem
+    from fe_frog.analysis.shooting import ShootingProblem
 
     scene = _load_scene(args)
     pb = ShootingProblem(comm, scene, monodromy=args.monodromy)
@@ -211,7 +210,7 @@ def _cmd_shoot(args, comm) -> int:
 
 
 def _cmd_sweep(args, comm) -> int:
-    from fe_frog.sweep import load_sweep, run_sweep
+    from fe_frog.studies.sweep import load_sweep, run_sweep
 
     spec = load_sweep(args.sweep, comm=comm)
     res = run_sweep(
@@ -270,7 +269,7 @@ def _cmd_run(args, comm) -> int:
             print(summary["message"])
         est = summary.get("error_estimate") or {}
         if est.get("method", "none") != "none":
-            from fe_frog.error_estimate import format_estimate, quantities_of
+            from fe_frog.analysis.error_estimate import format_estimate, quantities_of
 
             q = quantities_of(d, summary["final_state"])
             print(f"error estimate ({100 * (est['cost_fraction'] or 0):.0f} % of the solve): "

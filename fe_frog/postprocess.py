@@ -33,12 +33,12 @@ __all__ = ["Worker", "plot_series", "stationary_states"]
 
 def stationary_states(scene) -> list[dict] | None:
     """Section-5 stationary states of ``scene`` with their verdicts (None if unavailable)."""
-    from fe_frog.walls import walls_active
+    from fe_frog.physics.walls import walls_active
 
     if walls_active(scene.values):  # section 5 is the paper's walls' (docs/thermal-contact.md)
         return None
     try:
-        from fe_frog import stability
+        from fe_frog.analysis import stability
     except ImportError:
         return None
     g = scene.groups
@@ -64,7 +64,7 @@ def plot_series(run_dir: Path, series_npz: Path, summary: dict) -> list[str]:
     """The 1-D PNGs of a run directory from a series file; returns their names."""
     import numpy as np
 
-    from fe_frog.plotting import plot_run
+    from fe_frog.output.plotting import plot_run
 
     with np.load(series_npz) as d:
         series = {k: d[k] for k in d.files}
@@ -74,7 +74,7 @@ def plot_series(run_dir: Path, series_npz: Path, summary: dict) -> list[str]:
 def _warm_up() -> None:
     """Import Matplotlib and load its fonts (the first text layout) before the series come."""
     try:
-        from fe_frog.plotting import new_figure
+        from fe_frog.output.plotting import new_figure
 
         fig = new_figure(figsize=(1, 1))
         fig.text(0.5, 0.5, "θ ż")
@@ -85,7 +85,7 @@ def _warm_up() -> None:
 
 def _serve() -> int:
     """The worker's loop (``python -m fe_frog.postprocess``)."""
-    from fe_frog.scene import Scene
+    from fe_frog.config.scene import Scene
 
     warmed = False
     for line in sys.stdin:
@@ -186,7 +186,7 @@ class Worker:
             if reply is not None:
                 return reply["plots"]
         self.where = "in-process"
-        from fe_frog.plotting import plot_run
+        from fe_frog.output.plotting import plot_run
 
         return [p.name for p in plot_run(Path(run_dir), series, summary)]
 
@@ -209,7 +209,7 @@ class Worker:
 
 
 def _json_default(obj):
-    from fe_frog.io import json_default
+    from fe_frog.output.series import json_default
 
     return json_default(obj)
 

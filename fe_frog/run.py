@@ -23,12 +23,12 @@ from mpi4py import MPI
 import numpy as np
 
 import fe_frog
-from fe_frog.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
-from fe_frog.coupler import RunStopped
-from fe_frog.diagnostics import diagnose
-from fe_frog.io import SCHEMA_VERSION, SERIES_UNITS, SeriesWriter, write_json, xdmf_times
-from fe_frog.parameters import ParameterError
-from fe_frog.scene import Scene
+from fe_frog.analysis.diagnostics import diagnose
+from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
+from fe_frog.engine.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
+from fe_frog.engine.coupler import RunStopped
+from fe_frog.output.series import SCHEMA_VERSION, SERIES_UNITS, SeriesWriter, write_json, xdmf_times
 
 __all__ = ["Progress", "make_model", "provenance", "run_scene"]
 
@@ -91,7 +91,7 @@ def provenance(comm: MPI.Comm) -> dict:
     """
     dolfinx_v = petsc_v = None
     if "dolfinx" in sys.modules:
-        from fe_frog._dolfinx import PETSc, dolfinx
+        from fe_frog.fem._dolfinx import PETSc, dolfinx
 
         dolfinx_v = dolfinx.__version__
         petsc_v = ".".join(str(v) for v in PETSc.Sys.getVersion())
@@ -138,15 +138,15 @@ def make_model(comm: MPI.Comm, scene: Scene):
     from fe_frog.models import make_coupler
 
     if scene["model"] == "plate2d":  # the 2-D cross-section (DOLFINx + gmsh)
-        from fe_frog.plate2d.model import FrogSlider2D
+        from fe_frog.models.plate2d.model import FrogSlider2D
 
         return FrogSlider2D(comm, scene)
     if scene["model"] == "plate3d":  # the 3-D box (docs/plate3d.md)
-        from fe_frog.plate3d.model import FrogSlider3D
+        from fe_frog.models.plate3d.model import FrogSlider3D
 
         return FrogSlider3D(comm, scene)
     if scene["model"] == "auto":
-        from fe_frog.planner import plan_scene
+        from fe_frog.analysis.planner import plan_scene
 
         scene = plan_scene(scene, comm=comm).scene
     return make_coupler(comm, scene)
@@ -171,11 +171,11 @@ def run_scene(
         progress: show a progress bar (default: when stdout is a terminal).
         timings: times measured by the caller (e.g. imports), merged into the summary.
 
-    Under MPI an unexpected exception on one rank aborts the job (:mod:`fe_frog.parallel`)
+    Under MPI an unexpected exception on one rank aborts the job (:mod:`fe_frog.engine.parallel`)
     rather than leaving the other ranks waiting; a ParameterError or a RunStopped
     diagnosis is raised on every rank and propagates.
     """
-    from fe_frog.parallel import abort_on_error
+    from fe_frog.engine.parallel import abort_on_error
 
     with abort_on_error(comm, collective=(RunStopped,)):
         return _run_scene(comm, scene, out_dir, restart=restart, progress=progress,
@@ -188,7 +188,7 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
     rank0 = comm.rank == 0
     plan = None
     if scene["model"] == "auto":  # the planner picks model and discretization
-        from fe_frog.planner import plan_scene
+        from fe_frog.analysis.planner import plan_scene
 
         plan = plan_scene(scene, comm=comm)
         scene = plan.scene
@@ -258,7 +258,7 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
             append = bool(times) and meta is not None and meta.get("mpi_size") == comm.size
             if times and not append:
                 fields_name = f"fields_from_tau_{problem.tau:g}.xdmf"
-            from fe_frog.output import FieldWriter
+            from fe_frog.output.fields import FieldWriter
 
             writer = getattr(problem, "field_writer", FieldWriter)  # the 2-D model has its own
             fields = stack.enter_context(writer(problem, out / fields_name, append=append))
@@ -422,7 +422,7 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
                 "checkpoint": "checkpoint.npz" if v["checkpoint"] else None,
             },
         }
-        from fe_frog.validity import run_warnings
+        from fe_frog.analysis.validity import run_warnings
 
         summary["warnings"] = run_warnings(scene, model_desc, diag, summary["stepping"], est,
                                            summary["planner"])  # fmt: skip
@@ -438,14 +438,14 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
             if getattr(problem, "field_writer", None) is None:
                 plots = [out / name for name in worker.plots(out, series_dict, summary)]
             else:  # the 2-D model draws its own profiles.png; fields.png is a 1-D plot
-                from fe_frog.plotting import plot_phase, plot_timeseries, title_of
+                from fe_frog.output.plotting import plot_phase, plot_timeseries, title_of
 
                 plots = [plot_timeseries(series_dict, summary, out / "timeseries.png"),
                          plot_phase(series_dict, summary, out / "phase.png")]  # fmt: skip
                 plots += [out / "profiles.png"] if (out / "profiles.png").is_file() else []
                 h5 = Path(fields_name).with_suffix(".h5").name if fields_on else None
                 if h5 is not None and (out / h5).is_file():
-                    from fe_frog.plate2d.render import render_fields
+                    from fe_frog.models.plate2d.render import render_fields
 
                     render_fields = getattr(problem, "render_fields", render_fields)  # 3-D: own
                     tau_pmax = float(arr["tau"][int(np.argmax(arr["p"]))])  # near the peak
@@ -481,9 +481,8 @@ def _steps_taken(dts: np.ndarray, v: dict, events: int) -> dict:
 
 
 def _error_estimate(scene, model_desc, diag, final, arr, stick, problem, solve_s, status):
-    """The summary's ``error_estimate`` (:mod:`fe_frog.error_estimate`), or why there is none."""
-    from fe_frog import error_estimate as ee
-
+    """The summary's ``error_estimate`` (:mod:`fe_frog.analysis.error_estimate`), or why not."""
+    from fe_frog.analysis import error_estimate as ee
     if not scene["error_estimate"]:
         return ee.unavailable("error_estimate = false")
     if status != "completed":
@@ -513,7 +512,7 @@ _RESTART_FIXED_STEP = {False: ("dt",), True: ("rtol", "atol", "dt_max")}
 
 def check_restart_scene(scene: Scene, checkpoint: Path) -> None:
     """Raise when a restart would silently change the discretization or the model."""
-    from fe_frog.scene import SPEC
+    from fe_frog.config.scene import SPEC
 
     try:
         meta = read_checkpoint(checkpoint)

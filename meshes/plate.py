@@ -6,14 +6,14 @@
 Writes ``<key>.msh`` (read by ``model = "plate2d"`` runs with the same [plate] mesh keys
 instead of meshing again) and ``<key>.xdmf`` (mesh + facet tags, for ParaView). ``--refine K``
 also writes the K halvings of every size (mesh-convergence studies). The generator itself
-is :mod:`fe_frog.plate2d.mesh` (the package needs it at run time); ``fe-frog mesh`` does
+is :mod:`fe_frog.models.plate2d.mesh` (the package needs it at run time); ``fe-frog mesh`` does
 the same from a scene.
 """
 
 import argparse
 import sys
 
-from fe_frog.plate2d.mesh import PlateMeshSpec, default_cache_dir, write_mesh_files
+from fe_frog.models.plate2d.mesh import PlateMeshSpec, default_cache_dir, write_mesh_files
 
 
 def main(argv=None) -> int:

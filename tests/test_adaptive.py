@@ -14,11 +14,11 @@ import math
 import numpy as np
 import pytest
 
-from fe_frog import linalg
-from fe_frog.diagnostics import diagnose
-from fe_frog.problem import FrogSlider1D
-from fe_frog.scene import Scene
-from fe_frog.timestepping import SDIRK2
+from fe_frog.analysis.diagnostics import diagnose
+from fe_frog.config.scene import Scene
+from fe_frog.engine.timestepping import SDIRK2
+from fe_frog.fem import linalg
+from fe_frog.models.fe.problem import FrogSlider1D
 
 BASE = [("outputs", ["series"]), ("fields", False), ("plots", False), ("checkpoint", False),
         ("cells", 16), ("friction", "set-valued"), ("scheme", "sdirk2"), ("adaptive", True)]
@@ -156,7 +156,7 @@ def test_error_estimate_is_second_order_in_dt(comm):
 @pytest.mark.mpi
 def test_summary_reports_steps_rejections_events(comm, shared_tmp):
     """run_scene's summary counts what the run did (CSV with a row per step)."""
-    from fe_frog.io import load_run
+    from fe_frog.output.series import load_run
     from fe_frog.run import run_scene
 
     out = shared_tmp / "adaptive"

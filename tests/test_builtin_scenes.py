@@ -1,12 +1,12 @@
-"""The shipped scenes (fe_frog/scenes) do what their comments and section 5 say."""
+"""The shipped scenes (fe_frog/config/scenes) do what their comments and section 5 say."""
 
 from __future__ import annotations
 
 import pytest
 
-from fe_frog import stability
-from fe_frog.scene import Scene, builtin_scenes
-from fe_frog.studies import cycle_metrics
+from fe_frog.analysis import stability
+from fe_frog.config.scene import Scene, builtin_scenes
+from fe_frog.studies.verification import cycle_metrics
 
 # regime from rest, and for steady sliding the v_st of (33) it must reach
 EXPECTED = {

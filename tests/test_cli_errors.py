@@ -160,8 +160,8 @@ def test_out_is_a_file(capsys, comm, shared_tmp):
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory, comm):
     """A real checkpoint of a short run (τ = 1, 8 cells, fixed BDF2)."""
+    from fe_frog.config.scene import Scene
     from fe_frog.run import run_scene
-    from fe_frog.scene import Scene
 
     path = tmp_path_factory.mktemp("ck") if comm.rank == 0 else None
     path = comm.bcast(str(path) if path else None, root=0)

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
-from fe_frog.diagnostics import diagnose
-from fe_frog.io import SERIES_COLUMNS, load_run, xdmf_times
-from fe_frog.parameters import Parameters
+from fe_frog.analysis.diagnostics import diagnose
+from fe_frog.core.parameters import Parameters
+from fe_frog.output.series import SERIES_COLUMNS, load_run, xdmf_times
 
 pytestmark = pytest.mark.serial
 
@@ -131,7 +131,7 @@ def test_pngs(default_run):
 
 def test_checkpoint_written(default_run):
     out, _ = default_run
-    from fe_frog.checkpoint import read_checkpoint
+    from fe_frog.engine.checkpoint import read_checkpoint
 
     meta = read_checkpoint(out / "checkpoint.npz")
     disc = json.loads((out / "summary.json").read_text())["scene"]["discretization"]

@@ -18,11 +18,11 @@ from mpi4py import MPI
 import numpy as np
 import pytest
 
-from fe_frog.coupler import RunStopped, State
+from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
+from fe_frog.engine.coupler import RunStopped, State
 from fe_frog.models import make_coupler
 from fe_frog.models.compiled import CompiledCoupler, available
-from fe_frog.parameters import ParameterError
-from fe_frog.scene import Scene
 
 SELF = MPI.COMM_SELF
 BASE = {"model": "modal", "modes": 8, "scheme": "sdirk2", "dt": 0.125, "tau_end": 40.0,
@@ -231,7 +231,7 @@ def test_the_loop_builds_on_this_machine_and_auto_takes_it():
 
 
 def test_without_a_compiler_auto_falls_back_and_compiled_says_why(monkeypatch):
-    import fe_frog.models.cloop as cloop
+    import fe_frog.cloop.build as cloop
 
     monkeypatch.setattr(cloop, "_LIB", None)
     monkeypatch.setattr(cloop, "_LIB_ERROR", "CompileError: command 'cc' failed")

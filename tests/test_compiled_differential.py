@@ -57,10 +57,10 @@ from mpi4py import MPI
 import numpy as np
 import pytest
 
-from fe_frog.coupler import RunStopped
+from fe_frog.config.scene import Scene
+from fe_frog.engine.coupler import RunStopped
 from fe_frog.models import make_coupler
 from fe_frog.models.compiled import CompiledCoupler
-from fe_frog.scene import Scene
 
 COLUMNS = ("tau", "z", "zdot", "p", "theta_wall", "F", "friction_force", "energy_residual")
 STATE = [COLUMNS.index(k) for k in ("z", "zdot", "p", "theta_wall", "energy_residual")]

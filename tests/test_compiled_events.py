@@ -5,7 +5,7 @@ same scene. The compiled loop transcribes Coupler.advance line by line: exact st
 located stick/slip events (Illinois on the step length, the same trials), the mode
 switches and their counters; the SDIRK2 embedded estimate with DiagonalThermal's error
 norm, the rejections and the Controller's ladder; the velocity drive; the formula loads as
-programs translated from the validated AST (fe_frog/models/loadcode.py).
+programs translated from the validated AST (fe_frog/cloop/loadcode.py).
 
 Measured on this machine (and asserted with these margins): every scene below agrees bit
 for bit (0.0) for the lumped model and for the modal model with 8 modes, events,
@@ -22,13 +22,14 @@ from mpi4py import MPI
 import numpy as np
 import pytest
 
-from fe_frog.coupler import RunStopped
-from fe_frog.expressions import EVAL_ERRORS, Expression
-from fe_frog.models import cloop, make_coupler
+from fe_frog.cloop import build as cloop
+from fe_frog.cloop.loadcode import compile_formula
+from fe_frog.config.scene import Scene
+from fe_frog.core.expressions import EVAL_ERRORS, Expression
+from fe_frog.core.parameters import ParameterError
+from fe_frog.engine.coupler import RunStopped
+from fe_frog.models import make_coupler
 from fe_frog.models.compiled import CompiledCoupler
-from fe_frog.models.loadcode import compile_formula
-from fe_frog.parameters import ParameterError
-from fe_frog.scene import Scene
 
 SELF = MPI.COMM_SELF
 BASE = {"model": "modal", "modes": 8, "scheme": "sdirk2", "dt": 0.125, "tau_end": 40.0,
@@ -158,7 +159,7 @@ def test_contact_loss_and_closure_are_located_in_the_loop_as_in_python(kw, monke
     # closure, the mode at closure: all in the loop, no step taken by Python
     kw = {"h_T": "2*cos(2*tau)", "tau_end": 6.0, "Bi_gap": 1.0, **kw}
     a, fa, _, ma = _run("python", **kw)
-    from fe_frog.coupler import Coupler
+    from fe_frog.engine.coupler import Coupler
 
     def no_python_step(*args, **kwargs):
         raise AssertionError("a step was handed to the Python coupler")

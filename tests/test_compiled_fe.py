@@ -1,6 +1,6 @@
 """The 1-D FE model on the compiled loop equals the PETSc (Python) FE loop to round-off.
 
-The compiled FE engine (:mod:`fe_frog.banded`) runs ``loop_banded.c`` on the operators
+The compiled FE engine (:mod:`fe_frog.models.fe.banded`) runs ``loop_banded.c`` on the operators
 DOLFINx assembled, in band form, with the whole system on every rank. It is the Python
 coupler's algorithm on the same discretization; only the factorization of (M + c Kt)
 (a band LU instead of PETSc's) and the order of the dot products differ.
@@ -20,11 +20,11 @@ from mpi4py import MPI
 import numpy as np
 import pytest
 
-from fe_frog.banded import CompiledFrogSlider1D
+from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
 from fe_frog.models import make_coupler
-from fe_frog.parameters import ParameterError
-from fe_frog.problem import FrogSlider1D
-from fe_frog.scene import Scene
+from fe_frog.models.fe.banded import CompiledFrogSlider1D
+from fe_frog.models.fe.problem import FrogSlider1D
 
 #: 10x the measured worst (see the module docstring): the state, and F and the friction force
 RTOL = 2.8e-12
@@ -144,7 +144,7 @@ def test_a_contact_loss_hands_over_to_python_and_stays_equal(comm, Bi_gap):
 
 
 def test_checkpoints_restart_either_engine_from_the_other(comm, tmp_path):
-    from fe_frog.checkpoint import load_checkpoint, save_checkpoint
+    from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
 
     kw = {"degree": 2, "scheme": "bdf2", "tau_end": 2.0}
     _, a = _run(comm, engine="python", **kw)
@@ -179,7 +179,7 @@ def test_auto_takes_the_compiled_fe_loop_where_it_applies_and_says_why_not(comm)
 
 
 def test_a_large_parallel_system_stays_distributed():
-    from fe_frog.banded import too_large_to_replicate
+    from fe_frog.models.fe.banded import too_large_to_replicate
 
     class Two:
         size = 2

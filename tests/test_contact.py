@@ -25,11 +25,11 @@ import pytest
 from scipy.optimize import brentq
 
 from fe_frog.cli import main
-from fe_frog.coupler import RunStopped
-from fe_frog.io import load_run
+from fe_frog.config.scene import Scene
+from fe_frog.engine.coupler import RunStopped
 from fe_frog.models import make_coupler
+from fe_frog.output.series import load_run
 from fe_frog.run import run_scene
-from fe_frog.scene import Scene
 
 SELF = MPI.COMM_SELF
 CONTACT_EVENTS = ("contact-loss", "contact-closure")
@@ -269,8 +269,7 @@ def test_bad_contact_input_exits_2_and_writes_nothing(capsys, comm, shared_tmp, 
 
 
 def test_stationary_states_say_they_press_on_the_walls():
-    from fe_frog import stability
-
+    from fe_frog.analysis import stability
     sc = Scene.default()
     g = sc.groups
     states = stability.stationary_solutions(sc.friction, m0=g["m0"], Bi=g["Bi"],
@@ -289,7 +288,7 @@ def test_a_stopped_run_is_not_a_contact_event():
 @pytest.mark.mpi
 @pytest.mark.parametrize("ends", ["constrained", "free"])
 def test_a_plate_off_both_walls_gets_a_gauge_and_comes_back(comm, ends):
-    from fe_frog.plate2d.model import FrogSlider2D
+    from fe_frog.models.plate2d.model import FrogSlider2D
 
     kw = {"theta0": -1.0, "cells": 8, "tau_end": 0.4, "outputs": ["series"], "fields": False}
     m = FrogSlider2D(comm, Scene.from_dict({"model": "plate2d", "plate_mesh": "structured",
@@ -341,9 +340,9 @@ def test_chattering_events_stop_the_run_instead_of_hanging():
     run with a diagnosis; an ordinary step in between resets the count."""
     from mpi4py import MPI
 
-    from fe_frog.coupler import CHATTER_EVENTS, RunStopped
+    from fe_frog.config.scene import Scene
+    from fe_frog.engine.coupler import CHATTER_EVENTS, RunStopped
     from fe_frog.models import make_coupler
-    from fe_frog.scene import Scene
 
     model = make_coupler(MPI.COMM_SELF, Scene.default([("model", "lumped")]))
     tiny = 1e-3 * model.controller.dt_min

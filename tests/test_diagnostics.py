@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fe_frog.diagnostics import RATE_TOL, crossings, diagnose
+from fe_frog.analysis.diagnostics import RATE_TOL, crossings, diagnose
 
 TAU = np.linspace(0.0, 60.0, 24001)
 

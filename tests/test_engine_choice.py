@@ -16,12 +16,14 @@ import sys
 import pytest
 from conftest import VENV_BIN
 
-from fe_frog.coupler import Coupler
-from fe_frog.models import capabilities, cloop, make_coupler
+from fe_frog.analysis.planner import plan_scene
+from fe_frog.cloop import build as cloop
+from fe_frog.config import capabilities
+from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
+from fe_frog.engine.coupler import Coupler
+from fe_frog.models import make_coupler
 from fe_frog.models.compiled import CompiledCoupler
-from fe_frog.parameters import ParameterError
-from fe_frog.planner import plan_scene
-from fe_frog.scene import Scene
 
 BASE = {"model": "modal", "modes": 8, "scheme": "sdirk2", "dt": 0.125, "tau_end": 2.0,
         "outputs": ["series"], "plots": False, "checkpoint": False}  # fmt: skip
@@ -105,9 +107,9 @@ def test_a_scene_the_loop_cannot_run_needs_no_collective():
 
 _SCRIPT = """
 from mpi4py import MPI
-import fe_frog.models.cloop as cloop
+import fe_frog.cloop.build as cloop
 from fe_frog.models import make_coupler
-from fe_frog.scene import Scene
+from fe_frog.config.scene import Scene
 comm = MPI.COMM_WORLD
 if comm.rank == 1:  # the build fails here only
     cloop._LIB, cloop._LIB_ERROR = None, "CompileError: simulated"

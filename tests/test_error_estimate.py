@@ -1,4 +1,4 @@
-"""Error bars measured on the run (fe_frog.error_estimate), validity warnings, no silent dt.
+"""Error bars measured on the run (fe_frog.analysis.error_estimate), warnings, no silent dt.
 
 The bracket: where the estimator says ``reliable``, its estimate is at least half the
 true error and at most ten times it (plus 1e-6). The true error is against a converged
@@ -17,10 +17,10 @@ from mpi4py import MPI
 
 import pytest
 
-from fe_frog import error_estimate as ee
-from fe_frog.diagnostics import diagnose
+from fe_frog.analysis import error_estimate as ee
+from fe_frog.analysis.diagnostics import diagnose
+from fe_frog.config.scene import Scene
 from fe_frog.models import make_coupler
-from fe_frog.scene import Scene
 
 QUIET = {"fields": False, "plots": False, "checkpoint": False, "outputs": ["series"],
          "error_estimate": False}  # fmt: skip

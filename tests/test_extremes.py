@@ -1,7 +1,7 @@
 """Stability at the extremes of the parameters, the step and the mesh.
 
 Every corner either completes with a result that passes the checks below, or stops
-early with a documented diagnosis (:class:`~fe_frog.coupler.RunStopped` status
+early with a documented diagnosis (:class:`~fe_frog.engine.coupler.RunStopped` status
 ``runaway``, ``step-too-large``, ``dt-underflow`` or ``non-finite``, with a message).
 The expected outcome of each corner is stated (measured, and explained), so a corner
 cannot pass by stopping for the wrong reason. Never a NaN or an overflow.
@@ -35,9 +35,9 @@ import math
 import numpy as np
 import pytest
 
-from fe_frog.coupler import RunStopped
-from fe_frog.problem import FrogSlider1D
-from fe_frog.scene import Scene
+from fe_frog.config.scene import Scene
+from fe_frog.engine.coupler import RunStopped
+from fe_frog.models.fe.problem import FrogSlider1D
 
 BASE = [("outputs", ["series"]), ("fields", False), ("plots", False), ("checkpoint", False),
         ("cells", 32)]

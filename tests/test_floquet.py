@@ -12,10 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from fe_frog.floquet import saltation
-from fe_frog.parameters import ParameterError
-from fe_frog.scene import Scene
-from fe_frog.shooting import ShootingProblem, continue_orbits
+from fe_frog.analysis.floquet import saltation
+from fe_frog.analysis.shooting import ShootingProblem, continue_orbits
+from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
 
 #: a cheap discretization: 4 Robin modes, the scene's scheme
 MODAL4 = {"model": "modal", "modes": 4}

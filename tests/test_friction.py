@@ -2,7 +2,7 @@
 f(v) from a CSV with monotone cubic interpolation; each with the regularization (44) or
 set-valued at ż = 0.
 
-References: eq. (43) and eq. (44) written out here independently of fe_frog.friction;
+References: eq. (43) and eq. (44) written out here independently of fe_frog.physics.friction;
 scipy's PchipInterpolator (the same Fritsch-Butland slopes) on the interior intervals.
 """
 
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import PchipInterpolator
 
-from fe_frog.friction import Coulomb, Friction, Stribeck, Tabulated, make_law, sgn_eps
-from fe_frog.parameters import ParameterError
+from fe_frog.core.parameters import ParameterError
+from fe_frog.physics.friction import Coulomb, Friction, Stribeck, Tabulated, make_law, sgn_eps
 
 V_STAR = 5.9e-4  # m/s, paper notes §10
 
@@ -179,7 +179,7 @@ def test_table_csv(tmp_path):
 
 
 def _events(comm, scene):
-    from fe_frog.problem import FrogSlider1D
+    from fe_frog.models.fe.problem import FrogSlider1D
 
     pb = FrogSlider1D(comm, scene)
     ev, stick_zd = [], []
@@ -196,7 +196,7 @@ def _events(comm, scene):
 @pytest.mark.parametrize("mode", ["regularized", "set-valued"])
 def test_scene_laws_end_to_end(comm, shared_tmp, mode):
     """law = stribeck | coulomb | table runs; a table sampled from (43) reproduces (43)."""
-    from fe_frog.scene import Scene
+    from fe_frog.config.scene import Scene
 
     st = Stribeck()
     v = np.unique(np.r_[np.linspace(0.0, st.vmin, 81), np.linspace(st.vmin, 0.5, 201)])

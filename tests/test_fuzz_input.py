@@ -12,7 +12,7 @@ For every case:
   directory and the ``--out`` directory are unchanged);
 - it returns within :data:`CASE_SECONDS` (an interval timer turns a hang into a failure
   instead of a stuck test; expressions are bounded by construction, see
-  :mod:`fe_frog.expressions`).
+  :mod:`fe_frog.core.expressions`).
 
 Accepted scenes are resolved with ``fe-frog scene``, which runs nothing, and its output
 must load back. A subset runs ``fe-frog run`` for real, made short by overrides given
@@ -37,8 +37,8 @@ from pathlib import Path
 import pytest
 
 from fe_frog.cli import main
-from fe_frog.expressions import FUNCTIONS
-from fe_frog.scene import SPEC, Scene, builtin_scenes
+from fe_frog.config.scene import SPEC, Scene, builtin_scenes
+from fe_frog.core.expressions import FUNCTIONS
 
 pytestmark = pytest.mark.serial
 

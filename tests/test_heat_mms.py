@@ -1,7 +1,7 @@
 """Heat solver rates by a manufactured solution, through the production coupler.
 
 θ(x, τ) = exp(−μ²τ) cos(μx) with the Robin data of eq. (15); see
-:func:`fe_frog.studies.heat_mms_error`.
+:func:`fe_frog.studies.verification.heat_mms_error`.
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fe_frog.studies import heat_mms_error, slope
+from fe_frog.studies.verification import heat_mms_error, slope
 
 
 @pytest.mark.parametrize(

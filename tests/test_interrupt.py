@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 from conftest import VENV_BIN, run_cli
 
-from fe_frog.checkpoint import read_checkpoint
-from fe_frog.io import SERIES_COLUMNS, load_run
-from fe_frog.parameters import ParameterError
+from fe_frog.core.parameters import ParameterError
+from fe_frog.engine.checkpoint import read_checkpoint
+from fe_frog.output.series import SERIES_COLUMNS, load_run
 
 pytestmark = pytest.mark.serial
 
@@ -130,7 +130,7 @@ _ONE_RANK_FAILS = """
 import sys
 from mpi4py import MPI
 import fe_frog.run as run
-from fe_frog.scene import Scene
+from fe_frog.config.scene import Scene
 
 make_model = run.make_model
 

@@ -1,4 +1,4 @@
-"""The one table shared by loop.c and Python (fe_frog/models/loop_layout.py) and its build.
+"""The one table shared by loop.c and Python (fe_frog/cloop/layout.py) and its build.
 
 loop.c indexes the arrays it shares with Python by the names of the generated header
 only, so a layout is changed in one place; the build is tagged with what it was built
@@ -12,8 +12,9 @@ import re
 
 import pytest
 
-from fe_frog.coupler import Snapshot, StepInfo
-from fe_frog.models import cloop, loop_layout
+from fe_frog.cloop import build as cloop
+from fe_frog.cloop import layout as loop_layout
+from fe_frog.engine.coupler import Snapshot, StepInfo
 
 SHARED = r"\b(prm|lp|ctl|cnt|res|Sn|Sp|Y0s|Y1s|Ys|o|b)\[\d+\]"
 
@@ -104,8 +105,9 @@ def test_the_engine_modules_import_neither_the_scene_nor_the_coupler():
 
     here = Path(fe_frog.models.__file__).parent
     # loadcode translates formulas: expressions (the validation) imports parameters only
-    allowed = {"fe_frog.models", "fe_frog.models.loop_layout", "fe_frog.models.cloop",
-               "fe_frog.parameters", "fe_frog.models.loadcode", "fe_frog.expressions"}  # fmt: skip
+    allowed = {"fe_frog.models", "fe_frog.cloop.layout", "fe_frog.cloop.build",
+               "fe_frog.core.parameters", "fe_frog.cloop.loadcode",
+               "fe_frog.core.expressions"}  # fmt: skip
     for name in ("capabilities", "cloop", "loop_layout", "loadcode"):
         tree = ast.parse((here / f"{name}.py").read_text())
         imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
@@ -119,10 +121,10 @@ def test_importing_the_scene_imports_no_coupler_and_no_compiled_loop():
     import subprocess
     import sys
 
-    code = ("import sys, fe_frog.scene; "
+    code = ("import sys, fe_frog.config.scene; "
             "print(sorted(m for m in sys.modules if m.startswith('fe_frog')))")  # fmt: skip
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=120).stdout  # fmt: skip
-    assert "fe_frog.models.capabilities" in out
-    for heavy in ("fe_frog.coupler", "fe_frog.models.compiled", "fe_frog.models.cloop"):
+    assert "fe_frog.config.capabilities" in out
+    for heavy in ("fe_frog.engine.coupler", "fe_frog.models.compiled", "fe_frog.cloop.build"):
         assert f"'{heavy}'" not in out

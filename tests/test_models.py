@@ -18,12 +18,12 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from fe_frog.coupler import Coupler
+from fe_frog.config.scene import Scene
+from fe_frog.engine.coupler import Coupler
 from fe_frog.models import make_coupler
 from fe_frog.models.base import phi1, phi2
 from fe_frog.models.lumped import LumpedThermal
 from fe_frog.models.modal import ModalThermal, robin_roots
-from fe_frog.scene import Scene
 
 SELF = MPI.COMM_SELF
 SERIES = [("outputs", ["series"]), ("plots", False), ("checkpoint", False)]

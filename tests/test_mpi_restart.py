@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
-from fe_frog.checkpoint import load_checkpoint, save_checkpoint
-from fe_frog.io import load_run
-from fe_frog.problem import FrogSlider1D
-from fe_frog.scene import Scene
+from fe_frog.config.scene import Scene
+from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
+from fe_frog.models.fe.problem import FrogSlider1D
+from fe_frog.output.series import load_run
 
 SHORT = [("tau_end", 12.0), ("outputs", ["series"]), ("cells", 24)]
 

@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from fe_frog.friction import Coulomb, Friction, Stribeck, sgn_eps
-from fe_frog.parameters import ParameterError, Parameters
+from fe_frog.core.parameters import ParameterError, Parameters
+from fe_frog.physics.friction import Coulomb, Friction, Stribeck, sgn_eps
 
 
 def test_steel_scales_and_groups():
@@ -102,9 +102,11 @@ def test_friction_validation():
 def test_light_modules_import_without_dolfinx():
     code = (
         "import sys\n"
-        "import fe_frog.parameters, fe_frog.friction, fe_frog.scene, fe_frog.body\n"
-        "import fe_frog.timestepping, fe_frog.diagnostics, fe_frog.io, fe_frog.coupler\n"
-        "import fe_frog.checkpoint, fe_frog.expressions\n"
+        "import fe_frog.core.parameters, fe_frog.physics.friction, fe_frog.config.scene\n"
+        "import fe_frog.physics.body\n"
+        "import fe_frog.engine.timestepping, fe_frog.analysis.diagnostics\n"
+        "import fe_frog.output.series, fe_frog.engine.coupler\n"
+        "import fe_frog.engine.checkpoint, fe_frog.core.expressions\n"
         "bad = [m for m in ('dolfinx', 'petsc4py', 'ufl', 'basix') if m in sys.modules]\n"
         "assert not bad, bad\n"
     )

@@ -1,6 +1,6 @@
 """The accuracy–cost planner: the planned run meets the requested accuracy.
 
-The error models (fe_frog/data/error_models.json) were fitted by
+The error models (fe_frog/analysis/data/error_models.json) were fitted by
 benchmarks/accuracy_vs_cost.py on the scenes listed in the file; the hold-out scenes
 below are not among them. Their reference is a converged modal run made here, checked
 against a second, coarser converged run.
@@ -16,15 +16,15 @@ from mpi4py import MPI
 import pytest
 from conftest import run_cli
 
-from fe_frog.models import make_coupler
-from fe_frog.parameters import ParameterError
-from fe_frog.planner import (
+from fe_frog.analysis.planner import (
     limit_cycle_quantities,
     load_error_models,
     plan_scene,
     relative_errors,
 )
-from fe_frog.scene import Scene
+from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
+from fe_frog.models import make_coupler
 
 SELF = MPI.COMM_SELF
 #: stick-slip scenes the error models were not fitted on (inside the fitted ranges)

@@ -1,4 +1,4 @@
-"""Tests of the 2-D plate model (fe_frog.plate2d): the plane-strain law, the mean pressure
+"""Tests of the 2-D plate model (fe_frog.models.plate2d): the plane-strain law, the mean pressure
 against eq. (9) and the free-ends factor κ (paper notes §14), edge effects, unilateral
 contact, the transient against the 1-D model, mesh convergence, the coupling tolerance, MPI.
 
@@ -9,7 +9,7 @@ Reference values and where they come from:
   ν = 0.3). docs/plate2d.md derives both as discrete identities (test functions
   (x + 1)/2 e_x and z e_z), so they hold to solver precision on every mesh, for every θ,
   for every H/L.
-* The 1-D FE model (fe_frog.problem) on the same x-nodes: on a tensor (quadrilateral)
+* The 1-D FE model (fe_frog.models.fe.problem) on the same x-nodes: on a tensor (quadrilateral)
   mesh, a θ(x) state stays θ(x) exactly, and on free ends the z-averaged heat problem is
   the 1-D one with P* → κ P* (γ → κγ, ε1 → κε1, m0 → m0/κ, eqs. (11)-(12)).
 * The interior decay rate π (per L) of the end disturbance: the first Fourier mode
@@ -27,10 +27,11 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
-from fe_frog._dolfinx import MPI, PETSc, fem, ufl
-from fe_frog.parameters import ParameterError
-from fe_frog.plate2d.elasticity2d import lame
-from fe_frog.plate2d.mesh import (
+from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
+from fe_frog.fem._dolfinx import MPI, PETSc, fem, ufl
+from fe_frog.models.plate2d.elasticity2d import lame
+from fe_frog.models.plate2d.mesh import (
     BOTTOM,
     LEFT,
     RIGHT,
@@ -40,8 +41,7 @@ from fe_frog.plate2d.mesh import (
     structured_plate,
     write_msh,
 )
-from fe_frog.plate2d.static import StaticPlate
-from fe_frog.scene import Scene
+from fe_frog.models.plate2d.static import StaticPlate
 
 NU = 0.3
 KAPPA = (1.0 - 2.0 * NU) / (1.0 - NU)  # paper notes §14
@@ -83,7 +83,7 @@ def test_plane_strain_law_in_units_of_pstar_and_its_1d_limit():
         s = lam * np.trace(e) * np.eye(2) + 2 * mu * e - theta * np.eye(2)
         np.testing.assert_allclose(sig / P_star, s, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(sig_yy / P_star, lam * np.trace(e) - theta, rtol=1e-12)
-        # 1-D limit (e_zz = e_xz = 0): s_xx = u_x − θ, the law (8) in fe_frog.elasticity
+        # 1-D limit (e_zz = e_xz = 0): s_xx = u_x − θ, the law (8) in fe_frog.fem.elasticity
         assert lam * e[0, 0] + 2 * mu * e[0, 0] - theta == pytest.approx(e[0, 0] - theta)
 
 
@@ -295,13 +295,13 @@ def _series(model, tau_end):
 
 
 def _run_1d(comm, overrides, tau_end):
-    from fe_frog.problem import FrogSlider1D
+    from fe_frog.models.fe.problem import FrogSlider1D
 
     return _series(FrogSlider1D(comm, Scene.from_dict(overrides)), tau_end)
 
 
 def _run_2d(comm, overrides, tau_end):
-    from fe_frog.plate2d.model import FrogSlider2D
+    from fe_frog.models.plate2d.model import FrogSlider2D
 
     m = FrogSlider2D(comm, Scene.from_dict({"model": "plate2d", **overrides}))
     out = _series(m, tau_end), m
@@ -418,7 +418,7 @@ def test_plate_scene_rejects_bad_input(bad):
 
 
 def test_plate_scene_height_in_metres():
-    from fe_frog.plate2d.model import plate_aspect
+    from fe_frog.models.plate2d.model import plate_aspect
 
     assert plate_aspect(Scene.from_dict({"model": "plate2d", "H": 0.04})) == pytest.approx(4.0)
 
@@ -532,7 +532,7 @@ def test_every_mesh_and_cell_type_runs_to_the_end_and_renders(tmp_path, plate_me
     r = run_cli("run", *sets, "--out", str(tmp_path), "--no-progress")
     assert r.returncode == 0, r.stdout + r.stderr
     _check_fields_png(tmp_path)
-    from fe_frog.plate2d.render import read_plate_fields
+    from fe_frog.models.plate2d.render import read_plate_fields
 
     d = read_plate_fields(tmp_path / "fields.h5")
     nodes = 3 if cell == "triangle" else 4
@@ -548,8 +548,8 @@ def _check_fields_png(run_dir):
     """fields_2d.png (pyvista, off-screen) is listed, drawn from the data, and not blank."""
     from matplotlib.image import imread
 
-    from fe_frog.io import xdmf_times
-    from fe_frog.plate2d.render import read_plate_fields
+    from fe_frog.models.plate2d.render import read_plate_fields
+    from fe_frog.output.series import xdmf_times
 
     summary = json.loads((run_dir / "summary.json").read_text())
     assert "fields_2d.png" in summary["files"]["plots"]

@@ -1,5 +1,5 @@
 """Tests of the generalized plane strain (plate2d, ``plane = "generalized"``) and the 3-D plate
-(``model = "plate3d"``, fe_frog.plate3d).
+(``model = "plate3d"``, fe_frog.models.plate3d).
 
 Reference values and where they come from (docs/plate3d.md §3 derives each as a discrete
 identity, so it holds to solver precision on every mesh, for every W and H):
@@ -25,13 +25,13 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
-from fe_frog.parameters import ParameterError
-from fe_frog.plate2d.mesh import PlateMeshSpec, gmsh_plate, structured_plate
-from fe_frog.plate2d.static import StaticPlate
-from fe_frog.plate3d.elasticity3d import kappa3
-from fe_frog.plate3d.mesh import gmsh_box, structured_box
-from fe_frog.plate3d.static import StaticBox
-from fe_frog.scene import Scene
+from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
+from fe_frog.models.plate2d.mesh import PlateMeshSpec, gmsh_plate, structured_plate
+from fe_frog.models.plate2d.static import StaticPlate
+from fe_frog.models.plate3d.elasticity3d import kappa3
+from fe_frog.models.plate3d.mesh import gmsh_box, structured_box
+from fe_frog.models.plate3d.static import StaticBox
 
 NU = 0.3
 K_ONE = (1.0 - 2.0 * NU) / (1.0 - NU)  # one face pair free (paper notes §14)
@@ -233,7 +233,7 @@ def test_plate3d_interior_pressure_converges(comm):
 def _run(comm, overrides, *, tau_end=1.0, model=False):
     """The series (τ, z, ż, p, θ_wall) of a plate model, or of the 1-D FE model (Python loop,
     as tests/test_plate2d.py) when ``overrides`` names no model."""
-    from fe_frog.problem import FrogSlider1D
+    from fe_frog.models.fe.problem import FrogSlider1D
     from fe_frog.run import make_model
 
     scene = Scene.from_dict(overrides)
@@ -292,10 +292,10 @@ def test_plate3d_energy_balance_closes_unilateral_gmsh(comm):
 
 @pytest.mark.mpi
 def test_cheapest_tier_is_the_kappa_scaled_1d_model_where_exact(comm):
-    """fe_frog.plate3d.tiers: a bilateral series-only plate scene maps to the 1-D model with
+    """fe_frog.models.plate3d.tiers: a bilateral series-only plate scene maps to the 1-D model with
     P* → κ P*, and that model's run is the plate's (p = κ p_1D); unilateral or fields: the
     plate model itself."""
-    from fe_frog.plate3d.tiers import cheapest_tier, plate_kappa
+    from fe_frog.models.plate3d.tiers import cheapest_tier, plate_kappa
 
     for over, k in (({"model": "plate3d"}, K_TWO),
                     ({"model": "plate3d", "sides": "constrained"}, K_ONE),
@@ -347,7 +347,7 @@ def test_plate_keys_reject_bad_input(bad):
 
 
 def test_plate3d_width_in_metres():
-    from fe_frog.plate3d.model import plate_width
+    from fe_frog.models.plate3d.model import plate_width
 
     assert plate_width(Scene.from_dict({"model": "plate3d", "W": 0.03})) == pytest.approx(3.0)
     assert plate_width(Scene.from_dict({"model": "plate3d"})) == 4.0

@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fe_frog._dolfinx import fem, ufl
-from fe_frog.elasticity import Elasticity
-from fe_frog.heat import Heat
-from fe_frog.mesh import interval
-from fe_frog.studies import pressure_errors, slope
+from fe_frog.fem._dolfinx import fem, ufl
+from fe_frog.fem.elasticity import Elasticity
+from fe_frog.fem.heat import Heat
+from fe_frog.fem.mesh import interval
+from fe_frog.studies.verification import pressure_errors, slope
 
 
 @pytest.mark.mpi

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from fe_frog.expressions import Expression, parse_load
-from fe_frog.parameters import ParameterError
-from fe_frog.scene import SPEC, Scene, parse_set
+from fe_frog.config.scene import SPEC, Scene, parse_set
+from fe_frog.core.expressions import Expression, parse_load
+from fe_frog.core.parameters import ParameterError
 
 
 def test_default_scene_is_case_4():
@@ -113,7 +113,7 @@ def test_to_toml_round_trips_every_value(tmp_path, items):
 
 
 def test_to_toml_round_trips_every_builtin_scene(tmp_path):
-    from fe_frog.scene import builtin_scenes
+    from fe_frog.config.scene import builtin_scenes
 
     names = builtin_scenes()
     assert "case4" in names

@@ -11,16 +11,17 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from fe_frog import stability, studies
-from fe_frog.parameters import ParameterError
-from fe_frog.scene import Scene
-from fe_frog.shooting import (
+from fe_frog.analysis import stability
+from fe_frog.analysis.shooting import (
     ShootingProblem,
     continue_orbits,
     locate_fold,
     stop_at_grazing,
     stop_at_stability_change,
 )
+from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
+from fe_frog.studies import verification as studies
 
 #: The cheap discretization of the branch tests: 16 Robin modes, BDF2, dt = 5e-3 (its
 #: stick-slip period at ε1 = 800 is 1.4e-5 below the converged one of
@@ -43,7 +44,7 @@ def hopf():
 def _diagnosis(scene: Scene, tau_end: float) -> dict:
     from mpi4py import MPI
 
-    from fe_frog.diagnostics import diagnose
+    from fe_frog.analysis.diagnostics import diagnose
     from fe_frog.models import make_coupler
 
     m = make_coupler(MPI.COMM_SELF, scene.replace(outputs=["series"], fields=False))
@@ -231,12 +232,17 @@ def test_cli_shoot(tmp_path):
 
 @pytest.mark.mpi
 def test_continuation_up_and_down_shows_the_hysteresis_window(comm, shared_tmp):
-    """Continuation in ε1 (fe_frog.continuation): at ε1 = 500, between the fold of cycles
+    """Continuation in ε1 (fe_frog.studies.continuation): at ε1 = 500, between the fold of cycles
     (located by test_fold_of_cycles_ends_the_bistable_window between 430 and 445) and the
     subcritical Hopf ε̃ (computed here from (41)), the
     upward chain stays on the stationary state and the downward chain on the stick-slip
     cycle; below the fold both chains are stationary, above ε̃ both are on the cycle."""
-    from fe_frog.continuation import classify, hysteresis_edges, hysteresis_spec, run_hysteresis
+    from fe_frog.studies.continuation import (
+        classify,
+        hysteresis_edges,
+        hysteresis_spec,
+        run_hysteresis,
+    )
 
     sc = Scene.default()
     g = sc.groups

@@ -1,4 +1,4 @@
-"""Tests of fe_frog.stability: stationary states (33), the characteristic equation (41),
+"""Tests of fe_frog.analysis.stability: stationary states (33), the characteristic equation (41),
 its roots with the argument-principle guarantee, and the critical ε̃ (exact and (45)).
 
 Reference numbers come from the paper's sections 5 and 6 (quoted to their printed
@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq, minimize_scalar
 
-from fe_frog import stability as st
-from fe_frog.friction import Coulomb, Friction, Stribeck
-from fe_frog.parameters import ParameterError, Parameters
+from fe_frog.analysis import stability as st
+from fe_frog.core.parameters import ParameterError, Parameters
+from fe_frog.physics.friction import Coulomb, Friction, Stribeck
 
 GAMMA = Parameters.resolve().gamma  # steel, paper notes §10: γ = 1.868
 V_STAR = Parameters.resolve().v_star  # 5.9e-4 m/s
@@ -612,7 +612,7 @@ def test_invalid_input(fr):
 
 
 def test_make_figures(tmp_path):
-    from fe_frog.stability_figures import make_figures
+    from fe_frog.analysis.stability_figures import make_figures
 
     paths = make_figures(tmp_path, Bi_range=(2.0, 10.0), n_Bi=17)
     for key in ("fig3", "fig4", "fig5a", "fig5b"):
@@ -627,7 +627,7 @@ def test_make_figures(tmp_path):
 
 def test_scene_entry_points():
     # the CLI's `fe-frog stability` and the run summary call these (fe_frog.cli, fe_frog.run)
-    scene_mod = pytest.importorskip("fe_frog.scene")
+    scene_mod = pytest.importorskip("fe_frog.config.scene")
     scene = scene_mod.Scene.default()  # the paper's case 4 at ε1 = 800
     rep = st.report_for_scene(scene)
     (ss,) = rep.states

@@ -4,7 +4,7 @@ small perturbation of the stationary state against the leading root s1 of (41).
 Start at the stationary state of case 4 plus a velocity perturbation of 1e-4, run
 SDIRK2 (second order) at a step where the measured rate no longer changes, and
 compare the growth rate and frequency of ż − v_st with s1
-(:func:`fe_frog.studies.fe_vs_linear`). Measured (dt = 0.005, 32 P2 cells), relative
+(:func:`fe_frog.studies.verification.fe_vs_linear`). Measured (dt = 0.005, 32 P2 cells), relative
 differences from s1: ε1 = 400: σ 2.1e-7 serially and 3.9e-6 on 2 ranks, ω 1.2e-6;
 ε1 = 800: σ 1.7e-4, ω 1.8e-5. At ε1 = 400 the perturbation decays to 3e-7 by τ = 50,
 where the round-off of ż ≈ 27.8 is a few 1e-6 of it, so σ there is round-off limited
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import pytest
 
-from fe_frog.studies import fe_vs_linear
+from fe_frog.studies.verification import fe_vs_linear
 
 
 # tolerances: below 10x the measured relative differences stated in the module docstring

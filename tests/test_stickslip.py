@@ -15,9 +15,9 @@ from mpi4py import MPI
 import numpy as np
 import pytest
 
-from fe_frog.diagnostics import diagnose
-from fe_frog.problem import FrogSlider1D
-from fe_frog.scene import Scene
+from fe_frog.analysis.diagnostics import diagnose
+from fe_frog.config.scene import Scene
+from fe_frog.models.fe.problem import FrogSlider1D
 
 BASE = [("outputs", ["series"]), ("fields", False), ("plots", False), ("checkpoint", False),
         ("cells", 16), ("friction", "set-valued")]  # fmt: skip
@@ -216,7 +216,7 @@ def _regularization_errors(comm, eps0s, rtol):
 
     One cycle marker for both: upward crossings of ż = 20 (linear interpolation).
     """
-    from fe_frog.diagnostics import crossings
+    from fe_frog.analysis.diagnostics import crossings
 
     def run(extra):
         rows, _, _ = _run(comm, [("tau_end", 14.0), ("scheme", "sdirk2"), ("adaptive", True),

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from conftest import ROOT, VENV_BIN
 
-from fe_frog.parameters import ParameterError
-from fe_frog.sweep import load_sweep, read_table, run_sweep, sweep_from_dict
+from fe_frog.core.parameters import ParameterError
+from fe_frog.studies.sweep import load_sweep, read_table, run_sweep, sweep_from_dict
 
 # The cheap, validated model of the sweeps: modal M = 16 (its period at eps1 = 800 is
 # checked against the converged one below); dt = 5e-3 keeps the points fast.
@@ -92,7 +92,7 @@ def test_grid_order_ids_and_chains():
 
 def test_model_defaults_to_the_planner():
     """Without a model anywhere, points use the planner (its error models ship with the
-    package, fe_frog/data/error_models.json)."""
+    package, fe_frog/analysis/data/error_models.json)."""
     data = {"sweep": {"tau_end": 10.0, "grid": {"eps1": [800.0]}}}
     spec = sweep_from_dict(data)
     pt = spec.points[0]
@@ -124,7 +124,7 @@ def test_point_equals_a_single_run(comm, shared_tmp):
         assert r["model"] == "modal" and r["modes"] == 16
         # the converged stick-slip period at eps1 = 800 (Robin modes extrapolated to dt -> 0,
         # studies.converged_cycle): 16 modes at dt = 5e-3 are measured 1.4e-5 below it
-        from fe_frog.studies import converged_cycle
+        from fe_frog.studies.verification import converged_cycle
 
         assert r["period"] == pytest.approx(converged_cycle(800.0)["period"], rel=1e-4)
         assert rows[400.0]["regime"] != "stick-slip"
@@ -409,8 +409,8 @@ def test_example_sweep_file_and_regime_map_demo(tmp_path):
     curves = [c for c in read_table(tmp_path / "critical_curves.csv") if c["branch"] == 0]
     bi = [c["Bi"] for c in curves]
     e5 = float(np.interp(5.0, bi, [c["eps_exact"] for c in curves]))
-    from fe_frog import stability
-    from fe_frog.scene import Scene
+    from fe_frog.analysis import stability
+    from fe_frog.config.scene import Scene
 
     sc = Scene.default()
     g = sc.groups

@@ -1,4 +1,4 @@
-"""Thermal contact beyond the paper (fe_frog/walls.py, docs/thermal-contact.md).
+"""Thermal contact beyond the paper (fe_frog/physics/walls.py, docs/thermal-contact.md).
 
 * A constant exchange equal to Bi (``Bi_contact = Bi``) is today's run bit for bit, and a
   constant ``Bi_gap_law`` is the constant ``Bi_gap`` (the FE model's own gap operator
@@ -24,11 +24,11 @@ from mpi4py import MPI
 import numpy as np
 import pytest
 
-from fe_frog.checkpoint import load_checkpoint, save_checkpoint
 from fe_frog.cli import main
+from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
+from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
 from fe_frog.models import make_coupler
-from fe_frog.parameters import ParameterError
-from fe_frog.scene import Scene
 
 SELF = MPI.COMM_SELF
 
@@ -211,8 +211,8 @@ def test_bad_input_exits_2(capsys, comm, shared_tmp):
 def test_the_friction_shear_obeys_the_plates_identity(point):
     """Testing the residual with z e_z: ∫ s_zz = b A² + [top] 2 A² m0 h_F − F Σ R_i z_i, and
     with (x + 1)/2 e_x: p̄ = κ θ̄ − ν' ∫ s_zz / (2A) (bilateral), exactly on the mesh."""
-    from fe_frog.plate2d.mesh import structured_plate
-    from fe_frog.plate2d.static import StaticPlate
+    from fe_frog.models.plate2d.mesh import structured_plate
+    from fe_frog.models.plate2d.static import StaticPlate
 
     A, nu, F = 2.0, 0.3, 0.12
     nup = nu / (1.0 - nu)
@@ -235,8 +235,8 @@ def test_the_friction_shear_obeys_the_plates_identity(point):
 
 def test_the_friction_shear_moves_pbar_as_the_estimate_says():
     """Uniform θ in steady sliding: p̄/(κ θ̄) against 1/(1 ∓ ν' F A/2) (docs/plate2d.md)."""
-    from fe_frog.plate2d.mesh import structured_plate
-    from fe_frog.plate2d.static import StaticPlate
+    from fe_frog.models.plate2d.mesh import structured_plate
+    from fe_frog.models.plate2d.static import StaticPlate
 
     nu, F = 0.3, 0.052
     nup = nu / (1.0 - nu)
@@ -263,7 +263,7 @@ def test_the_friction_shear_moves_pbar_as_the_estimate_says():
 
 
 def test_the_plate_with_friction_shear_keeps_its_energy_balance():
-    from fe_frog.plate2d.model import FrogSlider2D
+    from fe_frog.models.plate2d.model import FrogSlider2D
 
     kw = {"model": "plate2d", "plate_mesh": "structured", "cells": 8, "aspect": 2.0,
           "tau_end": 0.2, "outputs": ["series"], "fields": False}  # fmt: skip
@@ -305,7 +305,7 @@ def test_section_5_tools_reject_the_wall_options(capsys, comm, shared_tmp, comma
 
 @pytest.mark.mpi
 def test_the_plate_with_friction_shear_on_several_ranks_is_the_serial_run(comm):
-    from fe_frog.plate2d.model import FrogSlider2D
+    from fe_frog.models.plate2d.model import FrogSlider2D
 
     kw = {"model": "plate2d", "plate_mesh": "structured", "cells": 8, "aspect": 2.0,
           "tau_end": 0.1, "outputs": ["series"], "fields": False, "friction_shear": True,
@@ -323,8 +323,8 @@ def test_the_plate_with_friction_shear_on_several_ranks_is_the_serial_run(comm):
 def test_the_plates_heat_partition_equals_the_1d_models():
     """A fixed partition scales the plate's local flux κ P(z): the constrained bilateral
     plate on a tensor mesh is the 1-D model (docs/plate2d.md §3), with η as without."""
-    from fe_frog.plate2d.model import FrogSlider2D
-    from fe_frog.problem import FrogSlider1D
+    from fe_frog.models.fe.problem import FrogSlider1D
+    from fe_frog.models.plate2d.model import FrogSlider2D
 
     base = {"cells": 16, "outputs": ["series"], "fields": False, "contact": "bilateral",
             "heat_partition": 0.7, "tau_end": 1.0}  # fmt: skip
@@ -344,7 +344,7 @@ def test_the_plates_heat_partition_equals_the_1d_models():
                                                ("fe", "x")])  # fmt: skip
 def test_a_constant_contact_exchange_is_the_paper_with_that_Bi(model, theta0):
     """Bi_contact = 2 on a scene of Bi = 5 is the scene of Bi = 2: the stage algebra of
-    fe_frog.walls is exact for p and θ(−1) + θ(1), also from an odd θ0 (its odd part never
+    fe_frog.physics.walls is exact for p and θ(−1) + θ(1), also from an odd θ0 (its odd part never
     reaches them)."""
     kw = {"model": model, "cells": 16, "tau_end": 3.0, "theta0": theta0}
     a = _rows(_model(**kw, Bi=2.0))
@@ -387,7 +387,7 @@ def test_a_restart_on_several_ranks_is_bit_for_bit(comm, shared_tmp):
 
 
 def test_the_run_summary_carries_the_wall_ledger(tmp_path):
-    from fe_frog.io import load_run
+    from fe_frog.output.series import load_run
     from fe_frog.run import run_scene
 
     scene = Scene.from_dict({"model": "lumped", "tau_end": 2.0, "Bi_contact": "1 + 4*p",

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fe_frog.problem import FrogSlider1D
-from fe_frog.scene import Scene
-from fe_frog.studies import CASE1, slope
-from fe_frog.studies import coupled_final_state as _final
+from fe_frog.config.scene import Scene
+from fe_frog.models.fe.problem import FrogSlider1D
+from fe_frog.studies.verification import CASE1, slope
+from fe_frog.studies.verification import coupled_final_state as _final
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +96,7 @@ def test_fixed_point_subiterations_converge_to_the_implicit_coupling(comm):
 @pytest.mark.mpi
 def test_fixed_point_gives_up_with_a_diagnosis(comm):
     """Too few sub-iterations for a long step: the run stops, it does not drift."""
-    from fe_frog.coupler import RunStopped
+    from fe_frog.engine.coupler import RunStopped
 
     sc = Scene.default([*CASE1, ("dt", 0.05), ("tau_end", 2.0), ("coupling", "fixed-point"),
                         ("coupling_max_iter", 2), ("coupling_tol", 1e-14)])  # fmt: skip

@@ -8,7 +8,7 @@ s_m the roots of the velocity-driven characteristic equation Δ1(s) − Bi ν S�
 frictional thermo-elastic instability of section 5. The FE growth rate is the slope of
 log|p − p_st| once the faster modes have decayed, and is compared with s1.
 
-The reference s1 comes from :func:`fe_frog.stability.velocity_driven_roots` (argument
+The reference s1 comes from :func:`fe_frog.analysis.stability.velocity_driven_roots` (argument
 principle + Newton), cross-checked against an independent Brent root of the real
 function below.
 """
@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from fe_frog.coupler import RunStopped
-from fe_frog.problem import FrogSlider1D
-from fe_frog.scene import Scene
+from fe_frog.config.scene import Scene
+from fe_frog.engine.coupler import RunStopped
+from fe_frog.models.fe.problem import FrogSlider1D
 
 GAMMA = Scene.default().groups["gamma"]  # steel, paper notes §10: 1.868
 BASE = [("outputs", ["series"]), ("fields", False), ("plots", False), ("checkpoint", False),
@@ -63,10 +63,10 @@ def s1_brent(Bi: float, nu: float) -> float:
 
 
 def s1_reference(Bi: float, nu: float) -> float:
-    """s1 from fe_frog.stability (the other engineer's module), checked against Brent."""
+    """s1 from fe_frog.analysis.stability (the other engineer's module), checked against Brent."""
     ref = s1_brent(Bi, nu)
     try:
-        from fe_frog.stability import velocity_driven_roots
+        from fe_frog.analysis.stability import velocity_driven_roots
     except ImportError:  # stability.py not there: the independent root alone
         return ref
     roots = np.asarray(velocity_driven_roots(Bi, nu).roots)
@@ -150,7 +150,7 @@ def test_stribeck_velocity_drive_rate(comm):
 @pytest.mark.mpi
 @pytest.mark.parametrize("adaptive", [False, True])
 def test_runaway_stops_with_a_diagnosis(comm, shared_tmp, adaptive):
-    from fe_frog.io import load_run
+    from fe_frog.output.series import load_run
     from fe_frog.run import run_scene
 
     extra = [("adaptive", True)] if adaptive else []

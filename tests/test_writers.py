@@ -1,4 +1,4 @@
-"""The library's writers: one CSV writer (fe_frog.io.CsvWriter), figures without pyplot.
+"""The library's writers: one CSV writer (fe_frog.output.series.CsvWriter), figures without pyplot.
 
 The CSV cells are the shortest round-trip text of each double, so a table parsed back
 holds exactly the numbers the writer was given; strings are quoted by the csv module.
@@ -17,9 +17,9 @@ from mpi4py import MPI
 import numpy as np
 import pytest
 
-import fe_frog.io as ffio
-from fe_frog.io import csv_cell, csv_text, load_run, write_csv
-from fe_frog.scene import Scene
+import fe_frog.output.series as ffio
+from fe_frog.config.scene import Scene
+from fe_frog.output.series import csv_cell, csv_text, load_run, write_csv
 
 
 @pytest.mark.parametrize(
@@ -74,7 +74,7 @@ def test_cells_round_trip_through_the_csv_module(tmp_path):
 
 def test_sweep_table_reads_back_what_was_written(tmp_path):
     """The sweep table's reader (read_table) parses the shared writer's cells."""
-    from fe_frog.sweep import read_table
+    from fe_frog.studies.sweep import read_table
 
     rows = [["p0001", 800.0, "stick-slip", True, None, 'x, "y"']]
     write_csv(tmp_path / "s.csv", ["id", "eps1", "regime", "ok", "period", "note"], rows)
@@ -90,8 +90,9 @@ def test_figures_leave_the_users_backend_alone(tmp_path):
 import matplotlib
 matplotlib.use("svg")
 import numpy as np
-import fe_frog.plotting as pl, fe_frog.bifurcation, fe_frog.stability_figures
-from fe_frog.plate2d.writer import plot_profiles
+import fe_frog.output.plotting as pl, fe_frog.studies.bifurcation
+import fe_frog.analysis.stability_figures
+from fe_frog.models.plate2d.writer import plot_profiles
 tau = np.linspace(0.0, 5.0, 200)
 s = {{"tau": tau, "zdot": np.sin(tau), "p": 1 + 0.1 * np.cos(tau), "theta_wall": tau / 5,
      "friction_force": np.cos(tau), "applied_force": 0 * tau + 1.0, "stick": 0 * tau}}

@@ -2,7 +2,7 @@
 
     python tools/figures.py [--out docs/img] [--quick]
 
-Figs. 3-5 come from the linear analysis (fe_frog.stability_figures). Figs. 6-8 are FE
+Figs. 3-5 come from the linear analysis (fe_frog.analysis.stability_figures). Figs. 6-8 are FE
 transients of case 4 from rest at the default discretization (64 P1 cells, BDF2,
 dt = 2e-3), which docs/verification.md shows converged to 1e-6 in the period and
 2e-4 in the amplitudes. The bifurcation diagram, the regime map and the 1-D/2-D
@@ -22,9 +22,9 @@ from mpi4py import MPI
 
 import numpy as np
 
-from fe_frog.diagnostics import diagnose
-from fe_frog.plotting import new_figure
-from fe_frog.scene import Scene
+from fe_frog.analysis.diagnostics import diagnose
+from fe_frog.config.scene import Scene
+from fe_frog.output.plotting import new_figure
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the figures docs/gallery.md (and the README) show; `make figures` fails when one is not drawn
@@ -38,7 +38,7 @@ EPS1 = (800.0, 586.5, 400.0)  # curves 1, 2, 3 of Figs. 6-7
 
 
 def transient(eps1: float, tau_end: float) -> dict[str, np.ndarray]:
-    from fe_frog.problem import FrogSlider1D
+    from fe_frog.models.fe.problem import FrogSlider1D
 
     sc = Scene.default([("eps1", eps1), ("tau_end", tau_end), ("outputs", ["series"])])
     pb = FrogSlider1D(MPI.COMM_SELF, sc)
@@ -121,7 +121,7 @@ def fig_plate(out: Path, tau_end: float) -> Path:
     Constrained ends recover eq. (9) and the 1-D stick-slip; free ends build only
     (1 − 2ν)/(1 − ν) = 0.571 of the pressure (paper notes §14), and the plate slides steadily.
     """
-    from fe_frog.studies import _run_to_end
+    from fe_frog.studies.verification import _run_to_end
 
     cases = [("1-D (eq. 9)", [("model", "fe"), ("cells", 32)]),
              ("2-D, H/L = 4, ends constrained", [("model", "plate2d"), ("ends", "constrained")]),
@@ -181,7 +181,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     made = []
-    from fe_frog.stability_figures import make_figures
+    from fe_frog.analysis.stability_figures import make_figures
 
     made += [Path(p) for p in make_figures(out).values() if str(p).endswith(".png")]
     tau_end = 60.0  # also in quick mode: the regime detection needs the cycles (about 4 s)
@@ -195,7 +195,7 @@ def main() -> None:
     )  # quick and full runs keep separate caches (a sweep directory holds one sweep)
     made.append(default_scene(out, work / "default"))
     for func in ("bifurcation_diagram", "regime_map"):
-        for p in optional("fe_frog.bifurcation", func, work / func, quick=args.quick):
+        for p in optional("fe_frog.studies.bifurcation", func, work / func, quick=args.quick):
             target = out / p.name
             target.write_bytes(p.read_bytes())
             made.append(target)

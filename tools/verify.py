@@ -2,7 +2,8 @@
 
     python tools/verify.py [--out docs/verification.md]      (make verify)
 
-Every table is computed now, by the functions of fe_frog.studies and fe_frog.stability
+Every table is computed now, by the functions of fe_frog.studies.verification and
+fe_frog.analysis.stability
 that the tests assert on; nothing is copied from earlier runs. Every study states
 thresholds (a convergence rate against the scheme's order, an agreement against a
 closed form, the paper's printed digits, or a converged reference), the report lists
@@ -27,8 +28,9 @@ from mpi4py import MPI
 import numpy as np
 
 import fe_frog
-from fe_frog import stability, studies
-from fe_frog.scene import Scene
+from fe_frog.analysis import stability
+from fe_frog.config.scene import Scene
+from fe_frog.studies import verification as studies
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -195,7 +197,8 @@ def linear_section(comm) -> list[str]:
 
 def section5_section() -> list[str]:
     lines = ["## 5. Section 5 against the paper's printed numbers", "",
-             "`fe_frog.stability` (exact roots of (33) and (41)); the paper's values as printed "
+             "`fe_frog.analysis.stability` (exact roots of (33) and (41)); "
+             "the paper's values as printed "
              "(corrected as [paper-notes.md](paper-notes.md) §6, §8, §11 say). Checks: "
              "within half a unit of the last printed digit. Not checked, because the printed "
              "value is itself off: case 1's Re s = −1.02 (computed −1.0018), case 2's "
@@ -310,7 +313,8 @@ def mpi_section() -> list[str]:
              "2.7e-14, the round-off of the parallel reductions), the same steps.", ""]
     code = (
         "import numpy as np, json; from mpi4py import MPI\n"
-        "from fe_frog.studies import _run_to_end\nfrom fe_frog.scene import Scene\n"
+        "from fe_frog.studies.verification import _run_to_end\n"
+        "from fe_frog.config.scene import Scene\n"
         "sc = Scene.default([('tau_end', 40.0), ('outputs', ['series'])])\n"
         "pb, a = _run_to_end(MPI.COMM_WORLD, sc)\npb.destroy()\n"
         "pb, b = _run_to_end(MPI.COMM_SELF, sc)\npb.destroy()\n"

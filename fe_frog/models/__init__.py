@@ -1,4 +1,4 @@
-"""The model hierarchy behind one interface (:class:`~fe_frog.coupler.Thermal`).
+"""The model hierarchy behind one interface (:class:`~fe_frog.engine.coupler.Thermal`).
 
 ============  =========================================  ===============================
 model         heat and pressure                          valid for
@@ -10,11 +10,11 @@ model         heat and pressure                          valid for
               reaction or eq. (9)
 ============  =========================================  ===============================
 
-Every model runs on the same :class:`~fe_frog.coupler.Coupler`, so each gets both
+Every model runs on the same :class:`~fe_frog.engine.coupler.Coupler`, so each gets both
 friction modes, both drives, every time scheme, events, adaptivity and checkpoints.
 For the reduced models (events and adaptivity included) and fixed-step runs of the FE
 model the loop is compiled (``engine``, see :mod:`fe_frog.models.compiled`; for ``fe`` on
-DOLFINx's banded operators, :mod:`fe_frog.banded`) where the scene allows it and the loop
+DOLFINx's banded operators, :mod:`fe_frog.models.fe.banded`) where the scene allows it and the loop
 can be built (a C compiler).
 The reduced models (and this module) import no DOLFINx; the FE model is imported
 only when asked for.
@@ -25,8 +25,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # imported where used: the scene imports models.capabilities
-    from fe_frog.coupler import Coupler, Thermal
-    from fe_frog.scene import Scene
+    from fe_frog.config.scene import Scene
+    from fe_frog.engine.coupler import Coupler, Thermal
 
 __all__ = ["MODELS", "REDUCED", "make_coupler", "make_thermal"]
 
@@ -54,22 +54,22 @@ def make_coupler(comm, scene: Scene) -> Coupler:
     """The coupled model of a scene: the FE model (DOLFINx) or a reduced one (NumPy).
 
     The engine is chosen collectively
-    (:func:`~fe_frog.models.capabilities.choose_engine`): every rank of ``comm`` gets the
-    same one, or every rank raises the same :class:`~fe_frog.parameters.ParameterError`.
+    (:func:`~fe_frog.config.capabilities.choose_engine`): every rank of ``comm`` gets the
+    same one, or every rank raises the same :class:`~fe_frog.core.parameters.ParameterError`.
     """
-    from fe_frog.coupler import Coupler
-    from fe_frog.models.capabilities import choose_engine
+    from fe_frog.config.capabilities import choose_engine
+    from fe_frog.engine.coupler import Coupler
 
     if scene["model"] == "fe":  # the compiled loop on DOLFINx's banded operators, or PETSc
         engine, why = choose_engine(comm, scene.values)
         if engine == "compiled":
-            from fe_frog.banded import CompiledFrogSlider1D, too_large_to_replicate
+            from fe_frog.models.fe.banded import CompiledFrogSlider1D, too_large_to_replicate
 
             big = too_large_to_replicate(comm, scene.values)
             if not big:
                 return CompiledFrogSlider1D(comm, scene)
             why = [big]
-        from fe_frog.problem import FrogSlider1D
+        from fe_frog.models.fe.problem import FrogSlider1D
 
         model = FrogSlider1D(comm, scene)
         model.engine_why = why

@@ -13,7 +13,7 @@ lumped model.
 
 A temperature *vector* is a NumPy array ``[q, a_1, ..., a_M]``: the flux the state
 was computed with, then the amplitudes. Storing q keeps ``pressure(θ)`` a function
-of the vector alone, as the :class:`~fe_frog.coupler.Thermal` interface wants, and
+of the vector alone, as the :class:`~fe_frog.engine.coupler.Thermal` interface wants, and
 gives the second-order exponential step its flux history.
 
 Two kinds of stage are provided:
@@ -36,8 +36,8 @@ from collections import OrderedDict
 
 import numpy as np
 
-from fe_frog.coupler import Thermal
-from fe_frog.scene import Scene
+from fe_frog.config.scene import Scene
+from fe_frog.engine.coupler import Thermal
 
 __all__ = ["DiagonalThermal", "phi1", "phi2"]
 
@@ -273,7 +273,7 @@ def _gauss(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 def theta0_samples(theta0, n: int = 400) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(x, weights, θ0(x)) on a composite Gauss rule of (−1, 1) (for projections)."""
-    from fe_frog.expressions import Expression
+    from fe_frog.core.expressions import Expression
 
     g, gw = _gauss(8)
     edges = np.linspace(-1.0, 1.0, n // 8 + 1)

@@ -1,6 +1,6 @@
 """The time loop of the reduced models, compiled from C (``engine = "compiled"``).
 
-The Python :class:`~fe_frog.coupler.Coupler` costs about 20 µs per implicit stage
+The Python :class:`~fe_frog.engine.coupler.Coupler` costs about 20 µs per implicit stage
 whatever the heat model: the stage bookkeeping, the body's Newton and the friction law
 run in the interpreter (``benchmarks/profile_reduced.py``). For the diagonal heat models
 (modal, lumped) every stage is a few dozen floating-point operations, so the same
@@ -11,7 +11,7 @@ This module is that algorithm, not an approximation of it: the same stages (back
 Euler, SDIRK2, variable-step BDF2 with its backward-Euler start, and the exponential
 schemes etd1/etd2; the resolvent and exponential heat stages of
 :mod:`fe_frog.models.base`), the same
-safeguarded Newton of :meth:`fe_frog.body.RigidBody.solve_stage` on the coupled body
+safeguarded Newton of :meth:`fe_frog.physics.body.RigidBody.solve_stage` on the coupled body
 stage, the same maximum-principle monitor with the backward-Euler redo, the same
 compensated energy sums, milestones, runaway and step-too-large diagnoses. It gives the
 Python coupler's results to round-off (``tests/test_compiled.py``).
@@ -22,15 +22,15 @@ rejected with the reason (:func:`unsupported`): every scheme (``be``, ``bdf2``,
 estimate, rejections, the level ladder), regularized or set-valued friction (exact stick,
 located stick/slip events, the mode switches and the event counters) with the Stribeck
 (43) or Coulomb law, the force or the velocity drive, implicit coupling, and loads that
-are constants, ``"step"`` or formulas (as programs, :mod:`fe_frog.models.loadcode`). The
+are constants, ``"step"`` or formulas (as programs, :mod:`fe_frog.cloop.loadcode`). The
 multistep history (the previous θ and scalars and ``Coupler.dt_prev``), the mode and
 ``Coupler.dt_next`` go into every kernel call and come back out of it.
 
 Between output milestones the loop runs compiled; at each milestone it hands the
-accepted steps back as :class:`~fe_frog.coupler.StepInfo`, and the coupler's state
+accepted steps back as :class:`~fe_frog.engine.coupler.StepInfo`, and the coupler's state
 (``state()``, checkpoints, restart) is the Python coupler's own.
 
-The 1-D FE model runs on the same loop (:class:`fe_frog.banded.CompiledFrogSlider1D`, a
+The 1-D FE model runs on the same loop (:class:`fe_frog.models.fe.banded.CompiledFrogSlider1D`, a
 subclass that only swaps the kernel: ``loop_banded.c``'s ``fe_frog_run_banded``). In 1-D
 the assembled DOLFINx heat operators are banded once the dofs are sorted along x (P1:
 tridiagonal, P2: pentadiagonal); their entries are taken once from the PETSc matrices,
@@ -38,7 +38,7 @@ with the wall vector b, the heat integral and the pressure as a weight vector s 
 reaction, p = s·Θ), and the stage keeps the affine split Θ = Θ_hom + g Θ_unit over band
 LU factorizations of (M + c Kt), made once per distinct c and cached in the kernel. The
 schemes are ``be``, ``sdirk2`` and ``bdf2``; the limits of the scene are the same (the
-capabilities of :mod:`fe_frog.models.capabilities`), so ``engine = "auto"`` takes it for
+capabilities of :mod:`fe_frog.config.capabilities`), so ``engine = "auto"`` takes it for
 ``model = "fe"`` wherever they allow, and ``engine = "python"`` keeps the PETSc loop. The
 whole system is on every rank (the redundant small-system path: no collective per step);
 at each milestone Θ is copied into the DOLFINx Function and the fields are written
@@ -55,10 +55,10 @@ located closure (:meth:`CompiledCoupler.evolve`).
 The loop is built with cffi and the system C compiler, the same tools DOLFINx's form
 JIT uses, when the package is installed, and on first use where it was not (kept in
 :func:`cache_dir`, ``$FE_FROG_CACHE``, default ``$XDG_CACHE_HOME/fe_frog``); see
-:mod:`fe_frog.models.cloop`. The layouts of the arrays it shares with this module come
-from :mod:`fe_frog.models.loop_layout`. Where it cannot be built, ``engine = "auto"``
+:mod:`fe_frog.cloop.build`. The layouts of the arrays it shares with this module come
+from :mod:`fe_frog.cloop.layout`. Where it cannot be built, ``engine = "auto"``
 falls back to the Python loop and says why in the summary; ``engine = "compiled"`` is an
-error. Both are decided on every rank alike (:mod:`fe_frog.models.capabilities`).
+error. Both are decided on every rank alike (:mod:`fe_frog.config.capabilities`).
 """
 
 from __future__ import annotations
@@ -67,16 +67,17 @@ import math
 
 import numpy as np
 
-from fe_frog.body import D_MIN, StepTooLarge
-from fe_frog.coupler import MP_RTOL, Coupler, RunStopped, StepInfo
-from fe_frog.models import cloop, loop_layout
-from fe_frog.models.capabilities import check_supported, unsupported
-from fe_frog.models.cloop import CFLAGS, SOURCE, cache_dir
-from fe_frog.models.loadcode import load_program
-from fe_frog.models.loop_layout import SNAPSHOT_SCALARS as _SNAPSHOT_SCALARS
-from fe_frog.parameters import ParameterError
-from fe_frog.scene import Scene
-from fe_frog.timestepping import SDIRK2
+from fe_frog.cloop import build as cloop
+from fe_frog.cloop import layout as loop_layout
+from fe_frog.cloop.build import CFLAGS, SOURCE, cache_dir
+from fe_frog.cloop.layout import SNAPSHOT_SCALARS as _SNAPSHOT_SCALARS
+from fe_frog.cloop.loadcode import load_program
+from fe_frog.config.capabilities import check_supported, unsupported
+from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
+from fe_frog.engine.coupler import MP_RTOL, Coupler, RunStopped, StepInfo
+from fe_frog.engine.timestepping import SDIRK2
+from fe_frog.physics.body import D_MIN, StepTooLarge
 
 __all__ = [
     "CFLAGS", "SOURCE", "CompiledCoupler", "available", "cache_dir", "check_supported",
@@ -112,7 +113,7 @@ _EVENT_NAMES = [None, *loop_layout.EVENTS[1:]]
 def available(comm=None) -> bool:
     """True when the compiled loop is installed or can be built (on every rank of ``comm``).
 
-    Collective on ``comm`` (see :func:`fe_frog.models.cloop.load`).
+    Collective on ``comm`` (see :func:`fe_frog.cloop.build.load`).
     """
     return cloop.load(comm)[0] is not None
 
@@ -123,7 +124,7 @@ def unavailable_reason(comm=None) -> str:
 
 
 class CompiledCoupler(Coupler):
-    """A :class:`~fe_frog.coupler.Coupler` whose :meth:`evolve` runs compiled.
+    """A :class:`~fe_frog.engine.coupler.Coupler` whose :meth:`evolve` runs compiled.
 
     Everything else (the initial state, ``info``, ``state``/``set_state``, checkpoints,
     ``describe``) is the Python coupler's, on the same diagonal backend.

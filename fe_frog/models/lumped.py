@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fe_frog.config.scene import Scene
 from fe_frog.models.base import DiagonalThermal, theta0_samples
-from fe_frog.scene import Scene
 
 __all__ = ["LumpedThermal"]
 

@@ -30,8 +30,8 @@ import math
 
 import numpy as np
 
+from fe_frog.config.scene import Scene
 from fe_frog.models.base import DiagonalThermal, theta0_samples
-from fe_frog.scene import Scene
 
 __all__ = ["ModalThermal", "robin_roots"]
 

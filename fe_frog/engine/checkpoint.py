@@ -1,0 +1,94 @@
+"""Checkpoints of a coupler run: its :class:`~fe_frog.engine.coupler.State`, to go on bit for bit.
+
+A checkpoint holds the State (θ at the current and the previous time level, gathered
+with their coordinates so a restart may use another number of ranks; the scalars of
+both levels; the body mode, step sizes, counters and monitor bounds), the number of
+CSV rows written so far, and the scene. Rank 0 writes it to a temporary file and
+renames it. No DOLFINx here: the backend gathers and scatters its own vectors.
+"""
+
+from __future__ import annotations
+
+import json
+from io import BytesIO
+from pathlib import Path
+
+import numpy as np
+
+from fe_frog.core.parameters import ParameterError
+from fe_frog.output.series import CHECKPOINT_VERSION, atomic_write
+
+__all__ = ["load_checkpoint", "read_checkpoint", "save_checkpoint"]
+
+
+
+def save_checkpoint(model, path: Path, *, series_rows: int, extra: dict | None = None,
+                    durable: bool = True) -> None:  # fmt: skip
+    """Write the :class:`~fe_frog.engine.coupler.State` of a coupler ``model`` (collective).
+
+    ``durable``: fsync the file (see :func:`fe_frog.output.series.atomic_write`); it is atomic
+    anyway.
+    """
+    st = model.state()
+    now = model.th.gather(st.now.theta)
+    prev = model.th.gather(st.prev.theta)
+    for snap in (st.now, st.prev):
+        if hasattr(snap.theta, "destroy"):
+            snap.theta.destroy()
+    if model.comm.rank != 0:
+        return
+    meta = {
+        "version": CHECKPOINT_VERSION,
+        "model": model.model_name,
+        "state": st.scalars(),
+        "series_rows": series_rows,
+        "mpi_size": model.comm.size,
+        "discretization": {
+            k: model.scene[k] for k in ("model", "cells", "degree", "mass", "modes", "scheme")
+        },
+        "scene": model.scene.given(),
+        **(extra or {}),
+    }
+    meta["tau"] = st.tau
+    buf = BytesIO()
+    np.savez(buf, meta=np.array(json.dumps(meta)), x=now[0], theta=now[1], theta_prev=prev[1])
+    atomic_write(Path(path), buf.getvalue(), durable=durable)
+
+
+def read_checkpoint(path: Path) -> dict:
+    """The checkpoint's metadata with its arrays under ``_x``, ``_theta``, ``_theta_prev``."""
+    path = Path(path)
+    try:
+        with np.load(path) as d:
+            meta = json.loads(str(d["meta"]))
+            meta["_x"], meta["_theta"], meta["_theta_prev"] = d["x"], d["theta"], d["theta_prev"]
+    except (OSError, ValueError, KeyError) as exc:
+        raise ParameterError(f"cannot read checkpoint {path}: {exc}") from None
+    return meta
+
+
+def load_checkpoint(model, path: Path) -> dict:
+    """Restore a coupler ``model`` from a checkpoint; returns its metadata (collective)."""
+    from fe_frog.engine.coupler import State
+
+    comm = model.comm
+    meta, err = None, None
+    if comm.rank == 0:
+        try:
+            meta = read_checkpoint(path)
+        except ParameterError as exc:
+            err = str(exc)
+    err = comm.bcast(err, root=0)
+    if err:
+        raise ParameterError(err)
+    meta = comm.bcast(meta, root=0)
+    if meta.get("version") != CHECKPOINT_VERSION or meta.get("model") != model.model_name:
+        raise ParameterError(
+            f"checkpoint {path} is version {meta.get('version')} of model {meta.get('model')!r};"
+            f" this run needs version {CHECKPOINT_VERSION} of model {model.model_name!r}"
+        )
+    exact = model.th.scatter(meta["_x"], meta["_theta"], model.now.theta)
+    model.th.scatter(meta["_x"], meta["_theta_prev"], model.prev.theta)
+    model.set_state(State.from_scalars(meta["state"], model.now.theta, model.prev.theta))
+    meta["exact_dofs"] = exact
+    return meta

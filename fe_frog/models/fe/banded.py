@@ -1,0 +1,357 @@
+"""The 1-D FE model on the compiled loop: DOLFINx's assembled operators in band form.
+
+In 1-D the heat operators of :mod:`fe_frog.fem.heat` are banded once the dofs are sorted
+along x (half bandwidth 1 for P1, 2 for P2; DOLFINx numbers P2 dofs, and the dofs of
+several ranks, in another order). :class:`BandedFEThermal` takes, once, after DOLFINx
+assembled them, the entries of the PETSc matrices M (consistent) and Kt = K + Bi B, and
+the vectors ∫φ_i (the lumped mass and the heat integral), b (the wall load and the wall
+sum θ(−1) + θ(1)) and the pressure weights s with p = s·Θ: the wall reaction of
+:class:`~fe_frog.fem.elasticity.Elasticity` written as one functional of θ (s = Cᵀ Z A⁻¹ w_a −
+w_c, one elasticity solve; it equals eq. (9), ½∫θ dx, to round-off), or ½∫φ_i for
+``pressure = "eq9"``. The discretization is DOLFINx's, entry for entry; only the
+factorization of (M + c Kt) is another one (a band LU, ``loop_banded.c``), so the results
+are the PETSc engine's to round-off.
+
+The vectors of this backend are NumPy arrays of the whole system, in the sorted order,
+on every rank: the redundant small-system path. Every rank gathers the operators once
+and then runs the same loop on the same data, with no collective per step; the values
+every "collective" method returns are the same on every rank by construction.
+
+:class:`CompiledFrogSlider1D` is :class:`~fe_frog.models.compiled.CompiledCoupler` on this
+backend: ``fe_frog_run_banded`` runs the steps between output milestones; at a milestone
+the fields are written through DOLFINx (:meth:`CompiledFrogSlider1D.update_fields` copies
+Θ into the Function and solves the elasticity there). Checkpoints hold (x, θ) as the PETSc
+engine's do, so either engine restarts from the other's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fe_frog.cloop import build as cloop
+from fe_frog.cloop import layout as loop_layout
+from fe_frog.config.capabilities import check_supported
+from fe_frog.core.parameters import ParameterError
+from fe_frog.engine.coupler import Thermal
+from fe_frog.fem.mesh import LEFT, RIGHT
+from fe_frog.models.compiled import CompiledCoupler
+from fe_frog.models.fe.problem import FEThermal
+
+__all__ = ["BandedFEThermal", "CompiledFrogSlider1D", "too_large_to_replicate"]
+
+_BH = loop_layout.index(loop_layout.BAND_HEAD)
+_BS = loop_layout.index(loop_layout.BAND_SLOT)
+#: factorizations the compiled loop keeps (one per distinct c: a fixed-step run has the
+#: step's, a milestone's shortened one, BDF2's start and its variable-step coefficients)
+SLOTS = 8
+#: doubles of the row buffer of one kernel call at most (its rows shrink as n grows)
+ROW_BUDGET = 1 << 22
+
+
+def too_large_to_replicate(comm, values: dict) -> str | None:
+    """Why ``engine = "auto"`` keeps a parallel FE run distributed (None: it replicates).
+
+    Every rank holds the whole system on this path, which pays while the system is small:
+    from :data:`fe_frog.fem.linalg.REDUNDANT_BELOW` dofs on, as for the redundant LU, a run on
+    several ranks stays on the distributed PETSc loop (``engine = "compiled"`` replicates
+    it anyway).
+    """
+    from fe_frog.fem.linalg import REDUNDANT_BELOW
+
+    dofs = values["cells"] * values["degree"] + 1
+    if comm.size == 1 or values["engine"] == "compiled" or dofs < REDUNDANT_BELOW:
+        return None
+    return (
+        f"{dofs} dofs on {comm.size} ranks (the compiled FE loop holds the whole system on "
+        f"every rank; below {REDUNDANT_BELOW} dofs it does)"
+    )
+
+
+class BandedFEThermal(Thermal):
+    """The FE heat/pressure backend on the banded operators DOLFINx assembled.
+
+    Args:
+        comm: communicator (every rank holds the whole system).
+        scene: the scene.
+        fe: the DOLFINx backend that assembled the operators (kept: θ0, fields).
+        lib: ``(ffi, lib)`` of the compiled loop (its band factorization and stage).
+    """
+
+    model_name = "fe"
+
+    def __init__(self, comm, scene, fe: FEThermal, lib) -> None:
+        self.comm, self.scene, self.fe = comm, scene, fe
+        self._ffi, self._lib = lib
+        V = fe.V
+        im = V.dofmap.index_map
+        self._lo, self._n_own = int(im.local_range[0]), int(im.size_local)
+        n = int(im.size_global)
+        x = self._global(V.tabulate_dof_coordinates()[: self._n_own, 0])
+        order = np.argsort(x, kind="stable")  # sorted position -> PETSc index
+        self._pos = np.empty(n, dtype=np.int64)
+        self._pos[order] = np.arange(n)  # PETSc index -> sorted position
+        self._own = self._pos[self._lo : self._lo + self._n_own]  # owned dofs' positions
+        self.x = x[order]
+        self.n = n
+        heat = fe.heat
+        self.lumped = heat.M is None
+        trip = [self._triplets(heat.Kt)]
+        if not self.lumped:
+            trip.append(self._triplets(heat.M))
+        self.kb = max(1, max(int(np.max(np.abs(r - c))) for r, c, _ in trip))
+        self.Kb = self._band(*trip[0])
+        self.Mb = None if self.lumped else self._band(*trip[1])
+        mv = self._vector(heat.mvec)
+        bv = self._vector(heat.b)
+        sv = self._reaction_weights() if fe.pressure_mode == "reaction" else 0.5 * mv
+        #: [∫φ_i | b | s], as loop_banded.c reads them
+        self.vec = np.ascontiguousarray(np.concatenate([mv, bv, sv]))
+        self.mv, self.bv, self.sv = self.vec[:n], self.vec[n : 2 * n], self.vec[2 * n :]
+        self._slot_len = len(loop_layout.BAND_SLOT) + n * (2 * self.kb + 2)
+        #: the compiled loop's factorizations (it keeps them across calls)
+        self.cache = np.zeros(len(loop_layout.BAND_HEAD) + SLOTS * self._slot_len)
+        from fe_frog.fem.linalg import OperatorCache
+
+        self._units = OperatorCache(self._build_slot, lambda _s: None)
+        self._Kb_gap = self._gap_operator(scene)
+        if self._Kb_gap is not None:
+            self._p_Kb_gap = self._ffi.from_buffer("double[]", self._Kb_gap)
+            self._units_gap = OperatorCache(lambda c: self._build_slot(c, gap=True),
+                                            lambda _s: None)  # fmt: skip
+        self._pvec = fe.vector()
+        fb = self._ffi.from_buffer
+        self._p_Kb = fb("double[]", self.Kb)
+        self._p_Mb = self._ffi.NULL if self.Mb is None else fb("double[]", self.Mb)
+        self._p_vec = fb("double[]", self.vec)
+
+    # ------------------------------------------------------------- extraction
+    def _global(self, own: np.ndarray) -> np.ndarray:
+        """The whole vector (PETSc order) from every rank's owned part (collective)."""
+        parts = self.comm.allgather((self._lo, np.array(own, dtype=float)))
+        out = np.empty(sum(p.size for _, p in parts))
+        for lo, p in parts:
+            out[lo : lo + p.size] = p
+        return out
+
+    def _vector(self, vec) -> np.ndarray:
+        """A PETSc vector of V in the sorted order (collective)."""
+        g = self._global(vec.getArray(readonly=True)[: self._n_own])
+        out = np.empty_like(g)
+        out[self._pos] = g
+        return out
+
+    def _triplets(self, A):
+        """(rows, cols, values) of an assembled matrix, sorted positions (collective)."""
+        r0, r1 = A.getOwnershipRange()
+        indptr, cols, vals = A.getValuesCSR()
+        rows = np.repeat(np.arange(r0, r1), np.diff(indptr))
+        parts = self.comm.allgather((rows, np.asarray(cols, dtype=np.int64), vals.copy()))
+        rows, cols, vals = (np.concatenate([p[k] for p in parts]) for k in range(3))
+        return self._pos[rows], self._pos[cols], vals
+
+    def _band(self, rows, cols, vals) -> np.ndarray:
+        """Band storage: out[i, j − i + kb] = A_ij (flattened, C order)."""
+        out = np.zeros((self.n, 2 * self.kb + 1))
+        out[rows, cols - rows + self.kb] = vals
+        return np.ascontiguousarray(out.ravel())
+
+    def _gap_operator(self, scene) -> np.ndarray | None:
+        """K + Bi_gap B as DOLFINx assembles it (FEThermal.stage_hom_open), if it differs.
+
+        Assembled at set-up (collective) when the contact can open with another Biot number.
+        """
+        v = scene.values
+        Bi, Bi_gap = float(scene.groups["Bi"]), v["Bi_gap"]
+        if v["contact"] != "unilateral" or Bi_gap is None or float(Bi_gap) == Bi:
+            return None
+        from fe_frog.fem.heat import Heat
+
+        fe = self.fe
+        heat = Heat(fe.V, fe._ds, float(Bi_gap), mass=v["mass"], prefix="fe_frog_heat_gap_")
+        rows, cols, vals = self._triplets(heat.Kt)
+        heat.destroy()
+        if np.max(np.abs(rows - cols)) > self.kb:
+            raise AssertionError("the gap operator's band is wider than the contact one's")
+        return self._band(rows, cols, vals)
+
+    def _reaction_weights(self) -> np.ndarray:
+        """s with s·θ = Elasticity(θ), the mean wall reaction: Cᵀ Z A⁻¹ w_a − w_c (collective).
+
+        p = ½(R_left − R_right), R = a·u − c·θ, u = A⁻¹ Z C θ (Z: the wall rows zeroed), so
+        p = w_a·A⁻¹ Z C θ − w_c·θ with w = ½(left − right); A is symmetric.
+        """
+        el = self.fe.elasticity
+        (a_l, c_l), (a_r, c_r) = el._react[LEFT], el._react[RIGHT]
+        wa, wc, y, s = (a_l.duplicate() for _ in range(4))
+        wa.waxpy(-1.0, a_r, a_l)
+        wa.scale(0.5)
+        wc.waxpy(-1.0, c_r, c_l)
+        wc.scale(0.5)
+        el.ksp.solve(wa, y)
+        y.array[el._bc_owned] = 0.0
+        el.C.multTranspose(y, s)
+        s.axpy(-1.0, wc)
+        out = self._vector(s)
+        for v in (wa, wc, y, s):
+            v.destroy()
+        return out
+
+    # ------------------------------------------------------------- vectors
+    def vector(self) -> np.ndarray:  # noqa: D102
+        return np.zeros(self.n)
+
+    def set_initial(self, out: np.ndarray) -> None:  # noqa: D102
+        self.fe.set_initial(self._pvec)
+        out[:] = self._vector(self._pvec)
+
+    def combine(self, out, terms) -> None:  # noqa: D102
+        a, x = terms[0]
+        np.multiply(x, a, out=out)
+        for a, x in terms[1:]:
+            out += a * x
+
+    def axpy(self, out, a, x) -> None:  # noqa: D102
+        out += a * x
+
+    # ------------------------------------------------------------- stages
+    def _build_slot(self, c: float, *, gap: bool = False):
+        slot = np.zeros(self._slot_len)
+        p_slot = self._ffi.from_buffer("double[]", slot)
+        Kb = self._p_Kb_gap if gap else self._p_Kb
+        self._lib.fe_frog_band_unit(self.n, self.kb, int(self.lumped), Kb, self._p_Mb,
+                                    self._p_vec, c, p_slot)  # fmt: skip
+        unit = slot[self._slot_len - self.n :]
+        return slot, (unit, float(slot[_BS["P_unit"]]), float(slot[_BS["wall_unit"]]))
+
+    def stage_hom(self, c, r, q, out, *, keep, gap: bool = False) -> None:  # noqa: D102
+        slot = (self._units_gap if gap else self._units)(c, keep=keep)[0]
+        fb = self._ffi.from_buffer
+        r = np.ascontiguousarray(r, dtype=float)
+        self._lib.fe_frog_band_stage(self.n, self.kb, int(self.lumped), self._p_Mb, self._p_vec,
+                                     fb("double[]", slot), c, fb("double[]", r), q,
+                                     fb("double[]", out))  # fmt: skip
+
+    def unit(self, c, *, keep):  # noqa: D102
+        return self._units(c, keep=keep)[1]
+
+    def stage_hom_open(self, c, r, q, out, *, keep) -> None:
+        """The open-contact stage on K + Bi_gap B (FEThermal.stage_hom_open; Python path)."""
+        self.stage_hom(c, r, q, out, keep=keep, gap=True)
+
+    def pressure(self, theta) -> float:  # noqa: D102
+        return float(self.sv @ theta)
+
+    def wall_sum(self, theta) -> float:  # noqa: D102
+        return float(self.bv @ theta)
+
+    def integral(self, theta) -> float:  # noqa: D102
+        return float(self.mv @ theta)
+
+    def error_norm(self, e, c, now, new, rtol, atol, *, keep) -> float:  # noqa: D102
+        raise NotImplementedError("adaptive stepping of the FE model runs the PETSc engine")
+
+    # ------------------------------------------------------------- fields, checkpoints
+    def petsc_theta(self, theta: np.ndarray):
+        """θ as a PETSc vector of V (this rank's owned dofs; no communication)."""
+        self._pvec.array[: self._n_own] = theta[self._own]
+        return self._pvec
+
+    def update_fields(self, theta: np.ndarray, *, free: bool = False) -> dict:
+        """θ and u as DOLFINx Functions (collective), as :meth:`FEThermal.update_fields`."""
+        return self.fe.update_fields(self.petsc_theta(theta), free=free)
+
+    def gather(self, theta):  # noqa: D102
+        if self.comm.rank != 0:
+            return None
+        return self.x.reshape(-1, 1).copy(), np.array(theta, dtype=float)
+
+    def scatter(self, x_ck, v_ck, out) -> bool:  # noqa: D102
+        from scipy.spatial import cKDTree
+
+        v_ck = np.asarray(v_ck, dtype=float)
+        x_ck = np.asarray(x_ck, dtype=float).reshape(len(v_ck), -1)
+        if x_ck.shape[1] != 1:
+            raise ParameterError(
+                f"checkpoint holds {x_ck.shape[1]}-D coordinates; this model is 1-D"
+            )
+        dist, idx = cKDTree(x_ck).query(self.x.reshape(-1, 1))
+        out[:] = v_ck[idx]  # the exact dof, else the nearest checkpoint dof
+        return bool(np.all(dist <= 1e-12))  # the same data on every rank: the same answer
+
+    def operators_built(self) -> int:  # noqa: D102
+        gap = self._units_gap.builds if self._Kb_gap is not None else 0
+        return self._units.builds + gap + int(self.cache[_BH["builds"]])
+
+    def describe(self) -> dict:  # noqa: D102
+        d = self.fe.describe()
+        d["operators"] = (
+            f"DOLFINx's assembled M, K + Bi B, b, p weights in band form (half bandwidth "
+            f"{self.kb}), factorized per c by a band LU; the whole system on every rank"
+        )
+        return d
+
+    def destroy(self) -> None:  # noqa: D102
+        self._units.clear()
+        self._pvec.destroy()
+        self.fe.destroy()
+
+
+class CompiledFrogSlider1D(CompiledCoupler):
+    """The 1-D FE frog-slider with its fixed-step loop compiled (:class:`BandedFEThermal`).
+
+    The attributes and methods the writers use (``msh``, ``V``, ``theta``, ``heat``,
+    ``want_fields``, :meth:`update_fields`) are those of
+    :class:`~fe_frog.models.fe.problem.FrogSlider1D`.
+    """
+
+    def __init__(self, comm, scene, *, fields: bool | None = None) -> None:
+        check_supported(scene.values)
+        lib, reason = cloop.load(comm)  # collective: the same outcome on every rank
+        if lib is None:
+            raise ParameterError("engine = 'compiled': " + reason)
+        v = scene.values
+        if fields is None:
+            fields = "fields" in v["outputs"] and v["fields"]
+        self.want_fields = fields
+        self.fe = FEThermal(comm, scene, fields=fields)
+        super().__init__(comm, scene, BandedFEThermal(comm, scene, self.fe, lib))
+        self.msh, self.V, self.facet_tags = self.fe.msh, self.fe.V, self.fe.facet_tags
+        self.heat = self.fe.heat
+        self.theta = self.fe.theta
+
+    @property
+    def pressure_mode(self) -> str:
+        """``reaction`` or ``eq9``."""
+        return self.fe.pressure_mode
+
+    @property
+    def elasticity(self):
+        """The elasticity problem, if built."""
+        return self.fe.elasticity
+
+    def _model_arrays(self) -> tuple:
+        return ()
+
+    def _row_count(self, n: int) -> int:
+        return max(16, min(loop_layout.ROWS, ROW_BUDGET // (n + len(loop_layout.SBUF))))
+
+    def _kernel(self, x_now, x_prev, Sn, Sp, ctl, mp, cnt, out, sbuf, res):
+        th = self.th
+        p = self._pointers(x_now, x_prev, Sn, Sp, ctl, mp, cnt, th.cache, self._prm, self._lp,
+                           out, sbuf, res)  # fmt: skip
+        run, n, rows, kb, lumped = (self._lib.fe_frog_run_banded, th.n, self._rows, th.kb,
+                                    int(th.lumped))  # fmt: skip
+        return lambda: run(p[0], p[1], n, *p[2:7], kb, lumped, th._p_Kb, th._p_Mb, th._p_vec,
+                           p[7], SLOTS, p[8], p[9], p[10], rows, p[11], p[12])  # fmt: skip
+
+    def update_fields(self) -> dict:
+        """θ and u of the current state as Functions (collective; output times only)."""
+        return self.th.update_fields(self.now.theta, free=self.contact_open)
+
+    def describe(self) -> dict:  # noqa: D102
+        d = super().describe()
+        d["engine"] = (
+            "compiled (C, cffi): the Python coupler's algorithm, fixed steps, on DOLFINx's "
+            "operators in band form (every rank runs the whole system)"
+        )
+        return d

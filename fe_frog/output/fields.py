@@ -1,0 +1,296 @@
+"""Field output of the FE model: XDMF for ParaView.
+
+XDMF holds P1 and cell (DG0) data only, so P2 fields are interpolated onto P1 at the
+vertices, and σ_xx = u_x − θ is written per cell. Open ``fields.xdmf`` in ParaView
+with the "Xdmf3ReaderT" reader (the legacy XDMF reader crashes on dolfinx files).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fe_frog.fem._dolfinx import fem, io
+
+__all__ = ["FieldWriter", "XdmfSeries"]
+
+
+class XdmfSeries:
+    """The part every field writer shares: one XDMF file of Functions over time.
+
+    Opens ``path`` (writing the mesh unless it ``append``s to an existing file), writes a
+    set of Functions at a time with :meth:`write_all` and flushes, so the file is complete
+    at every output time; closes as a context manager. Subclasses fill ``self.f``.
+
+    Args:
+        problem: the FE model (``msh``, ``scene``).
+        path: the ``.xdmf`` file.
+        append: continue an existing file (restart into the same directory).
+    """
+
+    def __init__(self, problem, path: Path, *, append: bool = False) -> None:
+        self.problem = problem
+        self.path = Path(path)
+        p = problem.scene.params
+        #: SI scales: displacement U* = L α T0 (1 + ν)/(1 − ν), temperature T0, stress P*
+        self._U_scale = p.L * p.alpha1 * p.T0 * (1.0 + p.nu1) / (1.0 - p.nu1)
+        self._T0, self._P = p.T0, p.P_star
+        self.f: dict[str, fem.Function] = {}
+        msh = problem.msh
+        self._xdmf = io.XDMFFile(msh.comm, str(self.path), "a" if append else "w")
+        if not append:
+            self._xdmf.write_mesh(msh)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def write_all(self, tau: float) -> None:
+        """Write every Function of ``self.f`` at time τ and flush (collective)."""
+        for fn in self.f.values():
+            self._xdmf.write_function(fn, tau)
+        self._xdmf.flush()
+
+    # ------------------------------------------------- the plate writers' shared steps
+    def _plate_functions(self, stresses) -> fem.FunctionSpace:
+        """Set ``self.f`` for a plate writer and return the cell space (DG0).
+
+        θ, T_K, u, U_m (P1, u a vector of the plate's dimension), then per cell each of
+        ``stresses`` and σ_xx in Pa, in that order (the XDMF order).
+        """
+        msh = self.problem.msh
+        V1 = fem.functionspace(msh, ("Lagrange", 1))
+        W1 = fem.functionspace(msh, ("Lagrange", 1, (msh.topology.dim,)))
+        D0 = fem.functionspace(msh, ("DG", 0))
+        self.f = {name: fem.Function(V, name=name)
+                  for name, V in (("theta", V1), ("T_K", V1), ("u", W1), ("U_m", W1))}  # fmt: skip
+        for comp in (*stresses, "sigma_xx_Pa"):
+            self.f[comp] = fem.Function(D0, name=comp)
+        return D0
+
+    def _open_profiles(self, header: list[str], append: bool) -> None:
+        """``profiles.csv`` beside the XDMF file (rank 0; closed in the writer's close)."""
+        from fe_frog.output.series import CsvWriter
+
+        self._csv = self._table = None
+        self._profiles: list[tuple[float, dict]] = []  #: (tau, wall profile), rank 0
+        if self.problem.msh.comm.rank == 0:
+            csv = self.path.with_name("profiles.csv")
+            fresh = not append or not csv.is_file()
+            self._csv = open(csv, "w" if fresh else "a", newline="")  # closed by the writer
+            self._table = CsvWriter(self._csv, header if fresh else None)
+
+    def _write_plate(self, tau: float) -> dict:
+        """Write the plate's fields at τ and its ``profiles.csv`` rows (collective).
+
+        The fields are θ, u, the stress expressions ``self._expr`` and the SI copies; a
+        row per wall node holds tau, wall, the backend's ``wall_coords``, P, gap and θ.
+        Returns the wall profile.
+        """
+        fields = self.problem.update_fields()
+        f = self.f
+        f["theta"].interpolate(fields["theta"])
+        f["u"].interpolate(fields["u"])
+        for name, expr in self._expr.items():
+            f[name].interpolate(expr)
+        f["T_K"].x.array[:] = self._T0 * f["theta"].x.array
+        f["U_m"].x.array[:] = self._U_scale * f["u"].x.array
+        f["sigma_xx_Pa"].x.array[:] = self._P * f["s_xx"].x.array
+        self.write_all(tau)
+        prof = self.problem.wall_profile()
+        if self._table is not None:
+            keys = (*self.problem.fe.wall_coords, "P", "gap", "theta")
+            for wall in ("left", "right"):
+                w = prof[wall]
+                for row in zip(*(w[k] for k in keys), strict=True):
+                    self._table.writerow((float(tau), wall, *map(float, row)))
+            self._csv.flush()
+            self._profiles.append((tau, prof))
+        return prof
+
+    def _close_profiles(self) -> list[tuple[float, dict]]:
+        """Close ``profiles.csv``; the profiles to draw (empty: none, or plots = false)."""
+        if self._csv is None:
+            return []
+        self._csv.close()
+        self._csv = None
+        return self._profiles if self.problem.scene["plots"] else []
+
+    def close(self) -> None:
+        """Close the file."""
+        if self._xdmf is not None:
+            self._xdmf.close()
+            self._xdmf = None
+
+
+class FieldWriter:
+    """θ, T, u, U, σ_xx (non-dimensional and SI) of the 1-D FE model as one XDMF series.
+
+    The file has the layout of DOLFINx's ``XDMFFile`` (a PolyLine mesh, one temporal
+    collection per field, HDF5 datasets ``/Function/<name>/<time>``), so ParaView's
+    Xdmf3ReaderT and :func:`fe_frog.output.series.load_run` read it the same way. It is written
+    with h5py by rank 0, from values gathered there (a 1-D mesh is small): DOLFINx
+    rewrites its XML document and reopens the HDF5 file for every Function it writes,
+    which cost five times the whole time step loop of a planned run. Nodes are stored
+    sorted by x; the XML is rewritten after every output time, so the file is complete
+    at each one.
+
+    Args:
+        problem: the FE problem (its ``update_fields`` gives θ and u).
+        path: the ``.xdmf`` file.
+        append: continue an existing file (restart into the same directory).
+    """
+
+    NODE = ("theta", "T_K", "u", "U_m")
+    CELL = ("sigma_xx", "sigma_xx_Pa")
+
+    def __init__(self, problem, path: Path, *, append: bool = False) -> None:
+        import numpy as np
+
+        self.problem = problem
+        self.path = Path(path)
+        self.h5_path = self.path.with_suffix(".h5")
+        p = problem.scene.params
+        #: SI scales: displacement U* = L α T0 (1 + ν)/(1 − ν), temperature T0, stress P*
+        self._U_scale = p.L * p.alpha1 * p.T0 * (1.0 + p.nu1) / (1.0 - p.nu1)
+        self._T0, self._P = p.T0, p.P_star
+        msh = problem.msh
+        self.comm = msh.comm
+        V1 = fem.functionspace(msh, ("Lagrange", 1))
+        W0 = fem.functionspace(msh, ("DG", 0))
+        self.f = {"theta": fem.Function(V1, name="theta"), "u": fem.Function(V1, name="u"),
+                  "sigma_xx": fem.Function(W0, name="sigma_xx")}  # fmt: skip
+        theta, u = problem.theta, problem.update_fields()["u"]
+        self._sigma_expr = fem.Expression(u.dx(0) - theta, W0.element.interpolation_points)
+        # where each rank's owned values go in the file: nodes and cells sorted by x
+        xv = self._gather(V1.tabulate_dof_coordinates()[: self._owned(V1), 0])
+        xc = self._gather(W0.tabulate_dof_coordinates()[: self._owned(W0), 0])
+        self._times: list[float] = []
+        self._grids: dict = {}
+        self._h5 = None
+        if self.comm.rank != 0:
+            return
+        self._node_order, self._cell_order = np.argsort(xv), np.argsort(xc)
+        n = xv.size
+        import h5py
+
+        if append and self.h5_path.is_file():
+            from fe_frog.output.series import xdmf_times
+
+            self._h5 = h5py.File(self.h5_path, "a")
+            xf = self._h5["Mesh/mesh/geometry"][:, 0]  # keep the file's node order
+            self._node_order = self._node_order[np.argsort(np.argsort(xf))]
+            self._n, self._nc = n, xc.size
+            self._times = xdmf_times(self.path)
+            return
+        self._h5 = h5py.File(self.h5_path, "w")
+        geo = np.zeros((n, 2))
+        geo[:, 0] = xv[self._node_order]
+        self._h5.create_dataset("Mesh/mesh/geometry", data=geo)
+        cells = np.column_stack([np.arange(n - 1), np.arange(1, n)])
+        self._h5.create_dataset("Mesh/mesh/topology", data=cells)
+        self._n, self._nc = n, xc.size
+        self._write_xml()
+
+    @staticmethod
+    def _owned(V) -> int:
+        return V.dofmap.index_map.size_local * V.dofmap.index_map_bs
+
+    def _gather(self, a):
+        """The owned arrays of every rank, concatenated on rank 0 (collective)."""
+        import numpy as np
+
+        parts = self.comm.gather(np.ascontiguousarray(a, dtype=float), root=0)
+        return np.concatenate(parts) if self.comm.rank == 0 else None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def write(self, tau: float) -> None:
+        """Write all fields at time τ (collective)."""
+        fields = self.problem.update_fields()
+        f = self.f
+        f["theta"].interpolate(fields["theta"])
+        f["u"].interpolate(fields["u"])
+        f["sigma_xx"].interpolate(self._sigma_expr)
+        vals = {k: self._gather(fn.x.array[: self._owned(fn.function_space)])
+                for k, fn in f.items()}  # fmt: skip
+        if self.comm.rank != 0:
+            return
+        node, cell = self._node_order, self._cell_order
+        out = {"theta": vals["theta"][node], "u": vals["u"][node],
+               "sigma_xx": vals["sigma_xx"][cell]}  # fmt: skip
+        out["T_K"] = self._T0 * out["theta"]
+        out["U_m"] = self._U_scale * out["u"]
+        out["sigma_xx_Pa"] = self._P * out["sigma_xx"]
+        key = _time_name(tau)
+        new = not self._times or tau > self._times[-1]
+        for name in (*self.NODE, *self.CELL):
+            ds = f"Function/{name}/{key}"
+            if not new and ds in self._h5:  # a restart writing its start time again
+                del self._h5[ds]
+            self._h5.create_dataset(ds, data=out[name].reshape(-1, 1))
+        self._h5.flush()
+        if new:
+            self._times.append(tau)
+        self._write_xml()
+
+    def _grid(self, name: str, t: float) -> str:
+        """The XML of one field at one time (cached: the document is rewritten per output)."""
+        item = self._grids.get((name, t))
+        if item is None:
+            center, size = ("Node", self._n) if name in self.NODE else ("Cell", self._nc)
+            inc = ("<xi:include xpointer=\"xpointer(/Xdmf/Domain/Grid[@GridType='Uniform'][1]"
+                   "/*[self::Topology or self::Geometry])\" />")  # fmt: skip
+            item = "\n".join([
+                f'      <Grid Name="{name}" GridType="Uniform">', f"        {inc}",
+                f'        <Time Value="{t:.17g}" />',
+                f'        <Attribute Name="{name}" AttributeType="Scalar" Center="{center}">',
+                f'          <DataItem Dimensions="{size} 1" Format="HDF">'
+                f"{self.h5_path.name}:/Function/{name}/{_time_name(t)}</DataItem>",
+                "        </Attribute>", "      </Grid>",
+            ])  # fmt: skip
+            self._grids[(name, t)] = item
+        return item
+
+    def _write_xml(self) -> None:
+        """The whole XML document for the times written so far (atomically replaced)."""
+        from fe_frog.output.series import atomic_write
+
+        h5 = self.h5_path.name
+        n = self._n
+        lines = [
+            '<?xml version="1.0"?>', '<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>',
+            '<Xdmf Version="3.0" xmlns:xi="https://www.w3.org/2001/XInclude">', "  <Domain>",
+            '    <Grid Name="mesh" GridType="Uniform">',
+            f'      <Topology TopologyType="PolyLine" NumberOfElements="{n - 1}" '
+            'NodesPerElement="2">',
+            f'        <DataItem Dimensions="{n - 1} 2" NumberType="Int" Format="HDF">'
+            f"{h5}:/Mesh/mesh/topology</DataItem>",
+            "      </Topology>", '      <Geometry GeometryType="XY">',
+            f'        <DataItem Dimensions="{n} 2" Format="HDF">{h5}:/Mesh/mesh/geometry'
+            "</DataItem>",
+            "      </Geometry>", "    </Grid>",
+        ]  # fmt: skip
+        for name in (*self.NODE, *self.CELL):
+            lines.append(f'    <Grid Name="{name}" GridType="Collection" '
+                         'CollectionType="Temporal">')  # fmt: skip
+            lines += [self._grid(name, t) for t in self._times]
+            lines.append("    </Grid>")
+        lines += ["  </Domain>", "</Xdmf>", ""]
+        atomic_write(self.path, "\n".join(lines).encode(), durable=False)
+
+    def close(self) -> None:
+        """Close the HDF5 file (idempotent)."""
+        if self._h5 is not None:
+            self._h5.close()
+            self._h5 = None
+
+
+def _time_name(t: float) -> str:
+    """DOLFINx's dataset name of a time: the shortest repr, '.' replaced by '_'."""
+    return repr(float(t)).rstrip("0").rstrip(".").replace(".", "_") if t != int(t) else str(int(t))
