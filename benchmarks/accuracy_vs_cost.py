@@ -903,7 +903,7 @@ def main(argv: list[str] | None = None) -> int:
         dest = (
             Path(a.error_models)
             if a.error_models
-            else ROOT / "fe_frog" / "data" / ("error_models.json")
+            else ROOT / "fe_frog" / "analysis" / "data" / "error_models.json"
         )
         write_error_models(dest, report, scenes)
         log(f"wrote {dest}")

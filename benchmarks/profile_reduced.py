@@ -38,15 +38,13 @@ RUNS = {
 }  # fmt: skip
 #: module path fragments -> component
 GROUPS = (
-    ("fe_frog/engine/coupler.py", "coupler (stages, steps, guards)"),
-    ("fe_frog/engine/timestepping.py", "coupler (stages, steps, guards)"),
+    ("fe_frog/engine/", "coupler (stages, steps, guards)"),
     ("fe_frog/physics/body.py", "body (14): Newton on ż"),
     ("fe_frog/physics/friction.py", "friction law (43)/(44)"),
     ("fe_frog/models/compiled.py", "compiled loop: its Python wrapper (StepInfo rows)"),
+    ("fe_frog/models/fe/", "heat: FE backend"),
     ("fe_frog/models/", "heat: reduced backend"),
-    ("fe_frog/models/fe/problem.py", "heat: FE backend"),
     ("fe_frog/fem/heat.py", "heat: FE backend"),
-    ("fe_frog/models/fe/petsc_backend.py", "heat: FE backend"),
     ("fe_frog/fem/linalg.py", "heat: FE backend"),
     ("petsc4py", "heat: FE backend"),
     ("numpy", "numpy"),

@@ -9,6 +9,7 @@ the last output time; ``fe-frog run --restart DIR/checkpoint.npz`` continues it.
 
 from __future__ import annotations
 
+import csv
 import math
 import platform
 import signal
@@ -204,254 +205,170 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
         worker.close()
 
 
+class _History:
+    """The run's series in memory (rank 0), for the diagnostics, the estimate and the plots."""
+
+    KEYS = (*_HISTORY, "stick", "dt", "contact")
+
+    def __init__(self):
+        self.cols: dict[str, list] = {k: [] for k in self.KEYS}
+        self.energy_max = 0.0
+        self.defect_max = 0.0
+
+    def add(self, info, dt: float) -> None:
+        """Append one row (a :class:`~fe_frog.engine.state.StepInfo`) taken with step dt."""
+        for k in _HISTORY:
+            self.cols[k].append(getattr(info, k))
+        self.cols["stick"].append(info.stick)
+        self.cols["contact"].append(info.contact)
+        self.cols["dt"].append(dt)
+
+    def add_step(self, info) -> None:
+        """Append a step's row and track the largest energy residual and model defect."""
+        self.add(info, info.dt)
+        self.energy_max = max(self.energy_max, abs(info.energy_residual))
+        self.defect_max = max(self.defect_max, abs(info.energy_defect))
+
+    def replay(self, header: list[str], lines: list[str]) -> None:
+        """Append the rows of an earlier ``timeseries.csv``, read by column name.
+
+        Files written before the unilateral contact have no ``contact`` column: their
+        rows are in contact.
+        """
+        col = {name: i for i, name in enumerate(header)}
+        for row in csv.reader(lines):
+            vals = [float(x) for x in row]
+            for k in _HISTORY:
+                self.cols[k].append(vals[col[k]])
+            self.cols["stick"].append(vals[col["stick"]] > 0.5)
+            self.cols["dt"].append(vals[col["dt"]])
+            self.cols["contact"].append(vals[col["contact"]] > 0.5 if "contact" in col else True)
+
+    def arrays(self) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
+        """The series as arrays: (the _HISTORY columns, stick, contact, dt)."""
+        arr = {k: np.asarray(self.cols[k], dtype=float) for k in _HISTORY}
+        stick = np.asarray(self.cols["stick"], bool)
+        contact = np.asarray(self.cols["contact"], bool)
+        return arr, stick, contact, np.asarray(self.cols["dt"], float)
+
+
+def _restart_rows(restart, meta: dict, rank0: bool) -> tuple[list[str], list[str]]:
+    """The header and the rows of the restarted run's series up to its checkpoint (rank 0)."""
+    src_csv = Path(restart).parent / "timeseries.csv"
+    if not (rank0 and src_csv.is_file()):
+        return [], []
+    lines = src_csv.read_text().splitlines()
+    header = next(csv.reader(lines[:1]), [])
+    return header, lines[1:][: meta["series_rows"]]
+
+
+def _open_fields(stack, problem, out: Path, meta, same_dir: bool, comm):
+    """The field writer of the run (or None) and the name of its XDMF file.
+
+    Appending to an existing file is valid only with the partition that wrote its mesh (the
+    same rank count); otherwise a restart writes a new segment beside the old file.
+    """
+    fields_name = "fields.xdmf"
+    if not getattr(problem, "want_fields", False):
+        return None, fields_name
+    times = xdmf_times(out / fields_name) if same_dir and comm.rank == 0 else []
+    times = comm.bcast(times, root=0)
+    append = bool(times) and meta is not None and meta.get("mpi_size") == comm.size
+    if times and not append:
+        fields_name = f"fields_from_tau_{problem.tau:g}.xdmf"
+    from fe_frog.output.fields import FieldWriter
+
+    writer = getattr(problem, "field_writer", FieldWriter)  # the 2-D model has its own
+    fields = stack.enter_context(writer(problem, out / fields_name, append=append))
+    if not append or times[-1] < problem.tau - 1e-12:
+        fields.write(problem.tau)
+    return fields, fields_name
+
+
+def _march(comm, problem, v, out, series, history, fields, prog, sigint):
+    """The time loop: each step to the series, fields and checkpoint at the milestones.
+
+    Returns (status, message, the time spent writing fields and checkpoints [s]).
+    """
+    status, message, t_output = "completed", "", 0.0
+    steps = problem.counters.steps
+    try:
+        for info in problem.evolve():
+            steps += 1
+            series.write(info)
+            history.add_step(info)
+            if info.milestone:
+                t1 = time.perf_counter()
+                if fields is not None:
+                    fields.write(info.tau)
+                if v["checkpoint"]:  # fsync'd at the end only (atomic at every one)
+                    last = info.tau >= v["tau_end"] * (1.0 - 1e-12)
+                    save_checkpoint(problem, out / "checkpoint.npz", series_rows=series.rows,
+                                    durable=last)  # fmt: skip
+                t_output += time.perf_counter() - t1
+            prog.update(info, steps)
+            hit = sigint["hit"]
+            if comm.size > 1:
+                hit = comm.allreduce(hit, op=MPI.LOR)
+            if hit:
+                status, message = "interrupted", f"SIGINT at tau = {info.tau:.6g}"
+                break
+    except RunStopped as exc:
+        status, message = exc.status, str(exc)
+    return status, message, t_output
+
+
 def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_start) -> dict:
     rank0 = comm.rank == 0
     v = scene.values
-    # ---------------------------------------------------------------- set-up
     t0 = time.perf_counter()
     problem = make_model(comm, scene)
     t_setup = time.perf_counter() - t0
-    meta = None
-    keep_rows: list[str] = []
-    restarted_from = None
+    meta, header, keep_rows = None, [], []
     if restart is not None:
         meta = load_checkpoint(problem, Path(restart))
-        restarted_from = str(restart)
-        src_csv = Path(restart).parent / "timeseries.csv"
-        if rank0 and src_csv.is_file():
-            lines = src_csv.read_text().splitlines()[1:]
-            keep_rows = lines[: meta["series_rows"]]
+        header, keep_rows = _restart_rows(restart, meta, rank0)
     if rank0:
         out.mkdir(parents=True, exist_ok=True)
     comm.barrier()
-    scales = {**scene.params.scales(), "eps1": scene.groups["eps1"]}
-    history = {k: [] for k in (*_HISTORY, "stick", "dt", "contact")}
-    for line in keep_rows:
-        vals = [float(x) for x in line.split(",")]
-        for i, k in enumerate(_HISTORY):
-            history[k].append(vals[i])
-        history["stick"].append(vals[8] > 0.5)
-        history["dt"].append(vals[9])
-        history["contact"].append(vals[18] > 0.5 if len(vals) > 18 else True)
-    status, message = "completed", ""
-    t_solve = t_output = 0.0
-    energy_max = defect_max = 0.0
-    fields_on = getattr(problem, "want_fields", False)
+    history = _History()
+    history.replay(header, keep_rows)
     same_dir = restart is not None and Path(restart).parent.resolve() == out.resolve()
+    scales = {**scene.params.scales(), "eps1": scene.groups["eps1"]}
     with ExitStack() as stack, _sigint_flag() as sigint:
-        series = stack.enter_context(
-            SeriesWriter(
-                out / "timeseries.csv",
-                scales,
-                every=v["series_dtau"],
-                keep_rows=keep_rows,
-                active=rank0,
-            )
-        )
-        fields = None
-        fields_name = "fields.xdmf"
-        if fields_on:
-            # Appending is valid only with the partition that wrote the mesh (same rank
-            # count); otherwise the restart writes a new segment beside the old file.
-            times = xdmf_times(out / fields_name) if same_dir and rank0 else []
-            times = comm.bcast(times, root=0)
-            append = bool(times) and meta is not None and meta.get("mpi_size") == comm.size
-            if times and not append:
-                fields_name = f"fields_from_tau_{problem.tau:g}.xdmf"
-            from fe_frog.output.fields import FieldWriter
-
-            writer = getattr(problem, "field_writer", FieldWriter)  # the 2-D model has its own
-            fields = stack.enter_context(writer(problem, out / fields_name, append=append))
-            if not append or times[-1] < problem.tau - 1e-12:
-                fields.write(problem.tau)
+        series = stack.enter_context(SeriesWriter(
+            out / "timeseries.csv", scales, every=v["series_dtau"], keep_rows=keep_rows,
+            active=rank0,
+        ))  # fmt: skip
+        fields, fields_name = _open_fields(stack, problem, out, meta, same_dir, comm)
         if restart is None:
             info0 = problem.info(0.0, milestone=True)
             series.write(info0)
-            for k in _HISTORY:
-                history[k].append(getattr(info0, k))
-            history["stick"].append(info0.stick)
-            history["contact"].append(info0.contact)
-            history["dt"].append(0.0)
+            history.add(info0, 0.0)
             if v["checkpoint"]:  # τ = 0 is an output step: an interrupt always leaves one
                 save_checkpoint(problem, out / "checkpoint.npz", series_rows=series.rows)
         show = sys.stdout.isatty() if progress is None else progress
         prog = Progress(v["tau_end"], enabled=show and rank0)
         stack.callback(prog.close)
-        steps = problem.counters.steps
         t_loop = time.perf_counter()
-        try:
-            for info in problem.evolve():
-                steps += 1
-                series.write(info)
-                for k in _HISTORY:
-                    history[k].append(getattr(info, k))
-                history["stick"].append(info.stick)
-                history["contact"].append(info.contact)
-                history["dt"].append(info.dt)
-                energy_max = max(energy_max, abs(info.energy_residual))
-                defect_max = max(defect_max, abs(info.energy_defect))
-                if info.milestone:
-                    t1 = time.perf_counter()
-                    if fields is not None:
-                        fields.write(info.tau)
-                    if v["checkpoint"]:  # fsync'd at the end only (atomic at every one)
-                        last = info.tau >= v["tau_end"] * (1.0 - 1e-12)
-                        save_checkpoint(problem, out / "checkpoint.npz", series_rows=series.rows,
-                                        durable=last)  # fmt: skip
-                    t_output += time.perf_counter() - t1
-                prog.update(info, steps)
-                hit = sigint["hit"]
-                if comm.size > 1:
-                    hit = comm.allreduce(hit, op=MPI.LOR)
-                if hit:
-                    status, message = "interrupted", f"SIGINT at tau = {info.tau:.6g}"
-                    break
-        except RunStopped as exc:
-            status, message = exc.status, str(exc)
+        status, message, t_output = _march(comm, problem, v, out, series, history, fields,
+                                           prog, sigint)  # fmt: skip
         t_solve = time.perf_counter() - t_loop - t_output
-    # ---------------------------------------------------------------- summary
     # a further Ctrl-C must not cost the summary of a run whose files are complete
     old_handler = signal.signal(signal.SIGINT, signal.SIG_IGN) if _is_main_thread() else None
     summary = None
     if rank0:
-        arr = {k: np.asarray(history[k], dtype=float) for k in _HISTORY}
-        stick = np.asarray(history["stick"], bool)
-        in_contact = np.asarray(history["contact"], bool)
-        diag = diagnose(
-            arr["tau"], arr["zdot"], arr["p"], arr["theta_wall"],
-            stick if problem.set_valued else None, eps0=scene.friction.eps0,
-            contact=None if in_contact.all() else in_contact,
-        )
-        p = scene.params
-        if diag.get("period"):
-            diag["period_s"] = diag["period"] * p.t_star
-        final = {k: float(arr[k][-1]) for k in ("tau", "z", "zdot", "p", "theta_wall")}
-        final_si = {
-            "t [s]": final["tau"] * p.t_star,
-            "Z [m]": final["z"] * p.L,
-            "V [m/s]": final["zdot"] * p.v_star,
-            "P [Pa]": final["p"] * p.P_star,
-            "T_wall [K]": final["theta_wall"] * p.T0,
-        }
-        c = problem.counters
-        stepping_dt = _steps_taken(np.asarray(history["dt"], float), v, c.events)
-        t_est = time.perf_counter()
-        model_desc = problem.describe()
-        est = _error_estimate(scene, model_desc, diag, final, arr, stick, problem, t_solve,
-                              status)  # fmt: skip
-        t_est = time.perf_counter() - t_est
-        t_diag = time.perf_counter()
-        stationary = worker.stationary()
-        summary = {
-            "schema_version": SCHEMA_VERSION,
-            "status": status,
-            "message": message,
-            "provenance": provenance(comm),
-            "scene_source": scene.source,
-            "scene": scene.resolved(),
-            "loads": scene.describe_loads(),
-            "groups": scene.groups,
-            "scales": {
-                "t_star": p.t_star,
-                "v_star": p.v_star,
-                "P_star": p.P_star,
-                "L": p.L,
-                "T0": p.T0,
-            },
-            "scale_units": {"t_star": "s", "v_star": "m/s", "P_star": "Pa", "L": "m", "T0": "K"},
-            "si_inputs": p.as_dict(),
-            "si_units": {
-                "E1": "Pa", "nu1": "-", "alpha1": "1/K", "lambda1": "W/(m K)",
-                "a1": "m^2/s", "L": "m", "T0": "K", "m": "kg/m^2", "F_star": "Pa",
-                "alpha_T": "W/(m^2 K)",
-            },
-            "friction": scene.friction.describe(),
-            "model": model_desc,
-            "planner": plan.report() if plan is not None else None,
-            "final_state": final,
-            "final_state_si": final_si,
-            "diagnostics": diag,
-            "stationary": stationary,
-            "stepping": {
-                "scheme": v["scheme"],
-                "adaptive": v["adaptive"],
-                "steps": c.steps,
-                "rejected": c.rejected,
-                "events": c.events,
-                "event_trials": c.event_trials,
-                "stick_to_slip": c.stick_to_slip,
-                "slip_to_stick": c.slip_to_stick,
-                "contact_loss": c.contact_loss,
-                "contact_closure": c.contact_closure,
-                "operators_built": problem.operators_built(),
-                "monotone_fallbacks": c.extra.get("monotone_fallbacks", 0),
-                "coupling_iterations": c.extra.get("coupling_iterations", 0),
-                **({"exchange_iterations": c.extra["exchange_iterations"]}
-                   if "exchange_iterations" in c.extra else {}),
-                "newton_iterations": problem.body.newton_iterations,
-                **stepping_dt,
-            },
-            "error_estimate": est,
-            "energy_balance": {
-                "max_relative_residual": energy_max,
-                "meaning": SERIES_UNITS["energy_residual"],
-                "model_energy_defect": defect_max,
-                "model_energy_defect_meaning": (
-                    "a model error, not a discrete one: the heat of the modal model's static "
-                    "correction, 2 R_p (q - q(0)), which follows the flux q instantly and which "
-                    "no flux brought in (0 for the FE and lumped models); relative as the residual"
-                ),
-                # the wall ledger of the thermal-contact options (docs/thermal-contact.md)
-                **({"walls": problem.walls_balance()}
-                   if getattr(problem, "walls", None) is not None else {}),
-            },
-            "timing": {
-                **(timings or {}),
-                "setup_s": t_setup,
-                "solve_s": t_solve,
-                "output_s": t_output,
-                "stability_s": time.perf_counter() - t_diag,
-                "error_estimate_s": t_est,
-                "wall_s": time.perf_counter() - t_start,
-            },
-            "restarted_from": restarted_from,
-            "series_units": SERIES_UNITS,
-            "files": {
-                "timeseries": "timeseries.csv",
-                "fields": fields_name if fields_on else None,
-                "checkpoint": "checkpoint.npz" if v["checkpoint"] else None,
-            },
-        }
-        from fe_frog.analysis.validity import run_warnings
-
-        summary["warnings"] = run_warnings(scene, model_desc, diag, summary["stepping"], est,
-                                           summary["planner"])  # fmt: skip
-        for w in summary["warnings"]:
-            print(w, file=sys.stderr)
-        if meta is not None and not meta.get("exact_dofs", True):
-            summary["restart_note"] = "checkpoint mesh differs: theta was interpolated"
+        run = {
+            "status": status, "message": message, "restart": restart, "meta": meta,
+            "fields_name": fields_name if fields is not None else None,
+            "timing": {**(timings or {}), "setup_s": t_setup, "solve_s": t_solve,
+                       "output_s": t_output},
+        }  # fmt: skip
+        summary = _summary(comm, scene, problem, plan, worker, history, run, t_start)
         if v["plots"]:
             t1 = time.perf_counter()
-            series_dict = {k: arr[k] for k in _HISTORY}
-            series_dict["stick"] = stick.astype(float)
-            series_dict["contact"] = in_contact.astype(float)
-            if getattr(problem, "field_writer", None) is None:
-                plots = [out / name for name in worker.plots(out, series_dict, summary)]
-            else:  # the 2-D model draws its own profiles.png; fields.png is a 1-D plot
-                from fe_frog.output.plotting import plot_phase, plot_timeseries, title_of
-
-                plots = [plot_timeseries(series_dict, summary, out / "timeseries.png"),
-                         plot_phase(series_dict, summary, out / "phase.png")]  # fmt: skip
-                plots += [out / "profiles.png"] if (out / "profiles.png").is_file() else []
-                h5 = Path(fields_name).with_suffix(".h5").name if fields_on else None
-                if h5 is not None and (out / h5).is_file():
-                    from fe_frog.models.plate2d.render import render_fields
-
-                    render_fields = getattr(problem, "render_fields", render_fields)  # 3-D: own
-                    tau_pmax = float(arr["tau"][int(np.argmax(arr["p"]))])  # near the peak
-                    png = render_fields(out, h5=h5, tau=tau_pmax, title=title_of(summary))
-                    plots += [png] if png is not None else []  # 3-D: optional, None on failure
-            summary["files"]["plots"] = [q.name for q in plots]
+            summary["files"]["plots"] = [q.name for q in _plots(problem, worker, out, history,
+                                                                 summary)]  # fmt: skip
             summary["timing"]["plots_s"] = time.perf_counter() - t1
         summary["timing"]["postprocess"] = worker.where
         summary["timing"]["wall_s"] = time.perf_counter() - t_start
@@ -461,6 +378,152 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
     if old_handler is not None:
         signal.signal(signal.SIGINT, old_handler)
     return summary
+
+
+def _summary(comm, scene, problem, plan, worker, history, run: dict, t_start: float) -> dict:
+    """The run's ``summary.json`` (rank 0), its warnings printed on stderr."""
+    v = scene.values
+    arr, stick, in_contact, dts = history.arrays()
+    diag = diagnose(
+        arr["tau"], arr["zdot"], arr["p"], arr["theta_wall"],
+        stick if problem.set_valued else None, eps0=scene.friction.eps0,
+        contact=None if in_contact.all() else in_contact,
+    )  # fmt: skip
+    p = scene.params
+    if diag.get("period"):
+        diag["period_s"] = diag["period"] * p.t_star
+    final = {k: float(arr[k][-1]) for k in ("tau", "z", "zdot", "p", "theta_wall")}
+    c = problem.counters
+    t_est = time.perf_counter()
+    model_desc = problem.describe()
+    est = _error_estimate(scene, model_desc, diag, final, arr, stick, problem,
+                          run["timing"]["solve_s"], run["status"])  # fmt: skip
+    t_est = time.perf_counter() - t_est
+    t_diag = time.perf_counter()
+    stationary = worker.stationary()
+    summary = {
+        "schema_version": SCHEMA_VERSION,
+        "status": run["status"],
+        "message": run["message"],
+        "provenance": provenance(comm),
+        "scene_source": scene.source,
+        "scene": scene.resolved(),
+        "loads": scene.describe_loads(),
+        "groups": scene.groups,
+        "scales": {"t_star": p.t_star, "v_star": p.v_star, "P_star": p.P_star, "L": p.L,
+                   "T0": p.T0},
+        "scale_units": {"t_star": "s", "v_star": "m/s", "P_star": "Pa", "L": "m", "T0": "K"},
+        "si_inputs": p.as_dict(),
+        "si_units": {
+            "E1": "Pa", "nu1": "-", "alpha1": "1/K", "lambda1": "W/(m K)",
+            "a1": "m^2/s", "L": "m", "T0": "K", "m": "kg/m^2", "F_star": "Pa",
+            "alpha_T": "W/(m^2 K)",
+        },
+        "friction": scene.friction.describe(),
+        "model": model_desc,
+        "planner": plan.report() if plan is not None else None,
+        "final_state": final,
+        "final_state_si": {
+            "t [s]": final["tau"] * p.t_star,
+            "Z [m]": final["z"] * p.L,
+            "V [m/s]": final["zdot"] * p.v_star,
+            "P [Pa]": final["p"] * p.P_star,
+            "T_wall [K]": final["theta_wall"] * p.T0,
+        },
+        "diagnostics": diag,
+        "stationary": stationary,
+        "stepping": {**_stepping_counts(v, problem, c), **_steps_taken(dts, v, c.events)},
+        "error_estimate": est,
+        "energy_balance": _energy_balance(problem, history),
+        "timing": {
+            **run["timing"],
+            "stability_s": time.perf_counter() - t_diag,
+            "error_estimate_s": t_est,
+            "wall_s": time.perf_counter() - t_start,
+        },
+        "restarted_from": str(run["restart"]) if run["restart"] is not None else None,
+        "series_units": SERIES_UNITS,
+        "files": {
+            "timeseries": "timeseries.csv",
+            "fields": run["fields_name"],
+            "checkpoint": "checkpoint.npz" if v["checkpoint"] else None,
+        },
+    }
+    from fe_frog.analysis.validity import run_warnings
+
+    summary["warnings"] = run_warnings(scene, model_desc, diag, summary["stepping"], est,
+                                       summary["planner"])  # fmt: skip
+    for w in summary["warnings"]:
+        print(w, file=sys.stderr)
+    meta = run["meta"]
+    if meta is not None and not meta.get("exact_dofs", True):
+        summary["restart_note"] = "checkpoint mesh differs: theta was interpolated"
+    return summary
+
+
+def _stepping_counts(v: dict, problem, c) -> dict:
+    """The summary's ``stepping`` counters: steps, rejections, events, iterations."""
+    return {
+        "scheme": v["scheme"],
+        "adaptive": v["adaptive"],
+        "steps": c.steps,
+        "rejected": c.rejected,
+        "events": c.events,
+        "event_trials": c.event_trials,
+        "stick_to_slip": c.stick_to_slip,
+        "slip_to_stick": c.slip_to_stick,
+        "contact_loss": c.contact_loss,
+        "contact_closure": c.contact_closure,
+        "operators_built": problem.operators_built(),
+        "monotone_fallbacks": c.extra.get("monotone_fallbacks", 0),
+        "coupling_iterations": c.extra.get("coupling_iterations", 0),
+        **({"exchange_iterations": c.extra["exchange_iterations"]}
+           if "exchange_iterations" in c.extra else {}),
+        "newton_iterations": problem.body.newton_iterations,
+    }  # fmt: skip
+
+
+def _energy_balance(problem, history: _History) -> dict:
+    """The summary's ``energy_balance``: the discrete residual and the model's energy defect."""
+    return {
+        "max_relative_residual": history.energy_max,
+        "meaning": SERIES_UNITS["energy_residual"],
+        "model_energy_defect": history.defect_max,
+        "model_energy_defect_meaning": (
+            "a model error, not a discrete one: the heat of the modal model's static "
+            "correction, 2 R_p (q - q(0)), which follows the flux q instantly and which "
+            "no flux brought in (0 for the FE and lumped models); relative as the residual"
+        ),
+        # the wall ledger of the thermal-contact options (docs/thermal-contact.md)
+        **({"walls": problem.walls_balance()}
+           if getattr(problem, "walls", None) is not None else {}),
+    }  # fmt: skip
+
+
+def _plots(problem, worker, out: Path, history: _History, summary: dict) -> list[Path]:
+    """The run's PNG figures (rank 0): drawn by the worker, or by the plate model itself."""
+    arr, stick, in_contact, _ = history.arrays()
+    series = {k: arr[k] for k in _HISTORY}
+    series["stick"] = stick.astype(float)
+    series["contact"] = in_contact.astype(float)
+    if getattr(problem, "field_writer", None) is None:
+        return [out / name for name in worker.plots(out, series, summary)]
+    # the 2-D model draws its own profiles.png; fields.png is a 1-D plot
+    from fe_frog.output.plotting import plot_phase, plot_timeseries, title_of
+
+    plots = [plot_timeseries(series, summary, out / "timeseries.png"),
+             plot_phase(series, summary, out / "phase.png")]  # fmt: skip
+    plots += [out / "profiles.png"] if (out / "profiles.png").is_file() else []
+    fields_name = summary["files"]["fields"]
+    h5 = Path(fields_name).with_suffix(".h5").name if fields_name else None
+    if h5 is not None and (out / h5).is_file():
+        from fe_frog.models.plate2d.render import render_fields
+
+        render_fields = getattr(problem, "render_fields", render_fields)  # 3-D: its own
+        tau_pmax = float(arr["tau"][int(np.argmax(arr["p"]))])  # near the peak
+        png = render_fields(out, h5=h5, tau=tau_pmax, title=title_of(summary))
+        plots += [png] if png is not None else []  # 3-D: optional, None on failure
+    return plots
 
 
 def _steps_taken(dts: np.ndarray, v: dict, events: int) -> dict:

@@ -12,8 +12,9 @@ import math
 import numpy as np
 import pytest
 
+from fe_frog.analysis.arclength import continue_orbits
 from fe_frog.analysis.floquet import saltation
-from fe_frog.analysis.shooting import ShootingProblem, continue_orbits
+from fe_frog.analysis.shooting import ShootingProblem
 from fe_frog.config.scene import Scene
 from fe_frog.core.parameters import ParameterError
 

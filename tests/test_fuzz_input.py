@@ -54,7 +54,7 @@ SHORT_RUN = [
     "dt_min=1e-12", "runaway_p=1e6",
 ]  # fmt: skip
 
-_SCENE_DIR = Path(__file__).resolve().parents[1] / "fe_frog" / "scenes"
+_SCENE_DIR = Path(__file__).resolve().parents[1] / "fe_frog" / "config" / "scenes"
 
 
 class _Hang(Exception):

@@ -101,14 +101,14 @@ def test_the_engine_modules_import_neither_the_scene_nor_the_coupler():
     import ast
     from pathlib import Path
 
-    import fe_frog.models
+    import fe_frog
 
-    here = Path(fe_frog.models.__file__).parent
+    here = Path(fe_frog.__file__).parent
     # loadcode translates formulas: expressions (the validation) imports parameters only
-    allowed = {"fe_frog.models", "fe_frog.cloop.layout", "fe_frog.cloop.build",
+    allowed = {"fe_frog.cloop", "fe_frog.cloop.layout", "fe_frog.cloop.build",
                "fe_frog.core.parameters", "fe_frog.cloop.loadcode",
                "fe_frog.core.expressions"}  # fmt: skip
-    for name in ("capabilities", "cloop", "loop_layout", "loadcode"):
+    for name in ("config/capabilities", "cloop/build", "cloop/layout", "cloop/loadcode"):
         tree = ast.parse((here / f"{name}.py").read_text())
         imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
         imported |= {a.name for node in ast.walk(tree) if isinstance(node, ast.Import)

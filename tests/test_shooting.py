@@ -12,13 +12,13 @@ import pytest
 from conftest import ROOT
 
 from fe_frog.analysis import stability
-from fe_frog.analysis.shooting import (
-    ShootingProblem,
+from fe_frog.analysis.arclength import (
     continue_orbits,
     locate_fold,
     stop_at_grazing,
     stop_at_stability_change,
 )
+from fe_frog.analysis.shooting import ShootingProblem
 from fe_frog.config.scene import Scene
 from fe_frog.core.parameters import ParameterError
 from fe_frog.studies import verification as studies

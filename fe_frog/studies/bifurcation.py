@@ -85,13 +85,13 @@ def orbit_branches(comm, scene: Scene, *, eps_start: float = 800.0, quick: bool 
 
     Returns ``{"unstable": Branch, "stable": Branch, "fold": dict, "start": Orbit}``.
     """
-    from fe_frog.analysis.shooting import (
-        ShootingProblem,
+    from fe_frog.analysis.arclength import (
         continue_orbits,
         locate_fold,
         stop_at_grazing,
         stop_at_stability_change,
     )
+    from fe_frog.analysis.shooting import ShootingProblem
 
     pb = ShootingProblem(comm, scene)
     x0, T0 = pb.guess_from_run(eps_start, tau=60.0)
