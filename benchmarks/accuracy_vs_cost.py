@@ -46,9 +46,15 @@ sys.path.insert(0, str(HERE))
 import mol_baseline  # noqa: E402
 
 from fe_frog.analysis.planner import N_CYCLES, limit_cycle_quantities, relative_errors  # noqa: E402
+from fe_frog.analysis.planner_fit import (  # noqa: E402
+    QUANTITIES,
+    cost_models,
+    error_models,
+    error_models_data,
+    family,
+)
 from fe_frog.config.scene import Scene  # noqa: E402
 
-QUANTITIES = ("period", "zdot_max", "p_max")
 LEVELS = (1e-2, 1e-3, 1e-4)
 #: the scenes: overrides of the default scene and what each shows
 SCENES = {
@@ -195,13 +201,6 @@ def label(cfg: dict) -> str:
     pr = " reaction-p" if cfg.get("pressure") == "reaction" else ""
     loop = " compiled" if cfg.get("engine") == "compiled" else ""
     return f"{disc} {cfg['scheme']} {tstep}{fr}{pr}{loop}"
-
-
-def family(cfg: dict) -> str:
-    """Model family of a configuration (for tables and plots)."""
-    if cfg["model"] == "fe":
-        return f"fe P{cfg.get('degree', 1)}"
-    return cfg["model"] + (" compiled" if cfg.get("engine") == "compiled" else "")
 
 
 # ------------------------------------------------------------------ grids
@@ -409,117 +408,6 @@ def _brief(r: dict | None) -> dict | None:
         "err_max": r["err"]["max"],
         "steps": r["steps"],
     }
-
-
-def fit_power(x, y) -> tuple[float, float]:
-    """Slope k of log y = log C + k log x, and the envelope C = max y / x^k."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    ok = np.isfinite(y) & (y > 1e-9)
-    if ok.sum() < 2:
-        return math.nan, math.nan
-    k = float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
-    return k, float(np.max(y[ok] / x[ok] ** k))
-
-
-def error_models(all_rows: dict[str, list[dict]]) -> dict:
-    """Envelope fits err_Q ≤ C h^k of the time and space errors, per model and scheme."""
-    time_m: dict = {}
-    space_m: dict = {}
-    for rows in all_rows.values():
-        for r in rows:
-            if r["study"] == "time" and "err_time" in r:
-                key = f"{family(r)}|{r['scheme']}" + ("|set-valued" if r.get("friction") else "")
-                time_m.setdefault(key, []).append((r["dt"], r["err_time"]))
-            if r["study"] == "space" and r["model"] != "lumped":
-                h = 1.0 / (r["cells"] if r["model"] == "fe" else r["modes"])
-                space_m.setdefault(family(r), []).append((h, r["err"]))
-            if r["study"] == "space" and r["model"] == "lumped":
-                space_m.setdefault("lumped", []).append((1.0, r["err"]))
-    out = {"time": {}, "space": {}}
-    for key, pts in time_m.items():
-        d = {}
-        for q in QUANTITIES:
-            # asymptotic range: dt <= 0.125
-            xs = [p[0] for p in pts if p[0] <= 0.125]
-            ys = [p[1][q] for p in pts if p[0] <= 0.125]
-            k, C = fit_power(xs, ys)
-            d[q] = {"k": k, "C": C, "h": "dt", "points": len(xs)}
-        out["time"][key] = d
-    for key, pts in space_m.items():
-        d = {}
-        for q in QUANTITIES:
-            if key == "lumped":
-                d[q] = {"k": 0.0, "C": max(p[1][q] for p in pts), "h": "none"}
-                continue
-            # asymptotic range: the finer half, above the time-error floor ~1e-6
-            xs = [p[0] for p in pts if p[0] <= 0.25]
-            ys = [p[1][q] for p in pts if p[0] <= 0.25]
-            ok = [i for i, y in enumerate(ys) if y > 5e-6]
-            k, C = fit_power([xs[i] for i in ok], [ys[i] for i in ok])
-            d[q] = {
-                "k": k,
-                "C": C,
-                "h": "1/cells" if key.startswith("fe") else "1/modes",
-                "points": len(ok),
-            }
-        out["space"][key] = d
-    out["dt_ok"] = dt_ok(all_rows)
-    return out
-
-
-def dt_ok(all_rows: dict[str, list[dict]]) -> dict:
-    """Per model|scheme: the largest fixed dt below the smallest dt that failed anywhere.
-
-    Fixed steps longer than the frictional heating time stop with ``step-too-large``
-    (fe_frog.physics.body.D_MIN); the planner does not go beyond what ran on every scene.
-    """
-    done: dict = {}
-    failed: dict = {}
-    for rows in all_rows.values():
-        for r in rows:
-            if r.get("adaptive") or r["model"] == "baseline":
-                continue
-            key = f"{r['model']}|{r['scheme']}" + ("|set-valued" if r.get("friction") else "")
-            bucket = done if r.get("status") == "completed" else failed
-            bucket.setdefault(key, set()).add(r["dt"])
-    out = {}
-    for key, dts in done.items():
-        bad = min(failed.get(key, {math.inf}))
-        ok = [d for d in dts if d < bad]
-        if ok:
-            out[key] = max(ok)
-    return out
-
-
-def cost_models(all_rows: dict[str, list[dict]]) -> dict:
-    """Solve time per step, t = a + b n (n = unknowns), per family and scheme (fixed dt)."""
-    pts: dict = {}
-    for rows in all_rows.values():
-        for r in rows:
-            if (
-                r.get("adaptive")
-                or r["model"] == "baseline"
-                or r.get("friction")
-                or r.get("pressure")
-                or r.get("status") != "completed"
-            ):
-                continue
-            key = f"{r['model']}|{r['scheme']}"
-            if r.get("engine") == "compiled":
-                key += "|compiled"
-            pts.setdefault(key, []).append((r["unknowns"], r["solve_s"] / max(r["steps"], 1)))
-    out = {}
-    for key, p in pts.items():
-        n = np.array([a for a, _ in p], float)
-        t = np.array([b for _, b in p], float)
-        if np.ptp(n) > 0:
-            b, a = np.polyfit(n, t, 1)
-        else:
-            a, b = float(np.median(t)), 0.0
-        # a robust intercept: the low quartile of t − b n (timing noise only adds)
-        a = float(np.quantile(t - max(b, 0.0) * n, 0.25))
-        out[key] = {"a_s": a, "b_s": max(float(b), 0.0), "points": len(p)}
-    return out
 
 
 def pressure_savings(all_rows: dict[str, list[dict]]) -> list[dict]:
@@ -926,22 +814,8 @@ def write_error_models(path: Path, report: dict, scenes: list[str]) -> None:
             "tau_end": SCENES[sc][1],
             "reference": report["references"][sc]["label"],
         }
-    data = {
-        "schema": 1,
-        "provenance": {
-            **report["provenance"],
-            "how": "envelope fits err <= C h^k of the benchmark's time and space "
-            "studies (time errors against the same semi-discrete system "
-            "by sdirk2 at dt = 1.25e-3; space errors against the "
-            "reference)",
-        },
-        "fitted_scenes": fitted,
-        "quantities": list(QUANTITIES),
-        "time": report["error_models"]["time"],
-        "space": report["error_models"]["space"],
-        "dt_ok": report["error_models"]["dt_ok"],
-        "cost": report["cost_models"],
-    }
+    data = error_models_data(fitted, report["error_models"], report["cost_models"],
+                             report["provenance"])  # fmt: skip
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=1) + "\n")
 

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pytest
 
+from fe_frog._moved import new_name
+
 PKG = Path(__file__).resolve().parents[1] / "fe_frog"
 
 #: lowest first; a module may import its own package and any package of a lower layer
@@ -76,7 +78,7 @@ def _imports(name: str, path: Path) -> set[str]:
                 mod = node.module
             found.add(mod)
             for a in node.names:  # `from pkg import module` imports pkg.module
-                if f"{mod}.{a.name}" in MODULES:
+                if f"{mod}.{a.name}" in MODULES or new_name(f"{mod}.{a.name}"):
                     found.add(f"{mod}.{a.name}")
     return found
 
@@ -179,7 +181,7 @@ def test_module_is_small(name):
 
 
 def test_old_names_are_the_new_modules():
-    from fe_frog._moved import MOVED, new_name
+    from fe_frog._moved import MOVED
 
     for old, new in MOVED.items():
         if old in ("output", "studies"):  # the new packages forward the old contents
@@ -206,3 +208,17 @@ def test_old_names_are_the_new_modules():
     from fe_frog.output.series import load_run as new_load_run
 
     assert FieldWriter is new_writer and load_run is new_load_run
+
+
+def test_own_code_uses_the_new_names():
+    # the old names are for users' code; ours would hide a dependency from the layer check
+    root = PKG.parent
+    old = []
+    for folder in ("fe_frog", "tests", "benchmarks", "demos", "tools"):
+        for path in sorted((root / folder).rglob("*.py")):
+            name = ".".join(path.relative_to(root).with_suffix("").parts)
+            for dep in _imports(name, path):
+                if dep and new_name(dep) is not None and "_moved" not in name \
+                        and path.name != "test_architecture.py":  # fmt: skip
+                    old.append(f"{path.relative_to(root)}: {dep} (now {new_name(dep)})")
+    assert not old, "\n".join(old)

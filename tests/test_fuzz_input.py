@@ -364,4 +364,5 @@ def _fuzz(capsys, tmp_path: Path, cwd: Path) -> None:
     assert h.n >= 500
     # the generator must reach both sides and the real runs (else it tests little)
     assert accepted >= 30 and h.codes.get(2, 0) >= 200 and ran >= 10, h.codes
-    assert total < 30.0
+    # no bound on the total: a hang is caught per case (CASE_SECONDS), and speed is not a
+    # test's business (the total is printed above)

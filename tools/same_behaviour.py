@@ -33,7 +33,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parents[1]
 #: summary keys that differ between any two runs of the same code
-VOLATILE = {"timing", "provenance", "restarted_from", "scene_source", "cost_fraction"}
+VOLATILE = {"timing", "provenance", "restarted_from", "scene_source", "cost_fraction",
+            "seconds", "wall_s", "invocation"}
 #: timings printed on stderr ("in 2.31 s", "12 ms")
 TIMING = re.compile(r"\d+(\.\d+)?\s*(s|ms|µs)\b")
 
@@ -58,21 +59,28 @@ def fe_frog(tree: Path, args: list[str], cwd: Path) -> subprocess.CompletedProce
                            *args], cwd=cwd, env=env, capture_output=True, text=True)  # fmt: skip
 
 
-def numbers(path: Path) -> tuple[list[str], list[list[float]]]:
-    """The header and the rows of a CSV file as floats."""
+def _value(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def numbers(path: Path, drop: tuple[str, ...] = ()) -> tuple[list[str], list[list]]:
+    """The header and the rows of a CSV file, numbers parsed; columns ``drop`` left out."""
     with path.open(newline="") as fh:
         rows = list(csv.reader(fh))
-    return rows[0], [[float(x) for x in r] for r in rows[1:]]
+    keep = [i for i, name in enumerate(rows[0]) if name not in drop]
+    return [rows[0][i] for i in keep], [[_value(r[i]) for i in keep] for r in rows[1:]]
 
 
-def strip(summary: dict) -> dict:
-    """The summary without what differs between two runs of the same code."""
-    out = {}
-    for k, v in summary.items():
-        if k in VOLATILE:
-            continue
-        out[k] = strip(v) if isinstance(v, dict) else v
-    return out
+def strip(value):
+    """A summary (or part of one) without what differs between two runs of the same code."""
+    if isinstance(value, dict):
+        return {k: strip(v) for k, v in value.items() if k not in VOLATILE}
+    if isinstance(value, list):
+        return [strip(v) for v in value]
+    return value
 
 
 def compare_runs(a: Path, b: Path, what: str, errors: list[str]) -> None:
@@ -153,13 +161,14 @@ def main(argv: list[str] | None = None) -> int:
     n0 = len(errors)
     r1 = fe_frog(old, ["sweep", str(spec), "--out", str(sw), "--no-progress"], work)
     tables = sorted(sw.glob("*.csv")) if sw.is_dir() else []
-    before = {p.name: numbers(p) for p in tables}
+    drop = ("wall_s", "solve_s", "seconds", "invocation")
+    before = {p.name: numbers(p, drop) for p in tables}
     r2 = fe_frog(new, ["sweep", str(spec), "--out", str(sw), "--resume", "--no-progress"], work)
     for r, name in ((r1, "old sweep"), (r2, "new --resume")):
         if r.returncode:
             errors.append(f"sweep across versions: {name}: exit {r.returncode}: "
                           f"{r.stderr[-400:]}")  # fmt: skip
-    after = {p.name: numbers(p) for p in sorted(sw.glob("*.csv"))} if sw.is_dir() else {}
+    after = {p.name: numbers(p, drop) for p in sorted(sw.glob("*.csv"))} if sw.is_dir() else {}
     if len(errors) == n0 and (not before or before != after):
         errors.append(f"sweep across versions: tables {sorted(before)} changed on --resume")
     print(f"sweep of the old version resumed: {'same' if len(errors) == n0 else 'DIFFERS'}")
