@@ -246,8 +246,12 @@ class BandedFEThermal(Thermal):
     def integral(self, theta) -> float:  # noqa: D102
         return float(self.mv @ theta)
 
-    def error_norm(self, e, c, now, new, rtol, atol, *, keep) -> float:  # noqa: D102
-        raise NotImplementedError("adaptive stepping of the FE model runs the PETSc engine")
+    def error_norm(self, e, c, now, new, rtol, atol, *, keep) -> float:
+        """FEThermal.error_norm: (M + c Kt)⁻¹ M e relative to rtol max(|now|, |new|) + atol."""
+        ef = np.empty(self.n)
+        self.stage_hom(c, e, 0.0, ef, keep=keep)
+        sc = np.maximum(np.abs(now), np.abs(new)) * rtol + atol
+        return float(np.max(np.abs(ef / sc)))
 
     # ------------------------------------------------------------- fields, checkpoints
     def petsc_theta(self, theta: np.ndarray):
@@ -337,11 +341,11 @@ class CompiledFrogSlider1D(CompiledCoupler):
     def _kernel(self, x_now, x_prev, Sn, Sp, ctl, mp, cnt, out, sbuf, res):
         th = self.th
         p = self._pointers(x_now, x_prev, Sn, Sp, ctl, mp, cnt, th.cache, self._prm, self._lp,
-                           out, sbuf, res)  # fmt: skip
+                           self._code, out, sbuf, res)  # fmt: skip
         run, n, rows, kb, lumped = (self._lib.fe_frog_run_banded, th.n, self._rows, th.kb,
                                     int(th.lumped))  # fmt: skip
         return lambda: run(p[0], p[1], n, *p[2:7], kb, lumped, th._p_Kb, th._p_Mb, th._p_vec,
-                           p[7], SLOTS, p[8], p[9], p[10], rows, p[11], p[12])  # fmt: skip
+                           p[7], SLOTS, p[8], p[9], p[10], p[11], rows, p[12], p[13])  # fmt: skip
 
     def update_fields(self) -> dict:
         """θ and u of the current state as Functions (collective; output times only)."""

@@ -4,15 +4,15 @@ Two engines step the reduced models and the 1-D FE model (``engine`` in a scene)
 
 * ``python``: the :class:`~fe_frog.coupler.Coupler`, every feature (for ``fe`` on PETSc);
 * ``compiled``: the C loop (:mod:`fe_frog.models.compiled`), the Python coupler's
-  algorithm for the diagonal models and for fixed steps of the FE model on its banded
-  operators (:mod:`fe_frog.banded`), and only that: the schemes of
+  algorithm for the diagonal models and for the FE model on its banded operators
+  (:mod:`fe_frog.banded`), and only that: the schemes of
   :data:`~fe_frog.models.loop_layout.SCHEMES` (for ``fe``: :data:`BANDED_SCHEMES`), the
-  laws of :data:`~fe_frog.models.loop_layout.LAWS`, implicit coupling; for the diagonal
-  models regularized or set-valued friction (located stick/slip events), fixed or
-  adaptive steps, the force or velocity drive, and loads that are constants, ``"step"``
-  or formulas :mod:`~fe_frog.models.loadcode` translates (not a chained comparison, not
-  arithmetic on comparison results alone); for ``fe`` regularized friction, fixed steps,
-  the force drive and constant or step loads (:func:`_banded_limits`).
+  laws of :data:`~fe_frog.models.loop_layout.LAWS`, implicit coupling, regularized or
+  set-valued friction (located stick/slip events), fixed or adaptive steps, the force or
+  velocity drive, and loads that are constants, ``"step"`` or formulas
+  :mod:`~fe_frog.models.loadcode` translates (not a chained comparison, not arithmetic on
+  comparison results alone). The FE loop hands the open contact phase to the Python
+  coupler (:meth:`~fe_frog.models.compiled.CompiledCoupler.evolve`).
 
 ``auto`` takes the compiled loop where the scene allows it and the loop can be built.
 :func:`unsupported` says why a scene cannot take it; :class:`~fe_frog.scene.Scene`
@@ -71,10 +71,9 @@ def unsupported(values: dict) -> list[str]:
     schemes = BANDED_SCHEMES if v["model"] in BANDED_MODELS else loop_layout.SCHEMES
     if v["scheme"] not in schemes:
         why.append(f"scheme = {v['scheme']!r} (allowed: {sorted(schemes)})")
-    # the reduced models' loop (loop.c) has events, adaptivity, the velocity drive and
-    # formula loads (where loadcode translates them); the FE loop's limits: _banded_limits
-    fe = v["model"] in BANDED_MODELS
-    if v["drive"] != "force" and not fe:
+    # the loop (loop.c, for fe on loop_banded.c's heat) has events, adaptivity, the
+    # velocity drive and formula loads (where loadcode translates them)
+    if v["drive"] != "force":
         _, reason = load_program("zdot_drive", v.get("zdot_drive"))
         if reason:
             why.append(f"drive = {v['drive']!r} with {reason}")
@@ -83,38 +82,13 @@ def unsupported(values: dict) -> list[str]:
     if v["law"] not in loop_layout.LAWS:
         why.append(f"law = {v['law']!r} ({' or '.join(loop_layout.LAWS)})")
     for key in ("h_T", "h_F"):
-        if not fe and (reason := load_program(key, v[key])[1]):
+        if reason := load_program(key, v[key])[1]:
             why.append(f"{reason} (formulas are compiled where Python's result is certain)")
     # thermal contact beyond the paper (fe_frog/walls.py): the Python stage only
     for key, default in (("Bi_contact", None), ("Bi_gap_law", None), ("heat_partition", 1.0),
                          ("wall", "sink")):  # fmt: skip
         if v.get(key, default) != default:
             why.append(f"{key} = {v[key]!r} (thermal-contact options run the Python loop)")
-    if v["model"] in BANDED_MODELS:
-        why.extend(w for w in _banded_limits(v) if w not in why)
-    return why
-
-
-def _banded_limits(v: dict) -> list[str]:
-    """What the FE model's compiled loop (``loop_banded.c``) does not run.
-
-    Whatever the diagonal models' loop covers, it is the fixed-step, regularized,
-    force-driven loop with constant or step loads.
-    """
-    why = []
-    if v["adaptive"]:
-        why.append("adaptive = true (fixed steps only)")
-    if v["friction"] != "regularized":
-        why.append(
-            f"friction = {v['friction']!r} (regularized only; events need the Python engine)"
-        )
-    if v["drive"] != "force":
-        why.append(f"drive = {v['drive']!r} (force drive only)")
-    for key in ("h_T", "h_F"):
-        val = v[key]
-        number = isinstance(val, int | float) and not isinstance(val, bool)
-        if not (number or (isinstance(val, str) and val.strip() == "step")):
-            why.append(f"{key} = {val!r} (a number or 'step')")
     return why
 
 

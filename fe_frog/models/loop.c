@@ -298,16 +298,21 @@ static int body_branch(double zd_r, double c, double hF, double P_hom, double P_
     return BODY_OK;
 }
 
-/* RigidBody.solve_stage, branch 0 (the regularized law; loop_banded.c calls it). */
-static int body(double zd_r, double c, double hF, double P_hom, double P_unit, double guess,
-                const double *prm, const double *lp, double *res)
-{
-    return body_branch(zd_r, c, hF, P_hom, P_unit, guess, 0, prm, lp, res);
-}
-
 /* ------------------------------------------------------------ the coupler's state */
+/* The 1-D FE model's banded heat (loop_banded.c, appended to this file): its stage
+ * (Heat.solve_stage with the pressure, the wall sum and the unit response), its error
+ * filter (FEThermal.error_norm) and its heat integral. */
+typedef struct band band_t;
+static const double *band_heat(const band_t *B, double c, const double *r, double q,
+                               double *out, double *P_hom, double *wall_hom, double *P_unit,
+                               double *wall_unit);
+static double band_error_norm(const band_t *B, double c, const double *e, const double *now,
+                              const double *new_, double rtol, double atol, double *out);
+static double band_integral(const band_t *B, const double *theta);
+
 /* What Coupler.advance reads and writes (self.*), and the scratch of a trial step. */
 typedef struct {
+    const band_t *band; /* the FE model's banded heat, NULL for the diagonal models */
     int n, nphi, scheme;
     const double *lam, *beta, *sx, *wx, *phi, *prm, *lp, *code;
     double *xn, *xp, *Sn, *Sp, *mp; /* now.theta, prev.theta, their scalars, the bounds */
@@ -388,7 +393,8 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
                  const double *sh, int mode, double *Ys, double *Yx)
 {
     const double *prm = R->prm, *lam = R->lam, *beta = R->beta, *sx = R->sx, *wx = R->wx;
-    double *unit = R->unit, *res = R->res;
+    double *res = R->res;
+    const double *unit = R->unit;
     int err = 0, gap = R->open;
     double Bi = prm[PRM_BI], Bi_wall = gap ? prm[PRM_BI_GAP] : Bi; /* this stage's exchange */
     double hT = load_at(prm, R->code, PRM_HT_KIND, PRM_HT_VALUE, t, &err);
@@ -397,27 +403,33 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
     double w, P, g, F, dG, wall;
     int i, st, n = R->n, m = n - 1;
     if (err) return BODY_LOAD_ERROR;
-    /* 1. heat (homogeneous part) and the unit response */
-    unit[0] = 1.0;
-    Yx[0] = q;
-    for (i = 1; i < n; ++i) {
-        if (ex == 0) {
-            double D = 1.0 / (1.0 + c * lam[i - 1]);
-            unit[i] = c * D * beta[i - 1];
-            Yx[i] = D * xr[i] + q * unit[i];
-        } else { /* out = E x (+ x[0] A0 for order 2) + q unit, as stage_exp */
-            unit[i] = ec[2 * m + i - 1];
-            Yx[i] = ec[i - 1] * xr[i];
-            if (ex == 2) Yx[i] += xr[0] * ec[m + i - 1];
-            Yx[i] += q * unit[i];
+    if (R->band) { /* the FE model: 1.-3. on its band factors (its open phase is Python's) */
+        if (gap) return BODY_LOAD_ERROR;
+        unit = band_heat(R->band, c, xr, q, Yx, &P_hom, &wall_hom, &P_unit, &wall_unit);
+    } else {
+        double *u = R->unit;
+        /* 1. heat (homogeneous part) and the unit response */
+        u[0] = 1.0;
+        Yx[0] = q;
+        for (i = 1; i < n; ++i) {
+            if (ex == 0) {
+                double D = 1.0 / (1.0 + c * lam[i - 1]);
+                u[i] = c * D * beta[i - 1];
+                Yx[i] = D * xr[i] + q * u[i];
+            } else { /* out = E x (+ x[0] A0 for order 2) + q unit, as stage_exp */
+                u[i] = ec[2 * m + i - 1];
+                Yx[i] = ec[i - 1] * xr[i];
+                if (ex == 2) Yx[i] += xr[0] * ec[m + i - 1];
+                Yx[i] += q * u[i];
+            }
         }
-    }
-    /* 2.-3. the pressure and the wall sum, affine in the flux g */
-    for (i = 0; i < n; ++i) {
-        P_hom += sx[i] * Yx[i];
-        wall_hom += wx[i] * Yx[i];
-        P_unit += sx[i] * unit[i];
-        wall_unit += wx[i] * unit[i];
+        /* 2.-3. the pressure and the wall sum, affine in the flux g */
+        for (i = 0; i < n; ++i) {
+            P_hom += sx[i] * Yx[i];
+            wall_hom += wx[i] * Yx[i];
+            P_unit += sx[i] * u[i];
+            wall_unit += wx[i] * u[i];
+        }
     }
     if (gap) { /* Coupler._open_stage: p = 0, g = 0, Bi_gap at the walls (rank one) */
         double k = 0.5 * (Bi - prm[PRM_BI_GAP]);
@@ -559,7 +571,8 @@ static double mp_excess(const run_t *R, int two, double *lo, double *hi)
 }
 
 /* Coupler._error_norm: the embedded SDIRK2 estimate, θ's part by
- * DiagonalThermal.error_norm (filtered by (1 + γ dt λ)⁻¹, evaluated at the points of Φ). */
+ * DiagonalThermal.error_norm (filtered by (1 + γ dt λ)⁻¹, evaluated at the points of Φ),
+ * or for the FE model FEThermal.error_norm (band_error_norm). */
 static double error_norm(run_t *R, double dt)
 {
     const double *prm = R->prm, *Sn = R->Sn, *Y0s = R->Y0s, *Y1s = R->Y1s, *phi = R->phi;
@@ -574,8 +587,12 @@ static double error_norm(run_t *R, double dt)
         e[i] += (-k) * R->Y0x[i];
         e[i] += k * R->xn[i];
     }
-    for (i = 1; i < n; ++i) e[i] = 1.0 / (1.0 + c * R->lam[i - 1]) * e[i]; /* D * e[1:] */
-    for (j = 0; j < R->nphi; ++j) {
+    if (R->band) { /* FEThermal.error_norm: (M + c Kt)^-1 M e, pointwise */
+        err_theta = band_error_norm(R->band, c, e, R->xn, R->Y1x, rtol, atol, R->unit);
+    } else {
+        for (i = 1; i < n; ++i) e[i] = 1.0 / (1.0 + c * R->lam[i - 1]) * e[i]; /* D e[1:] */
+    }
+    for (j = 0; j < (R->band ? 0 : R->nphi); ++j) {
         double ef = 0.0, a = 0.0, b = 0.0, sc, r;
         const double *row = phi + (size_t)m * j;
         for (i = 0; i < m; ++i) {
@@ -869,87 +886,84 @@ static int advance(run_t *R, double dt, int keep, double *taken, int *event)
 }
 
 /* Coupler.evolve until the next milestone, the end, a stop, a hand-over or a full
- * buffer. ctl: CTL_* (tau, k_next, dt (dt_next), dt_prev (< 0 for None) and mode are
- * updated); cnt: CNT_* of this call. out (out_rows x OUT_COLS): the StepInfo rows; sbuf
- * (out_rows x (n + SBUF_COLS)): the state after each row. phi (nphi x (n - 1)): the
- * points of the error norm; code: the formula programs. Returns the status. */
-int fe_frog_run(double *xn, double *xp, int n, double *Sn, double *Sp, double *ctl,
-                double *mp, int64_t *cnt, const double *lam, const double *beta,
-                const double *sx, const double *wx, const double *prm, const double *lp,
-                const double *phi, int nphi, const double *code, double *out, int out_rows,
-                double *sbuf, double *res)
+ * buffer, on the state R (fe_frog_run, fe_frog_run_banded). ctl: CTL_* (tau, k_next, dt
+ * (dt_next), dt_prev (< 0 for None), mode and contact_open are updated); cnt: CNT_* of
+ * this call. out (out_rows x OUT_COLS): the StepInfo rows; sbuf (out_rows x (n +
+ * SBUF_COLS)): the state after each row. Returns the status. */
+static int run_loop(run_t *R, double *ctl, double *out, int out_rows, double *sbuf)
 {
+    const double *prm = R->prm, *sx = R->sx;
     double k_next = ctl[CTL_K_NEXT], out_dt = ctl[CTL_OUT_DT], tau_end = ctl[CTL_TAU_END];
     double E0 = ctl[CTL_E0], eps1 = prm[PRM_EPS1], m0 = prm[PRM_M0];
-    double runaway_p = prm[PRM_RUNAWAY_P];
+    double runaway_p = prm[PRM_RUNAWAY_P], *xn = R->xn, *mp = R->mp, *res = R->res;
+    int64_t *cnt = R->cnt;
     int set_valued = prm[PRM_SET_VALUED] != 0.0;
-    int rows = 0, status = DONE, i;
-    run_t R;
-    R.n = n; R.nphi = nphi; R.scheme = (int)ctl[CTL_SCHEME];
-    R.lam = lam; R.beta = beta; R.sx = sx; R.wx = wx; R.phi = phi; R.prm = prm; R.lp = lp;
-    R.code = code;
-    R.xn = xn; R.xp = xp; R.Sn = Sn; R.Sp = Sp; R.mp = mp;
-    R.tau = ctl[CTL_TAU]; R.dtp = ctl[CTL_DT_PREV]; R.dt_next = ctl[CTL_DT];
-    R.dt_min = ctl[CTL_DT_MIN]; R.mode = (int)ctl[CTL_MODE];
-    R.open = ctl[CTL_CONTACT_OPEN] != 0.0; R.reaction = R.reaction_now = 0.0;
-    R.cnt = cnt; R.res = res;
-    R.Y0x = malloc((8 * (size_t)n + 2) * sizeof(double));
-    if (!R.Y0x) return NON_FINITE;
-    R.Y1x = R.Y0x + n; R.xr = R.Y1x + n; R.unit = R.xr + n; R.e = R.unit + n;
-    R.ec = R.e + n;
-    R.ec[0] = NAN; /* no exponential coefficients yet */
-    R.ec[1] = 0.0;
-    while (R.tau < tau_end * (1.0 - END_RTOL)) {
-        double mark = PYMIN(k_next * out_dt, tau_end), remaining = mark - R.tau;
-        double dt = R.dt_next, taken = 0.0, E, W, Q, scale, net, *o, *b, *Snow = R.Sn;
+    int rows = 0, status = DONE, i, n = R->n;
+    R->scheme = (int)ctl[CTL_SCHEME];
+    R->tau = ctl[CTL_TAU]; R->dtp = ctl[CTL_DT_PREV]; R->dt_next = ctl[CTL_DT];
+    R->dt_min = ctl[CTL_DT_MIN]; R->mode = (int)ctl[CTL_MODE];
+    R->open = ctl[CTL_CONTACT_OPEN] != 0.0; R->reaction = R->reaction_now = 0.0;
+    R->Y0x = malloc((8 * (size_t)n + 2) * sizeof(double));
+    if (!R->Y0x) return NON_FINITE;
+    R->Y1x = R->Y0x + n; R->xr = R->Y1x + n; R->unit = R->xr + n; R->e = R->unit + n;
+    R->ec = R->e + n;
+    R->ec[0] = NAN; /* no exponential coefficients yet */
+    R->ec[1] = 0.0;
+    while (R->tau < tau_end * (1.0 - END_RTOL)) {
+        double mark = PYMIN(k_next * out_dt, tau_end), remaining = mark - R->tau;
+        double dt = R->dt_next, taken = 0.0, E, W, Q, scale, net, *o, *b, *Snow = R->Sn;
         int keep = 1, a, event = EVENT_NONE, milestone;
         if (dt >= remaining * (1.0 - STEP_RTOL)) {
             dt = remaining;
-            keep = fabs(remaining - R.dt_next) <=
-                   STEP_RTOL * PYMAX(fabs(remaining), fabs(R.dt_next));
-            if (keep) dt = R.dt_next;
+            keep = fabs(remaining - R->dt_next) <=
+                   STEP_RTOL * PYMAX(fabs(remaining), fabs(R->dt_next));
+            if (keep) dt = R->dt_next;
         }
-        if (dt < R.dt_min) {
+        if (dt < R->dt_min) {
             res[RES_DT] = dt;
             status = DT_UNDERFLOW;
             break;
         }
-        a = advance(&R, dt, keep, &taken, &event);
+        a = advance(R, dt, keep, &taken, &event);
         if (a == REJECTED) continue;
         if (a == STOPPED) { status = STEP_TOO_LARGE; break; }
         if (a == NOT_FINITE) { status = NON_FINITE; break; }
         if (a == HANDED_OVER) { status = HANDOVER; break; }
-        milestone = fabs(R.tau - mark) <= STEP_RTOL * PYMAX(out_dt, 1.0);
+        milestone = fabs(R->tau - mark) <= STEP_RTOL * PYMAX(out_dt, 1.0);
         if (milestone) {
-            R.tau = mark;
+            R->tau = mark;
             k_next += 1.0;
         }
-        E = 0.0; /* balance_integral: the kept modes; sx[0] = R_p weighs the static tail */
-        for (i = 1; i < n; ++i) E += sx[i] * xn[i];
-        E *= 2.0;
+        if (R->band) { /* balance_integral: the FE model's heat integral mv . theta */
+            E = band_integral(R->band, xn);
+        } else { /* the kept modes; sx[0] = R_p weighs the static tail */
+            E = 0.0;
+            for (i = 1; i < n; ++i) E += sx[i] * xn[i];
+            E *= 2.0;
+        }
         W = Snow[S_W];
         Q = Snow[S_Q];
         scale = PYMAX(PYMAX(1.0, fabs(W) + fabs(Q)), fabs(E));
         net = (W + Q) + (Snow[S_WC] + Snow[S_QC]);
         o = out + OUT_COLS * (size_t)rows;
-        o[OUT_TAU] = R.tau; o[OUT_Z] = Snow[S_Z]; o[OUT_ZDOT] = Snow[S_ZD];
+        o[OUT_TAU] = R->tau; o[OUT_Z] = Snow[S_Z]; o[OUT_ZDOT] = Snow[S_ZD];
         o[OUT_P] = Snow[S_P]; o[OUT_THETA_WALL] = 0.5 * Snow[S_WALL]; o[OUT_F] = Snow[S_F];
         o[OUT_FRICTION_FORCE] = eps1 * Snow[S_F] * Snow[S_P];
         o[OUT_APPLIED_FORCE] = eps1 * m0 * Snow[S_HF]; o[OUT_DT] = taken;
         o[OUT_ENERGY_RESIDUAL] = ((E - E0) - net) / scale;
         o[OUT_MILESTONE] = milestone ? 1.0 : 0.0; o[OUT_REDOS] = cnt[CNT_REDOS];
-        o[OUT_STICK] = set_valued && !R.open && R.mode == MODE_STICK ? 1.0 : 0.0;
+        o[OUT_STICK] = set_valued && !R->open && R->mode == MODE_STICK ? 1.0 : 0.0;
         o[OUT_EVENT] = event;
-        o[OUT_OPEN] = R.open;
-        o[OUT_GAP] = R.open ? -R.reaction_now : 0.0;
+        o[OUT_OPEN] = R->open;
+        o[OUT_GAP] = R->open ? -R->reaction_now : 0.0;
         b = sbuf + (size_t)(n + SBUF_COLS) * rows;
         for (i = 0; i < n; ++i) b[i] = xn[i];
         for (i = 0; i < NS; ++i) b[n + i] = Snow[i];
         b[n + SB_MP_LO] = mp[0];
         b[n + SB_MP_HI] = mp[1];
-        b[n + SB_MODE] = R.mode;
-        b[n + SB_DT_PREV] = R.dtp;
-        b[n + SB_DT_NEXT] = R.dt_next;
+        b[n + SB_MODE] = R->mode;
+        b[n + SB_DT_PREV] = R->dtp;
+        b[n + SB_DT_NEXT] = R->dt_next;
         b[n + SB_REJECTED] = cnt[CNT_REJECTED];
         b[n + SB_EVENTS] = cnt[CNT_EVENTS];
         b[n + SB_EVENT_TRIALS] = cnt[CNT_EVENT_TRIALS];
@@ -957,8 +971,8 @@ int fe_frog_run(double *xn, double *xp, int n, double *Sn, double *Sp, double *c
         b[n + SB_SLIP_TO_STICK] = cnt[CNT_SLIP_TO_STICK];
         b[n + SB_CONTACT_LOSS] = cnt[CNT_CONTACT_LOSS];
         b[n + SB_CONTACT_CLOSURE] = cnt[CNT_CONTACT_CLOSURE];
-        b[n + SB_CONTACT_OPEN] = R.open;
-        b[n + SB_REACTION] = R.reaction_now;
+        b[n + SB_CONTACT_OPEN] = R->open;
+        b[n + SB_REACTION] = R->reaction_now;
         rows += 1;
         if (Snow[S_P] > runaway_p || fabs(Snow[S_ZD]) > RUNAWAY_ZDOT) {
             status = RUNAWAY;
@@ -973,15 +987,33 @@ int fe_frog_run(double *xn, double *xp, int n, double *Sn, double *Sp, double *c
             break;
         }
     }
-    free(R.Y0x);
-    ctl[CTL_TAU] = R.tau;
+    free(R->Y0x);
+    ctl[CTL_TAU] = R->tau;
     ctl[CTL_K_NEXT] = k_next;
-    ctl[CTL_DT_PREV] = R.dtp;
-    ctl[CTL_DT] = R.dt_next;
-    ctl[CTL_MODE] = R.mode;
-    ctl[CTL_CONTACT_OPEN] = R.open;
+    ctl[CTL_DT_PREV] = R->dtp;
+    ctl[CTL_DT] = R->dt_next;
+    ctl[CTL_MODE] = R->mode;
+    ctl[CTL_CONTACT_OPEN] = R->open;
     cnt[CNT_ROWS] = rows;
     return status;
+}
+
+/* Coupler.evolve of a diagonal model (run_loop). phi (nphi x (n - 1)): the points of the
+ * error norm; code: the formula programs; the rest as run_loop. */
+int fe_frog_run(double *xn, double *xp, int n, double *Sn, double *Sp, double *ctl,
+                double *mp, int64_t *cnt, const double *lam, const double *beta,
+                const double *sx, const double *wx, const double *prm, const double *lp,
+                const double *phi, int nphi, const double *code, double *out, int out_rows,
+                double *sbuf, double *res)
+{
+    run_t R;
+    R.band = NULL;
+    R.n = n; R.nphi = nphi;
+    R.lam = lam; R.beta = beta; R.sx = sx; R.wx = wx; R.phi = phi; R.prm = prm; R.lp = lp;
+    R.code = code;
+    R.xn = xn; R.xp = xp; R.Sn = Sn; R.Sp = Sp; R.mp = mp;
+    R.cnt = cnt; R.res = res;
+    return run_loop(&R, ctl, out, out_rows, sbuf);
 }
 
 /* One formula program at t (for the tests of loadcode.py): *err as expr_eval's. */

@@ -30,13 +30,13 @@
 #define BAND_W(kb) (2 * (kb) + 1)
 #define SLOT_LEN(n, kb) (BS_LEN + (size_t)(n) * (BAND_W(kb) + 1))
 
-typedef struct {
+struct band { /* band_t, declared in loop.c */
     int n, kb, lumped, slots;
     const double *Kb, *Mb, *mv, *bv, *sv;
     double *cache;
     int nb;         /* the nonzeros of b (the two wall dofs), for the fused stage */
     const int *ib;
-} band_t;
+};
 
 static double dot(const double *a, const double *b, int n)
 {
@@ -201,67 +201,40 @@ static void band_stage_fused(const band_t *B, const double *slot, double c, cons
     *wall_hom = wall;
 }
 
-/* Coupler._stage_solve for one resolvent stage of the FE model (in contact, implicit
- * coupling): as stage() of loop.c with the banded heat. sh as there. */
-static int stage_banded(const band_t *B, const double *xr, double c, double t,
-                        const double *sh, double *Ys, double *Yx, const double *prm,
-                        const double *lp, double *res)
+/* Steps 1.-3. of Coupler._stage_solve on the banded heat (stage() of loop.c calls it):
+ * out = Theta_hom = A^-1 (M r + c q b), P_hom = s . out, wall_hom = b . out, and the unit
+ * response of c (returned: the slot's Theta_unit) with its P_unit and wall_unit. */
+static const double *band_heat(const band_t *B, double c, const double *r, double q,
+                               double *out, double *P_hom, double *wall_hom, double *P_unit,
+                               double *wall_unit)
 {
-    double Bi = prm[PRM_BI], hT = load(prm[PRM_HT_KIND], prm[PRM_HT_VALUE], t);
-    double hF = load(prm[PRM_HF_KIND], prm[PRM_HF_VALUE], t);
-    double P_hom, wall_hom, P_unit, wall_unit, w, P, g, F, dG;
-    const double *slot = band_slot(B, c), *unit;
-    int n = B->n, st;
-    /* 1. heat (homogeneous part), 2.-3. pressure and wall sum, the unit response */
-    band_stage_fused(B, slot, c, xr, Bi * hT, Yx, &P_hom, &wall_hom);
-    unit = slot + BS_LEN + (size_t)n * BAND_W(B->kb);
-    P_unit = slot[BS_P_UNIT];
-    wall_unit = slot[BS_WALL_UNIT];
-    /* 4. body */
-    st = body(sh[1], c, hF, P_hom, P_unit, sh[4], prm, lp, res);
-    if (st != BODY_OK) return st;
-    w = res[RES_W]; P = res[RES_P]; g = res[RES_G]; F = res[RES_F]; dG = res[RES_DG];
-    stage_end(Yx, unit, n, wall_hom, wall_unit, sh, c, Bi, hT, hF, w, P, g, F, dG, Ys);
-    return 0;
+    const double *slot = band_slot(B, c);
+    band_stage_fused(B, slot, c, r, q, out, P_hom, wall_hom);
+    *P_unit = slot[BS_P_UNIT];
+    *wall_unit = slot[BS_WALL_UNIT];
+    return slot + BS_LEN + (size_t)B->n * BAND_W(B->kb);
 }
 
-/* trial() of loop.c for the schemes be, sdirk2, bdf2 on the banded heat. */
-static int trial_banded(const band_t *B, int scheme, double dt, double dtp, double tau,
-                        const double *xn, const double *xp, const double *Sn,
-                        const double *Sp, double *Y0x, double *Y0s, double *Y1x,
-                        double *Y1s, double *xr, const double *prm, const double *lp,
-                        double *res)
+/* FEThermal.error_norm: out = (M + c Kt)^-1 M e (Heat.solve_mass_filtered, the stage's
+ * factors), then max_i |out_i| / (atol + rtol max(|now_i|, |new_i|)) (PETSc's
+ * pointwiseDivide and the infinity norm). */
+static double band_error_norm(const band_t *B, double c, const double *e, const double *now,
+                              const double *new_, double rtol, double atol, double *out)
 {
-    double sh[7], g, k, c;
-    int n = B->n, i, st;
-    sh[0] = Sn[S_Z]; sh[1] = Sn[S_ZD]; sh[2] = 0.0; sh[3] = 0.0; sh[4] = Sn[S_ZD];
-    sh[5] = Sn[S_W]; sh[6] = Sn[S_Q];
-    if (scheme == SCHEME_BE || (scheme == SCHEME_BDF2 && dtp < 0.0))
-        return stage_banded(B, xn, dt, tau + dt, sh, Y1s, Y1x, prm, lp, res);
-    if (scheme == SCHEME_BDF2) {
-        volatile double two = 2.0; /* Python's (1 + w) ** 2 is pow(), not a product */
-        double w = dt / dtp, den = 1.0 + 2.0 * w;
-        double a1 = pow(1.0 + w, two) / den, a2 = -(w * w) / den;
-        c = (1.0 + w) / den * dt;
-        sh[0] = 0.0 + a1 * Sn[S_Z] + a2 * Sp[S_Z];
-        sh[1] = 0.0 + a1 * Sn[S_ZD] + a2 * Sp[S_ZD];
-        sh[2] = 0.0 + a2 * ((Sp[S_W] - Sn[S_W]) + (Sp[S_WC] - Sn[S_WC]));
-        sh[3] = 0.0 + a2 * ((Sp[S_Q] - Sn[S_Q]) + (Sp[S_QC] - Sn[S_QC]));
-        for (i = 0; i < n; ++i) xr[i] = a1 * xn[i] + a2 * xp[i];
-        return stage_banded(B, xr, c, tau + dt, sh, Y1s, Y1x, prm, lp, res);
+    double err = 0.0;
+    int i;
+    band_stage_hom(B, band_slot(B, c), c, e, 0.0, out);
+    for (i = 0; i < B->n; ++i) {
+        double sc = PYMAX(fabs(now[i]), fabs(new_[i])) * rtol + atol;
+        err = PYMAX(err, fabs(out[i] / sc));
     }
-    g = prm[PRM_SDIRK2_GAMMA];
-    k = (1.0 - g) / g;
-    c = g * dt;
-    st = stage_banded(B, xn, c, tau + g * dt, sh, Y0s, Y0x, prm, lp, res);
-    if (st != BODY_OK) return st;
-    for (i = 0; i < n; ++i) xr[i] = (1.0 - k) * xn[i] + k * Y0x[i];
-    sh[0] = (1.0 - k) * Sn[S_Z] + k * Y0s[S_Z];
-    sh[1] = (1.0 - k) * Sn[S_ZD] + k * Y0s[S_ZD];
-    sh[2] = k * Y0s[S_DW];
-    sh[3] = k * Y0s[S_DQ];
-    sh[4] = Y0s[S_ZD];
-    return stage_banded(B, xr, c, tau + dt, sh, Y1s, Y1x, prm, lp, res);
+    return err;
+}
+
+/* Heat.integral: the heat integral mv . theta (balance_integral of the FE model) */
+static double band_integral(const band_t *B, const double *theta)
+{
+    return dot(B->mv, theta, B->n);
 }
 
 /* The Python path of the same heat (BandedFEThermal.unit and .stage_hom): a slot for c,
@@ -282,154 +255,31 @@ void fe_frog_band_stage(int n, int kb, int lumped, const double *Mb, const doubl
     band_stage_hom(&B, slot, c, r, q, out);
 }
 
-/* fe_frog_run (loop.c) for the banded FE heat: the same arguments but the model's
- * (kb, lumped, Kb, Mb, vec, cache, slots instead of lam, beta, sx, wx). Schemes be,
- * sdirk2, bdf2. */
+/* Coupler.evolve of the FE model on its banded heat (run_loop of loop.c): the arguments
+ * of fe_frog_run but the model's (kb, lumped, Kb, Mb, vec, and the factorization cache
+ * with its slots, instead of lam, beta, sx, wx, phi). Schemes be, sdirk2, bdf2; the open
+ * contact phase is handed over (prm[PRM_CONTACT_EVENTS] = 0). */
 int fe_frog_run_banded(double *xn, double *xp, int n, double *Sn, double *Sp, double *ctl,
                        double *mp, int64_t *cnt, int kb, int lumped, const double *Kb,
                        const double *Mb, const double *vec, double *cache, int slots,
-                       const double *prm, const double *lp, double *out, int out_rows,
-                       double *sbuf, double *res)
+                       const double *prm, const double *lp, const double *code, double *out,
+                       int out_rows, double *sbuf, double *res)
 {
     band_t B = {n, kb, lumped, slots, Kb, Mb, vec, vec + n, vec + 2 * (size_t)n, cache, 0,
                 NULL};
-    double tau = ctl[CTL_TAU], k_next = ctl[CTL_K_NEXT], out_dt = ctl[CTL_OUT_DT];
-    double tau_end = ctl[CTL_TAU_END];
-    double dt_next = ctl[CTL_DT], dt_min = ctl[CTL_DT_MIN], E0 = ctl[CTL_E0];
-    double dtp = ctl[CTL_DT_PREV];
-    int scheme = (int)ctl[CTL_SCHEME];
-    int second = scheme == SCHEME_SDIRK2 || scheme == SCHEME_BDF2;
-    int history = scheme == SCHEME_BDF2;
-    double Bi = prm[PRM_BI], eps1 = prm[PRM_EPS1], m0 = prm[PRM_M0];
-    double runaway_p = prm[PRM_RUNAWAY_P];
-    double Y0s[NS], Y1s[NS];
-    double *Y0x = malloc(3 * (size_t)n * sizeof(double));
-    double *Y1x = Y0x + n, *xr = Y1x + n;
-    int *ib = malloc((size_t)n * sizeof(int));
-    int rows = 0, status = DONE, i;
-    if (!Y0x || !ib) {
-        free(Y0x);
-        free(ib);
-        return NON_FINITE;
-    }
+    int *ib = malloc((size_t)n * sizeof(int)), i, status;
+    run_t R;
+    if (!ib) return NON_FINITE;
     for (i = 0; i < n; ++i)
         if (B.bv[i] != 0.0) ib[B.nb++] = i;
     B.ib = ib;
-    while (tau < tau_end * (1.0 - END_RTOL)) {
-        double mark = PYMIN(k_next * out_dt, tau_end), remaining = mark - tau, dt = dt_next;
-        double lo, hi, tol, wall, excess, E, W, Q, scale, net, *o, *b;
-        int used = scheme, st, milestone;
-        if (dt >= remaining * (1.0 - STEP_RTOL)) {
-            dt = remaining;
-            if (fabs(remaining - dt_next) <= STEP_RTOL * PYMAX(fabs(remaining), fabs(dt_next)))
-                dt = dt_next;
-        }
-        if (dt < dt_min) {
-            res[RES_DT] = dt;
-            status = DT_UNDERFLOW;
-            break;
-        }
-        st = trial_banded(&B, scheme, dt, dtp, tau, xn, xp, Sn, Sp, Y0x, Y0s, Y1x, Y1s, xr,
-                          prm, lp, res);
-        if (st != BODY_OK) {
-            res[RES_CODE] = st;
-            status = STEP_TOO_LARGE;
-            break;
-        }
-        bounds(mp, Bi, Sn, Y0s, Y1s, scheme == SCHEME_SDIRK2, &lo, &hi);
-        tol = prm[PRM_MP_RTOL] * PYMAX(PYMAX(1.0, fabs(lo)), isfinite(hi) ? fabs(hi) : 0.0);
-        wall = 0.5 * Y1s[S_WALL];
-        excess = PYMAX(PYMAX(0.0, PYMAX(wall, Y1s[S_P]) - hi - tol), lo - wall - tol);
-        if (excess > 0.0 && second) { /* overshoot: redo with backward Euler */
-            used = SCHEME_BE;
-            st = trial_banded(&B, SCHEME_BE, dt, dtp, tau, xn, xp, Sn, Sp, Y0x, Y0s, Y1x,
-                              Y1s, xr, prm, lp, res);
-            if (st != BODY_OK) {
-                res[RES_CODE] = st;
-                status = STEP_TOO_LARGE;
-                break;
-            }
-            cnt[CNT_REDOS] += 1;
-        }
-        /* accept */
-        bounds(mp, Bi, Sn, Y0s, Y1s, used == SCHEME_SDIRK2, &lo, &hi);
-        mp[0] = lo;
-        mp[1] = hi;
-        two_sum(Sn[S_W], Sn[S_WC] + Y1s[S_DW], &Y1s[S_W], &Y1s[S_WC]);
-        two_sum(Sn[S_Q], Sn[S_QC] + Y1s[S_DQ], &Y1s[S_Q], &Y1s[S_QC]);
-        /* one sweep: the rotation, the row's copy of theta, and E = mv . theta (the heat
-         * integral, Heat.integral, summed in the same order as dot()) */
-        b = sbuf + (size_t)(n + SBUF_COLS) * rows;
-        E = 0.0;
-        for (i = 0; i < n; ++i) {
-            double v = Y1x[i];
-            xp[i] = xn[i];
-            xn[i] = v;
-            b[i] = v;
-            E += B.mv[i] * v;
-        }
-        for (i = 0; i < NS; ++i) {
-            Sp[i] = Sn[i];
-            Sn[i] = Y1s[i];
-        }
-        if (history) dtp = dt;
-        tau += dt;
-        cnt[CNT_STEPS] += 1;
-        if (!(isfinite(Sn[S_Z]) && isfinite(Sn[S_ZD]) && isfinite(Sn[S_P]) &&
-              isfinite(Sn[S_WALL]))) {
-            status = NON_FINITE;
-            break;
-        }
-        milestone = fabs(tau - mark) <= STEP_RTOL * PYMAX(out_dt, 1.0);
-        if (milestone) {
-            tau = mark;
-            k_next += 1.0;
-        }
-        W = Sn[S_W];
-        Q = Sn[S_Q];
-        scale = PYMAX(PYMAX(1.0, fabs(W) + fabs(Q)), fabs(E));
-        net = (W + Q) + (Sn[S_WC] + Sn[S_QC]);
-        o = out + OUT_COLS * (size_t)rows;
-        o[OUT_TAU] = tau; o[OUT_Z] = Sn[S_Z]; o[OUT_ZDOT] = Sn[S_ZD]; o[OUT_P] = Sn[S_P];
-        o[OUT_THETA_WALL] = 0.5 * Sn[S_WALL]; o[OUT_F] = Sn[S_F];
-        o[OUT_FRICTION_FORCE] = eps1 * Sn[S_F] * Sn[S_P];
-        o[OUT_APPLIED_FORCE] = eps1 * m0 * Sn[S_HF]; o[OUT_DT] = dt;
-        o[OUT_ENERGY_RESIDUAL] = ((E - E0) - net) / scale;
-        o[OUT_MILESTONE] = milestone ? 1.0 : 0.0; o[OUT_REDOS] = cnt[CNT_REDOS];
-        for (i = 0; i < NS; ++i) b[n + i] = Sn[i];
-        b[n + SB_MP_LO] = mp[0];
-        b[n + SB_MP_HI] = mp[1];
-        /* what fe_frog_run's rows carry beyond: no modes, events or rejections here */
-        o[OUT_STICK] = 0.0;
-        o[OUT_EVENT] = EVENT_NONE;
-        b[n + SB_MODE] = ctl[CTL_MODE];
-        b[n + SB_DT_PREV] = dtp;
-        b[n + SB_DT_NEXT] = dt_next;
-        b[n + SB_REJECTED] = cnt[CNT_REJECTED];
-        b[n + SB_EVENTS] = cnt[CNT_EVENTS];
-        b[n + SB_EVENT_TRIALS] = cnt[CNT_EVENT_TRIALS];
-        b[n + SB_STICK_TO_SLIP] = cnt[CNT_STICK_TO_SLIP];
-        b[n + SB_SLIP_TO_STICK] = cnt[CNT_SLIP_TO_STICK];
-        rows += 1;
-        if (Sn[S_P] > runaway_p || fabs(Sn[S_ZD]) > RUNAWAY_ZDOT) {
-            status = RUNAWAY;
-            break;
-        }
-        if (milestone) {
-            status = MILESTONE;
-            break;
-        }
-        if (rows == out_rows) {
-            status = FULL;
-            break;
-        }
-    }
-    free(Y0x);
+    R.band = &B;
+    R.n = n; R.nphi = 0;
+    R.lam = R.beta = R.phi = NULL;
+    R.sx = B.sv; R.wx = B.bv; R.prm = prm; R.lp = lp; R.code = code;
+    R.xn = xn; R.xp = xp; R.Sn = Sn; R.Sp = Sp; R.mp = mp;
+    R.cnt = cnt; R.res = res;
+    status = run_loop(&R, ctl, out, out_rows, sbuf);
     free(ib);
-    ctl[CTL_TAU] = tau;
-    ctl[CTL_K_NEXT] = k_next;
-    ctl[CTL_DT_PREV] = dtp;
-    ctl[CTL_DT] = dt_next;
-    cnt[CNT_ROWS] = rows;
     return status;
 }
