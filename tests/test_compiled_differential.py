@@ -48,6 +48,16 @@ the event locator stops its Illinois iterations at b − a ≤ 1e-12 max(1, τ),
 inside that tolerance depends on round-off, which also changes the count of its trials
 by ±2 (so event_trials is not compared for the modal model). Asserted:
 :data:`EVENT_STATE_RTOL` = 10× that.
+
+The 1-D FE model on its banded operators (:func:`draw_fe`): the extended domain with the
+model ``fe``, 4..32 cells, P1 or P2, lumped or consistent mass, the wall reaction or eq.
+(9) for p, and the schemes ``be``, ``sdirk2``, ``bdf2``, against the Python (PETSc) FE
+coupler. Measured on 160 scenes (the first 8 of seeds 301-320): the same status, step
+times and milestones, events, stick flags and counters (event_trials but in 5 scenes, by
+±2 as for the modal model); the state (τ included) to 3.6e-12 with located events and to
+1.6e-12 without (bdf2, P2, 32 cells: the band LU without pivoting against PETSc's LU);
+F and the friction force within :func:`friction_excess`'s bound. Asserted:
+:data:`FE_STATE_RTOL` = 10× the worst.
 """
 
 from __future__ import annotations
@@ -70,6 +80,9 @@ STATE_RTOL = 4e-12  #: asserted for the modal model's state (measured: 6.3e-14)
 #: event locator's own tolerance (b - a <= 1e-12 max(1, τ)) on where its iterations stop;
 #: without events the extended domain measured 4.0e-14 (STATE_RTOL above)
 EVENT_STATE_RTOL = 2.5e-11
+#: asserted for the FE model's state (τ included) on the compiled loop against the PETSc
+#: coupler: measured 3.6e-12 on 160 scenes (the first 8 of seeds 301-320, module docstring)
+FE_STATE_RTOL = 3.6e-11
 #: the counters both engines must agree on exactly
 COUNTERS = ("steps", "rejected", "events", "event_trials", "stick_to_slip", "slip_to_stick",
             "contact_loss", "contact_closure")  # fmt: skip
@@ -117,6 +130,18 @@ def draw_features(rng: np.random.Generator) -> dict:
     return kw
 
 
+def draw_fe(rng: np.random.Generator) -> dict:
+    """A scene of the FE model on the extended domain (draw_features' with the FE keys)."""
+    kw = draw_features(rng)
+    del kw["modes"]
+    kw.update(model="fe", cells=int(rng.integers(4, 33)), degree=int(rng.integers(1, 3)),
+              mass=str(rng.choice(["lumped", "consistent"])),
+              pressure=str(rng.choice(["reaction", "eq9"])))  # fmt: skip
+    if kw["scheme"] in ("etd1", "etd2"):  # no exponential heat step for the FE model
+        kw["scheme"] = str(rng.choice(["be", "sdirk2", "bdf2"]))
+    return kw
+
+
 def run(engine: str, kw: dict):
     """(rows of every accepted step, milestones, status, the coupler) on one engine."""
     model = make_coupler(MPI.COMM_SELF, Scene.from_dict({**kw, "engine": engine}))
@@ -158,19 +183,23 @@ def friction_excess(a: np.ndarray, b: np.ndarray, model) -> float:
     return float(max((dF - bound_F).max(), (dff - bound_ff).max()))
 
 
-def compare(seed: int, n: int, features: bool = False) -> list[str]:
-    """The scenes of one seed on which the engines disagree beyond today's agreement."""
+def compare(seed: int, n: int, features: bool = False, fe: bool = False) -> list[str]:
+    """The scenes of one seed on which the engines disagree beyond today's agreement.
+
+    ``fe``: the scenes of :func:`draw_fe` (``features`` then does not matter).
+    """
     rng = np.random.default_rng(seed)
     bad = []
     for _ in range(n):
-        kw = draw_features(rng) if features else draw(rng)
+        kw = draw_fe(rng) if fe else draw_features(rng) if features else draw(rng)
         a, ma, sa, pa = run("python", kw)
         b, mb, sb, pb = run("compiled", kw)
-        # located events move the step times by round-off (modal): then τ is state
-        events = kw.get("friction") == "set-valued" and kw["model"] == "modal"
+        # located events move the step times by round-off (modal, fe): then τ is state
+        events = kw.get("friction") == "set-valued" and kw["model"] != "lumped"
+        rtol = FE_STATE_RTOL if fe else EVENT_STATE_RTOL if events else STATE_RTOL
         same_t = a.shape == b.shape and (
             np.array_equal(a[:, 0], b[:, 0])
-            or (events and np.abs(a[:, 0] - b[:, 0]).max() <= EVENT_STATE_RTOL * kw["tau_end"])
+            or (events and np.abs(a[:, 0] - b[:, 0]).max() <= rtol * kw["tau_end"])
         )
         # the Illinois iterations of a located event stop on round-off (b - a <= tol, or
         # φ = 0 exactly): their count is the same for the lumped model only
@@ -183,7 +212,6 @@ def compare(seed: int, n: int, features: bool = False) -> list[str]:
             if not (np.array_equal(a, b) and np.array_equal(pa.now.theta, pb.now.theta)):
                 bad.append(f"{kw}: lumped not bit for bit")
             continue
-        rtol = EVENT_STATE_RTOL if events else STATE_RTOL
         if (rel := state_difference(a, b, with_tau=events)) > rtol:
             bad.append(f"{kw}: the state differs by {rel:.3g} > {rtol:g}")
         if (excess := friction_excess(a, b, pa)) > 0.0:
@@ -211,6 +239,17 @@ def test_events_adaptivity_and_formulas_agree_on_random_scenes(seed):
 @pytest.mark.parametrize("seed", range(2001, 2005))
 def test_events_adaptivity_and_formulas_agree_on_many_random_scenes(seed):
     assert compare(seed, 200, features=True) == []
+
+
+@pytest.mark.parametrize("seed", range(301, 305))
+def test_the_compiled_fe_loop_agrees_with_the_petsc_coupler_on_random_scenes(seed):
+    assert compare(seed, 8, fe=True) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(3001, 3005))
+def test_the_compiled_fe_loop_agrees_on_many_random_scenes(seed):
+    assert compare(seed, 50, fe=True) == []
 
 
 def test_the_checks_see_a_difference_beyond_the_bounds():
