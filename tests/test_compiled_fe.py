@@ -11,6 +11,18 @@ each quantity relative to its largest magnitude (at least 1): z, ż, p, θ(±1) 
 energy residual agree to 2.8e-13, θ at the end to 2.1e-13; the friction coefficient F and
 the friction force to 2.5e-11 (P2, lumped, sdirk2: near ż = 0 the regularized law's slope,
 about F0/eps0, amplifies ż's round-off). The tolerances are 10x the worst of each.
+
+The features of loop.c on the FE loop (:data:`FEATURES`, this file's scene with each;
+measured serially and on 2 ranks against the distributed PETSc loop): set-valued friction
+with located stick/slip events, formula loads h_F and h_T, the velocity drive, adaptive
+SDIRK2 (1079 steps, 21 rejections) and adaptive set-valued runs (10 and 5 rejections, 2
+and 1 events): the same steps, rejections, events and every row's event and stick flag;
+the state (τ included: located events move the step times by round-off) to 1.9e-13
+(set-valued, sdirk2, P2; and adaptive set-valued on 2 ranks), θ at the end to 1.7e-13,
+each within :data:`RTOL`. F of the adaptive regularized run differs by 1.4e-9 (relative
+to max |F|): ż's difference through the regularized law's slope, within the bound of
+:func:`_friction_within`. The count of the event locator's trials differs by one in two
+scenes (where it stops inside its tolerance depends on round-off): not compared.
 """
 
 from __future__ import annotations
@@ -52,6 +64,28 @@ def _agree(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.max(np.delete(d, f)) <= RTOL and np.max(d[f]) <= RTOL_F)
 
 
+#: the counters of the coupler both engines must agree on
+COUNTERS = ("steps", "rejected", "events", "stick_to_slip", "slip_to_stick")
+
+
+def _run_events(comm, **kw):
+    """(the coupler, its rows, (event, stick) of each row)."""
+    model = make_coupler(comm, _scene(**kw))
+    rows, flags = [], []
+    for i in model.evolve():
+        rows.append([getattr(i, k) for k in KEYS])
+        flags.append((i.event, i.stick))
+    return model, np.array(rows), flags
+
+
+def _friction_within(a: np.ndarray, b: np.ndarray, model) -> bool:
+    """F within 2 |F'(ż)| |Δż| + RTOL max|F| (the law's slope amplifies ż's round-off)."""
+    zd, F = KEYS.index("zdot"), KEYS.index("F")
+    slope = np.array([model.scene.friction.value_and_slope(w)[1] for w in a[:, zd]])
+    bound = 2.0 * np.abs(slope) * np.abs(a[:, zd] - b[:, zd]) + RTOL * np.abs(a[:, F]).max()
+    return bool(np.all(np.abs(a[:, F] - b[:, F]) <= bound))
+
+
 def _theta_petsc_order(model: CompiledFrogSlider1D) -> np.ndarray:
     return model.now.theta[model.th._own]
 
@@ -72,6 +106,47 @@ def test_compiled_fe_equals_the_python_fe_loop(comm, degree, mass, scheme, press
     assert cc.counters.steps == py.counters.steps == 500
     # the C loop kept its factorizations: one per distinct c (BDF2: its BE start too)
     assert cc.operators_built() == (2 if scheme == "bdf2" else 1)
+
+
+#: the features of loop.c on the FE loop (see the module docstring)
+FEATURES = {
+    "set-valued": {"friction": "set-valued"},
+    "set-valued, sdirk2, P2": {"friction": "set-valued", "scheme": "sdirk2", "degree": 2,
+                               "mass": "consistent"},
+    "formula loads": {"h_F": "0.1*(1 + 0.3*sin(2*tau))", "h_T": "1 + 0.2*heaviside(tau - 2)"},
+    "velocity drive": {"drive": "velocity", "zdot_drive": "0.5*cos(tau)"},
+    "adaptive": {"adaptive": True, "scheme": "sdirk2"},
+    "adaptive, set-valued": {"adaptive": True, "scheme": "sdirk2", "friction": "set-valued"},
+    "adaptive, set-valued, formulas, P2": {
+        "adaptive": True, "scheme": "sdirk2", "friction": "set-valued", "degree": 2,
+        "h_F": "0.1*(1 + 0.3*sin(2*tau))"},
+}  # fmt: skip
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("feature", list(FEATURES))
+def test_events_adaptivity_and_formula_loads_equal_the_python_fe_loop(comm, feature):
+    kw = FEATURES[feature]
+    py, a, fa = _run_events(comm, engine="python", **kw)
+    cc, b, fb = _run_events(comm, **kw)
+    assert type(py) is FrogSlider1D and type(cc) is CompiledFrogSlider1D
+    assert [getattr(cc.counters, k) for k in COUNTERS] == [
+        getattr(py.counters, k) for k in COUNTERS
+    ]
+    assert fa == fb  # every row's event and stick flag
+    if kw.get("friction") == "set-valued":  # the scene has stick/slip events
+        assert py.counters.events >= 1 and any(s for _, s in fa)
+    if kw.get("adaptive"):
+        assert py.counters.rejected > 0
+    # located events move the step times by round-off: τ is compared as state
+    d = np.max(np.abs(a - b) / np.maximum(np.abs(a).max(axis=0), 1.0), axis=0)
+    state = [KEYS.index(k) for k in ("tau", "z", "zdot", "p", "theta_wall", "energy_residual")]
+    assert np.max(d[state]) <= RTOL
+    assert _friction_within(a, b, py)
+    th_py = py.now.theta.array_r
+    assert np.max(np.abs(_theta_petsc_order(cc) - th_py)) <= RTOL * max(1.0, np.abs(th_py).max())
+    if comm.size > 1:  # the redundant loop: every rank the same run, bit for bit
+        assert comm.allgather(b.tobytes()) == [b.tobytes()] * comm.size
 
 
 @pytest.mark.parametrize("degree", [1, 2])
@@ -164,11 +239,11 @@ def test_auto_takes_the_compiled_fe_loop_where_it_applies_and_says_why_not(comm)
     assert type(make_coupler(comm, _scene())) is CompiledFrogSlider1D
     assert "compiled" in make_coupler(comm, _scene()).describe()["engine"]
     assert type(make_coupler(comm, _scene(engine="python"))) is FrogSlider1D
+    for change in FEATURES.values():
+        assert type(make_coupler(comm, _scene(**change))) is CompiledFrogSlider1D
     for change, why in (
-        ({"adaptive": True, "scheme": "sdirk2"}, "adaptive = true (fixed steps only)"),
-        ({"friction": "set-valued"}, "friction = 'set-valued'"),
         ({"coupling": "staggered"}, "coupling = 'staggered' (implicit only)"),
-        ({"h_T": "0.5*sin(tau)"}, "h_T = '0.5*sin(tau)'"),
+        ({"h_T": "1 < tau < 2"}, "h_T"),
     ):
         m = make_coupler(comm, _scene(**change))
         assert type(m) is FrogSlider1D
