@@ -17,8 +17,11 @@ for the set-valued one: the two laws are different models, differing by O(ε0)),
 the table gives the cheapest run reaching each target error (time: the whole ``evolve``,
 best of ``--repeats``) and its cost against the fixed-step regularized one.
 
+``--model fe``: the same for the 1-D FE model on its compiled loop (``--cells`` P1 cells,
+lumped mass, the reaction pressure; :mod:`fe_frog.banded`).
+
     python benchmarks/compiled_events.py [--repeats 3] [--targets 1e-2 1e-3 1e-4]
-                                         [--tau-end 120]
+                                         [--tau-end 120] [--model fe --cells 16]
 """
 
 from __future__ import annotations
@@ -64,8 +67,15 @@ def main() -> None:
     ap.add_argument("--targets", type=float, nargs="+", default=[1e-2, 1e-3, 1e-4])
     ap.add_argument("--tau-end", type=float, default=120.0,
                     help="run length (longer: steadier timings on a shared machine)")
+    ap.add_argument("--model", choices=["modal", "fe"], default="modal")
+    ap.add_argument("--cells", type=int, default=16, help="P1 cells of --model fe")
     args = ap.parse_args()
     BASE["tau_end"] = args.tau_end
+    if args.model == "fe":
+        del BASE["modes"]
+        BASE.update(model="fe", cells=args.cells, degree=1, mass="lumped", pressure="reaction")
+    print(f"model {args.model}: " + ", ".join(f"{k} = {v}" for k, v in BASE.items()
+                                              if k in ("modes", "cells", "tau_end")))  # fmt: skip
     refs = {
         "regularized": milestones({"friction": "regularized", "dt": 1e-4})[0],
         "set-valued": milestones({"friction": "set-valued", "adaptive": True, "rtol": 1e-9,

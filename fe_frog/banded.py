@@ -300,7 +300,7 @@ class BandedFEThermal(Thermal):
 
 
 class CompiledFrogSlider1D(CompiledCoupler):
-    """The 1-D FE frog-slider with its fixed-step loop compiled (:class:`BandedFEThermal`).
+    """The 1-D FE frog-slider with its time loop compiled (:class:`BandedFEThermal`).
 
     The attributes and methods the writers use (``msh``, ``V``, ``theta``, ``heat``,
     ``want_fields``, :meth:`update_fields`) are those of
@@ -354,7 +354,7 @@ class CompiledFrogSlider1D(CompiledCoupler):
     def describe(self) -> dict:  # noqa: D102
         d = super().describe()
         d["engine"] = (
-            "compiled (C, cffi): the Python coupler's algorithm, fixed steps, on DOLFINx's "
-            "operators in band form (every rank runs the whole system)"
+            "compiled (C, cffi): the Python coupler's algorithm on DOLFINx's operators in "
+            "band form (every rank runs the whole system)"
         )
         return d

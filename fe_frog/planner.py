@@ -293,9 +293,10 @@ def plan_scene(
             "the scene writes fields: only the FE model writes them "
             "(set outputs = ['series'] to allow the reduced models)"
         )
-    if v["engine"] == "compiled":
+    compiled_fe = _compiled_schemes(v, em, comm, "fe") if "fe" in families else set()
+    if v["engine"] == "compiled" and not compiled_fe:
         families = tuple(f for f in families if f != "fe")
-        reasoning.append("engine = 'compiled': only the reduced models run the compiled loop")
+        reasoning.append("engine = 'compiled': the FE model's compiled loop is not costed here")
     # the keys the author set are kept: the planner chooses only the others
     fixed = {k: v[k] for k in PLANNED_KEYS if k in scene.explicit}
     if fixed.get("model") == "auto":
@@ -380,7 +381,8 @@ def plan_scene(
                     dt = fixed["dt"]
                 e_time = {q: _power(em["time"][tk][q], dt) for q in quantities}
                 steps = tau_end / dt
-                engine = "compiled" if fam_model != "fe" and scheme in compiled_ok else "python"
+                ok = compiled_fe if fam_model == "fe" else compiled_ok
+                engine = "compiled" if scheme in ok else "python"
                 if v["engine"] == "compiled" and engine != "compiled":
                     continue
                 loop = {} if fam_model == "fe" else {"engine": engine}
@@ -465,16 +467,17 @@ def plan_scene(
     )
 
 
-def _compiled_schemes(values: dict, em: dict, comm=None) -> set[str]:
-    """The schemes whose reduced-model runs take the compiled loop (engine auto/compiled).
+def _compiled_schemes(values: dict, em: dict, comm=None, model: str = "modal") -> set[str]:
+    """The schemes whose runs of ``model`` take the compiled loop (engine auto/compiled).
 
-    Only where the loop applies to the scene (:func:`~fe_frog.models.capabilities.
+    ``model``: ``modal`` (for the reduced models) or ``fe`` (its banded loop). Only where
+    the loop applies to the scene (:func:`~fe_frog.models.capabilities.
     compiled_schemes`), the benchmark measured its cost per step, and the loop can be
     built on every rank of ``comm`` (collective then, as the engine choice itself).
     """
     from fe_frog.models.capabilities import compiled_schemes
 
-    out = {s for s in compiled_schemes(values) if f"modal|{s}|compiled" in em["cost"]}
+    out = {s for s in compiled_schemes(values, model) if f"{model}|{s}|compiled" in em["cost"]}
     if not out:  # decided by the scene alone: the same on every rank, no collective
         return out
     from fe_frog.models.cloop import load

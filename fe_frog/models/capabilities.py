@@ -99,16 +99,16 @@ def check_supported(values: dict) -> None:
         raise ParameterError("engine = 'compiled' cannot run this scene: " + "; ".join(why))
 
 
-def compiled_schemes(values: dict) -> list[str]:
-    """The schemes whose fixed-step runs of a reduced model of this scene are compiled.
+def compiled_schemes(values: dict, model: str = COMPILED_MODELS[0]) -> list[str]:
+    """The schemes whose fixed-step runs of ``model`` (a reduced model, or ``fe``) are compiled.
 
     What the scene allows only, not whether the loop can be built (:func:`choose_engine`).
     """
     if values["engine"] == "python":
         return []
     out = []
-    for scheme in loop_layout.SCHEMES:
-        trial = {**values, "model": COMPILED_MODELS[0], "scheme": scheme, "adaptive": False}
+    for scheme in BANDED_SCHEMES if model in BANDED_MODELS else loop_layout.SCHEMES:
+        trial = {**values, "model": model, "scheme": scheme, "adaptive": False}
         if not unsupported(trial):
             out.append(scheme)
     return out

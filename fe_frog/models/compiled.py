@@ -37,7 +37,8 @@ tridiagonal, P2: pentadiagonal); their entries are taken once from the PETSc mat
 with the wall vector b, the heat integral and the pressure as a weight vector s (the wall
 reaction, p = s·Θ), and the stage keeps the affine split Θ = Θ_hom + g Θ_unit over band
 LU factorizations of (M + c Kt), made once per distinct c and cached in the kernel. The
-schemes are ``be``, ``sdirk2`` and ``bdf2``; the limits of the scene are the same (the
+schemes are ``be``, ``sdirk2`` and ``bdf2`` (events, adaptivity, formula loads as here:
+``loop.c``'s one ``run_loop``); the limits of the scene are the same (the
 capabilities of :mod:`fe_frog.models.capabilities`), so ``engine = "auto"`` takes it for
 ``model = "fe"`` wherever they allow, and ``engine = "python"`` keeps the PETSc loop. The
 whole system is on every rank (the redundant small-system path: no collective per step);
@@ -48,8 +49,8 @@ and :meth:`CompiledCoupler._kernel`; everything else is shared.
 
 Unilateral contact (the default) runs here too: the located contact loss and closure and
 the open phase are in ``loop.c``. The banded FE loop runs as long as the plate touches
-the walls: the first step whose pressure comes out negative is dropped and taken again
-by the Python engine, which locates the contact loss and runs the open phase up to the
+the walls: it hands the first step whose pressure comes out negative to the Python engine
+(status HANDOVER), which locates the contact loss and runs the open phase up to the
 located closure (:meth:`CompiledCoupler.evolve`).
 
 The loop is built with cffi and the system C compiler, the same tools DOLFINx's form
