@@ -13,7 +13,12 @@ run, for the same-run ratios, it re-measures
 
 and prints each stored entry against today's measurement (the drift of the machine
 since the table was written). ``--write`` puts the three ``fe|*|compiled`` entries, and
-a note of how they were measured, into the data file; nothing else in it changes.
+a note of how they were measured, into the data file; nothing else in it changes. The
+entries written are today's fits scaled by the same-run ratio of the stored PETSc entry
+``fe|<scheme>`` to today's (at the median n of the runs): the planner compares costs
+measured at different times, so what carries over from a loaded machine is the ratio of
+the two FE loops measured side by side, not today's absolute times (``--raw`` writes
+today's fits unscaled).
 
     python benchmarks/planner_costs.py [--repeats 3] [--scenes case4 fast] [--write]
 """
@@ -23,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -81,6 +87,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenes", nargs="+", default=["case4", "fast"])
     ap.add_argument("--write", action="store_true", help="write fe|*|compiled into the data file")
+    ap.add_argument("--raw", action="store_true", help="write today's fits, not scaled")
     a = ap.parse_args()
     t0 = time.perf_counter()
     rows = measure(a.scenes, a.repeats)
@@ -108,17 +115,30 @@ def main() -> None:
     if failed:
         print(f"\n{len(failed)} runs did not complete (not fitted): "
               + ", ".join(avc.label(r) for r in failed[:6]))  # fmt: skip
+    n_mid = float(statistics.median(r["unknowns"] for r in rows if r["model"] == "fe"))
+    scale = {}
+    for scheme in DTS:
+        s, t = stored["cost"][f"fe|{scheme}"], today[f"fe|{scheme}"]
+        ratio = (s["a_s"] + s["b_s"] * n_mid) / (t["a_s"] + t["b_s"] * n_mid)
+        scale[scheme] = 1.0 if a.raw else ratio
+    print(f"\nstored / today's PETSc FE cost at n = {n_mid:g}: "
+          + ", ".join(f"{k} {v:.3f}" for k, v in scale.items()))  # fmt: skip
     if a.write:
         for scheme in DTS:
             key = f"fe|{scheme}|compiled"
-            stored["cost"][key] = today[key]
+            t = today[key]
+            stored["cost"][key] = {"a_s": scale[scheme] * t["a_s"], "b_s": scale[scheme] * t["b_s"],
+                                   "points": t["points"]}  # fmt: skip
+        factors = ", ".join(f"{k} {v:.3f}" for k, v in scale.items())
         stored["provenance"]["cost_fe_compiled"] = {
             "command": "python benchmarks/planner_costs.py " + " ".join(sys.argv[1:]),
             "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "machine": f"{platform.machine()}, Python {platform.python_version()}",
             "how": "accuracy_vs_cost.run_config (the time loop alone) of the FE model on "
-                   "the compiled loop, fitted by accuracy_vs_cost.cost_models; the other "
-                   "entries are accuracy_vs_cost.py's",
+                   "the compiled loop, fitted by accuracy_vs_cost.cost_models"
+                   + ("" if a.raw else ", scaled by the stored/today ratio of the PETSc FE "
+                      f"cost measured in the same run ({factors})")
+                   + "; the other entries are accuracy_vs_cost.py's",
         }  # fmt: skip
         DATA_FILE.write_text(json.dumps(stored, indent=1) + "\n")
         print(f"\nwrote {', '.join(f'fe|{s}|compiled' for s in DTS)} into {DATA_FILE}")

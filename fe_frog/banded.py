@@ -40,9 +40,13 @@ __all__ = ["BandedFEThermal", "CompiledFrogSlider1D", "too_large_to_replicate"]
 
 _BH = loop_layout.index(loop_layout.BAND_HEAD)
 _BS = loop_layout.index(loop_layout.BAND_SLOT)
-#: factorizations the compiled loop keeps (one per distinct c: a fixed-step run has the
-#: step's, a milestone's shortened one, BDF2's start and its variable-step coefficients)
-SLOTS = 8
+#: factorizations the compiled loop keeps at most (one per distinct c: a fixed-step run has
+#: the step's and BDF2's start, an adaptive one a level of the controller's ladder each),
+#: the last one the scratch slot of one-off steps (event location, a step shortened to a
+#: milestone), as linalg.OperatorCache keeps them
+SLOTS = 32
+#: doubles of the factorization cache at most (fewer slots for large n, at least 4)
+SLOT_BUDGET = 1 << 22
 #: doubles of the row buffer of one kernel call at most (its rows shrink as n grows)
 ROW_BUDGET = 1 << 22
 
@@ -108,7 +112,8 @@ class BandedFEThermal(Thermal):
         self.mv, self.bv, self.sv = self.vec[:n], self.vec[n : 2 * n], self.vec[2 * n :]
         self._slot_len = len(loop_layout.BAND_SLOT) + n * (2 * self.kb + 2)
         #: the compiled loop's factorizations (it keeps them across calls)
-        self.cache = np.zeros(len(loop_layout.BAND_HEAD) + SLOTS * self._slot_len)
+        self.slots = max(4, min(SLOTS, SLOT_BUDGET // self._slot_len))
+        self.cache = np.zeros(len(loop_layout.BAND_HEAD) + self.slots * self._slot_len)
         from fe_frog.linalg import OperatorCache
 
         self._units = OperatorCache(self._build_slot, lambda _s: None)
@@ -345,7 +350,7 @@ class CompiledFrogSlider1D(CompiledCoupler):
         run, n, rows, kb, lumped = (self._lib.fe_frog_run_banded, th.n, self._rows, th.kb,
                                     int(th.lumped))  # fmt: skip
         return lambda: run(p[0], p[1], n, *p[2:7], kb, lumped, th._p_Kb, th._p_Mb, th._p_vec,
-                           p[7], SLOTS, p[8], p[9], p[10], p[11], rows, p[12], p[13])  # fmt: skip
+                           p[7], th.slots, p[8], p[9], p[10], p[11], rows, p[12], p[13])  # fmt: skip
 
     def update_fields(self) -> dict:
         """θ and u of the current state as Functions (collective; output times only)."""

@@ -303,11 +303,12 @@ static int body_branch(double zd_r, double c, double hF, double P_hom, double P_
  * (Heat.solve_stage with the pressure, the wall sum and the unit response), its error
  * filter (FEThermal.error_norm) and its heat integral. */
 typedef struct band band_t;
-static const double *band_heat(const band_t *B, double c, const double *r, double q,
-                               double *out, double *P_hom, double *wall_hom, double *P_unit,
-                               double *wall_unit);
-static double band_error_norm(const band_t *B, double c, const double *e, const double *now,
-                              const double *new_, double rtol, double atol, double *out);
+static const double *band_heat(const band_t *B, double c, int keep, const double *r,
+                               double q, double *out, double *P_hom, double *wall_hom,
+                               double *P_unit, double *wall_unit);
+static double band_error_norm(const band_t *B, double c, int keep, const double *e,
+                              const double *now, const double *new_, double rtol,
+                              double atol, double *out);
 static double band_integral(const band_t *B, const double *theta);
 
 /* What Coupler.advance reads and writes (self.*), and the scratch of a trial step. */
@@ -318,6 +319,7 @@ typedef struct {
     double *xn, *xp, *Sn, *Sp, *mp; /* now.theta, prev.theta, their scalars, the bounds */
     double tau, dtp, dt_next, dt_min; /* dtp: dt_prev, < 0 for None */
     int mode;                         /* MODE_* (MODE_NONE: None) */
+    int keep; /* the trial's keep (Coupler.advance's; 0 in event location): FE slots */
     int open;                         /* contact_open */
     double reaction, reaction_now;    /* the last stage's wall reaction, now.reaction */
     int64_t *cnt;
@@ -405,7 +407,8 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
     if (err) return BODY_LOAD_ERROR;
     if (R->band) { /* the FE model: 1.-3. on its band factors (its open phase is Python's) */
         if (gap) return BODY_LOAD_ERROR;
-        unit = band_heat(R->band, c, xr, q, Yx, &P_hom, &wall_hom, &P_unit, &wall_unit);
+        unit = band_heat(R->band, c, R->keep, xr, q, Yx, &P_hom, &wall_hom, &P_unit,
+                         &wall_unit);
     } else {
         double *u = R->unit;
         /* 1. heat (homogeneous part) and the unit response */
@@ -588,7 +591,8 @@ static double error_norm(run_t *R, double dt)
         e[i] += k * R->xn[i];
     }
     if (R->band) { /* FEThermal.error_norm: (M + c Kt)^-1 M e, pointwise */
-        err_theta = band_error_norm(R->band, c, e, R->xn, R->Y1x, rtol, atol, R->unit);
+        err_theta = band_error_norm(R->band, c, R->keep, e, R->xn, R->Y1x, rtol, atol,
+                                    R->unit);
     } else {
         for (i = 1; i < n; ++i) e[i] = 1.0 / (1.0 + c * R->lam[i - 1]) * e[i]; /* D e[1:] */
     }
@@ -798,6 +802,7 @@ static int advance(run_t *R, double dt, int keep, double *taken, int *event)
     double dt_next0 = R->dt_next, dtp0 = R->dtp, newton0 = R->res[RES_NEWTON_ITERATIONS];
     int64_t redos0 = R->cnt[CNT_REDOS], trials0 = R->cnt[CNT_EVENT_TRIALS];
     int unilateral = prm[PRM_UNILATERAL] != 0.0;
+    R->keep = keep;
     st = trial(R, R->scheme, dt, mode);
     if (st == BODY_LOAD_ERROR) {
         R->res[RES_NEWTON_ITERATIONS] = newton0;
@@ -853,6 +858,7 @@ static int advance(run_t *R, double dt, int keep, double *taken, int *event)
         return HANDED_OVER;
     }
     if (phi_c > 0.0) { /* contact loss or closure inside the step */
+        R->keep = 0; /* the located step's operators are one-off (keep=False) */
         dt = locate_event(R, dt, mode, phi_c, used, 1);
         if (dt < 0.0 || trial(R, used, dt, mode) != BODY_OK) {
             R->dt_next = dt_next0;
@@ -866,6 +872,7 @@ static int advance(run_t *R, double dt, int keep, double *taken, int *event)
         if (modes) phi = event_function(R, mode);
     }
     if (modes && phi > 0.0) {
+        R->keep = 0;
         dt = locate_event(R, dt, mode, phi, used, 0);
         if (dt < 0.0 || trial(R, used, dt, mode) != BODY_OK) {
             R->dt_next = dt_next0;
@@ -903,6 +910,7 @@ static int run_loop(run_t *R, double *ctl, double *out, int out_rows, double *sb
     R->tau = ctl[CTL_TAU]; R->dtp = ctl[CTL_DT_PREV]; R->dt_next = ctl[CTL_DT];
     R->dt_min = ctl[CTL_DT_MIN]; R->mode = (int)ctl[CTL_MODE];
     R->open = ctl[CTL_CONTACT_OPEN] != 0.0; R->reaction = R->reaction_now = 0.0;
+    R->keep = 1;
     R->Y0x = malloc((8 * (size_t)n + 2) * sizeof(double));
     if (!R->Y0x) return NON_FINITE;
     R->Y1x = R->Y0x + n; R->xr = R->Y1x + n; R->unit = R->xr + n; R->e = R->unit + n;

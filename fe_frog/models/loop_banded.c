@@ -118,14 +118,16 @@ static void band_build(const band_t *B, double c, double *slot)
     slot[BS_WALL_UNIT] = dot(B->bv, unit, n);
 }
 
-/* The cached slot of c, built on first use in the least recently used slot (the
- * OperatorCache of heat.py, bounded by the number of slots). */
-static double *band_slot(const band_t *B, double c)
+/* The cached slot of c, built on first use (linalg.OperatorCache, bounded by the number
+ * of slots): with keep, in the least recently used of the kept slots; without (event
+ * location, a step shortened to a milestone), in the last slot, the scratch one, so
+ * one-off step sizes do not evict the ladder levels. */
+static double *band_slot(const band_t *B, double c, int keep)
 {
-    double *head = B->cache, *best = NULL;
+    double *head = B->cache, *best = NULL, *scratch;
     size_t len = SLOT_LEN(B->n, B->kb);
     int k;
-    for (k = 0; k < B->slots; ++k) {
+    for (k = 0; k < B->slots - 1; ++k) {
         double *slot = B->cache + BH_LEN + k * len;
         if (slot[BS_USED] > 0.0 && slot[BS_C] == c) {
             head[BH_TICK] += 1.0;
@@ -133,6 +135,11 @@ static double *band_slot(const band_t *B, double c)
             return slot;
         }
         if (best == NULL || slot[BS_USED] < best[BS_USED]) best = slot;
+    }
+    scratch = B->cache + BH_LEN + (size_t)(B->slots - 1) * len;
+    if (!keep) {
+        if (scratch[BS_USED] > 0.0 && scratch[BS_C] == c) return scratch;
+        best = scratch;
     }
     band_build(B, c, best);
     head[BH_BUILDS] += 1.0;
@@ -204,11 +211,11 @@ static void band_stage_fused(const band_t *B, const double *slot, double c, cons
 /* Steps 1.-3. of Coupler._stage_solve on the banded heat (stage() of loop.c calls it):
  * out = Theta_hom = A^-1 (M r + c q b), P_hom = s . out, wall_hom = b . out, and the unit
  * response of c (returned: the slot's Theta_unit) with its P_unit and wall_unit. */
-static const double *band_heat(const band_t *B, double c, const double *r, double q,
-                               double *out, double *P_hom, double *wall_hom, double *P_unit,
-                               double *wall_unit)
+static const double *band_heat(const band_t *B, double c, int keep, const double *r,
+                               double q, double *out, double *P_hom, double *wall_hom,
+                               double *P_unit, double *wall_unit)
 {
-    const double *slot = band_slot(B, c);
+    const double *slot = band_slot(B, c, keep);
     band_stage_fused(B, slot, c, r, q, out, P_hom, wall_hom);
     *P_unit = slot[BS_P_UNIT];
     *wall_unit = slot[BS_WALL_UNIT];
@@ -218,12 +225,13 @@ static const double *band_heat(const band_t *B, double c, const double *r, doubl
 /* FEThermal.error_norm: out = (M + c Kt)^-1 M e (Heat.solve_mass_filtered, the stage's
  * factors), then max_i |out_i| / (atol + rtol max(|now_i|, |new_i|)) (PETSc's
  * pointwiseDivide and the infinity norm). */
-static double band_error_norm(const band_t *B, double c, const double *e, const double *now,
-                              const double *new_, double rtol, double atol, double *out)
+static double band_error_norm(const band_t *B, double c, int keep, const double *e,
+                              const double *now, const double *new_, double rtol,
+                              double atol, double *out)
 {
     double err = 0.0;
     int i;
-    band_stage_hom(B, band_slot(B, c), c, e, 0.0, out);
+    band_stage_hom(B, band_slot(B, c, keep), c, e, 0.0, out);
     for (i = 0; i < B->n; ++i) {
         double sc = PYMAX(fabs(now[i]), fabs(new_[i])) * rtol + atol;
         err = PYMAX(err, fabs(out[i] / sc));
