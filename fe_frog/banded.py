@@ -347,10 +347,10 @@ class CompiledFrogSlider1D(CompiledCoupler):
         th = self.th
         p = self._pointers(x_now, x_prev, Sn, Sp, ctl, mp, cnt, th.cache, self._prm, self._lp,
                            self._code, out, sbuf, res)  # fmt: skip
-        run, n, rows, kb, lumped = (self._lib.fe_frog_run_banded, th.n, self._rows, th.kb,
-                                    int(th.lumped))  # fmt: skip
+        run, n, rows, kb, lumped, slots = (self._lib.fe_frog_run_banded, th.n, self._rows,
+                                           th.kb, int(th.lumped), th.slots)  # fmt: skip
         return lambda: run(p[0], p[1], n, *p[2:7], kb, lumped, th._p_Kb, th._p_Mb, th._p_vec,
-                           p[7], th.slots, p[8], p[9], p[10], p[11], rows, p[12], p[13])  # fmt: skip
+                           p[7], slots, p[8], p[9], p[10], p[11], rows, p[12], p[13])  # fmt: skip
 
     def update_fields(self) -> dict:
         """θ and u of the current state as Functions (collective; output times only)."""

@@ -339,6 +339,11 @@ def plan_scene(
             f"{v['engine']!r}; schemes {', '.join(sorted(compiled_ok))}): costed with its "
             "measured time per step"
         )
+    if compiled_fe:
+        reasoning.append(
+            "the FE model runs its compiled loop here (banded operators; schemes "
+            f"{', '.join(sorted(compiled_fe))}): costed with its measured time per step"
+        )
     # -------------------------------------------------------- candidates
     cands = []
     for fam_model in families:

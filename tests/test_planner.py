@@ -160,3 +160,24 @@ def test_keys_the_scene_gives_are_kept():
     assert not any(r.startswith("kept as given") for r in free.reasoning)
     with pytest.raises(ParameterError, match="kept as given"):
         plan_scene(Scene.from_dict({**base, "accuracy_rtol": 1e-6, "cells": 4}))
+
+
+def test_fe_runs_are_costed_on_the_loop_they_take():
+    """The FE model is costed with the compiled loop's measured cost where it takes that
+    loop (``fe|<scheme>|compiled``, benchmarks/planner_costs.py), with PETSc's under
+    ``engine = "python"``, and stays a candidate under ``engine = "compiled"``."""
+    from fe_frog.models.compiled import available
+
+    if not available():
+        pytest.skip("the compiled loop cannot be built here")
+    em = load_error_models()
+    base = {"model": "auto", "accuracy_rtol": 1e-2}  # fields: the FE model only
+    for engine, suffix in (("auto", "|compiled"), ("python", ""), ("compiled", "|compiled")):
+        plan = plan_scene(Scene.from_dict({**base, "engine": engine}))
+        c = plan.choice
+        assert c["model"] == "fe"
+        cost = em["cost"][f"fe|{c['scheme']}{suffix}"]
+        per_step = cost["a_s"] + cost["b_s"] * (c["cells"] * c["degree"] + 1)
+        assert plan.predicted_solve_s == pytest.approx(plan.scene["tau_end"] / c["dt"] * per_step)
+        compiled = any(r.startswith("the FE model runs its compiled loop") for r in plan.reasoning)
+        assert compiled == (engine != "python")
