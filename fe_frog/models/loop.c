@@ -1,6 +1,7 @@
 /* The time loop of the reduced models (engine = "compiled"), see compiled.py.
  *
- * A line-by-line transcription of the Python coupler for a diagonal heat model:
+ * A line-by-line transcription of the Python coupler for a diagonal heat model (and, with
+ * the banded heat of loop_banded.c, appended to this file, for the 1-D FE model):
  * Coupler.evolve / advance / _trial / _stage_solve / _error_norm / _event_function /
  * _locate_event / _switch_mode / _mp_excess / _accept / info (fe_frog/coupler.py), the
  * stages of the schemes be, sdirk2, bdf2 (variable step, with its backward-Euler start),

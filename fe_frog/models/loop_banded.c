@@ -1,8 +1,9 @@
 /* The 1-D FE model on the compiled loop: loop.c's stages over banded operators.
  *
- * Appended to loop.c when the loop is built (models/cloop.py), so it uses loop.c's
- * body(), bounds(), two_sum() and load() unchanged. What differs from the diagonal
- * models is the heat stage only: the FE system of fe_frog/heat.py,
+ * Appended to loop.c when the loop is built (models/cloop.py). The loop itself is
+ * loop.c's (run_loop, advance, trial, the events, the controller, the formula loads);
+ * what differs from the diagonal models is the heat only: the FE system of
+ * fe_frog/heat.py,
  *
  *     (M + c Kt) Theta = M r + c q b,   Theta_unit = (M + c Kt)^-1 c b,
  *
@@ -23,8 +24,9 @@
  * Theta_unit (n). The cache starts
  * with the BH_* scalars (factorizations made, the use counter).
  *
- * fe_frog_run_banded is fe_frog_run (loop.c) line by line, with trial_banded for trial
- * and the heat integral mv . Theta for balance_integral.
+ * fe_frog_run_banded runs loop.c's run_loop with this heat: stage() takes steps 1.-3.
+ * from band_heat, error_norm() the filtered estimate from band_error_norm
+ * (FEThermal.error_norm), and the rows' energy is the heat integral mv . Theta.
  */
 
 #define BAND_W(kb) (2 * (kb) + 1)
