@@ -390,7 +390,7 @@ def plan_scene(
                 engine = "compiled" if scheme in ok else "python"
                 if v["engine"] == "compiled" and engine != "compiled":
                     continue
-                loop = {} if fam_model == "fe" else {"engine": engine}
+                loop = {"engine": engine}  # the loop it was costed on (FE too)
                 cost = steps * _cost_per_step(em, fam_model, scheme, n, engine)
                 pred = {q: e_space[q] + e_time[q] for q in quantities}
                 cands.append(
