@@ -41,9 +41,13 @@ __all__ = ["BandedFEThermal", "CompiledFrogSlider1D", "too_large_to_replicate"]
 
 _BH = loop_layout.index(loop_layout.BAND_HEAD)
 _BS = loop_layout.index(loop_layout.BAND_SLOT)
-#: factorizations the compiled loop keeps (one per distinct c: a fixed-step run has the
-#: step's, a milestone's shortened one, BDF2's start and its variable-step coefficients)
-SLOTS = 8
+#: factorizations the compiled loop keeps at most (one per distinct c: a fixed-step run has
+#: the step's and BDF2's start, an adaptive one a level of the controller's ladder each),
+#: the last one the scratch slot of one-off steps (event location, a step shortened to a
+#: milestone), as linalg.OperatorCache keeps them
+SLOTS = 32
+#: doubles of the factorization cache at most (fewer slots for large n, at least 4)
+SLOT_BUDGET = 1 << 22
 #: doubles of the row buffer of one kernel call at most (its rows shrink as n grows)
 ROW_BUDGET = 1 << 22
 
@@ -109,7 +113,8 @@ class BandedFEThermal(Thermal):
         self.mv, self.bv, self.sv = self.vec[:n], self.vec[n : 2 * n], self.vec[2 * n :]
         self._slot_len = len(loop_layout.BAND_SLOT) + n * (2 * self.kb + 2)
         #: the compiled loop's factorizations (it keeps them across calls)
-        self.cache = np.zeros(len(loop_layout.BAND_HEAD) + SLOTS * self._slot_len)
+        self.slots = max(4, min(SLOTS, SLOT_BUDGET // self._slot_len))
+        self.cache = np.zeros(len(loop_layout.BAND_HEAD) + self.slots * self._slot_len)
         from fe_frog.fem.linalg import OperatorCache
 
         self._units = OperatorCache(self._build_slot, lambda _s: None)
@@ -247,8 +252,12 @@ class BandedFEThermal(Thermal):
     def integral(self, theta) -> float:  # noqa: D102
         return float(self.mv @ theta)
 
-    def error_norm(self, e, c, now, new, rtol, atol, *, keep) -> float:  # noqa: D102
-        raise NotImplementedError("adaptive stepping of the FE model runs the PETSc engine")
+    def error_norm(self, e, c, now, new, rtol, atol, *, keep) -> float:
+        """FEThermal.error_norm: (M + c Kt)⁻¹ M e relative to rtol max(|now|, |new|) + atol."""
+        ef = np.empty(self.n)
+        self.stage_hom(c, e, 0.0, ef, keep=keep)
+        sc = np.maximum(np.abs(now), np.abs(new)) * rtol + atol
+        return float(np.max(np.abs(ef / sc)))
 
     # ------------------------------------------------------------- fields, checkpoints
     def petsc_theta(self, theta: np.ndarray):
@@ -297,7 +306,7 @@ class BandedFEThermal(Thermal):
 
 
 class CompiledFrogSlider1D(CompiledCoupler):
-    """The 1-D FE frog-slider with its fixed-step loop compiled (:class:`BandedFEThermal`).
+    """The 1-D FE frog-slider with its time loop compiled (:class:`BandedFEThermal`).
 
     The attributes and methods the writers use (``msh``, ``V``, ``theta``, ``heat``,
     ``want_fields``, :meth:`update_fields`) are those of
@@ -338,11 +347,11 @@ class CompiledFrogSlider1D(CompiledCoupler):
     def _kernel(self, x_now, x_prev, Sn, Sp, ctl, mp, cnt, out, sbuf, res):
         th = self.th
         p = self._pointers(x_now, x_prev, Sn, Sp, ctl, mp, cnt, th.cache, self._prm, self._lp,
-                           out, sbuf, res)  # fmt: skip
-        run, n, rows, kb, lumped = (self._lib.fe_frog_run_banded, th.n, self._rows, th.kb,
-                                    int(th.lumped))  # fmt: skip
+                           self._code, out, sbuf, res)  # fmt: skip
+        run, n, rows, kb, lumped, slots = (self._lib.fe_frog_run_banded, th.n, self._rows,
+                                           th.kb, int(th.lumped), th.slots)  # fmt: skip
         return lambda: run(p[0], p[1], n, *p[2:7], kb, lumped, th._p_Kb, th._p_Mb, th._p_vec,
-                           p[7], SLOTS, p[8], p[9], p[10], rows, p[11], p[12])  # fmt: skip
+                           p[7], slots, p[8], p[9], p[10], p[11], rows, p[12], p[13])  # fmt: skip
 
     def update_fields(self) -> dict:
         """θ and u of the current state as Functions (collective; output times only)."""
@@ -351,7 +360,7 @@ class CompiledFrogSlider1D(CompiledCoupler):
     def describe(self) -> dict:  # noqa: D102
         d = super().describe()
         d["engine"] = (
-            "compiled (C, cffi): the Python coupler's algorithm, fixed steps, on DOLFINx's "
-            "operators in band form (every rank runs the whole system)"
+            "compiled (C, cffi): the Python coupler's algorithm on DOLFINx's operators in "
+            "band form (every rank runs the whole system)"
         )
         return d
