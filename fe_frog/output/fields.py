@@ -7,6 +7,8 @@ with the "Xdmf3ReaderT" reader (the legacy XDMF reader crashes on dolfinx files)
 
 from __future__ import annotations
 
+import math
+import time
 from pathlib import Path
 
 from fe_frog.fem._dolfinx import fem, io
@@ -133,8 +135,12 @@ class FieldWriter:
     with h5py by rank 0, from values gathered there (a 1-D mesh is small): DOLFINx
     rewrites its XML document and reopens the HDF5 file for every Function it writes,
     which cost five times the whole time step loop of a planned run. Nodes are stored
-    sorted by x; the XML is rewritten after every output time, so the file is complete
-    at each one.
+    sorted by x. The datasets are written at every output time; the XML document (which
+    lists them all, so rewriting it per output costs O(outputs²)) is rewritten at most
+    every :attr:`XML_EVERY_S` seconds of wall time and when the writer closes. A run that
+    ends or is interrupted (SIGINT) therefore leaves a complete file; a process killed
+    outright leaves one whose XML lacks at most the last XML_EVERY_S seconds of output
+    times (their data are in the ``.h5``).
 
     Args:
         problem: the FE problem (its ``update_fields`` gives θ and u).
@@ -144,6 +150,8 @@ class FieldWriter:
 
     NODE = ("theta", "T_K", "u", "U_m")
     CELL = ("sigma_xx", "sigma_xx_Pa")
+    #: the longest wall time [s] between two rewrites of the XML document
+    XML_EVERY_S = 0.5
 
     def __init__(self, problem, path: Path, *, append: bool = False) -> None:
         import numpy as np
@@ -169,6 +177,8 @@ class FieldWriter:
         self._times: list[float] = []
         self._grids: dict = {}
         self._h5 = None
+        self._xml_at = -math.inf  # when the XML was last written (time.monotonic)
+        self._xml_stale = False
         if self.comm.rank != 0:
             return
         self._node_order, self._cell_order = np.argsort(xv), np.argsort(xc)
@@ -234,10 +244,12 @@ class FieldWriter:
             if not new and ds in self._h5:  # a restart writing its start time again
                 del self._h5[ds]
             self._h5.create_dataset(ds, data=out[name].reshape(-1, 1))
-        self._h5.flush()
         if new:
             self._times.append(tau)
-        self._write_xml()
+        self._xml_stale = True
+        if time.monotonic() - self._xml_at >= self.XML_EVERY_S:
+            self._h5.flush()
+            self._write_xml()
 
     def _grid(self, name: str, t: float) -> str:
         """The XML of one field at one time (cached: the document is rewritten per output)."""
@@ -283,10 +295,15 @@ class FieldWriter:
             lines.append("    </Grid>")
         lines += ["  </Domain>", "</Xdmf>", ""]
         atomic_write(self.path, "\n".join(lines).encode(), durable=False)
+        self._xml_at = time.monotonic()
+        self._xml_stale = False
 
     def close(self) -> None:
-        """Close the HDF5 file (idempotent)."""
+        """Write what is pending and close the HDF5 file (idempotent)."""
         if self._h5 is not None:
+            self._h5.flush()
+            if self._xml_stale:
+                self._write_xml()
             self._h5.close()
             self._h5 = None
 
