@@ -51,7 +51,10 @@ from fe_frog.linalg import check_solve
 from fe_frog.plate2d.mesh import BOTTOM, LEFT, RIGHT, TOP
 from fe_frog.plate2d.solvers import ITERATIVE, make_solver, orthonormal_nullspace
 
-__all__ = ["PlateElasticity", "WallState", "lame"]
+__all__ = ["ROUNDOFF", "PlateElasticity", "WallState", "lame"]
+
+#: Reactions and overlaps below ROUNDOFF · max |θ| are round-off: no active-set decision.
+ROUNDOFF = 1e-12
 
 
 def lame(nu: float) -> tuple[float, float]:
@@ -68,15 +71,19 @@ class WallState:
         P: traction density (compression positive); 0 where the wall is inactive.
         pen: penetration u·n_wall (> 0 is inadmissible); 0 where the wall is active.
         pbar: mean pressure (collective value).
+        scale: a bound on max |θ| of the solve's temperature (collective): the size of
+            the thermal load, below whose round-off a reaction or overlap is no decision.
     """
 
     P: np.ndarray
     pen: np.ndarray
     pbar: float
+    scale: float = 0.0
 
     def combine(self, g: float, other: WallState) -> WallState:
-        """self + g other (all three are linear in θ for a fixed active set)."""
-        return WallState(self.P + g * other.P, self.pen + g * other.pen, self.pbar + g * other.pbar)
+        """self + g other (P, pen, p̄ are linear in θ for a fixed active set)."""
+        return WallState(self.P + g * other.P, self.pen + g * other.pen, self.pbar + g * other.pbar,
+                         self.scale + abs(g) * other.scale)  # fmt: skip
 
 
 class _ElasticOp:
@@ -403,29 +410,59 @@ class PlateElasticity:
         P = np.where(act, self.sgn * rx / self.m, 0.0)
         pen = np.where(act, 0.0, -self.sgn * ux)
         pbar = self.comm.allreduce(float(np.sum(self.sgn * rx * act)), op=MPI.SUM)
-        return u, WallState(P, pen, pbar / (2.0 * self.aspect))
+        scale = self.comm.allreduce(float(np.max(np.abs(theta.array_r), initial=0.0)), op=MPI.MAX)
+        return u, WallState(P, pen, pbar / (2.0 * self.aspect), scale)
 
-    def update_contact(self, state: WallState) -> bool:
+    def update_contact(self, state: WallState, *, hold: bool = False) -> bool:
         """Primal-dual active-set update from a (total) wall state; True if it changed.
 
         Release an active dof whose pressure is tensile (P < −tol·scale); activate an
         inactive one that penetrates the wall (pen > tol·scale); scale = max(|p̄|, max P).
+        ``hold``: never empty a non-empty set; the last nodes in contact are held, and
+        their p̄ turns negative where the plate leaves both walls (the coupler's located
+        contact loss, :class:`fe_frog.plate2d.model.FrogSlider2D`).
         """
         if self.contact != "unilateral":
             return False
         pmax = self.comm.allreduce(float(np.max(np.abs(state.P), initial=0.0)), op=MPI.MAX)
         tol = self.contact_tol * max(abs(state.pbar), pmax, 1e-300)
+        # not below the round-off of the solve (where the plate is about to leave or touch
+        # the walls, P and pen are differences of O(θ) terms)
+        tol = max(tol, ROUNDOFF * state.scale)
         new = np.where(self.active, state.P > -tol, state.pen > tol)
         changed = self.comm.allreduce(bool(np.any(new != self.active)), op=MPI.LOR)
+        if changed and hold and not self._any(new) and self._any(self.active):
+            changed = False  # the whole plate would leave: hold the set (a located event)
         if not changed:
             self._recent.clear()
         else:
             key = self._set_key(new)
             if key in self._recent:  # the full update cycles: one node per wall at a time
                 new = self._one_node_per_wall(state, tol)
+                if hold and not self._any(new):
+                    self._recent.clear()
+                    return False
             self._recent = [*self._recent[-5:], self._set_key(self.active)]
             self.active = new
         return changed
+
+    def _any(self, active: np.ndarray) -> bool:
+        """Whether any wall dof of ``active`` is in contact, on any rank (collective)."""
+        return self.comm.allreduce(bool(active.any()), op=MPI.LOR)
+
+    def fit(self, state: WallState) -> float:
+        """½ (max pen_left + max pen_right): how far a plate off both walls overlaps the slot.
+
+        Negative while it fits: then −fit is the clearance left at each wall when the
+        plate is centred between them by translation. It is independent of the
+        x-translation of the gauge, and it turns positive where the free thermal expansion
+        first fills the slot (the located contact closure).
+        """
+        worst = []
+        for side in (1.0, -1.0):
+            pen = state.pen[self.sgn == side]
+            worst.append(self.comm.allreduce(float(pen.max(initial=-np.inf)), op=MPI.MAX))
+        return 0.5 * (worst[0] + worst[1])
 
     def _set_key(self, active: np.ndarray) -> tuple:
         h = hashlib.sha1(np.packbits(active).tobytes()).hexdigest()
@@ -453,11 +490,12 @@ class PlateElasticity:
                 new[mask & (val == worst)] = not use_release
         return new
 
-    def solve_contact(self, theta: PETSc.Vec, *, max_it: int = 100) -> WallState:
+    def solve_contact(self, theta: PETSc.Vec, *, max_it: int = 100,
+                      hold: bool = False) -> WallState:  # fmt: skip
         """Solve the (unilateral) contact problem for θ by active-set iterations."""
         for _ in range(max_it):
             _, st = self.solve(theta)
-            if not self.update_contact(st):
+            if not self.update_contact(st, hold=hold):
                 return st
         raise RuntimeError(f"contact active set did not settle in {max_it} iterations")
 

@@ -11,18 +11,41 @@ stage, f_P = p̄ b_s, b_s = ∫ s v ds, and the stage is affine in the scalar g 
 1-D: Θ = Θ_hom + g Θ_unit(s), (M + c Kt) Θ_unit = c b_s (see :mod:`fe_frog.plate2d.model`).
 The load b_s is lumped, b_s,i = s_i ∫ v_i ds, the discrete form that matches the reaction
 densities (nodal reaction / ∫ v_i ds) of :mod:`fe_frog.plate2d.elasticity2d`.
+
+**Heat across the open parts of the walls** (``Bi_gap`` ≠ Bi, :meth:`Heat2D.set_open`):
+the exchange coefficient is the P1 wall function h = Bi at the wall nodes in contact and
+Bi_gap at the open ones, so the Robin term is ∫ h θ v ds = Bi B + (Bi_gap − Bi) B_χ
+(χ the P1 indicator of the open nodes) and the wall load is h_T ∫ h v ds. The operator
+changes only where the open set changes: it is assembled once per set (B_χ on the wall
+facets) and factorized per (set, c); the last :data:`OPEN_SETS` sets are kept. With every
+node in contact (χ = 0) the solves are those of the constant operator, bit for bit.
 """
 
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
+
+import numpy as np
 
 from fe_frog._dolfinx import PETSc, fem, ufl
 from fe_frog.heat import Heat, _Op
-from fe_frog.linalg import check_solve
+from fe_frog.linalg import OperatorCache, check_solve
 from fe_frog.plate2d.solvers import ITERATIVE, make_solver
 
-__all__ = ["Heat2D"]
+__all__ = ["OPEN_SETS", "Heat2D"]
+
+#: Robin operators of distinct open sets kept (each with its factorizations per c).
+OPEN_SETS = 4
+
+
+class _OpenSet:
+    """The heat operator of one set of open wall nodes: Kt_χ, its wall load, solvers per c."""
+
+    __slots__ = ("Kt", "b_h", "d", "ops")
+
+    def __init__(self, Kt, b_h, d, ops):
+        self.Kt, self.b_h, self.d, self.ops = Kt, b_h, d, ops
 
 
 class Heat2D(Heat):
@@ -46,9 +69,91 @@ class Heat2D(Heat):
         super().__init__(V, ds_walls, Bi, mass="lumped", prefix=prefix)
         self.iterations = 0
         self.solve_time = 0.0  #: seconds in KSPSolve (benchmarks)
+        self._ds_walls = ds_walls
+        self.Bi_gap = self.Bi
+        self._sets: OrderedDict = OrderedDict()  # open-set key -> _OpenSet
+        self._cur: _OpenSet | None = None  # None: every wall node in contact (Kt itself)
+        self.open_key = None  #: the key of the current open set (None: all in contact)
+        self.open_builds = 0  #: Robin operators assembled for an open set
+        self._evicted_builds = 0
 
-    def _build(self, c: float) -> _Op:
-        A = self.Kt.copy()
+    # ---------------------------------------------------------------- open wall nodes
+    def enable_gap(self, Bi_gap: float) -> None:
+        """Exchange with ``Bi_gap`` at the open wall nodes (:meth:`set_open`)."""
+        self.Bi_gap = float(Bi_gap)
+        self._chi = fem.Function(self.V, name="open")
+        u, v = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
+        self._a_chi = fem.form(self._chi * u * v * self._ds_walls)
+        self._L_chi = fem.form(self._chi * v * self._ds_walls)
+
+    def set_open(self, key, dofs: np.ndarray | None) -> None:
+        """Select the Robin operator of the open wall nodes ``dofs`` (owned V dofs).
+
+        ``key`` identifies the set on every rank (collective decisions only); ``None``
+        means every node in contact: the constant operator. A new set is assembled (B_χ
+        on the wall facets) and its factorizations are built per c on first use.
+        """
+        self.open_key = key
+        if key is None:
+            self._cur = None
+            return
+        cur = self._sets.get(key)
+        if cur is None:
+            cur = self._assemble_open(dofs)
+            self._sets[key] = cur
+            if len(self._sets) > OPEN_SETS:
+                _, old = self._sets.popitem(last=False)
+                self._evicted_builds += old.ops.builds
+                self._destroy_set(old)
+        else:
+            self._sets.move_to_end(key)
+        self._cur = cur
+
+    def _assemble_open(self, dofs: np.ndarray) -> _OpenSet:
+        chi = self._chi
+        chi.x.array[:] = 0.0
+        chi.x.array[dofs] = 1.0
+        chi.x.scatter_forward()
+        B = fem.petsc.assemble_matrix(self._a_chi)
+        B.assemble()
+        Kt = self.Kt.copy()
+        Kt.axpy(self.Bi_gap - self.Bi, B, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+        B.destroy()
+        b_chi = fem.petsc.assemble_vector(self._L_chi)
+        b_chi.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        b_chi.scale(self.Bi_gap - self.Bi)  # d = (Bi_gap − Bi) ∫ χ v ds
+        b_h = self.b.copy()
+        b_h.scale(self.Bi)
+        b_h.axpy(1.0, b_chi)
+        self.open_builds += 1
+        ops = OperatorCache(lambda c: self._build(c, Kt), self._destroy)
+        return _OpenSet(Kt, b_h, b_chi, ops)
+
+    @staticmethod
+    def _destroy_set(s: _OpenSet) -> None:
+        s.ops.clear()
+        s.Kt.destroy()
+        s.b_h.destroy()
+        s.d.destroy()
+
+    def _op(self, c: float, keep: bool) -> _Op:
+        """The operator of c for the current open set."""
+        return self._ops(c, keep=keep) if self._cur is None else self._cur.ops(c, keep=keep)
+
+    def gap_exchange(self, theta: PETSc.Vec, hT: float) -> float:
+        """(Bi_gap − Bi) ∫ χ (h_T − θ) ds: the open nodes' exchange minus Bi's (collective).
+
+        The heat the walls put in is Bi ∫ (h_T − θ) ds plus this (0 with every node in
+        contact), exactly as the discrete operator exchanges it (its row sums).
+        """
+        if self._cur is None:
+            return 0.0
+        d = self._cur.d
+        return hT * d.sum() - d.dot(theta)
+
+    # ---------------------------------------------------------------- operators
+    def _build(self, c: float, Kt: PETSc.Mat | None = None) -> _Op:
+        A = (self.Kt if Kt is None else Kt).copy()
         A.scale(c)
         A.setDiagonal(self.mvec, addv=PETSc.InsertMode.ADD_VALUES)
         ksp = make_solver(A, self.prefix, self.solver_kind, rtol=self.rtol)
@@ -66,7 +171,7 @@ class Heat2D(Heat):
 
     def response(self, c: float, load: PETSc.Vec, out: PETSc.Vec, *, keep: bool = True) -> None:
         """Solve (M + c Kt) out = c load (the stage response to a wall load)."""
-        op = self._ops(c, keep=keep)
+        op = self._op(c, keep)
         self._rhs.set(0.0)
         self._rhs.axpy(c, load)
         out.set(0.0)
@@ -77,8 +182,45 @@ class Heat2D(Heat):
         self.iterations += op.ksp.getIterationNumber()
         check_solve(op.ksp, "heat (unit flux response)")
 
-    def solve_stage(self, c, r, q, out, *, keep=True) -> None:  # noqa: D102
+    def solve_stage(self, c, r, q, out, *, keep=True, hT: float | None = None) -> None:
+        """Solve (M + c Kt) out = M r + c q b; with open wall nodes the load is c h_T b_h.
+
+        ``hT``: the wall temperature of the stage, needed while some nodes are open (the
+        load ∫ h h_T v ds then has two coefficients; ``q`` = Bi h_T would lose it at Bi = 0).
+        """
         t0 = time.perf_counter()
-        super().solve_stage(c, r, q, out, keep=keep)
+        if self._cur is None:
+            super().solve_stage(c, r, q, out, keep=keep)
+        else:
+            if hT is None:
+                raise ValueError("Heat2D.solve_stage: hT is needed while wall nodes are open")
+            op = self._op(c, keep)
+            self.mass_action(r, self._rhs)
+            if hT != 0.0:
+                self._rhs.axpy(c * hT, self._cur.b_h)
+            op.ksp.solve(self._rhs, out)
+            self.solves += 1
+            check_solve(op.ksp, "heat")
         self.solve_time += time.perf_counter() - t0
-        self.iterations += self._ops(c, keep=keep).ksp.getIterationNumber()
+        self.iterations += self._op(c, keep).ksp.getIterationNumber()
+
+    def solve_mass_filtered(self, c, e, out, *, keep=True) -> None:  # noqa: D102
+        if self._cur is None:
+            return super().solve_mass_filtered(c, e, out, keep=keep)
+        op = self._op(c, keep)
+        self.mass_action(e, self._rhs)
+        op.ksp.solve(self._rhs, out)
+        self.solves += 1
+        check_solve(op.ksp, "heat (error filter)")
+        return None
+
+    @property
+    def operators_built(self) -> int:  # noqa: D102
+        live = sum(s.ops.builds for s in self._sets.values())
+        return self._ops.builds + self._evicted_builds + live
+
+    def destroy(self) -> None:  # noqa: D102
+        for s in self._sets.values():
+            self._destroy_set(s)
+        self._sets.clear()
+        super().destroy()

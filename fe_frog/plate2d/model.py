@@ -21,6 +21,20 @@ within ``shape_tol`` of the consistent one, so Θ_unit stays cached per step siz
 step costs one heat and one elasticity solve, as in 1-D. ``shape_tol`` bounds the flux
 error: |κ P − g s| ≤ shape_tol · g pointwise.
 
+**A plate that leaves both walls** (``model = "plate2d"``, unilateral contact). The
+coupler's contact events apply to the whole plate, as in 1-D: in contact the active set
+is never emptied (the last nodes in contact are held, :meth:`PlateElasticity.update_contact`),
+so p̄ of the held set turns negative where the plate lets go, and the coupler locates
+that root (contact loss). While the plate is off both walls the set is empty (the gauge
+of :mod:`fe_frog.plate2d.elasticity2d`), ``pressure`` returns the free plate's overlap
+with the slot (:meth:`PlateElasticity.fit`, minus the clearance at each wall) and its
+root is the located closure; the stages take the gap's operator (every wall node open).
+Partial lift-off (some nodes open) stays inside the active set and is not an event.
+
+**Heat across the open parts of the walls** (``Bi_gap`` ≠ Bi): the Robin coefficient is
+Bi at the wall nodes in the active set and Bi_gap at the others (:class:`Heat2D`); the heat
+operator follows the active set of the stage and is rebuilt only where that set changes.
+
 Functionals are per unit height, so they compare with the 1-D model directly:
 ``integral`` = (1/A) ∫ θ dΩ, ``wall_sum`` = (1/A) ∫ (θ(-1, z) + θ(1, z)) dz.
 """
@@ -98,6 +112,18 @@ class PlateThermal(PETScThermal):
             rtol=v["ksp_rtol"],
         )  # fmt: skip
         self.el = self._make_elasticity(np.asarray(v_to_w))
+        unilateral = v["contact"] == "unilateral"
+        #: whole-plate contact loss and closure are the coupler's events (2-D plate)
+        self.events = self.model_name == "plate2d" and unilateral
+        self.own_contact = not self.events
+        self.open = False  #: off both walls (the coupler's contact_open, mirrored)
+        Bi = scene.groups["Bi"]
+        self.Bi_gap = Bi if v["Bi_gap"] is None else float(v["Bi_gap"])
+        #: the open wall nodes exchange with Bi_gap (a Robin operator per active set)
+        self.gap_exchange = unilateral and self.Bi_gap != Bi
+        if self.gap_exchange:
+            self.heat.enable_gap(self.Bi_gap)
+        self.stage_hT: float | None = None  #: the stage's wall temperature (FrogSlider2D)
         self.shape_tol = float(v["shape_tol"])
         self.s = np.ones(self.el.wall.size)  # the frozen flux shape P/p̄ on the wall dofs
         self.shape_version = 0
@@ -119,6 +145,8 @@ class PlateThermal(PETScThermal):
         self._init_work()
         self._hom_copy = self.vector()
         self._r_copy = self.vector()
+        self._zero = self.vector()  # the unit response while off the walls (unused: g = 0)
+        self._zero.set(0.0)
         self.theta = fem.Function(self.V, name="theta")
         #: friction shear on the walls in slip (``friction_shear``; docs/thermal-contact.md)
         self.friction_shear = bool(v.get("friction_shear", False))
@@ -179,6 +207,54 @@ class PlateThermal(PETScThermal):
         self.el.set_all_active()
         st = self.el.solve_contact(theta)
         self._set_shape(st, force=True)
+        self.open = False
+        self._sync_heat()
+
+    # ------------------------------------------------------------- contact phases
+    def _set_empty(self) -> bool:
+        """Whether no wall node is in contact (collective)."""
+        return not self.el._any(self.el.active)
+
+    def _sync_heat(self) -> None:
+        """The heat operator of the current active set: Bi_gap at the open wall nodes."""
+        if not self.gap_exchange:
+            return
+        act = self.el.active
+        if not self.el._any(~act):
+            self.heat.set_open(None, None)
+        else:
+            self.heat.set_open(self.el._key(), self.el.wall[~act])
+        self._hom = {}  # Θ_hom of another operator is not reused
+
+    def set_open(self, is_open: bool, theta: PETSc.Vec) -> None:
+        """Enter (True) or leave the phase off both walls, at a located event (collective).
+
+        Loss: the set is emptied (the gauge). Closure: every wall node in contact and a
+        uniform flux shape, as at the start of a run. It is not iterated here: at the
+        located instant the overlap is at the root finder's tolerance and the reactions
+        are at round-off, so neither the nodes that touch nor P/p̄ is defined yet; the
+        next stage's active-set and shape updates (on a step's worth of pressure) settle
+        them, releasing the nodes the expansion has not reached.
+        """
+        if not self.events or is_open == self.open:
+            return
+        self.open = is_open
+        if is_open:
+            self.el.active[:] = False
+        else:
+            self.el.set_all_active()
+            self.s[:] = 1.0
+            self._apply_shape()
+        self.el._recent.clear()
+        self._redo = False
+        self._hom = {}
+        self._sync_heat()
+
+    def gap_exchange_heat(self, theta: PETSc.Vec, hT: float) -> float:
+        """The open nodes' exchange beyond Bi's, per unit height (0 with all in contact)."""
+        if not self.gap_exchange:
+            return 0.0
+        return self.heat.gap_exchange(theta, hT) / self.aspect
 
     # ------------------------------------------------------------- flux shape
     def _shape_of(self, st: WallState) -> np.ndarray | None:
@@ -216,18 +292,34 @@ class PlateThermal(PETScThermal):
     # ------------------------------------------------------------- stages
     def stage_hom(self, c, r, q, out, *, keep) -> None:  # noqa: D102
         h = self._hom
-        if self._redo and h.get("c") == c and h.get("q") == q and r.equal(self._r_copy):
+        if (self._redo and h.get("c") == c and h.get("q") == q and r.equal(self._r_copy)
+                and h.get("heat") == self.heat.open_key):  # fmt: skip
             self._hom_copy.copy(out)  # the history part does not depend on the shape/contact
             h["reuse"] = True
             return
         self._redo = False
         self._stage_restages = 0
-        self.heat.solve_stage(c, r, q, out, keep=keep)
+        self.heat.solve_stage(c, r, q, out, keep=keep, hT=self.stage_hT)
         r.copy(self._r_copy)
         out.copy(self._hom_copy)
-        self._hom = {"c": c, "q": q, "reuse": False, "key": None}
+        self._hom = {"c": c, "q": q, "reuse": False, "key": None, "heat": self.heat.open_key}
 
-    def pressure(self, theta) -> float:  # noqa: D102
+    def stage_hom_open(self, c, r, q, out, *, keep) -> None:
+        """A stage off both walls: every wall node exchanges with Bi_gap (its own operator)."""
+        self.stage_hom(c, r, q, out, keep=keep)
+
+    def pressure(self, theta) -> float:
+        """p̄ of the active set; off both walls (empty set) the overlap with the slot.
+
+        The overlap (:meth:`PlateElasticity.fit`) is minus the clearance at each wall while
+        the plate fits, and turns positive where it would touch: the reaction the
+        coupler's closure event looks for, as the 1-D models' reaction of the open plate.
+        """
+        if self.events and self._set_empty():
+            _, st = self.el.solve(theta, self._u_hom)
+            self._hom_state = st
+            self._hom["key"] = None
+            return self.el.fit(st)
         h = self._hom
         key = (self.el._key(), self.el.shear_F, self.el.shear_drive)
         if h.get("reuse") and h.get("key") == key and theta.equal(self._hom_copy):
@@ -245,6 +337,8 @@ class PlateThermal(PETScThermal):
         return _Unit(vec, st, self.wall_sum(vec))
 
     def unit(self, c, *, keep):  # noqa: D102
+        if self.open:  # no friction off the walls: the coupler adds 0 times it
+            return self._zero, 0.0, 0.0
         key = (c, self.shape_version, self.el._key(), self.el.shear_F)
         u = self._units.get(key)
         if u is None:
@@ -260,13 +354,18 @@ class PlateThermal(PETScThermal):
 
     def restage(self, p: float) -> bool:
         """Update the flux shape/contact set from the stage's own pressure; True: redo it."""
+        if self.open:  # off both walls: the set stays empty until the located closure
+            self._stage_restages = 0
+            self._redo = False
+            return False
         hom, unit = self._hom_state, self._unit_last
         g = (p - hom.pbar) / unit.pbar if unit.pbar != 0.0 else 0.0
         total = hom.combine(g, unit.state)
-        contact_changed = self.el.update_contact(total)
+        contact_changed = self.el.update_contact(total, hold=self.events)
         shape_changed = self._set_shape(total)
         if contact_changed:
             self.contact_updates += 1
+            self._sync_heat()
         if shape_changed:
             self.shape_updates += 1
         if not (contact_changed or shape_changed):
@@ -289,8 +388,12 @@ class PlateThermal(PETScThermal):
         return exact
 
     # ------------------------------------------------------------- fields
-    def update_fields(self, theta: PETSc.Vec) -> dict:
-        """θ, u (current contact set) as Functions (collective; output times only)."""
+    def update_fields(self, theta: PETSc.Vec, *, free: bool = False) -> dict:
+        """θ, u (current contact set) as Functions (collective; output times only).
+
+        ``free`` (off both walls): the set is empty then, so u is already the free
+        thermal expansion in the gauge of :mod:`fe_frog.plate2d.elasticity2d`.
+        """
         theta.copy(self.theta.x.petsc_vec)
         self.theta.x.scatter_forward()
         u = self.el.displacement(theta)
@@ -339,6 +442,8 @@ class PlateThermal(PETScThermal):
             "ends": v["ends"],
             "plane": v["plane"] or "strain",
             "contact": v["contact"],
+            **({"Bi_gap": self.Bi_gap, "open_heat_operators": self.heat.open_builds}
+               if self.gap_exchange else {}),
             "mesh": v["plate_mesh"],
             "heat_solver": v["heat_solver"],
             "elastic_solver": v["elastic_solver"],
@@ -383,3 +488,35 @@ class FrogSlider2D(FEModel):
     def wall_profile(self) -> dict | None:
         """P(z) etc. of the current state on rank 0 (collective)."""
         return self.fe.wall_profile(self.now.theta)
+
+    # ------------------------------------------------------------- whole-plate contact
+    def _stage_solve(self, i, spec, dt, stages, mode, keep):
+        """A coupler stage, with the wall temperature handed to the backend first.
+
+        With open wall nodes in contact (``Bi_gap`` ≠ Bi), the exchange of the stage is
+        Bi's plus the open nodes' difference, which the coupler's Bi (2 h_T − θ_w) lacks:
+        it is added to the stage's heat increment, so the energy balance stays exact.
+        """
+        hT = self.h_T(self.tau + spec.tfac * dt)
+        self.fe.stage_hT = hT
+        Y = super()._stage_solve(i, spec, dt, stages, mode, keep)
+        if not self.contact_open:
+            extra = self.fe.gap_exchange_heat(Y.theta, hT)
+            if extra != 0.0:
+                Y.dQ += spec.cfac * dt * extra
+                Y.Q = self.now.Q + Y.dQ
+        return Y
+
+    def reset_state(self, *, zd: float, z: float = 0.0, tau: float = 0.0) -> None:  # noqa: D102
+        super().reset_state(zd=zd, z=z, tau=tau)
+        self.fe.set_open(self.contact_open, self.now.theta)
+
+    def set_state(self, st) -> None:  # noqa: D102
+        if st.contact_open and self.unilateral:
+            self.fe.set_open(True, st.now.theta)
+        super().set_state(st)
+        self.fe.set_open(self.contact_open, self.now.theta)
+
+    def _switch_contact(self, event: str) -> None:
+        super()._switch_contact(event)
+        self.fe.set_open(self.contact_open, self.now.theta)
