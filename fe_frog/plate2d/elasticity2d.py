@@ -224,6 +224,7 @@ class PlateElasticity:
         self._uz_mean = None  # the 2-D gauge of the translation in z (set by __init__)
         self._rigid = None  # the rigid modes of a plate off both walls, built when needed
         self._recent: list = []  # the last active sets of an unsettled active-set iteration
+        self.held = False  #: the last update_contact(hold=True) held a set it would empty
         #: friction shear on the walls (``friction_shear``, :meth:`enable_shear`): off
         self.shear_point: str | None = None
         self.shear_F = 0.0  #: the frozen friction coefficient of the wall shear −F P(z)
@@ -431,8 +432,11 @@ class PlateElasticity:
         tol = max(tol, ROUNDOFF * state.scale)
         new = np.where(self.active, state.P > -tol, state.pen > tol)
         changed = self.comm.allreduce(bool(np.any(new != self.active)), op=MPI.LOR)
+        self.held = False
         if changed and hold and not self._any(new) and self._any(self.active):
-            changed = False  # the whole plate would leave: hold the set (a located event)
+            changed = self.held = True  # the whole plate would leave: hold the set
+            self._recent.clear()
+            return False
         if not changed:
             self._recent.clear()
         else:
@@ -441,6 +445,7 @@ class PlateElasticity:
                 new = self._one_node_per_wall(state, tol)
                 if hold and not self._any(new):
                     self._recent.clear()
+                    self.held = True
                     return False
             self._recent = [*self._recent[-5:], self._set_key(self.active)]
             self.active = new

@@ -48,7 +48,7 @@ import numpy as np
 from fe_frog._dolfinx import MPI, PETSc, fem, ufl
 from fe_frog.linalg import SolveError
 from fe_frog.petsc_backend import FEModel, PETScThermal
-from fe_frog.plate2d.elasticity2d import PlateElasticity, WallState
+from fe_frog.plate2d.elasticity2d import ROUNDOFF, PlateElasticity, WallState
 from fe_frog.plate2d.heat2d import Heat2D
 from fe_frog.plate2d.mesh import LEFT, RIGHT, PlateMeshSpec, gmsh_plate, structured_plate
 from fe_frog.scene import Scene
@@ -124,6 +124,8 @@ class PlateThermal(PETScThermal):
         if self.gap_exchange:
             self.heat.enable_gap(self.Bi_gap)
         self.stage_hT: float | None = None  #: the stage's wall temperature (FrogSlider2D)
+        self._heat_sets: set = set()  # the open sets whose operator this stage has used
+        self.heat_lagged = 0  #: stages that kept their heat operator (a cycling set)
         self.shape_tol = float(v["shape_tol"])
         self.s = np.ones(self.el.wall.size)  # the frozen flux shape P/p̄ on the wall dofs
         self.shape_version = 0
@@ -226,23 +228,63 @@ class PlateThermal(PETScThermal):
             self.heat.set_open(self.el._key(), self.el.wall[~act])
         self._hom = {}  # Θ_hom of another operator is not reused
 
+    def _free_overlaps(self, g: float) -> bool:
+        """The set would empty: does the stage's θ, free of the walls, overlap the slot?
+
+        If it does, the plate cannot leave (the full active-set step overshot, e.g. from
+        every node at a closure), and the set becomes the overlapped nodes; if not, the
+        held set stays and its p̄ < 0 is the coupler's contact loss. So loss and closure
+        both follow :meth:`PlateElasticity.fit` and cannot chatter against each other.
+        """
+        theta = self._w1
+        self._hom_copy.copy(theta)
+        theta.axpy(g, self._unit_last.theta)
+        held = self.el.active.copy()
+        self.el.active[:] = False
+        _, st = self.el.solve(theta)
+        if self.el.fit(st) > 0.0:
+            self.el.active = st.pen > 0.0
+            return True
+        self.el.active = held
+        return False
+
+    def _restage_heat(self) -> None:
+        """The heat operator after an active-set update inside a stage.
+
+        It follows the new set unless this stage has had that set's operator already: then
+        the exchange and the contact set are cycling (a node in contact is cooled or
+        heated more, which moves it off the wall, and back), and the operator is kept for
+        the rest of the stage while the elastic active set settles for the stage's θ
+        (counted: ``describe()["heat_set_lagged"]``).
+        """
+        if not self.gap_exchange:
+            return
+        key = self.el._key() if self.el._any(~self.el.active) else None
+        if key in self._heat_sets:
+            if key != self.heat.open_key:
+                self.heat_lagged += 1
+            return
+        self._heat_sets.add(self.heat.open_key)
+        self._heat_sets.add(key)
+        self._sync_heat()
+
     def set_open(self, is_open: bool, theta: PETSc.Vec) -> None:
         """Enter (True) or leave the phase off both walls, at a located event (collective).
 
-        Loss: the set is emptied (the gauge). Closure: every wall node in contact and a
-        uniform flux shape, as at the start of a run. It is not iterated here: at the
+        Loss: the set is emptied (the gauge). Closure: the wall nodes the free expansion
+        overlaps (to round-off) and a uniform flux shape. It is not iterated here: at the
         located instant the overlap is at the root finder's tolerance and the reactions
-        are at round-off, so neither the nodes that touch nor P/p̄ is defined yet; the
-        next stage's active-set and shape updates (on a step's worth of pressure) settle
-        them, releasing the nodes the expansion has not reached.
+        are at round-off, so P/p̄ is not defined yet; the next stage's active-set and
+        shape updates (on a step's worth of pressure) settle them.
         """
         if not self.events or is_open == self.open:
             return
         self.open = is_open
-        if is_open:
-            self.el.active[:] = False
-        else:
-            self.el.set_all_active()
+        self.el.active[:] = False
+        if not is_open:
+            _, st = self.el.solve(theta)
+            floor = ROUNDOFF * st.scale
+            self.el.active = st.pen > -floor
             self.s[:] = 1.0
             self._apply_shape()
         self.el._recent.clear()
@@ -260,8 +302,8 @@ class PlateThermal(PETScThermal):
     def _shape_of(self, st: WallState) -> np.ndarray | None:
         """P/p̄, or None when p̄ is too small (relative to max |P|) to define a shape."""
         pmax = self.comm.allreduce(float(np.max(np.abs(st.P), initial=0.0)), op=MPI.MAX)
-        if not st.pbar > 1e-6 * pmax or not st.pbar > 1e-300:
-            return None
+        if not st.pbar > 1e-6 * pmax or not st.pbar > max(1e-300, 1e3 * ROUNDOFF * st.scale):
+            return None  # (and P at round-off: a plate just touching or leaving the walls)
         return st.P / st.pbar
 
     def _set_shape(self, st: WallState, *, force: bool = False) -> bool:
@@ -297,8 +339,11 @@ class PlateThermal(PETScThermal):
             self._hom_copy.copy(out)  # the history part does not depend on the shape/contact
             h["reuse"] = True
             return
+        if not self._redo:  # a new stage (not a re-solve of this one)
+            self._stage_restages = 0
+            self._heat_sets = set()
+            self._sync_heat()
         self._redo = False
-        self._stage_restages = 0
         self.heat.solve_stage(c, r, q, out, keep=keep, hT=self.stage_hT)
         r.copy(self._r_copy)
         out.copy(self._hom_copy)
@@ -339,7 +384,7 @@ class PlateThermal(PETScThermal):
     def unit(self, c, *, keep):  # noqa: D102
         if self.open:  # no friction off the walls: the coupler adds 0 times it
             return self._zero, 0.0, 0.0
-        key = (c, self.shape_version, self.el._key(), self.el.shear_F)
+        key = (c, self.shape_version, self.el._key(), self.el.shear_F, self.heat.open_key)
         u = self._units.get(key)
         if u is None:
             u = self._build_unit(c, keep)
@@ -362,10 +407,12 @@ class PlateThermal(PETScThermal):
         g = (p - hom.pbar) / unit.pbar if unit.pbar != 0.0 else 0.0
         total = hom.combine(g, unit.state)
         contact_changed = self.el.update_contact(total, hold=self.events)
+        if self.el.held and self._free_overlaps(g):
+            contact_changed = True
         shape_changed = self._set_shape(total)
         if contact_changed:
             self.contact_updates += 1
-            self._sync_heat()
+            self._restage_heat()
         if shape_changed:
             self.shape_updates += 1
         if not (contact_changed or shape_changed):
@@ -442,8 +489,8 @@ class PlateThermal(PETScThermal):
             "ends": v["ends"],
             "plane": v["plane"] or "strain",
             "contact": v["contact"],
-            **({"Bi_gap": self.Bi_gap, "open_heat_operators": self.heat.open_builds}
-               if self.gap_exchange else {}),
+            **({"Bi_gap": self.Bi_gap, "open_heat_operators": self.heat.open_builds,
+                "heat_set_lagged": self.heat_lagged} if self.gap_exchange else {}),
             "mesh": v["plate_mesh"],
             "heat_solver": v["heat_solver"],
             "elastic_solver": v["elastic_solver"],
