@@ -251,7 +251,8 @@ BAD = [
     (["--set", 'contact="sideways"'], "contact"),
     (["--set", "Bi_gap=-1"], "Bi_gap = -1 is outside its allowed range [0, inf)"),
     (["--set", "Bi_gap=nan"], "Bi_gap"),
-    (["--set", 'model="plate2d"', "--set", "Bi_gap=1"], "Bi_gap"),
+    (["--set", 'model="plate2d"', "--set", "Bi_gap=-1"], "Bi_gap = -1 is outside"),
+    (["--set", 'model="plate3d"', "--set", "Bi_gap=1"], "Bi_gap"),
 ]
 
 

@@ -242,8 +242,9 @@ class PlateThermal(PETScThermal):
         held = self.el.active.copy()
         self.el.active[:] = False
         _, st = self.el.solve(theta)
-        if self.el.fit(st) > 0.0:
-            self.el.active = st.pen > 0.0
+        floor = ROUNDOFF * st.scale  # an overlap at round-off is a plate that fits
+        if self.el.fit(st) > floor:
+            self.el.active = st.pen > floor
             return True
         self.el.active = held
         return False
