@@ -20,13 +20,14 @@ What the plate must reproduce, and where each reference comes from:
 
 from __future__ import annotations
 
+from mpi4py import MPI
+
 import numpy as np
 import pytest
-from mpi4py import MPI
 from test_contact import _closure_instant
 
-from fe_frog.run import make_model
 from fe_frog.parameters import ParameterError
+from fe_frog.run import make_model
 from fe_frog.scene import Scene
 
 SELF = MPI.COMM_SELF
