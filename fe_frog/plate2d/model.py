@@ -517,7 +517,7 @@ class PlateThermal(PETScThermal):
         self.heat.destroy()
         self.el.destroy()
         super().destroy()
-        for w in (self._hom_copy, self._r_copy, self._b_s, self._u_hom, self._u_unit):
+        for w in (self._hom_copy, self._r_copy, self._b_s, self._u_hom, self._u_unit, self._zero):
             w.destroy()
 
 
