@@ -162,10 +162,9 @@ def test_mpi_gives_the_serial_result(comm):
     assert [e for _, e in _events(par)] == [e for _, e in _events(ser)]
     a, b = _series(par), _series(ser)
     assert a.shape == b.shape
-    # measured on 2 ranks:
+    # measured on 2 ranks: 7.1e-15 of each column's largest value (the solvers' round-off)
     for k in range(a.shape[1]):
         np.testing.assert_allclose(a[:, k], b[:, k], rtol=1e-9, atol=1e-9 * np.abs(b[:, k]).max())
-    print("mpi", np.abs(a - b).max(axis=0) / np.abs(b).max(axis=0))
 
 
 @pytest.mark.parametrize("bad", [{"Bi_gap": -1.0}, {"Bi_gap": float("nan")}])
