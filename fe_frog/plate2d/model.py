@@ -365,15 +365,15 @@ class PlateThermal(PETScThermal):
             _, st = self.el.solve(theta, self._u_hom)
             self._hom_state = st
             self._hom["key"] = None
-            return self.el.fit(st)
+            return float(self.el.fit(st))
         h = self._hom
         key = (self.el._key(), self.el.shear_F, self.el.shear_drive)
         if h.get("reuse") and h.get("key") == key and theta.equal(self._hom_copy):
-            return self._hom_state.pbar  # a re-solved stage after a shape-only update
+            return float(self._hom_state.pbar)  # a re-solved stage after a shape-only update
         _, st = self.el.solve(theta, self._u_hom)  # the last stage's u: a good start for CG
         self._hom_state = st
         h["key"] = key
-        return st.pbar
+        return float(st.pbar)
 
     def _build_unit(self, c: float, keep: bool) -> _Unit:
         vec = self.vector()
@@ -557,6 +557,7 @@ class FrogSlider2D(FEModel):
 
     def reset_state(self, *, zd: float, z: float = 0.0, tau: float = 0.0) -> None:  # noqa: D102
         super().reset_state(zd=zd, z=z, tau=tau)
+        self.contact_open = bool(self.contact_open)  # (a NumPy p̄ < 0 is a numpy.bool_)
         self.fe.set_open(self.contact_open, self.now.theta)
 
     def set_state(self, st) -> None:  # noqa: D102
