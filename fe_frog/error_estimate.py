@@ -101,8 +101,21 @@ def grid_locked(period: float | None, dt: float | None) -> bool:
 
 
 def series_of(model, tau_end: float) -> dict[str, np.ndarray]:
-    """Run a coupler to tau_end and return its per-step series (tau, zdot, p, theta_wall...)."""
+    """Run a coupler to tau_end and return its per-step series (tau, zdot, p, theta_wall...).
+
+    A compiled coupler hands its steps back as arrays, one per kernel call
+    (:meth:`~fe_frog.models.compiled.CompiledCoupler.evolve_blocks`); any other through
+    :meth:`~fe_frog.coupler.Coupler.evolve`, one StepInfo per step. The series are the same.
+    """
     info0 = model.info(0.0, milestone=True)
+    if hasattr(model, "evolve_blocks"):
+        from fe_frog.models.compiled import out_row
+        from fe_frog.models.loop_layout import OUT
+
+        a = np.concatenate([out_row(info0), *model.evolve_blocks(tau_end)])
+        c = {k: a[:, OUT.index(k)] for k in ("tau", "zdot", "p", "theta_wall", "dt")}
+        return {**c, "stick": a[:, OUT.index("stick")] == 1.0,
+                "contact": a[:, OUT.index("open")] != 1.0}  # fmt: skip
     rows = [(info0.tau, info0.zdot, info0.p, info0.theta_wall, info0.stick, 0.0, info0.contact)]
     rows += [(i.tau, i.zdot, i.p, i.theta_wall, i.stick, i.dt, i.contact)
              for i in model.evolve(tau_end)]  # fmt: skip

@@ -34,6 +34,8 @@ PLATE3D_MUMPS_MAX_DOFS = 600_000
 
 #: Schemes that need a backend with an exponential heat step (modal, lumped).
 SCHEMES_EXPONENTIAL = ("etd1", "etd2")
+#: The keys the loads over the run depend on (``Scene._check_loads_over_run``).
+LOAD_KEYS = frozenset({"h_T", "h_F", "drive", "zdot_drive", "tau_end"})
 
 
 @dataclass(frozen=True)
@@ -446,7 +448,8 @@ class Scene:
         source: where the scene came from.
     """
 
-    def __init__(self, values: dict[str, Any], *, source: str = "built-in default") -> None:
+    def __init__(self, values: dict[str, Any], *, source: str = "built-in default",
+                 _loads_checked: bool = False) -> None:  # fmt: skip
         self.source = source
         #: the keys the scene's author gave (file, --set, dict), whatever their values:
         #: the planner (model = "auto") keeps them and chooses only the others
@@ -474,7 +477,7 @@ class Scene:
             if v["zdot_drive"] is None:
                 raise ParameterError("drive = 'velocity' needs zdot_drive (a number or formula)")
             self.zdot_drive, _ = parse_load("zdot_drive", v["zdot_drive"])
-        self._cross_checks()
+        self._cross_checks(check_loads=not _loads_checked)
 
     # ------------------------------------------------------------------ building
     @staticmethod
@@ -504,7 +507,7 @@ class Scene:
             path = Path(self.source).parent / path
         return make_law("table", table=str(path))
 
-    def _cross_checks(self) -> None:
+    def _cross_checks(self, check_loads: bool = True) -> None:
         v = self.values
         if v["dt"] > v["tau_end"]:
             raise ParameterError(
@@ -545,10 +548,14 @@ class Scene:
                 raise ParameterError(f"theta0 = {v['theta0']!r} is not finite on [-1, 1]")
         if v["dt"] < v["dt_min"]:
             raise ParameterError(f"dt = {v['dt']:g} must be >= dt_min = {v['dt_min']:g}")
-        self._check_loads_over_run()
+        if check_loads:
+            self._check_loads_over_run()
 
     def _check_loads_over_run(self, samples: int = 2001) -> None:
-        """The loads must be finite over the whole run, not only where parse_load looked."""
+        """The loads must be finite over the whole run, not only where parse_load looked.
+
+        It reads the keys :data:`LOAD_KEYS` only (:meth:`replace` relies on that).
+        """
         v = self.values
         loads = [("h_T", self.h_T), ("h_F", self.h_F)]
         if self.zdot_drive is not None:
@@ -699,10 +706,14 @@ class Scene:
         return cls.from_dict(data, overrides=overrides, source=str(path))
 
     def replace(self, **changes: Any) -> Scene:
-        """A copy with some keys changed (validated again)."""
+        """A copy with some keys changed (validated again).
+
+        The loads are sampled over the run again only when a key they depend on
+        (:data:`LOAD_KEYS`) changed: this scene's were checked when it was made.
+        """
         given = {k: v for k, v in self.given().items() if k not in changes}
         given.update(changes)
-        out = Scene(given, source=self.source)
+        out = Scene(given, source=self.source, _loads_checked=not set(changes) & LOAD_KEYS)
         out.explicit = self.explicit | frozenset(changes)
         return out
 

@@ -80,7 +80,7 @@ from fe_frog.timestepping import SDIRK2
 
 __all__ = [
     "CFLAGS", "SOURCE", "CompiledCoupler", "available", "cache_dir", "check_supported",
-    "unavailable_reason", "unsupported",
+    "out_row", "unavailable_reason", "unsupported",
 ]  # fmt: skip
 
 #: scheme codes of the kernel
@@ -120,6 +120,16 @@ def available(comm=None) -> bool:
 def unavailable_reason(comm=None) -> str:
     """Why :func:`available` is False (collective on ``comm``, as :func:`available`)."""
     return cloop.load(comm)[1] or "the compiled loop is available"
+
+
+def out_row(info: StepInfo) -> np.ndarray:
+    """A :class:`~fe_frog.coupler.StepInfo` as one row of the kernel's OUT columns."""
+    row = dict.fromkeys(loop_layout.OUT, 0.0)
+    row.update((k, float(getattr(info, k))) for k in loop_layout.OUT[:10])
+    row.update(milestone=float(info.milestone), stick=float(info.stick),
+               event=float(loop_layout.EVENTS.index(info.event or "none")),
+               open=0.0 if info.contact else 1.0, gap=info.gap)  # fmt: skip
+    return np.array([[row[k] for k in loop_layout.OUT]])
 
 
 class CompiledCoupler(Coupler):
@@ -215,6 +225,19 @@ class CompiledCoupler(Coupler):
         d.pop("engine_why", None)
         return d
 
+    def evolve_blocks(self, tau_end: float | None = None, output_dtau: float | None = None):
+        """As :meth:`evolve`, but the accepted steps come back per kernel call, as arrays.
+
+        Each item is a ``(rows, len(loop_layout.OUT))`` array of the kernel's
+        :data:`~fe_frog.models.loop_layout.OUT` columns (stick 1.0 for a stuck step, open
+        1.0 while off the walls); a step the Python engine takes comes as one row
+        (:func:`out_row`). The same steps and the same end state as :meth:`evolve`, for a
+        consumer that needs the series only (the error estimate's companions): no
+        :class:`~fe_frog.coupler.StepInfo` per step. A consumer that stops early leaves
+        the coupler at the end of the last block it received.
+        """
+        yield from self._evolve(tau_end, output_dtau, blocks=True)
+
     def evolve(self, tau_end: float | None = None, output_dtau: float | None = None):
         """As :meth:`Coupler.evolve`; the steps between milestones run compiled.
 
@@ -231,19 +254,24 @@ class CompiledCoupler(Coupler):
         hands over (status HANDOVER: a formula that fails, a failed event trial) is taken
         by the Python engine the same way.
         """
+        yield from self._evolve(tau_end, output_dtau, blocks=False)
+
+    def _evolve(self, tau_end: float | None, output_dtau: float | None, *, blocks: bool):
+        """:meth:`evolve` (``blocks``: :meth:`evolve_blocks`)."""
         python = self.contact_open and not self._kernel_contact
         if self.trial_observer is not None:  # the tangent-linear model sees every trial
-            yield from Coupler.evolve(self, tau_end, output_dtau)
+            for info in Coupler.evolve(self, tau_end, output_dtau):
+                yield out_row(info) if blocks else info
             return
         while True:
             if python:
                 for info in Coupler.evolve(self, tau_end, output_dtau):
-                    yield info
+                    yield out_row(info) if blocks else info
                     if not self.contact_open:
                         break
                 else:
                     return
-            if (yield from self._evolve_compiled(tau_end, output_dtau)) != "contact":
+            if (yield from self._evolve_compiled(tau_end, output_dtau, blocks)) != "contact":
                 return
             python = True
 
@@ -266,8 +294,12 @@ class CompiledCoupler(Coupler):
             self.set_state(pre)
         return keep, True
 
-    def _evolve_compiled(self, tau_end: float | None = None, output_dtau: float | None = None):
-        """The compiled loop from the current state; returns "contact" on a hand-over."""
+    def _evolve_compiled(self, tau_end: float | None = None, output_dtau: float | None = None,
+                         blocks: bool = False):  # fmt: skip
+        """The compiled loop from the current state; returns "contact" on a hand-over.
+
+        ``blocks``: yield each call's rows as one array (:meth:`evolve_blocks`).
+        """
         v = self.scene.values
         tau_end = v["tau_end"] if tau_end is None else tau_end
         out_dt = self.output_dtau if output_dtau is None else output_dtau
@@ -294,7 +326,7 @@ class CompiledCoupler(Coupler):
                      self.dt_next)  # fmt: skip
             cnt[:] = 0
             res[_RES["newton_iterations"]] = 0.0
-            pre = self.state() if self.unilateral else None
+            pre = self.state() if self.unilateral and not self._kernel_contact else None
             status = run()
             rows = int(cnt[_CNT["rows"]])
             steps = start[2] + int(cnt[_CNT["steps"]])
@@ -311,9 +343,13 @@ class CompiledCoupler(Coupler):
             rows, handover = self._contact_rows(rows, status, start, pre, n)
             handover = handover or status == HANDOVER
             j = -1
-            defects = self._energy_defects(rows, n)
+            if blocks:
+                rows_out = out[:rows]
+                yield rows_out.copy()
+                self._check_chatter_rows(rows_out)
+            defects = [] if blocks else self._energy_defects(rows, n)
             try:
-                for j, o in enumerate(out[:rows].tolist()):  # columns: loop_layout.OUT
+                for j, o in enumerate([] if blocks else out[:rows].tolist()):  # OUT columns
                     yield StepInfo(
                         tau=o[0], z=o[1], zdot=o[2], p=o[3], theta_wall=o[4], F=o[5],
                         friction_force=o[6], applied_force=o[7], stick=o[_STICK] == 1.0,
@@ -333,6 +369,16 @@ class CompiledCoupler(Coupler):
             if status == DONE:
                 return
             self._stop(status)
+
+    def _check_chatter_rows(self, rows: np.ndarray) -> None:
+        """:meth:`Coupler._check_chatter` on each of a block's rows, in order."""
+        dt, event = rows[:, _OUT["dt"]], rows[:, _EVENT]
+        if not np.any((event != 0.0) & (dt < self.controller.dt_min)):
+            if rows.shape[0]:
+                self._chatter = 0  # every row resets the count
+            return
+        for d, e in zip(dt.tolist(), event.tolist(), strict=True):
+            self._check_chatter(d, _EVENT_NAMES[int(e)])
 
     def _energy_defects(self, rows: int, n: int) -> list[float]:
         """Coupler.info's energy_defect of each row, from the states in the row buffer."""
