@@ -335,11 +335,14 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
         }
         c = problem.counters
         stepping_dt = _steps_taken(np.asarray(history["dt"], float), v, c.events)
-        t_est = time.perf_counter()
         model_desc = problem.describe()
+        t_est = time.perf_counter()
         est = _error_estimate(scene, model_desc, diag, final, arr, stick, problem, t_solve,
                               status)  # fmt: skip
         t_est = time.perf_counter() - t_est
+        if "seconds" in est:  # one definition: all the estimate's time over the solve's
+            est["seconds"] = t_est
+            est["cost_fraction"] = t_est / t_solve if t_solve > 0.0 else None
         t_diag = time.perf_counter()
         stationary = worker.stationary()
         summary = {

@@ -373,7 +373,8 @@ class CompiledCoupler(Coupler):
     def _check_chatter_rows(self, rows: np.ndarray) -> None:
         """:meth:`Coupler._check_chatter` on each of a block's rows, in order."""
         dt, event = rows[:, _OUT["dt"]], rows[:, _EVENT]
-        if not np.any((event != 0.0) & (dt < self.controller.dt_min)):
+        ev = event != 0.0
+        if not ev.any() or not (ev & (dt < self.controller.dt_min)).any():
             if rows.shape[0]:
                 self._chatter = 0  # every row resets the count
             return

@@ -26,6 +26,7 @@ part of a non-symmetric θ0 is dropped: it decays on its own and changes neither
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -40,8 +41,14 @@ def robin_roots(Bi: float, M: int) -> np.ndarray:
     """The first M roots μ_m ≥ 0 of tan μ = Bi/μ (eq. 28), i.e. μ sin μ = Bi cos μ.
 
     Solved as μ = (m−1)π + arctan(Bi/μ) by vectorized bisection and Newton polishing.
-    For Bi = 0 the roots are (m−1)π (μ_1 = 0: the uniform mode).
+    For Bi = 0 the roots are (m−1)π (μ_1 = 0: the uniform mode). Remembered per (Bi, M)
+    (the error estimate's companions build the same modes several times); a copy.
     """
+    return _robin_roots(float(Bi), int(M)).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _robin_roots(Bi: float, M: int) -> np.ndarray:
     k = np.arange(M, dtype=float) * math.pi
     if Bi == 0.0:
         return k
