@@ -15,6 +15,7 @@ import math
 
 from mpi4py import MPI
 
+import numpy as np
 import pytest
 
 from fe_frog import error_estimate as ee
@@ -135,6 +136,9 @@ def test_cli_prints_error_bars_and_warnings(tmp_path, capsys):
     for k in ("zdot_final", "p_final"):
         assert set(est[k]) >= {"relative", "absolute", "reliable"}
     assert {"method", "cost_fraction"} <= set(est)
+    # one definition of the cost: all the estimate's time over the run's own solve time
+    assert est["seconds"] == summary["timing"]["error_estimate_s"] > 0.0
+    assert est["cost_fraction"] == est["seconds"] / summary["timing"]["solve_s"]
     assert "±" in cap.out.splitlines()[-1]
     lines = [w for w in cap.err.splitlines() if w.startswith("warning:")]
     assert any("lumped" in w and "Bi = 5" in w for w in lines)
@@ -164,3 +168,65 @@ def test_modal_energy_defect_is_reported_apart_from_the_discrete_balance():
         model.destroy()
         assert res < 1.5e-13  # measured 1.5e-14 (M = 1) and 1.2e-14 (M = 4)
         assert defect > 1e-3  # measured 0.25 (M = 1) and 8e-3 (M = 4) over tau = 40
+
+
+def _step_series(model, tau_end: float) -> dict:
+    """The series through Coupler.evolve, one StepInfo per step (the path before the arrays)."""
+    i0 = model.info(0.0, milestone=True)
+    rows = [(i0.tau, i0.zdot, i0.p, i0.theta_wall, i0.stick, 0.0, i0.contact)]
+    rows += [(i.tau, i.zdot, i.p, i.theta_wall, i.stick, i.dt, i.contact)
+             for i in model.evolve(tau_end)]  # fmt: skip
+    a = np.array(rows, dtype=float)
+    return {"tau": a[:, 0], "zdot": a[:, 1], "p": a[:, 2], "theta_wall": a[:, 3],
+            "stick": a[:, 4] > 0.5, "dt": a[:, 5], "contact": a[:, 6] > 0.5}  # fmt: skip
+
+
+@pytest.mark.parametrize("kw", [
+    {"model": "modal", "modes": 32, "scheme": "sdirk2", "dt": 0.03125, "tau_end": 20.0},
+    {"model": "modal", "modes": 32, "dt": 0.004, "tau_end": 10.0, "output_dtau": 10.0},
+    {"model": "modal", "friction": "set-valued", "tau_end": 15.0},  # located events
+    {"model": "modal", "scheme": "sdirk2", "adaptive": True, "rtol": 1e-5, "tau_end": 15.0},
+    {"model": "lumped", "tau_end": 10.0},
+    # the banded FE loop hands the contact loss over to the Python engine and back
+    {"model": "fe", "cells": 16, "dt": 0.01, "theta0": "0.5 + 0.2*x", "h_T": -0.5,
+     "tau_end": 3.0, "output_dtau": 0.25},
+])  # fmt: skip
+def test_the_companions_array_path_gives_the_step_path_series_bit_for_bit(kw):
+    """series_of on a compiled coupler (evolve_blocks) against one StepInfo per step."""
+    from fe_frog.models.compiled import CompiledCoupler
+
+    scene = Scene.default().replace(**QUIET, **kw)
+    fast = make_coupler(MPI.COMM_SELF, scene)
+    assert isinstance(fast, CompiledCoupler)
+    a = ee.series_of(fast, scene["tau_end"])
+    slow = make_coupler(MPI.COMM_SELF, scene)
+    b = _step_series(slow, scene["tau_end"])
+    assert a.keys() == b.keys()
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    assert vars(fast.counters) == vars(slow.counters)
+    sa, sb = fast.state(), slow.state()
+    assert sa.tau == sb.tau and np.array_equal(sa.now.theta, sb.now.theta)
+    if kw.get("h_T") == -0.5:
+        assert fast.counters.contact_loss == 1  # the hand-over happened
+    fast.destroy()
+    slow.destroy()
+
+
+def test_a_replace_that_keeps_the_loads_does_not_sample_them_again(monkeypatch):
+    """Scene.replace resamples the loads only when h_T, h_F, the drive or tau_end change."""
+    from fe_frog.parameters import ParameterError
+
+    scene = Scene.default([("h_F", "1 + 1/(7 - tau)"), ("tau_end", 5.0)])
+    calls = []
+    real = Scene._check_loads_over_run
+    monkeypatch.setattr(Scene, "_check_loads_over_run",
+                        lambda self, *a: calls.append(1) or real(self, *a))  # fmt: skip
+    scene.replace(dt=0.004, model="modal", modes=32, output_dtau=5.0)
+    assert calls == []
+    scene.replace(h_T=0.5)
+    assert calls == [1]
+    with pytest.raises(ParameterError, match="h_F"):  # the pole at tau = 7 is in the run
+        scene.replace(tau_end=20.0)
+    with pytest.raises(ParameterError, match="dt"):  # the other keys are still validated
+        scene.replace(dt=-1.0)
