@@ -112,10 +112,14 @@ def series_of(model, tau_end: float) -> dict[str, np.ndarray]:
         from fe_frog.models.compiled import out_row
         from fe_frog.models.loop_layout import OUT
 
-        a = np.concatenate([out_row(info0), *model.evolve_blocks(tau_end)])
-        c = {k: a[:, OUT.index(k)] for k in ("tau", "zdot", "p", "theta_wall", "dt")}
-        return {**c, "stick": a[:, OUT.index("stick")] == 1.0,
-                "contact": a[:, OUT.index("open")] != 1.0}  # fmt: skip
+        names = ("tau", "zdot", "p", "theta_wall", "stick", "dt", "open")
+        cols = [OUT.index(k) for k in names]
+        parts = [out_row(info0)[:, cols]]
+        parts += [b[:, cols] for b in model.evolve_blocks(tau_end)]
+        c = {k: np.concatenate([b[:, j] for b in parts]) for j, k in enumerate(names)}
+        c["stick"] = c["stick"] == 1.0
+        c["contact"] = c.pop("open") != 1.0
+        return c
     rows = [(info0.tau, info0.zdot, info0.p, info0.theta_wall, info0.stick, 0.0, info0.contact)]
     rows += [(i.tau, i.zdot, i.p, i.theta_wall, i.stick, i.dt, i.contact)
              for i in model.evolve(tau_end)]  # fmt: skip

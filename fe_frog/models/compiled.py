@@ -92,6 +92,11 @@ OK, MILESTONE, FULL, DONE, STEP_TOO_LARGE, RUNAWAY, NON_FINITE, DT_UNDERFLOW, HA
                  "DT_UNDERFLOW", "HANDOVER")
 )  # fmt: skip
 _ROWS = loop_layout.ROWS  #: steps handed back per kernel call at most
+#: ... by the diagonal models' loop: its row buffers are allocated per coupler, and fresh
+#: memory costs a page fault per 4 KiB on first touch (1.9 MB of 4096 rows at 32 modes:
+#: 5-6 ms on the test machine, as much as the 20 000 steps of the error estimate's
+#: companions take in C); a further call per 1024 steps costs some 20 µs
+ROWS_DIAGONAL = 1024
 #: {name: index} of the kernel's arrays and codes (one table: loop_layout)
 _PRM, _LP, _CTL, _CNT, _RES, _OUT, _SB, _BODY = (
     loop_layout.index(t)
@@ -202,7 +207,7 @@ class CompiledCoupler(Coupler):
 
     def _row_count(self, n: int) -> int:
         """Steps handed back per kernel call at most, for a state of n entries."""
-        return _ROWS
+        return min(_ROWS, ROWS_DIAGONAL)
 
     def _kernel(self, x_now, x_prev, Sn, Sp, ctl, mp, cnt, out, sbuf, res):
         """The kernel call of one stretch of steps on these arrays, as a function of nothing."""
@@ -373,8 +378,7 @@ class CompiledCoupler(Coupler):
     def _check_chatter_rows(self, rows: np.ndarray) -> None:
         """:meth:`Coupler._check_chatter` on each of a block's rows, in order."""
         dt, event = rows[:, _OUT["dt"]], rows[:, _EVENT]
-        ev = event != 0.0
-        if not ev.any() or not (ev & (dt < self.controller.dt_min)).any():
+        if not event.any() or not ((event != 0.0) & (dt < self.controller.dt_min)).any():
             if rows.shape[0]:
                 self._chatter = 0  # every row resets the count
             return
@@ -397,9 +401,9 @@ class CompiledCoupler(Coupler):
 
         dt_prev: the kernel's (< 0 for None), or a step size or None from Python.
         """
-        for k, name in enumerate(_SNAPSHOT_SCALARS):
-            setattr(self.now, name, float(Sn[k]))
-            setattr(self.prev, name, float(Sp[k]))
+        for name, a, b in zip(_SNAPSHOT_SCALARS, Sn.tolist(), Sp.tolist(), strict=True):
+            setattr(self.now, name, a)
+            setattr(self.prev, name, b)
         self.tau = tau
         self._mp_lo, self._mp_hi = float(mp[0]), float(mp[1])
         self.counters.steps = steps
