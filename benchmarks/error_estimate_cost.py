@@ -1,6 +1,7 @@
 """What the error estimate costs: its time over the run's own solve time, before and after.
 
-    python benchmarks/error_estimate_cost.py [--quick] [--repeat N] [--baseline REV | --no-baseline]
+    python benchmarks/error_estimate_cost.py [--quick] [--repeat N] [--no-worker]
+                                             [--baseline REV | --no-baseline]
 
 Every scene runs as ``fe-frog run [SCENE] --set plots=false ...`` in a fresh process, as a
 user runs it, with the estimate on (the default). From each run's ``summary.json``:
@@ -17,6 +18,11 @@ alternately with this checkout, so that the machine's load hits both alike. Its
 ``fraction`` is ``timing.error_estimate_s / timing.solve_s`` too. A second table compares
 the estimates themselves (the absolute error bar of every quantity and its
 ``reliable`` flag): the array path must give the same numbers.
+
+Wall times on a shared machine are only as good as its load, which is printed (the load
+average before and after); ``--no-worker`` runs without the post-processing process
+(``FE_FROG_NO_WORKER=1``), which otherwise computes the stationary states on the second
+core while the estimate runs and, on a loaded machine, competes with it.
 
 Both trees run with their modules byte-compiled once (into a temporary
 ``PYTHONPYCACHEPREFIX``), as an installed package is: a checkout run with
@@ -74,10 +80,13 @@ def export_tree(rev: str, dest: Path) -> Path | None:
     return dest / "tree"
 
 
-def run_once(tree: Path, scene: str | None, sets: list[str], pycache: Path) -> dict:
+def run_once(tree: Path, scene: str | None, sets: list[str], pycache: Path,
+             worker: bool = True) -> dict:  # fmt: skip
     """One ``fe-frog run`` of the package in ``tree``: times and estimates from its summary."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     env.update(PYTHONPATH=str(tree), PYTHONPYCACHEPREFIX=str(pycache))
+    if not worker:
+        env["FE_FROG_NO_WORKER"] = "1"
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "fe_frog.cli", "run", *([scene] if scene else []),
                "--no-progress", "--out", tmp, "--set", "plots=false"]  # fmt: skip
@@ -125,7 +134,10 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=3, help="runs per scene and tree (median)")
     ap.add_argument("--baseline", default=BASELINE, help="git revision of the 'before' column")
     ap.add_argument("--no-baseline", action="store_true", help="this checkout only")
+    ap.add_argument("--no-worker", action="store_true",
+                    help="no post-processing process beside the run (FE_FROG_NO_WORKER=1)")
     args = ap.parse_args()
+    load0 = os.getloadavg()[0]
     scenes = dict(list(SCENES.items())[:1]) if args.quick else SCENES
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -143,7 +155,8 @@ def main() -> int:
         for name, (scene, sets) in scenes.items():
             for _ in range(args.repeat):
                 for t, tree in trees.items():  # alternately
-                    results[name][t].append(run_once(tree, scene, sets, pycache))
+                    results[name][t].append(run_once(tree, scene, sets, pycache,
+                                                     worker=not args.no_worker))
     rows = []
     for name, res in results.items():
         row = {"scene": name, "model": res["after"][0]["model"]}
@@ -175,6 +188,9 @@ def main() -> int:
                   "difference of the error bars; reliable flags equal", "",
                   "| scene | error bars | reliable flags equal |", "|---|---|---|"]  # fmt: skip
         lines += [f"| {r['scene']} | {r['estimates']} | {r['flags_equal']} |" for r in rows]
+    load1 = os.getloadavg()[0]
+    lines += ["", f"load average {load0:.1f} before, {load1:.1f} after, on {os.cpu_count()} "
+              f"cores; worker process {'off' if args.no_worker else 'on'}"]  # fmt: skip
     text = "\n".join(lines)
     out = ROOT / "results" / "benchmarks"
     out.mkdir(parents=True, exist_ok=True)
