@@ -9,7 +9,9 @@ user runs it, with the estimate on (the default). From each run's ``summary.json
 * ``solve``: ``timing.solve_s``, the run's own time loop;
 * ``estimate``: ``error_estimate.seconds`` (= ``timing.error_estimate_s``), all the time
   the estimate adds: its companions, their analysis and the run's own quantities;
-* ``fraction``: their ratio, which is the summary's ``error_estimate.cost_fraction``.
+* ``fraction``: their ratio, which is the summary's ``error_estimate.cost_fraction``;
+* ``cpu fraction``: the same in CPU time of the run's process (``timing.error_estimate_cpu_s
+  / timing.solve_cpu_s``), which a loaded machine changes far less than wall times.
 
 The median over ``--repeat`` runs of each is printed. The baseline (``--baseline REV``,
 default :data:`BASELINE`, the code before the companions' array path) is the same
@@ -40,6 +42,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -97,10 +100,12 @@ def run_once(tree: Path, scene: str | None, sets: list[str], pycache: Path,
             raise RuntimeError(f"{' '.join(cmd)} exited {proc.returncode}:\n{proc.stderr}")
         summary = json.loads((Path(tmp) / "summary.json").read_text())
     est = summary["error_estimate"]
-    solve, spent = summary["timing"]["solve_s"], summary["timing"]["error_estimate_s"]
+    tm = summary["timing"]
+    solve, spent = tm["solve_s"], tm["error_estimate_s"]
+    cpu = tm.get("error_estimate_cpu_s", math.nan) / tm.get("solve_cpu_s", math.nan)
     model = summary["model"]
     return {
-        "solve_s": solve, "estimate_s": spent, "fraction": spent / solve,
+        "solve_s": solve, "estimate_s": spent, "fraction": spent / solve, "cpu_fraction": cpu,
         "cost_fraction": est.get("cost_fraction"),
         "model": f"{model.get('name')} {model.get('cells') or model.get('modes') or ''}".strip()
         + f", {summary['stepping']['scheme']}, {summary['stepping']['steps']} steps",
@@ -164,24 +169,25 @@ def main() -> int:
             if t in res:
                 row.update({f"solve_{t}_s": _median(res[t], "solve_s"),
                             f"estimate_{t}_s": _median(res[t], "estimate_s"),
-                            f"fraction_{t}": _median(res[t], "fraction")})  # fmt: skip
+                            f"fraction_{t}": _median(res[t], "fraction"),
+                            f"cpu_fraction_{t}": _median(res[t], "cpu_fraction")})  # fmt: skip
         if "before" in res:
             row["estimates"], row["flags_equal"] = _same(res["before"][0]["estimates"],
                                                          res["after"][0]["estimates"])
         rows.append(row)
     have_base = "before" in trees
-    head = "| scene | run | solve [s] | estimate [s] | estimate / solve |"
-    rule = "|---|---|---|---|---|"
+    head = "| scene | run | solve [s] | estimate [s] | estimate / solve | (CPU) |"
+    rule = "|---|---|---|---|---|---|"
     if have_base:
-        head = ("| scene | run | before: solve [s] | estimate [s] | estimate / solve "
-                "| after: solve [s] | estimate [s] | estimate / solve |")
-        rule = "|---|---|---|---|---|---|---|---|"
+        head = ("| scene | run | before: solve [s] | estimate [s] | estimate / solve | (CPU) "
+                "| after: solve [s] | estimate [s] | estimate / solve | (CPU) |")
+        rule = "|---|---|---|---|---|---|---|---|---|---|"
     lines = [head, rule]
     for r in rows:
         cells = [r["scene"], r["model"]]
         for t in ("before", "after") if have_base else ("after",):
             cells += [f"{r[f'solve_{t}_s']:.3f}", f"{r[f'estimate_{t}_s']:.3f}",
-                      f"{r[f'fraction_{t}']:.2f}"]  # fmt: skip
+                      f"{r[f'fraction_{t}']:.2f}", f"{r[f'cpu_fraction_{t}']:.2f}"]  # fmt: skip
         lines.append("| " + " | ".join(cells) + " |")
     if have_base:
         lines += ["", f"Estimates, before ({args.baseline[:10]}) against after: largest relative "
@@ -202,7 +208,8 @@ def main() -> int:
     print(f"medians of {args.repeat} runs each (python benchmarks/error_estimate_cost.py)")
     print(text)
     default = rows[0]["fraction_after"]
-    print(f"default scene: the estimate costs {100 * default:.0f} % of the solve (target <= 35 %)")
+    print(f"default scene: the estimate costs {100 * default:.0f} % of the solve "
+          f"({100 * rows[0]['cpu_fraction_after']:.0f} % in CPU time; target <= 35 %)")
     return 0 if default <= 0.35 else 1
 
 

@@ -154,6 +154,7 @@ def _run_companion(run_scene, modes: int, **changes) -> dict:
         scene = _companion_scene(run_scene, modes, **changes)
         model = make_coupler(MPI.COMM_SELF, scene)
         s = series_of(model, float(scene["tau_end"]))
+        events = model.counters.events
         model.destroy()
     except RunStopped as exc:
         return {"error": f"{exc.status}: {exc}", "seconds": time.perf_counter() - t0}
@@ -173,8 +174,27 @@ def _run_companion(run_scene, modes: int, **changes) -> dict:
         "regime": diag.get("regime"),
         "events_per_cycle": events_per_cycle(s["tau"], s["zdot"], stick, diag, eps0),
         "steps": int(s["tau"].size - 1),
+        "located_events": events,
         "seconds": time.perf_counter() - t0,
     }
+
+
+def _without_milestones(scene) -> dict:
+    """Changes that take the space companion's output times away where they cannot matter.
+
+    A companion writes no outputs; its output times matter only where they change its
+    steps: a fixed step that does not divide ``output_dtau`` is shortened to land on
+    them, the adaptive controller lands on them, and the step after a located event is
+    (so the caller runs the companion again with them when it had an event). Elsewhere
+    every step is dt with or without them, and the compiled loop, which returns at each
+    one, is spared those returns. The series is the same but for the rounding of τ
+    (snapped to each output time with them, summed over the steps without).
+    """
+    v = scene.values
+    n = v["output_dtau"] / v["dt"]
+    if v["adaptive"] or v["friction"] == "set-valued" or abs(n - round(n)) > 1e-9 * n:
+        return {}
+    return {"output_dtau": float(v["tau_end"])}
 
 
 def _level_changes(scene, m: float) -> dict:
@@ -250,7 +270,10 @@ def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
     """
     t0 = time.perf_counter()
     Mc = max(COMPANION_MODES, 2 * int(modes or 0))
-    space = _run_companion(scene, Mc)
+    quick = _without_milestones(scene)
+    space = _run_companion(scene, Mc, **quick)
+    if quick and space.get("located_events"):  # the steps after an event land on them
+        space = _run_companion(scene, Mc)
     order = _expected_order(scene)
     what = "tolerance rtol" if scene["adaptive"] else "step dt"
     levels: dict[float, dict] = {}

@@ -235,6 +235,7 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
         history["contact"].append(vals[18] > 0.5 if len(vals) > 18 else True)
     status, message = "completed", ""
     t_solve = t_output = 0.0
+    c_solve = c_output = 0.0  # the same in CPU time (process_time)
     energy_max = defect_max = 0.0
     fields_on = getattr(problem, "want_fields", False)
     same_dir = restart is not None and Path(restart).parent.resolve() == out.resolve()
@@ -278,7 +279,7 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
         prog = Progress(v["tau_end"], enabled=show and rank0)
         stack.callback(prog.close)
         steps = problem.counters.steps
-        t_loop = time.perf_counter()
+        t_loop, c_loop = time.perf_counter(), time.process_time()
         try:
             for info in problem.evolve():
                 steps += 1
@@ -291,7 +292,7 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
                 energy_max = max(energy_max, abs(info.energy_residual))
                 defect_max = max(defect_max, abs(info.energy_defect))
                 if info.milestone:
-                    t1 = time.perf_counter()
+                    t1, c1 = time.perf_counter(), time.process_time()
                     if fields is not None:
                         fields.write(info.tau)
                     if v["checkpoint"]:  # fsync'd at the end only (atomic at every one)
@@ -299,6 +300,7 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
                         save_checkpoint(problem, out / "checkpoint.npz", series_rows=series.rows,
                                         durable=last)  # fmt: skip
                     t_output += time.perf_counter() - t1
+                    c_output += time.process_time() - c1
                 prog.update(info, steps)
                 hit = sigint["hit"]
                 if comm.size > 1:
@@ -309,6 +311,7 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
         except RunStopped as exc:
             status, message = exc.status, str(exc)
         t_solve = time.perf_counter() - t_loop - t_output
+        c_solve = time.process_time() - c_loop - c_output
     # ---------------------------------------------------------------- summary
     # a further Ctrl-C must not cost the summary of a run whose files are complete
     old_handler = signal.signal(signal.SIGINT, signal.SIG_IGN) if _is_main_thread() else None
@@ -336,10 +339,10 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
         c = problem.counters
         stepping_dt = _steps_taken(np.asarray(history["dt"], float), v, c.events)
         model_desc = problem.describe()
-        t_est = time.perf_counter()
+        t_est, c_est = time.perf_counter(), time.process_time()
         est = _error_estimate(scene, model_desc, diag, final, arr, stick, problem, t_solve,
                               status)  # fmt: skip
-        t_est = time.perf_counter() - t_est
+        t_est, c_est = time.perf_counter() - t_est, time.process_time() - c_est
         if "seconds" in est:  # one definition: all the estimate's time over the solve's
             est["seconds"] = t_est
             est["cost_fraction"] = t_est / t_solve if t_solve > 0.0 else None
@@ -415,6 +418,8 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
                 "output_s": t_output,
                 "stability_s": time.perf_counter() - t_diag,
                 "error_estimate_s": t_est,
+                "solve_cpu_s": c_solve,
+                "error_estimate_cpu_s": c_est,
                 "wall_s": time.perf_counter() - t_start,
             },
             "restarted_from": restarted_from,
