@@ -114,8 +114,7 @@ def series_of(model, tau_end: float) -> dict[str, np.ndarray]:
 
         names = ("tau", "zdot", "p", "theta_wall", "stick", "dt", "open")
         cols = [OUT.index(k) for k in names]
-        parts = [out_row(info0)[:, cols]]
-        parts += [b[:, cols] for b in model.evolve_blocks(tau_end)]
+        parts = [out_row(info0)[:, cols], *model.evolve_blocks(tau_end, columns=cols)]
         c = {k: np.concatenate([b[:, j] for b in parts]) for j, k in enumerate(names)}
         c["stick"] = c["stick"] == 1.0
         c["contact"] = c.pop("open") != 1.0

@@ -230,18 +230,20 @@ class CompiledCoupler(Coupler):
         d.pop("engine_why", None)
         return d
 
-    def evolve_blocks(self, tau_end: float | None = None, output_dtau: float | None = None):
+    def evolve_blocks(self, tau_end: float | None = None, output_dtau: float | None = None,
+                      columns: list[int] | None = None):  # fmt: skip
         """As :meth:`evolve`, but the accepted steps come back per kernel call, as arrays.
 
-        Each item is a ``(rows, len(loop_layout.OUT))`` array of the kernel's
-        :data:`~fe_frog.models.loop_layout.OUT` columns (stick 1.0 for a stuck step, open
-        1.0 while off the walls); a step the Python engine takes comes as one row
-        (:func:`out_row`). The same steps and the same end state as :meth:`evolve`, for a
-        consumer that needs the series only (the error estimate's companions): no
-        :class:`~fe_frog.coupler.StepInfo` per step. A consumer that stops early leaves
-        the coupler at the end of the last block it received.
+        Each item is a ``(rows, len(columns))`` array of the kernel's
+        :data:`~fe_frog.models.loop_layout.OUT` columns ``columns`` (default: all; stick
+        1.0 for a stuck step, open 1.0 while off the walls); a step the Python engine takes
+        comes as one row (:func:`out_row`). The same steps and the same end state as
+        :meth:`evolve`, for a consumer that needs the series only (the error estimate's
+        companions): no :class:`~fe_frog.coupler.StepInfo` per step. A consumer that
+        stops early leaves the coupler at the end of the last block it received.
         """
-        yield from self._evolve(tau_end, output_dtau, blocks=True)
+        cols = list(range(len(loop_layout.OUT))) if columns is None else list(columns)
+        yield from self._evolve(tau_end, output_dtau, blocks=cols)
 
     def evolve(self, tau_end: float | None = None, output_dtau: float | None = None):
         """As :meth:`Coupler.evolve`; the steps between milestones run compiled.
@@ -259,19 +261,19 @@ class CompiledCoupler(Coupler):
         hands over (status HANDOVER: a formula that fails, a failed event trial) is taken
         by the Python engine the same way.
         """
-        yield from self._evolve(tau_end, output_dtau, blocks=False)
+        yield from self._evolve(tau_end, output_dtau, blocks=None)
 
-    def _evolve(self, tau_end: float | None, output_dtau: float | None, *, blocks: bool):
-        """:meth:`evolve` (``blocks``: :meth:`evolve_blocks`)."""
+    def _evolve(self, tau_end: float | None, output_dtau: float | None, *, blocks):
+        """:meth:`evolve` (``blocks``, the columns: :meth:`evolve_blocks`)."""
         python = self.contact_open and not self._kernel_contact
         if self.trial_observer is not None:  # the tangent-linear model sees every trial
             for info in Coupler.evolve(self, tau_end, output_dtau):
-                yield out_row(info) if blocks else info
+                yield out_row(info)[:, blocks] if blocks else info
             return
         while True:
             if python:
                 for info in Coupler.evolve(self, tau_end, output_dtau):
-                    yield out_row(info) if blocks else info
+                    yield out_row(info)[:, blocks] if blocks else info
                     if not self.contact_open:
                         break
                 else:
@@ -300,10 +302,10 @@ class CompiledCoupler(Coupler):
         return keep, True
 
     def _evolve_compiled(self, tau_end: float | None = None, output_dtau: float | None = None,
-                         blocks: bool = False):  # fmt: skip
+                         blocks: list[int] | None = None):  # fmt: skip
         """The compiled loop from the current state; returns "contact" on a hand-over.
 
-        ``blocks``: yield each call's rows as one array (:meth:`evolve_blocks`).
+        ``blocks``: yield each call's rows, these columns, as one array (:meth:`evolve_blocks`).
         """
         v = self.scene.values
         tau_end = v["tau_end"] if tau_end is None else tau_end
@@ -350,7 +352,7 @@ class CompiledCoupler(Coupler):
             j = -1
             if blocks:
                 rows_out = out[:rows]
-                yield rows_out.copy()
+                yield rows_out[:, blocks]  # a copy
                 self._check_chatter_rows(rows_out)
             defects = [] if blocks else self._energy_defects(rows, n)
             try:
