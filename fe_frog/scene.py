@@ -489,7 +489,8 @@ class Scene:
             out[name] = SPEC[name].check(name, value)
         for name, key in SPEC.items():
             if name not in out:
-                out[name] = copy.deepcopy(key.default)
+                d = key.default  # the lists are copied (the numbers and strings are immutable)
+                out[name] = copy.deepcopy(d) if isinstance(d, list | dict) else d
         return out
 
     def _make_law(self) -> FrictionLaw:
