@@ -182,18 +182,24 @@ def _without_milestones(scene) -> dict:
     """Changes that take the space companion's output times away where they cannot matter.
 
     A companion writes no outputs; its output times matter only where they change its
-    steps: a fixed step that does not divide ``output_dtau`` is shortened to land on
-    them, the adaptive controller lands on them, and the step after a located event is
-    (so the caller runs the companion again with them when it had an event). Elsewhere
-    every step is dt with or without them, and the compiled loop, which returns at each
-    one, is spared those returns. The series is the same but for the rounding of τ
-    (snapped to each output time with them, summed over the steps without).
+    steps or its τ: a fixed step that does not divide ``output_dtau`` is shortened to
+    land on them, the adaptive controller lands on them, the step after a located event
+    does (so the caller runs the companion again with them when it had an event), and τ
+    is snapped to each of them, which changes its rounding unless the sums of dt are
+    exact. Where dt = j 2^e with (tau_end/dt) j < 2^53 and output_dtau = n dt, every
+    multiple of dt is a double and every sum exact, so the series is the same bit for
+    bit, and the compiled loop, which returns at each output time, is spared those
+    returns (80 on the default scene).
     """
     v = scene.values
-    n = v["output_dtau"] / v["dt"]
-    if v["adaptive"] or v["friction"] == "set-valued" or abs(n - round(n)) > 1e-9 * n:
+    dt, out_dt, tau_end = float(v["dt"]), float(v["output_dtau"]), float(v["tau_end"])
+    if v["adaptive"] or v["friction"] == "set-valued":
         return {}
-    return {"output_dtau": float(v["tau_end"])}
+    n = round(out_dt / dt)
+    exact = (tau_end / dt + 2.0) * dt.as_integer_ratio()[0] < 2.0**53
+    if n < 1 or n * dt != out_dt or not exact:
+        return {}
+    return {"output_dtau": tau_end}
 
 
 def _level_changes(scene, m: float) -> dict:

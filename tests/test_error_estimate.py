@@ -230,3 +230,19 @@ def test_a_replace_that_keeps_the_loads_does_not_sample_them_again(monkeypatch):
         scene.replace(tau_end=20.0)
     with pytest.raises(ParameterError, match="dt"):  # the other keys are still validated
         scene.replace(dt=-1.0)
+
+
+def test_the_space_companion_drops_output_times_only_where_the_series_stays_bit_for_bit():
+    """dt = 1/32 divides output_dtau and sums exactly: the same series without output times."""
+    base = Scene.default([("tau_end", 20.0)]).replace(**QUIET, scheme="sdirk2", dt=0.03125)
+    quick = ee._without_milestones(base)
+    assert quick == {"output_dtau": 20.0}
+    with_them = ee._companion_scene(base, 32)
+    without = ee._companion_scene(base, 32, **quick)
+    a = ee.series_of(make_coupler(MPI.COMM_SELF, with_them), 20.0)
+    b = ee.series_of(make_coupler(MPI.COMM_SELF, without), 20.0)
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    # dt = 2e-3 does not sum exactly (tau would round otherwise); set-valued: located events
+    assert ee._without_milestones(base.replace(dt=2e-3)) == {}
+    assert ee._without_milestones(base.replace(friction="set-valued")) == {}
