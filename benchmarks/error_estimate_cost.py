@@ -64,7 +64,9 @@ SCENES = {
     "case4": ("case4", []),
     "default, modal (planned M)": (None, ['model="modal"']),
     "default, set-valued friction": (None, ['friction="set-valued"']),
-    "default, adaptive sdirk2": (None, ['scheme="sdirk2"', "adaptive=true", "rtol=1e-5"]),
+    # (the planner of the default scene runs fixed steps whatever adaptive says: paper's FE)
+    "paper, adaptive sdirk2 (rtol 1e-5)": ("paper", ['scheme="sdirk2"', "adaptive=true",
+                                                     "rtol=1e-5"]),
 }
 QUANTITIES = ("period", "zdot_max", "p_max", "p_min", "zdot_final", "p_final")
 
