@@ -119,6 +119,11 @@ def _median(runs: list[dict], key: str) -> float:
     return statistics.median(r[key] for r in runs)
 
 
+def _cpu(x: float) -> str:
+    """The CPU fraction, or a dash where the tree does not record CPU times."""
+    return "-" if math.isnan(x) else f"{x:.2f}"
+
+
 def _same(a: dict, b: dict) -> tuple[str, bool]:
     """(largest relative difference of the error bars, the reliable flags all equal)."""
     if set(a) != set(b):
@@ -189,7 +194,7 @@ def main() -> int:
         cells = [r["scene"], r["model"]]
         for t in ("before", "after") if have_base else ("after",):
             cells += [f"{r[f'solve_{t}_s']:.3f}", f"{r[f'estimate_{t}_s']:.3f}",
-                      f"{r[f'fraction_{t}']:.2f}", f"{r[f'cpu_fraction_{t}']:.2f}"]  # fmt: skip
+                      f"{r[f'fraction_{t}']:.2f}", _cpu(r[f"cpu_fraction_{t}"])]  # fmt: skip
         lines.append("| " + " | ".join(cells) + " |")
     if have_base:
         lines += ["", f"Estimates, before ({args.baseline[:10]}) against after: largest relative "
