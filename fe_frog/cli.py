@@ -240,7 +240,7 @@ def _cmd_run(args, comm) -> int:
     if not_a_dir:
         raise ParameterError(f"--out {out} exists and is not a directory")
     if args.restart:
-        from fe_frog.run import check_restart_scene
+        from fe_frog.engine.checkpoint import check_restart_scene
 
         check_restart_scene(scene, Path(args.restart))
     t_imp = time.perf_counter()

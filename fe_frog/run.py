@@ -26,12 +26,11 @@ import numpy as np
 import fe_frog
 from fe_frog.analysis.diagnostics import diagnose
 from fe_frog.config.scene import Scene
-from fe_frog.core.parameters import ParameterError
-from fe_frog.engine.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
+from fe_frog.engine.checkpoint import check_restart_scene, load_checkpoint, save_checkpoint
 from fe_frog.engine.coupler import RunStopped
 from fe_frog.output.series import SCHEMA_VERSION, SERIES_UNITS, SeriesWriter, write_json, xdmf_times
 
-__all__ = ["Progress", "make_model", "provenance", "run_scene"]
+__all__ = ["Progress", "check_restart_scene", "make_model", "provenance", "run_scene"]
 
 _HISTORY = ("tau", "z", "zdot", "p", "theta_wall", "friction_force", "applied_force", "F")
 
@@ -288,9 +287,10 @@ def _open_fields(stack, problem, out: Path, meta, same_dir: bool, comm):
 def _march(comm, problem, v, out, series, history, fields, prog, sigint):
     """The time loop: each step to the series, fields and checkpoint at the milestones.
 
-    Returns (status, message, the time spent writing fields and checkpoints [s]).
+    Returns (status, message, the wall and the CPU time spent writing fields and
+    checkpoints [s]).
     """
-    status, message, t_output = "completed", "", 0.0
+    status, message, t_output, c_output = "completed", "", 0.0, 0.0
     steps = problem.counters.steps
     try:
         for info in problem.evolve():
@@ -298,7 +298,7 @@ def _march(comm, problem, v, out, series, history, fields, prog, sigint):
             series.write(info)
             history.add_step(info)
             if info.milestone:
-                t1 = time.perf_counter()
+                t1, c1 = time.perf_counter(), time.process_time()
                 if fields is not None:
                     fields.write(info.tau)
                 if v["checkpoint"]:  # fsync'd at the end only (atomic at every one)
@@ -306,6 +306,7 @@ def _march(comm, problem, v, out, series, history, fields, prog, sigint):
                     save_checkpoint(problem, out / "checkpoint.npz", series_rows=series.rows,
                                     durable=last)  # fmt: skip
                 t_output += time.perf_counter() - t1
+                c_output += time.process_time() - c1
             prog.update(info, steps)
             hit = sigint["hit"]
             if comm.size > 1:
@@ -315,7 +316,7 @@ def _march(comm, problem, v, out, series, history, fields, prog, sigint):
                 break
     except RunStopped as exc:
         status, message = exc.status, str(exc)
-    return status, message, t_output
+    return status, message, t_output, c_output
 
 
 def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_start) -> dict:
@@ -350,10 +351,11 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
         show = sys.stdout.isatty() if progress is None else progress
         prog = Progress(v["tau_end"], enabled=show and rank0)
         stack.callback(prog.close)
-        t_loop = time.perf_counter()
-        status, message, t_output = _march(comm, problem, v, out, series, history, fields,
-                                           prog, sigint)  # fmt: skip
+        t_loop, c_loop = time.perf_counter(), time.process_time()
+        status, message, t_output, c_output = _march(comm, problem, v, out, series, history,
+                                                     fields, prog, sigint)  # fmt: skip
         t_solve = time.perf_counter() - t_loop - t_output
+        c_solve = time.process_time() - c_loop - c_output
     # a further Ctrl-C must not cost the summary of a run whose files are complete
     old_handler = signal.signal(signal.SIGINT, signal.SIG_IGN) if _is_main_thread() else None
     summary = None
@@ -362,7 +364,7 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
             "status": status, "message": message, "restart": restart, "meta": meta,
             "fields_name": fields_name if fields is not None else None,
             "timing": {**(timings or {}), "setup_s": t_setup, "solve_s": t_solve,
-                       "output_s": t_output},
+                       "output_s": t_output, "solve_cpu_s": c_solve},
         }  # fmt: skip
         summary = _summary(comm, scene, problem, plan, worker, history, run, t_start)
         if v["plots"]:
@@ -394,11 +396,15 @@ def _summary(comm, scene, problem, plan, worker, history, run: dict, t_start: fl
         diag["period_s"] = diag["period"] * p.t_star
     final = {k: float(arr[k][-1]) for k in ("tau", "z", "zdot", "p", "theta_wall")}
     c = problem.counters
-    t_est = time.perf_counter()
     model_desc = problem.describe()
-    est = _error_estimate(scene, model_desc, diag, final, arr, stick, problem,
-                          run["timing"]["solve_s"], run["status"])  # fmt: skip
-    t_est = time.perf_counter() - t_est
+    t_solve = run["timing"]["solve_s"]
+    t_est, c_est = time.perf_counter(), time.process_time()
+    est = _error_estimate(scene, model_desc, diag, final, arr, stick, problem, t_solve,
+                          run["status"])  # fmt: skip
+    t_est, c_est = time.perf_counter() - t_est, time.process_time() - c_est
+    if "seconds" in est:  # one definition: all the estimate's time over the solve's
+        est["seconds"] = t_est
+        est["cost_fraction"] = t_est / t_solve if t_solve > 0.0 else None
     t_diag = time.perf_counter()
     stationary = worker.stationary()
     summary = {
@@ -439,6 +445,7 @@ def _summary(comm, scene, problem, plan, worker, history, run: dict, t_start: fl
             **run["timing"],
             "stability_s": time.perf_counter() - t_diag,
             "error_estimate_s": t_est,
+            "error_estimate_cpu_s": c_est,
             "wall_s": time.perf_counter() - t_start,
         },
         "restarted_from": str(run["restart"]) if run["restart"] is not None else None,
@@ -564,33 +571,3 @@ def _error_estimate(scene, model_desc, diag, final, arr, stick, problem, solve_s
         dt_fixed=None if scene["adaptive"] else scene["dt"], solve_s=solve_s,
         modes=scene["modes"] if scene["model"] == "modal" else None,
     )  # fmt: skip
-
-
-#: Keys a restart may not change besides the checkpoint's ``discretization``: the body
-#: mode and the step history in a checkpoint belong to them (a fixed-step run keeps the
-#: checkpoint's step, so a new ``dt`` would be silently ignored).
-_RESTART_FIXED = ("friction", "drive", "coupling", "adaptive", "contact")
-_RESTART_FIXED_STEP = {False: ("dt",), True: ("rtol", "atol", "dt_max")}
-
-
-def check_restart_scene(scene: Scene, checkpoint: Path) -> None:
-    """Raise when a restart would silently change the discretization or the model."""
-    from fe_frog.config.scene import SPEC
-
-    try:
-        meta = read_checkpoint(checkpoint)
-        ck_scene = meta.get("scene", {})
-        fixed = {**meta["discretization"]}
-    except ParameterError:
-        raise
-    except Exception as exc:  # a damaged file: zip, JSON or key errors
-        raise ParameterError(f"restart: cannot read checkpoint {checkpoint}: {exc}") from None
-    adaptive = bool(ck_scene.get("adaptive", SPEC["adaptive"].default))
-    for k in (*_RESTART_FIXED, *_RESTART_FIXED_STEP[adaptive]):
-        fixed[k] = ck_scene.get(k, SPEC[k].default)
-    for k, val in fixed.items():
-        if scene[k] != val:
-            raise ParameterError(
-                f"restart changes {k} from {val!r} to {scene[k]!r}; "
-                "continue with the checkpoint's discretization"
-            )

@@ -92,8 +92,24 @@ def events_per_cycle(tau, zdot, stick, diag: dict, eps0: float) -> float | None:
 
 
 def series_of(model, tau_end: float) -> dict[str, np.ndarray]:
-    """Run a coupler to tau_end and return its per-step series (tau, zdot, p, theta_wall...)."""
+    """Run a coupler to tau_end and return its per-step series (tau, zdot, p, theta_wall...).
+
+    A compiled coupler hands its steps back as arrays, one per kernel call
+    (:meth:`~fe_frog.models.compiled.CompiledCoupler.evolve_blocks`); any other through
+    :meth:`~fe_frog.engine.coupler.Coupler.evolve`, one StepInfo per step. The series are the same.
+    """
     info0 = model.info(0.0, milestone=True)
+    if hasattr(model, "evolve_blocks"):
+        from fe_frog.cloop.layout import OUT
+        from fe_frog.models.compiled import out_row
+
+        names = ("tau", "zdot", "p", "theta_wall", "stick", "dt", "open")
+        cols = [OUT.index(k) for k in names]
+        parts = [out_row(info0)[:, cols], *model.evolve_blocks(tau_end, columns=cols)]
+        c = {k: np.concatenate([b[:, j] for b in parts]) for j, k in enumerate(names)}
+        c["stick"] = c["stick"] == 1.0
+        c["contact"] = c.pop("open") != 1.0
+        return c
     rows = [(info0.tau, info0.zdot, info0.p, info0.theta_wall, info0.stick, 0.0, info0.contact)]
     rows += [(i.tau, i.zdot, i.p, i.theta_wall, i.stick, i.dt, i.contact)
              for i in model.evolve(tau_end)]  # fmt: skip
@@ -128,6 +144,7 @@ def _run_companion(run_scene, modes: int, **changes) -> dict:
         scene = _companion_scene(run_scene, modes, **changes)
         model = make_coupler(MPI.COMM_SELF, scene)
         s = series_of(model, float(scene["tau_end"]))
+        events = model.counters.events
         model.destroy()
     except RunStopped as exc:
         return {"error": f"{exc.status}: {exc}", "seconds": time.perf_counter() - t0}
@@ -145,8 +162,33 @@ def _run_companion(run_scene, modes: int, **changes) -> dict:
         "regime": diag.get("regime"),
         "events_per_cycle": events_per_cycle(s["tau"], s["zdot"], stick, diag, eps0),
         "steps": int(s["tau"].size - 1),
+        "located_events": events,
         "seconds": time.perf_counter() - t0,
     }
+
+
+def _without_milestones(scene) -> dict:
+    """Changes that take the space companion's output times away where they cannot matter.
+
+    A companion writes no outputs; its output times matter only where they change its
+    steps or its τ: a fixed step that does not divide ``output_dtau`` is shortened to
+    land on them, the adaptive controller lands on them, the step after a located event
+    does (so the caller runs the companion again with them when it had an event), and τ
+    is snapped to each of them, which changes its rounding unless the sums of dt are
+    exact. Where dt = j 2^e with (tau_end/dt) j < 2^53 and output_dtau = n dt, every
+    multiple of dt is a double and every sum exact, so the series is the same bit for
+    bit, and the compiled loop, which returns at each output time, is spared those
+    returns (80 on the default scene).
+    """
+    v = scene.values
+    dt, out_dt, tau_end = float(v["dt"]), float(v["output_dtau"]), float(v["tau_end"])
+    if v["adaptive"] or v["friction"] == "set-valued":
+        return {}
+    n = round(out_dt / dt)
+    exact = (tau_end / dt + 2.0) * dt.as_integer_ratio()[0] < 2.0**53
+    if n < 1 or n * dt != out_dt or not exact:
+        return {}
+    return {"output_dtau": tau_end}
 
 
 def _level_changes(scene, m: float) -> dict:
@@ -222,7 +264,10 @@ def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
     """
     t0 = time.perf_counter()
     Mc = max(COMPANION_MODES, 2 * int(modes or 0))
-    space = _run_companion(scene, Mc)
+    quick = _without_milestones(scene)
+    space = _run_companion(scene, Mc, **quick)
+    if quick and space.get("located_events"):  # the steps after an event land on them
+        space = _run_companion(scene, Mc)
     order = _expected_order(scene)
     what = "tolerance rtol" if scene["adaptive"] else "step dt"
     levels: dict[float, dict] = {}

@@ -22,7 +22,8 @@ from fe_frog.core.expressions import Expression, parse_load
 from fe_frog.core.parameters import STEEL, ParameterError, check_range
 
 __all__ = [
-    "ACCURACY_QUANTITIES", "PLATE3D_MUMPS_MAX_DOFS", "SCHEMES_EXPONENTIAL", "SPEC", "SceneKey",
+    "ACCURACY_QUANTITIES", "LOAD_KEYS", "PLATE3D_MUMPS_MAX_DOFS", "SCHEMES_EXPONENTIAL", "SPEC",
+    "SceneKey",
 ]  # fmt: skip
 
 #: Largest structured plate3d mesh (elastic dofs) a scene may give the direct solver.
@@ -30,6 +31,8 @@ PLATE3D_MUMPS_MAX_DOFS = 600_000
 
 #: Schemes that need a backend with an exponential heat step (modal, lumped).
 SCHEMES_EXPONENTIAL = ("etd1", "etd2")
+#: The keys the loads over the run depend on (``Scene._check_loads_over_run``).
+LOAD_KEYS = frozenset({"h_T", "h_F", "drive", "zdot_drive", "tau_end"})
 
 
 @dataclass(frozen=True)

@@ -15,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from fe_frog.config.spec import SPEC
 from fe_frog.core.parameters import ParameterError
 from fe_frog.output.series import CHECKPOINT_VERSION, atomic_write
 
-__all__ = ["load_checkpoint", "read_checkpoint", "save_checkpoint"]
+__all__ = ["check_restart_scene", "load_checkpoint", "read_checkpoint", "save_checkpoint"]
 
 
 
@@ -92,3 +93,31 @@ def load_checkpoint(model, path: Path) -> dict:
     model.set_state(State.from_scalars(meta["state"], model.now.theta, model.prev.theta))
     meta["exact_dofs"] = exact
     return meta
+
+
+#: Keys a restart may not change besides the checkpoint's ``discretization``: the body
+#: mode and the step history in a checkpoint belong to them (a fixed-step run keeps the
+#: checkpoint's step, so a new ``dt`` would be silently ignored).
+_RESTART_FIXED = ("friction", "drive", "coupling", "adaptive", "contact")
+_RESTART_FIXED_STEP = {False: ("dt",), True: ("rtol", "atol", "dt_max")}
+
+
+def check_restart_scene(scene, checkpoint: Path) -> None:
+    """Raise when a restart would silently change the discretization or the model."""
+    try:
+        meta = read_checkpoint(checkpoint)
+        ck_scene = meta.get("scene", {})
+        fixed = {**meta["discretization"]}
+    except ParameterError:
+        raise
+    except Exception as exc:  # a damaged file: zip, JSON or key errors
+        raise ParameterError(f"restart: cannot read checkpoint {checkpoint}: {exc}") from None
+    adaptive = bool(ck_scene.get("adaptive", SPEC["adaptive"].default))
+    for k in (*_RESTART_FIXED, *_RESTART_FIXED_STEP[adaptive]):
+        fixed[k] = ck_scene.get(k, SPEC[k].default)
+    for k, val in fixed.items():
+        if scene[k] != val:
+            raise ParameterError(
+                f"restart changes {k} from {val!r} to {scene[k]!r}; "
+                "continue with the checkpoint's discretization"
+            )
