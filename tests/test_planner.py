@@ -181,3 +181,12 @@ def test_fe_runs_are_costed_on_the_loop_they_take():
         assert plan.predicted_solve_s == pytest.approx(plan.scene["tau_end"] / c["dt"] * per_step)
         compiled = any(r.startswith("the FE model runs its compiled loop") for r in plan.reasoning)
         assert compiled == (engine != "python")
+
+
+def test_an_explicit_adaptive_step_is_kept():
+    # a key the author sets is never changed silently: adaptive = true stays, with sdirk2
+    base = Scene.from_dict({"model": "auto", "tau_end": 20.0})
+    kept = plan_scene(base.replace(adaptive=True, scheme="sdirk2", rtol=1e-5), comm=MPI.COMM_SELF)
+    assert kept.scene["adaptive"] is True and kept.scene["scheme"] == "sdirk2"
+    assert any("adaptive = true kept as given" in r for r in kept.reasoning)
+    assert plan_scene(base, comm=MPI.COMM_SELF).scene["adaptive"] is False

@@ -303,6 +303,10 @@ def plan_scene(
         del fixed["model"]
     if fixed.get("engine") == "python":
         del fixed["engine"]  # the engine of the reduced models; FE has one loop
+    # an explicit adaptive = true is kept too: it steps sdirk2 (its embedded estimate)
+    adaptive = "adaptive" in scene.explicit and bool(v["adaptive"])
+    if adaptive:
+        fixed["scheme"] = "sdirk2"
     if "cells" in fixed or "degree" in fixed:
         families = tuple(f for f in families if f == "fe")
     if "modes" in fixed:
@@ -412,7 +416,7 @@ def plan_scene(
         )
     cands.sort(key=lambda c: c["cost"])
     best = cands[0]
-    keys = {**best["keys"], "adaptive": False}
+    keys = {**best["keys"], "adaptive": adaptive}
     planned = scene.replace(**keys)
     alternatives = []
     for fam in sorted({c["family"] for c in cands}):
@@ -431,10 +435,18 @@ def plan_scene(
         f"output_dtau = {out_dt:g} meeting the budget) are predicted to reach "
         f"rtol/safety = {target:.3g}; the cheapest is {_label(best['keys'])}"
     )
-    reasoning.append(
-        "fixed steps only: in the benchmark's tolerance study adaptive sdirk2 needed more "
-        "steps (plus rejections and error estimates) than fixed sdirk2 at equal accuracy"
-    )
+    if adaptive:
+        reasoning.append(
+            f"adaptive = true kept as given: sdirk2 from the planned dt, the controller "
+            f"follows rtol = {v['rtol']:g}, atol = {v['atol']:g}; the predicted time error "
+            "is that of fixed steps of that dt, not of the controller's tolerance"
+        )
+    else:
+        reasoning.append(
+            "fixed steps only: in the benchmark's tolerance study adaptive sdirk2 needed "
+            "more steps (plus rejections and error estimates) than fixed sdirk2 at equal "
+            "accuracy"
+        )
     reasoning.append(
         "predicted error = space part + time part, each an envelope C h^k of the measured "
         f"errors (time model {best['time_model']!r}); cost = steps x measured time per step"
