@@ -17,7 +17,7 @@ import importlib.machinery
 import sys
 import warnings
 
-__all__ = ["MOVED", "install", "new_name"]
+__all__ = ["MOVED", "forwarder", "install", "new_name"]
 
 #: old dotted name below ``fe_frog`` -> new dotted name below ``fe_frog``
 MOVED: dict[str, str] = {
@@ -119,3 +119,23 @@ def install() -> None:
     """Put the alias finder first on :data:`sys.meta_path` (once)."""
     if not any(isinstance(f, _Alias) for f in sys.meta_path):
         sys.meta_path.insert(0, _Alias())
+
+
+def forwarder(package: str, target: str):
+    """A module ``__getattr__`` for a package that replaced a module of the same name.
+
+    The old module's names are looked up in ``target`` on first use (so importing the
+    package imports nothing more), with a DeprecationWarning that names their new place.
+    """
+
+    def __getattr__(name: str):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        module = importlib.import_module(target)
+        if not hasattr(module, name):
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        warnings.warn(f"{package}.{name} moved to {target}.{name}", DeprecationWarning,
+                      stacklevel=2)  # fmt: skip
+        return getattr(module, name)
+
+    return __getattr__

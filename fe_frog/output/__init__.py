@@ -10,19 +10,6 @@ Until 0.1 ``fe_frog.output`` was the field-writer module: its names are still fo
 so importing this package imports no DOLFINx.
 """
 
-import importlib as _importlib
-import warnings as _warnings
+from fe_frog._moved import forwarder as _forwarder
 
-
-def __getattr__(name):
-    if name.startswith("__"):
-        raise AttributeError(name)
-    fields = _importlib.import_module("fe_frog.output.fields")
-    if not hasattr(fields, name):
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    _warnings.warn(
-        f"fe_frog.output.{name} moved to fe_frog.output.fields.{name}",
-        DeprecationWarning,
-        stacklevel=2,
-    )
-    return getattr(fields, name)
+__getattr__ = _forwarder(__name__, "fe_frog.output.fields")

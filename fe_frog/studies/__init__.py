@@ -10,19 +10,6 @@ here (with a DeprecationWarning), resolved from :mod:`~fe_frog.studies.verificat
 first use.
 """
 
-import importlib as _importlib
-import warnings as _warnings
+from fe_frog._moved import forwarder as _forwarder
 
-
-def __getattr__(name):
-    if name.startswith("__"):
-        raise AttributeError(name)
-    verification = _importlib.import_module("fe_frog.studies.verification")
-    if not hasattr(verification, name):
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    _warnings.warn(
-        f"fe_frog.studies.{name} moved to fe_frog.studies.verification.{name}",
-        DeprecationWarning,
-        stacklevel=2,
-    )
-    return getattr(verification, name)
+__getattr__ = _forwarder(__name__, "fe_frog.studies.verification")
