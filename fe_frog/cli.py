@@ -141,8 +141,11 @@ def _cmd_plan(args, comm) -> int:
             print(json.dumps(plan.report(), indent=1))
         else:
             print(plan.format())
-            sets = " ".join(f"--set {k}={json.dumps(v)}" for k, v in plan.choice.items())
-            print(f"equivalent run: fe-frog run {args.scene or ''} {sets}".replace("  ", " "))
+            sets = " ".join(f"--set {k}={json.dumps(v)}" for k, v in plan.choice.items()
+                            if v is not None)  # fmt: skip
+            drop = [k for k, v in plan.choice.items() if v is None]  # a plate tier's resets
+            gone = f" (with {', '.join(drop)} removed from the scene)" if drop else ""
+            print(f"equivalent run: fe-frog run {args.scene or ''} {sets}{gone}".replace("  ", " "))
     return 0
 
 

@@ -138,6 +138,8 @@ class Plan:
     warnings: list[str] = field(default_factory=list)
     alternatives: list[dict] = field(default_factory=list)
     provenance: dict = field(default_factory=dict)
+    #: a plate scene's tier (:meth:`fe_frog.plate3d.tiers.Tier.report`), else None
+    tier: dict | None = None
 
     def report(self) -> dict:
         """The plan as the summary's ``planner`` section (JSON)."""
@@ -150,11 +152,14 @@ class Plan:
             "warnings": self.warnings,
             "alternatives": self.alternatives,
             "error_models": self.provenance,
+            "tier": self.tier,
         }
 
     def one_line(self) -> str:
         """What was picked and why, in one line (``fe-frog run`` prints it)."""
         c = self.choice
+        if self.tier is not None:
+            return _tier_line(self)
         err = max(self.predicted_error.values())
         return (
             f"planned: {_label(c)} -- the cheapest choice "
@@ -177,6 +182,10 @@ class Plan:
             "reasoning:",
             *[f"  - {r}" for r in self.reasoning],
         ]
+        if self.tier is not None and self.tier["tier"] != "the κ-scaled 1-D layer":
+            lines[1:4] = ["choice: " + ", ".join(f"{k} = {v!r}" for k, v in c.items()),
+                          "predicted error, solve time: none (no error or cost model for the "
+                          "plate models)"]  # fmt: skip
         if self.warnings:
             lines += ["warnings:", *[f"  - {w}" for w in self.warnings]]
         if self.alternatives:
@@ -274,6 +283,11 @@ def plan_scene(
     Returns:
         The :class:`Plan`; ``plan.scene`` is the scene with the chosen keys set.
     """
+    from fe_frog.plate3d.tiers import is_plate_scene
+
+    if is_plate_scene(scene):  # which tier the plate needs first (plate3d/tiers.py)
+        return _plan_plate(scene, safety=safety, models_path=models_path, allowed=allowed,
+                           comm=comm)  # fmt: skip
     em = load_error_models(models_path)
     v = scene.values
     rtol = v["accuracy_rtol"]
@@ -463,6 +477,56 @@ def plan_scene(
             "fitted_scenes": sorted(fitted),
         },
     )
+
+
+def _plan_plate(scene: Scene, *, safety, models_path, allowed, comm) -> Plan:
+    """Plan a plate scene: the cheapest exact tier, then (the 1-D layer) its discretization.
+
+    The 1-D layer is planned as any 1-D scene (its error models, ``accuracy.rtol``); the
+    plate models have no error or cost model, so a plate tier keeps the discretization
+    the scene gives and the plan says so.
+    """
+    from fe_frog.plate3d.tiers import cheapest_tier
+
+    tier = cheapest_tier(scene)
+    head = [f"plate scene (the {tier.full_model} model): {tier.name}, exact -- {tier.why}"]
+    head += [f"not taken: {r}" for r in tier.rejected]
+    if tier.scene["model"] == "auto":  # the κ-scaled 1-D layer, sized to accuracy.rtol
+        plan = plan_scene(tier.scene, safety=safety, models_path=models_path,
+                          allowed=allowed, comm=comm)  # fmt: skip
+        plan.choice = {**tier.keys, **plan.choice}
+        plan.scene = scene.replace(**plan.choice)
+        plan.reasoning = head + plan.reasoning
+        plan.tier = tier.report()
+        return plan
+    v = scene.values
+    rtol = v["accuracy_rtol"] if v["accuracy_rtol"] is not None else DEFAULT_RTOL
+    quantities = list(v["accuracy_quantities"])
+    return Plan(
+        scene=tier.scene,
+        choice=dict(tier.keys),
+        predicted_error={q: math.nan for q in quantities},
+        predicted_solve_s=math.nan,
+        requested={"quantities": quantities, "rtol": rtol, "safety": safety},
+        reasoning=head,
+        warnings=["the plate models have no error models: the discretization (cells, the "
+                  "mesh keys, scheme, dt) is the scene's, and accuracy.rtol is not checked"],
+        tier=tier.report(),
+    )  # fmt: skip
+
+
+def _tier_line(plan: Plan) -> str:
+    """The one-line plan of a plate scene: the tier, why, and (1-D layer) the discretization."""
+    t = plan.tier
+    reason = t["why"].split(":")[0]
+    if t["tier"] != "the κ-scaled 1-D layer":
+        return (f"planned: {t['tier']} for the {t['full_model']} scene -- exact ({reason}); "
+                f"discretization as given (no error model for the plate models; fe-frog plan "
+                f"explains)")  # fmt: skip
+    err = max(plan.predicted_error.values())
+    return (f"planned: {t['tier']} (κ = {t['p_factor']:.4g}) for the {t['full_model']} scene "
+            f"-- exact ({reason}); {_label(plan.choice)}, predicted to reach rtol = "
+            f"{plan.requested['rtol']:g} (predicted {err:.2g}; fe-frog plan explains)")
 
 
 def _compiled_schemes(values: dict, em: dict, comm=None) -> set[str]:

@@ -137,6 +137,10 @@ def make_model(comm: MPI.Comm, scene: Scene):
     """
     from fe_frog.models import make_coupler
 
+    if scene["model"] == "auto":  # a plate scene may be planned to a plate model
+        from fe_frog.planner import plan_scene
+
+        scene = plan_scene(scene, comm=comm).scene
     if scene["model"] == "plate2d":  # the 2-D cross-section (DOLFINx + gmsh)
         from fe_frog.plate2d.model import FrogSlider2D
 
@@ -145,10 +149,6 @@ def make_model(comm: MPI.Comm, scene: Scene):
         from fe_frog.plate3d.model import FrogSlider3D
 
         return FrogSlider3D(comm, scene)
-    if scene["model"] == "auto":
-        from fe_frog.planner import plan_scene
-
-        scene = plan_scene(scene, comm=comm).scene
     return make_coupler(comm, scene)
 
 

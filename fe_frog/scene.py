@@ -621,8 +621,10 @@ class Scene:
         """Keys of one plate model given with another model: an error (docs/plate3d.md)."""
         v = self.values
         m = v["model"]
-        own = {"plane": ("plate2d",), "sides": ("plate3d",), "width_aspect": ("plate3d",),
-               "W": ("plate3d",), "mesh_ny": ("plate3d",)}  # fmt: skip
+        # model = "auto" takes them too: the planner picks the plate's tier (plate3d/tiers.py)
+        own = {"plane": ("plate2d", "auto"), "sides": ("plate3d", "auto"),
+               "width_aspect": ("plate3d", "auto"), "W": ("plate3d", "auto"),
+               "mesh_ny": ("plate3d", "auto")}  # fmt: skip
         for key, models in own.items():
             if v[key] is not None and m not in models:
                 raise ParameterError(

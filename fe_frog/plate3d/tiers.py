@@ -1,83 +1,232 @@
-"""Which tier a plate scene needs: the κ-scaled 1-D model where it is exact (docs/plate3d.md §3).
+"""Which tier a plate scene needs: the cheapest model that is exact for it (docs/plate3d.md §6).
 
-:func:`cheapest_tier` maps a ``plate2d``/``plate3d`` scene to the cheapest model that gives
-the same answer:
+A *plate scene* is a ``model = "auto"`` scene that gives plate geometry (any of
+:data:`PLATE_GEOMETRY_KEYS`: ``width_aspect``/``W``/``sides``/``mesh_ny`` describe the 3-D
+box, otherwise ``aspect``/``H``/``ends``/``plane`` the 2-D cross-section), or a
+``plate2d``/``plate3d`` scene. :func:`cheapest_tier` maps it to the cheapest model that
+gives the same series (ż, p̄, θ at the walls) *exactly* (in the continuous problem; on
+tensor meshes discretely, to round-off):
 
-* bilateral walls and series only (no fields): the global dynamics are *exactly* those of
-  the 1-D model with P* → κ P* (ε1 → κ ε1, γ → κ γ, m0 → m0/κ, Bi unchanged), p = κ p_1D,
-  with κ = p̄/θ̄ of the plate's faces: 1 (every pair held), (1 − 2ν)/(1 − ν) (one pair
-  free: plate3d sides or ends, plate2d plane strain with free ends, or generalized plane
-  strain with constrained ends), 1 − 2ν (plate3d both free, generalized with free ends).
-  The returned scene is that 1-D model (``model = "fe"``, the plate's ``cells``), which the
-  ordinary planner can coarsen further;
-* otherwise (unilateral walls: lift-off changes p̄, docs/plate3d.md §6; or fields asked
-  for: the local P(y, z) is the point) the plate model itself.
+* **the κ-scaled 1-D layer**, when the wall pressure P is uniform for every θ(x) or only
+  its mean matters. The plate models exchange heat uniformly (one Bi on every wall node of
+  both walls, in contact or not, insulated sides and ends: the scene and
+  :mod:`fe_frog.walls` reject everything else), so averaging the heat equation over the
+  wall gives the 1-D heat problem for the mean θ̃(x) with the mean flux, and the tier is
+  exact when
 
-This module only decides; the planner (``model = "auto"``) does not call it yet.
+  - the walls are **bilateral** (frictionless): p̄ = κ θ̄ for every θ (the reciprocity
+    identity, docs/plate3d.md §3), or
+  - **every face pair is held** (plate3d sides and ends constrained; plate2d ends
+    constrained, plane strain or generalized): θ = θ(x) stays θ(x), P is uniform and
+    the contact is all-or-nothing, so even unilateral contact is the 1-D contact law;
+
+  and no fields are asked for (the local P and θ are the plate model's point) and the
+  wall shear is off (``friction_shear``). The layer is the 1-D model of a material with
+  E1 → κ E1 (so P* → κ P*, ε1 → κ ε1, γ → κ γ, m0 → m0/κ, Bi unchanged, eqs. (10)-(12)):
+  its SI series are the plate's, its non-dimensional p is p̄/κ;
+* **plate2d in plane strain** for a box with one face pair held (any contact, lift-off
+  included): with the sides held θ and u do not depend on y and the box is the x-z
+  cross-section; with the ends held it is the x-y cross-section (``aspect`` = W/L, the
+  sides as its ends);
+* otherwise **the full model**. The cheaper tiers that are not exact (the 1-D layer with
+  lift-off: p̄ exceeds κ θ̄ by the gap term of §3; generalized plane strain, the W → ∞
+  limit of free sides) are named in :attr:`Tier.rejected` with the reason: no error model
+  bounds their difference for the planner's quantities, so they are not chosen.
+
+The planner (:func:`fe_frog.planner.plan_scene`) calls :func:`cheapest_tier` for a plate
+scene and sizes the 1-D layer to ``accuracy.rtol`` as any 1-D scene. This module imports
+no DOLFINx.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+from fe_frog.parameters import ParameterError
 from fe_frog.scene import Scene
 
-__all__ = ["Tier", "cheapest_tier", "plate_kappa"]
+__all__ = ["PLATE_GEOMETRY_KEYS", "Tier", "cheapest_tier", "full_model", "is_plate_scene",
+           "plate_kappa"]  # fmt: skip
 
-#: Keys of a plate scene that a 1-D scene does not take.
-_PLATE_KEYS = ("aspect", "H", "ends", "plate_mesh", "mesh_h", "mesh_h_corner", "mesh_h_wall",
-               "mesh_cell", "mesh_nz", "shape_tol", "contact_tol", "heat_solver",
-               "elastic_solver", "ksp_rtol", "plane", "width_aspect", "W", "sides",
-               "mesh_ny")  # fmt: skip
+#: Keys that make a ``model = "auto"`` scene a plate scene (the first four: the 3-D box).
+PLATE_GEOMETRY_KEYS = ("width_aspect", "W", "sides", "mesh_ny", "aspect", "H", "ends", "plane")
+_KEYS_3D = PLATE_GEOMETRY_KEYS[:4]
+#: The 3-D-only keys, reset when a tier is not plate3d.
+_RESET_3D = {"width_aspect": None, "W": None, "sides": None, "mesh_ny": None}
+_CELL_2D = {"hexahedron": "quadrilateral", "tetrahedron": "triangle", None: None}
+#: Width of a plate3d scene without W or width_aspect (plate3d/model.py: DEFAULT_WIDTH_ASPECT).
+_DEFAULT_WA = 4.0
 
 
 @dataclass(frozen=True)
 class Tier:
-    """The chosen model: its scene, the factor p_plate = p_factor · p_model, and why."""
+    """The chosen model for a plate scene and why.
+
+    Attributes:
+        scene: the scene to run (the 1-D layer of a ``model = "auto"`` scene keeps
+            ``model = "auto"``: the planner sizes it).
+        keys: the changes to the plate scene that make ``scene`` (``plate.replace(**keys)``).
+        p_factor: p of the plate over p of ``scene``, each by its own P* (κ for the 1-D
+            layer, 1 for a plate model).
+        exact: the tier gives the plate's answer exactly (always, as chosen here).
+        name: the tier in words, e.g. ``"the κ-scaled 1-D layer"``.
+        full_model: the model the scene describes (``plate2d`` or ``plate3d``).
+        why: the reason, one sentence.
+        rejected: the cheaper tiers not taken, each with its reason.
+    """
 
     scene: Scene
+    keys: dict
     p_factor: float
     exact: bool
+    name: str
+    full_model: str
     why: str
+    rejected: tuple[str, ...] = field(default=())
+
+    def report(self) -> dict:
+        """The tier as the planner report's ``tier`` section (JSON)."""
+        return {"tier": self.name, "full_model": self.full_model, "exact": self.exact,
+                "p_factor": self.p_factor, "why": self.why,
+                "not_taken": list(self.rejected)}  # fmt: skip
+
+
+def is_plate_scene(scene: Scene) -> bool:
+    """``model = "auto"`` with plate geometry given (:data:`PLATE_GEOMETRY_KEYS`)."""
+    return scene["model"] == "auto" and any(k in scene.explicit for k in PLATE_GEOMETRY_KEYS)
+
+
+def full_model(scene: Scene) -> str:
+    """The plate model a scene describes: its own, or for ``auto`` plate3d/plate2d by its keys.
+
+    Raises:
+        ParameterError: 3-D keys (width, sides) together with ``plane``, or not a plate.
+    """
+    m = scene["model"]
+    if m in ("plate2d", "plate3d"):
+        return m
+    if not is_plate_scene(scene):
+        raise ParameterError(f"model = {m!r} with no plate geometry keys is not a plate scene")
+    three = [k for k in _KEYS_3D if k in scene.explicit and scene[k] is not None]
+    if three and scene["plane"] is not None:
+        raise ParameterError(
+            f"plane = {scene['plane']!r} (the 2-D cross-section) and {', '.join(three)} (the "
+            "3-D box) describe different plates; drop one of them"
+        )
+    return "plate3d" if three else "plate2d"
+
+
+def _faces(scene: Scene, model: str) -> tuple[bool, bool]:
+    """Which face pairs are free: (sides or the width, ends)."""
+    v = scene.values
+    ends_free = v["ends"] == "free"
+    if model == "plate3d":
+        return (v["sides"] or "free") == "free", ends_free
+    return v["plane"] == "generalized", ends_free  # plane strain holds the width
 
 
 def plate_kappa(scene: Scene) -> float:
     """p̄/θ̄ of the plate scene with bilateral walls (every θ), from its held faces."""
-    v = scene.values
     nu = scene.params.nu1
-    one, two = (1.0 - 2.0 * nu) / (1.0 - nu), 1.0 - 2.0 * nu
-    if v["model"] == "plate3d":
-        free = (v["sides"] or "free") == "free", v["ends"] == "free"
-        return (1.0, one, two)[sum(free)]
-    if v["model"] == "plate2d":
-        gen = v["plane"] == "generalized"
-        if v["ends"] == "free":
-            return two if gen else one
-        return one if gen else 1.0
-    raise ValueError(f"model = {v['model']!r} is not a plate model")
+    free = _faces(scene, full_model(scene))
+    return (1.0, (1.0 - 2.0 * nu) / (1.0 - nu), 1.0 - 2.0 * nu)[sum(free)]
+
+
+def _width(scene: Scene) -> float:
+    v = scene.values
+    if v["W"] is not None:
+        return v["W"] / scene.params.L
+    return float(v["width_aspect"]) if v["width_aspect"] is not None else _DEFAULT_WA
+
+
+def _one_d_keys(scene: Scene, k: float, model: str) -> dict:
+    """The changes that make the κ-scaled 1-D layer: E1 → κ E1 and the groups given as such."""
+    v, g, p = scene.values, scene.groups, scene.params
+    keys = {"model": model, **_RESET_3D, "plane": None}
+    if k == 1.0:
+        return keys
+    keys.update({"E1": k * p.E1, "runaway_p": v["runaway_p"] / k})
+    # a group given as such (or by default) is kept by Parameters.resolve: scale it; an SI
+    # form (m, lambda1, F_star) scales with E1 by itself; Bi = L alpha_T / lambda1 does not
+    if v["m"] is None:
+        keys["eps1"] = k * g["eps1"]
+    if v["lambda1"] is None:
+        keys["gamma"] = k * g["gamma"]
+    if v["F_star"] is None:
+        keys["m0"] = g["m0"] / k
+    return keys
+
+
+def _make(scene: Scene, keys: dict, *, drop_geometry: bool) -> tuple[Scene, dict]:
+    """The tier's scene and its effective changes (keys already at their value dropped)."""
+    keys = {k: val for k, val in keys.items() if k == "model" or scene[k] != val}
+    out = scene.replace(**keys)
+    if drop_geometry:  # the 1-D layer ignores them: it is not a plate scene any more
+        out.explicit = out.explicit - frozenset(PLATE_GEOMETRY_KEYS)
+    return out, keys
 
 
 def cheapest_tier(scene: Scene) -> Tier:
-    """The cheapest model that gives ``scene``'s answer (see the module docstring)."""
+    """The cheapest model that gives ``scene``'s answer exactly (see the module docstring).
+
+    Args:
+        scene: a plate scene (:func:`is_plate_scene`) or a ``plate2d``/``plate3d`` scene.
+            For the latter the 1-D layer is ``model = "fe"`` on the plate's ``cells``.
+
+    Raises:
+        ParameterError: not a plate scene, or contradictory plate keys.
+    """
     v = scene.values
-    if v["model"] not in ("plate2d", "plate3d"):
-        return Tier(scene, 1.0, True, f"model = {v['model']!r} is not a plate model")
-    if v["contact"] != "bilateral":
-        return Tier(scene, 1.0, True, "unilateral walls: lift-off at the edges changes p̄ "
-                    "(docs/plate3d.md §6), no cheaper tier is exact")  # fmt: skip
-    if "fields" in v["outputs"] and v["fields"]:
-        return Tier(scene, 1.0, True, "fields are asked for: the local P and θ need the "
-                    "plate model")  # fmt: skip
+    model = full_model(scene)
+    auto = v["model"] == "auto"
+    here = {} if not auto else {"model": model}
     k = plate_kappa(scene)
-    g = scene.groups
-    given = {key: val for key, val in scene.given().items() if key not in _PLATE_KEYS}
-    for key in ("m", "F_star", "lambda1", "alpha_T"):  # SI forms: replaced by the groups
-        given.pop(key, None)
-    given.update({"model": "fe", "eps1": k * g["eps1"], "gamma": k * g["gamma"],
-                  "m0": g["m0"] / k, "Bi": g["Bi"]})  # fmt: skip
-    one_d = Scene(given, source=scene.source)
-    why = (f"bilateral frictionless walls: p̄ = κ θ̄ for every θ with κ = {k:.6g} "
-           f"(docs/plate3d.md §3), so the global dynamics are the 1-D model's with "
-           f"P* -> κ P*; p_plate = κ p_1D (exact on tensor meshes, a discretization "
-           f"error otherwise)")  # fmt: skip
-    return Tier(one_d, k, True, why)
+    free = _faces(scene, model)
+    bilateral = v["contact"] == "bilateral"
+    held = not any(free)
+    fields = "fields" in v["outputs"] and v["fields"]
+    not_1d = []
+    if fields:
+        not_1d.append("the κ-scaled 1-D layer: fields are asked for (the local P and θ need the "
+                      "plate model; set outputs = ['series'] to allow it)")  # fmt: skip
+    if v["friction_shear"]:
+        not_1d.append("the κ-scaled 1-D layer: friction_shear puts the wall shear into the "
+                      "elastic problem, which the 1-D layer does not have")  # fmt: skip
+    if not not_1d and (bilateral or held):
+        if bilateral:
+            why = (f"bilateral frictionless walls: p̄ = κ θ̄ for every θ, κ = {k:.6g} "
+                   "(reciprocity, docs/plate3d.md §3), and the exchange is uniform, so the "
+                   "wall-averaged plate is the 1-D layer with P* -> κ P*")  # fmt: skip
+        else:
+            why = (f"every face pair held: θ stays θ(x) and P uniform (κ = {k:.6g}), so the "
+                   "plate is the 1-D layer with P* -> κ P*, unilateral contact included")
+        why += "; it runs as E1 -> κ E1: SI series are the plate's, p = p̄/κ"
+        one_d = _make(scene, _one_d_keys(scene, k, "auto" if auto else "fe"), drop_geometry=True)
+        return Tier(*one_d, k, True,
+                    "the κ-scaled 1-D layer", model, why)  # fmt: skip
+    if not not_1d:
+        not_1d.append("the κ-scaled 1-D layer: unilateral walls with a free face pair lift off "
+                      "at the edges, and the gap term raises p̄ above κ θ̄ (docs/plate3d.md §3, "
+                      "§6: 2-13 % in the static study); no error model bounds it")  # fmt: skip
+    rejected = list(not_1d)
+    if model == "plate3d" and not fields and free != (True, True):
+        sides_held = not free[0]
+        keys = {"model": "plate2d", **_RESET_3D, "mesh_cell": _CELL_2D[v["mesh_cell"]]}
+        if sides_held:  # the x-z cross-section
+            why = ("sides held (frictionless rollers): θ and u do not depend on y, so the box "
+                   "is its x-z cross-section in plane strain, lift-off included")
+        else:  # ends held: the x-y cross-section, the sides as its ends
+            keys.update({"H": None, "aspect": _width(scene), "ends": v["sides"] or "free",
+                         "mesh_nz": v["mesh_ny"]})  # fmt: skip
+            why = ("ends held (frictionless rollers): θ and u do not depend on z, so the box "
+                   "is its x-y cross-section in plane strain (aspect = W/L, the sides as its "
+                   "ends), lift-off included")
+        return Tier(*_make(scene, keys, drop_geometry=False), 1.0, True,
+                    "plate2d in plane strain", model, why, tuple(rejected))  # fmt: skip
+    if model == "plate3d" and not fields:
+        rejected.append("plate2d, generalized plane strain: the W -> ∞ limit of free sides, "
+                        f"not exact at W/L = {_width(scene):g} (docs/plate3d.md §6)")
+    why = ("no cheaper tier is exact for this scene" if not fields else
+           "fields are asked for: the plate model writes them")  # fmt: skip
+    return Tier(*_make(scene, here, drop_geometry=False), 1.0, True, model, model, why,
+                tuple(rejected))  # fmt: skip
