@@ -183,7 +183,8 @@ def cheapest_tier(scene: Scene) -> Tier:
     k = plate_kappa(scene)
     free = _faces(scene, model)
     bilateral = v["contact"] == "bilateral"
-    held = not any(free)
+    # no free face with edges on the walls (the generalized width is free but uniform)
+    held = not any(free if model == "plate3d" else free[1:])
     fields = "fields" in v["outputs"] and v["fields"]
     not_1d = []
     if fields:
