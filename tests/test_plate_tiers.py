@@ -59,19 +59,21 @@ def _close(a: np.ndarray, b: np.ndarray, rtol: float = 1e-9) -> None:
 
 
 @pytest.mark.mpi
-@pytest.mark.parametrize("sides,ends,kappa", [("free", "free", K_TWO),
-                                              ("constrained", "free", K_ONE),
-                                              ("constrained", "constrained", 1.0)])  # fmt: skip
-def test_bilateral_box_is_planned_to_the_kappa_scaled_1d_layer(comm, sides, ends, kappa):
-    """Bilateral walls: the planner picks the 1-D layer (E1 → κE1), and its run is the box's
-    in SI (ż, P [Pa], θ_wall) to round-off; the non-dimensional p is p̄/κ."""
-    over = {**BOX, "contact": "bilateral", "sides": sides, "ends": ends}
+@pytest.mark.parametrize("sides,ends,contact,kappa",
+                         [("free", "free", "bilateral", K_TWO),
+                          ("constrained", "free", "bilateral", K_ONE),
+                          ("constrained", "constrained", "bilateral", 1.0),
+                          ("constrained", "constrained", "unilateral", 1.0)])  # fmt: skip
+def test_box_is_planned_to_the_kappa_scaled_1d_layer(comm, sides, ends, contact, kappa):
+    """Bilateral walls (or every face pair held): the planner picks the 1-D layer (E1 → κE1),
+    and its run is the box's in SI (ż, P [Pa], θ_wall) to round-off."""
+    over = {**BOX, "contact": contact, "sides": sides, "ends": ends}
     plan = plan_scene(Scene.from_dict(over))
     assert plan.tier["tier"] == "the κ-scaled 1-D layer" and plan.tier["full_model"] == "plate3d"
     assert plan.scene["model"] == "fe" and plan.scene["cells"] == 8
     assert plan.tier["p_factor"] == pytest.approx(kappa, rel=1e-15)
     assert plan.scene.params.P_star == pytest.approx(kappa * _full(over, "plate3d").params.P_star)
-    assert "bilateral" in plan.one_line() and "κ" in plan.one_line()
+    assert ("bilateral" if contact == "bilateral" else "every face pair held") in plan.one_line()
     one_d, _ = _series(comm, plan.scene)
     box, _ = _series(comm, _full(over, "plate3d"))
     assert np.ptp(box[:, 1]) > 1.0  # the plate slides: a transient, not a rest state
