@@ -1,7 +1,7 @@
 """The tier study (issue 18, item 4): which model a plate needs, against W/L and H/L.
 
     python benchmarks/plate3d_tier_study.py [--part static spot regime]
-        [--ratios 1 2 4 8 20] [--nx 8 16 32] [--max-cells 70000]
+        [--ratios 1 2 4 8 20] [--nx 8 16 32] [--max-cells 70000] [--maps]
         [--regime-ratios 1 2 4 8 20] [--regime-cells 4 8] [--regime-max-cells 20000]
         [--out results/benchmarks/plate3d_tier_study]
 
@@ -73,6 +73,18 @@ def _open_area(w, Wa, A, h):
     return float(np.sum(wt * (w.gap[right] > 0.0)) / np.sum(wt))
 
 
+def _print_map(w):
+    """The right wall's contact map, ``o`` open, ``#`` in contact (z up, y across)."""
+    import numpy as np
+
+    right = w.wall < 0
+    y, z, gap = np.round(w.y[right], 9), np.round(w.z[right], 9), w.gap[right]
+    ys, zs = np.unique(y), np.unique(z)
+    for zz in zs[::-1]:
+        row = "".join("o" if gap[(y == yy) & (z == zz)][0] > 0.0 else "#" for yy in ys)
+        print(f"  z = {zz:6.3f}  {row}")
+
+
 def _zones(w, Wa, A, h):
     """end_zone (along z at mid-width) and side_zone (along y at mid-height), right wall."""
     import numpy as np
@@ -126,6 +138,8 @@ def static_part(comm, args):
                        "seconds": time.perf_counter() - t0}  # fmt: skip
                 rows.append(row)
                 _print(comm, "static", row)
+                if args.maps and comm.rank == 0:
+                    _print_map(w)
     return rows
 
 
@@ -289,6 +303,7 @@ def main(argv=None) -> int:
     ap.add_argument("--ratios", type=float, nargs="+", default=[1.0, 2.0, 4.0, 8.0, 20.0])
     ap.add_argument("--nx", type=int, nargs="+", default=[8, 16, 32])
     ap.add_argument("--max-cells", type=int, default=70_000)
+    ap.add_argument("--maps", action="store_true", help="static: print the contact maps")
     ap.add_argument("--spot-nx", type=int, default=8)
     ap.add_argument("--regime-ratios", type=float, nargs="+", default=[1.0, 2.0, 4.0, 8.0, 20.0])
     ap.add_argument("--regime-cells", type=int, nargs="+", default=[4, 8])
