@@ -644,6 +644,10 @@ class Scene:
             )
         if v["W"] is not None and v["width_aspect"] is not None:
             raise ParameterError("give either W (SI) or width_aspect (W/L), not both")
+        box = [k for k in ("width_aspect", "W", "sides", "mesh_ny") if v[k] is not None]
+        if m == "auto" and v["plane"] is not None and box:
+            raise ParameterError(f"plane = {v['plane']!r} (the 2-D cross-section) and "
+                                 f"{', '.join(box)} (the 3-D box) describe different plates")
 
     @classmethod
     def default(cls, overrides: Iterable[tuple[str, Any]] = ()) -> Scene:

@@ -132,8 +132,8 @@ def test_unilateral_box_with_ends_held_is_planned_to_the_rotated_cross_section(c
 def test_unilateral_plate_with_a_free_pair_keeps_the_plate_model(comm):
     """Unilateral contact with free ends lifts off at the edges: no cheaper tier is exact, the
     planner keeps plate2d, and the 1-D layer it did not take differs by more than rtol."""
-    over = {"model": "auto", "plate_mesh": "structured", "cells": 8, "aspect": 1.0,
-            "scheme": "bdf2", "dt": 0.01, "outputs": ["series"], "fields": False,
+    over = {"model": "auto", "plane": "strain", "plate_mesh": "structured", "cells": 8,
+            "aspect": 1.0, "scheme": "bdf2", "dt": 0.01, "outputs": ["series"], "fields": False,
             "contact": "unilateral", "accuracy_rtol": 1e-3}  # fmt: skip
     plan = plan_scene(Scene.from_dict(over))
     assert plan.scene["model"] == "plate2d" and plan.tier["tier"] == "plate2d"
@@ -151,10 +151,17 @@ def test_unilateral_plate_with_a_free_pair_keeps_the_plate_model(comm):
     assert any("generalized plane strain" in r for r in box.reasoning)
 
 
-def test_tier_decisions_and_bad_input():
+def test_tier_decisions_and_bad_input(tmp_path):
     """The decision table of docs/plate3d.md §6 and the keys that make a plate scene."""
     assert not is_plate_scene(Scene.from_dict({"model": "auto"}))
-    assert is_plate_scene(Scene.from_dict({"model": "auto", "ends": "free"}))
+    assert is_plate_scene(Scene.from_dict({"model": "auto", "plane": "strain"}))
+    # aspect and ends have defaults and `fe-frog scene` writes them for every scene: alone
+    # they do not make a plate scene, so a written-out 1-D scene loads back as one
+    assert not is_plate_scene(Scene.from_dict({"model": "auto", "aspect": 2.0, "ends": "free"}))
+    (tmp_path / "s.toml").write_text(Scene.from_toml("default").to_toml())
+    again = Scene.from_toml(tmp_path / "s.toml")
+    assert again["model"] == "auto" and "aspect" in again.explicit
+    assert not is_plate_scene(again)
     fields = {"model": "auto", "width_aspect": 2.0, "contact": "bilateral"}  # fields default on
     assert cheapest_tier(Scene.from_dict(fields)).scene["model"] == "plate3d"
     gps = {"model": "auto", "plane": "generalized", "ends": "constrained", "outputs": ["series"]}
@@ -169,7 +176,7 @@ def test_tier_decisions_and_bad_input():
     assert si.scene.groups["m0"] == pytest.approx(base["m0"] / K_ONE)
     assert si.scene.groups["gamma"] == pytest.approx(K_ONE * base["gamma"])
     with pytest.raises(ParameterError, match="describe different plates"):
-        plan_scene(Scene.from_dict({"model": "auto", "plane": "strain", "sides": "free"}))
+        Scene.from_dict({"model": "auto", "plane": "strain", "sides": "free"})
     with pytest.raises(ParameterError, match="sides"):
         Scene.from_dict({"model": "fe", "sides": "free"})
 

@@ -1,8 +1,10 @@
 """Which tier a plate scene needs: the cheapest model that is exact for it (docs/plate3d.md §6).
 
-A *plate scene* is a ``model = "auto"`` scene that gives plate geometry (any of
-:data:`PLATE_GEOMETRY_KEYS`: ``width_aspect``/``W``/``sides``/``mesh_ny`` describe the 3-D
-box, otherwise ``aspect``/``H``/``ends``/``plane`` the 2-D cross-section), or a
+A *plate scene* is a ``model = "auto"`` scene that sets one of
+:data:`PLATE_GEOMETRY_KEYS` (``width_aspect``/``W``/``sides``/``mesh_ny``: the 3-D box;
+otherwise ``plane``/``H``: the 2-D cross-section; ``aspect`` and ``ends``, which have
+defaults and which ``fe-frog scene`` writes out for every scene, then give its height
+and end faces but do not make a scene a plate scene by themselves), or a
 ``plate2d``/``plate3d`` scene. :func:`cheapest_tier` maps it to the cheapest model that
 gives the same series (ż, p̄, θ at the walls) *exactly* (in the continuous problem; on
 tensor meshes discretely, to round-off):
@@ -48,8 +50,9 @@ from fe_frog.scene import Scene
 __all__ = ["PLATE_GEOMETRY_KEYS", "Tier", "cheapest_tier", "full_model", "is_plate_scene",
            "plate_kappa"]  # fmt: skip
 
-#: Keys that make a ``model = "auto"`` scene a plate scene (the first four: the 3-D box).
-PLATE_GEOMETRY_KEYS = ("width_aspect", "W", "sides", "mesh_ny", "aspect", "H", "ends", "plane")
+#: Keys that make a ``model = "auto"`` scene a plate scene when set (the first four: the 3-D
+#: box); all default to None.
+PLATE_GEOMETRY_KEYS = ("width_aspect", "W", "sides", "mesh_ny", "plane", "H")
 _KEYS_3D = PLATE_GEOMETRY_KEYS[:4]
 #: The 3-D-only keys, reset when a tier is not plate3d.
 _RESET_3D = {"width_aspect": None, "W": None, "sides": None, "mesh_ny": None}
@@ -92,8 +95,8 @@ class Tier:
 
 
 def is_plate_scene(scene: Scene) -> bool:
-    """``model = "auto"`` with plate geometry given (:data:`PLATE_GEOMETRY_KEYS`)."""
-    return scene["model"] == "auto" and any(k in scene.explicit for k in PLATE_GEOMETRY_KEYS)
+    """``model = "auto"`` with one of :data:`PLATE_GEOMETRY_KEYS` set."""
+    return scene["model"] == "auto" and any(scene[k] is not None for k in PLATE_GEOMETRY_KEYS)
 
 
 def full_model(scene: Scene) -> str:
@@ -107,7 +110,7 @@ def full_model(scene: Scene) -> str:
         return m
     if not is_plate_scene(scene):
         raise ParameterError(f"model = {m!r} with no plate geometry keys is not a plate scene")
-    three = [k for k in _KEYS_3D if k in scene.explicit and scene[k] is not None]
+    three = [k for k in _KEYS_3D if scene[k] is not None]
     if three and scene["plane"] is not None:
         raise ParameterError(
             f"plane = {scene['plane']!r} (the 2-D cross-section) and {', '.join(three)} (the "
@@ -142,7 +145,7 @@ def _width(scene: Scene) -> float:
 def _one_d_keys(scene: Scene, k: float, model: str) -> dict:
     """The changes that make the κ-scaled 1-D layer: E1 → κ E1 and the groups given as such."""
     v, g, p = scene.values, scene.groups, scene.params
-    keys = {"model": model, **_RESET_3D, "plane": None}
+    keys = {"model": model, **_RESET_3D, "plane": None, "H": None}
     if k == 1.0:
         return keys
     keys.update({"E1": k * p.E1, "runaway_p": v["runaway_p"] / k})
@@ -157,13 +160,10 @@ def _one_d_keys(scene: Scene, k: float, model: str) -> dict:
     return keys
 
 
-def _make(scene: Scene, keys: dict, *, drop_geometry: bool) -> tuple[Scene, dict]:
+def _make(scene: Scene, keys: dict) -> tuple[Scene, dict]:
     """The tier's scene and its effective changes (keys already at their value dropped)."""
     keys = {k: val for k, val in keys.items() if k == "model" or scene[k] != val}
-    out = scene.replace(**keys)
-    if drop_geometry:  # the 1-D layer ignores them: it is not a plate scene any more
-        out.explicit = out.explicit - frozenset(PLATE_GEOMETRY_KEYS)
-    return out, keys
+    return scene.replace(**keys), keys
 
 
 def cheapest_tier(scene: Scene) -> Tier:
@@ -202,7 +202,7 @@ def cheapest_tier(scene: Scene) -> Tier:
             why = (f"every face pair held: θ stays θ(x) and P uniform (κ = {k:.6g}), so the "
                    "plate is the 1-D layer with P* -> κ P*, unilateral contact included")
         why += "; it runs as E1 -> κ E1: SI series are the plate's, p = p̄/κ"
-        one_d = _make(scene, _one_d_keys(scene, k, "auto" if auto else "fe"), drop_geometry=True)
+        one_d = _make(scene, _one_d_keys(scene, k, "auto" if auto else "fe"))
         return Tier(*one_d, k, True,
                     "the κ-scaled 1-D layer", model, why)  # fmt: skip
     if not not_1d:
@@ -222,12 +222,12 @@ def cheapest_tier(scene: Scene) -> Tier:
             why = ("ends held (frictionless rollers): θ and u do not depend on z, so the box "
                    "is its x-y cross-section in plane strain (aspect = W/L, the sides as its "
                    "ends), lift-off included")
-        return Tier(*_make(scene, keys, drop_geometry=False), 1.0, True,
+        return Tier(*_make(scene, keys), 1.0, True,
                     "plate2d in plane strain", model, why, tuple(rejected))  # fmt: skip
     if model == "plate3d" and not fields:
         rejected.append("plate2d, generalized plane strain: the W -> ∞ limit of free sides, "
                         f"not exact at W/L = {_width(scene):g} (docs/plate3d.md §6)")
     why = ("no cheaper tier is exact for this scene" if not fields else
            "fields are asked for: the plate model writes them")  # fmt: skip
-    return Tier(*_make(scene, here, drop_geometry=False), 1.0, True, model, model, why,
+    return Tier(*_make(scene, here), 1.0, True, model, model, why,
                 tuple(rejected))  # fmt: skip
