@@ -264,28 +264,36 @@ def _plot(out, static, regime):
 
     fig = new_figure(figsize=(13, 4.2))
     ax = fig.subplots(1, 3)
+    heights = sorted({r["H_over_L"] for r in static} | {r["H_over_L"] for r in regime})
+    color = {A: f"C{i}" for i, A in enumerate(heights)}
     nxs = sorted({r["nx"] for r in static})
-    for nx, ls in zip(nxs, ("o:", "s--", "^-", "v-"), strict=False):
-        for A in sorted({r["H_over_L"] for r in static}):
+    styles = dict(zip(nxs, ("o:", "s--", "^-", "v-."), strict=False))
+    for nx in nxs:
+        for A in heights:
             sel = [r for r in static if r["nx"] == nx and r["H_over_L"] == A]
             if len(sel) < 2:
                 continue
             ws = [r["W_over_L"] for r in sel]
-            lab = f"H/L = {A:g}" if nx == nxs[-1] else None
-            ax[0].semilogx(ws, [r["pbar_3d_over_kappa"] for r in sel], ls, ms=3, label=lab)
-            ax[1].semilogx(ws, [r["open_fraction"] for r in sel], ls, ms=3, label=lab)
+            lab = f"H/L = {A:g}" if nx == nxs[0] else None
+            for k, key in enumerate(("pbar_3d_over_kappa", "open_fraction")):
+                ax[k].semilogx(ws, [r[key] for r in sel], styles[nx], color=color[A], ms=3,
+                               label=lab)  # fmt: skip
     ax[0].set_xlabel("W/L")
     ax[0].set_ylabel("p̄ / ((1 − 2ν) θ̄), unilateral static")
-    ax[0].set_title(f"every face free; nx = {', '.join(map(str, nxs))} (: -- -)", fontsize=8)
+    ax[0].set_title("every face free; nx = " + ", ".join(f"{n} ({styles[n][1:] or '-'})"
+                    for n in nxs), fontsize=8)  # fmt: skip
     ax[1].set_xlabel("W/L")
     ax[1].set_ylabel("lifted-off fraction of the wall area")
     ax[0].legend(fontsize=7)
-    for cells, mk in zip(sorted({r["cells"] for r in regime}), ("o", "s", "^"), strict=False):
-        for A in sorted({r["H_over_L"] for r in regime}):
+    marks = dict(zip(sorted({r["cells"] for r in regime}), ("o:", "s-", "^-"), strict=False))
+    for cells, mk in marks.items():
+        for A in heights:
             sel = [r for r in regime if r["cells"] == cells and r["H_over_L"] == A]
+            if not sel:
+                continue
             ax[2].semilogx([r["W_over_L"] for r in sel],
-                           [100 * r["max_abs_p_diff_over_pmax"] for r in sel], mk + "-", ms=3,
-                           label=f"cells {cells}, H/L = {A:g}")  # fmt: skip
+                           [100 * r["max_abs_p_diff_over_pmax"] for r in sel], mk, ms=3,
+                           color=color[A], label=f"cells {cells}, H/L = {A:g}")  # fmt: skip
     ax[2].set_xlabel("W/L")
     ax[2].set_ylabel("max |p̄ − κ p_1D| / max p [%], case 4")
     ax[2].set_title("the 1-D tier's transient error (unilateral box)", fontsize=8)
