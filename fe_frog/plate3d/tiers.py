@@ -208,7 +208,8 @@ def cheapest_tier(scene: Scene) -> Tier:
     if not not_1d:
         not_1d.append("the κ-scaled 1-D layer: unilateral walls with a free face pair lift off "
                       "at the edges, and the gap term raises p̄ above κ θ̄ (docs/plate3d.md §3, "
-                      "§6: 5-8 % of p̄ in the static study at h = L/8); no error model bounds it")  # fmt: skip
+                      "§6: 5-8 % of p̄ in the static study at h = L/8); no error model "
+                      "bounds it")  # fmt: skip
     rejected = list(not_1d)
     if model == "plate3d" and not fields and free != (True, True):
         sides_held = not free[0]
