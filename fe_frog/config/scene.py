@@ -282,8 +282,10 @@ class Scene:
         """Keys of one plate model given with another model: an error (docs/plate3d.md)."""
         v = self.values
         m = v["model"]
-        own = {"plane": ("plate2d",), "sides": ("plate3d",), "width_aspect": ("plate3d",),
-               "W": ("plate3d",), "mesh_ny": ("plate3d",)}  # fmt: skip
+        # model = "auto" takes them too: the planner picks the plate's tier (plate3d/tiers.py)
+        own = {"plane": ("plate2d", "auto"), "sides": ("plate3d", "auto"),
+               "width_aspect": ("plate3d", "auto"), "W": ("plate3d", "auto"),
+               "mesh_ny": ("plate3d", "auto")}  # fmt: skip
         for key, models in own.items():
             if v[key] is not None and m not in models:
                 raise ParameterError(
@@ -303,6 +305,10 @@ class Scene:
             )
         if v["W"] is not None and v["width_aspect"] is not None:
             raise ParameterError("give either W (SI) or width_aspect (W/L), not both")
+        box = [k for k in ("width_aspect", "W", "sides", "mesh_ny") if v[k] is not None]
+        if m == "auto" and v["plane"] is not None and box:
+            raise ParameterError(f"plane = {v['plane']!r} (the 2-D cross-section) and "
+                                 f"{', '.join(box)} (the 3-D box) describe different plates")
 
     @classmethod
     def default(cls, overrides: Iterable[tuple[str, Any]] = ()) -> Scene:
