@@ -13,6 +13,8 @@ differ from the plate by more than the scene's rtol.
 
 from __future__ import annotations
 
+from mpi4py import MPI
+
 import numpy as np
 import pytest
 from conftest import run_cli
@@ -200,3 +202,23 @@ def test_cli_plan_and_run_say_which_tier(tmp_path):
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["planner"]["tier"]["full_model"] == "plate3d"
     assert s["planner"]["tier"]["p_factor"] == pytest.approx(K_TWO)
+
+
+def test_a_sweep_chain_of_plate_scenes_keeps_each_points_own_scaled_physics():
+    # a chain shares one discretization (its costliest point's), but the κ-scaled layer's
+    # E1 and groups belong to each point: sharing them would run every point at one eps1
+    from fe_frog.studies.sweep import sweep_from_dict
+
+    plate = {"width_aspect": 2.0, "contact": "bilateral", "outputs": ["series"],
+             "fields": False, "tau_end": 5.0}  # fmt: skip
+    spec = sweep_from_dict({"sweep": {"model": "auto", "set": plate, "initial": "continue",
+                                      "along": "eps1", "grid": {"eps1": [400.0, 700.0]}}},
+                           source="test")  # fmt: skip
+    assert len(spec.points) == 2
+    for pt in spec.points:
+        alone = plan_scene(Scene.from_dict({**plate, "model": "auto", "eps1": pt.params["eps1"]}),
+                           comm=MPI.COMM_SELF).scene  # fmt: skip
+        assert pt.scene["model"] != "auto" and pt.scene.groups == pytest.approx(alone.groups)
+        assert pt.scene["E1"] == pytest.approx(alone["E1"])
+    dts = {pt.scene["dt"] for pt in spec.points}
+    assert len(dts) == 1  # the chain's one discretization

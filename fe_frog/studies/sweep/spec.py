@@ -361,12 +361,20 @@ def _plan(points: list[Point], chains: dict[str, list[str]], comm=None) -> None:
     by_id = {p.id: p for p in points}
     groups = [[p.id] for p in auto if p.id not in {i for c in chains.values() for i in c}]
     groups += [[i for i in ids if i in plans] for ids in chains.values()]
+    from fe_frog.analysis.planner import PLANNED_KEYS
+
+    shared_keys = (*PLANNED_KEYS, "adaptive")
     for ids in groups:
         if not ids:
             continue
-        choice = max((plans[i] for i in ids), key=lambda pl: pl.predicted_solve_s).choice
+        costliest = max((plans[i] for i in ids), key=lambda pl: pl.predicted_solve_s).choice
+        shared = {k: v for k, v in costliest.items() if k in shared_keys}
         for i in ids:
             pt = by_id[i]
+            # the discretization is the chain's; what a plate tier sets (the κ-scaled E1 and
+            # groups of the 1-D layer, docs/plate3d.md) is each point's own physics
+            own = {k: v for k, v in plans[i].choice.items() if k not in shared_keys}
+            choice = {**own, **shared}
             src = pt.scene.source
             pt.scene = pt.scene.replace(**choice)
             pt.scene.source = src
