@@ -199,8 +199,8 @@ def spot_part(comm, args):
 def regime_part(comm, args, out):
     import numpy as np
 
+    from fe_frog.analysis.tiers import cheapest_tier
     from fe_frog.config.scene import Scene
-    from fe_frog.models.plate3d.tiers import cheapest_tier
     from fe_frog.run import run_scene
 
     base = {"contact": "unilateral", "plate_mesh": "structured", "tau_end": args.tau_end,

@@ -292,10 +292,10 @@ def test_plate3d_energy_balance_closes_unilateral_gmsh(comm):
 
 @pytest.mark.mpi
 def test_cheapest_tier_is_the_kappa_scaled_1d_model_where_exact(comm):
-    """fe_frog.models.plate3d.tiers: a bilateral series-only plate scene maps to the 1-D model with
+    """fe_frog.analysis.tiers: a bilateral series-only plate scene maps to the 1-D model with
     P* → κ P*, and that model's run is the plate's (p = κ p_1D); unilateral or fields: the
     plate model itself."""
-    from fe_frog.models.plate3d.tiers import cheapest_tier, plate_kappa
+    from fe_frog.analysis.tiers import cheapest_tier, plate_kappa
 
     for over, k in (({"model": "plate3d"}, K_TWO),
                     ({"model": "plate3d", "sides": "constrained"}, K_ONE),

@@ -1,4 +1,4 @@
-"""The planner learns the plate tiers (fe_frog.models.plate3d.tiers, docs/plate3d.md §6).
+"""The planner learns the plate tiers (fe_frog.analysis.tiers, docs/plate3d.md §6).
 
 A ``model = "auto"`` scene with plate geometry gets the cheapest model that is exact for
 it. Where the planner picks a cheaper tier, the test runs it against the full plate model
@@ -20,9 +20,9 @@ import pytest
 from conftest import run_cli
 
 from fe_frog.analysis.planner import plan_scene
+from fe_frog.analysis.tiers import cheapest_tier, is_plate_scene
 from fe_frog.config.scene import Scene
 from fe_frog.core.parameters import ParameterError
-from fe_frog.models.plate3d.tiers import cheapest_tier, is_plate_scene
 
 NU = 0.3
 K_ONE = (1.0 - 2.0 * NU) / (1.0 - NU)

@@ -138,7 +138,7 @@ class Plan:
     warnings: list[str] = field(default_factory=list)
     alternatives: list[dict] = field(default_factory=list)
     provenance: dict = field(default_factory=dict)
-    #: a plate scene's tier (:meth:`fe_frog.models.plate3d.tiers.Tier.report`), else None
+    #: a plate scene's tier (:meth:`fe_frog.analysis.tiers.Tier.report`), else None
     tier: dict | None = None
 
     def report(self) -> dict:
@@ -283,9 +283,9 @@ def plan_scene(
     Returns:
         The :class:`Plan`; ``plan.scene`` is the scene with the chosen keys set.
     """
-    from fe_frog.models.plate3d.tiers import is_plate_scene
+    from fe_frog.analysis.tiers import is_plate_scene
 
-    if is_plate_scene(scene):  # which tier the plate needs first (plate3d/tiers.py)
+    if is_plate_scene(scene):  # which tier the plate needs first (analysis/tiers.py)
         return _plan_plate(scene, safety=safety, models_path=models_path, allowed=allowed,
                            comm=comm)  # fmt: skip
     em = load_error_models(models_path)
@@ -505,7 +505,7 @@ def _plan_plate(scene: Scene, *, safety, models_path, allowed, comm) -> Plan:
     plate models have no error or cost model, so a plate tier keeps the discretization
     the scene gives and the plan says so.
     """
-    from fe_frog.models.plate3d.tiers import cheapest_tier
+    from fe_frog.analysis.tiers import cheapest_tier
 
     tier = cheapest_tier(scene)
     head = [f"plate scene (the {tier.full_model} model): {tier.name}, exact -- {tier.why}"]

@@ -282,7 +282,7 @@ class Scene:
         """Keys of one plate model given with another model: an error (docs/plate3d.md)."""
         v = self.values
         m = v["model"]
-        # model = "auto" takes them too: the planner picks the plate's tier (plate3d/tiers.py)
+        # model = "auto" takes them too: the planner picks the plate's tier (analysis/tiers.py)
         own = {"plane": ("plate2d", "auto"), "sides": ("plate3d", "auto"),
                "width_aspect": ("plate3d", "auto"), "W": ("plate3d", "auto"),
                "mesh_ny": ("plate3d", "auto")}  # fmt: skip
