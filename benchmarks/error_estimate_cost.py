@@ -12,6 +12,11 @@ user runs it, with the estimate on (the default). From each run's ``summary.json
 * ``fraction``: their ratio, which is the summary's ``error_estimate.cost_fraction``;
 * ``cpu fraction``: the same in CPU time of the run's process (``timing.error_estimate_cpu_s
   / timing.solve_cpu_s``), which a loaded machine changes far less than wall times.
+* ``companions / solve``: the companion runs' own time (``error_estimate.companions.seconds``)
+  over the solve, and ``where`` they ran: ahead, in the post-processing worker on the
+  second core beside the run (then the estimate adds only the wait for them and the
+  comparison), or after the run in its own process (``--no-worker``, and on a machine
+  where the worker cannot start).
 
 The median over ``--repeat`` runs of each is printed. The baseline (``--baseline REV``,
 default :data:`BASELINE`, the code before the companions' array path) is the same
@@ -106,7 +111,10 @@ def run_once(tree: Path, scene: str | None, sets: list[str], pycache: Path,
     solve, spent = tm["solve_s"], tm["error_estimate_s"]
     cpu = tm.get("error_estimate_cpu_s", math.nan) / tm.get("solve_cpu_s", math.nan)
     model = summary["model"]
+    comp = est.get("companions", {})
     return {
+        "companions_fraction": comp.get("seconds", math.nan) / solve,
+        "where": comp.get("where", "after the run"),
         "solve_s": solve, "estimate_s": spent, "fraction": spent / solve, "cpu_fraction": cpu,
         "cost_fraction": est.get("cost_fraction"),
         "model": f"{model.get('name')} {model.get('cells') or model.get('modes') or ''}".strip()
@@ -177,24 +185,29 @@ def main() -> int:
                 row.update({f"solve_{t}_s": _median(res[t], "solve_s"),
                             f"estimate_{t}_s": _median(res[t], "estimate_s"),
                             f"fraction_{t}": _median(res[t], "fraction"),
-                            f"cpu_fraction_{t}": _median(res[t], "cpu_fraction")})  # fmt: skip
+                            f"cpu_fraction_{t}": _median(res[t], "cpu_fraction"),
+                            f"companions_{t}": _median(res[t], "companions_fraction"),
+                            f"where_{t}": res[t][0]["where"]})  # fmt: skip
         if "before" in res:
             row["estimates"], row["flags_equal"] = _same(res["before"][0]["estimates"],
                                                          res["after"][0]["estimates"])
         rows.append(row)
     have_base = "before" in trees
-    head = "| scene | run | solve [s] | estimate [s] | estimate / solve | (CPU) |"
-    rule = "|---|---|---|---|---|---|"
+    head = ("| scene | run | solve [s] | estimate [s] | estimate / solve | (CPU) "
+            "| companions / solve | where |")
+    rule = "|---|---|---|---|---|---|---|---|"
     if have_base:
         head = ("| scene | run | before: solve [s] | estimate [s] | estimate / solve | (CPU) "
-                "| after: solve [s] | estimate [s] | estimate / solve | (CPU) |")
-        rule = "|---|---|---|---|---|---|---|---|---|---|"
+                "| after: solve [s] | estimate [s] | estimate / solve | (CPU) "
+                "| companions / solve | where |")
+        rule = "|---|---|---|---|---|---|---|---|---|---|---|---|"
     lines = [head, rule]
     for r in rows:
         cells = [r["scene"], r["model"]]
         for t in ("before", "after") if have_base else ("after",):
             cells += [f"{r[f'solve_{t}_s']:.3f}", f"{r[f'estimate_{t}_s']:.3f}",
                       f"{r[f'fraction_{t}']:.2f}", _cpu(r[f"cpu_fraction_{t}"])]  # fmt: skip
+        cells += [_cpu(r["companions_after"]), r["where_after"]]
         lines.append("| " + " | ".join(cells) + " |")
     if have_base:
         lines += ["", f"Estimates, before ({args.baseline[:10]}) against after: largest relative "
@@ -215,8 +228,10 @@ def main() -> int:
     print(f"medians of {args.repeat} runs each (python benchmarks/error_estimate_cost.py)")
     print(text)
     default = rows[0]["fraction_after"]
-    print(f"default scene: the estimate costs {100 * default:.0f} % of the solve "
-          f"({100 * rows[0]['cpu_fraction_after']:.0f} % in CPU time; target <= 35 %)")
+    print(f"default scene: the estimate adds {100 * default:.0f} % of the solve to the run "
+          f"({100 * rows[0]['cpu_fraction_after']:.0f} % in the run's CPU time; target <= 35 %);"
+          f" its companions took {100 * rows[0]['companions_after']:.0f} % of the solve, "
+          f"{rows[0]['where_after']}")
     return 0 if default <= 0.35 else 1
 
 

@@ -1,17 +1,23 @@
-"""The run's post-processing in a second process: stationary states and the 1-D plots.
+"""The run's post-processing in a second process: companions, stationary states, plots.
 
-The stationary analysis of section 5 needs SciPy, and the plots need Matplotlib; their
-imports alone cost about as much as a planned solve. A run therefore starts this worker
-on rank 0 before it builds its model (:class:`Worker`): while the run imports DOLFINx,
-solves and writes its fields, the worker imports SciPy, computes the stationary states
-of the scene, imports Matplotlib and loads its fonts; when the run ends it draws the
-PNGs from the run's series. The machine has two cores, so the two overlap.
+The error estimate's companion runs (:func:`fe_frog.analysis.error_estimate.run_companions`)
+depend on the scene alone; the stationary analysis of section 5 needs SciPy, and the
+plots need Matplotlib, whose imports alone cost about as much as a planned solve. A run
+therefore starts this worker on rank 0 before it builds its model (:class:`Worker`):
+while the run imports DOLFINx, solves and writes its fields, the worker runs the
+companions, imports SciPy, computes the stationary states of the scene, imports
+Matplotlib and loads its fonts; when the run ends it draws the PNGs from the run's
+series. The machine has two cores, so the two overlap.
 
-The protocol is one JSON line each way per request, over the worker's stdin and stdout:
+The protocol is JSON lines over the worker's stdin and stdout; each reply names its kind:
 
-* ``{"scene": ..., "source": ...}`` → ``{"stationary": [...] | null, "seconds": s}``
+* ``{"scene": ..., "source": ..., "companions": bool}`` →
+  ``{"kind": "companions", "companions": [[key, result], ...]}`` (when asked), then
+  ``{"kind": "stationary", "stationary": [...] | null}``
 * ``{"plot": {"dir": ..., "series": path.npz, "summary": {...}}}`` →
-  ``{"plots": [names], "seconds": s}``
+  ``{"kind": "plots", "plots": [names]}``
+
+(each with ``"seconds"``, or ``"error"`` instead of the result).
 
 Anything that goes wrong in the worker (it cannot start, dies, answers with an error)
 makes the run do the same work in its own process, so the files are the same either
@@ -83,6 +89,39 @@ def _warm_up() -> None:
         pass
 
 
+def _reply(kind: str, work) -> None:
+    """Do ``work()`` (a dict) and write its reply line, or the error it raised."""
+    t0 = time.perf_counter()
+    try:
+        reply = work()
+    except Exception as exc:
+        reply = {"error": f"{type(exc).__name__}: {exc}"}
+    reply.update(kind=kind, seconds=time.perf_counter() - t0)
+    sys.stdout.write(json.dumps(reply) + "\n")
+    sys.stdout.flush()
+
+
+def _companions(scene) -> dict:
+    from fe_frog.analysis.error_estimate import run_companions
+
+    return {"companions": [[k, c] for k, c in run_companions(scene).items()]}
+
+
+def _scene_replies(req: dict, Scene) -> None:
+    """The replies to a scene: its companions (when asked), then its stationary states."""
+    try:
+        scene = Scene.from_dict(req["scene"], source=req.get("source", "worker"))
+    except Exception as exc:
+        error = {"error": f"{type(exc).__name__}: {exc}"}
+        kinds = ("companions", "stationary") if req.get("companions") else ("stationary",)
+        for kind in kinds:
+            _reply(kind, lambda: dict(error))
+        return
+    if req.get("companions"):
+        _reply("companions", lambda: _companions(scene))
+    _reply("stationary", lambda: {"stationary": stationary_states(scene)})
+
+
 def _serve() -> int:
     """The worker's loop (``python -m fe_frog.postprocess``)."""
     from fe_frog.config.scene import Scene
@@ -90,24 +129,17 @@ def _serve() -> int:
     warmed = False
     for line in sys.stdin:
         req = json.loads(line)
-        t0 = time.perf_counter()
-        try:
-            if "scene" in req:
-                scene = Scene.from_dict(req["scene"], source=req.get("source", "worker"))
-                reply = {"stationary": stationary_states(scene)}
-                if not warmed:
-                    _warm_up()
-                    warmed = True
-            elif "plot" in req:
-                p = req["plot"]
-                reply = {"plots": plot_series(Path(p["dir"]), Path(p["series"]), p["summary"])}
-            else:
-                reply = {"error": f"unknown request {sorted(req)}"}
-        except Exception as exc:
-            reply = {"error": f"{type(exc).__name__}: {exc}"}
-        reply["seconds"] = time.perf_counter() - t0
-        sys.stdout.write(json.dumps(reply) + "\n")
-        sys.stdout.flush()
+        if "scene" in req:
+            _scene_replies(req, Scene)
+            if not warmed:
+                _warm_up()
+                warmed = True
+        elif "plot" in req:
+            p = req["plot"]
+            _reply("plots", lambda p=p: {"plots": plot_series(Path(p["dir"]), Path(p["series"]),
+                                                              p["summary"])})  # fmt: skip
+        else:
+            _reply("error", lambda req=req: {"error": f"unknown request {sorted(req)}"})
     return 0
 
 
@@ -117,12 +149,16 @@ class Worker:
     Args:
         scene: the scene as run (its stationary states are computed at once).
         enabled: start a process (False: do everything in this one).
+        companions: also run the error estimate's companions at once.
     """
 
-    def __init__(self, scene, *, enabled: bool = True) -> None:
+    def __init__(self, scene, *, enabled: bool = True, companions: bool = False) -> None:
         self.scene = scene
         self.proc = None
         self.where = "in-process"
+        self._stash: dict[str, dict] = {}
+        self._buf = b""
+        self._asked_companions = companions
         if not enabled or os.environ.get("FE_FROG_NO_WORKER"):
             return
         env = {k: v for k, v in os.environ.items()
@@ -133,7 +169,8 @@ class Worker:
                 [sys.executable, "-m", "fe_frog.postprocess"], stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env,
             )  # fmt: skip
-            self._send({"scene": scene.given(), "source": scene.source})
+            self._send({"scene": scene.given(), "source": scene.source,
+                        "companions": companions})  # fmt: skip
             self.where = "worker process"
         except (OSError, ValueError):
             self.close()
@@ -142,25 +179,56 @@ class Worker:
         self.proc.stdin.write(json.dumps(req, default=_json_default) + "\n")
         self.proc.stdin.flush()
 
-    def _receive(self, timeout: float = 300.0) -> dict | None:
-        """The worker's reply, or None (then the worker is ended) on an error or a timeout."""
+    def _receive(self, kind: str, timeout: float = 300.0) -> dict | None:
+        """The worker's reply of ``kind``, or None on an error of it.
+
+        Replies of other kinds that come first are kept for their turn. A broken pipe, a
+        reply that does not parse or a timeout end the worker (then None).
+        """
+        while kind not in self._stash:
+            try:
+                line = self._line(timeout)
+                reply = json.loads(line) if line else None
+            except (OSError, ValueError):
+                reply = None
+            if reply is None or "kind" not in reply:
+                self.close()
+                return None
+            self._stash[reply["kind"]] = reply
+        reply = self._stash.pop(kind)
+        return None if "error" in reply else reply
+
+    def _line(self, timeout: float) -> bytes:
+        """The worker's next reply line (empty: it ended, or nothing came in ``timeout`` s).
+
+        Read from the pipe's descriptor with a buffer of our own: one read may bring
+        several lines, and a buffered reader would hide the later ones from select().
+        """
         import select
 
-        try:
-            ready, _, _ = select.select([self.proc.stdout], [], [], timeout)
-            line = self.proc.stdout.readline() if ready else ""
-            reply = json.loads(line) if line else None
-        except (OSError, ValueError):
-            reply = None
-        if reply is None or "error" in reply:
-            self.close()
+        fd = self.proc.stdout.fileno()
+        while b"\n" not in self._buf:
+            ready, _, _ = select.select([fd], [], [], timeout)
+            chunk = os.read(fd, 1 << 16) if ready else b""
+            if not chunk:
+                return b""
+            self._buf += chunk
+        line, self._buf = self._buf.split(b"\n", 1)
+        return line
+
+    def companions(self) -> dict | None:
+        """The companions the worker ran ahead (None: none, compute them in the run)."""
+        if self.proc is None or not self._asked_companions:
             return None
-        return reply
+        reply = self._receive("companions")
+        if reply is None:
+            return None
+        return {k if k == "space" else float(k): c for k, c in reply["companions"]}
 
     def stationary(self) -> list[dict] | None:
         """The stationary states (from the worker, else computed here)."""
         if self.proc is not None:
-            reply = self._receive()
+            reply = self._receive("stationary")
             if reply is not None:
                 return reply["stationary"]
         self.where = "in-process"
@@ -179,7 +247,7 @@ class Worker:
                 try:
                     self._send({"plot": {"dir": str(run_dir), "series": str(path),
                                          "summary": summary}})  # fmt: skip
-                    reply = self._receive()
+                    reply = self._receive("plots")
                 except (OSError, ValueError):
                     self.close()
                     reply = None

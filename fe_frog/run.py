@@ -197,7 +197,9 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
     from fe_frog.postprocess import Worker
 
     # stationary states and plots in a second process, beside the run (rank 0)
-    worker = Worker(scene, enabled=rank0)
+    # the error estimate's companions depend on the scene alone: the worker runs them ahead
+    ahead = bool(scene["error_estimate"]) and scene["model"] in ("fe", "modal", "lumped")
+    worker = Worker(scene, enabled=rank0, companions=ahead)
     try:
         return _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_start)
     finally:
@@ -400,7 +402,7 @@ def _summary(comm, scene, problem, plan, worker, history, run: dict, t_start: fl
     t_solve = run["timing"]["solve_s"]
     t_est, c_est = time.perf_counter(), time.process_time()
     est = _error_estimate(scene, model_desc, diag, final, arr, stick, problem, t_solve,
-                          run["status"])  # fmt: skip
+                          run["status"], worker)  # fmt: skip
     t_est, c_est = time.perf_counter() - t_est, time.process_time() - c_est
     if "seconds" in est:  # one definition: all the estimate's time over the solve's
         est["seconds"] = t_est
@@ -550,7 +552,8 @@ def _steps_taken(dts: np.ndarray, v: dict, events: int) -> dict:
             "dt_shortened": short}  # fmt: skip
 
 
-def _error_estimate(scene, model_desc, diag, final, arr, stick, problem, solve_s, status):
+def _error_estimate(scene, model_desc, diag, final, arr, stick, problem, solve_s, status,
+                    worker):  # fmt: skip
     """The summary's ``error_estimate`` (:mod:`fe_frog.analysis.error_estimate`), or why not."""
     from fe_frog.analysis import error_estimate as ee
     if not scene["error_estimate"]:
@@ -570,4 +573,5 @@ def _error_estimate(scene, model_desc, diag, final, arr, stick, problem, solve_s
         scene, q, regime=diag.get("regime"), events=events,
         dt_fixed=None if scene["adaptive"] else scene["dt"], solve_s=solve_s,
         modes=scene["modes"] if scene["model"] == "modal" else None,
+        companions=worker.companions(),
     )  # fmt: skip

@@ -246,3 +246,27 @@ def test_the_space_companion_drops_output_times_only_where_the_series_stays_bit_
     # dt = 2e-3 does not sum exactly (tau would round otherwise); set-valued: located events
     assert ee._without_milestones(base.replace(dt=2e-3)) == {}
     assert ee._without_milestones(base.replace(friction="set-valued")) == {}
+
+
+@pytest.mark.serial  # the worker is a second process
+def test_companions_run_ahead_in_the_worker_give_the_same_estimate(tmp_path, monkeypatch):
+    # the companions depend on the scene alone: run beside the run (in the worker) or after
+    # it (in the run's process), the estimate is the same, bit for bit
+    from fe_frog.run import run_scene
+
+    scene = Scene.from_dict({"model": "modal", "modes": 8, "dt": 5e-3, "tau_end": 20.0,
+                             "fields": False, "plots": False, "checkpoint": False})  # fmt: skip
+    ahead = run_scene(MPI.COMM_SELF, scene, tmp_path / "ahead", progress=False)
+    monkeypatch.setenv("FE_FROG_NO_WORKER", "1")
+    after = run_scene(MPI.COMM_SELF, scene, tmp_path / "after", progress=False)
+    ea, eb = ahead["error_estimate"], after["error_estimate"]
+    assert ea["companions"]["where"] == "ahead, beside the run"
+    assert eb["companions"]["where"] == "after the run"
+    names = [k for k in (*ee.CYCLE_QUANTITIES, *ee.FINAL_QUANTITIES) if k in eb]
+    assert names and all(ea[k] == eb[k] for k in names)
+    assert ea["method"] == eb["method"] and ea["reliable"] == eb["reliable"]
+    # the companions ran once each, wherever: the same runs
+    strip = [{k: c[k] for k in ("multiplier", "regime", "steps") if k in c}
+             for c in ea["companions"]["time"]]
+    assert strip == [{k: c[k] for k in ("multiplier", "regime", "steps") if k in c}
+                     for c in eb["companions"]["time"]]  # fmt: skip

@@ -47,10 +47,13 @@ __all__ = [
     "CYCLE_QUANTITIES",
     "FINAL_QUANTITIES",
     "GRID_LOCK_STEPS",
+    "LEVELS",
     "ORDER_TOL",
+    "companion_modes",
     "estimate_errors",
     "grid_locked",
     "quantities_of",
+    "run_companions",
     "series_of",
 ]
 
@@ -244,9 +247,44 @@ def _time_error(levels: list[tuple[float, float]], order: float, Q: float):
     return e_t, p_obs, why
 
 
+#: the time levels (multipliers of dt or rtol) in the order :func:`estimate_errors` asks
+#: for them (its triples, coarse first); :func:`run_companions` computes them in this order
+LEVELS = (2.0, 4.0, 0.25, 0.5, 0.125)
+
+
+def _space_companion(scene, Mc: int) -> dict:
+    """The spatially converged companion at the run's own step (m = 1)."""
+    quick = _without_milestones(scene)
+    space = _run_companion(scene, Mc, **quick)
+    if quick and space.get("located_events"):  # the steps after an event land on them
+        space = _run_companion(scene, Mc)
+    return space
+
+
+def companion_modes(scene) -> int:
+    """The companion's modes: at least COMPANION_MODES, twice the run's (modal model)."""
+    modes = scene["modes"] if scene["model"] == "modal" else 0
+    return max(COMPANION_MODES, 2 * int(modes or 0))
+
+
+def run_companions(scene) -> dict:
+    """Every companion the estimate of a run of ``scene`` may ask for, ahead of the run.
+
+    The companions depend on the scene alone, not on the run's results, so they can be
+    computed beside the run (the post-processing worker does, :mod:`fe_frog.postprocess`)
+    and handed to :func:`estimate_errors`, which then gives the same numbers bit for bit.
+    Keys: ``"space"`` and the multipliers of :data:`LEVELS`.
+    """
+    Mc = companion_modes(scene)
+    out: dict = {"space": _space_companion(scene, Mc)}
+    for m in LEVELS:
+        out[m] = _run_companion(scene, Mc, **_level_changes(scene, m))
+    return out
+
+
 def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
                     events: float | None, dt_fixed: float | None, solve_s: float,
-                    modes: int | None = None) -> dict:  # fmt: skip
+                    modes: int | None = None, companions: dict | None = None) -> dict:  # fmt: skip
     """The ``error_estimate`` section of a run's summary.
 
     Args:
@@ -257,6 +295,8 @@ def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
         dt_fixed: the run's fixed step (None when adaptive), for the grid-lock test.
         solve_s: the run's own solve time (for ``cost_fraction``).
         modes: the run's modes (modal model), so the companion has more.
+        companions: companions computed ahead (:func:`run_companions`); those missing
+            are computed here.
 
     Returns:
         ``{quantity: {"relative", "absolute", "reliable", "space", "time",
@@ -264,10 +304,8 @@ def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
     """
     t0 = time.perf_counter()
     Mc = max(COMPANION_MODES, 2 * int(modes or 0))
-    quick = _without_milestones(scene)
-    space = _run_companion(scene, Mc, **quick)
-    if quick and space.get("located_events"):  # the steps after an event land on them
-        space = _run_companion(scene, Mc)
+    ahead = companions or {}
+    space = ahead["space"] if "space" in ahead else _space_companion(scene, Mc)
     order = _expected_order(scene)
     what = "tolerance rtol" if scene["adaptive"] else "step dt"
     levels: dict[float, dict] = {}
@@ -275,7 +313,8 @@ def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
     def run_levels(ms):
         for m in ms:
             if m not in levels:
-                levels[m] = _run_companion(scene, Mc, **_level_changes(scene, m))
+                levels[m] = ahead[m] if m in ahead else \
+                    _run_companion(scene, Mc, **_level_changes(scene, m))  # fmt: skip
 
     def problems(c: dict, name: str) -> list[str]:
         """Why companion ``c`` cannot stand for the run (empty: it can)."""
@@ -353,6 +392,9 @@ def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
                  for m, c in sorted(levels.items())],
         "modes": Mc,
     }
+    used = [space, *levels.values()]
+    out["companions"]["seconds"] = sum(c.get("seconds", 0.0) for c in used)
+    out["companions"]["where"] = "ahead, beside the run" if ahead else "after the run"
     extra = time.perf_counter() - t0
     out["seconds"] = extra
     out["cost_fraction"] = extra / solve_s if solve_s > 0.0 else None
