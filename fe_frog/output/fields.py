@@ -241,8 +241,8 @@ class FieldWriter:
         new = not self._times or tau > self._times[-1]
         for name in (*self.NODE, *self.CELL):
             ds = f"Function/{name}/{key}"
-            if not new and ds in self._h5:  # a restart writing its start time again
-                del self._h5[ds]
+            if ds in self._h5:  # a restart writing its start time again (or a time the
+                del self._h5[ds]  # XML of a killed run had not listed yet)
             self._h5.create_dataset(ds, data=out[name].reshape(-1, 1))
         if new:
             self._times.append(tau)
