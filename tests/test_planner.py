@@ -190,3 +190,14 @@ def test_an_explicit_adaptive_step_is_kept():
     assert kept.scene["adaptive"] is True and kept.scene["scheme"] == "sdirk2"
     assert any("adaptive = true kept as given" in r for r in kept.reasoning)
     assert plan_scene(base, comm=MPI.COMM_SELF).scene["adaptive"] is False
+
+
+def test_adaptive_with_a_planned_scheme_is_planned_to_sdirk2():
+    # model = "auto" plans the scheme: adaptive = true alone is not an error, it gets sdirk2
+    plan = plan_scene(Scene.from_dict({"model": "auto", "tau_end": 20.0, "adaptive": True}),
+                      comm=MPI.COMM_SELF)  # fmt: skip
+    assert plan.scene["adaptive"] is True and plan.scene["scheme"] == "sdirk2"
+    with pytest.raises(ParameterError, match="adaptive = true needs scheme = 'sdirk2'"):
+        Scene.from_dict({"model": "auto", "adaptive": True, "scheme": "bdf2"})
+    with pytest.raises(ParameterError, match="adaptive = true needs scheme = 'sdirk2'"):
+        Scene.from_dict({"model": "modal", "adaptive": True})

@@ -167,7 +167,8 @@ class Scene:
             raise ParameterError(
                 f"dt = {v['dt']:g} is outside its allowed range (0, tau_end = {v['tau_end']:g}]"
             )
-        if v["adaptive"] and v["scheme"] != "sdirk2":
+        planned_scheme = v["model"] == "auto" and "scheme" not in self.explicit
+        if v["adaptive"] and v["scheme"] != "sdirk2" and not planned_scheme:  # auto: sdirk2
             raise ParameterError(
                 f"adaptive = true needs scheme = 'sdirk2' (embedded error estimate), "
                 f"got scheme = {v['scheme']!r}"
