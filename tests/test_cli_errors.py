@@ -42,7 +42,8 @@ BAD_SETS = [
     (["--set", "rtol=0"], "rtol"),
     (["--set", "runaway_p=0"], "runaway_p"),
     (["--set", 'scheme="rk4"'], "scheme"),
-    (["--set", "adaptive=true"], "adaptive"),
+    # (adaptive = true alone is valid on the default scene: its planner picks sdirk2)
+    (["--set", "adaptive=true", "--set", 'scheme="bdf2"'], "adaptive"),
     (["--set", 'friction="setvalued"'], "friction"),
     (["--set", 'drive="velocity"'], "zdot_drive"),
     (["--set", 'law="table"'], "table"),
