@@ -1,6 +1,6 @@
 """Set-valued friction and adaptive stepping on the compiled loop: cost at equal accuracy.
 
-Issue 15, item 7's second target: set-valued and adaptive scenes within 3x of the
+The target: set-valued and adaptive scenes within 3x of the
 fixed-step regularized ones at equal accuracy. The scene is the default stick-slip scene
 of the reduced models (modal, 8 modes, the paper's loads, τ = 0 .. 120, outputs every
 0.5). For each way of running it

@@ -1,6 +1,6 @@
 """The 1-D FE model on the compiled loop: its cost per step, against the modal loop and PETSc.
 
-Two tables (issue 15, item 7's first target):
+Two tables (the target: the FE kernel per step within 3x of the modal kernel's):
 
 1. **Compiled FE vs compiled modal at equal unknowns.** Both run the same C loop
    (``loop.c`` / ``loop_banded.c``) on the same scene for the same steps; the FE model with

@@ -1,4 +1,4 @@
-"""The tier study (issue 18, item 4): which model a plate needs, against W/L and H/L.
+"""The tier study: which model a plate needs, against W/L and H/L.
 
     python benchmarks/plate3d_tier_study.py [--part static spot regime]
         [--ratios 1 2 4 8 20] [--nx 8 16 32] [--max-cells 70000] [--maps]
