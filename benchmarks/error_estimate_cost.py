@@ -45,7 +45,6 @@ results/benchmarks/error_estimate_cost.{csv,md}.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -55,6 +54,8 @@ import sys
 import tarfile
 import tempfile
 from pathlib import Path
+
+from fe_frog.output.series import write_records
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the revision before the companions' array path (CompiledCoupler.evolve_blocks)
@@ -220,10 +221,7 @@ def main() -> int:
     text = "\n".join(lines)
     out = ROOT / "results" / "benchmarks"
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "error_estimate_cost.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_records(out / "error_estimate_cost.csv", rows)
     (out / "error_estimate_cost.md").write_text(text + "\n")
     print(f"medians of {args.repeat} runs each (python benchmarks/error_estimate_cost.py)")
     print(text)

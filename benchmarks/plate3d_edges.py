@@ -11,10 +11,11 @@ wall's P/(κθ̄) at the centre (y, z) = (1, 1), the side mid-edge (0, 1) and th
 """
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
+
+from fe_frog.output.series import write_records
 
 
 def main(argv=None) -> int:
@@ -56,10 +57,7 @@ def main(argv=None) -> int:
         sb.destroy()
     if args.csv and comm.rank == 0:
         Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
-        with open(args.csv, "w", newline="") as f:
-            wr = csv.DictWriter(f, fieldnames=list(rows[0]))
-            wr.writeheader()
-            wr.writerows(rows)
+        write_records(args.csv, rows)
     return 0
 
 

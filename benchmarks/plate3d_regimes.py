@@ -14,11 +14,12 @@ free, 4.755 with one pair free).
 """
 
 import argparse
-import csv
 import json
 import sys
 import time
 from pathlib import Path
+
+from fe_frog.output.series import write_records
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -64,10 +65,7 @@ def main(argv=None) -> int:
             if comm.rank == 0:
                 print(json.dumps(row), flush=True)
     if comm.rank == 0:
-        with open(out / "plate3d_regimes.csv", "w", newline="") as f:
-            wr = csv.DictWriter(f, fieldnames=list(rows[0]))
-            wr.writeheader()
-            wr.writerows(rows)
+        write_records(out / "plate3d_regimes.csv", rows)
     return 0
 
 

@@ -32,11 +32,12 @@ Prints each row as it is computed; wall times are per row on this machine.
 """
 
 import argparse
-import csv
 import json
 import sys
 import time
 from pathlib import Path
+
+from fe_frog.output.series import write_records
 
 ROOT = Path(__file__).resolve().parents[1]
 NU = 0.3
@@ -252,11 +253,7 @@ def _print(comm, part, row):
 def _write(out, name, rows):
     if not rows:
         return
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with open(out / name, "w", newline="") as f:
-        wr = csv.DictWriter(f, fieldnames=keys)
-        wr.writeheader()
-        wr.writerows(rows)
+    write_records(out / name, rows)
 
 
 def _plot(out, static, regime):

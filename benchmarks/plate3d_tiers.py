@@ -19,10 +19,11 @@ Only the static state is computed: the case-4 regime of the transient is not par
 """
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
+
+from fe_frog.output.series import write_records
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -82,10 +83,7 @@ def main(argv=None) -> int:
     if comm.rank == 0:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        with open(out / "plate3d_tiers.csv", "w", newline="") as f:
-            wr = csv.DictWriter(f, fieldnames=list(rows[0]))
-            wr.writeheader()
-            wr.writerows(rows)
+        write_records(out / "plate3d_tiers.csv", rows)
         from fe_frog.output.plotting import new_figure
 
         fig = new_figure(figsize=(10, 4.2))

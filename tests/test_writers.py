@@ -19,7 +19,7 @@ import pytest
 
 import fe_frog.output.series as ffio
 from fe_frog.config.scene import Scene
-from fe_frog.output.series import csv_cell, csv_text, load_run, write_csv
+from fe_frog.output.series import csv_cell, csv_text, load_run, write_csv, write_records
 
 
 @pytest.mark.parametrize(
@@ -70,6 +70,15 @@ def test_cells_round_trip_through_the_csv_module(tmp_path):
     assert back[2][6:] == ["false", "nan", "0", "1.0"]
     assert csv_text(header, rows) == path.read_text(newline="")
     assert csv_cell(np.bool_(True)) == "true" and csv_cell(None) == ""
+
+
+def test_dict_rows_take_every_key_in_first_seen_order(tmp_path):
+    rows = [{"a": 1.5, "b": "x"}, {"b": "y", "c": True}, {"a": 0.1}]
+    with open(write_records(tmp_path / "r.csv", rows), newline="") as f:
+        back = list(csv.reader(f))
+    assert back == [["a", "b", "c"], ["1.5", "x", ""], ["", "y", "true"], ["0.1", "", ""]]
+    with open(write_records(tmp_path / "k.csv", rows, keys=["c", "a"]), newline="") as f:
+        assert list(csv.reader(f))[:2] == [["c", "a"], ["", "1.5"]]
 
 
 def test_sweep_table_reads_back_what_was_written(tmp_path):

@@ -41,6 +41,7 @@ __all__ = [
     "load_run",
     "write_csv",
     "write_json",
+    "write_records",
 ]
 
 SCHEMA_VERSION = 1
@@ -171,6 +172,17 @@ def write_csv(path: str | Path, header: Sequence[str], rows: Iterable[Iterable[A
     path = Path(path)
     atomic_write(path, csv_text(header, rows).encode())
     return path
+
+
+def write_records(path: str | Path, rows: Sequence[dict],
+                  keys: Sequence[str] | None = None) -> Path:  # fmt: skip
+    """Write a table of dict rows (one per line) with :func:`write_csv`; returns the path.
+
+    ``keys``: the columns, in order (default: every key of the rows, first seen first); a
+    key a row lacks is an empty cell.
+    """
+    keys = list(keys) if keys is not None else list(dict.fromkeys(k for r in rows for k in r))
+    return write_csv(path, keys, ([r.get(k) for k in keys] for r in rows))
 
 
 class SeriesWriter:
