@@ -572,6 +572,5 @@ def _error_estimate(scene, model_desc, diag, final, arr, stick, problem, solve_s
     return ee.estimate_errors(
         scene, q, regime=diag.get("regime"), events=events,
         dt_fixed=None if scene["adaptive"] else scene["dt"], solve_s=solve_s,
-        modes=scene["modes"] if scene["model"] == "modal" else None,
         companions=worker.companions(),
     )  # fmt: skip

@@ -71,8 +71,7 @@ def test_the_estimate_brackets_the_true_error(base_kw, run_kw, band):
     scene = Scene.default(list(base_kw)).replace(**QUIET, **run_kw)
     q, d, events = _run(scene)
     est = ee.estimate_errors(scene, q, regime=d.get("regime"), events=events,
-                             dt_fixed=scene["dt"], solve_s=1.0,
-                             modes=scene["modes"] if scene["model"] == "modal" else None)
+                             dt_fixed=scene["dt"], solve_s=1.0)
     reliable = [k for k in q if k in ref and est[k]["reliable"]]
     # the estimator must vouch for some quantities (it is conservative: with the kinks of
     # the regularized stick the observed order of the period and of the final state is

@@ -284,7 +284,7 @@ def run_companions(scene) -> dict:
 
 def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
                     events: float | None, dt_fixed: float | None, solve_s: float,
-                    modes: int | None = None, companions: dict | None = None) -> dict:  # fmt: skip
+                    companions: dict | None = None) -> dict:  # fmt: skip
     """The ``error_estimate`` section of a run's summary.
 
     Args:
@@ -294,7 +294,6 @@ def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
         events: the run's stick intervals per cycle (:func:`events_per_cycle`).
         dt_fixed: the run's fixed step (None when adaptive), for the grid-lock test.
         solve_s: the run's own solve time (for ``cost_fraction``).
-        modes: the run's modes (modal model), so the companion has more.
         companions: companions computed ahead (:func:`run_companions`); those missing
             are computed here.
 
@@ -303,7 +302,7 @@ def estimate_errors(scene, q_run: dict[str, float], *, regime: str | None,
         "observed_order"}, "method", "cost_fraction", "reliable", "reasons"}``.
     """
     t0 = time.perf_counter()
-    Mc = max(COMPANION_MODES, 2 * int(modes or 0))
+    Mc = companion_modes(scene)
     ahead = companions or {}
     space = ahead["space"] if "space" in ahead else _space_companion(scene, Mc)
     order = _expected_order(scene)

@@ -270,7 +270,6 @@ def _point_estimate(pt: Point, rec: dict, rows: list, diag: dict, info: dict, mo
     return ee.estimate_errors(
         sc.replace(error_estimate=True), q, regime=diag.get("regime"), events=events,
         dt_fixed=None if sc["adaptive"] else sc["dt"], solve_s=solve_s,
-        modes=sc["modes"] if sc["model"] == "modal" else None,
     )  # fmt: skip
 
 
