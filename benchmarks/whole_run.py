@@ -43,7 +43,10 @@ IMPORTS = {
 
 
 def _env(pythonpath: str | None = None) -> dict:
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "PMIX_", "HYDRA"))}
+    # a user's Python caches bytecode: PYTHONDONTWRITEBYTECODE (set in some CI shells)
+    # would recompile every module of the package in every run, baseline and run alike
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("PMI_", "PMIX_", "HYDRA")) and k != "PYTHONDONTWRITEBYTECODE"}
     env.update(OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     if pythonpath:
         env["PYTHONPATH"] = pythonpath
@@ -88,6 +91,7 @@ def main() -> int:
     base = [sys.executable, str(ROOT / "benchmarks" / "mol_baseline.py"), "--N", "16",
             "--rtol", "1e-6", "--tau-end", "60"]  # fmt: skip
     rows, parts = [], {}
+    load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         _run(tmp / "warm", env)  # JIT and the C loop cached, fonts loaded
@@ -129,7 +133,9 @@ def main() -> int:
         lines.append(f"| {p} | " + " | ".join(f"{parts[k][p]:.3f}" for k in parts) + " |")
     lines += ["", "| import | s |", "|---|---|"]
     lines += [f"| {k} | {v:.2f} |" for k, v in imports.items()]
-    lines += ["", f"period of the default run: {period}"]
+    lines += ["", f"period of the default run: {period}",
+              f"load average (1 min) at the start and the end: {load0:.2f}, "
+              f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"]  # fmt: skip
     text = "\n".join(lines)
     out = ROOT / "results" / "benchmarks"
     out.mkdir(parents=True, exist_ok=True)

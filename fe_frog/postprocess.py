@@ -5,9 +5,13 @@ depend on the scene alone; the stationary analysis of section 5 needs SciPy, and
 plots need Matplotlib, whose imports alone cost about as much as a planned solve. A run
 therefore starts this worker on rank 0 before it builds its model (:class:`Worker`):
 while the run imports DOLFINx, solves and writes its fields, the worker runs the
-companions, imports SciPy, computes the stationary states of the scene, imports
-Matplotlib and loads its fonts; when the run ends it draws the PNGs from the run's
-series. The machine has two cores, so the two overlap.
+companions (in a forked child of its own, :func:`_fork_companions`), imports SciPy,
+computes the stationary states of the scene, imports Matplotlib and loads its fonts;
+when the run ends it draws the PNGs from the run's series, the time histories in a
+forked child while it draws the others (the run waits then, so a core is free). The
+machine has two cores, so the work overlaps. Forking needs a single-threaded process:
+the worker is one because MPI (which starts a thread) is initialized only in the
+companions' child.
 
 The protocol is JSON lines over the worker's stdin and stdout; each reply names its kind:
 
@@ -74,7 +78,16 @@ def plot_series(run_dir: Path, series_npz: Path, summary: dict) -> list[str]:
 
     with np.load(series_npz) as d:
         series = {k: d[k] for k in d.files}
-    return [p.name for p in plot_run(Path(run_dir), series, summary)]
+    return [p.name for p in plot_run(Path(run_dir), series, summary, fork=True)]
+
+
+def _plots_reply(p: dict) -> dict:
+    """The PNGs of a plot request, and whether a forked child drew one of them."""
+    from fe_frog.output.plotting import can_fork
+
+    forked = can_fork()
+    return {"plots": plot_series(Path(p["dir"]), Path(p["series"]), p["summary"]),
+            "forked": forked}  # fmt: skip
 
 
 def _warm_up() -> None:
@@ -117,9 +130,50 @@ def _scene_replies(req: dict, Scene) -> None:
         for kind in kinds:
             _reply(kind, lambda: dict(error))
         return
-    if req.get("companions"):
+    pending = _fork_companions(scene) if req.get("companions") else None
+    if req.get("companions") and pending is None:
         _reply("companions", lambda: _companions(scene))
     _reply("stationary", lambda: {"stationary": stationary_states(scene)})
+    if pending is not None:
+        _reply("companions", lambda: _collect_companions(pending, scene))
+
+
+def _fork_companions(scene) -> tuple[int, int] | None:
+    """Run the companions in a forked child beside the stationary analysis: (pid, pipe).
+
+    The companions initialize MPI (their models run on COMM_SELF), whose library starts a
+    thread; in a child, this process stays single-threaded and may fork again for the
+    plots (:func:`fe_frog.output.plotting.plot_run`). None: no fork here (then the caller
+    runs them itself).
+    """
+    from fe_frog.output.plotting import can_fork
+
+    if not can_fork():
+        return None
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: the companions as JSON into the pipe, then out at once
+        code = 1
+        try:
+            os.close(r)
+            with os.fdopen(w, "w") as out:
+                json.dump(_companions(scene), out)
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(w)
+    return pid, r
+
+
+def _collect_companions(pending: tuple[int, int], scene) -> dict:
+    """The forked child's companions; computed here if the child failed."""
+    pid, r = pending
+    with os.fdopen(r) as f:
+        text = f.read()
+    _, status = os.waitpid(pid, 0)
+    if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0:
+        return json.loads(text)
+    return _companions(scene)
 
 
 def _serve() -> int:
@@ -136,8 +190,7 @@ def _serve() -> int:
                 warmed = True
         elif "plot" in req:
             p = req["plot"]
-            _reply("plots", lambda p=p: {"plots": plot_series(Path(p["dir"]), Path(p["series"]),
-                                                              p["summary"])})  # fmt: skip
+            _reply("plots", lambda p=p: _plots_reply(p))
         else:
             _reply("error", lambda req=req: {"error": f"unknown request {sorted(req)}"})
     return 0
@@ -252,6 +305,8 @@ class Worker:
                     self.close()
                     reply = None
             if reply is not None:
+                if reply.get("forked"):
+                    self.where = "worker process (plots in two processes)"
                 return reply["plots"]
         self.where = "in-process"
         from fe_frog.output.plotting import plot_run
@@ -283,4 +338,8 @@ def _json_default(obj):
 
 
 if __name__ == "__main__":
-    sys.exit(_serve())
+    _serve()
+    # every reply is written and flushed, and every file closed: the interpreter's own
+    # teardown (Matplotlib's and SciPy's modules) would only keep the run waiting
+    sys.stdout.flush()
+    os._exit(0)

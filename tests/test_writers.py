@@ -72,6 +72,84 @@ def test_cells_round_trip_through_the_csv_module(tmp_path):
     assert csv_cell(np.bool_(True)) == "true" and csv_cell(None) == ""
 
 
+def test_series_rows_are_written_in_bulk_as_the_csv_module_writes_them(tmp_path):
+    """SeriesWriter joins its float rows itself: the text the csv module would write."""
+    rows = [[0.1, 1 / 3, -0.0, 1e-300, math.inf, -math.inf, math.nan, 7.0, -2.5e17, 1.0]]
+    rows.append([float(k) / 7.0 for k in range(10)])
+    writer = ffio.SeriesWriter(tmp_path / "s.csv", {})
+    writer._buf.extend([list(r) for r in rows])
+    writer.close()
+    text = (tmp_path / "s.csv").read_text()
+    header = [name for name, _ in ffio.SERIES_COLUMNS]
+    assert text == csv_text(header, rows)
+
+
+_FORKED_PLOTS = """
+import sys
+from pathlib import Path
+import numpy as np
+import fe_frog.output.plotting as pl
+
+assert pl.can_fork(), "a fresh interpreter with one thread may fork"
+tau = np.linspace(0.0, 30.0, 400)
+series = {"tau": tau, "zdot": np.maximum(np.sin(tau), 0.0), "p": 2 + np.cos(tau),
+          "theta_wall": 1 + 0.5 * np.sin(tau), "friction_force": np.cos(2 * tau),
+          "applied_force": np.ones_like(tau), "stick": (np.sin(tau) <= 0).astype(float)}
+summary = {"groups": {"eps1": 800.0}, "diagnostics": {"regime": "stick-slip"}}
+root = Path(sys.argv[1])
+if sys.argv[2] == "broken":
+    def broken(*args):
+        raise RuntimeError("no figure")
+    pl.plot_timeseries = broken
+    try:
+        pl.plot_run(root, series, summary, fork=True)
+    except RuntimeError as exc:
+        print("raised", exc)
+    sys.exit(0)
+for fork in (False, True):
+    (root / str(fork)).mkdir()
+    print(fork, [p.name for p in pl.plot_run(root / str(fork), series, summary, fork=fork)])
+"""
+
+
+def _forked_plots(tmp_path, mode: str) -> str:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    res = subprocess.run([sys.executable, "-c", _FORKED_PLOTS, str(tmp_path), mode], env=env,
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    return res.stdout
+
+
+def test_forked_plots_are_the_serial_plots_byte_for_byte(tmp_path):
+    """plot_run(fork=True) (the worker's, in a one-thread process) draws the same PNGs."""
+    out = _forked_plots(tmp_path, "same").splitlines()
+    names = "['timeseries.png', 'phase.png']"
+    assert out == [f"False {names}", f"True {names}"]
+    for name in ("timeseries.png", "phase.png"):
+        assert (tmp_path / "False" / name).read_bytes() == (tmp_path / "True" / name).read_bytes()
+
+
+def test_a_forked_plot_that_fails_raises_in_the_caller(tmp_path):
+    """The child's figure is drawn again in the caller when the child fails: same error."""
+    assert _forked_plots(tmp_path, "broken").strip() == "raised no figure"
+    assert (tmp_path / "phase.png").is_file()
+
+
+def test_no_fork_in_a_process_with_threads():
+    import threading
+
+    from fe_frog.output.plotting import can_fork
+
+    ev = threading.Event()
+    t = threading.Thread(target=ev.wait)
+    t.start()
+    try:
+        assert not can_fork()
+    finally:
+        ev.set()
+        t.join()
+
+
 def test_dict_rows_take_every_key_in_first_seen_order(tmp_path):
     rows = [{"a": 1.5, "b": "x"}, {"b": "y", "c": True}, {"a": 0.1}]
     with open(write_records(tmp_path / "r.csv", rows), newline="") as f:

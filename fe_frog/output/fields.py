@@ -177,6 +177,10 @@ class FieldWriter:
         self._times: list[float] = []
         self._grids: dict = {}
         self._h5 = None
+        #: the groups /Function/<name> and the (name, time key) datasets in the file: a
+        #: lookup in the file per dataset cost as much as writing it
+        self._groups: dict = {}
+        self._written: set[tuple[str, str]] = set()
         self._xml_at = -math.inf  # when the XML was last written (time.monotonic)
         self._xml_stale = False
         if self.comm.rank != 0:
@@ -240,16 +244,25 @@ class FieldWriter:
         key = _time_name(tau)
         new = not self._times or tau > self._times[-1]
         for name in (*self.NODE, *self.CELL):
-            ds = f"Function/{name}/{key}"
-            if ds in self._h5:  # a restart writing its start time again (or a time the
-                del self._h5[ds]  # XML of a killed run had not listed yet)
-            self._h5.create_dataset(ds, data=out[name].reshape(-1, 1))
+            group = self._group(name)
+            if (name, key) in self._written:  # a restart writing its start time again (or
+                del group[key]  # a time the XML of a killed run had not listed yet)
+            group.create_dataset(key, data=out[name].reshape(-1, 1))
+            self._written.add((name, key))
         if new:
             self._times.append(tau)
         self._xml_stale = True
         if time.monotonic() - self._xml_at >= self.XML_EVERY_S:
             self._h5.flush()
             self._write_xml()
+
+    def _group(self, name: str):
+        """The HDF5 group ``/Function/<name>`` (opened or made once, then kept)."""
+        group = self._groups.get(name)
+        if group is None:
+            group = self._groups[name] = self._h5.require_group(f"Function/{name}")
+            self._written.update((name, key) for key in group)
+        return group
 
     def _grid(self, name: str, t: float) -> str:
         """The XML of one field at one time (cached: the document is rewritten per output)."""
@@ -305,7 +318,7 @@ class FieldWriter:
             if self._xml_stale:
                 self._write_xml()
             self._h5.close()
-            self._h5 = None
+            self._h5, self._groups = None, {}
 
 
 def _time_name(t: float) -> str:

@@ -8,14 +8,15 @@ No DOLFINx.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-__all__ = ["decimate", "new_figure", "plot_fields", "plot_phase", "plot_run", "plot_timeseries",
-           "title_of"]  # fmt: skip
+__all__ = ["can_fork", "decimate", "new_figure", "plot_fields", "plot_jobs", "plot_phase",
+           "plot_run", "plot_timeseries", "title_of"]  # fmt: skip
 
 
 def new_figure(**kwargs) -> Figure:
@@ -50,8 +51,15 @@ def _stick_spans(ax, tau, stick, color="0.9"):
     starts = [0] if s[0] else []
     starts += [i + 1 for i in edges if not s[i]]
     ends = [i for i in edges if s[i]] + ([s.size - 1] if s[-1] else [])
-    for a, b in zip(starts, ends, strict=False):
-        ax.axvspan(tau[a], tau[b], color=color, lw=0)
+    # one collection of full-height bands (x in data, y in axes units), as axvspan would
+    # draw each, without a patch and a limits update per span
+    from matplotlib.collections import PolyCollection
+
+    verts = [[(tau[a], 0.0), (tau[a], 1.0), (tau[b], 1.0), (tau[b], 0.0)]
+             for a, b in zip(starts, ends, strict=False)]  # fmt: skip
+    bands = PolyCollection(verts, facecolors=color, edgecolors="none", linewidths=0,
+                           transform=ax.get_xaxis_transform())  # fmt: skip
+    ax.add_collection(bands, autolim=False)
 
 
 def plot_timeseries(series: dict, summary: dict, path: Path) -> Path:
@@ -107,7 +115,7 @@ def plot_timeseries(series: dict, summary: dict, path: Path) -> Path:
     fig.suptitle(title_of(summary) + f"   ({legend})", fontsize=10)
     for a in axes:
         a.grid(alpha=0.3)
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return Path(path)
 
 
@@ -140,8 +148,17 @@ def plot_phase(series: dict, summary: dict, path: Path) -> Path:
     ax.set_title("tail of the run: p against θ(±1)")
     ax.grid(alpha=0.3)
     fig.suptitle(title_of(summary), fontsize=10)
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return Path(path)
+
+
+def _save(fig, path) -> None:
+    """Save the PNG at 110 dpi with zlib level 1.
+
+    Against the default level 6 that saved 0.01-0.03 s of a 0.15 s ``savefig`` of the time
+    histories, for a file 14 % larger.
+    """
+    fig.savefig(path, dpi=110, pil_kwargs={"compress_level": 1})
 
 
 def plot_fields(times: np.ndarray, x: np.ndarray, theta: np.ndarray, summary: dict, path):
@@ -165,7 +182,7 @@ def plot_fields(times: np.ndarray, x: np.ndarray, theta: np.ndarray, summary: di
     ax.grid(alpha=0.3)
     ax.set_title("profiles")
     fig.suptitle(title_of(summary), fontsize=10)
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return Path(path)
 
 
@@ -194,18 +211,66 @@ def decimate(series: dict, n_max: int = 3000) -> dict:
     return {key: np.asarray(val)[keep] for key, val in series.items()}
 
 
-def plot_run(run_dir: Path, series: dict, summary: dict) -> list[Path]:
-    """All PNGs of a run directory; returns their paths."""
+def plot_jobs(run_dir: Path, series: dict, summary: dict) -> list:
+    """The PNGs of a run directory as jobs: (path, a function that draws it) each."""
     run_dir = Path(run_dir)
     series = decimate(series)
-    out = [
-        plot_timeseries(series, summary, run_dir / "timeseries.png"),
-        plot_phase(series, summary, run_dir / "phase.png"),
+    jobs = [
+        (run_dir / "timeseries.png", lambda p: plot_timeseries(series, summary, p)),
+        (run_dir / "phase.png", lambda p: plot_phase(series, summary, p)),
     ]
     if (run_dir / "fields.h5").is_file():
-        from fe_frog.output.series import Run
 
-        times, x, th = Run(run_dir, series, summary).fields("theta")
-        if times.size >= 2:
-            out.append(plot_fields(times, x, th, summary, run_dir / "fields.png"))
-    return out
+        def fields_png(path):
+            from fe_frog.output.series import Run
+
+            times, x, th = Run(run_dir, series, summary).fields("theta")
+            return plot_fields(times, x, th, summary, path) if times.size >= 2 else None
+
+        jobs.append((run_dir / "fields.png", fields_png))
+    return jobs
+
+
+def can_fork() -> bool:
+    """Whether this process may fork safely: POSIX, and a single thread (Linux: /proc).
+
+    A forked child of a multi-threaded process holds only the forking thread, and locks
+    another thread held stay locked in it; the post-processing worker runs one thread.
+    """
+    try:
+        return hasattr(os, "fork") and len(os.listdir("/proc/self/task")) == 1
+    except OSError:
+        return False
+
+
+def _drawn(jobs) -> list[Path]:
+    return [path for path, draw in jobs if draw(path) is not None]
+
+
+def plot_run(run_dir: Path, series: dict, summary: dict, *, fork: bool = False) -> list[Path]:
+    """All PNGs of a run directory; returns their paths.
+
+    ``fork``: draw the time histories (the costliest figure) in a forked child process
+    while this one draws the rest (POSIX; the figures are independent files). The
+    post-processing worker (:mod:`fe_frog.postprocess`) does: the run waits for its plots
+    then, so a core is free.
+    A child that fails has its figures drawn again here, so an error is raised as
+    without ``fork``.
+    """
+    jobs = plot_jobs(run_dir, series, summary)
+    if not fork or len(jobs) < 2 or not can_fork():
+        return _drawn(jobs)
+    theirs, mine = jobs[:1], jobs[1:]  # the child's figure is always drawn
+    pid = os.fork()
+    if pid == 0:  # the child: its figures, then out without the interpreter's teardown
+        code = 1
+        try:
+            _drawn(theirs)
+            code = 0
+        finally:
+            os._exit(code)
+    done = _drawn(mine)
+    _, status = os.waitpid(pid, 0)
+    if not (os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0):
+        return _drawn(jobs)
+    return [path for path, _ in theirs] + done

@@ -242,9 +242,13 @@ class SeriesWriter:
             self.flush()
 
     def flush(self) -> None:
-        """Write buffered rows out."""
+        """Write buffered rows out, in one write.
+
+        The rows hold floats only, whose cells (:func:`csv_cell`: ``repr``) never need
+        quoting, so they are joined here as the csv module would write them.
+        """
         if self._fh is not None and self._buf:
-            self._csv.writerows(self._buf)
+            self._fh.write("".join(",".join(map(repr, row)) + "\n" for row in self._buf))
             self._buf.clear()
             self._fh.flush()
 
