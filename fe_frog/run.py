@@ -26,7 +26,7 @@ import numpy as np
 import fe_frog
 from fe_frog.analysis.diagnostics import diagnose
 from fe_frog.config.scene import Scene
-from fe_frog.engine.checkpoint import check_restart_scene, load_checkpoint, save_checkpoint
+from fe_frog.engine.checkpoint import Checkpoints, check_restart_scene, load_checkpoint
 from fe_frog.engine.coupler import RunStopped
 from fe_frog.output.series import SCHEMA_VERSION, SERIES_UNITS, SeriesWriter, write_json, xdmf_times
 
@@ -286,7 +286,7 @@ def _open_fields(stack, problem, out: Path, meta, same_dir: bool, comm):
     return fields, fields_name
 
 
-def _march(comm, problem, v, out, series, history, fields, prog, sigint):
+def _march(comm, problem, v, series, history, fields, ckpt, prog, sigint):
     """The time loop: each step to the series, fields and checkpoint at the milestones.
 
     Returns (status, message, the wall and the CPU time spent writing fields and
@@ -303,10 +303,9 @@ def _march(comm, problem, v, out, series, history, fields, prog, sigint):
                 t1, c1 = time.perf_counter(), time.process_time()
                 if fields is not None:
                     fields.write(info.tau)
-                if v["checkpoint"]:  # fsync'd at the end only (atomic at every one)
+                if ckpt is not None:  # written every 0.5 s, and fsync'd, at the end
                     last = info.tau >= v["tau_end"] * (1.0 - 1e-12)
-                    save_checkpoint(problem, out / "checkpoint.npz", series_rows=series.rows,
-                                    durable=last)  # fmt: skip
+                    ckpt.save(problem, series_rows=series.rows, last=last)
                 t_output += time.perf_counter() - t1
                 c_output += time.process_time() - c1
             prog.update(info, steps)
@@ -344,18 +343,21 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
             active=rank0,
         ))  # fmt: skip
         fields, fields_name = _open_fields(stack, problem, out, meta, same_dir, comm)
+        ckpt = Checkpoints(out / "checkpoint.npz") if v["checkpoint"] else None
+        if ckpt is not None:  # the pending one is written however the loop ends
+            stack.callback(ckpt.close)
         if restart is None:
             info0 = problem.info(0.0, milestone=True)
             series.write(info0)
             history.add(info0, 0.0)
-            if v["checkpoint"]:  # τ = 0 is an output step: an interrupt always leaves one
-                save_checkpoint(problem, out / "checkpoint.npz", series_rows=series.rows)
+            if ckpt is not None:  # τ = 0 is an output step: an interrupt always leaves one
+                ckpt.save(problem, series_rows=series.rows)
         show = sys.stdout.isatty() if progress is None else progress
         prog = Progress(v["tau_end"], enabled=show and rank0)
         stack.callback(prog.close)
         t_loop, c_loop = time.perf_counter(), time.process_time()
-        status, message, t_output, c_output = _march(comm, problem, v, out, series, history,
-                                                     fields, prog, sigint)  # fmt: skip
+        status, message, t_output, c_output = _march(comm, problem, v, series, history,
+                                                     fields, ckpt, prog, sigint)  # fmt: skip
         t_solve = time.perf_counter() - t_loop - t_output
         c_solve = time.process_time() - c_loop - c_output
     # a further Ctrl-C must not cost the summary of a run whose files are complete

@@ -164,3 +164,31 @@ def test_an_error_on_one_rank_ends_the_job_instead_of_hanging(tmp_path):
     assert "rank 1 of 2 failed; aborting the job" in res.stderr
     assert "not reached" not in res.stdout
     assert time.perf_counter() - t0 < 120
+
+
+def test_checkpoints_are_written_when_due_and_the_pending_one_at_close(tmp_path):
+    """A checkpoint not yet due is kept, and close() writes it: the last one taken wins."""
+    from mpi4py import MPI
+
+    from fe_frog.config.scene import Scene
+    from fe_frog.engine.checkpoint import Checkpoints
+    from fe_frog.models import make_coupler
+
+    scene = Scene.default([("model", "modal"), ("tau_end", 2.0), ("output_dtau", 0.5)])
+    model = make_coupler(MPI.COMM_SELF, scene)
+    path = tmp_path / "checkpoint.npz"
+    ck = Checkpoints(path)
+    ck.EVERY_S = math.inf  # nothing is due after the first write
+    ck.save(model, series_rows=1)
+    assert ck.writes == 1 and read_checkpoint(path)["tau"] == 0.0
+    taus = []
+    for info in model.evolve():
+        if info.milestone:
+            taus.append(info.tau)
+            ck.save(model, series_rows=len(taus) + 1)
+    assert len(taus) == 4 and ck.writes == 1 and read_checkpoint(path)["tau"] == 0.0
+    ck.close()
+    meta = read_checkpoint(path)
+    assert ck.writes == 2 and meta["tau"] == taus[-1] == 2.0 and meta["series_rows"] == 5
+    ck.close()  # nothing pending: no write
+    assert ck.writes == 2

@@ -10,6 +10,8 @@ renames it. No DOLFINx here: the backend gathers and scatters its own vectors.
 from __future__ import annotations
 
 import json
+import math
+import time
 from io import BytesIO
 from pathlib import Path
 
@@ -19,17 +21,13 @@ from fe_frog.config.spec import SPEC
 from fe_frog.core.parameters import ParameterError
 from fe_frog.output.series import CHECKPOINT_VERSION, atomic_write
 
-__all__ = ["check_restart_scene", "load_checkpoint", "read_checkpoint", "save_checkpoint"]
+__all__ = ["Checkpoints", "check_restart_scene", "checkpoint_bytes", "load_checkpoint",
+           "read_checkpoint", "save_checkpoint"]  # fmt: skip
 
 
 
-def save_checkpoint(model, path: Path, *, series_rows: int, extra: dict | None = None,
-                    durable: bool = True) -> None:  # fmt: skip
-    """Write the :class:`~fe_frog.engine.coupler.State` of a coupler ``model`` (collective).
-
-    ``durable``: fsync the file (see :func:`fe_frog.output.series.atomic_write`); it is atomic
-    anyway.
-    """
+def checkpoint_bytes(model, *, series_rows: int, extra: dict | None = None) -> bytes | None:
+    """The checkpoint file's bytes for a coupler ``model`` now (collective; None off rank 0)."""
     st = model.state()
     now = model.th.gather(st.now.theta)
     prev = model.th.gather(st.prev.theta)
@@ -37,7 +35,7 @@ def save_checkpoint(model, path: Path, *, series_rows: int, extra: dict | None =
         if hasattr(snap.theta, "destroy"):
             snap.theta.destroy()
     if model.comm.rank != 0:
-        return
+        return None
     meta = {
         "version": CHECKPOINT_VERSION,
         "model": model.model_name,
@@ -53,7 +51,62 @@ def save_checkpoint(model, path: Path, *, series_rows: int, extra: dict | None =
     meta["tau"] = st.tau
     buf = BytesIO()
     np.savez(buf, meta=np.array(json.dumps(meta)), x=now[0], theta=now[1], theta_prev=prev[1])
-    atomic_write(Path(path), buf.getvalue(), durable=durable)
+    return buf.getvalue()
+
+
+def save_checkpoint(model, path: Path, *, series_rows: int, extra: dict | None = None,
+                    durable: bool = True) -> None:  # fmt: skip
+    """Write the :class:`~fe_frog.engine.coupler.State` of a coupler ``model`` (collective).
+
+    ``durable``: fsync the file (see :func:`fe_frog.output.series.atomic_write`); it is atomic
+    anyway.
+    """
+    data = checkpoint_bytes(model, series_rows=series_rows, extra=extra)
+    if data is not None:
+        atomic_write(Path(path), data, durable=durable)
+
+
+class Checkpoints:
+    """A run's checkpoint file, taken at every output time and written at most every EVERY_S.
+
+    :meth:`save` takes the checkpoint (collective: the state is gathered then) and writes
+    the file when EVERY_S seconds of wall time passed since the last write, or when told
+    it is the last; :meth:`close` writes the one still pending, fsync'd. So a run that
+    ends, stops or is interrupted (SIGINT) leaves the checkpoint of its last output time,
+    as with a write per output time, and a process killed outright leaves one at most
+    EVERY_S seconds older (its series rows and fields beyond it are written again by a
+    restart). Writing it per output time cost as much as the whole solve of a planned run.
+
+    Args:
+        path: the checkpoint file (written by rank 0).
+    """
+
+    #: the longest wall time [s] between two writes of the file
+    EVERY_S = 0.5
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.writes = 0
+        self._pending: bytes | None = None
+        self._at = -math.inf
+
+    def save(self, model, *, series_rows: int, last: bool = False) -> None:
+        """Take the checkpoint of ``model`` now (collective); write it if due."""
+        self._pending = checkpoint_bytes(model, series_rows=series_rows)
+        if last or time.monotonic() - self._at >= self.EVERY_S:
+            self._write(durable=last)
+
+    def _write(self, *, durable: bool) -> None:
+        if self._pending is not None:
+            atomic_write(self.path, self._pending, durable=durable)
+            self._pending = None
+            self.writes += 1
+        self._at = time.monotonic()
+
+    def close(self) -> None:
+        """Write the pending checkpoint, fsync'd (rank 0; no collective)."""
+        if self._pending is not None:
+            self._write(durable=True)
 
 
 def read_checkpoint(path: Path) -> dict:
