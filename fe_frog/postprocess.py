@@ -5,13 +5,13 @@ depend on the scene alone; the stationary analysis of section 5 needs SciPy, and
 plots need Matplotlib, whose imports alone cost about as much as a planned solve. A run
 therefore starts this worker on rank 0 before it builds its model (:class:`Worker`):
 while the run imports DOLFINx, solves and writes its fields, the worker runs the
-companions (in a forked child of its own, :func:`_fork_companions`), imports SciPy,
-computes the stationary states of the scene, imports Matplotlib and loads its fonts;
-when the run ends it draws the PNGs from the run's series, the time histories in a
-forked child while it draws the others (the run waits then, so a core is free). The
-machine has two cores, so the work overlaps. Forking needs a single-threaded process:
-the worker is one because MPI (which starts a thread) is initialized only in the
-companions' child.
+companions and computes the stationary states of the scene (each in a forked child of
+its own, :func:`_fork`: SciPy and MPI are imported there), imports Matplotlib and loads
+its fonts; when the run ends it draws the PNGs from the run's series, the time
+histories in a forked child while it draws the others (the run waits then, so a core is
+free). The machine has two cores, so the work overlaps. Forking needs a
+single-threaded process: the worker stays one because MPI (which starts a thread) is
+initialized only in the companions' child.
 
 The protocol is JSON lines over the worker's stdin and stdout; each reply names its kind:
 
@@ -120,8 +120,12 @@ def _companions(scene) -> dict:
     return {"companions": [[k, c] for k, c in run_companions(scene).items()]}
 
 
-def _scene_replies(req: dict, Scene) -> None:
-    """The replies to a scene: its companions (when asked), then its stationary states."""
+def _scene_replies(req: dict, Scene, warm_up) -> None:
+    """The replies to a scene: its companions (when asked) and its stationary states.
+
+    Each runs in a forked child of its own (:func:`_fork`) while this process calls
+    ``warm_up`` (the Matplotlib import); then the replies are written, companions first.
+    """
     try:
         scene = Scene.from_dict(req["scene"], source=req.get("source", "worker"))
     except Exception as exc:
@@ -129,22 +133,24 @@ def _scene_replies(req: dict, Scene) -> None:
         kinds = ("companions", "stationary") if req.get("companions") else ("stationary",)
         for kind in kinds:
             _reply(kind, lambda: dict(error))
+        warm_up()
         return
-    pending = _fork_companions(scene) if req.get("companions") else None
-    if req.get("companions") and pending is None:
-        _reply("companions", lambda: _companions(scene))
-    _reply("stationary", lambda: {"stationary": stationary_states(scene)})
-    if pending is not None:
-        _reply("companions", lambda: _collect_companions(pending, scene))
+    jobs = [("companions", lambda: _companions(scene))] if req.get("companions") else []
+    jobs.append(("stationary", lambda: {"stationary": stationary_states(scene)}))
+    pending = [(kind, work, _fork(work)) for kind, work in jobs]
+    warm_up()
+    for kind, work, child in pending:
+        _reply(kind, lambda work=work, child=child: _collect(child, work))
 
 
-def _fork_companions(scene) -> tuple[int, int] | None:
-    """Run the companions in a forked child beside the stationary analysis: (pid, pipe).
+def _fork(work) -> tuple[int, int] | None:
+    """Start ``work()`` (a dict for a reply) in a forked child: (pid, pipe), or None.
 
     The companions initialize MPI (their models run on COMM_SELF), whose library starts a
-    thread; in a child, this process stays single-threaded and may fork again for the
-    plots (:func:`fe_frog.output.plotting.plot_run`). None: no fork here (then the caller
-    runs them itself).
+    thread, and the stationary states import SciPy: in children, this process stays
+    single-threaded and lean, and may fork again for the plots
+    (:func:`fe_frog.output.plotting.plot_run`). None: no fork here (:func:`_collect` then
+    runs ``work`` itself).
     """
     from fe_frog.output.plotting import can_fork
 
@@ -152,12 +158,12 @@ def _fork_companions(scene) -> tuple[int, int] | None:
         return None
     r, w = os.pipe()
     pid = os.fork()
-    if pid == 0:  # the child: the companions as JSON into the pipe, then out at once
+    if pid == 0:  # the child: the reply as JSON into the pipe, then out at once
         code = 1
         try:
             os.close(r)
             with os.fdopen(w, "w") as out:
-                json.dump(_companions(scene), out)
+                json.dump(work(), out)
             code = 0
         finally:
             os._exit(code)
@@ -165,29 +171,34 @@ def _fork_companions(scene) -> tuple[int, int] | None:
     return pid, r
 
 
-def _collect_companions(pending: tuple[int, int], scene) -> dict:
-    """The forked child's companions; computed here if the child failed."""
-    pid, r = pending
+def _collect(child: tuple[int, int] | None, work) -> dict:
+    """The forked child's reply (:func:`_fork`); ``work()`` here if there is none or it failed."""
+    if child is None:
+        return work()
+    pid, r = child
     with os.fdopen(r) as f:
         text = f.read()
     _, status = os.waitpid(pid, 0)
     if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0:
         return json.loads(text)
-    return _companions(scene)
+    return work()
 
 
 def _serve() -> int:
     """The worker's loop (``python -m fe_frog.postprocess``)."""
     from fe_frog.config.scene import Scene
 
-    warmed = False
+    warmed = []
+
+    def warm_up() -> None:  # once per worker
+        if not warmed:
+            _warm_up()
+            warmed.append(True)
+
     for line in sys.stdin:
         req = json.loads(line)
         if "scene" in req:
-            _scene_replies(req, Scene)
-            if not warmed:
-                _warm_up()
-                warmed = True
+            _scene_replies(req, Scene, warm_up)
         elif "plot" in req:
             p = req["plot"]
             _reply("plots", lambda p=p: _plots_reply(p))

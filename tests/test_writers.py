@@ -135,6 +135,24 @@ def test_a_forked_plot_that_fails_raises_in_the_caller(tmp_path):
     assert (tmp_path / "phase.png").is_file()
 
 
+def test_the_workers_forked_jobs_reply_or_fall_back():
+    """A job of the worker's forked child replies its dict; a child that fails, the caller's."""
+    code = """
+from fe_frog.postprocess import _collect, _fork
+child = _fork(lambda: {"x": 0.1, "y": [1, 2]})
+assert child is not None
+print(_collect(child, lambda: {"here": True}))
+child = _fork(lambda: {"x": 1 / 0})
+assert child is not None
+print(_collect(child, lambda: {"here": True}))
+"""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=120)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.splitlines() == ["{'x': 0.1, 'y': [1, 2]}", "{'here': True}"]
+
+
 def test_no_fork_in_a_process_with_threads():
     import threading
 
