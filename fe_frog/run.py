@@ -489,6 +489,8 @@ def _stepping_counts(v: dict, problem, c) -> dict:
         **({"exchange_iterations": c.extra["exchange_iterations"]}
            if "exchange_iterations" in c.extra else {}),
         "newton_iterations": problem.body.newton_iterations,
+        # the compiled loop: steps it handed to the Python engine (models/compiled.py)
+        **({"handed_over": problem.handed_over} if hasattr(problem, "handed_over") else {}),
     }  # fmt: skip
 
 

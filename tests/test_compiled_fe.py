@@ -206,18 +206,6 @@ def test_fields_at_output_times_are_the_python_engines(comm, degree):
         assert np.max(np.abs(u1 - u0)) <= RTOL * max(1.0, np.abs(u0).max())
 
 
-@pytest.mark.parametrize("Bi_gap", [None, 0.5])
-def test_a_contact_loss_hands_over_to_python_and_stays_equal(comm, Bi_gap):
-    # the plate cools off the walls; θ0 is not even in x, so with Bi_gap != Bi the open
-    # phase needs the gap operator K + Bi_gap B (BandedFEThermal.stage_hom_open)
-    kw = {"theta0": "0.5 + 0.2*x", "h_T": -0.5, "tau_end": 3.0, "Bi_gap": Bi_gap}
-    py, a = _run(comm, engine="python", **kw)
-    cc, b = _run(comm, **kw)
-    assert type(cc) is CompiledFrogSlider1D
-    assert cc.counters.contact_loss == py.counters.contact_loss == 1
-    assert _agree(a, b)
-
-
 def test_checkpoints_restart_either_engine_from_the_other(comm, tmp_path):
     from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
 

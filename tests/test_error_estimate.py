@@ -207,7 +207,7 @@ def test_the_companions_array_path_gives_the_step_path_series_bit_for_bit(kw):
     sa, sb = fast.state(), slow.state()
     assert sa.tau == sb.tau and np.array_equal(sa.now.theta, sb.now.theta)
     if kw.get("h_T") == -0.5:
-        assert fast.counters.contact_loss == 1  # the hand-over happened
+        assert fast.counters.contact_loss == 1  # the plate left the walls
     fast.destroy()
     slow.destroy()
 

@@ -67,8 +67,9 @@ int fe_frog_run(double *xn, double *xp, int n, double *Sn, double *Sp, double *c
 int fe_frog_run_banded(double *xn, double *xp, int n, double *Sn, double *Sp, double *ctl,
                        double *mp, int64_t *cnt, int kb, int lumped, const double *Kb,
                        const double *Mb, const double *vec, double *cache, int slots,
-                       const double *prm, const double *lp, const double *code, double *out,
-                       int out_rows, double *sbuf, double *res);
+                       const double *Kb_gap, double *cache_gap, const double *prm,
+                       const double *lp, const double *code, double *out, int out_rows,
+                       double *sbuf, double *res);
 void fe_frog_band_unit(int n, int kb, int lumped, const double *Kb, const double *Mb,
                        const double *vec, double c, double *slot);
 void fe_frog_band_stage(int n, int kb, int lumped, const double *Mb, const double *vec,

@@ -17,10 +17,12 @@
  * of the error norm's matrix products) may differ.
  *
  * Unilateral contact is the coupler's: _contact_function, the located contact loss and
- * closure, _open_stage and _switch_contact. What the loop does not take it hands back
- * (status HANDOVER, the state as before the step): a formula that fails to evaluate, a
- * body stage that fails inside an event location (Python raises there), and with
- * prm[PRM_CONTACT_EVENTS] = 0 a contact event.
+ * closure, _open_stage and _switch_contact (the FE model's open stage on its own
+ * operator K + Bi_gap B, as FEThermal.stage_hom_open). What the loop does not take it
+ * hands back (status HANDOVER, the state as before the step): a formula that fails to
+ * evaluate, a body stage that fails inside an event location (Python raises there), and
+ * with prm[PRM_CONTACT_EVENTS] = 0 (the old hand-over, kept as the benchmarks' reference)
+ * a contact event.
  *
  * The layouts of the arrays shared with Python (snapshot scalars S_*, prm PRM_*, lp LP_*,
  * ctl CTL_*, cnt CNT_*, res RES_*, the rows OUT_*, SB_*), the status, scheme, body,
@@ -315,6 +317,7 @@ static double band_integral(const band_t *B, const double *theta);
 /* What Coupler.advance reads and writes (self.*), and the scratch of a trial step. */
 typedef struct {
     const band_t *band; /* the FE model's banded heat, NULL for the diagonal models */
+    const band_t *band_gap; /* its open-contact heat K + Bi_gap B (Bi_gap != Bi), or NULL */
     int n, nphi, scheme;
     const double *lam, *beta, *sx, *wx, *phi, *prm, *lp, *code;
     double *xn, *xp, *Sn, *Sp, *mp; /* now.theta, prev.theta, their scalars, the bounds */
@@ -398,7 +401,7 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
     const double *prm = R->prm, *lam = R->lam, *beta = R->beta, *sx = R->sx, *wx = R->wx;
     double *res = R->res;
     const double *unit = R->unit;
-    int err = 0, gap = R->open;
+    int err = 0, gap = R->open, exact = 0;
     double Bi = prm[PRM_BI], Bi_wall = gap ? prm[PRM_BI_GAP] : Bi; /* this stage's exchange */
     double hT = load_at(prm, R->code, PRM_HT_KIND, PRM_HT_VALUE, t, &err);
     double hF = load_at(prm, R->code, PRM_HF_KIND, PRM_HF_VALUE, t, &err);
@@ -406,10 +409,12 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
     double w, P, g, F, dG, wall;
     int i, st, n = R->n, m = n - 1;
     if (err) return BODY_LOAD_ERROR;
-    if (R->band) { /* the FE model: 1.-3. on its band factors (its open phase is Python's) */
-        if (gap) return BODY_LOAD_ERROR;
-        unit = band_heat(R->band, c, R->keep, xr, q, Yx, &P_hom, &wall_hom, &P_unit,
-                         &wall_unit);
+    if (R->band) { /* the FE model: 1.-3. on its band factors */
+        /* a backend with its own Bi_gap operator takes the open stage exactly (1-D FE;
+         * its unit response enters with g_gap = 0 below, so that of K + Bi_gap B serves) */
+        const band_t *B = gap && R->band_gap ? R->band_gap : R->band;
+        exact = B == R->band_gap;
+        unit = band_heat(B, c, R->keep, xr, q, Yx, &P_hom, &wall_hom, &P_unit, &wall_unit);
     } else {
         double *u = R->unit;
         /* 1. heat (homogeneous part) and the unit response */
@@ -436,7 +441,7 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
         }
     }
     if (gap) { /* Coupler._open_stage: p = 0, g = 0, Bi_gap at the walls (rank one) */
-        double k = 0.5 * (Bi - prm[PRM_BI_GAP]);
+        double k = exact ? 0.0 : 0.5 * (Bi - prm[PRM_BI_GAP]);
         double g_gap = k != 0.0 ? k * wall_hom / (1.0 - k * wall_unit) : 0.0;
         if (g_gap != 0.0)
             for (i = 0; i < n; ++i) Yx[i] += g_gap * unit[i];
@@ -1016,7 +1021,7 @@ int fe_frog_run(double *xn, double *xp, int n, double *Sn, double *Sp, double *c
                 double *sbuf, double *res)
 {
     run_t R;
-    R.band = NULL;
+    R.band = R.band_gap = NULL;
     R.n = n; R.nphi = nphi;
     R.lam = lam; R.beta = beta; R.sx = sx; R.wx = wx; R.phi = phi; R.prm = prm; R.lp = lp;
     R.code = code;

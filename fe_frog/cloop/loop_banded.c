@@ -26,7 +26,9 @@
  *
  * fe_frog_run_banded runs loop.c's run_loop with this heat: stage() takes steps 1.-3.
  * from band_heat, error_norm() the filtered estimate from band_error_norm
- * (FEThermal.error_norm), and the rows' energy is the heat integral mv . Theta.
+ * (FEThermal.error_norm), and the rows' energy is the heat integral mv . Theta. While
+ * the contact is open with Bi_gap != Bi, the stage's heat is that of Kt = K + Bi_gap B
+ * (FEThermal.stage_hom_open): a second band_t on those entries, with its own cache.
  */
 
 #define BAND_W(kb) (2 * (kb) + 1)
@@ -267,23 +269,32 @@ void fe_frog_band_stage(int n, int kb, int lumped, const double *Mb, const doubl
 
 /* Coupler.evolve of the FE model on its banded heat (run_loop of loop.c): the arguments
  * of fe_frog_run but the model's (kb, lumped, Kb, Mb, vec, and the factorization cache
- * with its slots, instead of lam, beta, sx, wx, phi). Schemes be, sdirk2, bdf2; the open
- * contact phase is handed over (prm[PRM_CONTACT_EVENTS] = 0). */
+ * with its slots, instead of lam, beta, sx, wx, phi). Schemes be, sdirk2, bdf2. Kb_gap
+ * (NULL: none) is K + Bi_gap B, the open contact's operator when Bi_gap != Bi
+ * (FEThermal.stage_hom_open), with its own cache cache_gap of as many slots; the contact
+ * loss and closure are located in the loop (prm[PRM_CONTACT_EVENTS] = 1) as for the
+ * diagonal models. */
 int fe_frog_run_banded(double *xn, double *xp, int n, double *Sn, double *Sp, double *ctl,
                        double *mp, int64_t *cnt, int kb, int lumped, const double *Kb,
                        const double *Mb, const double *vec, double *cache, int slots,
-                       const double *prm, const double *lp, const double *code, double *out,
-                       int out_rows, double *sbuf, double *res)
+                       const double *Kb_gap, double *cache_gap, const double *prm,
+                       const double *lp, const double *code, double *out, int out_rows,
+                       double *sbuf, double *res)
 {
     band_t B = {n, kb, lumped, slots, Kb, Mb, vec, vec + n, vec + 2 * (size_t)n, cache, 0,
                 NULL};
+    band_t G; /* the same but for K + Bi_gap B and its cache */
     int *ib = malloc((size_t)n * sizeof(int)), i, status;
     run_t R;
     if (!ib) return NON_FINITE;
     for (i = 0; i < n; ++i)
         if (B.bv[i] != 0.0) ib[B.nb++] = i;
     B.ib = ib;
+    G = B;
+    G.Kb = Kb_gap;
+    G.cache = cache_gap;
     R.band = &B;
+    R.band_gap = Kb_gap ? &G : NULL;
     R.n = n; R.nphi = 0;
     R.lam = R.beta = R.phi = NULL;
     R.sx = B.sv; R.wx = B.bv; R.prm = prm; R.lp = lp; R.code = code;

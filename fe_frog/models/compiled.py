@@ -47,11 +47,11 @@ through DOLFINx. ``tests/test_compiled_fe.py`` holds it to the PETSc loop to rou
 A subclass sets :meth:`CompiledCoupler._model_arrays`, :meth:`CompiledCoupler._row_count`
 and :meth:`CompiledCoupler._kernel`; everything else is shared.
 
-Unilateral contact (the default) runs here too: the located contact loss and closure and
-the open phase are in ``loop.c``. The banded FE loop runs as long as the plate touches
-the walls: it hands the first step whose pressure comes out negative to the Python engine
-(status HANDOVER), which locates the contact loss and runs the open phase up to the
-located closure (:meth:`CompiledCoupler.evolve`).
+Unilateral contact (the default) runs here too, for both kernels: the located contact
+loss and closure and the open phase are in ``loop.c`` (the FE model's open stage on its
+own operator K + Bi_gap B, ``loop_banded.c``). A step the loop cannot take it hands to
+the Python engine (status HANDOVER; counted in :attr:`CompiledCoupler.handed_over` and
+the summary's ``stepping.handed_over``).
 
 The loop is built with cffi and the system C compiler, the same tools DOLFINx's form
 JIT uses, when the package is installed, and on first use where it was not (kept in
@@ -201,6 +201,8 @@ class CompiledCoupler(Coupler):
         self._sbuf = np.full((self._rows, n + len(loop_layout.SBUF)), np.nan)
         self._res = np.zeros(len(loop_layout.RES))
         self._cnt = np.zeros(len(loop_layout.CNT), dtype=np.int64)
+        #: steps the Python engine took for the loop (a hand-over, see :meth:`evolve`)
+        self.handed_over = 0
 
     def _model_arrays(self) -> tuple:
         """The heat model's arrays the kernel reads (diagonal: λ, β, the p and wall weights)."""
@@ -253,15 +255,17 @@ class CompiledCoupler(Coupler):
         The coupler's state is the Python coupler's at every milestone and at the end. A
         consumer that stops early (``break``) leaves it at the last step it received.
 
-        Unilateral contact: the diagonal models' loop locates contact loss and closure
-        and runs the open phase itself (:attr:`_kernel_contact`). A kernel that does not
-        (the banded FE loop) runs while the plate is in contact: the first step whose
+        Unilateral contact: the loop locates contact loss and closure and runs the open
+        phase itself (:attr:`_kernel_contact`). A kernel that does not (the old hand-over,
+        kept as a reference) runs while the plate is in contact: the first step whose
         pressure comes out negative is not taken from it (the rows from there on are
         dropped and the state rewound); the Python engine takes that step instead, locates
         the contact loss inside it, and runs the open phase (Bi_gap, no friction) up to and
         including the located closure; then the loop takes over again. A step the loop
         hands over (status HANDOVER: a formula that fails, a failed event trial) is taken
-        by the Python engine the same way.
+        by the Python engine the same way, that step alone where the loop locates the
+        contact events. Each step the Python engine takes is counted in
+        :attr:`handed_over`.
         """
         yield from self._evolve(tau_end, output_dtau, blocks=None)
 
@@ -275,8 +279,9 @@ class CompiledCoupler(Coupler):
         while True:
             if python:
                 for info in Coupler.evolve(self, tau_end, output_dtau):
+                    self.handed_over += 1
                     yield out_row(info)[:, blocks] if blocks else info
-                    if not self.contact_open:
+                    if not self.contact_open or self._kernel_contact:
                         break
                 else:
                     return
@@ -417,8 +422,12 @@ class CompiledCoupler(Coupler):
 
     @property
     def _kernel_contact(self) -> bool:
-        """Whether the kernel locates contact events itself (loop.c; not loop_banded.c)."""
-        return CONTACT_EVENTS and type(self)._kernel is CompiledCoupler._kernel
+        """Whether the kernel locates contact events itself (both kernels: loop.c's run_loop).
+
+        A subclass that sets it False gets the old hand-over of the contact events to the
+        Python engine (``benchmarks/compiled_fe.py`` measures against it).
+        """
+        return CONTACT_EVENTS
 
     def _sync_contact(self, row: int, n: int) -> None:
         """contact_open and now.reaction after row ``row`` (a kernel that carries them)."""

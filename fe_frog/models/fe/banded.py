@@ -119,10 +119,15 @@ class BandedFEThermal(Thermal):
 
         self._units = OperatorCache(self._build_slot, lambda _s: None)
         self._Kb_gap = self._gap_operator(scene)
+        #: the compiled loop's factorizations of the open contact's K + Bi_gap B (as many
+        #: slots; only the head when there is no gap operator)
+        self.cache_gap = np.zeros(len(loop_layout.BAND_HEAD))
+        self._p_Kb_gap = self._ffi.NULL
         if self._Kb_gap is not None:
             self._p_Kb_gap = self._ffi.from_buffer("double[]", self._Kb_gap)
             self._units_gap = OperatorCache(lambda c: self._build_slot(c, gap=True),
                                             lambda _s: None)  # fmt: skip
+            self.cache_gap = np.zeros(self.cache.size)
         self._pvec = fe.vector()
         fb = self._ffi.from_buffer
         self._p_Kb = fb("double[]", self.Kb)
@@ -289,7 +294,8 @@ class BandedFEThermal(Thermal):
 
     def operators_built(self) -> int:  # noqa: D102
         gap = self._units_gap.builds if self._Kb_gap is not None else 0
-        return self._units.builds + gap + int(self.cache[_BH["builds"]])
+        kernel = int(self.cache[_BH["builds"]]) + int(self.cache_gap[_BH["builds"]])
+        return self._units.builds + gap + kernel
 
     def describe(self) -> dict:  # noqa: D102
         d = self.fe.describe()
@@ -346,12 +352,13 @@ class CompiledFrogSlider1D(CompiledCoupler):
 
     def _kernel(self, x_now, x_prev, Sn, Sp, ctl, mp, cnt, out, sbuf, res):
         th = self.th
-        p = self._pointers(x_now, x_prev, Sn, Sp, ctl, mp, cnt, th.cache, self._prm, self._lp,
-                           self._code, out, sbuf, res)  # fmt: skip
+        p = self._pointers(x_now, x_prev, Sn, Sp, ctl, mp, cnt, th.cache, th.cache_gap,
+                           self._prm, self._lp, self._code, out, sbuf, res)  # fmt: skip
         run, n, rows, kb, lumped, slots = (self._lib.fe_frog_run_banded, th.n, self._rows,
                                            th.kb, int(th.lumped), th.slots)  # fmt: skip
         return lambda: run(p[0], p[1], n, *p[2:7], kb, lumped, th._p_Kb, th._p_Mb, th._p_vec,
-                           p[7], slots, p[8], p[9], p[10], p[11], rows, p[12], p[13])  # fmt: skip
+                           p[7], slots, th._p_Kb_gap, p[8], p[9], p[10], p[11], p[12], rows,
+                           p[13], p[14])  # fmt: skip
 
     def update_fields(self) -> dict:
         """θ and u of the current state as Functions (collective; output times only)."""
