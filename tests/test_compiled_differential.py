@@ -58,6 +58,18 @@ times and milestones, events, stick flags and counters (event_trials but in 5 sc
 1.6e-12 without (bdf2, P2, 32 cells: the band LU without pivoting against PETSc's LU);
 F and the friction force within :func:`friction_excess`'s bound. Asserted:
 :data:`FE_STATE_RTOL` = 10× the worst.
+
+Contact that opens, on the FE loop (:func:`draw_fe_contact`): the FE scenes above with
+θ0 = a + b x, walls at h_T = h0 + h1 H(τ − τ1) and Bi_gap ∈ U(0, 10), so that the plate
+leaves the walls (and comes back) with another exchange while open. The kernel locates
+the contact loss and closure and runs the open phase itself: no step is handed to the
+Python engine (``handed_over``). Measured on 160 scenes (the first 8 of seeds 401-420:
+123 with an open phase, 44 losses, 57 closures; 20 stop, step too large, alike in both
+engines): the same status, steps, events, every row's event, stick and contact flag,
+the counters (event_trials not compared); the state (τ included) to 1.4e-11 (sdirk2,
+P2, consistent mass, Bi = 0.34, Bi_gap = 5.3: the located events' instants differ
+inside the locator's tolerance, and the kink from Bi to Bi_gap carries that on).
+Asserted: :data:`FE_CONTACT_STATE_RTOL` = 10× the worst.
 """
 
 from __future__ import annotations
@@ -83,6 +95,9 @@ EVENT_STATE_RTOL = 2.5e-11
 #: asserted for the FE model's state (τ included) on the compiled loop against the PETSc
 #: coupler: measured 3.6e-12 on 160 scenes (the first 8 of seeds 301-320, module docstring)
 FE_STATE_RTOL = 3.6e-11
+#: asserted for the FE model's state (τ included) with opening contact: measured 1.4e-11
+#: on 160 scenes (the first 8 of seeds 401-420, module docstring)
+FE_CONTACT_STATE_RTOL = 1.4e-10
 #: the counters both engines must agree on exactly
 COUNTERS = ("steps", "rejected", "events", "event_trials", "stick_to_slip", "slip_to_stick",
             "contact_loss", "contact_closure")  # fmt: skip
@@ -126,7 +141,8 @@ def draw_features(rng: np.random.Generator) -> dict:
     # (no contact loss and closure here: on walls h_T = 2 cos(w τ) with Bi_gap < Bi about
     # 1 scene in 70 chatters at a grazing contact, loss and closure alternating at
     # dt ~ 1e-20 without end, in both engines alike: a property of the coupler's contact
-    # events, not of the loop. test_compiled_events.py compares chosen contact scenes.)
+    # events, not of the loop. test_compiled_events.py compares chosen contact scenes;
+    # draw_fe_contact draws FE scenes that open on monotone wall loads.)
     return kw
 
 
@@ -142,6 +158,21 @@ def draw_fe(rng: np.random.Generator) -> dict:
     return kw
 
 
+def draw_fe_contact(rng: np.random.Generator) -> dict:
+    """A scene of draw_fe's domain whose contact opens (and may close again).
+
+    θ0 = a + b x (a ∈ U(−1, 1), b ∈ U(−0.3, 0.3): not even in x), walls at
+    h_T = h0 + h1 H(τ − τ1) (h0 ∈ U(−1, 0.5), h1 ∈ U(−1.5, 1.5), τ1 ∈ U(1, 6)), and the gap's
+    Biot number Bi_gap ∈ U(0, 10), another than Bi.
+    """
+    kw = draw_fe(rng)
+    a, b = rng.uniform(-1.0, 1.0), rng.uniform(-0.3, 0.3)
+    h0, h1, t1 = rng.uniform(-1.0, 0.5), rng.uniform(-1.5, 1.5), rng.uniform(1.0, 6.0)
+    kw.update(theta0=f"{a:.3f} + {b:.3f}*x", h_T=f"{h0:.3f} + {h1:.3f}*heaviside(tau - {t1:.3f})",
+              Bi_gap=float(rng.uniform(0.0, 10.0)))  # fmt: skip
+    return kw
+
+
 def run(engine: str, kw: dict):
     """(rows of every accepted step, milestones, status, the coupler) on one engine."""
     model = make_coupler(MPI.COMM_SELF, Scene.from_dict({**kw, "engine": engine}))
@@ -150,7 +181,7 @@ def run(engine: str, kw: dict):
     try:
         for info in model.evolve():
             rows.append([getattr(info, k) for k in COLUMNS])
-            milestones.append((info.milestone, info.event, info.stick))
+            milestones.append((info.milestone, info.event, info.stick, info.contact))
     except RunStopped as exc:
         status = exc.status
     return np.array(rows, dtype=float).reshape(-1, len(COLUMNS)), milestones, status, model
@@ -183,20 +214,28 @@ def friction_excess(a: np.ndarray, b: np.ndarray, model) -> float:
     return float(max((dF - bound_F).max(), (dff - bound_ff).max()))
 
 
-def compare(seed: int, n: int, features: bool = False, fe: bool = False) -> list[str]:
+def compare(seed: int, n: int, features: bool = False, fe: bool = False,
+            contact: bool = False) -> list[str]:  # fmt: skip
     """The scenes of one seed on which the engines disagree beyond today's agreement.
 
-    ``fe``: the scenes of :func:`draw_fe` (``features`` then does not matter).
+    ``fe``: the scenes of :func:`draw_fe` (``features`` then does not matter); ``contact``:
+    those of :func:`draw_fe_contact`.
     """
     rng = np.random.default_rng(seed)
     bad = []
     for _ in range(n):
-        kw = draw_fe(rng) if fe else draw_features(rng) if features else draw(rng)
+        if contact:
+            kw = draw_fe_contact(rng)
+        else:
+            kw = draw_fe(rng) if fe else draw_features(rng) if features else draw(rng)
         a, ma, sa, pa = run("python", kw)
         b, mb, sb, pb = run("compiled", kw)
+        if contact and pb.handed_over:
+            bad.append(f"{kw}: {pb.handed_over} steps handed to the Python engine")
         # located events move the step times by round-off (modal, fe): then τ is state
-        events = kw.get("friction") == "set-valued" and kw["model"] != "lumped"
-        rtol = FE_STATE_RTOL if fe else EVENT_STATE_RTOL if events else STATE_RTOL
+        events = contact or (kw.get("friction") == "set-valued" and kw["model"] != "lumped")
+        rtol = (FE_CONTACT_STATE_RTOL if contact else FE_STATE_RTOL if fe
+                else EVENT_STATE_RTOL if events else STATE_RTOL)  # fmt: skip
         same_t = a.shape == b.shape and (
             np.array_equal(a[:, 0], b[:, 0])
             or (events and np.abs(a[:, 0] - b[:, 0]).max() <= rtol * kw["tau_end"])
@@ -250,6 +289,17 @@ def test_the_compiled_fe_loop_agrees_with_the_petsc_coupler_on_random_scenes(see
 @pytest.mark.parametrize("seed", range(3001, 3005))
 def test_the_compiled_fe_loop_agrees_on_many_random_scenes(seed):
     assert compare(seed, 50, fe=True) == []
+
+
+@pytest.mark.parametrize("seed", range(401, 405))
+def test_opening_contact_on_the_compiled_fe_loop_agrees_on_random_scenes(seed):
+    assert compare(seed, 8, contact=True) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(4001, 4005))
+def test_opening_contact_on_the_compiled_fe_loop_agrees_on_many_random_scenes(seed):
+    assert compare(seed, 50, contact=True) == []
 
 
 def test_the_checks_see_a_difference_beyond_the_bounds():
