@@ -13,8 +13,14 @@ Two tables (the target: the FE kernel per step within 3x of the modal kernel's):
    ``python``, the summary's ``timing.solve_s`` (the time loop and its consumers: series
    rows, progress; fields and checkpoints are ``output_s``), best of ``--repeats``; and the
    same with ``--set model="fe"``, since the default scene plans its model.
+3. **Contact that opens, on the compiled FE loop**: the same run (:data:`CONTACT`, scenes
+   whose plate leaves the walls and comes back) with the contact events and the open
+   phase in C, against the old hand-over of each contact event and of the open phase to
+   the Python engine (:class:`HandOver`, the loop with ``_kernel_contact`` False) and
+   against the Python (PETSc) loop; time of the whole ``evolve``, best of ``--repeats``,
+   the three timed alternately, and the steps the Python engine took (``handed_over``).
 
-    python benchmarks/compiled_fe.py [--repeats 3] [--steps 20000] [--quick]
+    python benchmarks/compiled_fe.py [--repeats 3] [--steps 20000] [--quick] [--tables 1 2 3]
 """
 
 from __future__ import annotations
@@ -136,12 +142,88 @@ def default_scene(repeats: int) -> list[dict]:
     return out
 
 
+#: the scenes of table 3 (64 P1 cells, BDF2, dt = 2e-3): walls that cool and heat the plate
+#: in turn (two losses, two closures; Bi_gap = 0.5 against Bi = 5), and a plate cooling
+#: off the walls for good (one loss)
+CONTACT = (
+    ("wave, Bi_gap 0.5", {"h_T": "1.5*cos(2*tau)", "h_F": 0.5, "tau_end": 6.0, "Bi_gap": 0.5}),
+    ("cools off", {"theta0": "0.5 + 0.2*x", "h_T": -0.5, "tau_end": 6.0, "Bi_gap": 0.5}),
+)
+
+
+def _hand_over_class():
+    """The compiled FE loop that hands the contact events and the open phase to Python."""
+    from fe_frog.models.fe.banded import CompiledFrogSlider1D
+
+    class HandOver(CompiledFrogSlider1D):
+        _kernel_contact = False
+
+    return HandOver
+
+
+def contact_open(repeats: int) -> list[dict]:
+    """Table 3: C contact against the old hand-over and the Python loop, same runs."""
+    from mpi4py import MPI
+
+    from fe_frog.config.scene import Scene
+    from fe_frog.models import make_coupler
+
+    hand_over = _hand_over_class()
+    rows = []
+    for label, kw in CONTACT:
+        scene = Scene.from_dict({"outputs": ["series"], "plots": False, "checkpoint": False,
+                                 "model": "fe", "cells": 64, "dt": 2e-3, "scheme": "bdf2",
+                                 "output_dtau": 0.25, **kw})  # fmt: skip
+        makers = {"C contact": lambda s=scene: make_coupler(MPI.COMM_SELF, s),
+                  "hand-over": lambda s=scene: hand_over(MPI.COMM_SELF, s),
+                  "python": lambda s=scene: make_coupler(MPI.COMM_SELF,
+                                                         s.replace(engine="python"))}  # fmt: skip
+        best = dict.fromkeys(makers, float("inf"))
+        info = {}
+        for _ in range(repeats):
+            for key, make in makers.items():
+                m = make()
+                t0 = time.perf_counter()
+                for _ in m.evolve():
+                    pass
+                best[key] = min(best[key], time.perf_counter() - t0)
+                c = m.counters
+                info[key] = (c.steps, c.contact_loss, c.contact_closure,
+                             getattr(m, "handed_over", c.steps), m.now.z)  # fmt: skip
+                m.destroy()
+        rows.append({"scene": label, "best": best, "info": info})
+    return rows
+
+
+def _print_contact(repeats: int) -> None:
+    print(f"\n3. contact that opens, compiled FE (64 P1 cells, bdf2, dt = 2e-3; evolve, s, "
+          f"best of {repeats})")  # fmt: skip
+    print(f"{'scene':>17} {'loop':>10} {'steps':>6} {'loss':>5} {'closure':>8} "
+          f"{'by Python':>10} {'evolve_s':>9} {'/ C contact':>12} {'final z':>20}")  # fmt: skip
+    for r in contact_open(repeats):
+        base = r["best"]["C contact"]
+        for key, t in r["best"].items():
+            steps, loss, closure, handed, z = r["info"][key]
+            print(f"{r['scene']:>17} {key:>10} {steps:>6} {loss:>5} {closure:>8} {handed:>10} "
+                  f"{t:>9.4f} {t / base:>12.1f} {z!r:>20}")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--quick", action="store_true", help="fewer sizes and steps")
+    ap.add_argument("--tables", type=int, nargs="+", default=[1, 2, 3], choices=[1, 2, 3])
     a = ap.parse_args()
+    if 1 in a.tables:
+        _print_equal_unknowns(a)
+    if 2 in a.tables:
+        _print_default_scene(a.repeats)
+    if 3 in a.tables:
+        _print_contact(a.repeats)
+
+
+def _print_equal_unknowns(a) -> None:
     sizes = (17, 65) if a.quick else (17, 65, 257, 1025)
     steps = 2000 if a.quick else a.steps
     print(f"1. compiled FE vs compiled modal at equal unknowns n ({steps} steps, "
@@ -156,9 +238,12 @@ def main() -> None:
               f"{r['modal_us']:>8.3f} {r['ratio']:>9.2f} {r['fe_evolve_us']:>10.2f} "
               f"{r['modal_evolve_us']:>13.2f}")  # fmt: skip
     print(f"   worst FE/modal (C loop): {worst:.2f} (target: within 3)")
+
+
+def _print_default_scene(repeats: int) -> None:
     print("\n2. default scene (fe-frog run --set tau_end=40 --set plots=false), "
-          f"best of {a.repeats}")  # fmt: skip
-    rows = default_scene(a.repeats)
+          f"best of {repeats}")  # fmt: skip
+    rows = default_scene(repeats)
     print(f"{'scene':>18} {'model dofs':>11} {'engine':>8} {'compiled':>8} {'steps':>6} "
           f"{'solve_s':>8} {'µs/step':>8} {'output_s':>9} {'final p':>20}")  # fmt: skip
     for r in rows:
