@@ -11,8 +11,8 @@ Two engines step the reduced models and the 1-D FE model (``engine`` in a scene)
   set-valued friction (located stick/slip events), fixed or adaptive steps, the force or
   velocity drive, and loads that are constants, ``"step"`` or formulas
   :mod:`~fe_frog.cloop.loadcode` translates (not a chained comparison, not arithmetic on
-  comparison results alone). The FE loop hands the open contact phase to the Python
-  coupler (:meth:`~fe_frog.models.compiled.CompiledCoupler.evolve`).
+  comparison results alone). Unilateral contact runs on both loops: the located contact
+  loss and closure and the open phase (for ``fe`` with its own K + Bi_gap B operator).
 
 ``auto`` takes the compiled loop where the scene allows it and the loop can be built.
 :func:`unsupported` says why a scene cannot take it; :class:`~fe_frog.config.scene.Scene`
