@@ -171,8 +171,3 @@ def test_mpi_gives_the_serial_result(comm):
 def test_bad_bi_gap_is_rejected_for_the_plate(bad):
     with pytest.raises(ParameterError, match="Bi_gap"):
         Scene.from_dict({"model": "plate2d", **bad})
-
-
-def test_the_3d_plate_still_rejects_bi_gap():
-    with pytest.raises(ParameterError, match="Bi_gap"):
-        Scene.from_dict({"model": "plate3d", "Bi_gap": 1.0})

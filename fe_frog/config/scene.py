@@ -240,11 +240,6 @@ class Scene:
             raise ParameterError(f"model = {m!r} takes p from reactions, not pressure = 'eq9'")
         if v["scheme"] in SCHEMES_EXPONENTIAL:
             raise ParameterError(f"model = {m!r} cannot use scheme = {v['scheme']!r}")
-        if m == "plate3d" and v["Bi_gap"] is not None and v["Bi_gap"] != self.groups["Bi"]:
-            raise ParameterError(
-                f"Bi_gap = {v['Bi_gap']:g}: model = {m!r} exchanges heat with Bi at every "
-                f"wall node, in contact or not; Bi_gap must be left at Bi = {self.groups['Bi']:g}"
-            )
         if v["mesh_h_corner"] > v["mesh_h"]:
             raise ParameterError(
                 f"mesh_h_corner = {v['mesh_h_corner']:g} must be <= mesh_h = {v['mesh_h']:g}"

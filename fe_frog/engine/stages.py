@@ -239,6 +239,8 @@ class Stages:
         now = self.now
         gap = self.contact_open
         Bo = self.Bi
+        # a backend that exchanges heat node by node itself (the plates) takes h = Bo here
+        own = getattr(th, "own_exchange", False)
         A, B = 0.5 * wall_hom, 0.5 * wall_unit
         lay = wl.layer
         S = U = 0.0
@@ -264,7 +266,8 @@ class Stages:
                 zd_r + c * self.eps1 * self.m0 * hF)  # fmt: skip
 
             def phase(x):
-                coef = wl.affine(wl.exchange(True, x), Bo, hT, A, B, S, U, open_=True)
+                h = Bo if own else wl.exchange(True, x)
+                coef = wl.affine(h, Bo, hT, A, B, S, U, open_=True)
                 return -(P_hom + coef[0] * P_unit), (w, 0.0, 0.0, 0.0, 1.0, coef)
 
             x0 = max(-prior.reaction, 0.0)
@@ -272,7 +275,8 @@ class Stages:
             body = self.body
 
             def phase(x):
-                coef = wl.affine(wl.exchange(False, x), Bo, hT, A, B, S, U, open_=False)
+                h = Bo if own else wl.exchange(False, x)
+                coef = wl.affine(h, Bo, hT, A, B, S, U, open_=False)
                 Ph, Pu = P_hom + coef[0] * P_unit, coef[1] * P_unit
                 if self.velocity_drive is not None:
                     w = self.velocity_drive(t)
@@ -287,7 +291,7 @@ class Stages:
                 return res.P, (res.w, res.P, res.g, res.F, res.dG, coef)
 
             x0 = max(prior.p, 0.0)
-        w, P, g, F, dG, coef = self._exchange_solve(phase, x0, wl.varies(gap))
+        w, P, g, F, dG, coef = self._exchange_solve(phase, x0, wl.varies(gap) and not own)
         a0, a1, _t0, _t1, f0, f1 = coef
         G = a0 + a1 * g
         th.axpy(Y.theta, G, unit)

@@ -96,6 +96,9 @@ class PlateThermal(PETScThermal):
 
     model_name = "plate2d"
     own_contact = True  #: the per-node active set of PlateElasticity is the contact model
+    #: the wall exchange is the heat operator's, node by node (Bi_gap, h(P), h(gap)): the
+    #: coupler's wall model adds only the heat partition (fe_frog.engine.stages)
+    own_exchange = True
 
     def __init__(self, comm: MPI.Comm, scene: Scene, *, fields: bool) -> None:
         v = scene.values
@@ -294,10 +297,10 @@ class PlateThermal(PETScThermal):
         self._sync_heat()
 
     def gap_exchange_heat(self, theta: PETSc.Vec, hT: float) -> float:
-        """The open nodes' exchange beyond Bi's, per unit height (0 with all in contact)."""
+        """The open nodes' exchange beyond Bi's, per unit wall (0 with all in contact)."""
         if not self.gap_exchange:
             return 0.0
-        return self.heat.gap_exchange(theta, hT) / self.aspect
+        return self.heat.gap_exchange(theta, hT) / self.wall_measure
 
     # ------------------------------------------------------------- flux shape
     def _shape_of(self, st: WallState) -> np.ndarray | None:
@@ -423,6 +426,11 @@ class PlateThermal(PETScThermal):
         return self._redo_stage("flux shape / contact set")
 
     # ------------------------------------------------------------- functionals
+    @property
+    def wall_measure(self) -> float:
+        """The measure of one wall by which the functionals are normalized: A (3-D: Wa A)."""
+        return self.aspect
+
     def wall_sum(self, theta) -> float:  # noqa: D102
         return self.heat.b.dot(theta) / self.aspect
 
@@ -543,16 +551,22 @@ class FrogSlider2D(FEModel):
 
         With open wall nodes in contact (``Bi_gap`` ≠ Bi), the exchange of the stage is
         Bi's plus the open nodes' difference, which the coupler's Bi (2 h_T − θ_w) lacks:
-        it is added to the stage's heat increment, so the energy balance stays exact.
+        it is added to the stage's heat increment (and taken from the walls' ledger), so
+        the energy balance stays exact.
         """
         hT = self.h_T(self.tau + spec.tfac * dt)
         self.fe.stage_hT = hT
         Y = super()._stage_solve(i, spec, dt, stages, mode, keep)
-        if not self.contact_open:
+        # off both walls without a wall model the coupler's open stage counts Bi_gap itself;
+        # the wall model takes the operator's Bi there too (``own_exchange``)
+        if not self.contact_open or self.walls is not None:
             extra = self.fe.gap_exchange_heat(Y.theta, hT)
             if extra != 0.0:
                 Y.dQ += spec.cfac * dt * extra
                 Y.Q = self.now.Q + Y.dQ
+                if Y.ext is not None:  # the walls' ledger: that heat left the walls
+                    Y.ext["dWin"] -= spec.cfac * dt * extra
+                    Y.ext["Win"] = self.now.ext["Win"] + Y.ext["dWin"]
         return Y
 
     def reset_state(self, *, zd: float, z: float = 0.0, tau: float = 0.0) -> None:  # noqa: D102

@@ -81,6 +81,10 @@ class Plate3DThermal(PlateThermal):
         )  # fmt: skip
 
     # ------------------------------------------------------------- functionals
+    @property
+    def wall_measure(self) -> float:  # noqa: D102
+        return self.aspect * self.width
+
     def wall_sum(self, theta) -> float:  # noqa: D102
         return self.heat.b.dot(theta) / (self.aspect * self.width)
 
