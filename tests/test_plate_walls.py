@@ -116,3 +116,111 @@ def test_the_box_exchanges_bi_gap_at_its_open_nodes_as_the_plane_strain_plate():
     assert _rel(a, b) < 1e-11
     c, _ = _rows(SELF, {**PLANE_BOX, **LIFT})
     assert _rel(b, c) > 1e-4
+
+
+# ----------------------------------------------------------------------- h(P), h(gap) per node
+@pytest.mark.parametrize("model", ["plate2d", "plate3d"])
+def test_a_constant_exchange_equal_to_Bi_is_todays_plate_bit_for_bit(model):
+    a, _ = _rows(SELF, _lift_scene(model), 0.5)
+    b, m = _rows(SELF, _lift_scene(model, Bi_contact=5.0), 0.5)
+    assert m.walls is not None and m.fe.node_exchange is None
+    assert np.array_equal(a, b)
+
+
+def test_a_constant_contact_exchange_is_the_plate_with_that_Bi():
+    """Bi_contact = 2 and Bi_gap = 2 on a scene of Bi = 5, through partial lift-off: the
+    scene of Bi = 2 (one operator K + 5B + (2 − 5)B against K + 2B: round-off)."""
+    a, _ = _rows(SELF, _lift_scene("plate2d", Bi=2.0))
+    b, m = _rows(SELF, _lift_scene("plate2d", Bi_contact=2.0, Bi_gap=2.0))
+    assert m.fe.contact_updates > 0 and m.fe.node_exchange.version == 1
+    # measured: 1e-15
+    assert _rel(a, b) < 1e-12
+
+
+@pytest.mark.parametrize("model", ["plate2d", "plate3d"])
+def test_the_plates_with_uniform_walls_take_h_of_p_as_the_1d_model(model):
+    """A pressure-dependent exchange with eta = 0.7 on the constrained bilateral plate (P
+    uniform, so h(P) is): the 1-D FE model with the same options, to round-off."""
+    kw = {"cells": 8, "contact": "bilateral", "Bi_contact": "2 + 3*p", "heat_partition": 0.7}
+    a, _ = _rows(SELF, kw, 0.5)
+    plate = BOX1 if model == "plate3d" else {"model": "plate2d", "plate_mesh": "structured",
+                                             "aspect": 2.0, "mesh_nz": 2,
+                                             "ends": "constrained"}  # fmt: skip
+    b, m = _rows(SELF, {**plate, **kw}, 0.5)
+    ne = m.fe.node_exchange
+    assert ne.iterations > 250  # h follows P: re-solved stages (measured 4.7 per step)
+    # measured: 1.8e-14
+    assert _rel(a, b) < 1e-11
+    assert abs(m.walls_balance()["total_residual"]) < 1e-12
+
+
+def test_a_gap_law_closes_the_constrained_plate_when_the_1d_model_closes():
+    """A cold constrained plate warming through a gas gap h = 4/(g + 0.5): the located
+    closure and the series are the 1-D model's (the gap is uniform: all or nothing)."""
+    kw = {"cells": 8, "theta0": -1.0, "h_T": "2*cos(2*tau)", "Bi_gap_law": "4/(g + 0.5)",
+          "dt": 4e-3}  # fmt: skip
+    plate = {"model": "plate2d", "plate_mesh": "structured", "aspect": 2.0, "mesh_nz": 2,
+             "ends": "constrained", **kw}  # fmt: skip
+    a, m1 = _rows(SELF, kw, 0.5)
+    b, m2 = _rows(SELF, plate, 0.5)
+    assert m1.counters.contact_closure == m2.counters.contact_closure == 1
+    # measured: 1.6e-13 (the closure instants 6e-16 apart)
+    assert _rel(a, b) < 1e-11
+    assert m2.fe.node_exchange.iterations > 0
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("model", ["plate2d", "plate3d"])
+def test_h_of_p_node_by_node_converges_and_balances_and_runs_on_several_ranks(comm, model):
+    """h(P) (table) in contact and a gas-gap law at the open nodes of a plate that lifts off
+    at its corners (h continuous through the transition: both 5 at P = g = 0), eta = 0.8:
+    every step's h is h of its own nodal P and gap to round-off, the energy closes, the box
+    with held sides is plate2d, 2 ranks = serial."""
+    kw = _lift_scene(model, Bi_contact=[[0.0, 5.0], [1.0, 6.0], [3.0, 8.0]],
+                     Bi_gap_law="0.5/(g + 0.1)", heat_partition=0.8)  # fmt: skip
+    a, m = _rows(comm, kw, 0.5)
+    fe, ne = m.fe, m.fe.node_exchange
+    assert fe.contact_updates > 0 and ne.iterations > 0 and fe.heat_lagged == 0
+    # h of the end state's own P and gap (a fresh solve of the last θ) is the operator's
+    _, st = fe.el.solve(m.now.theta)
+    x = ne.state_x(st.P, st.pen, fe.el.active)
+    err = comm.allreduce(float(np.max(np.abs(ne.values(fe.el.active, x) - ne.dh))), op=MPI.MAX)
+    assert err < 1e-11  # measured: 4e-15
+    assert np.max(np.abs(a[:, 5])) < 1e-12
+    assert abs(m.walls_balance()["total_residual"]) < 1e-12
+    if model == "plate3d":  # the box with held sides is plate2d, node for node
+        b, _ = _rows(comm, _lift_scene("plate2d", **{k: kw[k] for k in
+                                                     ("Bi_contact", "Bi_gap_law",
+                                                      "heat_partition")}), 0.5)  # fmt: skip
+        assert _rel(a, b) < 1e-10  # measured: 1e-14
+    if comm.size > 1:
+        b, _ = _rows(SELF, kw, 0.5)
+        assert _rel(a, b) < 1e-10
+
+
+def test_an_exchange_that_jumps_at_the_contact_transition_runs_and_balances():
+    """h_contact(0) = 1 against h_gap(0) = 5: a node cools differently on either side of the
+    transition and the set and h cycle in some stages; those keep their h (counted) while
+    the elastic set settles, and the energy still closes (the operator used is counted)."""
+    kw = _lift_scene("plate2d", Bi_contact=[[0.0, 1.0], [1.0, 5.0], [3.0, 8.0]],
+                     Bi_gap_law="0.5/(g + 0.1)", heat_partition=0.8)  # fmt: skip
+    a, m = _rows(SELF, kw, 0.5)
+    # measured: 11 of 250 steps lagged; the run stopped after 30 re-solves before
+    assert 0 < m.fe.heat_lagged < 50
+    assert np.max(np.abs(a[:, 5])) < 1e-12
+    assert abs(m.walls_balance()["total_residual"]) < 1e-12
+
+
+def test_the_planner_takes_the_1d_layer_for_h_of_p_only_where_p_is_uniform():
+    """fe_frog.analysis.tiers: h(P) is uniform only with every face pair held (κ = 1)."""
+    from fe_frog.analysis.tiers import cheapest_tier
+
+    law = {"Bi_contact": "2 + 3*p", "outputs": ["series"]}
+    held = cheapest_tier(Scene.from_dict({**BOX1, **law}))
+    assert held.scene["model"] == "fe" and held.p_factor == 1.0
+    free = cheapest_tier(Scene.from_dict({**BOX1, **law, "sides": "free", "ends": "free"}))
+    assert free.scene["model"] == "plate3d"
+    assert any("Bi_contact" in r for r in free.rejected)
+    const = cheapest_tier(Scene.from_dict({**BOX1, "Bi_contact": 2.0, "sides": "free",
+                                           "outputs": ["series"]}))  # fmt: skip
+    assert const.scene["model"] == "fe"  # bilateral: p̄ = κ θ̄ and h uniform

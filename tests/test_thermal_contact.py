@@ -178,9 +178,10 @@ BAD = [
     ({"wall": "conducting"}, "needs wall_lambda, wall_a, wall_thickness"),
     ({"wall_lambda": 50.0}, "wall_lambda applies to wall = 'conducting' only"),
     ({**WALL, "scheme": "etd1", "model": "modal"}, "scheme = 'etd1'"),
-    ({"model": "plate2d", "Bi_contact": 3.0}, "model = 'plate2d'"),
+    ({"model": "plate2d", "heat_partition": "contact", **WALL},
+     "heat_partition = 'contact' is not available for model = 'plate2d'"),
     ({"model": "plate2d", "wall": "conducting", **WALL}, "wall = 'conducting' is not available"),
-    ({"model": "plate3d", "Bi_contact": 3.0}, "model = 'plate3d'"),
+    ({"model": "plate3d", "wall": "conducting", **WALL}, "a wall layer behind every wall node"),
     ({"coupling": "staggered", "heat_partition": 0.5}, "coupling = 'staggered'"),
     ({"engine": "compiled", "model": "lumped", "heat_partition": 0.5}, "heat_partition"),
 ]
@@ -196,14 +197,15 @@ def test_bad_input_names_the_key(kw, expect):
 @pytest.mark.mpi
 def test_bad_input_exits_2(capsys, comm, shared_tmp):
     out = shared_tmp / "never"
-    code = main(["run", "--set", 'model="plate2d"', "--set", "Bi_contact=3",
-                 "--out", str(out), "--no-progress"])  # fmt: skip
+    code = main(["run", "--set", 'model="plate2d"', "--set", 'wall="conducting"',
+                 "--set", "wall_lambda=50", "--set", "wall_a=1.2e-5",
+                 "--set", "wall_thickness=0.01", "--out", str(out), "--no-progress"])  # fmt: skip
     err = capsys.readouterr().err
     assert code == 2
     comm.barrier()
     assert not out.exists()
     if comm.rank == 0:
-        assert "Bi_contact" in err and "plate2d" in err, err
+        assert "wall = 'conducting'" in err and "plate2d" in err, err
 
 
 # ------------------------------------------------------------- friction shear (plate2d)

@@ -10,9 +10,10 @@ gives the same series (ż, p̄, θ at the walls) *exactly* (in the continuous pr
 tensor meshes discretely, to round-off):
 
 * **the κ-scaled 1-D layer**, when the wall pressure P is uniform for every θ(x) or only
-  its mean matters. The plate models exchange heat uniformly (one Bi on every wall node of
-  both walls, in contact or not, insulated sides and ends: the scene and
-  :mod:`fe_frog.physics.walls` reject everything else), so averaging the heat equation over the
+  its mean matters. The plate models exchange heat uniformly where P is (one Bi, or one
+  ``Bi_contact``, at every wall node in contact; ``Bi_gap``/``Bi_gap_law`` only at open
+  nodes, which bilateral walls and all-or-nothing contact make all or none; insulated
+  sides and ends; a ``heat_partition`` scales the local flux), so averaging the heat equation over the
   wall gives the 1-D heat problem for the mean θ̃(x) with the mean flux, and the tier is
   exact when
 
@@ -22,8 +23,9 @@ tensor meshes discretely, to round-off):
     constrained, plane strain or generalized): θ = θ(x) stays θ(x), P is uniform and
     the contact is all-or-nothing, so even unilateral contact is the 1-D contact law;
 
-  and no fields are asked for (the local P and θ are the plate model's point) and the
-  wall shear is off (``friction_shear``). The layer is the 1-D model of a material with
+  and no fields are asked for (the local P and θ are the plate model's point), the
+  wall shear is off (``friction_shear``) and a pressure-dependent ``Bi_contact`` meets a
+  uniform P (every face pair held, κ = 1: h(P) is then uniform). The layer is the 1-D model of a material with
   E1 → κ E1 (so P* → κ P*, ε1 → κ ε1, γ → κ γ, m0 → m0/κ, Bi unchanged, eqs. (10)-(12)):
   its SI series are the plate's, its non-dimensional p is p̄/κ;
 * **plate2d in plane strain** for a box with one face pair held (any contact, lift-off
@@ -193,6 +195,11 @@ def cheapest_tier(scene: Scene) -> Tier:
     if v["friction_shear"]:
         not_1d.append("the κ-scaled 1-D layer: friction_shear puts the wall shear into the "
                       "elastic problem, which the 1-D layer does not have")  # fmt: skip
+    hc = v["Bi_contact"]
+    if isinstance(hc, str | list) and not (held and k == 1.0):
+        not_1d.append(f"the κ-scaled 1-D layer: Bi_contact = {hc!r} is an exchange of the local "
+                      "P, which is uniform only with every face pair held and κ = 1 (and the "
+                      "layer's p is p̄/κ)")  # fmt: skip
     if not not_1d and (bilateral or held):
         if bilateral:
             why = (f"bilateral frictionless walls: p̄ = κ θ̄ for every θ, κ = {k:.6g} "

@@ -41,6 +41,8 @@ __all__ = ["ExchangeLaw", "WallLayer", "Walls", "check_scene", "walls_active"]
 #: The keys of this module (scene section ``walls``).
 KEYS = ("Bi_contact", "Bi_gap_law", "heat_partition", "wall", "wall_lambda", "wall_a",
         "wall_thickness", "wall_theta_far", "wall_theta0", "wall_cells")  # fmt: skip
+#: The keys the plate models take (node by node: fe_frog.models.plate2d.exchange).
+PLATE_KEYS = ("Bi_contact", "Bi_gap_law", "heat_partition")
 #: Keys that only a conducting wall uses.
 LAYER_KEYS = ("wall_lambda", "wall_a", "wall_thickness", "wall_theta_far")
 #: Ranges on which formulas and tables are checked (finite and >= 0): p and gap by their
@@ -141,18 +143,19 @@ def check_scene(v: dict, Bi: float) -> None:
     if all(v[k] == _DEFAULTS[k] for k in KEYS):
         return
     if m in ("plate2d", "plate3d"):
-        # a fixed partition scales the plate's local frictional flux κ P(z) exactly; an
-        # exchange law or a wall layer would be per wall node, which is not implemented
-        bad = [k for k in KEYS if k != "heat_partition" and v[k] != _DEFAULTS[k]]
+        # a fixed partition scales the local flux κ P(z); h(p), h(g) are per wall node
+        # (fe_frog.models.plate2d.exchange); a wall layer behind every node is not built
+        bad = [k for k in KEYS if k not in PLATE_KEYS and v[k] != _DEFAULTS[k]]
         if eta == "contact":
             bad.insert(0, "heat_partition")
         if bad:
             key = bad[0]
             raise ParameterError(
-                f"{key} = {v[key]!r} is not available for model = {m!r}: the plate exchanges "
-                "heat with Bi at every wall node, and a per-node exchange law or wall layer is "
-                "not implemented (docs/thermal-contact.md); it applies to model = 'fe', "
-                "'modal', 'lumped' (a numeric heat_partition applies to the plates too)"
+                f"{key} = {v[key]!r} is not available for model = {m!r}: a conducting wall "
+                "(and the partition of perfect contact it needs) would be a wall layer behind "
+                "every wall node of the plate, which is not implemented (docs/thermal-contact"
+                ".md §2); it applies to model = 'fe', 'modal', 'lumped'. The plates take "
+                "Bi_contact, Bi_gap_law and a numeric heat_partition"
             )
     if v["coupling"] != "implicit":
         raise ParameterError(

@@ -109,19 +109,41 @@ class Heat2D(Heat):
             self._sets.move_to_end(key)
         self._cur = cur
 
-    def _assemble_open(self, dofs: np.ndarray) -> _OpenSet:
+    def set_exchange(self, key, dofs: np.ndarray, dh: np.ndarray) -> None:
+        """Select the Robin operator of the wall function h = Bi + dh (owned wall ``dofs``).
+
+        The per-node exchange of :mod:`fe_frog.models.plate2d.exchange` (h(P), h(gap)): the
+        operator Kt + B_dh, B_dh = ∫ dh θ v ds with dh the P1 wall function of the nodal
+        values, and the wall load h_T ∫ (Bi + dh) v ds. ``key``: the same on every rank.
+        """
+        self.open_key = key
+        cur = self._sets.get(key)
+        if cur is None:
+            cur = self._assemble_open(dofs, dh)
+            self._sets[key] = cur
+            if len(self._sets) > OPEN_SETS:
+                _, old = self._sets.popitem(last=False)
+                self._evicted_builds += old.ops.builds
+                self._destroy_set(old)
+        else:
+            self._sets.move_to_end(key)
+        self._cur = cur
+
+    def _assemble_open(self, dofs: np.ndarray, dh: np.ndarray | None = None) -> _OpenSet:
+        """Kt + (Bi_gap − Bi) B_χ (χ the open nodes), or Kt + B_dh (``dh`` per node)."""
         chi = self._chi
         chi.x.array[:] = 0.0
-        chi.x.array[dofs] = 1.0
+        chi.x.array[dofs] = 1.0 if dh is None else dh
         chi.x.scatter_forward()
+        scale = self.Bi_gap - self.Bi if dh is None else 1.0
         B = fem.petsc.assemble_matrix(self._a_chi)
         B.assemble()
         Kt = self.Kt.copy()
-        Kt.axpy(self.Bi_gap - self.Bi, B, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+        Kt.axpy(scale, B, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
         B.destroy()
         b_chi = fem.petsc.assemble_vector(self._L_chi)
         b_chi.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        b_chi.scale(self.Bi_gap - self.Bi)  # d = (Bi_gap − Bi) ∫ χ v ds
+        b_chi.scale(scale)  # d = (Bi_gap − Bi) ∫ χ v ds, or ∫ dh v ds
         b_h = self.b.copy()
         b_h.scale(self.Bi)
         b_h.axpy(1.0, b_chi)

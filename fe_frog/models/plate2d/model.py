@@ -50,6 +50,7 @@ from fe_frog.fem._dolfinx import MPI, PETSc, fem, ufl
 from fe_frog.fem.linalg import SolveError
 from fe_frog.models.fe.petsc_backend import FEModel, PETScThermal
 from fe_frog.models.plate2d.elasticity2d import ROUNDOFF, PlateElasticity, WallState
+from fe_frog.models.plate2d.exchange import PlateExchange
 from fe_frog.models.plate2d.heat2d import Heat2D
 from fe_frog.models.plate2d.mesh import LEFT, RIGHT, PlateMeshSpec, gmsh_plate, structured_plate
 
@@ -85,7 +86,7 @@ class _Unit:
         self.pbar = state.pbar
 
 
-class PlateThermal(PETScThermal):
+class PlateThermal(PlateExchange, PETScThermal):
     """Heat, plane-strain elasticity and the wall pressure on the plate cross-section.
 
     Args:
@@ -126,6 +127,7 @@ class PlateThermal(PETScThermal):
         self.gap_exchange = unilateral and self.Bi_gap != Bi
         if self.gap_exchange:
             self.heat.enable_gap(self.Bi_gap)
+        self._init_exchange(v, Bi)  # h(P), h(gap) node by node (fe_frog.models.plate2d.exchange)
         self.stage_hT: float | None = None  #: the stage's wall temperature (FrogSlider2D)
         self._heat_sets: set = set()  # the open sets whose operator this stage has used
         self.heat_lagged = 0  #: stages that kept their heat operator (a cycling set)
@@ -213,6 +215,8 @@ class PlateThermal(PETScThermal):
         st = self.el.solve_contact(theta)
         self._set_shape(st, force=True)
         self.open = False
+        if self.node_exchange is not None:
+            self._exchange_from(st)
         self._sync_heat()
 
     # ------------------------------------------------------------- contact phases
@@ -222,6 +226,8 @@ class PlateThermal(PETScThermal):
 
     def _sync_heat(self) -> None:
         """The heat operator of the current active set: Bi_gap at the open wall nodes."""
+        if self.node_exchange is not None:
+            return self._sync_exchange()
         if not self.gap_exchange:
             return
         act = self.el.active
@@ -261,8 +267,8 @@ class PlateThermal(PETScThermal):
         the rest of the stage while the elastic active set settles for the stage's θ
         (counted: ``describe()["heat_set_lagged"]``).
         """
-        if not self.gap_exchange:
-            return
+        if not self.gap_exchange or self.node_exchange is not None:
+            return  # (the per-node exchange follows the set in restage)
         key = self.el._key() if self.el._any(~self.el.active) else None
         if key in self._heat_sets:
             if key != self.heat.open_key:
@@ -294,6 +300,7 @@ class PlateThermal(PETScThermal):
         self.el._recent.clear()
         self._redo = False
         self._hom = {}
+        self._exchange_phase(theta)  # the nodal P or gap of the new phase
         self._sync_heat()
 
     def gap_exchange_heat(self, theta: PETSc.Vec, hT: float) -> float:
@@ -404,6 +411,8 @@ class PlateThermal(PETScThermal):
     def restage(self, p: float) -> bool:
         """Update the flux shape/contact set from the stage's own pressure; True: redo it."""
         if self.open:  # off both walls: the set stays empty until the located closure
+            if self.node_exchange is not None and self._exchange_restage(self._hom_state):
+                return self._redo_stage("the wall exchange h(gap)")
             self._stage_restages = 0
             self._redo = False
             return False
@@ -419,7 +428,8 @@ class PlateThermal(PETScThermal):
             self._restage_heat()
         if shape_changed:
             self.shape_updates += 1
-        if not (contact_changed or shape_changed):
+        moved = self._exchange_after(total, contact_changed)  # h(P(z)), h(gap(z))
+        if not (contact_changed or shape_changed or moved):
             self._stage_restages = 0
             self._redo = False
             return False
@@ -511,6 +521,7 @@ class PlateThermal(PETScThermal):
                                    "shear_updates": self.reshears,
                                    "shear_iterations": self.el.shear_iterations}}
                if self.friction_shear else {}),
+            **({"exchange": self.node_exchange.describe()} if self.node_exchange else {}),
             "unit_builds": self._unit_builds,
             "heat_solves": self.heat.solves,
             "elastic_solves": self.el.solves,
