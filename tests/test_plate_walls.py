@@ -148,8 +148,8 @@ def test_the_plates_with_uniform_walls_take_h_of_p_as_the_1d_model(model):
                                              "ends": "constrained"}  # fmt: skip
     b, m = _rows(SELF, {**plate, **kw}, 0.5)
     ne = m.fe.node_exchange
-    assert ne.iterations > 250  # h follows P: re-solved stages (measured 4.7 per step)
-    # measured: 1.8e-14
+    assert ne.iterations > 250  # h follows P: re-solved stages (measured 4.25 per step)
+    # measured: 3.3e-15 (plate2d), 1.3e-14 (plate3d)
     assert _rel(a, b) < 1e-11
     assert abs(m.walls_balance()["total_residual"]) < 1e-12
 
@@ -164,7 +164,7 @@ def test_a_gap_law_closes_the_constrained_plate_when_the_1d_model_closes():
     a, m1 = _rows(SELF, kw, 0.5)
     b, m2 = _rows(SELF, plate, 0.5)
     assert m1.counters.contact_closure == m2.counters.contact_closure == 1
-    # measured: 1.6e-13 (the closure instants 6e-16 apart)
+    # measured: 4.2e-15
     assert _rel(a, b) < 1e-11
     assert m2.fe.node_exchange.iterations > 0
 
@@ -185,17 +185,17 @@ def test_h_of_p_node_by_node_converges_and_balances_and_runs_on_several_ranks(co
     _, st = fe.el.solve(m.now.theta)
     x = ne.state_x(st.P, st.pen, fe.el.active)
     err = comm.allreduce(float(np.max(np.abs(ne.values(fe.el.active, x) - ne.dh))), op=MPI.MAX)
-    assert err < 1e-11  # measured: 4e-15
+    assert err < 1e-11  # measured: 1.8e-15 (plate2d), 8.9e-16 (plate3d)
     assert np.max(np.abs(a[:, 5])) < 1e-12
     assert abs(m.walls_balance()["total_residual"]) < 1e-12
     if model == "plate3d":  # the box with held sides is plate2d, node for node
         b, _ = _rows(comm, _lift_scene("plate2d", **{k: kw[k] for k in
                                                      ("Bi_contact", "Bi_gap_law",
                                                       "heat_partition")}), 0.5)  # fmt: skip
-        assert _rel(a, b) < 1e-10  # measured: 1e-14
+        assert _rel(a, b) < 1e-10  # measured: 5.7e-15
     if comm.size > 1:
         b, _ = _rows(SELF, kw, 0.5)
-        assert _rel(a, b) < 1e-10
+        assert _rel(a, b) < 1e-10  # measured: 1.0e-15 (plate2d), 1.6e-15 (plate3d)
 
 
 def test_an_exchange_that_jumps_at_the_contact_transition_runs_and_balances():
@@ -224,3 +224,29 @@ def test_the_planner_takes_the_1d_layer_for_h_of_p_only_where_p_is_uniform():
     const = cheapest_tier(Scene.from_dict({**BOX1, "Bi_contact": 2.0, "sides": "free",
                                            "outputs": ["series"]}))  # fmt: skip
     assert const.scene["model"] == "fe"  # bilateral: p̄ = κ θ̄ and h uniform
+
+
+@pytest.mark.mpi
+def test_a_restarted_plate_with_h_of_p_continues_the_run(comm, shared_tmp):
+    """A checkpoint at τ = 0.25 continued to 0.5: the plates re-derive the contact set, the
+    flux shape and now the nodal h from θ (not bit for bit, as every plate restart,
+    docs/plate2d.md §8; measured 1.4e-10: the lazily kept flux shape, within shape_tol, is
+    re-derived exactly)."""
+    from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
+
+    kw = _lift_scene("plate2d", Bi_contact=[[0.0, 5.0], [1.0, 6.0], [3.0, 8.0]],
+                     Bi_gap_law="0.5/(g + 0.1)", heat_partition=0.8, tau_end=0.5)  # fmt: skip
+    a, _ = _rows(comm, kw, 0.5)
+    first = make_model(comm, Scene.from_dict({"outputs": ["series"], "fields": False, **kw}))
+    for _ in first.evolve(0.25, 0.25):
+        pass
+    ck = shared_tmp / "plate_h_ck.npz"
+    save_checkpoint(first, ck, series_rows=0)
+    comm.barrier()
+    second = make_model(comm, Scene.from_dict({"outputs": ["series"], "fields": False, **kw}))
+    load_checkpoint(second, ck)
+    b = np.array([(i.tau, i.z, i.zdot, i.p, i.theta_wall, i.energy_residual)
+                  for i in second.evolve(0.5, 0.25)])  # fmt: skip
+    assert second.fe.node_exchange.iterations > 0
+    n = len(b)
+    assert _rel(a[-n:], b) < 1e-9

@@ -13,9 +13,9 @@ tensor meshes discretely, to round-off):
   its mean matters. The plate models exchange heat uniformly where P is (one Bi, or one
   ``Bi_contact``, at every wall node in contact; ``Bi_gap``/``Bi_gap_law`` only at open
   nodes, which bilateral walls and all-or-nothing contact make all or none; insulated
-  sides and ends; a ``heat_partition`` scales the local flux), so averaging the heat equation over the
-  wall gives the 1-D heat problem for the mean θ̃(x) with the mean flux, and the tier is
-  exact when
+  sides and ends; a ``heat_partition`` scales the local flux), so averaging the heat
+  equation over the wall gives the 1-D heat problem for the mean θ̃(x) with the mean
+  flux, and the tier is exact when
 
   - the walls are **bilateral** (frictionless): p̄ = κ θ̄ for every θ (the reciprocity
     identity, docs/plate3d.md §3), or
@@ -25,9 +25,9 @@ tensor meshes discretely, to round-off):
 
   and no fields are asked for (the local P and θ are the plate model's point), the
   wall shear is off (``friction_shear``) and a pressure-dependent ``Bi_contact`` meets a
-  uniform P (every face pair held, κ = 1: h(P) is then uniform). The layer is the 1-D model of a material with
-  E1 → κ E1 (so P* → κ P*, ε1 → κ ε1, γ → κ γ, m0 → m0/κ, Bi unchanged, eqs. (10)-(12)):
-  its SI series are the plate's, its non-dimensional p is p̄/κ;
+  uniform P (every face pair held, κ = 1: h(P) is then uniform). The layer is the 1-D
+  model of a material with E1 → κ E1 (so P* → κ P*, ε1 → κ ε1, γ → κ γ, m0 → m0/κ, Bi
+  unchanged, eqs. (10)-(12)): its SI series are the plate's, its non-dimensional p is p̄/κ;
 * **plate2d in plane strain** for a box with one face pair held (any contact, lift-off
   included): with the sides held θ and u do not depend on y and the box is the x-z
   cross-section; with the ends held it is the x-y cross-section (``aspect`` = W/L, the

@@ -196,21 +196,23 @@ SPEC: dict[str, SceneKey] = {
     "Bi_contact": SceneKey(
         "walls", None, _exchange("p"),
         "wall exchange of the closed contact vs pressure: number, formula in p or table "
-        "[[p, Bi], ...] (default: Bi)",
+        "[[p, Bi], ...] (default: Bi; plate2d, plate3d: h(P) of each wall node's own P)",
     ),
     "Bi_gap_law": SceneKey(
         "walls", None, _exchange("g"),
         "wall exchange of the open gap vs gap width g (by U*): formula in g, e.g. "
-        "'k/(g + gr)', or table [[g, Bi], ...] (default: Bi_gap)",
+        "'k/(g + gr)', or table [[g, Bi], ...] (default: Bi_gap; plates: each open node's gap)",
     ),
     "heat_partition": SceneKey(
         "walls", 1.0, _partition,
-        "fraction of the frictional heat entering the plate (1: the paper), or 'contact': "
-        "equal surface temperatures with conducting walls",
+        "fraction of the frictional heat entering the plate (1: the paper; the rest enters "
+        "the walls), or 'contact': equal surface temperatures with conducting walls (not "
+        "plate2d, plate3d)",
     ),
     "wall": SceneKey(
         "walls", "sink", _choice("sink", "conducting"),
-        "the walls: heat sinks at h_T (the paper) or 1-D conducting layers",
+        "the walls: heat sinks at h_T (the paper) or 1-D conducting layers (not plate2d, "
+        "plate3d)",
     ),
     "wall_lambda": SceneKey("walls", None, _POS_OPT, "conducting wall: conductivity [W/(m K)]"),
     "wall_a": SceneKey("walls", None, _POS_OPT, "conducting wall: diffusivity [m^2/s]"),
