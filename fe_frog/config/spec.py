@@ -189,7 +189,7 @@ SPEC: dict[str, SceneKey] = {
     "m0": SceneKey("groups", None, _NONNEG_OPT, "m0 = F*/(2 P*) (default 0.14)"),
     "Bi_gap": SceneKey(
         "groups", None, _NONNEG_OPT,
-        "Biot number of the wall exchange while the contact is open (default: Bi; 0: insulated;\n"
+        "Biot number of the wall exchange while the contact is open (default: Bi; 0: insulated; "
         "plate2d, plate3d: at each open wall node)",
     ),
     # thermal contact beyond the paper (docs/thermal-contact.md; fe_frog/physics/walls.py)

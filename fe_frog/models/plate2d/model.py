@@ -433,7 +433,7 @@ class PlateThermal(PlateExchange, PETScThermal):
             self._stage_restages = 0
             self._redo = False
             return False
-        return self._redo_stage("flux shape / contact set")
+        return self._redo_stage("flux shape / contact set / wall exchange")
 
     # ------------------------------------------------------------- functionals
     @property
