@@ -28,6 +28,7 @@ from fe_frog.config.spec import (
     _SECTIONS,
     ACCURACY_QUANTITIES,
     LOAD_KEYS,
+    PLATE3D_MAX_DOFS,
     PLATE3D_MUMPS_MAX_DOFS,
     SCHEMES_EXPONENTIAL,
     SPEC,
@@ -240,10 +241,14 @@ class Scene:
             raise ParameterError(f"model = {m!r} takes p from reactions, not pressure = 'eq9'")
         if v["scheme"] in SCHEMES_EXPONENTIAL:
             raise ParameterError(f"model = {m!r} cannot use scheme = {v['scheme']!r}")
-        if m == "plate3d" and v["Bi_gap"] is not None and v["Bi_gap"] != self.groups["Bi"]:
+        held = v["ends"] == "constrained" and v["sides"] == "constrained"
+        if m == "plate3d" and v["Bi_gap"] is not None and v["Bi_gap"] != self.groups["Bi"] \
+                and not held:  # fmt: skip
             raise ParameterError(
-                f"Bi_gap = {v['Bi_gap']:g}: model = {m!r} exchanges heat with Bi at every "
-                f"wall node, in contact or not; Bi_gap must be left at Bi = {self.groups['Bi']:g}"
+                f"Bi_gap = {v['Bi_gap']:g}: model = {m!r} takes Bi_gap != Bi only with "
+                "sides = 'constrained' and ends = 'constrained' (with a free face pair the "
+                "active set and the open nodes' heat operator do not settle near a loss, "
+                f"docs/plate3d.md §2); leave Bi_gap at Bi = {self.groups['Bi']:g}"
             )
         if v["mesh_h_corner"] > v["mesh_h"]:
             raise ParameterError(
@@ -260,8 +265,9 @@ class Scene:
         if m == "plate3d" and v["plate_mesh"] == "gmsh" and v["mesh_cell"] == "hexahedron":
             raise ParameterError("model = 'plate3d': plate_mesh = 'gmsh' makes tetrahedra only; "
                                  "use plate_mesh = 'structured' for mesh_cell = 'hexahedron'")
-        if m == "plate3d" and v["plate_mesh"] == "structured" and v["elastic_solver"] == "mumps":
-            # a 3-D direct factorization: 1.4 GB at 1e5 dofs, growing like n^(4/3)
+        if m == "plate3d" and v["plate_mesh"] == "structured":
+            # a 3-D direct factorization: 1.4 GB at 1e5 dofs, growing like n^(4/3); CG +
+            # GAMG about 4 GB per 1e6 dofs (docs/plate3d.md §7)
             A = v["H"] / self.params.L if v["H"] is not None else float(v["aspect"])
             if v["W"] is not None:
                 Wa = v["W"] / self.params.L
@@ -271,13 +277,17 @@ class Scene:
             ny = v["mesh_ny"] if v["mesh_ny"] is not None else max(1, round(nx * Wa / 2.0))
             nz = v["mesh_nz"] if v["mesh_nz"] is not None else max(1, round(nx * A / 2.0))
             dofs = 3 * (nx + 1) * (ny + 1) * (nz + 1)
-            if dofs > PLATE3D_MUMPS_MAX_DOFS:
+            solver = v["elastic_solver"]
+            limit = PLATE3D_MUMPS_MAX_DOFS if solver == "mumps" else PLATE3D_MAX_DOFS
+            if dofs > limit:
+                what = ("the direct solver (elastic_solver = 'mumps')" if solver == "mumps"
+                        else f"elastic_solver = {solver!r} (CG + GAMG: about 4 GB per 1e6 dofs)")
                 raise ParameterError(
                     f"model = 'plate3d': cells = {nx}, mesh_ny = {ny}, mesh_nz = {nz} give "
-                    f"{dofs:,} elastic dofs, more than {PLATE3D_MUMPS_MAX_DOFS:,} for the direct "
-                    "solver (elastic_solver = 'mumps'); lower cells (8-16 is typical), "
-                    "mesh_ny, mesh_nz, or use elastic_solver = 'cg-gamg'"
-                )
+                    f"{dofs:,} elastic dofs, more than {limit:,} for {what}; lower cells "
+                    "(8-16 is typical), mesh_ny, mesh_nz"
+                    + (", or use elastic_solver = 'cg-gamg'" if solver == "mumps" else "")
+                )  # fmt: skip
 
     def _plate_model_keys(self) -> None:
         """Keys of one plate model given with another model: an error (docs/plate3d.md)."""

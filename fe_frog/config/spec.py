@@ -22,12 +22,18 @@ from fe_frog.core.expressions import Expression, parse_load
 from fe_frog.core.parameters import STEEL, ParameterError, check_range
 
 __all__ = [
-    "ACCURACY_QUANTITIES", "LOAD_KEYS", "PLATE3D_MUMPS_MAX_DOFS", "SCHEMES_EXPONENTIAL", "SPEC",
-    "SceneKey",
+    "ACCURACY_QUANTITIES", "LOAD_KEYS", "PLATE3D_AUTO_MUMPS_MAX_DOFS", "PLATE3D_MAX_DOFS",
+    "PLATE3D_MUMPS_MAX_DOFS",
+    "SCHEMES_EXPONENTIAL", "SPEC", "SceneKey",
 ]  # fmt: skip
 
 #: Largest structured plate3d mesh (elastic dofs) a scene may give the direct solver.
 PLATE3D_MUMPS_MAX_DOFS = 600_000
+#: Largest structured plate3d mesh (elastic dofs) for any solver (CG + GAMG: ~4 GB per 1e6).
+PLATE3D_MAX_DOFS = 2_000_000
+#: ``elastic_solver = "auto"`` in 3-D: MUMPS up to this many elastic dofs, CG + GAMG above
+#: (the measured crossover of benchmarks/plate3d_solvers.py, docs/plate3d.md §7).
+PLATE3D_AUTO_MUMPS_MAX_DOFS = 200_000
 
 #: Schemes that need a backend with an exponential heat step (modal, lumped).
 SCHEMES_EXPONENTIAL = ("etd1", "etd2")
@@ -356,7 +362,10 @@ SPEC: dict[str, SceneKey] = {
         "plate", "mumps", _choice("mumps", "cg-gamg", "cg-jacobi"), "2-D heat solver"
     ),
     "elastic_solver": SceneKey(
-        "plate", "mumps", _choice("mumps", "cg-gamg"), "2-D elasticity solver"
+        "plate", "auto", _choice("auto", "mumps", "cg-gamg"),
+        "plate elasticity solver; auto: mumps in 2-D, in 3-D the measured fastest for the "
+        "mesh (mumps up to PLATE3D_AUTO_MUMPS_MAX_DOFS elastic dofs, cg-gamg above; "
+        "docs/plate3d.md §7)",
     ),
     "ksp_rtol": SceneKey("plate", 1e-10, _num(1e-14, 1e-4), "iterative solvers: rtol"),
     # output

@@ -52,6 +52,7 @@ from fe_frog.models.fe.petsc_backend import FEModel, PETScThermal
 from fe_frog.models.plate2d.elasticity2d import ROUNDOFF, PlateElasticity, WallState
 from fe_frog.models.plate2d.heat2d import Heat2D
 from fe_frog.models.plate2d.mesh import LEFT, RIGHT, PlateMeshSpec, gmsh_plate, structured_plate
+from fe_frog.models.plate2d.solvers import elastic_solver_kind
 
 __all__ = ["FrogSlider2D", "PlateThermal", "plate_aspect", "plate_mesh"]
 
@@ -113,8 +114,8 @@ class PlateThermal(PETScThermal):
         )  # fmt: skip
         self.el = self._make_elasticity(np.asarray(v_to_w))
         unilateral = v["contact"] == "unilateral"
-        #: whole-plate contact loss and closure are the coupler's events (2-D plate)
-        self.events = self.model_name == "plate2d" and unilateral
+        #: whole-plate contact loss and closure are the coupler's events (2-D and 3-D plate)
+        self.events = unilateral
         self.own_contact = not self.events
         self.open = False  #: off both walls (the coupler's contact_open, mirrored)
         Bi = scene.groups["Bi"]
@@ -196,7 +197,8 @@ class PlateThermal(PETScThermal):
         return cls(
             self.W, self.V, v_to_w, self.facet_tags, self.heat.b,
             aspect=self.aspect, nu=self.scene.params.nu1, ends=v["ends"], contact=v["contact"],
-            solver=v["elastic_solver"], rtol=v["ksp_rtol"], contact_tol=v["contact_tol"],
+            solver=elastic_solver_kind(v["elastic_solver"], 0, 2), rtol=v["ksp_rtol"],
+            contact_tol=v["contact_tol"],
         )  # fmt: skip
 
     # ------------------------------------------------------------- vectors
@@ -494,7 +496,7 @@ class PlateThermal(PETScThermal):
                 "heat_set_lagged": self.heat_lagged} if self.gap_exchange else {}),
             "mesh": v["plate_mesh"],
             "heat_solver": v["heat_solver"],
-            "elastic_solver": v["elastic_solver"],
+            "elastic_solver": self.el.solver_kind,
             "shape_tol": self.shape_tol,
             "shape_updates": self.shape_updates,
             "contact_updates": self.contact_updates,

@@ -20,14 +20,34 @@ solver's prefix. Iterative solves stop at ``rtol`` on the unpreconditioned resid
 
 from __future__ import annotations
 
+from fe_frog.config.spec import PLATE3D_AUTO_MUMPS_MAX_DOFS
 from fe_frog.fem._dolfinx import PETSc
 
-__all__ = ["ITERATIVE", "KINDS", "REDUNDANT_BELOW", "make_solver", "orthonormal_nullspace"]
+__all__ = [
+    "ITERATIVE", "KINDS", "REDUNDANT_BELOW", "elastic_solver_kind", "make_solver",
+    "orthonormal_nullspace",
+]  # fmt: skip
 
 KINDS = ("mumps", "cg-gamg", "cg-jacobi")
 ITERATIVE = ("cg-gamg", "cg-jacobi")
 #: Below this many global rows a parallel direct solve is done redundantly.
 REDUNDANT_BELOW = 50_000
+
+
+def elastic_solver_kind(value: str, dofs: int, dim: int) -> str:
+    """The elasticity solver of the scene value ``elastic_solver`` for a mesh of ``dofs``.
+
+    ``"auto"`` is the measured fastest (benchmarks/plate3d_solvers.py, docs/plate3d.md §7):
+    MUMPS in 2-D; in 3-D MUMPS up to
+    :data:`~fe_frog.config.spec.PLATE3D_AUTO_MUMPS_MAX_DOFS` elastic dofs, CG + GAMG above
+    (where the factorization's set-up and memory outgrow its faster solves). Any other value
+    is returned as given.
+    """
+    if value != "auto":
+        return value
+    if dim == 2 or dofs <= PLATE3D_AUTO_MUMPS_MAX_DOFS:
+        return "mumps"
+    return "cg-gamg"
 
 
 def orthonormal_nullspace(vectors: list[PETSc.Vec]) -> PETSc.NullSpace:

@@ -126,11 +126,56 @@ class PlateElasticity3D(PlateElasticity):
         raise SolveError("plate3d: friction shear in the elastic problem is not implemented")
 
     def _gauge_rows(self) -> np.ndarray:
-        """A plate off both walls (empty active set): not supported in 3-D."""
-        raise SolveError(
-            "plate3d, unilateral contact: the plate separates from both walls everywhere "
-            "(p = 0); this state is not supported in 3-D"
-        )
+        """u_x pins of a box off both walls (empty active set) at corners of the left wall.
+
+        Off the walls nothing holds u_x: the translation in x, the rotation about y (ends
+        free: u_z = −x moves the ends) and the rotation about z (sides free) cost no
+        energy. u_x is pinned at (−1, 0, 0), and at (−1, 0, A) (ends free) and
+        (−1, Wa, 0) (sides free): with the pins of the null space this is a minimal set
+        (no force: the thermal load is self-equilibrated), and :meth:`_centre` then puts
+        the box in the middle of the slot.
+        """
+        left = self.sgn > 0.0
+        y, z = self.y[left], self.z[left]
+        corners = [(0.0, 0.0)]
+        if self.ends == "free":
+            corners.append((0.0, self.height))
+        if self.sides == "free":
+            corners.append((self.width, 0.0))
+        pick = np.zeros(y.size, dtype=bool)
+        for yc, zc in corners:
+            pick |= np.isclose(y, yc) & np.isclose(z, zc)
+        return self.wall_x[left][pick]
+
+    def _centre(self, u: PETSc.Vec) -> None:
+        """Centre a box off both walls: ∫ u_x dΩ = 0 and no mean rotation about y or z.
+
+        Each free mode w (the x-translation; the rotation about y with free ends, about z
+        with free sides) is removed in L2, u ← u − (∫ w·u / ∫ w·w) w. The modes are
+        L2-orthogonal on the box and exact in the P1/Q1 space, so this is the L2
+        projection; the gaps come out symmetric, as in 2-D.
+        """
+        if self._rigid is None:
+            msh = self.W.mesh
+            one = ufl.TestFunction(self.W)
+            x = ufl.SpatialCoordinate(msh)
+            yc, zc = 0.5 * self.width, 0.5 * self.height
+            fields = [("translation x", ufl.as_vector((1.0, 0.0, 0.0)))]
+            if self.ends == "free":
+                fields.append(("rotation about y", ufl.as_vector((x[2] - zc, 0.0, -x[0]))))
+            if self.sides == "free":
+                fields.append(("rotation about z", ufl.as_vector((-(x[1] - yc), x[0], 0.0))))
+            dx = ufl.dx(domain=msh)
+            tests, nodal = [], self._mode_vectors([name for name, _ in fields])
+            for _, w in fields:
+                vec = fem.petsc.assemble_vector(fem.form(ufl.inner(w, one) * dx))
+                vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+                norm = self.comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(w, w) * dx)))
+                vec.scale(1.0 / norm)
+                tests.append(vec)
+            self._rigid = (tests, nodal)
+        for vec, wn in zip(*self._rigid, strict=True):
+            u.axpy(-vec.dot(u), wn)
 
     # ------------------------------------------------------------------ null space
     def _exact_modes(self) -> list[str]:

@@ -22,6 +22,7 @@ import numpy as np
 from fe_frog.config.scene import Scene
 from fe_frog.fem._dolfinx import MPI
 from fe_frog.models.plate2d.model import FrogSlider2D, PlateThermal, plate_aspect
+from fe_frog.models.plate2d.solvers import elastic_solver_kind
 from fe_frog.models.plate3d.elasticity3d import PlateElasticity3D, kappa3
 from fe_frog.models.plate3d.mesh import gmsh_box, structured_box
 
@@ -76,9 +77,15 @@ class Plate3DThermal(PlateThermal):
         return PlateElasticity3D(
             self.W, self.V, v_to_w, self.facet_tags, self.heat.b, aspect=self.aspect,
             width=self.width, nu=self.scene.params.nu1, ends=v["ends"],
-            sides=v["sides"] or "free", contact=v["contact"], solver=v["elastic_solver"],
+            sides=v["sides"] or "free", contact=v["contact"],
+            solver=elastic_solver_kind(v["elastic_solver"], self.elastic_dofs, 3),
             rtol=v["ksp_rtol"], contact_tol=v["contact_tol"],
         )  # fmt: skip
+
+    @property
+    def elastic_dofs(self) -> int:
+        """Global number of elastic dofs (3 per node)."""
+        return int(3 * self.W.dofmap.index_map.size_global)
 
     # ------------------------------------------------------------- functionals
     def wall_sum(self, theta) -> float:  # noqa: D102
@@ -86,6 +93,12 @@ class Plate3DThermal(PlateThermal):
 
     def integral(self, theta) -> float:  # noqa: D102
         return self.heat.mvec.dot(theta) / (self.aspect * self.width)
+
+    def gap_exchange_heat(self, theta, hT: float) -> float:
+        """The open nodes' exchange beyond Bi's, per unit wall area (0 with all in contact)."""
+        if not self.gap_exchange:
+            return 0.0
+        return self.heat.gap_exchange(theta, hT) / (self.aspect * self.width)
 
     # ------------------------------------------------------------- outputs
     #: :meth:`wall_profile` gives P(y, z), gap, θ on both walls, sorted by (y, z)
@@ -101,7 +114,7 @@ class Plate3DThermal(PlateThermal):
         d.pop("plane", None)
         d.update({
             "name": self.model_name,
-            "dofs_elastic": int(3 * self.W.dofmap.index_map.size_global),
+            "dofs_elastic": self.elastic_dofs,
             "cells": int(self.msh.topology.index_map(3).size_global),
             "width_aspect": self.width,
             "sides": v["sides"] or "free",

@@ -1,0 +1,121 @@
+"""The 3-D plate leaves both walls and comes back (docs/plate3d.md §2, "A box off both walls").
+
+What the box must reproduce, and where each reference comes from:
+
+* a cold box (θ0 = −1) with the walls at 0 never touches them: p = 0, no friction, and
+  the drive alone accelerates it, ż = ε1 m0 τ (the free flight of the 1-D models,
+  tests/test_contact.py), with a positive clearance that closes as the box warms;
+* with the sides and the ends held (κ = 1) on a hexahedral tensor mesh, a field θ(x)
+  stays θ(x) and u = (u_x(x), 0, 0) is exact: the box *is* the 1-D P1 model on the same
+  x-nodes (docs/plate3d.md §3), so the series through a closure, a loss and a closure
+  with Bi_gap ≠ Bi equals the 1-D FE model's to round-off and the event root finder's
+  tolerance (as tests/test_plate2d_contact.py checks for the 2-D plate);
+* Bi_gap ≠ Bi needs the held box: with a free face pair the active set and the open
+  nodes' heat operator do not settle near a loss (measured: the run stops, "did not
+  settle"), so the scene is rejected;
+* the free box (the x-translation and both rotations about y and z pinned while it
+  floats, then centred) closes the discrete energy balance to round-off through partial
+  lift-off and whole-box loss and closure, and its centred clearance is the same at both
+  walls.
+"""
+
+from __future__ import annotations
+
+from mpi4py import MPI
+
+import numpy as np
+import pytest
+
+from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
+from fe_frog.run import make_model
+
+SELF = MPI.COMM_SELF
+CONTACT_EVENTS = ("contact-loss", "contact-closure")
+TIME = {"dt": 2e-3, "scheme": "bdf2"}
+#: the held tensor box that is the 1-D model (2 × 2 cells across are enough)
+BOX_1D = {"model": "plate3d", "plate_mesh": "structured", "aspect": 2.0, "width_aspect": 2.0,
+          "mesh_ny": 2, "mesh_nz": 2, "sides": "constrained", "ends": "constrained",
+          "cells": 16}  # fmt: skip
+#: a free box (3 null modes in contact, 6 off the walls) with lift-off at the edges
+BOX_FREE = {"model": "plate3d", "plate_mesh": "structured", "aspect": 2.0, "width_aspect": 2.0,
+            "mesh_ny": 4, "mesh_nz": 4, "sides": "free", "ends": "free", "cells": 4}  # fmt: skip
+LOSS_AND_CLOSURE = {"theta0": -1.0, "h_T": "2*cos(2*tau)", "tau_end": 6.0}
+
+
+def _run(comm=SELF, **kw):
+    """(the coupler, every StepInfo) of one run."""
+    m = make_model(comm, Scene.from_dict({"outputs": ["series"], "fields": False, **TIME,
+                                            **kw}))  # fmt: skip
+    return m, list(m.evolve())
+
+
+def _events(infos) -> list[tuple[float, str]]:
+    return [(i.tau, i.event) for i in infos if i.event in CONTACT_EVENTS]
+
+
+def _series(infos) -> np.ndarray:
+    return np.array([[i.tau, i.z, i.zdot, i.p, i.theta_wall, i.gap] for i in infos])
+
+
+@pytest.mark.parametrize(("sides", "ends"), [("free", "free"), ("constrained", "free"),
+                                             ("free", "constrained")])  # fmt: skip
+def test_a_cold_box_never_touches_the_walls(sides, ends):
+    m, infos = _run(**{**BOX_FREE, "sides": sides, "ends": ends}, theta0=-1.0, h_T="0",
+                    tau_end=0.5)  # fmt: skip
+    eps1, m0 = m.eps1, m.m0
+    assert m.contact_open and not _events(infos)
+    assert all(i.p == 0.0 and i.friction_force == 0.0 and not i.contact for i in infos)
+    tau = np.array([i.tau for i in infos])
+    zd = np.array([i.zdot for i in infos])
+    # BDF2 integrates the free flight's velocity exactly: measured 3.5e-14 relative
+    assert np.max(np.abs(zd - eps1 * m0 * tau)) <= 3e-13 * eps1 * m0 * tau[-1]
+    gaps = np.array([i.gap for i in infos[1:]])
+    assert np.all(gaps > 0.0) and np.all(np.diff(gaps) < 0.0)
+    # centred in the slot: the same clearance at both walls (x-translation and the
+    # rotations about y and z removed), measured 0 to 1e-16
+    st = m.fe._hom_state
+    left = m.fe.el.sgn > 0.0
+    worst = [-st.pen[left].max(), -st.pen[~left].max()]
+    assert abs(worst[0] - worst[1]) <= 1e-12 * abs(worst[0])
+    assert abs(0.5 * (worst[0] + worst[1]) - infos[-1].gap) <= 1e-12 * infos[-1].gap
+
+
+@pytest.mark.mpi
+def test_a_held_box_loses_and_regains_contact_as_the_1d_model(comm):
+    kw = {**LOSS_AND_CLOSURE, "Bi_gap": 1.0}  # the held box takes Bi_gap != Bi
+    m, box = _run(comm, **BOX_1D, **kw)
+    _, fe = _run(SELF, model="fe", cells=16, **kw)
+    ev, ev_1d = _events(box), _events(fe)
+    assert (
+        [e for _, e in ev]
+        == [e for _, e in ev_1d]
+        == ["contact-closure", "contact-loss", "contact-closure"]
+    )
+    assert m.counters.contact_loss == 1 and m.counters.contact_closure == 2
+    # the 2-D plate's measured agreement is 1.7e-13 in the instants
+    assert np.max(np.abs(np.array([t for t, _ in ev]) - [t for t, _ in ev_1d])) <= 1e-11
+    np.testing.assert_allclose(_series(box), _series(fe), rtol=0, atol=1e-9 * 400.0)
+
+
+def test_the_free_box_energy_balance_holds_through_lift_off_loss_and_closure():
+    m, infos = _run(**BOX_FREE, **LOSS_AND_CLOSURE)
+    ev = _events(infos)
+    assert {e for _, e in ev} == set(CONTACT_EVENTS)
+    d = m.describe()
+    assert d["contact_updates"] > 0  # partial lift-off at the edges before the loss
+    for info in infos:
+        if info.event in CONTACT_EVENTS:
+            assert info.p == 0.0
+        if not info.contact:
+            assert info.p == 0.0 and info.friction_force == 0.0 and info.gap >= 0.0
+    assert max(abs(i.energy_residual) for i in infos) <= 1e-12
+
+
+@pytest.mark.parametrize("faces", [{}, {"sides": "constrained"}, {"ends": "constrained"}])
+def test_bi_gap_needs_the_held_box(faces):
+    with pytest.raises(ParameterError, match=r"Bi_gap = 1.*sides = 'constrained'"):
+        Scene.from_dict({"model": "plate3d", "Bi_gap": 1.0, **faces})
+    sc = Scene.from_dict({"model": "plate3d", "Bi_gap": 1.0, "sides": "constrained",
+                          "ends": "constrained"})  # fmt: skip
+    assert sc.values["Bi_gap"] == 1.0
