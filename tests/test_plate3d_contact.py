@@ -58,10 +58,11 @@ def _series(infos) -> np.ndarray:
     return np.array([[i.tau, i.z, i.zdot, i.p, i.theta_wall, i.gap] for i in infos])
 
 
+@pytest.mark.mpi
 @pytest.mark.parametrize(("sides", "ends"), [("free", "free"), ("constrained", "free"),
                                              ("free", "constrained")])  # fmt: skip
-def test_a_cold_box_never_touches_the_walls(sides, ends):
-    m, infos = _run(**{**BOX_FREE, "sides": sides, "ends": ends}, theta0=-1.0, h_T="0",
+def test_a_cold_box_never_touches_the_walls(comm, sides, ends):
+    m, infos = _run(comm, **{**BOX_FREE, "sides": sides, "ends": ends}, theta0=-1.0, h_T="0",
                     tau_end=0.5)  # fmt: skip
     eps1, m0 = m.eps1, m.m0
     assert m.contact_open and not _events(infos)
@@ -72,11 +73,12 @@ def test_a_cold_box_never_touches_the_walls(sides, ends):
     assert np.max(np.abs(zd - eps1 * m0 * tau)) <= 3e-13 * eps1 * m0 * tau[-1]
     gaps = np.array([i.gap for i in infos[1:]])
     assert np.all(gaps > 0.0) and np.all(np.diff(gaps) < 0.0)
-    # centred in the slot: the same clearance at both walls (x-translation and the
-    # rotations about y and z removed), measured 0 to 1e-16
-    st = m.fe._hom_state
-    left = m.fe.el.sgn > 0.0
-    worst = [-st.pen[left].max(), -st.pen[~left].max()]
+    # centred in the slot: the same clearance at both walls (pinned at the left corners
+    # alone it would be 0 there); measured 3e-15 to 8e-15 relative, serial and 2 ranks.
+    # (θ stays symmetric in y and z here, so the rotations' removal is not exercised)
+    st, el = m.fe._hom_state, m.fe.el
+    worst = [-comm.allreduce(float(st.pen[el.sgn == s].max(initial=-np.inf)), op=MPI.MAX)
+             for s in (1.0, -1.0)]  # fmt: skip
     assert abs(worst[0] - worst[1]) <= 1e-12 * abs(worst[0])
     assert abs(0.5 * (worst[0] + worst[1]) - infos[-1].gap) <= 1e-12 * infos[-1].gap
 
@@ -119,3 +121,39 @@ def test_bi_gap_needs_the_held_box(faces):
     sc = Scene.from_dict({"model": "plate3d", "Bi_gap": 1.0, "sides": "constrained",
                           "ends": "constrained"})  # fmt: skip
     assert sc.values["Bi_gap"] == 1.0
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("solver", ["mumps", "cg-gamg"])
+def test_a_box_off_both_walls_is_centred_without_rotation(comm, solver):
+    """θ(x, y, z) without symmetry, empty active set: ∫ u·w dΩ = 0 for the free modes w."""
+    from fe_frog.fem._dolfinx import fem, ufl
+    from fe_frog.models.plate2d.heat2d import Heat2D
+    from fe_frog.models.plate3d.elasticity3d import PlateElasticity3D
+    from fe_frog.models.plate3d.mesh import LEFT, RIGHT, structured_box
+
+    A, Wa = 1.5, 2.0
+    msh, ft = structured_box(comm, A, Wa, 4, 5, 3)
+    W = fem.functionspace(msh, ("Lagrange", 1, (3,)))
+    V, v_to_w = W.sub(0).collapse()
+    heat = Heat2D(V, ufl.Measure("ds", domain=msh, subdomain_data=ft)((LEFT, RIGHT)), 1.0)
+    el = PlateElasticity3D(W, V, np.asarray(v_to_w), ft, heat.b, aspect=A, width=Wa, nu=0.3,
+                           contact="unilateral", solver=solver, rtol=1e-13)  # fmt: skip
+    theta = fem.Function(V)
+    theta.interpolate(lambda x: -1.0 - 0.4 * x[0] * x[2] + 0.3 * x[1] * x[0] + 0.2 * x[1] ** 2)
+    el.active[:] = False
+    u_vec, st = el.solve(theta.x.petsc_vec)
+    u = fem.Function(W)
+    u.x.petsc_vec.array[:] = u_vec.array_r
+    u.x.scatter_forward()
+    x = ufl.SpatialCoordinate(msh)
+    modes = [ufl.as_vector((1.0, 0.0, 0.0)), ufl.as_vector((x[2] - A / 2, 0.0, -x[0])),
+             ufl.as_vector((-(x[1] - Wa / 2), x[0], 0.0))]  # fmt: skip
+    norm = np.sqrt(comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(u, u) * ufl.dx))))
+    for w in modes:
+        c = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(u, w) * ufl.dx)))
+        # measured: 2e-14 (MUMPS), 1e-14 (CG); 2.1 of |u| with the pins alone
+        assert abs(c) <= 1e-12 * norm, c / norm
+    assert st.pbar == 0.0 and np.all(st.P == 0.0)
+    el.destroy()
+    heat.destroy()
