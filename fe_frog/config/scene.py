@@ -266,8 +266,8 @@ class Scene:
             raise ParameterError("model = 'plate3d': plate_mesh = 'gmsh' makes tetrahedra only; "
                                  "use plate_mesh = 'structured' for mesh_cell = 'hexahedron'")
         if m == "plate3d" and v["plate_mesh"] == "structured":
-            # a 3-D direct factorization: 1.4 GB at 1e5 dofs, growing like n^(4/3); CG +
-            # GAMG about 4 GB per 1e6 dofs (docs/plate3d.md §7)
+            # a 3-D direct factorization: 1.4 GiB at 1e5 dofs, 5.2 GiB at 2.9e5; CG + GAMG
+            # 3.5 GiB (1 rank) to 5.3 GiB (2 ranks) at 1.07e6 (docs/plate3d.md §7)
             A = v["H"] / self.params.L if v["H"] is not None else float(v["aspect"])
             if v["W"] is not None:
                 Wa = v["W"] / self.params.L
@@ -281,7 +281,7 @@ class Scene:
             limit = PLATE3D_MUMPS_MAX_DOFS if solver == "mumps" else PLATE3D_MAX_DOFS
             if dofs > limit:
                 what = ("the direct solver (elastic_solver = 'mumps')" if solver == "mumps"
-                        else f"elastic_solver = {solver!r} (CG + GAMG: about 4 GB per 1e6 dofs)")
+                        else f"elastic_solver = {solver!r} (CG + GAMG: 3.5-5.3 GiB per 1e6 dofs)")
                 raise ParameterError(
                     f"model = 'plate3d': cells = {nx}, mesh_ny = {ny}, mesh_nz = {nz} give "
                     f"{dofs:,} elastic dofs, more than {limit:,} for {what}; lower cells "

@@ -29,11 +29,12 @@ __all__ = [
 
 #: Largest structured plate3d mesh (elastic dofs) a scene may give the direct solver.
 PLATE3D_MUMPS_MAX_DOFS = 600_000
-#: Largest structured plate3d mesh (elastic dofs) for any solver (CG + GAMG: ~4 GB per 1e6).
+#: Largest structured plate3d mesh (elastic dofs) for any solver (CG + GAMG: 3.5 GiB per 1e6
+#: dofs on 1 rank, 5.3 GiB on 2, docs/plate3d.md §7).
 PLATE3D_MAX_DOFS = 2_000_000
 #: ``elastic_solver = "auto"`` in 3-D: MUMPS up to this many elastic dofs, CG + GAMG above
 #: (the measured crossover of benchmarks/plate3d_solvers.py, docs/plate3d.md §7).
-PLATE3D_AUTO_MUMPS_MAX_DOFS = 200_000
+PLATE3D_AUTO_MUMPS_MAX_DOFS = 270_000
 
 #: Schemes that need a backend with an exponential heat step (modal, lumped).
 SCHEMES_EXPONENTIAL = ("etd1", "etd2")
@@ -364,7 +365,7 @@ SPEC: dict[str, SceneKey] = {
     "elastic_solver": SceneKey(
         "plate", "auto", _choice("auto", "mumps", "cg-gamg"),
         "plate elasticity solver; auto: mumps in 2-D, in 3-D the measured fastest for the "
-        "mesh (mumps up to PLATE3D_AUTO_MUMPS_MAX_DOFS elastic dofs, cg-gamg above; "
+        f"mesh (mumps up to {PLATE3D_AUTO_MUMPS_MAX_DOFS:,} elastic dofs, cg-gamg above; "
         "docs/plate3d.md §7)",
     ),
     "ksp_rtol": SceneKey("plate", 1e-10, _num(1e-14, 1e-4), "iterative solvers: rtol"),
