@@ -28,6 +28,7 @@ from fe_frog.config.spec import (
     _SECTIONS,
     ACCURACY_QUANTITIES,
     LOAD_KEYS,
+    PLATE3D_MAX_DOFS,
     PLATE3D_MUMPS_MAX_DOFS,
     SCHEMES_EXPONENTIAL,
     SPEC,
@@ -240,6 +241,14 @@ class Scene:
             raise ParameterError(f"model = {m!r} takes p from reactions, not pressure = 'eq9'")
         if v["scheme"] in SCHEMES_EXPONENTIAL:
             raise ParameterError(f"model = {m!r} cannot use scheme = {v['scheme']!r}")
+        if m == "plate3d" and v["Bi_gap"] is not None and v["Bi_gap"] != self.groups["Bi"] \
+                and v["sides"] != "constrained":  # fmt: skip
+            raise ParameterError(
+                f"Bi_gap = {v['Bi_gap']:g}: model = {m!r} takes Bi_gap != Bi only with "
+                "sides = 'constrained' (with free sides the active set and the open nodes' "
+                "heat operator did not settle near a contact loss, docs/plate3d.md §2); "
+                f"leave Bi_gap at Bi = {self.groups['Bi']:g}"
+            )
         if v["mesh_h_corner"] > v["mesh_h"]:
             raise ParameterError(
                 f"mesh_h_corner = {v['mesh_h_corner']:g} must be <= mesh_h = {v['mesh_h']:g}"
@@ -255,8 +264,9 @@ class Scene:
         if m == "plate3d" and v["plate_mesh"] == "gmsh" and v["mesh_cell"] == "hexahedron":
             raise ParameterError("model = 'plate3d': plate_mesh = 'gmsh' makes tetrahedra only; "
                                  "use plate_mesh = 'structured' for mesh_cell = 'hexahedron'")
-        if m == "plate3d" and v["plate_mesh"] == "structured" and v["elastic_solver"] == "mumps":
-            # a 3-D direct factorization: 1.4 GB at 1e5 dofs, growing like n^(4/3)
+        if m == "plate3d" and v["plate_mesh"] == "structured":
+            # a 3-D direct factorization: 1.4 GiB at 1e5 dofs, 5.2 GiB at 2.9e5; CG + GAMG
+            # 3.5 GiB (1 rank) to 5.3 GiB (2 ranks) at 1.07e6 (docs/plate3d.md §7)
             A = v["H"] / self.params.L if v["H"] is not None else float(v["aspect"])
             if v["W"] is not None:
                 Wa = v["W"] / self.params.L
@@ -266,13 +276,17 @@ class Scene:
             ny = v["mesh_ny"] if v["mesh_ny"] is not None else max(1, round(nx * Wa / 2.0))
             nz = v["mesh_nz"] if v["mesh_nz"] is not None else max(1, round(nx * A / 2.0))
             dofs = 3 * (nx + 1) * (ny + 1) * (nz + 1)
-            if dofs > PLATE3D_MUMPS_MAX_DOFS:
+            solver = v["elastic_solver"]
+            limit = PLATE3D_MUMPS_MAX_DOFS if solver == "mumps" else PLATE3D_MAX_DOFS
+            if dofs > limit:
+                what = ("the direct solver (elastic_solver = 'mumps')" if solver == "mumps"
+                        else f"elastic_solver = {solver!r} (CG + GAMG: 3.5-5.3 GiB per 1e6 dofs)")
                 raise ParameterError(
                     f"model = 'plate3d': cells = {nx}, mesh_ny = {ny}, mesh_nz = {nz} give "
-                    f"{dofs:,} elastic dofs, more than {PLATE3D_MUMPS_MAX_DOFS:,} for the direct "
-                    "solver (elastic_solver = 'mumps'); lower cells (8-16 is typical), "
-                    "mesh_ny, mesh_nz, or use elastic_solver = 'cg-gamg'"
-                )
+                    f"{dofs:,} elastic dofs, more than {limit:,} for {what}; lower cells "
+                    "(8-16 is typical), mesh_ny, mesh_nz"
+                    + (", or use elastic_solver = 'cg-gamg'" if solver == "mumps" else "")
+                )  # fmt: skip
 
     def _plate_model_keys(self) -> None:
         """Keys of one plate model given with another model: an error (docs/plate3d.md)."""
