@@ -299,8 +299,14 @@ class CompiledCoupler(Coupler):
         keep = int(neg[0])
         if keep > 0:
             self._rewind(keep - 1, start, n)
-        else:
-            self.set_state(pre)
+        else:  # the state before the call
+            x_prev, Sp, mp, tau, extra = pre
+            self.now.theta[:] = start[0]
+            self.prev.theta[:] = x_prev
+            self._sync(start[1], Sp, mp, tau, start[2], start[3], start[4])
+            mode = loop_layout.MODE_NONE if start[6] is None else start[6]
+            self._sync_events(start[5], dict.fromkeys(_EVENT_COUNTERS, 0), mode, start[7])
+            self.counters.extra = extra
         return keep, True
 
     def _evolve_compiled(self, tau_end: float | None = None, output_dtau: float | None = None,
@@ -335,7 +341,9 @@ class CompiledCoupler(Coupler):
                      self.dt_next)  # fmt: skip
             cnt[:] = 0
             res[_RES["newton_iterations"]] = 0.0
-            pre = self.state() if self.unilateral and not self._kernel_contact else None
+            # what the call changes beyond start: a hand-over at its first row rewinds to it
+            pre = ((x_prev.copy(), Sp.copy(), mp.copy(), self.tau, dict(self.counters.extra))
+                   if self.unilateral and not self._kernel_contact else None)  # fmt: skip
             status = run()
             rows = int(cnt[_CNT["rows"]])
             steps = start[2] + int(cnt[_CNT["steps"]])

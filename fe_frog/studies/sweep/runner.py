@@ -30,23 +30,57 @@ from fe_frog.studies.sweep.spec import SCHEMA, Point, SettleRule, SweepSpec
 from fe_frog.studies.sweep.table import assemble_table
 
 
-def _collect(model, duration: float, tick, rows: list) -> None:
-    """Advance ``model`` by ``duration``, appending (tau, z, zdot, p, theta_wall, stick)."""
+#: what a sweep analyses of each step, as the kernel's OUT columns (fe_frog.cloop.layout);
+#: stick is 1.0 for a stuck step, open 1.0 while off the walls
+_COLUMNS = ("tau", "z", "zdot", "p", "theta_wall", "stick", "open")
+
+
+def _row_of(info) -> tuple:
+    """A StepInfo as one row of :data:`_COLUMNS`."""
+    return (info.tau, info.z, info.zdot, info.p, info.theta_wall, 1.0 if info.stick else 0.0,
+            0.0 if info.contact else 1.0)  # fmt: skip
+
+
+def _collect(model, duration: float, tick, parts: list) -> None:
+    """Advance ``model`` by ``duration``, appending its steps as arrays of :data:`_COLUMNS`.
+
+    A compiled coupler hands them back per kernel call (``evolve_blocks``: no StepInfo
+    per step); any other model through ``evolve``. The rows are the same.
+    """
     n = 0
-    for info in model.evolve(tau_end=model.tau + duration):
-        rows.append((info.tau, info.z, info.zdot, info.p, info.theta_wall, info.stick,
-                     info.contact))  # fmt: skip
-        n += 1
-        if tick is not None and n % 256 == 0:
-            tick()
+    tau_end = model.tau + duration
+    if hasattr(model, "evolve_blocks"):
+        from fe_frog.cloop.layout import OUT
+
+        for block in model.evolve_blocks(tau_end, columns=[OUT.index(c) for c in _COLUMNS]):
+            parts.append(block)
+            k, n = n, n + block.shape[0]
+            if tick is not None and n // 256 > k // 256:
+                tick()
+        return
+    rows: list = []
+    try:
+        for info in model.evolve(tau_end=tau_end):
+            rows.append(_row_of(info))
+            n += 1
+            if tick is not None and n % 256 == 0:
+                tick()
+    finally:
+        if rows:
+            parts.append(np.array(rows, dtype=float))
 
 
-def _diagnose(rows: list, model, scene: Scene, tail_fraction: float) -> dict:
+def _stack(parts: list) -> np.ndarray:
+    """The rows of :func:`_collect`'s parts as one (steps, len(_COLUMNS)) array."""
+    return np.concatenate(parts) if parts else np.empty((0, len(_COLUMNS)))
+
+
+def _diagnose(rows: np.ndarray, model, scene: Scene, tail_fraction: float) -> dict:
     from fe_frog.analysis.diagnostics import diagnose
 
-    a = np.array([r[:5] for r in rows], float)
-    stick = np.array([r[5] for r in rows], bool) if model.set_valued else None
-    on = np.array([r[6] for r in rows], bool)
+    a = np.ascontiguousarray(rows[:, :5])
+    stick = rows[:, 5] == 1.0 if model.set_valued else None
+    on = rows[:, 6] != 1.0
     return diagnose(a[:, 0], a[:, 2], a[:, 3], a[:, 4], stick, eps0=scene.friction.eps0,
                     tail_fraction=tail_fraction, contact=None if on.all() else on)  # fmt: skip
 
@@ -79,7 +113,7 @@ def _settled(prev: dict | None, cur: dict, rule: SettleRule) -> bool:
 
 def _run_model(
     model, pt: Point, spec: SweepSpec, tick, *, from_rest: bool
-) -> tuple[dict, list, dict]:
+) -> tuple[dict, np.ndarray, dict]:
     """Integrate one point; returns (diagnostics, analysed rows, run info).
 
     A point from rest includes its initial sample in the history, as ``fe-frog run``
@@ -87,25 +121,27 @@ def _run_model(
     """
     from fe_frog.engine.coupler import RunStopped
 
-    rows: list = []
+    parts: list = []
     if from_rest:
-        i0 = model.info(0.0, milestone=True)
-        rows.append((i0.tau, i0.z, i0.zdot, i0.p, i0.theta_wall, i0.stick, i0.contact))
+        parts.append(np.array([_row_of(model.info(0.0, milestone=True))]))
+    rows = _stack(parts)
     info: dict = {"tau_start": model.tau}
     steps0 = model.counters.steps
     stopped = None
     rule = spec.settle
     try:
         if rule is None:
-            _collect(model, pt.scene["tau_end"], tick, rows)
+            _collect(model, pt.scene["tau_end"], tick, parts)
+            rows = _stack(parts)
             diag = _diagnose(rows, model, pt.scene, tail_fraction=0.4) if len(rows) > 2 else {}
-        else:
+        else:  # each chunk is analysed alone; a stopped chunk leaves the last whole one
             prev, run, settled = None, 0.0, False
             while run < rule.tau_max * (1 - 1e-12):
                 chunk = min(rule.chunk, rule.tau_max - run)
-                rows_c: list = []
-                _collect(model, chunk, tick, rows_c)
+                chunk_parts: list = []
+                _collect(model, chunk, tick, chunk_parts)
                 run += chunk
+                rows_c = _stack(chunk_parts)
                 cur = _diagnose(rows_c, model, pt.scene, tail_fraction=1.0)
                 rows = rows_c
                 if _settled(prev, cur, rule):
@@ -116,6 +152,8 @@ def _run_model(
             info["settle"] = {"settled": settled, "tau_run": run, "chunks": round(run / rule.chunk)}
     except RunStopped as exc:
         stopped = exc
+        if rule is None:
+            rows = _stack(parts)
         diag = _diagnose(rows, model, pt.scene, 0.4) if len(rows) > 2 else {}
     info["tau_end"] = model.tau
     info["steps"] = model.counters.steps - steps0
@@ -211,7 +249,7 @@ def _run_unit(gcomm, agree: _Agreement, unit: _Unit, spec: SweepSpec, pdir: Path
                 _write_record(pdir / f"{pid}.json", rec)
             continue
         model = None
-        ok, err, diag, rows, info = True, None, {}, [], {}
+        ok, err, diag, rows, info = True, None, {}, _stack([]), {}
         try:
             model = make_model(gcomm, pt.scene)
             if start is not None:
@@ -244,7 +282,7 @@ def _run_unit(gcomm, agree: _Agreement, unit: _Unit, spec: SweepSpec, pdir: Path
             if rec["status"] == "completed" and has_next:
                 with open(ck, "rb") as f:
                     os.fsync(f.fileno())
-            if spec.keep_series and rows:
+            if spec.keep_series and len(rows):
                 _write_series(pdir / f"{pid}.csv", rows, pt.scene["series_dtau"])
             _write_record(pdir / f"{pid}.json", rec)
         if rec["status"] != "completed":
@@ -252,19 +290,19 @@ def _run_unit(gcomm, agree: _Agreement, unit: _Unit, spec: SweepSpec, pdir: Path
         start = ck
 
 
-def _point_estimate(pt: Point, rec: dict, rows: list, diag: dict, info: dict, model,
+def _point_estimate(pt: Point, rec: dict, rows: np.ndarray, diag: dict, info: dict, model,
                     solve_s: float) -> dict:  # fmt: skip
     """A point's ``error_estimate`` (:mod:`fe_frog.analysis.error_estimate`), from rest only."""
     from fe_frog.analysis import error_estimate as ee
     sc = pt.scene
-    if rec["status"] != "completed" or not rows:
+    if rec["status"] != "completed" or not len(rows):
         return ee.unavailable(f"the point did not complete ({rec['status']})")
     if pt.prev or info.get("settle"):
         return ee.unavailable("continued or settled points have no companions from rest")
     if sc["model"] not in ("fe", "modal", "lumped"):
         return ee.unavailable(f"model = {sc['model']!r} has no companion model")
-    a = np.array([r[:5] for r in rows], float)
-    stick = np.array([r[5] for r in rows], bool) if model.set_valued else None
+    a = np.ascontiguousarray(rows[:, :5])
+    stick = rows[:, 5] == 1.0 if model.set_valued else None
     q = ee.quantities_of(diag, {"zdot": a[-1, 2], "p": a[-1, 3]})
     events = ee.events_per_cycle(a[:, 0], a[:, 2], stick, diag, sc.friction.eps0)
     return ee.estimate_errors(
@@ -273,12 +311,12 @@ def _point_estimate(pt: Point, rec: dict, rows: list, diag: dict, info: dict, mo
     )  # fmt: skip
 
 
-def _write_series(path: Path, rows: list, every: float) -> None:
+def _write_series(path: Path, rows: np.ndarray, every: float) -> None:
     out = []
     last = -math.inf
-    for r in rows:
-        if r[0] - last >= every * (1 - 1e-9) or r is rows[-1]:
-            out.append([*(float(x) for x in r[:5]), int(r[5])])
+    for j, r in enumerate(rows.tolist()):
+        if r[0] - last >= every * (1 - 1e-9) or j == len(rows) - 1:
+            out.append([*r[:5], int(r[5] == 1.0)])
             last = r[0]
     write_csv(path, ["tau", "z", "zdot", "p", "theta_wall", "stick"], out)
 
