@@ -130,10 +130,11 @@ def _is_main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def make_model(comm: MPI.Comm, scene: Scene):
+def make_model(comm: MPI.Comm, scene: Scene, *, setups=None):
     """The model the scene asks for (``model`` key; ``auto`` is planned first).
 
     ``fe`` imports DOLFINx; ``modal`` and ``lumped`` (:mod:`fe_frog.models`) do not.
+    ``setups``: the FE set-ups runs of many scenes share (:func:`fe_frog.models.make_coupler`).
     """
     from fe_frog.models import make_coupler
 
@@ -149,7 +150,7 @@ def make_model(comm: MPI.Comm, scene: Scene):
         from fe_frog.models.plate3d.model import FrogSlider3D
 
         return FrogSlider3D(comm, scene)
-    return make_coupler(comm, scene)
+    return make_coupler(comm, scene, setups=setups)
 
 
 def run_scene(

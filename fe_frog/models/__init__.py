@@ -50,12 +50,14 @@ def make_thermal(comm, scene: Scene) -> Thermal:
     raise ValueError(f"model {name!r} is not a reduced model; reduced models: {REDUCED}")
 
 
-def make_coupler(comm, scene: Scene) -> Coupler:
+def make_coupler(comm, scene: Scene, *, setups=None) -> Coupler:
     """The coupled model of a scene: the FE model (DOLFINx) or a reduced one (NumPy).
 
     The engine is chosen collectively
     (:func:`~fe_frog.config.capabilities.choose_engine`): every rank of ``comm`` gets the
     same one, or every rank raises the same :class:`~fe_frog.core.parameters.ParameterError`.
+    ``setups``: a :class:`fe_frog.models.fe.banded.Setups` that the compiled FE model
+    takes its set-up from (runs of many scenes); the other models build their own.
     """
     from fe_frog.config.capabilities import choose_engine
     from fe_frog.engine.coupler import Coupler
@@ -67,7 +69,7 @@ def make_coupler(comm, scene: Scene) -> Coupler:
 
             big = too_large_to_replicate(comm, scene.values)
             if not big:
-                return CompiledFrogSlider1D(comm, scene)
+                return CompiledFrogSlider1D(comm, scene, setups=setups)
             why = [big]
         from fe_frog.models.fe.problem import FrogSlider1D
 

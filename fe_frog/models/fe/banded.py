@@ -37,7 +37,8 @@ from fe_frog.fem.mesh import LEFT, RIGHT
 from fe_frog.models.compiled import CompiledCoupler
 from fe_frog.models.fe.problem import FEThermal
 
-__all__ = ["BandedFEThermal", "CompiledFrogSlider1D", "too_large_to_replicate"]
+__all__ = ["SETUP_KEYS", "BandedFEThermal", "CompiledFrogSlider1D", "Setups",
+           "too_large_to_replicate"]  # fmt: skip
 
 _BH = loop_layout.index(loop_layout.BAND_HEAD)
 _BS = loop_layout.index(loop_layout.BAND_SLOT)
@@ -50,6 +51,9 @@ SLOTS = 32
 SLOT_BUDGET = 1 << 22
 #: doubles of the row buffer of one kernel call at most (its rows shrink as n grows)
 ROW_BUDGET = 1 << 22
+#: the scene keys the FE set-up reads (:class:`FEThermal`, :class:`BandedFEThermal`: mesh,
+#: space, θ0, the operators, the gap operator), besides Bi and whether fields are written
+SETUP_KEYS = ("cells", "degree", "mass", "pressure", "theta0", "contact", "Bi_gap")
 
 
 def too_large_to_replicate(comm, values: dict) -> str | None:
@@ -115,19 +119,25 @@ class BandedFEThermal(Thermal):
         #: the compiled loop's factorizations (it keeps them across calls)
         self.slots = max(4, min(SLOTS, SLOT_BUDGET // self._slot_len))
         self.cache = np.zeros(len(loop_layout.BAND_HEAD) + self.slots * self._slot_len)
-        from fe_frog.fem.linalg import OperatorCache
-
-        self._units = OperatorCache(self._build_slot, lambda _s: None)
         self._Kb_gap = self._gap_operator(scene)
         if self._Kb_gap is not None:
             self._p_Kb_gap = self._ffi.from_buffer("double[]", self._Kb_gap)
-            self._units_gap = OperatorCache(lambda c: self._build_slot(c, gap=True),
-                                            lambda _s: None)  # fmt: skip
+        self.fresh()
         self._pvec = fe.vector()
         fb = self._ffi.from_buffer
         self._p_Kb = fb("double[]", self.Kb)
         self._p_Mb = self._ffi.NULL if self.Mb is None else fb("double[]", self.Mb)
         self._p_vec = fb("double[]", self.vec)
+
+    def fresh(self) -> None:
+        """Forget every factorization (the loop's and Python's): as just built."""
+        from fe_frog.fem.linalg import OperatorCache
+
+        self.cache[:] = 0.0
+        self._units = OperatorCache(self._build_slot, lambda _s: None)
+        if self._Kb_gap is not None:
+            self._units_gap = OperatorCache(lambda c: self._build_slot(c, gap=True),
+                                            lambda _s: None)  # fmt: skip
 
     # ------------------------------------------------------------- extraction
     def _global(self, own: np.ndarray) -> np.ndarray:
@@ -313,7 +323,8 @@ class CompiledFrogSlider1D(CompiledCoupler):
     :class:`~fe_frog.models.fe.problem.FrogSlider1D`.
     """
 
-    def __init__(self, comm, scene, *, fields: bool | None = None) -> None:
+    def __init__(self, comm, scene, *, fields: bool | None = None,
+                 setups: Setups | None = None) -> None:  # fmt: skip
         check_supported(scene.values)
         lib, reason = cloop.load(comm)  # collective: the same outcome on every rank
         if lib is None:
@@ -322,8 +333,14 @@ class CompiledFrogSlider1D(CompiledCoupler):
         if fields is None:
             fields = "fields" in v["outputs"] and v["fields"]
         self.want_fields = fields
-        self.fe = FEThermal(comm, scene, fields=fields)
-        super().__init__(comm, scene, BandedFEThermal(comm, scene, self.fe, lib))
+        if setups is None:
+            self._shared = False
+            th = BandedFEThermal(comm, scene, FEThermal(comm, scene, fields=fields), lib)
+        else:
+            self._shared = True
+            th = setups.backend(comm, scene, fields, lib)
+        self.fe = th.fe
+        super().__init__(comm, scene, th)
         self.msh, self.V, self.facet_tags = self.fe.msh, self.fe.V, self.fe.facet_tags
         self.heat = self.fe.heat
         self.theta = self.fe.theta
@@ -357,6 +374,11 @@ class CompiledFrogSlider1D(CompiledCoupler):
         """θ and u of the current state as Functions (collective; output times only)."""
         return self.th.update_fields(self.now.theta, free=self.contact_open)
 
+    def destroy(self) -> None:
+        """Free the backend, unless it is shared (its :class:`Setups` frees it)."""
+        if not self._shared:
+            super().destroy()
+
     def describe(self) -> dict:  # noqa: D102
         d = super().describe()
         d["engine"] = (
@@ -364,3 +386,44 @@ class CompiledFrogSlider1D(CompiledCoupler):
             "band form (every rank runs the whole system)"
         )
         return d
+
+
+class Setups:
+    """The FE set-up that the runs of many scenes share: mesh, forms, band operators.
+
+    Building it (DOLFINx's mesh and space, the forms from the JIT cache, the assembly, the
+    extraction into band form) costs about as much as 50 ms of the compiled loop on the
+    8-cell P2 model; a sweep varies mostly what it does not read (eps1, m0, gamma,
+    tau_end, the loads, the step). Scenes that agree on :data:`SETUP_KEYS`, Bi and
+    whether fields are written get the last set-up again, with no factorization left
+    from the run before (:meth:`BandedFEThermal.fresh`): the same operators, entry for
+    entry, so the same results. Collective as the models: every rank of ``comm`` asks
+    for the same scenes in the same order. :meth:`close` frees it.
+    """
+
+    def __init__(self) -> None:
+        self._key: tuple | None = None
+        self._backend: BandedFEThermal | None = None
+
+    @staticmethod
+    def key(scene, fields: bool) -> tuple:
+        """What a set-up depends on (and the communicator it is on)."""
+        v = scene.values
+        return (bool(fields), float(scene.groups["Bi"]), *(repr(v[k]) for k in SETUP_KEYS))
+
+    def backend(self, comm, scene, fields: bool, lib) -> BandedFEThermal:
+        """The set-up of ``scene``: the last one if it is the same, fresh; else a new one."""
+        key = self.key(scene, fields)
+        if self._backend is not None and key == self._key and self._backend.comm is comm:
+            self._backend.fresh()
+            return self._backend
+        self.close()
+        self._backend = BandedFEThermal(comm, scene, FEThermal(comm, scene, fields=fields), lib)
+        self._key = key
+        return self._backend
+
+    def close(self) -> None:
+        """Free the set-up kept (collective on its communicator)."""
+        if self._backend is not None:
+            self._backend.destroy()
+        self._backend, self._key = None, None

@@ -228,8 +228,11 @@ class _Agreement:
 
 
 def _run_unit(gcomm, agree: _Agreement, unit: _Unit, spec: SweepSpec, pdir: Path, token: str,
-              group: int, tick) -> None:  # fmt: skip
-    """Run the points of a unit in order on the group communicator (collective)."""
+              group: int, tick, setups=None) -> None:  # fmt: skip
+    """Run the points of a unit in order on the group communicator (collective).
+
+    ``setups``: the FE set-ups the group's points share (:class:`fe_frog.models.fe.banded.Setups`).
+    """
     from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
     from fe_frog.engine.coupler import RunStopped
     from fe_frog.run import make_model
@@ -251,7 +254,7 @@ def _run_unit(gcomm, agree: _Agreement, unit: _Unit, spec: SweepSpec, pdir: Path
         model = None
         ok, err, diag, rows, info = True, None, {}, _stack([]), {}
         try:
-            model = make_model(gcomm, pt.scene)
+            model = make_model(gcomm, pt.scene, setups=setups)
             if start is not None:
                 load_checkpoint(model, start)
             diag, rows, info = _run_model(model, pt, spec, tick, from_rest=start is None)
@@ -385,17 +388,25 @@ def run_sweep(
     color = comm.rank // g
     gcomm = comm.Split(color, comm.rank)
     agree = _Agreement(gcomm, spec.fail_timeout)
+    setups = None  # the FE points of one discretization share its set-up
+    if any(p.scene["model"] == "fe" for p in spec.points):
+        from fe_frog.models.fe.banded import Setups
+
+        setups = Setups()
     # An exception escaping here is not collective (a failed write, say): it propagates
     # without freeing the communicators (that is collective) and the CLI aborts the job.
+    free = iter(units)  # a unit this group could not claim is another group's for good
     while True:
         unit = None
         if gcomm.rank == 0:
-            unit = next((u for u in units if _claim(claims, u)), None)
+            unit = next((u for u in free if _claim(claims, u)), None)
         if gcomm.size > 1:
             unit = gcomm.bcast(unit, root=0)
         if unit is None:
             break
-        _run_unit(gcomm, agree, unit, spec, pdir, token, color, tick)
+        _run_unit(gcomm, agree, unit, spec, pdir, token, color, tick, setups)
+    if setups is not None:
+        setups.close()
     agree.free()
     gcomm.Free()
     req = comm.Ibarrier()
