@@ -1,14 +1,25 @@
 """What a sweep costs beyond its numerics: per-point overhead against the point's own solve.
 
-    python benchmarks/sweep_overhead.py [--quick] [--points N] [--tau-end T]
+    python benchmarks/sweep_overhead.py [--quick] [--points N] [--tau-end T [T ...]]
+                                        [--repeat R] [--before DIR]
 
 A sweep of N points over eps1 in [450, 900] (case 4) with model = "auto" (the planner's
-choice for a series-only point), run serially into a fresh directory: every point's
-model set-up, diagnosis, the atomic write of its result (which resume depends on) and
-the table. The solve of each point is timed separately, in the same run, by integrating
-the same planned scenes directly (``model.evolve``), so
+choice for a series-only point), run serially into a fresh directory, as ``fe-frog sweep``
+runs it: the sweep built from its table (every point's scene validated and planned),
+every point's model set-up, its steps, diagnosis and the atomic write of its result
+(which resume depends on), and the table. The solve of each point is timed separately,
+in the same process, by integrating the same planned scenes directly, the cheapest way
+the code offers (a compiled model's ``evolve_blocks``: the steps as arrays, no Python
+object per step), so
 
-    overhead per point = (sweep wall time − Σ solve) / N.
+    overhead per point = (sweep wall time, spec included − Σ solve) / N.
+
+"of which C" is the time inside the compiled kernel calls alone (the rest of the solve is
+the Python around each call, one per output milestone).
+
+With ``--before DIR`` (a checkout of an earlier commit, ``git worktree add DIR COMMIT``)
+the same measurement runs on that code too, in its own interpreter, alternating with
+this tree's, for a before/after table from one run (medians of ``--repeat``).
 
 Target (the speed issue): below 10 % of the solve for points of about 50 ms of solve.
 Tables go to results/benchmarks/sweep_overhead.{md,json}.
@@ -18,6 +29,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -26,58 +40,129 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def main() -> int:
+def _sweep_dict(n: int, tau_end: float) -> dict:
+    eps = [450.0 + 450.0 * k / max(n - 1, 1) for k in range(n)]
+    return {"sweep": {"model": "auto", "tau_end": tau_end, "points": [{"eps1": e} for e in eps]}}
+
+
+def measure(n: int, tau_end: float) -> dict:
+    """One measurement with the code on ``sys.path`` (the worker's side)."""
     from mpi4py import MPI
 
     from fe_frog.run import make_model
     from fe_frog.studies.sweep import run_sweep, sweep_from_dict
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="40 points")
-    ap.add_argument("--points", type=int, default=400)
-    ap.add_argument("--tau-end", type=float, default=40.0, help="tau_end of every point")
-    args = ap.parse_args()
-    n = 40 if args.quick else args.points
-    eps = [450.0 + 450.0 * k / max(n - 1, 1) for k in range(n)]
-    spec = sweep_from_dict({"sweep": {"model": "auto", "tau_end": args.tau_end,
-                                      "points": [{"eps1": e} for e in eps]}},
-                           source="benchmark")  # fmt: skip
-    comm = MPI.COMM_WORLD
-    # the solves alone: the same planned scenes, integrated directly
-    t_solve = 0.0
-    for pt in spec.points:
-        model = make_model(MPI.COMM_SELF, pt.scene)
+    comm = MPI.COMM_SELF
+    table = _sweep_dict(n, tau_end)
+    with tempfile.TemporaryDirectory() as tmp:  # warm: JIT, the C loop, imports
+        warm = _sweep_dict(1, tau_end)
+        run_sweep(comm, sweep_from_dict(warm, source="warm"), Path(tmp) / "w", progress=False)
+    spec = sweep_from_dict(table, source="benchmark")
+    t_solve = t_kernel = 0.0
+    for pt in spec.points:  # the solves alone: the same planned scenes, integrated directly
+        model = make_model(comm, pt.scene)
+        timed = {"s": 0.0}
+        if hasattr(model, "_kernel"):  # time the kernel calls themselves
+            kernel = model._kernel
+
+            def _timed_kernel(*a, kernel=kernel, timed=timed):
+                run = kernel(*a)
+
+                def call():
+                    t0 = time.perf_counter()
+                    status = run()
+                    timed["s"] += time.perf_counter() - t0
+                    return status
+
+                return call
+
+            model._kernel = _timed_kernel
         t0 = time.perf_counter()
-        for _ in model.evolve(tau_end=pt.scene["tau_end"]):
+        steps = (model.evolve_blocks(pt.scene["tau_end"]) if hasattr(model, "evolve_blocks")
+                 else model.evolve(tau_end=pt.scene["tau_end"]))  # fmt: skip
+        for _ in steps:
             pass
         t_solve += time.perf_counter() - t0
+        t_kernel += timed["s"]
         model.destroy()
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
+        spec = sweep_from_dict(table, source="benchmark")
         res = run_sweep(comm, spec, Path(tmp) / "sw", progress=False)
         t_sweep = time.perf_counter() - t0
-    solve = t_solve / n
-    over = (t_sweep - t_solve) / n
-    choice = spec.points[0].planned
-    rows = {
-        "points": n, "planned": choice, "completed": res["completed"],
-        "sweep_wall_s": t_sweep, "solve_per_point_s": solve, "overhead_per_point_s": over,
-        "overhead_fraction": over / solve,
-    }  # fmt: skip
-    text = "\n".join([
-        "| points | planned choice | solve / point [ms] | overhead / point [ms] "
-        "| overhead / solve |",
-        "|---|---|---|---|---|",
-        f"| {n} | {choice} | {1e3 * solve:.1f} | {1e3 * over:.1f} | {over / solve:.2f} |",
-    ])  # fmt: skip
+    return {"points": n, "tau_end": tau_end, "planned": spec.points[0].planned,
+            "completed": res["completed"], "sweep_s": t_sweep, "solve_s": t_solve,
+            "kernel_s": t_kernel}  # fmt: skip
+
+
+def _worker(tree: Path, n: int, tau_end: float) -> dict:
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "PMIX_", "HYDRA"))}
+    env.update(PYTHONPATH=str(tree), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    code = (f"import json, sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r}); "
+            f"import sweep_overhead as b; print(json.dumps(b.measure({n}, {tau_end!r})))")  # fmt: skip
+    res = subprocess.run([sys.executable, "-W", "ignore", "-c", code], cwd=tree, env=env,
+                         capture_output=True, text=True)  # fmt: skip
+    if res.returncode != 0:
+        raise RuntimeError(f"measurement in {tree} failed:\n{res.stderr[-3000:]}")
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="40 points, one repetition")
+    ap.add_argument("--points", type=int, default=400)
+    ap.add_argument("--tau-end", type=float, nargs="+", default=[160.0],
+                    help="tau_end of every point (several: one row each)")
+    ap.add_argument("--repeat", type=int, default=1, help="repetitions (median)")
+    ap.add_argument("--before", help="checkout of an earlier commit to compare with")
+    args = ap.parse_args()
+    n = 40 if args.quick else args.points
+    rep = 1 if args.quick else args.repeat
+    trees = [("this tree", ROOT)]
+    if args.before:
+        trees.append((f"before ({args.before})", Path(args.before).resolve()))
+    runs: dict = {}
+    for tau_end in args.tau_end:
+        for _ in range(rep):  # alternate the trees: a load on the machine hits both
+            for name, tree in trees:
+                runs.setdefault((name, tau_end), []).append(_worker(tree, n, tau_end))
+    rows = []
+    for (name, tau_end), ms in runs.items():
+        med = {k: statistics.median(m[k] for m in ms) for k in ("sweep_s", "solve_s", "kernel_s")}
+        solve, over = med["solve_s"] / n, (med["sweep_s"] - med["solve_s"]) / n
+        rows.append({"code": name, "tau_end": tau_end, "points": n, "planned": ms[0]["planned"],
+                     "completed": ms[0]["completed"], "repeat": len(ms),
+                     "solve_per_point_s": solve, "kernel_per_point_s": med["kernel_s"] / n,
+                     "sweep_per_point_s": med["sweep_s"] / n, "overhead_per_point_s": over,
+                     "overhead_fraction": over / solve})  # fmt: skip
+    lines = [
+        f"planned choice: {rows[0]['planned']}",
+        "",
+        "| code | tau_end | points | solve / point [ms] | of which C [ms] | sweep / point [ms] "
+        "| overhead / point [ms] | overhead / solve |",
+        "|---|---|---|---|---|---|---|---|",
+    ]  # fmt: skip
+    for r in rows:
+        lines.append(
+            f"| {r['code']} | {r['tau_end']:g} | {r['points']} | "
+            f"{1e3 * r['solve_per_point_s']:.1f} | {1e3 * r['kernel_per_point_s']:.1f} | "
+            f"{1e3 * r['sweep_per_point_s']:.1f} | {1e3 * r['overhead_per_point_s']:.1f} | "
+            f"{r['overhead_fraction']:.2f} |"
+        )
+    text = "\n".join(lines)
     out = ROOT / "results" / "benchmarks"
     out.mkdir(parents=True, exist_ok=True)
     (out / "sweep_overhead.md").write_text(text + "\n")
     (out / "sweep_overhead.json").write_text(json.dumps(rows, indent=1, default=str))
     print(text)
-    print(f"overhead {100 * over / solve:.0f} % of the solve per point (target < 10 %)")
+    for r in rows:
+        print(f"{r['code']}, tau_end = {r['tau_end']:g}: overhead "
+              f"{100 * r['overhead_fraction']:.0f} % of the solve per point (target < 10 %)")  # fmt: skip
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    t0 = time.perf_counter()
+    code = main()
+    print(f"({time.perf_counter() - t0:.0f} s)")
+    sys.exit(code)

@@ -123,9 +123,10 @@ LP = ("kind", "F0", "fmin", "b1", "b2", "b3", "vmin", "f_vmin")
 #: ``dt_prev`` < 0 stands for None: no previous step).
 #: ``dt_prev`` is the coupler's (BDF2's and etd2's history), < 0 for None; it is updated too.
 CTL = ("tau", "k_next", "out_dt", "tau_end", "dt", "dt_min", "E0", "scheme", "dt_prev",
-       "mode", "contact_open")
+       "mode", "contact_open", "milestone_stop")
 #: ``dt`` is ``Coupler.dt_next`` (updated by adaptive runs), ``mode`` ``Coupler.mode``
-#: (MODE_NONE for None; updated at events).
+#: (MODE_NONE for None; updated at events). ``milestone_stop`` 0: the call goes on past
+#: an output milestone (the row still says it; a consumer of the series only).
 #: Counters of one call (int64).
 CNT = ("steps", "redos", "rows", "rejected", "events", "event_trials", "stick_to_slip",
        "slip_to_stick", "contact_loss", "contact_closure")

@@ -893,8 +893,8 @@ static int advance(run_t *R, double dt, int keep, double *taken, int *event)
     return ACCEPTED;
 }
 
-/* Coupler.evolve until the next milestone, the end, a stop, a hand-over or a full
- * buffer, on the state R (fe_frog_run, fe_frog_run_banded). ctl: CTL_* (tau, k_next, dt
+/* Coupler.evolve until the next milestone (with CTL_MILESTONE_STOP), the end, a stop, a
+ * hand-over or a full buffer, on the state R (fe_frog_run, fe_frog_run_banded). ctl: CTL_* (tau, k_next, dt
  * (dt_next), dt_prev (< 0 for None), mode and contact_open are updated); cnt: CNT_* of
  * this call. out (out_rows x OUT_COLS): the StepInfo rows; sbuf (out_rows x (n +
  * SBUF_COLS)): the state after each row. Returns the status. */
@@ -987,7 +987,7 @@ static int run_loop(run_t *R, double *ctl, double *out, int out_rows, double *sb
             status = RUNAWAY;
             break;
         }
-        if (milestone) {
+        if (milestone && ctl[CTL_MILESTONE_STOP] != 0.0) {
             status = MILESTONE;
             break;
         }

@@ -241,8 +241,10 @@ class CompiledCoupler(Coupler):
         1.0 for a stuck step, open 1.0 while off the walls); a step the Python engine takes
         comes as one row (:func:`out_row`). The same steps and the same end state as
         :meth:`evolve`, for a consumer that needs the series only (the error estimate's
-        companions): no :class:`~fe_frog.engine.coupler.StepInfo` per step. A consumer that
-        stops early leaves the coupler at the end of the last block it received.
+        companions, sweep points): no :class:`~fe_frog.engine.coupler.StepInfo` per step,
+        and a kernel call goes on past the output milestones (the rows still mark them), so
+        a block ends at a full row buffer, a hand-over or the end. A consumer that stops
+        early leaves the coupler at the end of the last block it received.
         """
         cols = list(range(len(loop_layout.OUT))) if columns is None else list(columns)
         yield from self._evolve(tau_end, output_dtau, blocks=cols)
@@ -329,7 +331,8 @@ class CompiledCoupler(Coupler):
                    "dt": self.dt_next, "dt_min": self.controller.dt_min, "E0": self.E0,
                    "scheme": self._scheme, "dt_prev": dt_prev,
                    "mode": loop_layout.MODE_NONE if self.mode is None else self.mode,
-                   "contact_open": float(self.contact_open)}  # fmt: skip
+                   "contact_open": float(self.contact_open),
+                   "milestone_stop": 0.0 if blocks else 1.0}  # fmt: skip
         ctl = np.array([float(control[k]) for k in loop_layout.CTL])
         out, res, sbuf = self._out, self._res, self._sbuf
         x_now, x_prev = self.now.theta, self.prev.theta
