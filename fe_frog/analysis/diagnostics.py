@@ -35,6 +35,7 @@ refined by the vertex of the parabola through the extreme sample and its neighbo
 
 from __future__ import annotations
 
+import bisect
 import itertools
 
 import numpy as np
@@ -121,11 +122,11 @@ def stick_intervals(
     out = []
     edges = np.flatnonzero(np.diff(s.astype(np.int8)))
     starts = [0] if s[0] else []
-    starts += [int(i) + 1 for i in edges if not s[i]]
-    ends = [int(i) + 1 for i in edges if s[i]]
+    starts += (edges[~s[edges]] + 1).tolist()
+    ends = (edges[s[edges]] + 1).tolist()  # ascending
     for i0 in starts:
-        later = [j for j in ends if j > i0]
-        i1 = later[0] if later else None
+        k = bisect.bisect_right(ends, i0)  # the first end after i0
+        i1 = ends[k] if k < len(ends) else None
         if stick is not None:
             a = t[i0]
             b = t[i1] if i1 is not None else t[-1]
@@ -144,7 +145,13 @@ def _cross(t: np.ndarray, y: np.ndarray, i: int) -> float:
 
 
 def _overlap(intervals: list[tuple[float, float]], a: float, b: float) -> float:
-    return float(sum(max(0.0, min(b, y) - max(a, x)) for x, y in intervals))
+    """Total length of the (ordered, disjoint) intervals inside [a, b].
+
+    Only the intervals that reach into [a, b] are summed (the others add exact zeros).
+    """
+    lo = bisect.bisect_left(intervals, a, key=lambda iv: iv[1])  # the first with y >= a
+    hi = bisect.bisect_left(intervals, b, key=lambda iv: iv[0])  # the first with x >= b
+    return float(sum(max(0.0, min(b, y) - max(a, x)) for x, y in intervals[lo:hi]))
 
 
 def _extreme(t: np.ndarray, y: np.ndarray, kind: int, kinks: np.ndarray | None = None) -> float:
@@ -279,9 +286,9 @@ def diagnose(
     # per-cycle stick and slip durations, and peak-to-trough amplitudes
     stick_d, amps, t_mid = [], [], []
     for a, b in itertools.pairwise(up):
-        c = (t >= a) & (t <= b)
+        c = v[np.searchsorted(t, a, "left") : np.searchsorted(t, b, "right")]  # a <= t <= b
         stick_d.append(_overlap(intervals, a, b))
-        amps.append(float(v[c].max() - v[c].min()))
+        amps.append(float(c.max() - c.min()))
         t_mid.append(0.5 * (a + b))
     stick_d = np.array(stick_d)
     out["stick_durations"] = stick_d.tolist()

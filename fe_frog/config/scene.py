@@ -216,6 +216,8 @@ class Scene:
         if self.zdot_drive is not None:
             loads.append(("zdot_drive", self.zdot_drive))
         for key, fun in loads:
+            if not isinstance(v[key], str) or v[key].strip() == "step":
+                continue  # a number (parse_load checked it is finite) or the unit step
             for k in range(samples):
                 tau = v["tau_end"] * k / (samples - 1)
                 try:
