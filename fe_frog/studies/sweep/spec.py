@@ -345,6 +345,22 @@ def _fmt_params(params: dict) -> str:
     return ", ".join(f"{k}={v}" for k, v in params.items())
 
 
+#: the keys the planner's choice and predicted cost do not read (only its warnings do, and
+#: a sweep keeps neither): 1-D points that differ in nothing else share one plan
+PLAN_FREE_KEYS = ("eps1", "m0", "gamma")
+
+
+def _plan_key(scene) -> tuple | None:
+    """What the plan of a 1-D scene depends on (None: a plate scene, planned alone)."""
+    from fe_frog.analysis.tiers import is_plate_scene
+
+    if is_plate_scene(scene):  # a plate tier sets groups of its own (the κ-scaled layer)
+        return None
+    v = scene.values
+    return (tuple((k, repr(v[k])) for k in sorted(v) if k not in PLAN_FREE_KEYS),
+            tuple(sorted(scene.explicit)))  # fmt: skip
+
+
 def _plan(points: list[Point], chains: dict[str, list[str]], comm=None) -> None:
     """Resolve model = "auto" with the planner (a chain shares the costliest plan)."""
     auto = [p for p in points if p.scene["model"] == "auto"]
@@ -352,10 +368,15 @@ def _plan(points: list[Point], chains: dict[str, list[str]], comm=None) -> None:
         return
     from fe_frog.analysis.planner import plan_scene
 
-    plans = {}
+    plans, made = {}, {}
     for p in auto:
+        key = _plan_key(p.scene)
         try:
-            plans[p.id] = plan_scene(p.scene, comm=comm)
+            if key is None or key not in made:
+                plan = plan_scene(p.scene, comm=comm)  # collective: every rank, same points
+                if key is not None:
+                    made[key] = plan
+            plans[p.id] = plan if key is None else made[key]
         except ParameterError as exc:
             raise _err(f"point {p.id} ({_fmt_params(p.params)}): planner", str(exc)) from None
     by_id = {p.id: p for p in points}
