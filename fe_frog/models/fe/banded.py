@@ -142,7 +142,8 @@ class BandedFEThermal(Thermal):
     # ------------------------------------------------------------- extraction
     def _global(self, own: np.ndarray) -> np.ndarray:
         """The whole vector (PETSc order) from every rank's owned part (collective)."""
-        parts = self.comm.allgather((self._lo, np.array(own, dtype=float)))
+        own = np.array(own, dtype=float)
+        parts = [(self._lo, own)] if self.comm.size == 1 else self.comm.allgather((self._lo, own))
         out = np.empty(sum(p.size for _, p in parts))
         for lo, p in parts:
             out[lo : lo + p.size] = p

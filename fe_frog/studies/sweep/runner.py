@@ -418,8 +418,8 @@ def run_sweep(
     if comm.rank == 0:
         if prog is not None:
             prog.close()
-        table = assemble_table(spec, out)
         recs = [_read_record(pdir / f"{p.id}.json") for p in spec.points]
+        table = assemble_table(spec, out, recs)
         summary = {
             "out": str(out),
             "table": str(table),

@@ -74,10 +74,16 @@ def _resolved(pt: Point, name: str):
     return pt.scene.values[name]
 
 
-def assemble_table(spec: SweepSpec, out_dir: str | Path) -> Path:
-    """(Re)build ``DIR/sweep.csv`` (or ``.parquet``) from the point files (rank 0 only)."""
+def assemble_table(spec: SweepSpec, out_dir: str | Path, records: list | None = None) -> Path:
+    """(Re)build ``DIR/sweep.csv`` (or ``.parquet``) from the point files (rank 0 only).
+
+    ``records``: the points' records, in the order of ``spec.points``, already read
+    (:func:`~fe_frog.studies.sweep.records._read_record`); default: read them here.
+    """
     out = Path(out_dir)
-    rows = [_row(spec, p, _read_record(out / "points" / f"{p.id}.json")) for p in spec.points]
+    if records is None:
+        records = [_read_record(out / "points" / f"{p.id}.json") for p in spec.points]
+    rows = [_row(spec, p, rec) for p, rec in zip(spec.points, records, strict=True)]
     path = out / spec.table_name
     if spec.format == "parquet":
         import io
