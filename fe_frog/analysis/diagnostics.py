@@ -119,29 +119,29 @@ def stick_intervals(
     else:
         s = np.abs(np.asarray(zdot, float)) <= eps0
         y = np.abs(np.asarray(zdot, float)) - eps0
-    out = []
     edges = np.flatnonzero(np.diff(s.astype(np.int8)))
     starts = [0] if s[0] else []
     starts += (edges[~s[edges]] + 1).tolist()
     ends = (edges[s[edges]] + 1).tolist()  # ascending
+    pairs = []  # (first stick sample, first slip sample after it or None)
     for i0 in starts:
-        k = bisect.bisect_right(ends, i0)  # the first end after i0
-        i1 = ends[k] if k < len(ends) else None
-        if stick is not None:
-            a = t[i0]
-            b = t[i1] if i1 is not None else t[-1]
-        else:
-            a = t[i0] if i0 == 0 else _cross(t, y, i0 - 1)
-            b = _cross(t, y, i1 - 1) if i1 is not None else t[-1]
-        out.append((float(a), float(b)))
-    return out
+        k = bisect.bisect_right(ends, i0)
+        pairs.append((i0, ends[k] if k < len(ends) else None))
+    if stick is not None:
+        return [(float(t[i0]), float(t[i1] if i1 is not None else t[-1])) for i0, i1 in pairs]
+    # the ends interpolated, all at once
+    ca = iter(_cross(t, y, np.array([i0 - 1 for i0, _ in pairs if i0 != 0], np.int64)))
+    cb = iter(_cross(t, y, np.array([i1 - 1 for _, i1 in pairs if i1 is not None], np.int64)))
+    return [(float(t[i0]) if i0 == 0 else next(ca), next(cb) if i1 is not None else float(t[-1]))
+            for i0, i1 in pairs]  # fmt: skip
 
 
-def _cross(t: np.ndarray, y: np.ndarray, i: int) -> float:
-    """Zero of the line through (t[i], y[i]) and (t[i+1], y[i+1])."""
+def _cross(t: np.ndarray, y: np.ndarray, i: np.ndarray) -> list[float]:
+    """Zeros of the lines through (t[i], y[i]) and (t[i+1], y[i+1]), clipped to [t[i], t[i+1]]."""
     den = y[i + 1] - y[i]
-    frac = -y[i] / den if den != 0.0 else 0.5
-    return float(t[i] + min(max(frac, 0.0), 1.0) * (t[i + 1] - t[i]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(den != 0.0, -y[i] / den, 0.5)
+    return (t[i] + np.minimum(np.maximum(frac, 0.0), 1.0) * (t[i + 1] - t[i])).tolist()
 
 
 def _overlap(intervals: list[tuple[float, float]], a: float, b: float) -> float:
