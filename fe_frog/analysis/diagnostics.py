@@ -144,13 +144,16 @@ def _cross(t: np.ndarray, y: np.ndarray, i: np.ndarray) -> list[float]:
     return (t[i] + np.minimum(np.maximum(frac, 0.0), 1.0) * (t[i + 1] - t[i])).tolist()
 
 
-def _overlap(intervals: list[tuple[float, float]], a: float, b: float) -> float:
+def _overlap(intervals: list[tuple[float, float]], a: float, b: float,
+             bounds: tuple[list, list] | None = None) -> float:  # fmt: skip
     """Total length of the (ordered, disjoint) intervals inside [a, b].
 
     Only the intervals that reach into [a, b] are summed (the others add exact zeros).
+    ``bounds``: the intervals' starts and ends as two lists, if already made.
     """
-    lo = bisect.bisect_left(intervals, a, key=lambda iv: iv[1])  # the first with y >= a
-    hi = bisect.bisect_left(intervals, b, key=lambda iv: iv[0])  # the first with x >= b
+    xs, ys = bounds if bounds is not None else ([x for x, _ in intervals], [y for _, y in intervals])
+    lo = bisect.bisect_left(ys, a)  # the first interval with y >= a
+    hi = bisect.bisect_left(xs, b)  # the first with x >= b
     return float(sum(max(0.0, min(b, y) - max(a, x)) for x, y in intervals[lo:hi]))
 
 
@@ -285,9 +288,12 @@ def diagnose(
     out["cycles"] = int(periods.size)
     # per-cycle stick and slip durations, and peak-to-trough amplitudes
     stick_d, amps, t_mid = [], [], []
-    for a, b in itertools.pairwise(up):
-        c = v[np.searchsorted(t, a, "left") : np.searchsorted(t, b, "right")]  # a <= t <= b
-        stick_d.append(_overlap(intervals, a, b))
+    bounds = ([x for x, _ in intervals], [y for _, y in intervals])
+    lo = np.searchsorted(t, up[:-1], "left").tolist()  # the samples a <= t <= b
+    hi = np.searchsorted(t, up[1:], "right").tolist()
+    for k, (a, b) in enumerate(itertools.pairwise(up.tolist())):
+        c = v[lo[k] : hi[k]]
+        stick_d.append(_overlap(intervals, a, b, bounds))
         amps.append(float(c.max() - c.min()))
         t_mid.append(0.5 * (a + b))
     stick_d = np.array(stick_d)
