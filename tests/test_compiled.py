@@ -240,3 +240,51 @@ def test_without_a_compiler_auto_falls_back_and_compiled_says_why(monkeypatch):
     assert "could not be built" in model.describe()["engine_why"][0]
     with pytest.raises(ParameterError, match="needs cffi and a C compiler"):
         make_coupler(SELF, Scene.from_dict({**BASE, "engine": "compiled"}))
+
+
+#: what a row and the end state hold, compared bit for bit
+_ROW = ("tau", "z", "zdot", "p", "theta_wall", "F", "friction_force", "applied_force", "dt",
+        "energy_residual")  # fmt: skip
+
+
+def _end_state(m) -> str:
+    return repr((m.now.theta.tolist(), m.prev.theta.tolist(), m.tau, m.dt_prev, m.dt_next,
+                 m.mode, m.contact_open, vars(m.counters), m._mp_lo, m._mp_hi,
+                 [getattr(m.now, k) for k in ("z", "zd", "W", "Q", "p", "g", "F")]))  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"model": "modal", "dt": 5e-3, "tau_end": 20.0, "eps1": 800.0},
+        {"model": "modal", "adaptive": True, "scheme": "sdirk2", "tau_end": 20.0,
+         "eps1": 800.0, "friction": "set-valued"},
+        {"model": "modal", "tau_end": 30.0, "output_dtau": 0.37, "dt": 0.01, "scheme": "bdf2"},
+        {"model": "lumped", "tau_end": 30.0, "eps1": 800.0, "scheme": "etd2"},
+        {"model": "fe", "cells": 8, "degree": 2, "dt": 0.03125, "tau_end": 40.0},
+        {"model": "fe", "cells": 8, "tau_end": 6.0, "theta0": "0.5 + 0.2*x", "h_T": -0.5,
+         "dt": 0.01, "Bi_gap": 0.5},
+    ],
+)  # fmt: skip
+def test_blocks_run_past_the_milestones_and_are_the_steps_of_evolve(kw):
+    """evolve_blocks does not stop at output milestones: one kernel call per row buffer.
+
+    Its rows (milestone flags included) and the end state are evolve's, bit for bit
+    (evolve stops at every milestone: a run split there is the same run).
+    """
+    from fe_frog.cloop.layout import OUT
+
+    scene = Scene.from_dict({"outputs": ["series"], "plots": False, "checkpoint": False, **kw})
+    a = make_coupler(MPI.COMM_SELF, scene)
+    rows = [[getattr(i, k) for k in _ROW] + [float(i.stick), float(not i.contact),
+            float(i.milestone)] for i in a.evolve()]  # fmt: skip
+    b = make_coupler(MPI.COMM_SELF, scene)
+    cols = [OUT.index(k) for k in (*_ROW, "stick", "open", "milestone")]
+    blocks = list(b.evolve_blocks(columns=cols))
+    assert np.array_equal(np.array(rows), np.concatenate(blocks))
+    assert _end_state(a) == _end_state(b)
+    milestones = sum(r[-1] for r in rows)
+    python_steps = sum(1 for blk in blocks if blk.shape[0] == 1)  # the Python engine's
+    assert milestones >= 10  # evolve's kernel calls: at least one per milestone
+    assert len(blocks) - python_steps <= len(rows) // b._rows + 2 + python_steps
+

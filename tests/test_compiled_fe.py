@@ -206,11 +206,14 @@ def test_fields_at_output_times_are_the_python_engines(comm, degree):
         assert np.max(np.abs(u1 - u0)) <= RTOL * max(1.0, np.abs(u0).max())
 
 
-@pytest.mark.parametrize("Bi_gap", [None, 0.5])
-def test_a_contact_loss_hands_over_to_python_and_stays_equal(comm, Bi_gap):
+@pytest.mark.parametrize(("Bi_gap", "output_dtau"), [(None, 0.25), (0.5, 0.25), (0.5, 0.01)])
+def test_a_contact_loss_hands_over_to_python_and_stays_equal(comm, Bi_gap, output_dtau):
     # the plate cools off the walls; θ0 is not even in x, so with Bi_gap != Bi the open
-    # phase needs the gap operator K + Bi_gap B (BandedFEThermal.stage_hom_open)
-    kw = {"theta0": "0.5 + 0.2*x", "h_T": -0.5, "tau_end": 3.0, "Bi_gap": Bi_gap}
+    # phase needs the gap operator K + Bi_gap B (BandedFEThermal.stage_hom_open); with a
+    # milestone every step the loss is the first step of its kernel call (the state
+    # before the call is restored)
+    kw = {"theta0": "0.5 + 0.2*x", "h_T": -0.5, "tau_end": 3.0, "Bi_gap": Bi_gap,
+          "output_dtau": output_dtau}  # fmt: skip
     py, a = _run(comm, engine="python", **kw)
     cc, b = _run(comm, **kw)
     assert type(cc) is CompiledFrogSlider1D

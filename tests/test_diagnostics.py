@@ -55,3 +55,52 @@ def test_stick_slip_durations():
 def test_too_short_is_undetermined():
     t = np.linspace(0, 3, 301)
     assert diagnose(t, np.sin(t), t, t)["regime"] == "undetermined"
+
+
+# --------------------------------------------------------------------------- the helpers
+def _stick_intervals_by_definition(t, zdot, stick, eps0):
+    """stick_intervals as its docstring defines it, one interval at a time."""
+    s = np.asarray(stick, bool) if stick is not None else np.abs(zdot) <= eps0
+    y = np.abs(zdot) - eps0
+    out, i = [], 0
+    while i < s.size:
+        if not s[i]:
+            i += 1
+            continue
+        i0, i1 = i, i + 1
+        while i1 < s.size and s[i1]:
+            i1 += 1
+        end = None if i1 == s.size else i1
+        if stick is not None:
+            a, b = t[i0], t[end] if end is not None else t[-1]
+        else:
+
+            def cross(k):
+                den = y[k + 1] - y[k]
+                frac = -y[k] / den if den != 0.0 else 0.5
+                return t[k] + min(max(frac, 0.0), 1.0) * (t[k + 1] - t[k])
+
+            a = t[i0] if i0 == 0 else cross(i0 - 1)
+            b = cross(end - 1) if end is not None else t[-1]
+        out.append((float(a), float(b)))
+        i = i1
+    return out
+
+
+@pytest.mark.parametrize("flags", [False, True])
+def test_stick_intervals_and_overlaps_are_their_definitions(flags):
+    """The bisection and the vectorized ends give the one-at-a-time numbers exactly."""
+    from fe_frog.analysis.diagnostics import _overlap, stick_intervals
+
+    rng = np.random.default_rng(7)
+    t = np.cumsum(rng.uniform(0.01, 0.02, 4000))
+    zdot = np.where(rng.uniform(size=t.size) < 0.3, 0.0, 1.0) * rng.uniform(0, 2, t.size)
+    zdot[:3] = 0.0  # a stick from the first sample
+    stick = zdot == 0.0 if flags else None
+    got = stick_intervals(t, zdot, stick, eps0=1e-4)
+    assert got == _stick_intervals_by_definition(t, zdot, stick, 1e-4)
+    assert len(got) > 100
+    for a, b in rng.uniform(t[0], t[-1], (200, 2)):
+        a, b = min(a, b), max(a, b)
+        direct = float(sum(max(0.0, min(b, y) - max(a, x)) for x, y in got))
+        assert _overlap(got, a, b) == direct
