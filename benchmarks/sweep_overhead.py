@@ -98,8 +98,10 @@ def measure(n: int, tau_end: float) -> dict:
 def _worker(tree: Path, n: int, tau_end: float) -> dict:
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "PMIX_", "HYDRA"))}
     env.update(PYTHONPATH=str(tree), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
-    code = (f"import json, sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r}); "
-            f"import sweep_overhead as b; print(json.dumps(b.measure({n}, {tau_end!r})))")  # fmt: skip
+    code = (
+        f"import json, sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r}); "
+        f"import sweep_overhead as b; print(json.dumps(b.measure({n}, {tau_end!r})))"
+    )
     res = subprocess.run([sys.executable, "-W", "ignore", "-c", code], cwd=tree, env=env,
                          capture_output=True, text=True)  # fmt: skip
     if res.returncode != 0:
@@ -111,8 +113,13 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="40 points, one repetition")
     ap.add_argument("--points", type=int, default=400)
-    ap.add_argument("--tau-end", type=float, nargs="+", default=[160.0],
-                    help="tau_end of every point (several: one row each)")
+    ap.add_argument(
+        "--tau-end",
+        type=float,
+        nargs="+",
+        default=[160.0],
+        help="tau_end of every point (several: one row each)",
+    )
     ap.add_argument("--repeat", type=int, default=1, help="repetitions (median)")
     ap.add_argument("--before", help="checkout of an earlier commit to compare with")
     args = ap.parse_args()
@@ -156,8 +163,10 @@ def main() -> int:
     (out / "sweep_overhead.json").write_text(json.dumps(rows, indent=1, default=str))
     print(text)
     for r in rows:
-        print(f"{r['code']}, tau_end = {r['tau_end']:g}: overhead "
-              f"{100 * r['overhead_fraction']:.0f} % of the solve per point (target < 10 %)")  # fmt: skip
+        pct = 100 * r["overhead_fraction"]
+        print(
+            f"{r['code']}, tau_end = {r['tau_end']:g}: overhead {pct:.0f} % of the solve (< 10 %)"
+        )
     return 0
 
 

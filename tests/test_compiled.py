@@ -287,4 +287,3 @@ def test_blocks_run_past_the_milestones_and_are_the_steps_of_evolve(kw):
     python_steps = sum(1 for blk in blocks if blk.shape[0] == 1)  # the Python engine's
     assert milestones >= 10  # evolve's kernel calls: at least one per milestone
     assert len(blocks) - python_steps <= len(rows) // b._rows + 2 + python_steps
-

@@ -74,8 +74,14 @@ class _Reads(dict):
         return super().__contains__(key)
 
 
-@pytest.mark.parametrize("kw", [{}, {"Bi_gap": 0.5, "theta0": "0.5 + 0.2*x", "h_T": -0.5},
-                                {"pressure": "reaction", "mass": "consistent", "degree": 1}])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {},
+        {"Bi_gap": 0.5, "theta0": "0.5 + 0.2*x", "h_T": -0.5},
+        {"pressure": "reaction", "mass": "consistent", "degree": 1},
+    ],
+)
 def test_the_set_up_reads_only_its_keys(monkeypatch, kw):
     """The FE set-up reads SETUP_KEYS and Bi only: what Setups compares before sharing it.
 

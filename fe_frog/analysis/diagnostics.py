@@ -151,7 +151,9 @@ def _overlap(intervals: list[tuple[float, float]], a: float, b: float,
     Only the intervals that reach into [a, b] are summed (the others add exact zeros).
     ``bounds``: the intervals' starts and ends as two lists, if already made.
     """
-    xs, ys = bounds if bounds is not None else ([x for x, _ in intervals], [y for _, y in intervals])
+    if bounds is None:
+        bounds = ([x for x, _ in intervals], [y for _, y in intervals])
+    xs, ys = bounds
     lo = bisect.bisect_left(ys, a)  # the first interval with y >= a
     hi = bisect.bisect_left(xs, b)  # the first with x >= b
     return float(sum(max(0.0, min(b, y) - max(a, x)) for x, y in intervals[lo:hi]))

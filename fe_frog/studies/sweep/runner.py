@@ -29,7 +29,6 @@ from fe_frog.studies.sweep.schedule import _claim, _pending, _Unit
 from fe_frog.studies.sweep.spec import SCHEMA, Point, SettleRule, SweepSpec
 from fe_frog.studies.sweep.table import assemble_table
 
-
 #: what a sweep analyses of each step, as the kernel's OUT columns (fe_frog.cloop.layout);
 #: stick is 1.0 for a stuck step, open 1.0 while off the walls
 _COLUMNS = ("tau", "z", "zdot", "p", "theta_wall", "stick", "open")
@@ -297,6 +296,7 @@ def _point_estimate(pt: Point, rec: dict, rows: np.ndarray, diag: dict, info: di
                     solve_s: float) -> dict:  # fmt: skip
     """A point's ``error_estimate`` (:mod:`fe_frog.analysis.error_estimate`), from rest only."""
     from fe_frog.analysis import error_estimate as ee
+
     sc = pt.scene
     if rec["status"] != "completed" or not len(rows):
         return ee.unavailable(f"the point did not complete ({rec['status']})")
