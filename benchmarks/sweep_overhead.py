@@ -19,7 +19,10 @@ the Python around each call, one per output milestone).
 
 With ``--before DIR`` (a checkout of an earlier commit, ``git worktree add DIR COMMIT``)
 the same measurement runs on that code too, in its own interpreter, alternating with
-this tree's, for a before/after table from one run (medians of ``--repeat``).
+this tree's, for a before/after table from one run (the least of ``--repeat``).
+
+Times are the CPU time of the measuring process (every part runs in its one thread), so
+that other jobs on the machine disturb them least; the wall times are printed beside.
 
 Target (the speed issue): below 10 % of the solve for points of about 50 ms of solve.
 Tables go to results/benchmarks/sweep_overhead.{md,json}.
@@ -30,7 +33,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -43,6 +45,17 @@ ROOT = Path(__file__).resolve().parents[1]
 def _sweep_dict(n: int, tau_end: float) -> dict:
     eps = [450.0 + 450.0 * k / max(n - 1, 1) for k in range(n)]
     return {"sweep": {"model": "auto", "tau_end": tau_end, "points": [{"eps1": e} for e in eps]}}
+
+
+def _now() -> tuple[float, float]:
+    """(wall, CPU time of this process): the CPU time is what other jobs on the machine
+    change least (every part here runs in this one thread)."""
+    return time.perf_counter(), time.process_time()
+
+
+def _since(t0: tuple[float, float]) -> tuple[float, float]:
+    t1 = _now()
+    return t1[0] - t0[0], t1[1] - t0[1]
 
 
 def measure(n: int, tau_end: float) -> dict:
@@ -58,41 +71,42 @@ def measure(n: int, tau_end: float) -> dict:
         warm = _sweep_dict(1, tau_end)
         run_sweep(comm, sweep_from_dict(warm, source="warm"), Path(tmp) / "w", progress=False)
     spec = sweep_from_dict(table, source="benchmark")
-    t_solve = t_kernel = 0.0
+    solve, kernel = [0.0, 0.0], [0.0, 0.0]
     for pt in spec.points:  # the solves alone: the same planned scenes, integrated directly
         model = make_model(comm, pt.scene)
-        timed = {"s": 0.0}
         if hasattr(model, "_kernel"):  # time the kernel calls themselves
-            kernel = model._kernel
+            make_call = model._kernel
 
-            def _timed_kernel(*a, kernel=kernel, timed=timed):
-                run = kernel(*a)
+            def _timed_kernel(*a, make_call=make_call):
+                run = make_call(*a)
 
                 def call():
-                    t0 = time.perf_counter()
+                    t0 = _now()
                     status = run()
-                    timed["s"] += time.perf_counter() - t0
+                    for k, dt in enumerate(_since(t0)):
+                        kernel[k] += dt
                     return status
 
                 return call
 
             model._kernel = _timed_kernel
-        t0 = time.perf_counter()
+        t0 = _now()
         steps = (model.evolve_blocks(pt.scene["tau_end"]) if hasattr(model, "evolve_blocks")
                  else model.evolve(tau_end=pt.scene["tau_end"]))  # fmt: skip
         for _ in steps:
             pass
-        t_solve += time.perf_counter() - t0
-        t_kernel += timed["s"]
+        for k, dt in enumerate(_since(t0)):
+            solve[k] += dt
         model.destroy()
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
+        t0 = _now()
         spec = sweep_from_dict(table, source="benchmark")
         res = run_sweep(comm, spec, Path(tmp) / "sw", progress=False)
-        t_sweep = time.perf_counter() - t0
+        sweep = _since(t0)
     return {"points": n, "tau_end": tau_end, "planned": spec.points[0].planned,
-            "completed": res["completed"], "sweep_s": t_sweep, "solve_s": t_solve,
-            "kernel_s": t_kernel}  # fmt: skip
+            "completed": res["completed"], "sweep_s": sweep[0], "solve_s": solve[0],
+            "kernel_s": kernel[0], "sweep_cpu_s": sweep[1], "solve_cpu_s": solve[1],
+            "kernel_cpu_s": kernel[1]}  # fmt: skip
 
 
 def _worker(tree: Path, n: int, tau_end: float) -> dict:
@@ -120,7 +134,7 @@ def main() -> int:
         default=[160.0],
         help="tau_end of every point (several: one row each)",
     )
-    ap.add_argument("--repeat", type=int, default=1, help="repetitions (median)")
+    ap.add_argument("--repeat", type=int, default=1, help="repetitions (the least is kept)")
     ap.add_argument("--before", help="checkout of an earlier commit to compare with")
     args = ap.parse_args()
     n = 40 if args.quick else args.points
@@ -134,27 +148,36 @@ def main() -> int:
             for name, tree in trees:
                 runs.setdefault((name, tau_end), []).append(_worker(tree, n, tau_end))
     rows = []
+    keys = ("sweep_s", "solve_s", "kernel_s", "sweep_cpu_s", "solve_cpu_s", "kernel_cpu_s")
     for (name, tau_end), ms in runs.items():
-        med = {k: statistics.median(m[k] for m in ms) for k in ("sweep_s", "solve_s", "kernel_s")}
-        solve, over = med["solve_s"] / n, (med["sweep_s"] - med["solve_s"]) / n
+        best = {k: min(m[k] for m in ms) / n for k in keys}  # per point, the least disturbed
+        over = best["sweep_cpu_s"] - best["solve_cpu_s"]
         rows.append({"code": name, "tau_end": tau_end, "points": n, "planned": ms[0]["planned"],
                      "completed": ms[0]["completed"], "repeat": len(ms),
-                     "solve_per_point_s": solve, "kernel_per_point_s": med["kernel_s"] / n,
-                     "sweep_per_point_s": med["sweep_s"] / n, "overhead_per_point_s": over,
-                     "overhead_fraction": over / solve})  # fmt: skip
+                     **{f"{k[:-2]}_per_point_s": v for k, v in best.items()},
+                     "overhead_per_point_cpu_s": over,
+                     "overhead_fraction": over / best["solve_cpu_s"],
+                     "overhead_fraction_of_kernel": (best["sweep_cpu_s"] - best["kernel_cpu_s"])
+                     / best["kernel_cpu_s"]})  # fmt: skip
     lines = [
         f"planned choice: {rows[0]['planned']}",
         "",
-        "| code | tau_end | points | solve / point [ms] | of which C [ms] | sweep / point [ms] "
-        "| overhead / point [ms] | overhead / solve |",
-        "|---|---|---|---|---|---|---|---|",
+        "CPU time of the process per point (wall time in brackets), least of the repetitions:",
+        "",
+        "| code | tau_end | points | solve [ms] | of which C [ms] | sweep [ms] "
+        "| overhead [ms] | overhead / solve | (sweep − C) / C |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]  # fmt: skip
+
+    def ms_(r: dict, k: str) -> str:
+        return f"{1e3 * r[k + '_cpu_per_point_s']:.1f} ({1e3 * r[k + '_per_point_s']:.1f})"
+
     for r in rows:
         lines.append(
-            f"| {r['code']} | {r['tau_end']:g} | {r['points']} | "
-            f"{1e3 * r['solve_per_point_s']:.1f} | {1e3 * r['kernel_per_point_s']:.1f} | "
-            f"{1e3 * r['sweep_per_point_s']:.1f} | {1e3 * r['overhead_per_point_s']:.1f} | "
-            f"{r['overhead_fraction']:.2f} |"
+            f"| {r['code']} | {r['tau_end']:g} | {r['points']} | {ms_(r, 'solve')} | "
+            f"{ms_(r, 'kernel')} | {ms_(r, 'sweep')} | "
+            f"{1e3 * r['overhead_per_point_cpu_s']:.1f} | {r['overhead_fraction']:.3f} | "
+            f"{r['overhead_fraction_of_kernel']:.3f} |"
         )
     text = "\n".join(lines)
     out = ROOT / "results" / "benchmarks"

@@ -92,16 +92,26 @@ def _extrema(v: np.ndarray, floor: float) -> list[tuple[int, int]]:
 
 
 def cycle_starts(t: np.ndarray, v: np.ndarray, floor: float) -> np.ndarray:
-    """Start times of the cycles of v: upward mid-level crossings between min and max."""
+    """Start times of the cycles of v: upward mid-level crossings between min and max.
+
+    The first upward crossing of each rise from a minimum i to the next maximum j, as
+    :func:`crossings` of ``v[i : j + 1]`` locates it (the same operations, every rise at
+    once).
+    """
     ext = _extrema(v, floor)
-    starts = []
-    for (i, ki), (j, kj) in itertools.pairwise(ext):
-        if ki == -1 and kj == 1:
-            level = 0.5 * (v[i] + v[j])
-            seg = crossings(t[i : j + 1], v[i : j + 1], level)
-            if seg.size:
-                starts.append(seg[0])
-    return np.array(starts)
+    rise = [(i, j) for (i, ki), (j, kj) in itertools.pairwise(ext) if ki == -1 and kj == 1]
+    if not rise:
+        return np.array([])
+    i0, j0 = (np.array(c, dtype=np.int64) for c in zip(*rise, strict=True))
+    level = 0.5 * (v[i0] + v[j0])
+    n = j0 - i0  # the sample pairs (k, k + 1) of each rise
+    seg = np.repeat(np.arange(i0.size), n)
+    k = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + np.repeat(i0, n)
+    s0, s1 = v[k] - level[seg], v[k + 1] - level[seg]
+    hit = np.flatnonzero((s0 < 0.0) & (s1 >= 0.0))
+    first = hit[np.r_[True, seg[hit][1:] != seg[hit][:-1]]] if hit.size else hit
+    s0, s1, k = s0[first], s1[first], k[first]
+    return t[k] + -s0 / (s1 - s0) * (t[k + 1] - t[k])
 
 
 def stick_intervals(
@@ -289,23 +299,24 @@ def diagnose(
     out["period_std"] = float(periods.std())
     out["cycles"] = int(periods.size)
     # per-cycle stick and slip durations, and peak-to-trough amplitudes
-    stick_d, amps, t_mid = [], [], []
     bounds = ([x for x, _ in intervals], [y for _, y in intervals])
-    lo = np.searchsorted(t, up[:-1], "left").tolist()  # the samples a <= t <= b
-    hi = np.searchsorted(t, up[1:], "right").tolist()
-    for k, (a, b) in enumerate(itertools.pairwise(up.tolist())):
-        c = v[lo[k] : hi[k]]
-        stick_d.append(_overlap(intervals, a, b, bounds))
-        amps.append(float(c.max() - c.min()))
-        t_mid.append(0.5 * (a + b))
+    stick_d = [_overlap(intervals, a, b, bounds) for a, b in itertools.pairwise(up.tolist())]
+    lo = np.searchsorted(t, up[:-1], "left")  # the samples a <= t <= b of each cycle
+    hi = np.searchsorted(t, up[1:], "right")
+    if np.all(lo < hi):  # every cycle's max and min at once (the slot after hi unused)
+        at = np.column_stack([lo, hi]).ravel()
+        ve = np.append(v, 0.0)
+        amps = np.maximum.reduceat(ve, at)[::2] - np.minimum.reduceat(ve, at)[::2]
+    else:  # an empty cycle: v[lo:hi].max() raises, as it always did
+        amps = np.array([float(v[a:b].max() - v[a:b].min()) for a, b in zip(lo, hi, strict=True)])
+    t_mid = 0.5 * (up[:-1] + up[1:])
     stick_d = np.array(stick_d)
     out["stick_durations"] = stick_d.tolist()
     out["slip_durations"] = (periods - stick_d).tolist()
     if np.all(stick_d > 0.0):
         out["regime"] = "stick-slip"
         return out
-    amps = np.array(amps)
-    rate = float(np.polyfit(np.array(t_mid), np.log(np.maximum(amps, 1e-300)), 1)[0])
+    rate = float(np.polyfit(t_mid, np.log(np.maximum(amps, 1e-300)), 1)[0])
     out["amplitude_rate"] = rate
     if rate < -RATE_TOL:
         out["regime"] = "decaying oscillation"

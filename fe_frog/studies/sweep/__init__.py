@@ -52,8 +52,10 @@ an uninterrupted sweep, so a resumed sweep gives the same table bit for bit).
 
 **Lossless and resumable.** When a point finishes, its group's rank 0 writes
 ``DIR/points/<id>.npz`` (its final state, for continuation) and then
-``DIR/points/<id>.json`` (the result), each to a temporary file that is fsynced and
-renamed. A JSON file therefore means a finished point. Started again with
+``DIR/points/<id>.json`` (the result), each to a temporary file that is renamed (the
+checkpoint fsync'd first; the record not: one lost or torn by a crash of the machine
+reads as missing and is computed again). A JSON file read whole therefore means a
+finished point. Started again with
 ``resume=True``, a sweep computes only the points without a result; a chain resumes
 from the checkpoint of its last finished point. A failing point is recorded with
 ``status = "failed"`` and its error, and the sweep carries on (the rest of its chain
@@ -69,6 +71,12 @@ non-blocking allreduce on a duplicate communicator, with a timeout
 (``fail_timeout``): if one rank raised while another is still inside a collective of
 the model, the agreement times out and the job aborts (``MPI.Abort``) instead of
 hanging; the point is recorded as failed first, so a resumed sweep skips it.
+
+**What the points share.** A point's steps come back as arrays (no Python object per
+step); the FE points of one discretization share its set-up (mesh, forms, band
+operators: :class:`fe_frog.models.fe.banded.Setups`), and 1-D points that differ only
+in eps1, m0, gamma share one plan (:data:`~fe_frog.studies.sweep.spec.PLAN_FREE_KEYS`).
+None of it changes a result; ``benchmarks/sweep_overhead.py`` measures what is left.
 
 **Progress** is shown by world rank 0: one line per finished point (any group's),
 with points done/total and an ETA, or a single updating line when stdout is a tty.

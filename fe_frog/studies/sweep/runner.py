@@ -77,10 +77,10 @@ def _stack(parts: list) -> np.ndarray:
 def _diagnose(rows: np.ndarray, model, scene: Scene, tail_fraction: float) -> dict:
     from fe_frog.analysis.diagnostics import diagnose
 
-    a = np.ascontiguousarray(rows[:, :5])
     stick = rows[:, 5] == 1.0 if model.set_valued else None
     on = rows[:, 6] != 1.0
-    return diagnose(a[:, 0], a[:, 2], a[:, 3], a[:, 4], stick, eps0=scene.friction.eps0,
+    # (the columns as strided views: diagnose reduces only over copies it makes)
+    return diagnose(rows[:, 0], rows[:, 2], rows[:, 3], rows[:, 4], stick, eps0=scene.friction.eps0,
                     tail_fraction=tail_fraction, contact=None if on.all() else on)  # fmt: skip
 
 
