@@ -894,10 +894,10 @@ static int advance(run_t *R, double dt, int keep, double *taken, int *event)
 }
 
 /* Coupler.evolve until the next milestone (with CTL_MILESTONE_STOP), the end, a stop, a
- * hand-over or a full buffer, on the state R (fe_frog_run, fe_frog_run_banded). ctl: CTL_* (tau, k_next, dt
- * (dt_next), dt_prev (< 0 for None), mode and contact_open are updated); cnt: CNT_* of
- * this call. out (out_rows x OUT_COLS): the StepInfo rows; sbuf (out_rows x (n +
- * SBUF_COLS)): the state after each row. Returns the status. */
+ * hand-over or a full buffer, on the state R (fe_frog_run, fe_frog_run_banded). ctl:
+ * CTL_* (tau, k_next, dt (dt_next), dt_prev (< 0 for None), mode and contact_open are
+ * updated); cnt: CNT_* of this call. out (out_rows x OUT_COLS): the StepInfo rows; sbuf
+ * (out_rows x (n + SBUF_COLS)): the state after each row. Returns the status. */
 static int run_loop(run_t *R, double *ctl, double *out, int out_rows, double *sbuf)
 {
     const double *prm = R->prm, *sx = R->sx;
