@@ -104,3 +104,32 @@ def test_stick_intervals_and_overlaps_are_their_definitions(flags):
         a, b = min(a, b), max(a, b)
         direct = float(sum(max(0.0, min(b, y) - max(a, x)) for x, y in got))
         assert _overlap(got, a, b) == direct
+
+
+def test_cycle_starts_are_the_first_crossing_of_each_rise():
+    """Every rise at once gives what crossings() of each rise gives, exactly; flat stretches
+    (zero slopes, as a set-valued stick makes) take the sign of the slope before them."""
+    import itertools
+
+    from fe_frog.analysis.diagnostics import _extrema, cycle_starts
+
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(0.005, 0.015, 6000))
+    v = np.maximum(np.sin(1.3 * t) + 0.01 * rng.standard_normal(t.size), 0.2)  # plateaus
+    v[:40] = 0.2  # a flat start
+    floor = 1e-4 * (v.max() - v.min())
+    ext = _extrema(v, floor)
+    d = np.diff(v)
+    sgn = np.sign(d)
+    nz = np.flatnonzero(sgn)
+    filled = sgn[nz[np.searchsorted(nz, np.arange(sgn.size), side="right").clip(1) - 1]]
+    turn = np.flatnonzero(filled[1:] != filled[:-1]) + 1
+    assert {i for i, _ in ext} <= set(turn.tolist())
+    expect = []
+    for (i, ki), (j, kj) in itertools.pairwise(ext):
+        if ki == -1 and kj == 1:
+            seg = crossings(t[i : j + 1], v[i : j + 1], 0.5 * (v[i] + v[j]))
+            if seg.size:
+                expect.append(seg[0])
+    assert len(expect) > 50
+    assert cycle_starts(t, v, floor).tolist() == expect

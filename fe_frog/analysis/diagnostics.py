@@ -75,7 +75,9 @@ def _extrema(v: np.ndarray, floor: float) -> list[tuple[int, int]]:
     nz = np.flatnonzero(sgn)
     if nz.size == 0:
         return []
-    sgn = sgn[nz[np.searchsorted(nz, np.arange(sgn.size), side="right").clip(1) - 1]]
+    # a zero slope takes the sign of the last nonzero one before it (the first: after it)
+    last = np.maximum.accumulate(np.where(sgn != 0.0, np.arange(sgn.size), -1))
+    sgn = sgn[np.where(last < 0, nz[0], last)]
     turn = np.flatnonzero(sgn[1:] != sgn[:-1]) + 1
     ext = [(int(i), 1 if sgn[i - 1] > 0 else -1) for i in turn]
     out: list[tuple[int, int]] = []
@@ -130,28 +132,31 @@ def stick_intervals(
         s = np.abs(np.asarray(zdot, float)) <= eps0
         y = np.abs(np.asarray(zdot, float)) - eps0
     edges = np.flatnonzero(np.diff(s.astype(np.int8)))
-    starts = [0] if s[0] else []
-    starts += (edges[~s[edges]] + 1).tolist()
-    ends = (edges[s[edges]] + 1).tolist()  # ascending
-    pairs = []  # (first stick sample, first slip sample after it or None)
-    for i0 in starts:
-        k = bisect.bisect_right(ends, i0)
-        pairs.append((i0, ends[k] if k < len(ends) else None))
+    starts = edges[~s[edges]] + 1  # the first stick sample of each interval (ascending)
+    if s[0]:
+        starts = np.r_[0, starts]
+    ends = edges[s[edges]] + 1  # the first slip sample after a stick (ascending)
+    if starts.size == 0:
+        return []
+    k = np.searchsorted(ends, starts, side="right")  # the first end after each start
+    closed = k < ends.size
+    i1 = ends[np.minimum(k, ends.size - 1)] if ends.size else starts
     if stick is not None:
-        return [(float(t[i0]), float(t[i1] if i1 is not None else t[-1])) for i0, i1 in pairs]
-    # the ends interpolated, all at once
-    ca = iter(_cross(t, y, np.array([i0 - 1 for i0, _ in pairs if i0 != 0], np.int64)))
-    cb = iter(_cross(t, y, np.array([i1 - 1 for _, i1 in pairs if i1 is not None], np.int64)))
-    return [(float(t[i0]) if i0 == 0 else next(ca), next(cb) if i1 is not None else float(t[-1]))
-            for i0, i1 in pairs]  # fmt: skip
+        a, b = t[starts], np.where(closed, t[i1], t[-1])
+    else:  # the ends interpolated
+        a, b = t[starts], np.full(starts.size, t[-1])
+        later = starts != 0
+        a[later] = _cross(t, y, starts[later] - 1)
+        b[closed] = _cross(t, y, i1[closed] - 1)
+    return list(zip(a.tolist(), b.tolist(), strict=True))
 
 
-def _cross(t: np.ndarray, y: np.ndarray, i: np.ndarray) -> list[float]:
+def _cross(t: np.ndarray, y: np.ndarray, i: np.ndarray) -> np.ndarray:
     """Zeros of the lines through (t[i], y[i]) and (t[i+1], y[i+1]), clipped to [t[i], t[i+1]]."""
     den = y[i + 1] - y[i]
     with np.errstate(divide="ignore", invalid="ignore"):
         frac = np.where(den != 0.0, -y[i] / den, 0.5)
-    return (t[i] + np.minimum(np.maximum(frac, 0.0), 1.0) * (t[i + 1] - t[i])).tolist()
+    return t[i] + np.minimum(np.maximum(frac, 0.0), 1.0) * (t[i + 1] - t[i])
 
 
 def _overlap(intervals: list[tuple[float, float]], a: float, b: float,
