@@ -206,6 +206,21 @@ def test_fields_at_output_times_are_the_python_engines(comm, degree):
         assert np.max(np.abs(u1 - u0)) <= RTOL * max(1.0, np.abs(u0).max())
 
 
+@pytest.mark.parametrize(("Bi_gap", "output_dtau"), [(None, 0.25), (0.5, 0.25), (0.5, 0.01)])
+def test_a_contact_loss_stays_equal_also_as_the_first_step_of_a_call(comm, Bi_gap, output_dtau):
+    # the plate cools off the walls; θ0 is not even in x, so with Bi_gap != Bi the open
+    # phase needs the gap operator K + Bi_gap B (in C since the kernel locates contact
+    # events itself); with a milestone every step the loss is the first step of its
+    # kernel call
+    kw = {"theta0": "0.5 + 0.2*x", "h_T": -0.5, "tau_end": 3.0, "Bi_gap": Bi_gap,
+          "output_dtau": output_dtau}  # fmt: skip
+    py, a = _run(comm, engine="python", **kw)
+    cc, b = _run(comm, **kw)
+    assert type(cc) is CompiledFrogSlider1D
+    assert cc.counters.contact_loss == py.counters.contact_loss == 1
+    assert _agree(a, b)
+
+
 def test_checkpoints_restart_either_engine_from_the_other(comm, tmp_path):
     from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
 

@@ -35,6 +35,7 @@ refined by the vertex of the parabola through the extreme sample and its neighbo
 
 from __future__ import annotations
 
+import bisect
 import itertools
 
 import numpy as np
@@ -74,7 +75,9 @@ def _extrema(v: np.ndarray, floor: float) -> list[tuple[int, int]]:
     nz = np.flatnonzero(sgn)
     if nz.size == 0:
         return []
-    sgn = sgn[nz[np.searchsorted(nz, np.arange(sgn.size), side="right").clip(1) - 1]]
+    # a zero slope takes the sign of the last nonzero one before it (the first: after it)
+    last = np.maximum.accumulate(np.where(sgn != 0.0, np.arange(sgn.size), -1))
+    sgn = sgn[np.where(last < 0, nz[0], last)]
     turn = np.flatnonzero(sgn[1:] != sgn[:-1]) + 1
     ext = [(int(i), 1 if sgn[i - 1] > 0 else -1) for i in turn]
     out: list[tuple[int, int]] = []
@@ -91,16 +94,26 @@ def _extrema(v: np.ndarray, floor: float) -> list[tuple[int, int]]:
 
 
 def cycle_starts(t: np.ndarray, v: np.ndarray, floor: float) -> np.ndarray:
-    """Start times of the cycles of v: upward mid-level crossings between min and max."""
+    """Start times of the cycles of v: upward mid-level crossings between min and max.
+
+    The first upward crossing of each rise from a minimum i to the next maximum j, as
+    :func:`crossings` of ``v[i : j + 1]`` locates it (the same operations, every rise at
+    once).
+    """
     ext = _extrema(v, floor)
-    starts = []
-    for (i, ki), (j, kj) in itertools.pairwise(ext):
-        if ki == -1 and kj == 1:
-            level = 0.5 * (v[i] + v[j])
-            seg = crossings(t[i : j + 1], v[i : j + 1], level)
-            if seg.size:
-                starts.append(seg[0])
-    return np.array(starts)
+    rise = [(i, j) for (i, ki), (j, kj) in itertools.pairwise(ext) if ki == -1 and kj == 1]
+    if not rise:
+        return np.array([])
+    i0, j0 = (np.array(c, dtype=np.int64) for c in zip(*rise, strict=True))
+    level = 0.5 * (v[i0] + v[j0])
+    n = j0 - i0  # the sample pairs (k, k + 1) of each rise
+    seg = np.repeat(np.arange(i0.size), n)
+    k = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + np.repeat(i0, n)
+    s0, s1 = v[k] - level[seg], v[k + 1] - level[seg]
+    hit = np.flatnonzero((s0 < 0.0) & (s1 >= 0.0))
+    first = hit[np.r_[True, seg[hit][1:] != seg[hit][:-1]]] if hit.size else hit
+    s0, s1, k = s0[first], s1[first], k[first]
+    return t[k] + -s0 / (s1 - s0) * (t[k + 1] - t[k])
 
 
 def stick_intervals(
@@ -118,33 +131,47 @@ def stick_intervals(
     else:
         s = np.abs(np.asarray(zdot, float)) <= eps0
         y = np.abs(np.asarray(zdot, float)) - eps0
-    out = []
     edges = np.flatnonzero(np.diff(s.astype(np.int8)))
-    starts = [0] if s[0] else []
-    starts += [int(i) + 1 for i in edges if not s[i]]
-    ends = [int(i) + 1 for i in edges if s[i]]
-    for i0 in starts:
-        later = [j for j in ends if j > i0]
-        i1 = later[0] if later else None
-        if stick is not None:
-            a = t[i0]
-            b = t[i1] if i1 is not None else t[-1]
-        else:
-            a = t[i0] if i0 == 0 else _cross(t, y, i0 - 1)
-            b = _cross(t, y, i1 - 1) if i1 is not None else t[-1]
-        out.append((float(a), float(b)))
-    return out
+    starts = edges[~s[edges]] + 1  # the first stick sample of each interval (ascending)
+    if s[0]:
+        starts = np.r_[0, starts]
+    ends = edges[s[edges]] + 1  # the first slip sample after a stick (ascending)
+    if starts.size == 0:
+        return []
+    k = np.searchsorted(ends, starts, side="right")  # the first end after each start
+    closed = k < ends.size
+    i1 = ends[np.minimum(k, ends.size - 1)] if ends.size else starts
+    if stick is not None:
+        a, b = t[starts], np.where(closed, t[i1], t[-1])
+    else:  # the ends interpolated
+        a, b = t[starts], np.full(starts.size, t[-1])
+        later = starts != 0
+        a[later] = _cross(t, y, starts[later] - 1)
+        b[closed] = _cross(t, y, i1[closed] - 1)
+    return list(zip(a.tolist(), b.tolist(), strict=True))
 
 
-def _cross(t: np.ndarray, y: np.ndarray, i: int) -> float:
-    """Zero of the line through (t[i], y[i]) and (t[i+1], y[i+1])."""
+def _cross(t: np.ndarray, y: np.ndarray, i: np.ndarray) -> np.ndarray:
+    """Zeros of the lines through (t[i], y[i]) and (t[i+1], y[i+1]), clipped to [t[i], t[i+1]]."""
     den = y[i + 1] - y[i]
-    frac = -y[i] / den if den != 0.0 else 0.5
-    return float(t[i] + min(max(frac, 0.0), 1.0) * (t[i + 1] - t[i]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(den != 0.0, -y[i] / den, 0.5)
+    return t[i] + np.minimum(np.maximum(frac, 0.0), 1.0) * (t[i + 1] - t[i])
 
 
-def _overlap(intervals: list[tuple[float, float]], a: float, b: float) -> float:
-    return float(sum(max(0.0, min(b, y) - max(a, x)) for x, y in intervals))
+def _overlap(intervals: list[tuple[float, float]], a: float, b: float,
+             bounds: tuple[list, list] | None = None) -> float:  # fmt: skip
+    """Total length of the (ordered, disjoint) intervals inside [a, b].
+
+    Only the intervals that reach into [a, b] are summed (the others add exact zeros).
+    ``bounds``: the intervals' starts and ends as two lists, if already made.
+    """
+    if bounds is None:
+        bounds = ([x for x, _ in intervals], [y for _, y in intervals])
+    xs, ys = bounds
+    lo = bisect.bisect_left(ys, a)  # the first interval with y >= a
+    hi = bisect.bisect_left(xs, b)  # the first with x >= b
+    return float(sum(max(0.0, min(b, y) - max(a, x)) for x, y in intervals[lo:hi]))
 
 
 def _extreme(t: np.ndarray, y: np.ndarray, kind: int, kinks: np.ndarray | None = None) -> float:
@@ -277,20 +304,24 @@ def diagnose(
     out["period_std"] = float(periods.std())
     out["cycles"] = int(periods.size)
     # per-cycle stick and slip durations, and peak-to-trough amplitudes
-    stick_d, amps, t_mid = [], [], []
-    for a, b in itertools.pairwise(up):
-        c = (t >= a) & (t <= b)
-        stick_d.append(_overlap(intervals, a, b))
-        amps.append(float(v[c].max() - v[c].min()))
-        t_mid.append(0.5 * (a + b))
+    bounds = ([x for x, _ in intervals], [y for _, y in intervals])
+    stick_d = [_overlap(intervals, a, b, bounds) for a, b in itertools.pairwise(up.tolist())]
+    lo = np.searchsorted(t, up[:-1], "left")  # the samples a <= t <= b of each cycle
+    hi = np.searchsorted(t, up[1:], "right")
+    if np.all(lo < hi):  # every cycle's max and min at once (the slot after hi unused)
+        at = np.column_stack([lo, hi]).ravel()
+        ve = np.append(v, 0.0)
+        amps = np.maximum.reduceat(ve, at)[::2] - np.minimum.reduceat(ve, at)[::2]
+    else:  # an empty cycle: v[lo:hi].max() raises, as it always did
+        amps = np.array([float(v[a:b].max() - v[a:b].min()) for a, b in zip(lo, hi, strict=True)])
+    t_mid = 0.5 * (up[:-1] + up[1:])
     stick_d = np.array(stick_d)
     out["stick_durations"] = stick_d.tolist()
     out["slip_durations"] = (periods - stick_d).tolist()
     if np.all(stick_d > 0.0):
         out["regime"] = "stick-slip"
         return out
-    amps = np.array(amps)
-    rate = float(np.polyfit(np.array(t_mid), np.log(np.maximum(amps, 1e-300)), 1)[0])
+    rate = float(np.polyfit(t_mid, np.log(np.maximum(amps, 1e-300)), 1)[0])
     out["amplitude_rate"] = rate
     if rate < -RATE_TOL:
         out["regime"] = "decaying oscillation"

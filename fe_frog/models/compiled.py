@@ -243,8 +243,10 @@ class CompiledCoupler(Coupler):
         1.0 for a stuck step, open 1.0 while off the walls); a step the Python engine takes
         comes as one row (:func:`out_row`). The same steps and the same end state as
         :meth:`evolve`, for a consumer that needs the series only (the error estimate's
-        companions): no :class:`~fe_frog.engine.coupler.StepInfo` per step. A consumer that
-        stops early leaves the coupler at the end of the last block it received.
+        companions, sweep points): no :class:`~fe_frog.engine.coupler.StepInfo` per step,
+        and a kernel call goes on past the output milestones (the rows still mark them), so
+        a block ends at a full row buffer, a hand-over or the end. A consumer that stops
+        early leaves the coupler at the end of the last block it received.
         """
         cols = list(range(len(loop_layout.OUT))) if columns is None else list(columns)
         yield from self._evolve(tau_end, output_dtau, blocks=cols)
@@ -304,8 +306,14 @@ class CompiledCoupler(Coupler):
         keep = int(neg[0])
         if keep > 0:
             self._rewind(keep - 1, start, n)
-        else:
-            self.set_state(pre)
+        else:  # the state before the call
+            x_prev, Sp, mp, tau, extra = pre
+            self.now.theta[:] = start[0]
+            self.prev.theta[:] = x_prev
+            self._sync(start[1], Sp, mp, tau, start[2], start[3], start[4])
+            mode = loop_layout.MODE_NONE if start[6] is None else start[6]
+            self._sync_events(start[5], dict.fromkeys(_EVENT_COUNTERS, 0), mode, start[7])
+            self.counters.extra = extra
         return keep, True
 
     def _evolve_compiled(self, tau_end: float | None = None, output_dtau: float | None = None,
@@ -328,7 +336,8 @@ class CompiledCoupler(Coupler):
                    "dt": self.dt_next, "dt_min": self.controller.dt_min, "E0": self.E0,
                    "scheme": self._scheme, "dt_prev": dt_prev,
                    "mode": loop_layout.MODE_NONE if self.mode is None else self.mode,
-                   "contact_open": float(self.contact_open)}  # fmt: skip
+                   "contact_open": float(self.contact_open),
+                   "milestone_stop": 0.0 if blocks else 1.0}  # fmt: skip
         ctl = np.array([float(control[k]) for k in loop_layout.CTL])
         out, res, sbuf = self._out, self._res, self._sbuf
         x_now, x_prev = self.now.theta, self.prev.theta
@@ -340,7 +349,9 @@ class CompiledCoupler(Coupler):
                      self.dt_next)  # fmt: skip
             cnt[:] = 0
             res[_RES["newton_iterations"]] = 0.0
-            pre = self.state() if self.unilateral and not self._kernel_contact else None
+            # what the call changes beyond start: a hand-over at its first row rewinds to it
+            pre = ((x_prev.copy(), Sp.copy(), mp.copy(), self.tau, dict(self.counters.extra))
+                   if self.unilateral and not self._kernel_contact else None)  # fmt: skip
             status = run()
             rows = int(cnt[_CNT["rows"]])
             steps = start[2] + int(cnt[_CNT["steps"]])
