@@ -45,7 +45,11 @@ WAYS = {
     "set-valued, adaptive": ({"friction": "set-valued", "adaptive": True}, "rtol"),
     "regularized, adaptive": ({"friction": "regularized", "adaptive": True}, "rtol"),
 }
-LADDER = {"dt": [0.25 * 2.0**-k for k in range(0, 11)], "rtol": [10.0**-k for k in range(2, 8)]}
+#: the ladders step the error by about 2x each (dt by sqrt(2) for the second-order scheme,
+#: rtol by 2), so "the cheapest run reaching a target" is not decided by a coarse rung: with
+#: rtol in decades an adaptive run could overshoot a target tenfold in cost
+LADDER = {"dt": [0.25 * 2.0 ** (-k / 2) for k in range(0, 21)],
+          "rtol": [1e-2 * 2.0**-k for k in range(0, 18)]}  # fmt: skip
 
 
 def milestones(kw: dict, repeats: int = 1) -> tuple[np.ndarray, float, int]:
