@@ -47,14 +47,16 @@ if __name__ == "__cffi__":  # run by path from setup.py: the package is not impo
 else:
     from fe_frog.cloop import layout
 __all__ = [
-    "CDEF", "CFLAGS", "EXTENSION", "SOURCE", "SOURCE_BANDED", "cache_dir", "error", "ffibuilder",
-    "library", "load", "origin", "tag",
+    "CDEF", "CFLAGS", "EXTENSION", "SOURCE", "SOURCE_BANDED", "SOURCE_WALLS", "cache_dir",
+    "error", "ffibuilder", "library", "load", "origin", "tag",
 ]  # fmt: skip
 
 #: the C source of the loop
 SOURCE = _HERE / "loop.c"
 #: the banded FE heat stage and its loop (fe_frog.models.fe.banded), appended to loop.c's text
 SOURCE_BANDED = _HERE / "loop_banded.c"
+#: the sink walls' stage (fe_frog.physics.walls), appended after it
+SOURCE_WALLS = _HERE / "loop_walls.c"
 #: the module the install-time build produces
 EXTENSION = "fe_frog.cloop._loop"
 #: what Python calls (cffi parses int64_t as the fixed-width type)
@@ -94,8 +96,9 @@ def cache_dir() -> Path:
 
 
 def _source_text() -> str:
-    """What is compiled: ``loop.c``, then ``loop_banded.c`` (which uses loop.c's helpers)."""
-    return SOURCE.read_text() + "\n" + SOURCE_BANDED.read_text()
+    """What is compiled: ``loop.c``, then ``loop_banded.c`` and ``loop_walls.c`` (which use
+    loop.c's helpers)."""
+    return "\n".join(p.read_text() for p in (SOURCE, SOURCE_BANDED, SOURCE_WALLS))
 
 
 def tag() -> str:

@@ -28,6 +28,7 @@ __all__ = [
     "EVENT_MAX_ITER",
     "EVENT_PHI_FLOOR",
     "EVENT_RTOL",
+    "EXCHANGES",
     "EXPR_OPS",
     "EXPR_STACK",
     "FRICTION_MODES",
@@ -56,6 +57,7 @@ __all__ = [
     "SNAPSHOT_SCALARS",
     "STATUS",
     "STEP_RTOL",
+    "WALL_LEDGER",
     "header",
     "index",
 ]  # fmt: skip
@@ -112,9 +114,15 @@ PRM = (
     "friction_mode", "set_valued", "drive_kind", "drive_value", "unilateral", "adaptive",
     "rtol", "atol", "dt_max", "per_octave", "safety", "fac_min", "fac_max", "exponent",
     "Bi_gap", "contact_events",
+    "walls", "eta", "hc_kind", "hc_value", "hc_rows", "hg_kind", "hg_value", "hg_rows",
 )  # fmt: skip
 #: ``contact_events``: 1 the loop locates contact loss and closure itself, 0 it hands
 #: the step over to the Python coupler (status HANDOVER).
+#: ``walls``: 1 with the wall model of :mod:`fe_frog.physics.walls` (sink walls: a
+#: numeric heat partition ``eta``, the exchange laws h(p) ``hc_*`` and h(gap) ``hg_*``),
+#: 0 for the paper's walls. A law is (kind of :data:`EXCHANGES`, value, rows): a constant
+#: is its value; a table's ``rows`` abscissae then Biot numbers and a formula's program
+#: start at ``code[value]``.
 #: ``drive_kind`` < 0: the force drive; else the velocity drive ż(τ) as a load of LOADS.
 #: ``dt_max`` ... ``exponent``: the :class:`~fe_frog.engine.timestepping.Controller`.
 #: The friction law: Stribeck (43) coefficients, or the Coulomb coefficient in ``F0``.
@@ -122,13 +130,21 @@ LP = ("kind", "F0", "fmin", "b1", "b2", "b3", "vmin", "f_vmin")
 #: Control of one call (``tau``, ``k_next`` and ``dt_prev`` are updated by the call;
 #: ``dt_prev`` < 0 stands for None: no previous step).
 #: ``dt_prev`` is the coupler's (BDF2's and etd2's history), < 0 for None; it is updated too.
+#: The wall ledger of a snapshot (:data:`fe_frog.physics.walls.LEDGER`: heat put in by
+#: friction, into the walls, through their far sides; totals, then the increments since
+#: the step's start).
+WALL_LEDGER = ("Fric", "Win", "Far", "dFric", "dWin", "dFar")
+#: The kinds of an exchange law h(p), h(gap) (``prm[hc_kind]``, ``prm[hg_kind]``).
+EXCHANGES = ("constant", "table", "formula")
 CTL = ("tau", "k_next", "out_dt", "tau_end", "dt", "dt_min", "E0", "scheme", "dt_prev",
-       "mode", "contact_open")
+       "mode", "contact_open", "reaction",
+       *(f"now_{k}" for k in WALL_LEDGER), *(f"prev_{k}" for k in WALL_LEDGER))
 #: ``dt`` is ``Coupler.dt_next`` (updated by adaptive runs), ``mode`` ``Coupler.mode``
-#: (MODE_NONE for None; updated at events).
+#: (MODE_NONE for None; updated at events), ``reaction`` ``now.reaction``, and the wall
+#: ledgers of ``now`` and ``prev`` (their ``ext``; updated by a run with ``prm[walls]``).
 #: Counters of one call (int64).
 CNT = ("steps", "redos", "rows", "rejected", "events", "event_trials", "stick_to_slip",
-       "slip_to_stick", "contact_loss", "contact_closure")
+       "slip_to_stick", "contact_loss", "contact_closure", "exchange_iterations")
 #: Results of the last body stage (``c`` and ``D`` after HEATING_TOO_FAST are in the
 #: slots of ``P`` and ``g``, the step after DT_UNDERFLOW in that of ``w``), the body code
 #: of a STEP_TOO_LARGE and the Newton iterations summed over the call.
@@ -142,9 +158,10 @@ OUT = (
 #: The state after each row, after its n entries of θ.
 SBUF = (*SNAPSHOT_SCALARS, "mp_lo", "mp_hi", "mode", "dt_prev", "dt_next", "rejected", "events",
         "event_trials", "stick_to_slip", "slip_to_stick", "contact_loss", "contact_closure",
-        "contact_open", "reaction")
+        "contact_open", "reaction", *WALL_LEDGER, "exchange_iterations")
 #: (after mp_hi: the coupler's mode, dt_prev (< 0: None), dt_next and the event counters
-#: of the call so far; a kernel that does not write them leaves them NaN)
+#: of the call so far; a kernel that does not write them leaves them NaN; the wall ledger
+#: of now and the h(p) / h(gap) iterations of the call so far with ``prm[walls]``)
 #: Rows handed back per call at most.
 ROWS = 4096
 #: The banded FE model (``loop_banded.c``, :mod:`fe_frog.models.fe.banded`): a factorization cache
@@ -188,7 +205,8 @@ _TABLES = (
     ("S", SNAPSHOT_SCALARS), ("PRM", PRM), ("LP", LP), ("CTL", CTL), ("CNT", CNT),
     ("RES", RES), ("OUT", OUT), ("SB", SBUF), ("SCHEME", SCHEMES), ("LAW", LAWS),
     ("LOAD", LOADS), ("BODY", BODY_CODES), ("BH", BAND_HEAD), ("BS", BAND_SLOT),
-    ("OP", EXPR_OPS), ("FRICTION", FRICTION_MODES), ("EVENT", EVENTS),
+    ("OP", EXPR_OPS), ("FRICTION", FRICTION_MODES), ("EVENT", EVENTS), ("WL", WALL_LEDGER),
+    ("EXCH", EXCHANGES),
 )  # fmt: skip
 _CONSTANTS = (
     "NEWTON_RTOL", "NEWTON_MAX_ITER", "NEWTON_SCALE_FLOOR", "NEWTON_SCALE_FRACTION",
@@ -228,6 +246,7 @@ def header() -> str:
         f"#define SBUF_COLS {len(SBUF)} /* a row of sbuf is n + SBUF_COLS */",
         f"#define BH_LEN {len(BAND_HEAD)}",
         f"#define BS_LEN {len(BAND_SLOT)}",
+        f"#define WL_LEN {len(WALL_LEDGER)}",
         "",
         "enum { " + ", ".join(f"{name} = {i}" for i, name in enumerate(STATUS)) + " };",
     ]

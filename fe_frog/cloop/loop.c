@@ -311,10 +311,13 @@ static double band_error_norm(const band_t *B, double c, int keep, const double 
                               const double *now, const double *new_, double rtol,
                               double atol, double *out);
 static double band_integral(const band_t *B, const double *theta);
+/* The sink walls' stage of fe_frog/physics/walls.py (loop_walls.c, appended to this file). */
+typedef struct walls walls_t;
 
 /* What Coupler.advance reads and writes (self.*), and the scratch of a trial step. */
 typedef struct {
     const band_t *band; /* the FE model's banded heat, NULL for the diagonal models */
+    walls_t *walls;     /* the wall model (loop_walls.c), NULL for the paper's walls */
     int n, nphi, scheme;
     const double *lam, *beta, *sx, *wx, *phi, *prm, *lp, *code;
     double *xn, *xp, *Sn, *Sp, *mp; /* now.theta, prev.theta, their scalars, the bounds */
@@ -328,6 +331,15 @@ typedef struct {
     double Y0s[NS], Y1s[NS];
     double *Y0x, *Y1x, *xr, *unit, *e, *ec; /* stage vectors, r[1], unit, _e, exp cache */
 } run_t;
+
+static int walls_stage(run_t *R, double *Yx, const double *unit, double c, double t,
+                       double hT, double hF, const double *sh, int mode, double P_hom,
+                       double wall_hom, double P_unit, double wall_unit, double *Ys);
+static void walls_sources(run_t *R, int kind, double a);
+static void walls_accept(run_t *R);
+static int walls_begin(run_t *R, double *ctl);
+static void walls_row(const run_t *R, double *b);
+static void walls_end(run_t *R);
 
 /* DiagonalThermal._build_exp: the coefficients of the exponential heat step of length h
  * and order 1 or 2 (phi1, phi2 as base.phi1, base.phi2). ec (3 (n - 1)): E, A0, A1. */
@@ -399,7 +411,8 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
     double *res = R->res;
     const double *unit = R->unit;
     int err = 0, gap = R->open;
-    double Bi = prm[PRM_BI], Bi_wall = gap ? prm[PRM_BI_GAP] : Bi; /* this stage's exchange */
+    /* this stage's exchange (the wall model corrects Bi itself) */
+    double Bi = prm[PRM_BI], Bi_wall = gap && !R->walls ? prm[PRM_BI_GAP] : Bi;
     double hT = load_at(prm, R->code, PRM_HT_KIND, PRM_HT_VALUE, t, &err);
     double hF = load_at(prm, R->code, PRM_HF_KIND, PRM_HF_VALUE, t, &err);
     double q = Bi_wall * hT, P_hom = 0.0, wall_hom = 0.0, P_unit = 0.0, wall_unit = 0.0;
@@ -435,6 +448,9 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
             wall_unit += wx[i] * u[i];
         }
     }
+    if (R->walls) /* Stages._walls_stage */
+        return walls_stage(R, Yx, unit, c, t, hT, hF, sh, mode, P_hom, wall_hom, P_unit,
+                           wall_unit, Ys);
     if (gap) { /* Coupler._open_stage: p = 0, g = 0, Bi_gap at the walls (rank one) */
         double k = 0.5 * (Bi - prm[PRM_BI_GAP]);
         double g_gap = k != 0.0 ? k * wall_hom / (1.0 - k * wall_unit) : 0.0;
@@ -503,6 +519,7 @@ static int trial(run_t *R, int scheme, double dt, int mode)
     int i, st, n = R->n;
     sh[0] = Sn[S_Z]; sh[1] = Sn[S_ZD]; sh[2] = 0.0; sh[3] = 0.0; sh[4] = Sn[S_ZD];
     sh[5] = Sn[S_W]; sh[6] = Sn[S_Q];
+    walls_sources(R, 0, 0.0);
     if (scheme == SCHEME_BE || (scheme == SCHEME_BDF2 && dtp < 0.0))
         return stage(R, xn, dt, tau + dt, 0, NULL, sh, mode, Y1s, Y1x);
     if (scheme == SCHEME_ETD1 || (scheme == SCHEME_ETD2 && dtp < 0.0))
@@ -519,6 +536,7 @@ static int trial(run_t *R, int scheme, double dt, int mode)
         sh[1] = 0.0 + a1 * Sn[S_ZD] + a2 * Sp[S_ZD];
         sh[2] = 0.0 + a2 * ((Sp[S_W] - Sn[S_W]) + (Sp[S_WC] - Sn[S_WC]));
         sh[3] = 0.0 + a2 * ((Sp[S_Q] - Sn[S_Q]) + (Sp[S_QC] - Sn[S_QC]));
+        walls_sources(R, 1, a2);
         if (scheme == SCHEME_ETD2) /* etd2: the heat by the exponential step, the body by BDF2 */
             return stage(R, xn, c, tau + dt, 2, exp_cached(dt, 2, n, R->lam, R->beta, R->ec),
                          sh, mode, Y1s, Y1x);
@@ -536,6 +554,7 @@ static int trial(run_t *R, int scheme, double dt, int mode)
     sh[2] = k * Y0s[S_DW];
     sh[3] = k * Y0s[S_DQ];
     sh[4] = Y0s[S_ZD];
+    walls_sources(R, 2, k);
     return stage(R, xr, c, tau + dt, 0, NULL, sh, mode, Y1s, Y1x);
 }
 
@@ -778,6 +797,7 @@ static int accept(run_t *R, int two, double dt)
         Sn[i] = Y1s[i];
     }
     if (history) R->dtp = dt;
+    walls_accept(R);
     R->reaction_now = R->reaction;
     R->tau += dt;
     R->cnt[CNT_STEPS] += 1;
@@ -910,10 +930,14 @@ static int run_loop(run_t *R, double *ctl, double *out, int out_rows, double *sb
     R->scheme = (int)ctl[CTL_SCHEME];
     R->tau = ctl[CTL_TAU]; R->dtp = ctl[CTL_DT_PREV]; R->dt_next = ctl[CTL_DT];
     R->dt_min = ctl[CTL_DT_MIN]; R->mode = (int)ctl[CTL_MODE];
-    R->open = ctl[CTL_CONTACT_OPEN] != 0.0; R->reaction = R->reaction_now = 0.0;
+    R->open = ctl[CTL_CONTACT_OPEN] != 0.0; R->reaction = R->reaction_now = ctl[CTL_REACTION];
     R->keep = 1;
+    if (!walls_begin(R, ctl)) return NON_FINITE;
     R->Y0x = malloc((8 * (size_t)n + 2) * sizeof(double));
-    if (!R->Y0x) return NON_FINITE;
+    if (!R->Y0x) {
+        walls_end(R);
+        return NON_FINITE;
+    }
     R->Y1x = R->Y0x + n; R->xr = R->Y1x + n; R->unit = R->xr + n; R->e = R->unit + n;
     R->ec = R->e + n;
     R->ec[0] = NAN; /* no exponential coefficients yet */
@@ -922,6 +946,7 @@ static int run_loop(run_t *R, double *ctl, double *out, int out_rows, double *sb
         double mark = PYMIN(k_next * out_dt, tau_end), remaining = mark - R->tau;
         double dt = R->dt_next, taken = 0.0, E, W, Q, scale, net, *o, *b, *Snow = R->Sn;
         int keep = 1, a, event = EVENT_NONE, milestone;
+        int64_t exchange0 = cnt[CNT_EXCHANGE_ITERATIONS];
         if (dt >= remaining * (1.0 - STEP_RTOL)) {
             dt = remaining;
             keep = fabs(remaining - R->dt_next) <=
@@ -937,7 +962,11 @@ static int run_loop(run_t *R, double *ctl, double *out, int out_rows, double *sb
         if (a == REJECTED) continue;
         if (a == STOPPED) { status = STEP_TOO_LARGE; break; }
         if (a == NOT_FINITE) { status = NON_FINITE; break; }
-        if (a == HANDED_OVER) { status = HANDOVER; break; }
+        if (a == HANDED_OVER) { /* Python takes the step and counts its iterations */
+            cnt[CNT_EXCHANGE_ITERATIONS] = exchange0;
+            status = HANDOVER;
+            break;
+        }
         milestone = fabs(R->tau - mark) <= STEP_RTOL * PYMAX(out_dt, 1.0);
         if (milestone) {
             R->tau = mark;
@@ -982,6 +1011,7 @@ static int run_loop(run_t *R, double *ctl, double *out, int out_rows, double *sb
         b[n + SB_CONTACT_CLOSURE] = cnt[CNT_CONTACT_CLOSURE];
         b[n + SB_CONTACT_OPEN] = R->open;
         b[n + SB_REACTION] = R->reaction_now;
+        walls_row(R, b + n);
         rows += 1;
         if (Snow[S_P] > runaway_p || fabs(Snow[S_ZD]) > RUNAWAY_ZDOT) {
             status = RUNAWAY;
@@ -997,6 +1027,8 @@ static int run_loop(run_t *R, double *ctl, double *out, int out_rows, double *sb
         }
     }
     free(R->Y0x);
+    walls_end(R);
+    ctl[CTL_REACTION] = R->reaction_now;
     ctl[CTL_TAU] = R->tau;
     ctl[CTL_K_NEXT] = k_next;
     ctl[CTL_DT_PREV] = R->dtp;

@@ -12,7 +12,12 @@ Two engines step the reduced models and the 1-D FE model (``engine`` in a scene)
   velocity drive, and loads that are constants, ``"step"`` or formulas
   :mod:`~fe_frog.cloop.loadcode` translates (not a chained comparison, not arithmetic on
   comparison results alone). The FE loop hands the open contact phase to the Python
-  coupler (:meth:`~fe_frog.models.compiled.CompiledCoupler.evolve`).
+  coupler (:meth:`~fe_frog.models.compiled.CompiledCoupler.evolve`). Of the
+  thermal-contact options (:mod:`fe_frog.physics.walls`) the sink walls' are compiled
+  (``loop_walls.c``): a numeric ``heat_partition``, and ``Bi_contact`` h(p) and
+  ``Bi_gap_law`` h(gap) as numbers, tables or formulas loadcode translates; the
+  conducting wall layer (``wall = "conducting"``, ``heat_partition = "contact"``) runs
+  the Python loop.
 
 ``auto`` takes the compiled loop where the scene allows it and the loop can be built.
 :func:`unsupported` says why a scene cannot take it; :class:`~fe_frog.config.scene.Scene`
@@ -29,7 +34,7 @@ This module imports nothing of the scene or the coupler: they import it.
 from __future__ import annotations
 
 from fe_frog.cloop import layout as loop_layout
-from fe_frog.cloop.loadcode import load_program
+from fe_frog.cloop.loadcode import compile_formula, load_program
 from fe_frog.core.parameters import ParameterError
 
 __all__ = [
@@ -84,11 +89,16 @@ def unsupported(values: dict) -> list[str]:
     for key in ("h_T", "h_F"):
         if reason := load_program(key, v[key])[1]:
             why.append(f"{reason} (formulas are compiled where Python's result is certain)")
-    # thermal contact beyond the paper (fe_frog/physics/walls.py): the Python stage only
-    for key, default in (("Bi_contact", None), ("Bi_gap_law", None), ("heat_partition", 1.0),
-                         ("wall", "sink")):  # fmt: skip
-        if v.get(key, default) != default:
-            why.append(f"{key} = {v[key]!r} (thermal-contact options run the Python loop)")
+    # thermal contact beyond the paper (fe_frog/physics/walls.py): the sink walls' stage
+    # is compiled (loop_walls.c); the conducting wall layer is the Python stage's only
+    if v.get("wall", "sink") != "sink":
+        why.append(f"wall = {v['wall']!r} (the wall layer runs the Python loop)")
+    elif v.get("heat_partition", 1.0) == "contact":
+        why.append("heat_partition = 'contact' (the wall layer runs the Python loop)")
+    for key, var in (("Bi_contact", "p"), ("Bi_gap_law", "g")):
+        law = v.get(key)
+        if isinstance(law, str) and (reason := compile_formula(law, var, key)[1]):
+            why.append(f"{reason} (formulas are compiled where Python's result is certain)")
     return why
 
 

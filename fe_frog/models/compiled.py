@@ -78,6 +78,14 @@ from fe_frog.config.scene import Scene
 from fe_frog.core.parameters import ParameterError
 from fe_frog.engine.coupler import MP_RTOL, Coupler, RunStopped, StepInfo
 from fe_frog.engine.timestepping import SDIRK2
+from fe_frog.models.compiled_walls import (
+    walls_bounds,
+    walls_control,
+    walls_prm,
+    walls_rewind,
+    walls_start,
+    walls_sync,
+)
 from fe_frog.physics.body import D_MIN, StepTooLarge
 
 __all__ = [
@@ -188,6 +196,7 @@ class CompiledCoupler(Coupler):
             "dt_max": ctrl.dt_max, "per_octave": ctrl.per_octave, "safety": ctrl.safety,
             "fac_min": ctrl.fac_min, "fac_max": ctrl.fac_max, "exponent": ctrl.exponent,
         }  # fmt: skip
+        prm.update(walls_prm(self.walls, code))  # sink walls (loop_walls.c)
         self._code = np.array([*code, 0.0, 0.0])  # never empty
         self._lp = np.array([lp[k] for k in loop_layout.LP])
         self._prm = np.array([prm[k] for k in loop_layout.PRM])
@@ -301,6 +310,7 @@ class CompiledCoupler(Coupler):
             self._rewind(keep - 1, start, n)
         else:
             self.set_state(pre)
+            self.now.reaction = start[8][2]
         return keep, True
 
     def _evolve_compiled(self, tau_end: float | None = None, output_dtau: float | None = None,
@@ -316,14 +326,14 @@ class CompiledCoupler(Coupler):
         n = self.now.theta.size
         Sn = np.array([getattr(self.now, k) for k in _SNAPSHOT_SCALARS])
         Sp = np.array([getattr(self.prev, k) for k in _SNAPSHOT_SCALARS])
-        mp = np.array([self._mp_lo, self._mp_hi])
+        mp = walls_bounds(self)
         cnt = self._cnt
         dt_prev = -1.0 if self.dt_prev is None else self.dt_prev  # < 0: None
         control = {"tau": self.tau, "k_next": k_next, "out_dt": out_dt, "tau_end": tau_end,
                    "dt": self.dt_next, "dt_min": self.controller.dt_min, "E0": self.E0,
                    "scheme": self._scheme, "dt_prev": dt_prev,
                    "mode": loop_layout.MODE_NONE if self.mode is None else self.mode,
-                   "contact_open": float(self.contact_open)}  # fmt: skip
+                   "contact_open": float(self.contact_open), **walls_control(self)}  # fmt: skip
         ctl = np.array([float(control[k]) for k in loop_layout.CTL])
         out, res, sbuf = self._out, self._res, self._sbuf
         x_now, x_prev = self.now.theta, self.prev.theta
@@ -332,7 +342,7 @@ class CompiledCoupler(Coupler):
             start = (x_now.copy(), Sn.copy(), self.counters.steps,
                      self.counters.extra.get("monotone_fallbacks", 0), self.dt_prev,
                      {k: getattr(self.counters, k) for k in _EVENT_COUNTERS}, self.mode,
-                     self.dt_next)  # fmt: skip
+                     self.dt_next, walls_start(self))  # fmt: skip
             cnt[:] = 0
             res[_RES["newton_iterations"]] = 0.0
             pre = self.state() if self.unilateral and not self._kernel_contact else None
@@ -344,6 +354,7 @@ class CompiledCoupler(Coupler):
                        float(ctl[_CTL["dt_prev"]]))  # fmt: skip
             self._sync_events(start[5], {k: int(cnt[_CNT[k]]) for k in _EVENT_COUNTERS},
                               ctl[_CTL["mode"]], float(ctl[_CTL["dt"]]))  # fmt: skip
+            walls_sync(self, ctl, cnt, start[8])
             if self._kernel_contact:
                 self.contact_open = bool(ctl[_CTL["contact_open"]])
                 if rows:
@@ -458,6 +469,7 @@ class CompiledCoupler(Coupler):
             self._sync_contact(j, n)
             dtp = float(b[n + _SB["dt_prev"]])
             self.dt_prev = None if dtp < 0.0 else dtp
+        walls_rewind(self, self._sbuf, j, n, start[8])
 
     def _stop(self, status: int) -> None:
         now = self.now

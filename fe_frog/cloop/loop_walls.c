@@ -1,0 +1,274 @@
+/* Thermal contact beyond the paper on the compiled loop: the sink walls' stage.
+ *
+ * Appended to loop.c (after loop_banded.c) when the loop is built (cloop/build.py). A
+ * line-by-line transcription of the Python coupler's wall model for sink walls
+ * (wall = "sink"): Stages._walls_stage and Stages._exchange_solve
+ * (fe_frog/engine/stages.py), Walls.affine, Walls.exchange and ExchangeLaw
+ * (fe_frog/physics/walls.py), with the wall ledger of Coupler._accept. loop.c calls it
+ * from five places only: stage() (steps 2.-4. of a stage, after the heat, when
+ * prm[PRM_WALLS]), trial() (the stage's history part of the ledger and its prior
+ * state), accept() (the ledger's rotation), run_loop() (begin, a row of the state
+ * buffer, end).
+ *
+ * For a frozen exchange coefficient h the extra wall flux of a stage is affine in the
+ * frictional flux g, G = a0 + a1 g (walls_affine); the body is solved with P = (P_hom +
+ * a0 P_unit) + g (a1 P_unit), and an exchange that depends on the stage's own p (closed)
+ * or gap (open) is iterated by the secant method until it repeats to NEWTON_RTOL
+ * (walls_stage). The laws are prm[PRM_HC_*] (contact, in p) and prm[PRM_HG_*] (gap, in
+ * g): a constant, a table (np.interp: linear, constant outside) or a formula program
+ * (loadcode.py), both in code at prm[*_VALUE].
+ *
+ * The ledger (WL_*: heat by friction, into the walls, through their far sides; totals
+ * and increments since the step's start) of now and prev is ctl[CTL_NOW_*] and
+ * ctl[CTL_PREV_*], so it goes into every call and comes back out of it.
+ */
+
+#define EXCHANGE_MAX_ITER 61 /* Stages._exchange_solve: range(1, 61) */
+
+struct walls { /* walls_t, declared in loop.c */
+    double *now, *prev;  /* ctl + CTL_NOW_FRIC, ctl + CTL_PREV_FRIC */
+    double Y[2][WL_LEN]; /* the ledgers of the stages in Y0s, Y1s */
+    double led[3];       /* the stage's history part of Fric, Win, Far */
+    double prior_p, prior_reaction; /* the prior stage's p and wall reaction */
+};
+
+/* np.interp(x, xs, hs) of a table of n rows (numpy's arr_interp for a scalar x) */
+static double walls_interp(double x, const double *xs, const double *hs, int n)
+{
+    int lo = 0, hi = n - 1, j;
+    double slope, r;
+    if (x < xs[0]) return hs[0];
+    if (x > xs[n - 1]) return hs[n - 1];
+    if (x == xs[n - 1]) return hs[n - 1];
+    while (hi - lo > 1) { /* xs[lo] <= x < xs[hi] */
+        int mid = lo + (hi - lo) / 2;
+        if (x >= xs[mid]) lo = mid;
+        else hi = mid;
+    }
+    j = lo;
+    if (xs[j] == x) return hs[j];
+    slope = (hs[j + 1] - hs[j]) / (xs[j + 1] - xs[j]);
+    r = slope * (x - xs[j]) + hs[j];
+    if (isnan(r)) {
+        r = slope * (x - xs[j + 1]) + hs[j + 1];
+        if (isnan(r) && hs[j] == hs[j + 1]) r = hs[j];
+    }
+    return r;
+}
+
+/* Walls.exchange: the Biot number of the contact at p = x (open: of the gap of width x),
+ * ExchangeLaw.__call__ (x < 0 taken as 0). */
+static double walls_exchange(const run_t *R, int open, double x, int *err)
+{
+    const double *prm = R->prm;
+    double kind = prm[open ? PRM_HG_KIND : PRM_HC_KIND];
+    double value = prm[open ? PRM_HG_VALUE : PRM_HC_VALUE];
+    x = PYMAX(x, 0.0);
+    if (kind == EXCH_CONSTANT) return value;
+    if (kind == EXCH_FORMULA) return expr_eval(R->code + (size_t)value, x, err);
+    {
+        int rows = (int)prm[open ? PRM_HG_ROWS : PRM_HC_ROWS];
+        const double *xs = R->code + (size_t)value;
+        return walls_interp(x, xs, xs + rows, rows);
+    }
+}
+
+/* Walls.affine for sink walls: G = a0 + a1 g, the plate's wall temperature t0 + t1 g,
+ * the flux into each wall f0 + f1 g (coef: a0, a1, t0, t1, f0, f1). */
+static void walls_affine(double h, double Bo, double hT, double A, double B, double eta,
+                         double *coef)
+{
+    double den = 1.0 + (h - Bo) * B;
+    double a0 = (h - Bo) * (hT - A) / den, a1 = eta / den;
+    double t0 = A + B * a0, t1 = B * a1;
+    coef[0] = a0;
+    coef[1] = a1;
+    coef[2] = t0;
+    coef[3] = t1;
+    coef[4] = -(a0 + Bo * (hT - t0));
+    coef[5] = 1.0 - (a1 - Bo * t1);
+}
+
+/* The frozen-h stage of _walls_stage (its phase(x)): *out the stage's x (p, or the gap),
+ * pay the body's w, P, g, F, dG then coef. w: the open phase's or the drive's velocity. */
+static int walls_phase(run_t *R, int open, double x, double c, double hT, double hF,
+                       const double *sh, int mode, double w, double P_hom, double P_unit,
+                       double A, double B, double *out, double *pay)
+{
+    const double *prm = R->prm;
+    double *coef = pay + 5, Ph, Pu, F, dF, D, P;
+    int err = 0, st;
+    double h = walls_exchange(R, open, x, &err);
+    if (err) return BODY_LOAD_ERROR;
+    walls_affine(h, prm[PRM_BI], hT, A, B, open ? 0.0 : prm[PRM_ETA], coef);
+    if (open) {
+        *out = -(P_hom + coef[0] * P_unit);
+        pay[0] = w; pay[1] = 0.0; pay[2] = 0.0; pay[3] = 0.0; pay[4] = 1.0;
+        return BODY_OK;
+    }
+    Ph = P_hom + coef[0] * P_unit;
+    Pu = coef[1] * P_unit;
+    if (prm[PRM_DRIVE_KIND] >= 0.0) { /* RigidBody.coupled_pressure */
+        coefficient(w, 0, prm, R->lp, &F, &dF);
+        D = 1.0 - prm[PRM_GAMMA] * F * w * Pu;
+        if (D <= 0.0) {
+            R->res[RES_W] = w;
+            R->res[RES_D] = D;
+            return BODY_SINGULAR;
+        }
+        P = Ph / D;
+        *out = P;
+        pay[0] = w; pay[1] = P; pay[2] = prm[PRM_GAMMA] * F * w * P; pay[3] = F; pay[4] = 1.0;
+        return BODY_OK;
+    }
+    if (mode == MODE_STICK) {
+        F = Ph > 0.0 ? prm[PRM_M0] * hF / Ph : 0.0;
+        *out = Ph;
+        pay[0] = 0.0; pay[1] = Ph; pay[2] = 0.0; pay[3] = F; pay[4] = 1.0;
+        return BODY_OK;
+    }
+    st = body_branch(sh[1], c, hF, Ph, Pu, sh[4], mode == MODE_NONE ? 0 : mode, prm, R->lp,
+                     R->res);
+    if (st != BODY_OK) return st;
+    *out = R->res[RES_P];
+    pay[0] = R->res[RES_W]; pay[1] = R->res[RES_P]; pay[2] = R->res[RES_G];
+    pay[3] = R->res[RES_F]; pay[4] = R->res[RES_DG];
+    return BODY_OK;
+}
+
+/* Steps 2.-4. of Coupler._stage_solve with the sink walls (Stages._walls_stage and
+ * _exchange_solve). The heat stage in Yx (with Bi h_T), its unit response, P_hom,
+ * wall_hom, P_unit, wall_unit as stage() computed them; sh as stage()'s. A secant that
+ * does not converge returns BODY_LOAD_ERROR: Python takes the step and raises. */
+static int walls_stage(run_t *R, double *Yx, const double *unit, double c, double t,
+                       double hT, double hF, const double *sh, int mode, double P_hom,
+                       double wall_hom, double P_unit, double wall_unit, double *Ys)
+{
+    walls_t *wl = R->walls;
+    const double *prm = R->prm, *now = wl->now;
+    double *Yl = wl->Y[Ys == R->Y0s ? 0 : 1];
+    double Bo = prm[PRM_BI], A = 0.5 * wall_hom, B = 0.5 * wall_unit, w = 0.0, x, out;
+    double pay[11], G, phi, share, wall, eta = prm[PRM_ETA];
+    int err = 0, st, i, k, open = R->open, n = R->n;
+    int varies = prm[open ? PRM_HG_KIND : PRM_HC_KIND] != EXCH_CONSTANT;
+    if (open || prm[PRM_DRIVE_KIND] >= 0.0) {
+        if (prm[PRM_DRIVE_KIND] >= 0.0) {
+            w = load_at(prm, R->code, PRM_DRIVE_KIND, PRM_DRIVE_VALUE, t, &err);
+            if (err) return BODY_LOAD_ERROR;
+        } else {
+            w = sh[1] + c * prm[PRM_EPS1] * prm[PRM_M0] * hF;
+        }
+    }
+    x = open ? PYMAX(-wl->prior_reaction, 0.0) : PYMAX(wl->prior_p, 0.0);
+    st = walls_phase(R, open, x, c, hT, hF, sh, mode, w, P_hom, P_unit, A, B, &out, pay);
+    if (st != BODY_OK) return st;
+    if (varies) { /* the secant on x_out - x until it repeats to round-off */
+        double x_prev = 0.0, r_prev = 0.0, r, x_new;
+        int have_prev = 0, done = 0;
+        for (k = 1; k < EXCHANGE_MAX_ITER; ++k) {
+            r = out - x;
+            if (fabs(r) <= NEWTON_RTOL * PYMAX(1.0, fabs(out))) {
+                R->cnt[CNT_EXCHANGE_ITERATIONS] += k;
+                done = 1;
+                break;
+            }
+            if (have_prev && r != r_prev) x_new = x - r * (x - x_prev) / (r - r_prev);
+            else x_new = out;
+            x_prev = x; r_prev = r; x = x_new;
+            have_prev = 1;
+            st = walls_phase(R, open, x, c, hT, hF, sh, mode, w, P_hom, P_unit, A, B, &out,
+                             pay);
+            if (st != BODY_OK) return st;
+        }
+        if (!done) return BODY_LOAD_ERROR; /* StepTooLarge in Python: its step */
+    }
+    /* pay: w, P, g, F, dG; pay + 5: a0, a1, t0, t1, f0, f1 */
+    G = pay[5] + pay[6] * pay[2];
+    for (i = 0; i < n; ++i) Yx[i] += G * unit[i];
+    phi = pay[9] + pay[10] * pay[2]; /* the flux into each wall at its contact face */
+    share = open ? 0.0 : eta * pay[2];
+    wall = wall_hom + G * wall_unit;
+    Ys[S_ZD] = pay[0];
+    Ys[S_Z] = sh[0] + c * pay[0];
+    Ys[S_WALL] = wall;
+    Ys[S_DW] = sh[2] + c * 2.0 * share;
+    Ys[S_DQ] = sh[3] + c * Bo * (2.0 * hT - wall) + c * 2.0 * (G - share);
+    Ys[S_W] = sh[5] + Ys[S_DW];
+    Ys[S_WC] = 0.0;
+    Ys[S_Q] = sh[6] + Ys[S_DQ];
+    Ys[S_QC] = 0.0;
+    Ys[S_P] = pay[1]; Ys[S_G] = pay[2]; Ys[S_F] = pay[3]; Ys[S_HF] = hF; Ys[S_DG] = pay[4];
+    Ys[S_HT] = hT;
+    R->reaction = open ? P_hom + G * P_unit : pay[1];
+    Yl[WL_DFRIC] = wl->led[0] + c * (2.0 * pay[2]);
+    Yl[WL_DWIN] = wl->led[1] + c * (2.0 * phi);
+    Yl[WL_DFAR] = wl->led[2] + c * (2.0 * 0.0); /* sink walls: no far side */
+    Yl[WL_FRIC] = now[WL_FRIC] + Yl[WL_DFRIC];
+    Yl[WL_WIN] = now[WL_WIN] + Yl[WL_DWIN];
+    Yl[WL_FAR] = now[WL_FAR] + Yl[WL_DFAR];
+    return BODY_OK;
+}
+
+/* The ledger's part of a stage's sources (_walls_stage's led) and its prior stage, as
+ * trial() forms them: kind 0 the step's start only (be, etd1, sdirk2's first stage), 1
+ * with a ("n-1") (bdf2, etd2), 2 with a ("s0") (sdirk2's second stage). */
+static void walls_sources(run_t *R, int kind, double a)
+{
+    walls_t *wl = R->walls;
+    int k;
+    if (!wl) return;
+    for (k = 0; k < 3; ++k) {
+        if (kind == 1) wl->led[k] = 0.0 + a * (wl->prev[WL_FRIC + k] - wl->now[WL_FRIC + k]);
+        else if (kind == 2) wl->led[k] = 0.0 + a * wl->Y[0][WL_DFRIC + k];
+        else wl->led[k] = 0.0;
+    }
+    if (kind == 2) {
+        wl->prior_p = R->Y0s[S_P];
+        wl->prior_reaction = R->reaction; /* the first stage's */
+    } else {
+        wl->prior_p = R->Sn[S_P];
+        wl->prior_reaction = R->reaction_now;
+    }
+}
+
+/* Coupler._accept's ledger: end.ext[k] = now.ext[k] + end.ext["d" + k]; prev <- now <- end */
+static void walls_accept(run_t *R)
+{
+    walls_t *wl = R->walls;
+    double *end;
+    int k;
+    if (!wl) return;
+    end = wl->Y[1];
+    for (k = 0; k < 3; ++k) end[WL_FRIC + k] = wl->now[WL_FRIC + k] + end[WL_DFRIC + k];
+    for (k = 0; k < WL_LEN; ++k) {
+        wl->prev[k] = wl->now[k];
+        wl->now[k] = end[k];
+    }
+}
+
+/* The wall model of a call (NULL for the paper's walls); 0 if it cannot be allocated. */
+static int walls_begin(run_t *R, double *ctl)
+{
+    R->walls = NULL;
+    if (R->prm[PRM_WALLS] == 0.0) return 1;
+    R->walls = malloc(sizeof(walls_t));
+    if (!R->walls) return 0;
+    R->walls->now = ctl + CTL_NOW_FRIC;
+    R->walls->prev = ctl + CTL_PREV_FRIC;
+    return 1;
+}
+
+/* The state buffer's wall columns after a row (b: the row's scalars, after its θ) */
+static void walls_row(const run_t *R, double *b)
+{
+    int k;
+    if (!R->walls) return;
+    for (k = 0; k < WL_LEN; ++k) b[SB_FRIC + k] = R->walls->now[k];
+    b[SB_EXCHANGE_ITERATIONS] = (double)R->cnt[CNT_EXCHANGE_ITERATIONS];
+}
+
+static void walls_end(run_t *R)
+{
+    free(R->walls);
+    R->walls = NULL;
+}

@@ -1,0 +1,123 @@
+"""The wall model of :mod:`fe_frog.physics.walls` on the compiled loop (``loop_walls.c``).
+
+Sink walls (``wall = "sink"``) run compiled: a numeric ``heat_partition``, ``Bi_contact``
+h(p) and ``Bi_gap_law`` h(gap) as numbers, tables or formulas that
+:mod:`~fe_frog.cloop.loadcode` translates. ``loop_walls.c`` transcribes
+``Stages._walls_stage`` and ``_exchange_solve``; this module packs what it reads and
+carries what it keeps between kernel calls, the functions :class:`CompiledCoupler
+<fe_frog.models.compiled.CompiledCoupler>` calls at five places:
+
+* :func:`walls_prm`: the ``prm`` entries (the partition, the two laws; tables and formula
+  programs appended to the kernel's ``code``);
+* :func:`walls_control`: the ``ctl`` entries (``now.reaction`` and the wall ledgers of
+  ``now`` and ``prev``, the ``ext`` the Python coupler keeps);
+* :func:`walls_sync` after a call, and :func:`walls_rewind` to a row of its state buffer;
+* :func:`walls_start`: what a rewind to the call's start needs.
+
+The maximum-principle bounds do not apply with the wall model (``Coupler._mp_bounds``
+returns (−∞, ∞)), so the kernel gets those (:func:`walls_bounds`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fe_frog.cloop import layout as loop_layout
+from fe_frog.cloop.loadcode import compile_formula
+
+__all__ = ["walls_bounds", "walls_control", "walls_prm", "walls_rewind", "walls_start",
+           "walls_sync"]  # fmt: skip
+
+_CTL = loop_layout.index(loop_layout.CTL)
+_CNT = loop_layout.index(loop_layout.CNT)
+_SB = loop_layout.index(loop_layout.SBUF)
+_LEDGER = loop_layout.WALL_LEDGER
+_EXCH = loop_layout.index(loop_layout.EXCHANGES)
+_KEY = "exchange_iterations"
+
+
+def _law(law, default: float, code: list) -> tuple[float, float, float]:
+    """(kind, value, rows) of an ExchangeLaw (None: the constant ``default``) for the kernel."""
+    if law is None or law.const is not None:
+        return float(_EXCH["constant"]), float(default if law is None else law.const), 0.0
+    offset = float(len(code))
+    if law._table is not None:
+        xs, hs = law._table
+        code.extend(float(x) for x in xs)
+        code.extend(float(h) for h in hs)
+        return float(_EXCH["table"]), offset, float(len(xs))
+    prog, why = compile_formula(law.text, law.var, law.key)
+    if prog is None:  # capabilities.unsupported keeps such a scene on the Python loop
+        raise ValueError(why)
+    code.extend(prog)
+    return float(_EXCH["formula"]), offset, 0.0
+
+
+def walls_prm(walls, code: list) -> dict:
+    """The ``prm`` entries of the wall model (``walls``: the coupler's, or None)."""
+    out = dict.fromkeys(("walls", "eta", "hc_kind", "hc_value", "hc_rows", "hg_kind",
+                         "hg_value", "hg_rows"), 0.0)  # fmt: skip
+    if walls is None:
+        return out
+    if walls.layer is not None or walls.perfect:
+        raise ValueError("the compiled loop has sink walls only (capabilities.unsupported)")
+    out.update(walls=1.0, eta=walls.eta)
+    out.update(zip(("hc_kind", "hc_value", "hc_rows"), _law(walls.h_contact, walls.Bi, code),
+                   strict=True))  # fmt: skip
+    out.update(zip(("hg_kind", "hg_value", "hg_rows"), _law(walls.h_gap, walls.Bi_gap, code),
+                   strict=True))  # fmt: skip
+    return out
+
+
+def walls_control(coupler) -> dict:
+    """The ``ctl`` entries: ``now.reaction`` and the ledgers of ``now`` and ``prev``."""
+    out = {"reaction": coupler.now.reaction}
+    for pre, snap in (("now_", coupler.now), ("prev_", coupler.prev)):
+        for k in _LEDGER:
+            out[pre + k] = snap.ext[k] if snap.ext is not None else 0.0
+    return out
+
+
+def walls_bounds(coupler) -> np.ndarray:
+    """The maximum-principle bounds the kernel gets: (−∞, ∞) with the wall model."""
+    if coupler.walls is not None:
+        return np.array([-math.inf, math.inf])
+    return np.array([coupler._mp_lo, coupler._mp_hi])
+
+
+def walls_start(coupler) -> tuple:
+    """What :func:`walls_rewind` needs of the call's start (ledgers, iterations, reaction)."""
+    ext = [dict(s.ext) if s.ext is not None else None for s in (coupler.now, coupler.prev)]
+    return ext, coupler.counters.extra.get(_KEY, 0), coupler.now.reaction
+
+
+def _count(coupler, total: int) -> None:
+    """``counters.extra["exchange_iterations"]`` as the Python coupler keeps it (once > 0)."""
+    if total or _KEY in coupler.counters.extra:
+        coupler.counters.extra[_KEY] = total
+
+
+def walls_sync(coupler, ctl: np.ndarray, cnt: np.ndarray, start: tuple) -> None:
+    """The coupler's ``now.reaction``, ledgers and iteration count after a kernel call."""
+    coupler.now.reaction = float(ctl[_CTL["reaction"]])
+    if coupler.walls is None:
+        return
+    for pre, snap in (("now_", coupler.now), ("prev_", coupler.prev)):
+        for k in _LEDGER:
+            snap.ext[k] = float(ctl[_CTL[pre + k]])
+    _count(coupler, start[1] + int(cnt[_CNT[_KEY]]))
+
+
+def walls_rewind(coupler, sbuf: np.ndarray, j: int, n: int, start: tuple) -> None:
+    """Back to row ``j`` of the call's state buffer (``prev``: row j − 1 or the start)."""
+    b = sbuf[j, n:]
+    if not math.isnan(b[_SB["reaction"]]):
+        coupler.now.reaction = float(b[_SB["reaction"]])
+    if coupler.walls is None:
+        return
+    for k in _LEDGER:
+        coupler.now.ext[k] = float(b[_SB[k]])
+        coupler.prev.ext[k] = float(sbuf[j - 1, n + _SB[k]]) if j > 0 else start[0][0][k]
+    _count(coupler, start[1] + int(b[_SB[_KEY]]))
