@@ -90,13 +90,17 @@ def walls_bounds(coupler) -> np.ndarray:
 def walls_start(coupler) -> tuple:
     """What :func:`walls_rewind` needs of the call's start (ledgers, iterations, reaction)."""
     ext = [dict(s.ext) if s.ext is not None else None for s in (coupler.now, coupler.prev)]
-    return ext, coupler.counters.extra.get(_KEY, 0), coupler.now.reaction
+    return ext, coupler.counters.extra.get(_KEY), coupler.now.reaction
 
 
-def _count(coupler, total: int) -> None:
-    """``counters.extra["exchange_iterations"]`` as the Python coupler keeps it (once > 0)."""
-    if total or _KEY in coupler.counters.extra:
+def _count(coupler, base: int | None, calls: int) -> None:
+    """``counters.extra["exchange_iterations"]`` as the Python coupler keeps it: ``base``
+    (None: no key yet) plus the call's, the key made by the first iteration."""
+    total = (base or 0) + calls
+    if total or base is not None:
         coupler.counters.extra[_KEY] = total
+    else:
+        coupler.counters.extra.pop(_KEY, None)
 
 
 def walls_sync(coupler, ctl: np.ndarray, cnt: np.ndarray, start: tuple) -> None:
@@ -107,7 +111,7 @@ def walls_sync(coupler, ctl: np.ndarray, cnt: np.ndarray, start: tuple) -> None:
     for pre, snap in (("now_", coupler.now), ("prev_", coupler.prev)):
         for k in _LEDGER:
             snap.ext[k] = float(ctl[_CTL[pre + k]])
-    _count(coupler, start[1] + int(cnt[_CNT[_KEY]]))
+    _count(coupler, start[1], int(cnt[_CNT[_KEY]]))
 
 
 def walls_rewind(coupler, sbuf: np.ndarray, j: int, n: int, start: tuple) -> None:
@@ -120,4 +124,4 @@ def walls_rewind(coupler, sbuf: np.ndarray, j: int, n: int, start: tuple) -> Non
     for k in _LEDGER:
         coupler.now.ext[k] = float(b[_SB[k]])
         coupler.prev.ext[k] = float(sbuf[j - 1, n + _SB[k]]) if j > 0 else start[0][0][k]
-    _count(coupler, start[1] + int(b[_SB[_KEY]]))
+    _count(coupler, start[1], int(b[_SB[_KEY]]))
