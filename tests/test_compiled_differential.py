@@ -58,6 +58,17 @@ times and milestones, events, stick flags and counters (event_trials but in 5 sc
 1.6e-12 without (bdf2, P2, 32 cells: the band LU without pivoting against PETSc's LU);
 F and the friction force within :func:`friction_excess`'s bound. Asserted:
 :data:`FE_STATE_RTOL` = 10× the worst.
+
+The sink walls' options (:func:`draw_walls`: a numeric ``heat_partition``, ``Bi_contact``
+as a number, table or formula, ``Bi_gap_law``) on the extended and the FE domains, held
+to the same bounds, with the wall ledger (to the state's bound) and the secant
+iterations of h(p) (to :data:`EXCHANGE_ITERATIONS_ATOL`) compared too. Measured on 240
+reduced scenes (seeds 401-408 × 30) and 64 FE scenes (501-508 × 8): the same statuses,
+steps, events and counters everywhere (a scene whose event location meets a body or
+secant failure raises on both engines alike: ``raised``); the lumped model bit for bit,
+ledger and iterations included; the modal model's state 1.2e-14 without and 2.9e-12
+with located events, the FE model's 7.2e-13 and 1.5e-12; the ledgers 1.5e-13 (modal) and
+2.2e-12 (FE) relative.
 """
 
 from __future__ import annotations
@@ -71,6 +82,7 @@ from fe_frog.config.scene import Scene
 from fe_frog.engine.coupler import RunStopped
 from fe_frog.models import make_coupler
 from fe_frog.models.compiled import CompiledCoupler
+from fe_frog.physics.body import StepTooLarge
 
 COLUMNS = ("tau", "z", "zdot", "p", "theta_wall", "F", "friction_force", "energy_residual")
 STATE = [COLUMNS.index(k) for k in ("z", "zdot", "p", "theta_wall", "energy_residual")]
@@ -87,6 +99,10 @@ FE_STATE_RTOL = 3.6e-11
 COUNTERS = ("steps", "rejected", "events", "event_trials", "stick_to_slip", "slip_to_stick",
             "contact_loss", "contact_closure")  # fmt: skip
 SCENES_PER_SEED = 15  #: ≈ 0.7 s of CPU per seed
+#: the h(p) / h(gap) secant iterations of a run on both engines (draw_walls): measured to
+#: differ by at most 7 (0.65 %; modal and FE only, with located events) on 304 scenes
+#: (seeds 401-408 × 30 and 501-508 × 8)
+EXCHANGE_ITERATIONS_ATOL = 70
 
 
 def draw(rng: np.random.Generator) -> dict:
@@ -142,6 +158,35 @@ def draw_fe(rng: np.random.Generator) -> dict:
     return kw
 
 
+def draw_walls(rng: np.random.Generator, fe: bool = False) -> dict:
+    """A scene of the extended (or FE) domain with the sink walls' options.
+
+    ``heat_partition`` U(0.3, 1) (70 %); ``Bi_contact`` none, a number U(0.5, 10), a
+    table of 2..4 rows or a formula a + b p^c (a quarter each); ``Bi_gap_law`` k/(g + g_r)
+    (30 %; it acts only while the contact is open, see draw_features); at least one option.
+    """
+    kw = draw_fe(rng) if fe else draw_features(rng)
+    u = rng.random(2)
+    if u[0] < 0.7:
+        kw["heat_partition"] = float(rng.uniform(0.3, 1.0))
+    kind = int(rng.integers(0, 4))
+    if kind == 1:
+        kw["Bi_contact"] = float(rng.uniform(0.5, 10.0))
+    elif kind == 2:
+        rows = int(rng.integers(2, 5))
+        xs = np.cumsum(rng.uniform(0.2, 2.0, rows)) - 0.2
+        kw["Bi_contact"] = [[float(x), float(h)] for x, h in
+                            zip(xs, rng.uniform(0.5, 10.0, rows), strict=True)]  # fmt: skip
+    elif kind == 3:
+        a, b, c = rng.uniform(0.5, 3.0), rng.uniform(0.0, 4.0), rng.uniform(0.5, 1.5)
+        kw["Bi_contact"] = f"{a:.3f} + {b:.3f}*p**{c:.3f}"
+    if u[1] < 0.3:
+        kw["Bi_gap_law"] = f"{rng.uniform(0.1, 1.0):.3f}/(g + {rng.uniform(0.05, 0.5):.3f})"
+    if kind == 0 and "heat_partition" not in kw and "Bi_gap_law" not in kw:
+        kw["heat_partition"] = float(rng.uniform(0.3, 1.0))
+    return kw
+
+
 def run(engine: str, kw: dict):
     """(rows of every accepted step, milestones, status, the coupler) on one engine."""
     model = make_coupler(MPI.COMM_SELF, Scene.from_dict({**kw, "engine": engine}))
@@ -153,6 +198,8 @@ def run(engine: str, kw: dict):
             milestones.append((info.milestone, info.event, info.stick))
     except RunStopped as exc:
         status = exc.status
+    except StepTooLarge:  # a failed trial inside an event location: Python raises (both)
+        status = "raised"
     return np.array(rows, dtype=float).reshape(-1, len(COLUMNS)), milestones, status, model
 
 
@@ -183,15 +230,21 @@ def friction_excess(a: np.ndarray, b: np.ndarray, model) -> float:
     return float(max((dF - bound_F).max(), (dff - bound_ff).max()))
 
 
-def compare(seed: int, n: int, features: bool = False, fe: bool = False) -> list[str]:
+def compare(seed: int, n: int, features: bool = False, fe: bool = False,
+            walls: bool = False) -> list[str]:  # fmt: skip
     """The scenes of one seed on which the engines disagree beyond today's agreement.
 
-    ``fe``: the scenes of :func:`draw_fe` (``features`` then does not matter).
+    ``fe``: the scenes of :func:`draw_fe` (``features`` then does not matter); ``walls``:
+    those of :func:`draw_walls` (of the extended or the FE domain), the wall ledger and
+    the h(p) iterations compared too.
     """
     rng = np.random.default_rng(seed)
     bad = []
     for _ in range(n):
-        kw = draw_fe(rng) if fe else draw_features(rng) if features else draw(rng)
+        if walls:
+            kw = draw_walls(rng, fe)
+        else:
+            kw = draw_fe(rng) if fe else draw_features(rng) if features else draw(rng)
         a, ma, sa, pa = run("python", kw)
         b, mb, sb, pb = run("compiled", kw)
         # located events move the step times by round-off (modal, fe): then τ is state
@@ -208,6 +261,8 @@ def compare(seed: int, n: int, features: bool = False, fe: bool = False) -> list
         if sa != sb or not same_t or ma != mb or counts[0] != counts[1]:
             bad.append(f"{kw}: {sa} after {a.shape[0]} steps, compiled {sb} after {b.shape[0]}")
             continue
+        if walls and (why := ledger_difference(pa, pb, kw["model"] == "lumped", rtol)):
+            bad.append(f"{kw}: {why}")
         if kw["model"] == "lumped":
             if not (np.array_equal(a, b) and np.array_equal(pa.now.theta, pb.now.theta)):
                 bad.append(f"{kw}: lumped not bit for bit")
@@ -217,6 +272,27 @@ def compare(seed: int, n: int, features: bool = False, fe: bool = False) -> list
         if (excess := friction_excess(a, b, pa)) > 0.0:
             bad.append(f"{kw}: F or the friction force beyond its bound by {excess:.3g}")
     return bad
+
+
+def ledger_difference(pa, pb, exact: bool, rtol: float) -> str | None:
+    """Why the wall ledgers and secant iterations of two runs differ (None: they agree).
+
+    ``exact``: bit for bit; else the ledger to ``rtol`` of each total (at least 1) and the
+    iterations to :data:`EXCHANGE_ITERATIONS_ATOL` (round-off decides a last iteration
+    now and then, and the number of an event locator's trials).
+    """
+    wa, wb = pa.walls_balance(), pb.walls_balance()
+    xa, xb = (p.counters.extra.get("exchange_iterations") for p in (pa, pb))
+    for k in ("friction_heat", "into_walls", "plate_heat_change"):
+        if exact and wa[k] != wb[k]:
+            return f"{k} not bit for bit"
+        if abs(wa[k] - wb[k]) > rtol * max(1.0, abs(wa[k])):
+            return f"{k} differs by {abs(wa[k] - wb[k]):.3g}"
+    if (xa is None) != (xb is None) or (exact and xa != xb):
+        return f"exchange iterations {xa} against {xb}"
+    if xa is not None and abs(xa - xb) > EXCHANGE_ITERATIONS_ATOL:
+        return f"exchange iterations {xa} against {xb}"
+    return None
 
 
 @pytest.mark.parametrize("seed", range(1, 7))
@@ -250,6 +326,22 @@ def test_the_compiled_fe_loop_agrees_with_the_petsc_coupler_on_random_scenes(see
 @pytest.mark.parametrize("seed", range(3001, 3005))
 def test_the_compiled_fe_loop_agrees_on_many_random_scenes(seed):
     assert compare(seed, 50, fe=True) == []
+
+
+@pytest.mark.parametrize("seed", range(401, 405))
+def test_the_sink_walls_agree_on_random_scenes(seed):
+    assert compare(seed, SCENES_PER_SEED, walls=True) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(4001, 4005))
+def test_the_sink_walls_agree_on_many_random_scenes(seed):
+    assert compare(seed, 100, walls=True) == []
+
+
+@pytest.mark.parametrize("seed", range(501, 503))
+def test_the_sink_walls_on_the_compiled_fe_loop_agree_on_random_scenes(seed):
+    assert compare(seed, 8, fe=True, walls=True) == []
 
 
 def test_the_checks_see_a_difference_beyond_the_bounds():
