@@ -153,11 +153,11 @@ def test_a_consumer_that_stops_early_leaves_the_python_coupler_state(model):
     states = []
     for engine in ("python", "compiled"):
         m = make_coupler(SELF, _scene(model, engine, **kw))
-        for k, info in enumerate(m.evolve()):
+        for info in m.evolve():
             if info.gap > 1e-3:  # in the open phase, inside a kernel call
                 break
-        states.append((m.state(), m.walls_balance(), m.now.reaction, m))
-    (sa, wa, ra, pa), (sb, wb, rb, pb) = states
+        states.append((m.state(), m.now.reaction, m))
+    (sa, ra, pa), (sb, rb, pb) = states
     assert sa.contact_open and sb.contact_open and sa.counters.steps == sb.counters.steps
     assert sa.tau == sb.tau if model == "lumped" else sa.tau == pytest.approx(sb.tau, rel=1e-12)
     for k in ("Fric", "Win", "Far"):

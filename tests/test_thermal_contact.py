@@ -182,7 +182,8 @@ BAD = [
     ({"model": "plate2d", "wall": "conducting", **WALL}, "wall = 'conducting' is not available"),
     ({"model": "plate3d", "Bi_contact": 3.0}, "model = 'plate3d'"),
     ({"coupling": "staggered", "heat_partition": 0.5}, "coupling = 'staggered'"),
-    ({"engine": "compiled", "model": "lumped", **WALL}, "wall = 'conducting' (the thermal-contact wall layer"),
+    ({"engine": "compiled", "model": "lumped", **WALL},
+     "wall = 'conducting' (the thermal-contact wall layer"),
 ]
 
 

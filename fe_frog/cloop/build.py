@@ -96,8 +96,10 @@ def cache_dir() -> Path:
 
 
 def _source_text() -> str:
-    """What is compiled: ``loop.c``, then ``loop_banded.c`` and ``loop_walls.c`` (which use
-    loop.c's helpers)."""
+    """What is compiled: ``loop.c``, then ``loop_banded.c`` and ``loop_walls.c``.
+
+    The two use loop.c's helpers.
+    """
     return "\n".join(p.read_text() for p in (SOURCE, SOURCE_BANDED, SOURCE_WALLS))
 
 

@@ -138,13 +138,13 @@ WALL_LEDGER = ("Fric", "Win", "Far", "dFric", "dWin", "dFar")
 EXCHANGES = ("constant", "table", "formula")
 CTL = ("tau", "k_next", "out_dt", "tau_end", "dt", "dt_min", "E0", "scheme", "dt_prev",
        "mode", "contact_open", "reaction",
-       *(f"now_{k}" for k in WALL_LEDGER), *(f"prev_{k}" for k in WALL_LEDGER))
+       *(f"now_{k}" for k in WALL_LEDGER), *(f"prev_{k}" for k in WALL_LEDGER))  # fmt: skip
 #: ``dt`` is ``Coupler.dt_next`` (updated by adaptive runs), ``mode`` ``Coupler.mode``
 #: (MODE_NONE for None; updated at events), ``reaction`` ``now.reaction``, and the wall
 #: ledgers of ``now`` and ``prev`` (their ``ext``; updated by a run with ``prm[walls]``).
 #: Counters of one call (int64).
 CNT = ("steps", "redos", "rows", "rejected", "events", "event_trials", "stick_to_slip",
-       "slip_to_stick", "contact_loss", "contact_closure", "exchange_iterations")
+       "slip_to_stick", "contact_loss", "contact_closure", "exchange_iterations")  # fmt: skip
 #: Results of the last body stage (``c`` and ``D`` after HEATING_TOO_FAST are in the
 #: slots of ``P`` and ``g``, the step after DT_UNDERFLOW in that of ``w``), the body code
 #: of a STEP_TOO_LARGE and the Newton iterations summed over the call.
@@ -158,7 +158,7 @@ OUT = (
 #: The state after each row, after its n entries of θ.
 SBUF = (*SNAPSHOT_SCALARS, "mp_lo", "mp_hi", "mode", "dt_prev", "dt_next", "rejected", "events",
         "event_trials", "stick_to_slip", "slip_to_stick", "contact_loss", "contact_closure",
-        "contact_open", "reaction", *WALL_LEDGER, "exchange_iterations")
+        "contact_open", "reaction", *WALL_LEDGER, "exchange_iterations")  # fmt: skip
 #: (after mp_hi: the coupler's mode, dt_prev (< 0: None), dt_next and the event counters
 #: of the call so far; a kernel that does not write them leaves them NaN; the wall ledger
 #: of now and the h(p) / h(gap) iterations of the call so far with ``prm[walls]``)

@@ -94,7 +94,9 @@ def unsupported(values: dict) -> list[str]:
     if v.get("wall", "sink") != "sink":
         why.append(f"wall = {v['wall']!r} (the thermal-contact wall layer runs the Python loop)")
     elif v.get("heat_partition", 1.0) == "contact":
-        why.append("heat_partition = 'contact' (the thermal-contact wall layer runs the Python loop)")
+        why.append(
+            "heat_partition = 'contact' (the thermal-contact wall layer runs the Python loop)"
+        )
     for key, var in (("Bi_contact", "p"), ("Bi_gap_law", "g")):
         law = v.get(key)
         if isinstance(law, str) and (reason := compile_formula(law, var, key)[1]):

@@ -22,7 +22,8 @@ rejected with the reason (:func:`unsupported`): every scheme (``be``, ``bdf2``,
 estimate, rejections, the level ladder), regularized or set-valued friction (exact stick,
 located stick/slip events, the mode switches and the event counters) with the Stribeck
 (43) or Coulomb law, the force or the velocity drive, implicit coupling, and loads that
-are constants, ``"step"`` or formulas (as programs, :mod:`fe_frog.cloop.loadcode`). The
+are constants, ``"step"`` or formulas (as programs, :mod:`fe_frog.cloop.loadcode`), and
+the sink walls' thermal-contact options (``loop_walls.c``, :mod:`.compiled_walls`). The
 multistep history (the previous θ and scalars and ``Coupler.dt_prev``), the mode and
 ``Coupler.dt_next`` go into every kernel call and come back out of it.
 

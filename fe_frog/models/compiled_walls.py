@@ -94,8 +94,10 @@ def walls_start(coupler) -> tuple:
 
 
 def _count(coupler, base: int | None, calls: int) -> None:
-    """``counters.extra["exchange_iterations"]`` as the Python coupler keeps it: ``base``
-    (None: no key yet) plus the call's, the key made by the first iteration."""
+    """``counters.extra["exchange_iterations"]`` as the Python coupler keeps it.
+
+    ``base`` (None: no key yet) plus the call's; the first iteration makes the key.
+    """
     total = (base or 0) + calls
     if total or base is not None:
         coupler.counters.extra[_KEY] = total
