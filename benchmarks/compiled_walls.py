@@ -1,17 +1,19 @@
-"""Thermal-contact options of sink walls on the compiled loop against the Python loop.
+"""The thermal-contact options on the compiled loop against the Python loop.
 
 Case 4 from rest (m0 = 0.14, Bi = 5, ε1 = 800), BDF2, dt = 2e-3, τ = 0 .. ``--tau-end``
 (outputs every 0.5), for each model (lumped; modal, 8 modes; fe, 16 P1 cells) and each
 wall option: the paper's walls (the baseline), ``heat_partition = 0.8``, ``Bi_contact =
 "1 + 4*p**0.95"`` (the secant iteration on h(p)), the table ``[[0, 1], [1, 5], [3, 8]]``,
-and a gas gap ``Bi_gap_law = "0.3/(g + 0.1)"`` with h_T = 2 cos 2τ (located contact loss
-and closure). Each run is timed on both engines in the same process (the whole
-``evolve``, best of ``--repeats``); the table gives the time per step, the compiled loop
-against the Python loop on that scene (both through ``evolve``, a StepInfo per step),
-the compiled run through ``evolve_blocks`` (the rows as arrays: the loop's own cost) and
-that against the paper's walls of the same model (what the wall stage costs in C). The
-FE model's open contact phase is the Python coupler's (``CompiledCoupler.evolve``),
-which the gas-gap row pays.
+a gas gap ``Bi_gap_law = "0.3/(g + 0.1)"`` with h_T = 2 cos 2τ (located contact loss
+and closure), and conducting steel walls (32 cells) behind ``Bi_contact = "2 + 3*p"`` with
+η = 0.6, and in perfect contact (``heat_partition = "contact"``). Each run is timed on
+both engines in the same process (the whole ``evolve``, best of ``--repeats``). The
+table gives the time per step, the compiled loop against the Python loop on that scene
+(both through ``evolve``, a StepInfo per step), the compiled run through
+``evolve_blocks`` (the rows as arrays: the loop's own cost), and that against the
+paper's walls of the same model (what the wall stage costs in C). The FE model's open
+contact phase is the Python coupler's (``CompiledCoupler.evolve``), which the gas-gap
+row pays.
 
     python benchmarks/compiled_walls.py [--repeats 3] [--tau-end 8] [--models lumped modal fe]
 """
@@ -29,6 +31,8 @@ from fe_frog.models.compiled import CompiledCoupler
 
 BASE = {"scheme": "bdf2", "dt": 2e-3, "output_dtau": 0.5, "modes": 8, "cells": 16,
         "outputs": ["series"], "plots": False, "checkpoint": False}  # fmt: skip
+#: steel walls as thick as L, 32 cells (docs/thermal-contact.md §7)
+WALL = {"wall": "conducting", "wall_lambda": 50.0, "wall_a": 1.2e-5, "wall_thickness": 0.01}
 OPTIONS = {
     "the paper's walls": {},
     "heat_partition = 0.8": {"heat_partition": 0.8},
@@ -36,6 +40,8 @@ OPTIONS = {
     "Bi_contact = table": {"Bi_contact": [[0.0, 1.0], [1.0, 5.0], [3.0, 8.0]]},
     "Bi_gap_law, loss/closure": {"h_T": "2*cos(2*tau)", "Bi_gap_law": "0.3/(g + 0.1)",
                                  "Bi_contact": 4.0},
+    "conducting, h(p), 0.6": {**WALL, "Bi_contact": "2 + 3*p", "heat_partition": 0.6},
+    "conducting, contact": {**WALL, "heat_partition": "contact"},
 }  # fmt: skip
 
 

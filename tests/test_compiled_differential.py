@@ -59,16 +59,19 @@ times and milestones, events, stick flags and counters (event_trials but in 5 sc
 F and the friction force within :func:`friction_excess`'s bound. Asserted:
 :data:`FE_STATE_RTOL` = 10× the worst.
 
-The sink walls' options (:func:`draw_walls`: a numeric ``heat_partition``, ``Bi_contact``
-as a number, table or formula, ``Bi_gap_law``) on the extended and the FE domains, held
-to the same bounds, with the wall ledger (to the state's bound) and the secant
-iterations of h(p) (to :data:`EXCHANGE_ITERATIONS_ATOL`) compared too. Measured on 240
-reduced scenes (seeds 401-408 × 30) and 64 FE scenes (501-508 × 8): the same statuses,
-steps, events and counters everywhere (a scene whose event location meets a body or
-secant failure raises on both engines alike: ``raised``); the lumped model bit for bit,
-ledger and iterations included; the modal model's state 1.2e-14 without and 2.9e-12
-with located events, the FE model's 7.2e-13 and 1.5e-12; the ledgers 1.5e-13 (modal) and
-2.2e-12 (FE) relative.
+The thermal-contact options (:func:`draw_walls`: a numeric ``heat_partition``,
+``Bi_contact`` as a number, table or formula, ``Bi_gap_law``, conducting walls, perfect
+contact) on the extended and the FE domains, held to the same bounds, with the wall
+ledger (to the state's bound) and the secant iterations of h(p) (to
+:data:`EXCHANGE_ITERATIONS_ATOL`) compared too. Measured on 240 reduced scenes (seeds
+401-408 × 30) and 64 FE scenes (501-508 × 8), 88 of them with conducting walls (44 in
+perfect contact): the same statuses, steps, events and counters everywhere (295
+completed, 7 stopped as too large a step, 2 raised: a scene whose event location meets
+a body or secant failure raises on both engines alike); the lumped model bit for bit,
+ledger and iterations included; the modal model's state 5.8e-14 without and 8.3e-14
+with located events, the FE model's 3.4e-12 and 6.5e-13; the ledgers 4.3e-14 (modal)
+and 1.5e-12 (FE) relative. (Before the conducting walls were drawn, seeds 401-408 gave
+2.9e-12 for the modal model with events.)
 """
 
 from __future__ import annotations
@@ -100,8 +103,8 @@ COUNTERS = ("steps", "rejected", "events", "event_trials", "stick_to_slip", "sli
             "contact_loss", "contact_closure")  # fmt: skip
 SCENES_PER_SEED = 15  #: ≈ 0.7 s of CPU per seed
 #: the h(p) / h(gap) secant iterations of a run on both engines (draw_walls): measured to
-#: differ by at most 7 (0.65 %; modal and FE only, with located events) on 304 scenes
-#: (seeds 401-408 × 30 and 501-508 × 8)
+#: differ by at most 8 (0.65 %; modal and FE only) on 304 scenes (seeds 401-408 × 30 and
+#: 501-508 × 8)
 EXCHANGE_ITERATIONS_ATOL = 70
 
 
@@ -159,14 +162,18 @@ def draw_fe(rng: np.random.Generator) -> dict:
 
 
 def draw_walls(rng: np.random.Generator, fe: bool = False) -> dict:
-    """A scene of the extended (or FE) domain with the sink walls' options.
+    """A scene of the extended (or FE) domain with the thermal-contact options.
 
     ``heat_partition`` U(0.3, 1) (70 %); ``Bi_contact`` none, a number U(0.5, 10), a
     table of 2..4 rows or a formula a + b p^c (a quarter each); ``Bi_gap_law`` k/(g + g_r)
-    (30 %; it acts only while the contact is open, see draw_features); at least one option.
+    (30 %; it acts only while the contact is open, see draw_features); at least one
+    option. Conducting walls (30 %): λ U(20, 80) W/(m K), a U(5e-6, 3e-5) m²/s, thickness
+    U(5, 20) mm, 4..16 cells, half of them in perfect contact (``heat_partition =
+    "contact"``, no ``Bi_contact``), plate and walls from 0.5 (from θ0 = 0 against cold
+    walls p starts at 0 and round-off decides a contact loss), a scheme with a layer stage.
     """
     kw = draw_fe(rng) if fe else draw_features(rng)
-    u = rng.random(2)
+    u = rng.random(3)
     if u[0] < 0.7:
         kw["heat_partition"] = float(rng.uniform(0.3, 1.0))
     kind = int(rng.integers(0, 4))
@@ -184,6 +191,16 @@ def draw_walls(rng: np.random.Generator, fe: bool = False) -> dict:
         kw["Bi_gap_law"] = f"{rng.uniform(0.1, 1.0):.3f}/(g + {rng.uniform(0.05, 0.5):.3f})"
     if kind == 0 and "heat_partition" not in kw and "Bi_gap_law" not in kw:
         kw["heat_partition"] = float(rng.uniform(0.3, 1.0))
+    if u[2] < 0.3:
+        kw.update(wall="conducting", wall_lambda=float(rng.uniform(20.0, 80.0)),
+                  wall_a=float(rng.uniform(5e-6, 3e-5)),
+                  wall_thickness=float(rng.uniform(0.005, 0.02)),
+                  wall_cells=int(rng.integers(4, 17)), theta0=0.5, wall_theta0=0.5)  # fmt: skip
+        if rng.random() < 0.5:
+            kw["heat_partition"] = "contact"
+            kw.pop("Bi_contact", None)
+        if kw["scheme"] in ("etd1", "etd2"):  # the layer has no exponential step
+            kw["scheme"] = str(rng.choice(["be", "sdirk2", "bdf2"]))
     return kw
 
 

@@ -1,11 +1,12 @@
-"""The thermal-contact options of sink walls on the compiled loop equal the Python coupler.
+"""The thermal-contact options on the compiled loop equal the Python coupler.
 
 ``loop_walls.c`` transcribes ``Stages._walls_stage`` and ``_exchange_solve``: for a
 frozen exchange h the extra wall flux is affine in the frictional flux, G = a0 + a1 g
 (``Walls.affine``), the body is solved with it, and h(p) or h(gap) is iterated by the
 secant method to round-off. Held to the Python coupler per option (a numeric
 ``heat_partition``; ``Bi_contact`` as a number, a table, a formula; ``Bi_gap_law``
-through located contact loss and closure) and with the loop's features (set-valued
+through located contact loss and closure; conducting walls behind h(p) and a partition,
+with perfect contact, and through loss and closure) and with the loop's features (set-valued
 friction with located events, adaptive SDIRK2, the velocity drive, etd2, backward
 Euler): the same steps, events and counters, the wall ledger and the secant iterations;
 the lumped model bit for bit, the modal and FE models to 10× the measured agreement.
@@ -13,7 +14,8 @@ the lumped model bit for bit, the modal and FE models to 10× the measured agree
 Measured (``tests/test_compiled_walls.py``'s scenes, 2e-3 steps, relative to each
 column's size, at least 1): the modal model's state 1.5e-14 (F 1.5e-13), the FE model's
 1.4e-13 (F 2.8e-12: the regularized law's slope near ż = 0 amplifies ż's round-off), the
-ledger 2.2e-13; the secant iterations equal but for ±3 in 10⁴ on the FE and modal models
+ledger 2.2e-13; with located events (τ included) 4.1e-13, the event locator's own
+tolerance; the secant iterations equal but for ±3 in 10⁴ on the FE and modal models
 (round-off decides whether a last iteration is needed).
 """
 
@@ -37,7 +39,14 @@ KEYS = ("tau", "z", "zdot", "p", "theta_wall", "gap", "energy_residual", "F")
 RTOL = {"modal": 1.5e-13, "fe": 1.5e-12}
 #: ... and of F (and of the ledger, relative to each total, at least 1)
 RTOL_F = {"modal": 1.5e-12, "fe": 3e-11}
+#: ... of both in a run with located events (τ included): the locator stops its
+#: iterations at b − a ≤ 1e-12 max(1, τ), where depending on round-off; measured 4.1e-13
+#: (modal, conducting walls, set-valued and adaptive), 2.9e-12 on the random scenes of
+#: test_compiled_differential.py (its EVENT_STATE_RTOL)
+EVENT_RTOL = 2.5e-11
 LEDGER_RTOL = 2.5e-12
+#: a conducting wall of another steel (λ = 50 W/(m K), a = 1.2e-5 m²/s, as thick as L)
+WALL = {"wall": "conducting", "wall_lambda": 50.0, "wall_a": 1.2e-5, "wall_thickness": 0.01}
 #: h_T swings below the plate's temperature: the contact opens and closes (two events)
 LOSS = {"h_T": "2*cos(2*tau)", "tau_end": 6.0}
 OPTIONS = {
@@ -48,6 +57,10 @@ OPTIONS = {
     "h(gap) formula": {**LOSS, "Bi_gap_law": "0.3/(g + 0.1)", "heat_partition": 0.8,
                        "Bi_contact": 4.0},
     "h(gap) table": {**LOSS, "Bi_gap_law": [[0.0, 2.0], [0.5, 0.5]], "Bi_contact": "2 + 3*p"},
+    "conducting, h(p)": {**WALL, "Bi_contact": "2 + 3*p", "heat_partition": 0.6},
+    "conducting, contact": {**WALL, "heat_partition": "contact"},
+    "conducting, h(gap)": {**LOSS, **WALL, "Bi_gap_law": "0.3/(g + 0.1)", "Bi_contact": 4.0,
+                           "heat_partition": 0.8, "wall_theta_far": "4*cos(2*tau)"},
 }  # fmt: skip
 FEATURES = {
     "set-valued": {"friction": "set-valued", "heat_partition": 0.8,
@@ -60,6 +73,14 @@ FEATURES = {
     "be, h(gap), set-valued": {**LOSS, "scheme": "be", "friction": "set-valued",
                                "Bi_gap_law": "0.3/(g + 0.1)", "Bi_contact": "2 + 3*p"},
     "etd2": {"scheme": "etd2", "Bi_contact": "2 + p", "heat_partition": 0.6},
+    # (warm from the start: from θ0 = 0 against cold walls p starts at 0, and round-off
+    # decides whether a contact loss at τ ≈ 1e-4 is located, in either engine)
+    "conducting, set-valued, adaptive": {**WALL, "scheme": "sdirk2", "adaptive": True,
+                                         "friction": "set-valued", "heat_partition": "contact",
+                                         "theta0": 0.5, "wall_theta0": 0.5, "tau_end": 10.0},
+    "conducting, velocity drive, be": {**WALL, "scheme": "be", "drive": "velocity",
+                                       "zdot_drive": "0.5*cos(tau)", "wall_cells": 8,
+                                       "heat_partition": "contact"},
 }  # fmt: skip
 COUNTERS = ("steps", "rejected", "events", "stick_to_slip", "slip_to_stick", "contact_loss",
             "contact_closure")  # fmt: skip
@@ -98,8 +119,9 @@ def _held_equal(model: str, kw: dict, comm=SELF) -> tuple:
         assert py.counters.event_trials == cc.counters.event_trials
         return py, cc
     d = np.abs(a - b).max(axis=0) / np.maximum(np.abs(a).max(axis=0), 1.0)
-    assert d[:-1].max() <= RTOL[model], d
-    assert d[-1] <= RTOL_F[model], d
+    events = py.counters.events > 0
+    assert d[:-1].max() <= (EVENT_RTOL if events else RTOL[model]), d
+    assert d[-1] <= (EVENT_RTOL if events else RTOL_F[model]), d
     for k in LEDGER:
         assert abs(wa[k] - wb[k]) <= LEDGER_RTOL * max(1.0, abs(wa[k])), k
     assert (xa is None) == (xb is None)
@@ -118,6 +140,10 @@ def test_each_sink_wall_option_is_the_python_coupler(model, option):
     varies = any(isinstance(kw.get(k), str | list) for k in ("Bi_contact", "Bi_gap_law"))
     assert (py.counters.extra.get("exchange_iterations", 0) > 0) == varies
     assert abs(cc.walls_balance()["total_residual"]) < 1e-12  # the ledger closes
+    if "wall" in kw:  # the layer's temperatures
+        la, lb = py.now.ext["layer"], cc.now.ext["layer"]
+        tol = 0.0 if model == "lumped" else RTOL[model]
+        assert np.allclose(la, lb, rtol=0.0, atol=tol)
 
 
 @pytest.mark.parametrize("model", ["lumped", "modal", "fe"])
@@ -133,7 +159,7 @@ def test_the_wall_options_with_events_adaptivity_and_the_drive(model, feature):
         assert py.counters.rejected >= 1
 
 
-def test_auto_takes_the_compiled_loop_for_sink_walls_and_says_why_not_otherwise():
+def test_auto_takes_the_compiled_loop_for_the_walls_and_says_why_not_otherwise():
     kw = {"Bi_contact": "2 + p", "heat_partition": 0.7, "Bi_gap_law": [[0.0, 1.0], [1.0, 0.5]]}
     assert isinstance(make_coupler(SELF, _scene("modal", "auto", **kw)), CompiledCoupler)
     # arithmetic on two comparisons: Python computes it on ints, the loop does not translate it
@@ -142,14 +168,15 @@ def test_auto_takes_the_compiled_loop_for_sink_walls_and_says_why_not_otherwise(
     assert type(m) is Coupler
     assert any("Bi_contact" in w and "comparison" in w for w in m.engine_why)
     assert unsupported(refused.values) == m.engine_why
-    wall = {"wall": "conducting", "wall_lambda": 50.0, "wall_a": 1.2e-5, "wall_thickness": 0.01}
-    m = make_coupler(SELF, _scene("lumped", "auto", **wall))
-    assert type(m) is Coupler and "wall = 'conducting'" in m.engine_why[0]
+    assert isinstance(make_coupler(SELF, _scene("fe", "auto", **WALL)), CompiledCoupler)
+    m = make_coupler(SELF, _scene("lumped", "auto", **WALL, wall_theta_far="(tau > 1) - (tau > 2)"))
+    assert type(m) is Coupler and "wall_theta_far" in m.engine_why[0]
 
 
+@pytest.mark.parametrize("option", ["h(gap) formula", "conducting, h(gap)"])
 @pytest.mark.parametrize("model", ["lumped", "modal"])
-def test_a_consumer_that_stops_early_leaves_the_python_coupler_state(model):
-    kw = {**OPTIONS["h(gap) formula"], "tau_end": 3.0}
+def test_a_consumer_that_stops_early_leaves_the_python_coupler_state(model, option):
+    kw = {**OPTIONS[option], "tau_end": 6.0}
     states = []
     for engine in ("python", "compiled"):
         m = make_coupler(SELF, _scene(model, engine, **kw))
@@ -166,13 +193,18 @@ def test_a_consumer_that_stops_early_leaves_the_python_coupler_state(model):
         else:
             assert sa.now.ext[k] == pytest.approx(sb.now.ext[k], rel=LEDGER_RTOL, abs=1e-14)
     assert ra == rb if model == "lumped" else ra == pytest.approx(rb, rel=1e-12)
+    if "wall" in kw:
+        for a, b in ((sa.now, sb.now), (sa.prev, sb.prev)):
+            la, lb = a.ext["layer"], b.ext["layer"]
+            assert np.array_equal(la, lb) if model == "lumped" else np.allclose(la, lb, atol=1e-13)
     xa, xb = (m.counters.extra["exchange_iterations"] for m in (pa, pb))
     assert xa == xb if model == "lumped" else abs(xa - xb) <= 30
 
 
+@pytest.mark.parametrize("option", ["h(gap) formula", "conducting, h(gap)"])
 @pytest.mark.parametrize("first", ["compiled", "python"])
-def test_a_restart_from_a_checkpoint_is_bit_for_bit_on_either_engine(tmp_path, first):
-    kw = {**OPTIONS["h(gap) formula"], "tau_end": 4.0}
+def test_a_restart_from_a_checkpoint_is_bit_for_bit_on_either_engine(tmp_path, first, option):
+    kw = {**OPTIONS[option], "tau_end": 4.0}
     whole = make_coupler(SELF, _scene("lumped", "compiled", **kw))
     a = np.array([[getattr(i, k) for k in KEYS] for i in whole.evolve()])
     part = make_coupler(SELF, _scene("lumped", first, **kw))
@@ -185,12 +217,15 @@ def test_a_restart_from_a_checkpoint_is_bit_for_bit_on_either_engine(tmp_path, f
     assert np.array_equal(a[-len(b) :], b)
     assert whole.walls_balance() == second.walls_balance()
     assert whole.counters.extra == second.counters.extra or first == "python"
+    if "wall" in kw:
+        assert np.array_equal(whole.now.ext["layer"], second.now.ext["layer"])
 
 
 @pytest.mark.mpi
+@pytest.mark.parametrize("feature", ["set-valued", "conducting, set-valued, adaptive"])
 @pytest.mark.parametrize("model", ["modal", "fe"])
-def test_on_several_ranks_the_compiled_walls_are_the_serial_run(comm, model):
-    kw = {**FEATURES["set-valued"], "tau_end": 6.0}
+def test_on_several_ranks_the_compiled_walls_are_the_serial_run(comm, model, feature):
+    kw = {**FEATURES[feature], "tau_end": 6.0}
     dist, b, _ = _run(model, "compiled", comm, **kw)
     serial, c, _ = _run(model, "compiled", SELF, **kw)
     assert isinstance(dist, CompiledCoupler)

@@ -182,8 +182,8 @@ BAD = [
     ({"model": "plate2d", "wall": "conducting", **WALL}, "wall = 'conducting' is not available"),
     ({"model": "plate3d", "Bi_contact": 3.0}, "model = 'plate3d'"),
     ({"coupling": "staggered", "heat_partition": 0.5}, "coupling = 'staggered'"),
-    ({"engine": "compiled", "model": "lumped", **WALL},
-     "wall = 'conducting' (the thermal-contact wall layer"),
+    ({"engine": "compiled", "model": "lumped", "Bi_contact": "1 + ((p > 1) + (p > 2))"},
+     "Bi_contact = '1 + ((p > 1) + (p > 2))': arithmetic on two comparison results"),
 ]
 
 
@@ -399,4 +399,11 @@ def test_the_run_summary_carries_the_wall_ledger(tmp_path):
     assert w["wall"] == "conducting" and abs(w["total_residual"]) < 1e-12
     assert s["stepping"]["exchange_iterations"] > 0
     assert s["stationary"] is None  # section 5 is the paper's walls'
-    assert "thermal-contact" in " ".join(s["model"]["engine_why"])
+    assert s["model"]["engine"].startswith("compiled")  # the wall stage is compiled too
+    # and where it is not (a formula loadcode refuses), the summary says why
+    refused = Scene.from_dict({"model": "lumped", "tau_end": 0.1, "Bi_contact": "1 + 4*p",
+                               **WALL, "wall_theta_far": "1 + ((tau > 1) + (tau > 2))",
+                               "plots": False, "error_estimate": False})  # fmt: skip
+    run_scene(SELF, refused, tmp_path / "refused", progress=False)
+    why = load_run(tmp_path / "refused").summary["model"]["engine_why"]
+    assert "wall_theta_far" in " ".join(why)

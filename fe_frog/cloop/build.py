@@ -55,7 +55,7 @@ __all__ = [
 SOURCE = _HERE / "loop.c"
 #: the banded FE heat stage and its loop (fe_frog.models.fe.banded), appended to loop.c's text
 SOURCE_BANDED = _HERE / "loop_banded.c"
-#: the sink walls' stage (fe_frog.physics.walls), appended after it
+#: the wall model's stage (fe_frog.physics.walls), appended after it
 SOURCE_WALLS = _HERE / "loop_walls.c"
 #: the module the install-time build produces
 EXTENSION = "fe_frog.cloop._loop"

@@ -115,6 +115,8 @@ PRM = (
     "rtol", "atol", "dt_max", "per_octave", "safety", "fac_min", "fac_max", "exponent",
     "Bi_gap", "contact_events",
     "walls", "eta", "hc_kind", "hc_value", "hc_rows", "hg_kind", "hg_value", "hg_rows",
+    "layer", "perfect", "layer_cells", "layer_k", "layer_cap", "layer_hx", "far_kind",
+    "far_value",
 )  # fmt: skip
 #: ``contact_events``: 1 the loop locates contact loss and closure itself, 0 it hands
 #: the step over to the Python coupler (status HANDOVER).
@@ -122,7 +124,10 @@ PRM = (
 #: numeric heat partition ``eta``, the exchange laws h(p) ``hc_*`` and h(gap) ``hg_*``),
 #: 0 for the paper's walls. A law is (kind of :data:`EXCHANGES`, value, rows): a constant
 #: is its value; a table's ``rows`` abscissae then Biot numbers and a formula's program
-#: start at ``code[value]``.
+#: start at ``code[value]``. ``layer``: 1 with conducting walls (:class:`WallLayer
+#: <fe_frog.physics.walls.WallLayer>`: ``layer_cells`` P1 cells of width ``layer_hx``,
+#: conductivity ``layer_k``, heat capacity ``layer_cap``; the far side at the load
+#: ``far_kind``, ``far_value``), ``perfect``: 1 for ``heat_partition = "contact"``.
 #: ``drive_kind`` < 0: the force drive; else the velocity drive ż(τ) as a load of LOADS.
 #: ``dt_max`` ... ``exponent``: the :class:`~fe_frog.engine.timestepping.Controller`.
 #: The friction law: Stribeck (43) coefficients, or the Coulomb coefficient in ``F0``.
@@ -142,6 +147,9 @@ CTL = ("tau", "k_next", "out_dt", "tau_end", "dt", "dt_min", "E0", "scheme", "dt
 #: ``dt`` is ``Coupler.dt_next`` (updated by adaptive runs), ``mode`` ``Coupler.mode``
 #: (MODE_NONE for None; updated at events), ``reaction`` ``now.reaction``, and the wall
 #: ledgers of ``now`` and ``prev`` (their ``ext``; updated by a run with ``prm[walls]``).
+#: With ``prm[layer]`` the layer temperatures of ``now`` and of ``prev`` (``layer_cells``
+#: + 1 each) follow the CTL entries (from ``CTL_LEN`` on), and each row of the state
+#: buffer carries the layer of ``now`` after its SBUF entries.
 #: Counters of one call (int64).
 CNT = ("steps", "redos", "rows", "rejected", "events", "event_trials", "stick_to_slip",
        "slip_to_stick", "contact_loss", "contact_closure", "exchange_iterations")  # fmt: skip
@@ -247,6 +255,7 @@ def header() -> str:
         f"#define BH_LEN {len(BAND_HEAD)}",
         f"#define BS_LEN {len(BAND_SLOT)}",
         f"#define WL_LEN {len(WALL_LEDGER)}",
+        f"#define CTL_LEN {len(CTL)}",
         "",
         "enum { " + ", ".join(f"{name} = {i}" for i, name in enumerate(STATUS)) + " };",
     ]

@@ -311,7 +311,7 @@ static double band_error_norm(const band_t *B, double c, int keep, const double 
                               const double *now, const double *new_, double rtol,
                               double atol, double *out);
 static double band_integral(const band_t *B, const double *theta);
-/* The sink walls' stage of fe_frog/physics/walls.py (loop_walls.c, appended to this file). */
+/* The wall model's stage of fe_frog/physics/walls.py (loop_walls.c, appended to this file). */
 typedef struct walls walls_t;
 
 /* What Coupler.advance reads and writes (self.*), and the scratch of a trial step. */
@@ -335,9 +335,10 @@ typedef struct {
 static int walls_stage(run_t *R, double *Yx, const double *unit, double c, double t,
                        double hT, double hF, const double *sh, int mode, double P_hom,
                        double wall_hom, double P_unit, double wall_unit, double *Ys);
-static void walls_sources(run_t *R, int kind, double a);
+static void walls_sources(run_t *R, int kind, double a_n, double a);
 static void walls_accept(run_t *R);
 static int walls_begin(run_t *R, double *ctl);
+static int walls_columns(const run_t *R);
 static void walls_row(const run_t *R, double *b);
 static void walls_end(run_t *R);
 
@@ -519,7 +520,7 @@ static int trial(run_t *R, int scheme, double dt, int mode)
     int i, st, n = R->n;
     sh[0] = Sn[S_Z]; sh[1] = Sn[S_ZD]; sh[2] = 0.0; sh[3] = 0.0; sh[4] = Sn[S_ZD];
     sh[5] = Sn[S_W]; sh[6] = Sn[S_Q];
-    walls_sources(R, 0, 0.0);
+    walls_sources(R, 0, 1.0, 0.0);
     if (scheme == SCHEME_BE || (scheme == SCHEME_BDF2 && dtp < 0.0))
         return stage(R, xn, dt, tau + dt, 0, NULL, sh, mode, Y1s, Y1x);
     if (scheme == SCHEME_ETD1 || (scheme == SCHEME_ETD2 && dtp < 0.0))
@@ -536,7 +537,7 @@ static int trial(run_t *R, int scheme, double dt, int mode)
         sh[1] = 0.0 + a1 * Sn[S_ZD] + a2 * Sp[S_ZD];
         sh[2] = 0.0 + a2 * ((Sp[S_W] - Sn[S_W]) + (Sp[S_WC] - Sn[S_WC]));
         sh[3] = 0.0 + a2 * ((Sp[S_Q] - Sn[S_Q]) + (Sp[S_QC] - Sn[S_QC]));
-        walls_sources(R, 1, a2);
+        walls_sources(R, 1, a1, a2);
         if (scheme == SCHEME_ETD2) /* etd2: the heat by the exponential step, the body by BDF2 */
             return stage(R, xn, c, tau + dt, 2, exp_cached(dt, 2, n, R->lam, R->beta, R->ec),
                          sh, mode, Y1s, Y1x);
@@ -554,7 +555,7 @@ static int trial(run_t *R, int scheme, double dt, int mode)
     sh[2] = k * Y0s[S_DW];
     sh[3] = k * Y0s[S_DQ];
     sh[4] = Y0s[S_ZD];
-    walls_sources(R, 2, k);
+    walls_sources(R, 2, 1.0 - k, k);
     return stage(R, xr, c, tau + dt, 0, NULL, sh, mode, Y1s, Y1x);
 }
 
@@ -994,7 +995,7 @@ static int run_loop(run_t *R, double *ctl, double *out, int out_rows, double *sb
         o[OUT_EVENT] = event;
         o[OUT_OPEN] = R->open;
         o[OUT_GAP] = R->open ? -R->reaction_now : 0.0;
-        b = sbuf + (size_t)(n + SBUF_COLS) * rows;
+        b = sbuf + (size_t)(n + SBUF_COLS + walls_columns(R)) * rows;
         for (i = 0; i < n; ++i) b[i] = xn[i];
         for (i = 0; i < NS; ++i) b[n + i] = Snow[i];
         b[n + SB_MP_LO] = mp[0];

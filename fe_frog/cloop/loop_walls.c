@@ -1,10 +1,10 @@
-/* Thermal contact beyond the paper on the compiled loop: the sink walls' stage.
+/* Thermal contact beyond the paper on the compiled loop: the wall model's stage.
  *
  * Appended to loop.c (after loop_banded.c) when the loop is built (cloop/build.py). A
- * line-by-line transcription of the Python coupler's wall model for sink walls
- * (wall = "sink"): Stages._walls_stage and Stages._exchange_solve
- * (fe_frog/engine/stages.py), Walls.affine, Walls.exchange and ExchangeLaw
- * (fe_frog/physics/walls.py), with the wall ledger of Coupler._accept. loop.c calls it
+ * line-by-line transcription of the Python coupler's wall model: Stages._walls_stage and
+ * Stages._exchange_solve (fe_frog/engine/stages.py), Walls.affine, Walls.exchange,
+ * ExchangeLaw and the conducting WallLayer (fe_frog/physics/walls.py), with the wall
+ * ledger of Coupler._accept. loop.c calls it
  * from five places only: stage() (steps 2.-4. of a stage, after the heat, when
  * prm[PRM_WALLS]), trial() (the stage's history part of the ledger and its prior
  * state), accept() (the ledger's rotation), run_loop() (begin, a row of the state
@@ -20,7 +20,11 @@
  *
  * The ledger (WL_*: heat by friction, into the walls, through their far sides; totals
  * and increments since the step's start) of now and prev is ctl[CTL_NOW_*] and
- * ctl[CTL_PREV_*], so it goes into every call and comes back out of it.
+ * ctl[CTL_PREV_*], so it goes into every call and comes back out of it; so are the
+ * conducting layer's temperatures of now and prev (prm[PRM_LAYER]), after the CTL
+ * entries. The layer's stage (C + c K) Θ = C r + c φ e_0, Θ_n = θ_far, is tridiagonal:
+ * factorized as LAPACK's dgttrf does (the matrix is diagonally dominant, so without row
+ * interchanges; one that would need one is handed to Python) and solved as dgtts2.
  */
 
 #define EXCHANGE_MAX_ITER 61 /* Stages._exchange_solve: range(1, 61) */
@@ -30,7 +34,76 @@ struct walls { /* walls_t, declared in loop.c */
     double Y[2][WL_LEN]; /* the ledgers of the stages in Y0s, Y1s */
     double led[3];       /* the stage's history part of Fric, Win, Far */
     double prior_p, prior_reaction; /* the prior stage's p and wall reaction */
+    int nl;              /* conducting walls: the layer's cells (nodes 0..nl), else 0 */
+    double *lnow, *lprev; /* the layers of now and prev (ctl + CTL_LEN) */
+    double *lY[2], *rl, *lu, *dl, *d, *du; /* stage layers, history, unit, factors */
 };
+
+/* WallLayer._op's factors of (C + c K) on the nodes 0..nl-1 (LAPACK dgttrf without row
+ * interchanges); 0 where dgttrf would interchange rows (then Python takes the step). */
+static int layer_factor(const run_t *R, double c)
+{
+    const walls_t *wl = R->walls;
+    const double *prm = R->prm;
+    double k = prm[PRM_LAYER_K], cap = prm[PRM_LAYER_CAP], hx = prm[PRM_LAYER_HX];
+    int n = wl->nl, i;
+    for (i = 0; i < n; ++i) { /* cap ml[:n] + c k (2/hx), ml = hx (hx/2 at the ends) */
+        double ml = i == 0 ? 0.5 * hx : hx;
+        wl->d[i] = cap * ml + c * k * (2.0 / hx);
+    }
+    wl->d[0] = cap * (0.5 * hx) + c * k / hx;
+    for (i = 0; i < n - 1; ++i) wl->dl[i] = wl->du[i] = -c * k / hx;
+    for (i = 0; i < n - 1; ++i) {
+        if (!(fabs(wl->d[i]) >= fabs(wl->dl[i]))) return 0;
+        if (wl->d[i] != 0.0) {
+            double fact = wl->dl[i] / wl->d[i];
+            wl->dl[i] = fact;
+            wl->d[i + 1] = wl->d[i + 1] - fact * wl->du[i];
+        }
+    }
+    for (i = 0; i < n; ++i)
+        if (wl->d[i] == 0.0) return 0; /* dgttrf's info > 0: Python raises */
+    return 1;
+}
+
+/* dgtts2 (no transpose, one right-hand side, no interchanges): x <- A^-1 x, n rows */
+static void layer_solve(const walls_t *wl, double *x)
+{
+    int n = wl->nl, i;
+    for (i = 0; i < n - 1; ++i) x[i + 1] = x[i + 1] - wl->dl[i] * x[i];
+    x[n - 1] = x[n - 1] / wl->d[n - 1];
+    if (n > 1) x[n - 2] = (x[n - 2] - wl->du[n - 2] * x[n - 1]) / wl->d[n - 2];
+    for (i = n - 3; i >= 0; --i)
+        x[i] = (x[i] - wl->du[i] * x[i + 1] - 0.0 * x[i + 2]) / wl->d[i];
+}
+
+/* WallLayer.stage_hom and .unit: out = the layer's stage without contact flux (Θ_n =
+ * far), lu = its response to a unit contact flux. 0: Python takes the step. */
+static int layer_stage(const run_t *R, double c, double far, double *out)
+{
+    const walls_t *wl = R->walls;
+    const double *prm = R->prm;
+    double k = prm[PRM_LAYER_K], cap = prm[PRM_LAYER_CAP], hx = prm[PRM_LAYER_HX];
+    int n = wl->nl, i;
+    if (!layer_factor(R, c)) return 0;
+    for (i = 0; i < n; ++i) out[i] = cap * (i == 0 ? 0.5 * hx : hx) * wl->rl[i];
+    out[n - 1] -= -c * k / hx * far; /* rhs[n-1] -= coupling * far */
+    layer_solve(wl, out);
+    out[n] = far;
+    for (i = 0; i <= n; ++i) wl->lu[i] = 0.0;
+    wl->lu[0] = c;
+    layer_solve(wl, wl->lu);
+    return 1;
+}
+
+/* WallLayer.far_flux: the flux into the wall through its far side over the stage */
+static double layer_far_flux(const run_t *R, double c, const double *theta)
+{
+    const double *prm = R->prm, *r = R->walls->rl;
+    double k = prm[PRM_LAYER_K], cap = prm[PRM_LAYER_CAP], hx = prm[PRM_LAYER_HX];
+    int n = R->walls->nl;
+    return cap * (0.5 * hx) * (theta[n] - r[n]) / c + k * (theta[n] - theta[n - 1]) / hx;
+}
 
 /* np.interp(x, xs, hs) of a table of n rows (numpy's arr_interp for a scalar x) */
 static double walls_interp(double x, const double *xs, const double *hs, int n)
@@ -73,12 +146,39 @@ static double walls_exchange(const run_t *R, int open, double x, int *err)
     }
 }
 
-/* Walls.affine for sink walls: G = a0 + a1 g, the plate's wall temperature t0 + t1 g,
- * the flux into each wall f0 + f1 g (coef: a0, a1, t0, t1, f0, f1). */
-static void walls_affine(double h, double Bo, double hT, double A, double B, double eta,
-                         double *coef)
+/* Walls.affine: G = a0 + a1 g, the plate's wall temperature t0 + t1 g, the flux into
+ * each wall f0 + f1 g (coef: a0, a1, t0, t1, f0, f1). kind 0 sink walls, 1 conducting
+ * walls behind the exchange h, 2 perfect contact; S, U the layer's surface temperature
+ * without and per unit contact flux. */
+static void walls_affine(int kind, double h, double Bo, double hT, double A, double B,
+                         double S, double U, double eta, double *coef)
 {
     double den = 1.0 + (h - Bo) * B;
+    if (kind == 2) { /* θ_s = θ_w = T, φ_p + φ = g */
+        double t0, t1, f0, f1;
+        den = U + B - B * Bo * U;
+        t0 = (U * A + B * S - U * B * Bo * hT) / den;
+        t1 = U * B / den;
+        f0 = (t0 - S) / U;
+        f1 = t1 / U;
+        coef[0] = -f0 + Bo * (t0 - hT);
+        coef[1] = 1.0 - f1 + Bo * t1;
+        coef[2] = t0; coef[3] = t1; coef[4] = f0; coef[5] = f1;
+        return;
+    }
+    if (kind == 1) { /* the 2 x 2 system of T and the layer's surface s, in closed form */
+        double a11 = 1.0 + B * (h - Bo), a12 = -B * h, a21 = -U * h, a22 = 1.0 + U * h;
+        double det = a11 * a22 - a12 * a21;
+        double r1_0 = A - B * Bo * hT, r1_1 = B * eta, r2_0 = S, r2_1 = U * (1.0 - eta);
+        double t0 = (r1_0 * a22 - a12 * r2_0) / det, t1 = (r1_1 * a22 - a12 * r2_1) / det;
+        double s0 = (a11 * r2_0 - a21 * r1_0) / det, s1 = (a11 * r2_1 - a21 * r1_1) / det;
+        coef[0] = h * (s0 - t0) + Bo * (t0 - hT);
+        coef[1] = eta + h * (s1 - t1) + Bo * t1;
+        coef[2] = t0; coef[3] = t1;
+        coef[4] = h * (t0 - s0);
+        coef[5] = (1.0 - eta) + h * (t1 - s1);
+        return;
+    }
     double a0 = (h - Bo) * (hT - A) / den, a1 = eta / den;
     double t0 = A + B * a0, t1 = B * a1;
     coef[0] = a0;
@@ -93,14 +193,14 @@ static void walls_affine(double h, double Bo, double hT, double A, double B, dou
  * pay the body's w, P, g, F, dG then coef. w: the open phase's or the drive's velocity. */
 static int walls_phase(run_t *R, int open, double x, double c, double hT, double hF,
                        const double *sh, int mode, double w, double P_hom, double P_unit,
-                       double A, double B, double *out, double *pay)
+                       double A, double B, double S, double U, double *out, double *pay)
 {
     const double *prm = R->prm;
     double *coef = pay + 5, Ph, Pu, F, dF, D, P;
-    int err = 0, st;
+    int err = 0, st, kind = prm[PRM_LAYER] == 0.0 ? 0 : prm[PRM_PERFECT] != 0.0 && !open ? 2 : 1;
     double h = walls_exchange(R, open, x, &err);
     if (err) return BODY_LOAD_ERROR;
-    walls_affine(h, prm[PRM_BI], hT, A, B, open ? 0.0 : prm[PRM_ETA], coef);
+    walls_affine(kind, h, prm[PRM_BI], hT, A, B, S, U, open ? 0.0 : prm[PRM_ETA], coef);
     if (open) {
         *out = -(P_hom + coef[0] * P_unit);
         pay[0] = w; pay[1] = 0.0; pay[2] = 0.0; pay[3] = 0.0; pay[4] = 1.0;
@@ -148,9 +248,16 @@ static int walls_stage(run_t *R, double *Yx, const double *unit, double c, doubl
     const double *prm = R->prm, *now = wl->now;
     double *Yl = wl->Y[Ys == R->Y0s ? 0 : 1];
     double Bo = prm[PRM_BI], A = 0.5 * wall_hom, B = 0.5 * wall_unit, w = 0.0, x, out;
-    double pay[11], G, phi, share, wall, eta = prm[PRM_ETA];
+    double pay[11], G, phi, share, wall, eta = prm[PRM_ETA], S = 0.0, U = 0.0, far = 0.0;
+    double *Ylay = wl->nl ? wl->lY[Ys == R->Y0s ? 0 : 1] : NULL;
     int err = 0, st, i, k, open = R->open, n = R->n;
     int varies = prm[open ? PRM_HG_KIND : PRM_HC_KIND] != EXCH_CONSTANT;
+    if (Ylay) { /* the layer's own stage: its surface temperature affine in its flux */
+        double tf = load_at(prm, R->code, PRM_FAR_KIND, PRM_FAR_VALUE, t, &err);
+        if (err || !layer_stage(R, c, tf, Ylay)) return BODY_LOAD_ERROR;
+        S = Ylay[0];
+        U = wl->lu[0];
+    }
     if (open || prm[PRM_DRIVE_KIND] >= 0.0) {
         if (prm[PRM_DRIVE_KIND] >= 0.0) {
             w = load_at(prm, R->code, PRM_DRIVE_KIND, PRM_DRIVE_VALUE, t, &err);
@@ -160,7 +267,8 @@ static int walls_stage(run_t *R, double *Yx, const double *unit, double c, doubl
         }
     }
     x = open ? PYMAX(-wl->prior_reaction, 0.0) : PYMAX(wl->prior_p, 0.0);
-    st = walls_phase(R, open, x, c, hT, hF, sh, mode, w, P_hom, P_unit, A, B, &out, pay);
+    st = walls_phase(R, open, x, c, hT, hF, sh, mode, w, P_hom, P_unit, A, B, S, U, &out,
+                     pay);
     if (st != BODY_OK) return st;
     if (varies) { /* the secant on x_out - x until it repeats to round-off */
         double x_prev = 0.0, r_prev = 0.0, r, x_new;
@@ -176,8 +284,8 @@ static int walls_stage(run_t *R, double *Yx, const double *unit, double c, doubl
             else x_new = out;
             x_prev = x; r_prev = r; x = x_new;
             have_prev = 1;
-            st = walls_phase(R, open, x, c, hT, hF, sh, mode, w, P_hom, P_unit, A, B, &out,
-                             pay);
+            st = walls_phase(R, open, x, c, hT, hF, sh, mode, w, P_hom, P_unit, A, B, S, U,
+                             &out, pay);
             if (st != BODY_OK) return st;
         }
         if (!done) return BODY_LOAD_ERROR; /* StepTooLarge in Python: its step */
@@ -186,7 +294,11 @@ static int walls_stage(run_t *R, double *Yx, const double *unit, double c, doubl
     G = pay[5] + pay[6] * pay[2];
     for (i = 0; i < n; ++i) Yx[i] += G * unit[i];
     phi = pay[9] + pay[10] * pay[2]; /* the flux into each wall at its contact face */
-    share = open ? 0.0 : eta * pay[2];
+    if (Ylay) {
+        for (i = 0; i <= wl->nl; ++i) Ylay[i] += phi * wl->lu[i];
+        far = layer_far_flux(R, c, Ylay);
+    }
+    share = open ? 0.0 : prm[PRM_PERFECT] != 0.0 ? pay[2] : eta * pay[2];
     wall = wall_hom + G * wall_unit;
     Ys[S_ZD] = pay[0];
     Ys[S_Z] = sh[0] + c * pay[0];
@@ -202,7 +314,7 @@ static int walls_stage(run_t *R, double *Yx, const double *unit, double c, doubl
     R->reaction = open ? P_hom + G * P_unit : pay[1];
     Yl[WL_DFRIC] = wl->led[0] + c * (2.0 * pay[2]);
     Yl[WL_DWIN] = wl->led[1] + c * (2.0 * phi);
-    Yl[WL_DFAR] = wl->led[2] + c * (2.0 * 0.0); /* sink walls: no far side */
+    Yl[WL_DFAR] = wl->led[2] + c * (2.0 * far); /* (sink walls: none) */
     Yl[WL_FRIC] = now[WL_FRIC] + Yl[WL_DFRIC];
     Yl[WL_WIN] = now[WL_WIN] + Yl[WL_DWIN];
     Yl[WL_FAR] = now[WL_FAR] + Yl[WL_DFAR];
@@ -212,11 +324,16 @@ static int walls_stage(run_t *R, double *Yx, const double *unit, double c, doubl
 /* The ledger's part of a stage's sources (_walls_stage's led) and its prior stage, as
  * trial() forms them: kind 0 the step's start only (be, etd1, sdirk2's first stage), 1
  * with a ("n-1") (bdf2, etd2), 2 with a ("s0") (sdirk2's second stage). */
-static void walls_sources(run_t *R, int kind, double a)
+static void walls_sources(run_t *R, int kind, double a_n, double a)
 {
     walls_t *wl = R->walls;
     int k;
     if (!wl) return;
+    for (k = 0; wl->nl && k <= wl->nl; ++k) { /* rl = 0 + sum of a X.ext["layer"] */
+        wl->rl[k] = 0.0 + a_n * wl->lnow[k];
+        if (kind == 1) wl->rl[k] += a * wl->lprev[k];
+        if (kind == 2) wl->rl[k] += a * wl->lY[0][k];
+    }
     for (k = 0; k < 3; ++k) {
         if (kind == 1) wl->led[k] = 0.0 + a * (wl->prev[WL_FRIC + k] - wl->now[WL_FRIC + k]);
         else if (kind == 2) wl->led[k] = 0.0 + a * wl->Y[0][WL_DFRIC + k];
@@ -244,18 +361,41 @@ static void walls_accept(run_t *R)
         wl->prev[k] = wl->now[k];
         wl->now[k] = end[k];
     }
+    for (k = 0; wl->nl && k <= wl->nl; ++k) {
+        wl->lprev[k] = wl->lnow[k];
+        wl->lnow[k] = wl->lY[1][k];
+    }
 }
 
 /* The wall model of a call (NULL for the paper's walls); 0 if it cannot be allocated. */
 static int walls_begin(run_t *R, double *ctl)
 {
+    walls_t *wl;
     R->walls = NULL;
     if (R->prm[PRM_WALLS] == 0.0) return 1;
     R->walls = malloc(sizeof(walls_t));
     if (!R->walls) return 0;
-    R->walls->now = ctl + CTL_NOW_FRIC;
-    R->walls->prev = ctl + CTL_PREV_FRIC;
+    wl = R->walls;
+    wl->now = ctl + CTL_NOW_FRIC;
+    wl->prev = ctl + CTL_PREV_FRIC;
+    wl->nl = R->prm[PRM_LAYER] != 0.0 ? (int)R->prm[PRM_LAYER_CELLS] : 0;
+    wl->lY[0] = NULL;
+    if (wl->nl) {
+        size_t m = (size_t)wl->nl + 1;
+        wl->lnow = ctl + CTL_LEN;
+        wl->lprev = wl->lnow + m;
+        wl->lY[0] = malloc(7 * m * sizeof(double));
+        if (!wl->lY[0]) return 0;
+        wl->lY[1] = wl->lY[0] + m; wl->rl = wl->lY[1] + m; wl->lu = wl->rl + m;
+        wl->dl = wl->lu + m; wl->d = wl->dl + m; wl->du = wl->d + m;
+    }
     return 1;
+}
+
+/* The columns a row of the state buffer has after its SBUF entries: the layer of now */
+static int walls_columns(const run_t *R)
+{
+    return R->prm[PRM_LAYER] != 0.0 ? (int)R->prm[PRM_LAYER_CELLS] + 1 : 0;
 }
 
 /* The state buffer's wall columns after a row (b: the row's scalars, after its θ) */
@@ -265,10 +405,12 @@ static void walls_row(const run_t *R, double *b)
     if (!R->walls) return;
     for (k = 0; k < WL_LEN; ++k) b[SB_FRIC + k] = R->walls->now[k];
     b[SB_EXCHANGE_ITERATIONS] = (double)R->cnt[CNT_EXCHANGE_ITERATIONS];
+    for (k = 0; R->walls->nl && k <= R->walls->nl; ++k) b[SBUF_COLS + k] = R->walls->lnow[k];
 }
 
 static void walls_end(run_t *R)
 {
+    if (R->walls) free(R->walls->lY[0]);
     free(R->walls);
     R->walls = NULL;
 }

@@ -12,12 +12,11 @@ Two engines step the reduced models and the 1-D FE model (``engine`` in a scene)
   velocity drive, and loads that are constants, ``"step"`` or formulas
   :mod:`~fe_frog.cloop.loadcode` translates (not a chained comparison, not arithmetic on
   comparison results alone). The FE loop hands the open contact phase to the Python
-  coupler (:meth:`~fe_frog.models.compiled.CompiledCoupler.evolve`). Of the
-  thermal-contact options (:mod:`fe_frog.physics.walls`) the sink walls' are compiled
-  (``loop_walls.c``): a numeric ``heat_partition``, and ``Bi_contact`` h(p) and
-  ``Bi_gap_law`` h(gap) as numbers, tables or formulas loadcode translates; the
-  conducting wall layer (``wall = "conducting"``, ``heat_partition = "contact"``) runs
-  the Python loop.
+  coupler (:meth:`~fe_frog.models.compiled.CompiledCoupler.evolve`). The thermal-contact
+  options (:mod:`fe_frog.physics.walls`) are compiled (``loop_walls.c``): a numeric
+  ``heat_partition``, ``Bi_contact`` h(p) and ``Bi_gap_law`` h(gap) as numbers, tables or
+  formulas loadcode translates, and conducting walls (``wall_theta_far`` a load it
+  translates).
 
 ``auto`` takes the compiled loop where the scene allows it and the loop can be built.
 :func:`unsupported` says why a scene cannot take it; :class:`~fe_frog.config.scene.Scene`
@@ -89,14 +88,10 @@ def unsupported(values: dict) -> list[str]:
     for key in ("h_T", "h_F"):
         if reason := load_program(key, v[key])[1]:
             why.append(f"{reason} (formulas are compiled where Python's result is certain)")
-    # thermal contact beyond the paper (fe_frog/physics/walls.py): the sink walls' stage
-    # is compiled (loop_walls.c); the conducting wall layer is the Python stage's only
-    if v.get("wall", "sink") != "sink":
-        why.append(f"wall = {v['wall']!r} (the thermal-contact wall layer runs the Python loop)")
-    elif v.get("heat_partition", 1.0) == "contact":
-        why.append(
-            "heat_partition = 'contact' (the thermal-contact wall layer runs the Python loop)"
-        )
+    # thermal contact beyond the paper (fe_frog/physics/walls.py): compiled (loop_walls.c)
+    if v.get("wall", "sink") == "conducting" and v.get("wall_theta_far") is not None:
+        if reason := load_program("wall_theta_far", v["wall_theta_far"])[1]:
+            why.append(f"{reason} (formulas are compiled where Python's result is certain)")
     for key, var in (("Bi_contact", "p"), ("Bi_gap_law", "g")):
         law = v.get(key)
         if isinstance(law, str) and (reason := compile_formula(law, var, key)[1]):

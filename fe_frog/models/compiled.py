@@ -23,7 +23,7 @@ estimate, rejections, the level ladder), regularized or set-valued friction (exa
 located stick/slip events, the mode switches and the event counters) with the Stribeck
 (43) or Coulomb law, the force or the velocity drive, implicit coupling, and loads that
 are constants, ``"step"`` or formulas (as programs, :mod:`fe_frog.cloop.loadcode`), and
-the sink walls' thermal-contact options (``loop_walls.c``, :mod:`.compiled_walls`). The
+the thermal-contact options (``loop_walls.c``, :mod:`.compiled_walls`). The
 multistep history (the previous θ and scalars and ``Coupler.dt_prev``), the mode and
 ``Coupler.dt_next`` go into every kernel call and come back out of it.
 
@@ -81,7 +81,9 @@ from fe_frog.engine.coupler import MP_RTOL, Coupler, RunStopped, StepInfo
 from fe_frog.engine.timestepping import SDIRK2
 from fe_frog.models.compiled_walls import (
     walls_bounds,
+    walls_columns,
     walls_control,
+    walls_layers,
     walls_prm,
     walls_rewind,
     walls_start,
@@ -197,7 +199,7 @@ class CompiledCoupler(Coupler):
             "dt_max": ctrl.dt_max, "per_octave": ctrl.per_octave, "safety": ctrl.safety,
             "fac_min": ctrl.fac_min, "fac_max": ctrl.fac_max, "exponent": ctrl.exponent,
         }  # fmt: skip
-        prm.update(walls_prm(self.walls, code))  # sink walls (loop_walls.c)
+        prm.update(walls_prm(self.walls, v, code))  # the wall model (loop_walls.c)
         self._code = np.array([*code, 0.0, 0.0])  # never empty
         self._lp = np.array([lp[k] for k in loop_layout.LP])
         self._prm = np.array([prm[k] for k in loop_layout.PRM])
@@ -208,7 +210,8 @@ class CompiledCoupler(Coupler):
         # zeros and NaN: what a kernel does not write (loop_banded.c: stick, event, the
         # state after mp_hi) reads as no stick, no event, not carried (see _rewind)
         self._out = np.zeros((self._rows, len(loop_layout.OUT)))
-        self._sbuf = np.full((self._rows, n + len(loop_layout.SBUF)), np.nan)
+        self._sbuf = np.full((self._rows, n + len(loop_layout.SBUF) + walls_columns(self)),
+                             np.nan)  # fmt: skip
         self._res = np.zeros(len(loop_layout.RES))
         self._cnt = np.zeros(len(loop_layout.CNT), dtype=np.int64)
 
@@ -335,7 +338,7 @@ class CompiledCoupler(Coupler):
                    "scheme": self._scheme, "dt_prev": dt_prev,
                    "mode": loop_layout.MODE_NONE if self.mode is None else self.mode,
                    "contact_open": float(self.contact_open), **walls_control(self)}  # fmt: skip
-        ctl = np.array([float(control[k]) for k in loop_layout.CTL])
+        ctl = np.array([float(control[k]) for k in loop_layout.CTL] + walls_layers(self))
         out, res, sbuf = self._out, self._res, self._sbuf
         x_now, x_prev = self.now.theta, self.prev.theta
         run = self._kernel(x_now, x_prev, Sn, Sp, ctl, mp, cnt, out, sbuf, res)
