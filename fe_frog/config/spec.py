@@ -262,9 +262,11 @@ SPEC: dict[str, SceneKey] = {
         "model",
         "auto",
         _choice(*ENGINES),
-        "time loop of fe/modal/lumped: compiled (C: fixed steps of every scheme the model"
-        " has, regularized friction, force drive, constant or step loads), python (every"
-        " feature), or auto: compiled where it applies and can be built",
+        "time loop of fe/modal/lumped: compiled (C: the Python coupler's algorithm for every"
+        " scheme the model has, both frictions with events, adaptivity, both drives, loads"
+        " and formulas it can translate, unilateral contact, the [walls] options; implicit"
+        " coupling), python (every feature), or auto: compiled where it applies and can be"
+        " built (the summary says why not)",
     ),
     # friction law
     "law": SceneKey("friction", "stribeck", _choice("stribeck", "coulomb", "table"), "law"),
