@@ -449,7 +449,7 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
             wall_unit += wx[i] * u[i];
         }
     }
-    if (R->walls) /* Stages._walls_stage */
+    if (R->walls) /* Stages._walls_stage (open too: on the contact operator, with Bi h_T) */
         return walls_stage(R, Yx, unit, c, t, hT, hF, sh, mode, P_hom, wall_hom, P_unit,
                            wall_unit, Ys);
     if (gap) { /* Coupler._open_stage: p = 0, g = 0, Bi_gap at the walls (rank one) */
