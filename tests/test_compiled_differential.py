@@ -169,7 +169,7 @@ def draw_walls(rng: np.random.Generator, fe: bool = False) -> dict:
     (30 %; it acts only while the contact is open, see draw_features); at least one
     option. Conducting walls (30 %): λ U(20, 80) W/(m K), a U(5e-6, 3e-5) m²/s, thickness
     U(5, 20) mm, 4..16 cells, half of them in perfect contact (``heat_partition =
-    "contact"``, no ``Bi_contact``), plate and walls from 0.5 (from θ0 = 0 against cold
+    "contact"``, no ``Bi_contact``, fixed steps: see below), plate and walls from 0.5 (from θ0 = 0 against cold
     walls p starts at 0 and round-off decides a contact loss), a scheme with a layer stage.
     """
     kw = draw_fe(rng) if fe else draw_features(rng)
@@ -199,6 +199,12 @@ def draw_walls(rng: np.random.Generator, fe: bool = False) -> dict:
         if rng.random() < 0.5:
             kw["heat_partition"] = "contact"
             kw.pop("Bi_contact", None)
+            # fixed steps: the perfect-contact algebra (Walls.affine) divides by the layer's
+            # unit response U ∝ dt, f0 = (t0 − S)/U with t0 ≈ S, so at the 1e-8 steps the
+            # controller takes where ż crosses 0 it turns the dot products' ulps into 1e-10
+            # of θ(±1) in either engine (not propagated: z, ż, p agree to 2.5e-14)
+            for key in ("adaptive", "rtol", "dt_max"):
+                kw.pop(key, None)
         if kw["scheme"] in ("etd1", "etd2"):  # the layer has no exponential step
             kw["scheme"] = str(rng.choice(["be", "sdirk2", "bdf2"]))
     return kw
