@@ -169,8 +169,9 @@ def draw_walls(rng: np.random.Generator, fe: bool = False) -> dict:
     (30 %; it acts only while the contact is open, see draw_features); at least one
     option. Conducting walls (30 %): λ U(20, 80) W/(m K), a U(5e-6, 3e-5) m²/s, thickness
     U(5, 20) mm, 4..16 cells, half of them in perfect contact (``heat_partition =
-    "contact"``, no ``Bi_contact``, fixed steps: see below), plate and walls from 0.5 (from θ0 = 0 against cold
-    walls p starts at 0 and round-off decides a contact loss), a scheme with a layer stage.
+    "contact"``, no ``Bi_contact``, fixed steps: see below), plate and walls from 0.5
+    (from θ0 = 0 against cold walls p starts at 0 and round-off decides a contact loss),
+    a scheme with a layer stage.
     """
     kw = draw_fe(rng) if fe else draw_features(rng)
     u = rng.random(3)
