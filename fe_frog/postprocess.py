@@ -5,9 +5,13 @@ depend on the scene alone; the stationary analysis of section 5 needs SciPy, and
 plots need Matplotlib, whose imports alone cost about as much as a planned solve. A run
 therefore starts this worker on rank 0 before it builds its model (:class:`Worker`):
 while the run imports DOLFINx, solves and writes its fields, the worker runs the
-companions, imports SciPy, computes the stationary states of the scene, imports
-Matplotlib and loads its fonts; when the run ends it draws the PNGs from the run's
-series. The machine has two cores, so the two overlap.
+companions and computes the stationary states of the scene (each in a forked child of
+its own, :func:`_fork`: SciPy and MPI are imported there), imports Matplotlib and loads
+its fonts; when the run ends it draws the PNGs from the run's series, the time
+histories in a forked child while it draws the others (the run waits then, so a core is
+free). The machine has two cores, so the work overlaps. Forking needs a
+single-threaded process: the worker stays one because MPI (which starts a thread) is
+initialized only in the companions' child.
 
 The protocol is JSON lines over the worker's stdin and stdout; each reply names its kind:
 
@@ -74,7 +78,16 @@ def plot_series(run_dir: Path, series_npz: Path, summary: dict) -> list[str]:
 
     with np.load(series_npz) as d:
         series = {k: d[k] for k in d.files}
-    return [p.name for p in plot_run(Path(run_dir), series, summary)]
+    return [p.name for p in plot_run(Path(run_dir), series, summary, fork=True)]
+
+
+def _plots_reply(p: dict) -> dict:
+    """The PNGs of a plot request, and whether a forked child drew one of them."""
+    from fe_frog.output.plotting import can_fork
+
+    forked = can_fork()
+    return {"plots": plot_series(Path(p["dir"]), Path(p["series"]), p["summary"]),
+            "forked": forked}  # fmt: skip
 
 
 def _warm_up() -> None:
@@ -107,8 +120,12 @@ def _companions(scene) -> dict:
     return {"companions": [[k, c] for k, c in run_companions(scene).items()]}
 
 
-def _scene_replies(req: dict, Scene) -> None:
-    """The replies to a scene: its companions (when asked), then its stationary states."""
+def _scene_replies(req: dict, Scene, warm_up) -> None:
+    """The replies to a scene: its companions (when asked) and its stationary states.
+
+    Each runs in a forked child of its own (:func:`_fork`) while this process calls
+    ``warm_up`` (the Matplotlib import); then the replies are written, companions first.
+    """
     try:
         scene = Scene.from_dict(req["scene"], source=req.get("source", "worker"))
     except Exception as exc:
@@ -116,28 +133,75 @@ def _scene_replies(req: dict, Scene) -> None:
         kinds = ("companions", "stationary") if req.get("companions") else ("stationary",)
         for kind in kinds:
             _reply(kind, lambda: dict(error))
+        warm_up()
         return
-    if req.get("companions"):
-        _reply("companions", lambda: _companions(scene))
-    _reply("stationary", lambda: {"stationary": stationary_states(scene)})
+    jobs = [("companions", lambda: _companions(scene))] if req.get("companions") else []
+    jobs.append(("stationary", lambda: {"stationary": stationary_states(scene)}))
+    pending = [(kind, work, _fork(work)) for kind, work in jobs]
+    warm_up()
+    for kind, work, child in pending:
+        _reply(kind, lambda work=work, child=child: _collect(child, work))
+
+
+def _fork(work) -> tuple[int, int] | None:
+    """Start ``work()`` (a dict for a reply) in a forked child: (pid, pipe), or None.
+
+    The companions initialize MPI (their models run on COMM_SELF), whose library starts a
+    thread, and the stationary states import SciPy: in children, this process stays
+    single-threaded and lean, and may fork again for the plots
+    (:func:`fe_frog.output.plotting.plot_run`). None: no fork here (:func:`_collect` then
+    runs ``work`` itself).
+    """
+    from fe_frog.output.plotting import can_fork
+
+    if not can_fork():
+        return None
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: the reply as JSON into the pipe, then out at once
+        code = 1
+        try:
+            os.close(r)
+            with os.fdopen(w, "w") as out:
+                json.dump(work(), out)
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(w)
+    return pid, r
+
+
+def _collect(child: tuple[int, int] | None, work) -> dict:
+    """The forked child's reply (:func:`_fork`); ``work()`` here if there is none or it failed."""
+    if child is None:
+        return work()
+    pid, r = child
+    with os.fdopen(r) as f:
+        text = f.read()
+    _, status = os.waitpid(pid, 0)
+    if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0:
+        return json.loads(text)
+    return work()
 
 
 def _serve() -> int:
     """The worker's loop (``python -m fe_frog.postprocess``)."""
     from fe_frog.config.scene import Scene
 
-    warmed = False
+    warmed = []
+
+    def warm_up() -> None:  # once per worker
+        if not warmed:
+            _warm_up()
+            warmed.append(True)
+
     for line in sys.stdin:
         req = json.loads(line)
         if "scene" in req:
-            _scene_replies(req, Scene)
-            if not warmed:
-                _warm_up()
-                warmed = True
+            _scene_replies(req, Scene, warm_up)
         elif "plot" in req:
             p = req["plot"]
-            _reply("plots", lambda p=p: {"plots": plot_series(Path(p["dir"]), Path(p["series"]),
-                                                              p["summary"])})  # fmt: skip
+            _reply("plots", lambda p=p: _plots_reply(p))
         else:
             _reply("error", lambda req=req: {"error": f"unknown request {sorted(req)}"})
     return 0
@@ -252,6 +316,8 @@ class Worker:
                     self.close()
                     reply = None
             if reply is not None:
+                if reply.get("forked"):
+                    self.where = "worker process (plots in two processes)"
                 return reply["plots"]
         self.where = "in-process"
         from fe_frog.output.plotting import plot_run
@@ -283,4 +349,8 @@ def _json_default(obj):
 
 
 if __name__ == "__main__":
-    sys.exit(_serve())
+    _serve()
+    # every reply is written and flushed, and every file closed: the interpreter's own
+    # teardown (Matplotlib's and SciPy's modules) would only keep the run waiting
+    sys.stdout.flush()
+    os._exit(0)

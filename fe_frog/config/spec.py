@@ -22,12 +22,19 @@ from fe_frog.core.expressions import Expression, parse_load
 from fe_frog.core.parameters import STEEL, ParameterError, check_range
 
 __all__ = [
-    "ACCURACY_QUANTITIES", "LOAD_KEYS", "PLATE3D_MUMPS_MAX_DOFS", "SCHEMES_EXPONENTIAL", "SPEC",
-    "SceneKey",
+    "ACCURACY_QUANTITIES", "LOAD_KEYS", "PLATE3D_AUTO_MUMPS_MAX_DOFS", "PLATE3D_MAX_DOFS",
+    "PLATE3D_MUMPS_MAX_DOFS",
+    "SCHEMES_EXPONENTIAL", "SPEC", "SceneKey",
 ]  # fmt: skip
 
 #: Largest structured plate3d mesh (elastic dofs) a scene may give the direct solver.
 PLATE3D_MUMPS_MAX_DOFS = 600_000
+#: Largest structured plate3d mesh (elastic dofs) for any solver (CG + GAMG: 3.5 GiB per 1e6
+#: dofs on 1 rank, 5.3 GiB on 2, docs/plate3d.md §7).
+PLATE3D_MAX_DOFS = 2_000_000
+#: ``elastic_solver = "auto"`` in 3-D: MUMPS up to this many elastic dofs, CG + GAMG above
+#: (the measured crossover of benchmarks/plate3d_solvers.py, docs/plate3d.md §7).
+PLATE3D_AUTO_MUMPS_MAX_DOFS = 270_000
 
 #: Schemes that need a backend with an exponential heat step (modal, lumped).
 SCHEMES_EXPONENTIAL = ("etd1", "etd2")
@@ -189,27 +196,30 @@ SPEC: dict[str, SceneKey] = {
     "m0": SceneKey("groups", None, _NONNEG_OPT, "m0 = F*/(2 P*) (default 0.14)"),
     "Bi_gap": SceneKey(
         "groups", None, _NONNEG_OPT,
-        "Biot number of the wall exchange while the contact is open (default: Bi; 0: insulated)",
+        "Biot number of the wall exchange while the contact is open (default: Bi; 0: insulated; "
+        "plate2d, plate3d: at each open wall node)",
     ),
     # thermal contact beyond the paper (docs/thermal-contact.md; fe_frog/physics/walls.py)
     "Bi_contact": SceneKey(
         "walls", None, _exchange("p"),
         "wall exchange of the closed contact vs pressure: number, formula in p or table "
-        "[[p, Bi], ...] (default: Bi)",
+        "[[p, Bi], ...] (default: Bi; plate2d, plate3d: h(P) of each wall node's own P)",
     ),
     "Bi_gap_law": SceneKey(
         "walls", None, _exchange("g"),
         "wall exchange of the open gap vs gap width g (by U*): formula in g, e.g. "
-        "'k/(g + gr)', or table [[g, Bi], ...] (default: Bi_gap)",
+        "'k/(g + gr)', or table [[g, Bi], ...] (default: Bi_gap; plates: each open node's gap)",
     ),
     "heat_partition": SceneKey(
         "walls", 1.0, _partition,
-        "fraction of the frictional heat entering the plate (1: the paper), or 'contact': "
-        "equal surface temperatures with conducting walls",
+        "fraction of the frictional heat entering the plate (1: the paper; the rest enters "
+        "the walls), or 'contact': equal surface temperatures with conducting walls (not "
+        "plate2d, plate3d)",
     ),
     "wall": SceneKey(
         "walls", "sink", _choice("sink", "conducting"),
-        "the walls: heat sinks at h_T (the paper) or 1-D conducting layers",
+        "the walls: heat sinks at h_T (the paper) or 1-D conducting layers (not plate2d, "
+        "plate3d)",
     ),
     "wall_lambda": SceneKey("walls", None, _POS_OPT, "conducting wall: conductivity [W/(m K)]"),
     "wall_a": SceneKey("walls", None, _POS_OPT, "conducting wall: diffusivity [m^2/s]"),
@@ -358,7 +368,10 @@ SPEC: dict[str, SceneKey] = {
         "plate", "mumps", _choice("mumps", "cg-gamg", "cg-jacobi"), "2-D heat solver"
     ),
     "elastic_solver": SceneKey(
-        "plate", "mumps", _choice("mumps", "cg-gamg"), "2-D elasticity solver"
+        "plate", "auto", _choice("auto", "mumps", "cg-gamg"),
+        "plate elasticity solver; auto: mumps in 2-D, in 3-D the measured fastest for the "
+        f"mesh (mumps up to {PLATE3D_AUTO_MUMPS_MAX_DOFS:,} elastic dofs, cg-gamg above; "
+        "docs/plate3d.md §7)",
     ),
     "ksp_rtol": SceneKey("plate", 1e-10, _num(1e-14, 1e-4), "iterative solvers: rtol"),
     # output

@@ -50,8 +50,10 @@ from fe_frog.fem._dolfinx import MPI, PETSc, fem, ufl
 from fe_frog.fem.linalg import SolveError
 from fe_frog.models.fe.petsc_backend import FEModel, PETScThermal
 from fe_frog.models.plate2d.elasticity2d import ROUNDOFF, PlateElasticity, WallState
+from fe_frog.models.plate2d.exchange import PlateExchange
 from fe_frog.models.plate2d.heat2d import Heat2D
 from fe_frog.models.plate2d.mesh import LEFT, RIGHT, PlateMeshSpec, gmsh_plate, structured_plate
+from fe_frog.models.plate2d.solvers import elastic_solver_kind
 
 __all__ = ["FrogSlider2D", "PlateThermal", "plate_aspect", "plate_mesh"]
 
@@ -85,7 +87,7 @@ class _Unit:
         self.pbar = state.pbar
 
 
-class PlateThermal(PETScThermal):
+class PlateThermal(PlateExchange, PETScThermal):
     """Heat, plane-strain elasticity and the wall pressure on the plate cross-section.
 
     Args:
@@ -96,6 +98,9 @@ class PlateThermal(PETScThermal):
 
     model_name = "plate2d"
     own_contact = True  #: the per-node active set of PlateElasticity is the contact model
+    #: the wall exchange is the heat operator's, node by node (Bi_gap, h(P), h(gap)): the
+    #: coupler's wall model adds only the heat partition (fe_frog.engine.stages)
+    own_exchange = True
 
     def __init__(self, comm: MPI.Comm, scene: Scene, *, fields: bool) -> None:
         v = scene.values
@@ -113,8 +118,8 @@ class PlateThermal(PETScThermal):
         )  # fmt: skip
         self.el = self._make_elasticity(np.asarray(v_to_w))
         unilateral = v["contact"] == "unilateral"
-        #: whole-plate contact loss and closure are the coupler's events (2-D plate)
-        self.events = self.model_name == "plate2d" and unilateral
+        #: whole-plate contact loss and closure are the coupler's events (2-D and 3-D plate)
+        self.events = unilateral
         self.own_contact = not self.events
         self.open = False  #: off both walls (the coupler's contact_open, mirrored)
         Bi = scene.groups["Bi"]
@@ -123,6 +128,7 @@ class PlateThermal(PETScThermal):
         self.gap_exchange = unilateral and self.Bi_gap != Bi
         if self.gap_exchange:
             self.heat.enable_gap(self.Bi_gap)
+        self._init_exchange(v, Bi)  # h(P), h(gap) node by node (fe_frog.models.plate2d.exchange)
         self.stage_hT: float | None = None  #: the stage's wall temperature (FrogSlider2D)
         self._heat_sets: set = set()  # the open sets whose operator this stage has used
         self.heat_lagged = 0  #: stages that kept their heat operator (a cycling set)
@@ -196,7 +202,8 @@ class PlateThermal(PETScThermal):
         return cls(
             self.W, self.V, v_to_w, self.facet_tags, self.heat.b,
             aspect=self.aspect, nu=self.scene.params.nu1, ends=v["ends"], contact=v["contact"],
-            solver=v["elastic_solver"], rtol=v["ksp_rtol"], contact_tol=v["contact_tol"],
+            solver=elastic_solver_kind(v["elastic_solver"], 0, 2), rtol=v["ksp_rtol"],
+            contact_tol=v["contact_tol"],
         )  # fmt: skip
 
     # ------------------------------------------------------------- vectors
@@ -210,6 +217,8 @@ class PlateThermal(PETScThermal):
         st = self.el.solve_contact(theta)
         self._set_shape(st, force=True)
         self.open = False
+        if self.node_exchange is not None:
+            self._exchange_from(st)
         self._sync_heat()
 
     # ------------------------------------------------------------- contact phases
@@ -219,6 +228,8 @@ class PlateThermal(PETScThermal):
 
     def _sync_heat(self) -> None:
         """The heat operator of the current active set: Bi_gap at the open wall nodes."""
+        if self.node_exchange is not None:
+            return self._sync_exchange()
         if not self.gap_exchange:
             return
         act = self.el.active
@@ -258,8 +269,8 @@ class PlateThermal(PETScThermal):
         the rest of the stage while the elastic active set settles for the stage's θ
         (counted: ``describe()["heat_set_lagged"]``).
         """
-        if not self.gap_exchange:
-            return
+        if not self.gap_exchange or self.node_exchange is not None:
+            return  # (the per-node exchange follows the set in restage)
         key = self.el._key() if self.el._any(~self.el.active) else None
         if key in self._heat_sets:
             if key != self.heat.open_key:
@@ -291,13 +302,14 @@ class PlateThermal(PETScThermal):
         self.el._recent.clear()
         self._redo = False
         self._hom = {}
+        self._exchange_phase(theta)  # the nodal P or gap of the new phase
         self._sync_heat()
 
     def gap_exchange_heat(self, theta: PETSc.Vec, hT: float) -> float:
-        """The open nodes' exchange beyond Bi's, per unit height (0 with all in contact)."""
+        """The open nodes' exchange beyond Bi's, per unit wall (0 with all in contact)."""
         if not self.gap_exchange:
             return 0.0
-        return self.heat.gap_exchange(theta, hT) / self.aspect
+        return self.heat.gap_exchange(theta, hT) / self.wall_measure
 
     # ------------------------------------------------------------- flux shape
     def _shape_of(self, st: WallState) -> np.ndarray | None:
@@ -401,6 +413,8 @@ class PlateThermal(PETScThermal):
     def restage(self, p: float) -> bool:
         """Update the flux shape/contact set from the stage's own pressure; True: redo it."""
         if self.open:  # off both walls: the set stays empty until the located closure
+            if self.node_exchange is not None and self._exchange_restage(self._hom_state):
+                return self._redo_stage("the wall exchange h(gap)")
             self._stage_restages = 0
             self._redo = False
             return False
@@ -416,13 +430,19 @@ class PlateThermal(PETScThermal):
             self._restage_heat()
         if shape_changed:
             self.shape_updates += 1
-        if not (contact_changed or shape_changed):
+        moved = self._exchange_after(total, contact_changed)  # h(P(z)), h(gap(z))
+        if not (contact_changed or shape_changed or moved):
             self._stage_restages = 0
             self._redo = False
             return False
-        return self._redo_stage("flux shape / contact set")
+        return self._redo_stage("flux shape / contact set / wall exchange")
 
     # ------------------------------------------------------------- functionals
+    @property
+    def wall_measure(self) -> float:
+        """The measure of one wall by which the functionals are normalized: A (3-D: Wa A)."""
+        return self.aspect
+
     def wall_sum(self, theta) -> float:  # noqa: D102
         return self.heat.b.dot(theta) / self.aspect
 
@@ -494,7 +514,7 @@ class PlateThermal(PETScThermal):
                 "heat_set_lagged": self.heat_lagged} if self.gap_exchange else {}),
             "mesh": v["plate_mesh"],
             "heat_solver": v["heat_solver"],
-            "elastic_solver": v["elastic_solver"],
+            "elastic_solver": self.el.solver_kind,
             "shape_tol": self.shape_tol,
             "shape_updates": self.shape_updates,
             "contact_updates": self.contact_updates,
@@ -503,6 +523,7 @@ class PlateThermal(PETScThermal):
                                    "shear_updates": self.reshears,
                                    "shear_iterations": self.el.shear_iterations}}
                if self.friction_shear else {}),
+            **({"exchange": self.node_exchange.describe()} if self.node_exchange else {}),
             "unit_builds": self._unit_builds,
             "heat_solves": self.heat.solves,
             "elastic_solves": self.el.solves,
@@ -543,16 +564,22 @@ class FrogSlider2D(FEModel):
 
         With open wall nodes in contact (``Bi_gap`` ≠ Bi), the exchange of the stage is
         Bi's plus the open nodes' difference, which the coupler's Bi (2 h_T − θ_w) lacks:
-        it is added to the stage's heat increment, so the energy balance stays exact.
+        it is added to the stage's heat increment (and taken from the walls' ledger), so
+        the energy balance stays exact.
         """
         hT = self.h_T(self.tau + spec.tfac * dt)
         self.fe.stage_hT = hT
         Y = super()._stage_solve(i, spec, dt, stages, mode, keep)
-        if not self.contact_open:
+        # off both walls without a wall model the coupler's open stage counts Bi_gap itself;
+        # the wall model takes the operator's Bi there too (``own_exchange``)
+        if not self.contact_open or self.walls is not None:
             extra = self.fe.gap_exchange_heat(Y.theta, hT)
             if extra != 0.0:
                 Y.dQ += spec.cfac * dt * extra
                 Y.Q = self.now.Q + Y.dQ
+                if Y.ext is not None:  # the walls' ledger: that heat left the walls
+                    Y.ext["dWin"] -= spec.cfac * dt * extra
+                    Y.ext["Win"] = self.now.ext["Win"] + Y.ext["dWin"]
         return Y
 
     def reset_state(self, *, zd: float, z: float = 0.0, tau: float = 0.0) -> None:  # noqa: D102
