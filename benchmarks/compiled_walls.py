@@ -11,9 +11,7 @@ both engines in the same process (the whole ``evolve``, best of ``--repeats``). 
 table gives the time per step, the compiled loop against the Python loop on that scene
 (both through ``evolve``, a StepInfo per step), the compiled run through
 ``evolve_blocks`` (the rows as arrays: the loop's own cost), and that against the
-paper's walls of the same model (what the wall stage costs in C). The FE model's open
-contact phase is the Python coupler's (``CompiledCoupler.evolve``), which the gas-gap
-row pays.
+paper's walls of the same model (what the wall stage costs in C).
 
     python benchmarks/compiled_walls.py [--repeats 3] [--tau-end 8] [--models lumped modal fe]
 """
