@@ -132,7 +132,7 @@ def _held_equal(model: str, kw: dict, comm=SELF) -> tuple:
 
 @pytest.mark.parametrize("model", ["lumped", "modal", "fe"])
 @pytest.mark.parametrize("option", list(OPTIONS))
-def test_each_sink_wall_option_is_the_python_coupler(model, option):
+def test_each_wall_option_is_the_python_coupler(model, option):
     kw = OPTIONS[option]
     py, cc = _held_equal(model, kw)
     if "Bi_gap_law" in kw:

@@ -236,8 +236,8 @@ static int walls_phase(run_t *R, int open, double x, double c, double hT, double
     return BODY_OK;
 }
 
-/* Steps 2.-4. of Coupler._stage_solve with the sink walls (Stages._walls_stage and
- * _exchange_solve). The heat stage in Yx (with Bi h_T), its unit response, P_hom,
+/* Steps 2.-4. of Coupler._stage_solve with the wall model (Stages._walls_stage and
+ * _exchange_solve; a conducting layer's own stage first). The heat stage in Yx (with Bi h_T), its unit response, P_hom,
  * wall_hom, P_unit, wall_unit as stage() computed them; sh as stage()'s. A secant that
  * does not converge returns BODY_LOAD_ERROR: Python takes the step and raises. */
 static int walls_stage(run_t *R, double *Yx, const double *unit, double c, double t,
