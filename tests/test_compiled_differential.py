@@ -59,6 +59,20 @@ times and milestones, events, stick flags and counters (event_trials but in 5 sc
 F and the friction force within :func:`friction_excess`'s bound. Asserted:
 :data:`FE_STATE_RTOL` = 10× the worst.
 
+The thermal-contact options (:func:`draw_walls`: a numeric ``heat_partition``,
+``Bi_contact`` as a number, table or formula, ``Bi_gap_law``, conducting walls, perfect
+contact) on the extended and the FE domains, held to the same bounds, with the wall
+ledger (to the state's bound) and the secant iterations of h(p) (to
+:data:`EXCHANGE_ITERATIONS_ATOL`) compared too. Measured on 240 reduced scenes (seeds
+401-408 × 30) and 64 FE scenes (501-508 × 8), 88 of them with conducting walls (44 in
+perfect contact): the same statuses, steps, events and counters everywhere (295
+completed, 7 stopped as too large a step, 2 raised: a scene whose event location meets
+a body or secant failure raises on both engines alike); the lumped model bit for bit,
+ledger and iterations included; the modal model's state 5.8e-14 without and 8.3e-14
+with located events, the FE model's 3.4e-12 and 6.5e-13; the ledgers 4.3e-14 (modal)
+and 1.5e-12 (FE) relative. (Before the conducting walls were drawn, seeds 401-408 gave
+2.9e-12 for the modal model with events.)
+
 Contact that opens, on the FE loop (:func:`draw_fe_contact`): the FE scenes above with
 θ0 = a + b x, walls at h_T = h0 + h1 H(τ − τ1) and Bi_gap ∈ U(0, 10), so that the plate
 leaves the walls (and comes back) with another exchange while open. The kernel locates
@@ -83,6 +97,7 @@ from fe_frog.config.scene import Scene
 from fe_frog.engine.coupler import RunStopped
 from fe_frog.models import make_coupler
 from fe_frog.models.compiled import CompiledCoupler
+from fe_frog.physics.body import StepTooLarge
 
 COLUMNS = ("tau", "z", "zdot", "p", "theta_wall", "F", "friction_force", "energy_residual")
 STATE = [COLUMNS.index(k) for k in ("z", "zdot", "p", "theta_wall", "energy_residual")]
@@ -102,6 +117,10 @@ FE_CONTACT_STATE_RTOL = 1.4e-10
 COUNTERS = ("steps", "rejected", "events", "event_trials", "stick_to_slip", "slip_to_stick",
             "contact_loss", "contact_closure")  # fmt: skip
 SCENES_PER_SEED = 15  #: ≈ 0.7 s of CPU per seed
+#: the h(p) / h(gap) secant iterations of a run on both engines (draw_walls): measured to
+#: differ by at most 8 (0.65 %; modal and FE only) on 304 scenes (seeds 401-408 × 30 and
+#: 501-508 × 8)
+EXCHANGE_ITERATIONS_ATOL = 70
 
 
 def draw(rng: np.random.Generator) -> dict:
@@ -158,6 +177,56 @@ def draw_fe(rng: np.random.Generator) -> dict:
     return kw
 
 
+def draw_walls(rng: np.random.Generator, fe: bool = False) -> dict:
+    """A scene of the extended (or FE) domain with the thermal-contact options.
+
+    ``heat_partition`` U(0.3, 1) (70 %); ``Bi_contact`` none, a number U(0.5, 10), a
+    table of 2..4 rows or a formula a + b p^c (a quarter each); ``Bi_gap_law`` k/(g + g_r)
+    (30 %; it acts only while the contact is open, see draw_features); at least one
+    option. Conducting walls (30 %): λ U(20, 80) W/(m K), a U(5e-6, 3e-5) m²/s, thickness
+    U(5, 20) mm, 4..16 cells, half of them in perfect contact (``heat_partition =
+    "contact"``, no ``Bi_contact``, fixed steps: see below), plate and walls from 0.5
+    (from θ0 = 0 against cold walls p starts at 0 and round-off decides a contact loss),
+    a scheme with a layer stage.
+    """
+    kw = draw_fe(rng) if fe else draw_features(rng)
+    u = rng.random(3)
+    if u[0] < 0.7:
+        kw["heat_partition"] = float(rng.uniform(0.3, 1.0))
+    kind = int(rng.integers(0, 4))
+    if kind == 1:
+        kw["Bi_contact"] = float(rng.uniform(0.5, 10.0))
+    elif kind == 2:
+        rows = int(rng.integers(2, 5))
+        xs = np.cumsum(rng.uniform(0.2, 2.0, rows)) - 0.2
+        kw["Bi_contact"] = [[float(x), float(h)] for x, h in
+                            zip(xs, rng.uniform(0.5, 10.0, rows), strict=True)]  # fmt: skip
+    elif kind == 3:
+        a, b, c = rng.uniform(0.5, 3.0), rng.uniform(0.0, 4.0), rng.uniform(0.5, 1.5)
+        kw["Bi_contact"] = f"{a:.3f} + {b:.3f}*p**{c:.3f}"
+    if u[1] < 0.3:
+        kw["Bi_gap_law"] = f"{rng.uniform(0.1, 1.0):.3f}/(g + {rng.uniform(0.05, 0.5):.3f})"
+    if kind == 0 and "heat_partition" not in kw and "Bi_gap_law" not in kw:
+        kw["heat_partition"] = float(rng.uniform(0.3, 1.0))
+    if u[2] < 0.3:
+        kw.update(wall="conducting", wall_lambda=float(rng.uniform(20.0, 80.0)),
+                  wall_a=float(rng.uniform(5e-6, 3e-5)),
+                  wall_thickness=float(rng.uniform(0.005, 0.02)),
+                  wall_cells=int(rng.integers(4, 17)), theta0=0.5, wall_theta0=0.5)  # fmt: skip
+        if rng.random() < 0.5:
+            kw["heat_partition"] = "contact"
+            kw.pop("Bi_contact", None)
+            # fixed steps: the perfect-contact algebra (Walls.affine) divides by the layer's
+            # unit response U ∝ dt, f0 = (t0 − S)/U with t0 ≈ S, so at the 1e-8 steps the
+            # controller takes where ż crosses 0 it turns the dot products' ulps into 1e-10
+            # of θ(±1) in either engine (not propagated: z, ż, p agree to 2.5e-14)
+            for key in ("adaptive", "rtol", "dt_max"):
+                kw.pop(key, None)
+        if kw["scheme"] in ("etd1", "etd2"):  # the layer has no exponential step
+            kw["scheme"] = str(rng.choice(["be", "sdirk2", "bdf2"]))
+    return kw
+
+
 def draw_fe_contact(rng: np.random.Generator) -> dict:
     """A scene of draw_fe's domain whose contact opens (and may close again).
 
@@ -184,6 +253,8 @@ def run(engine: str, kw: dict):
             milestones.append((info.milestone, info.event, info.stick, info.contact))
     except RunStopped as exc:
         status = exc.status
+    except StepTooLarge:  # a failed trial inside an event location: Python raises (both)
+        status = "raised"
     return np.array(rows, dtype=float).reshape(-1, len(COLUMNS)), milestones, status, model
 
 
@@ -215,16 +286,19 @@ def friction_excess(a: np.ndarray, b: np.ndarray, model) -> float:
 
 
 def compare(seed: int, n: int, features: bool = False, fe: bool = False,
-            contact: bool = False) -> list[str]:  # fmt: skip
+            walls: bool = False, contact: bool = False) -> list[str]:  # fmt: skip
     """The scenes of one seed on which the engines disagree beyond today's agreement.
 
-    ``fe``: the scenes of :func:`draw_fe` (``features`` then does not matter); ``contact``:
-    those of :func:`draw_fe_contact`.
+    ``fe``: the scenes of :func:`draw_fe` (``features`` then does not matter); ``walls``:
+    those of :func:`draw_walls` (of the extended or the FE domain), the wall ledger and
+    the h(p) iterations compared too; ``contact``: those of :func:`draw_fe_contact`.
     """
     rng = np.random.default_rng(seed)
     bad = []
     for _ in range(n):
-        if contact:
+        if walls:
+            kw = draw_walls(rng, fe)
+        elif contact:
             kw = draw_fe_contact(rng)
         else:
             kw = draw_fe(rng) if fe else draw_features(rng) if features else draw(rng)
@@ -234,6 +308,7 @@ def compare(seed: int, n: int, features: bool = False, fe: bool = False,
             bad.append(f"{kw}: {pb.handed_over} steps handed to the Python engine")
         # located events move the step times by round-off (modal, fe): then τ is state
         events = contact or (kw.get("friction") == "set-valued" and kw["model"] != "lumped")
+        events = events or (walls and pa.counters.events > 0 and kw["model"] != "lumped")
         rtol = (FE_CONTACT_STATE_RTOL if contact else FE_STATE_RTOL if fe
                 else EVENT_STATE_RTOL if events else STATE_RTOL)  # fmt: skip
         same_t = a.shape == b.shape and (
@@ -247,6 +322,8 @@ def compare(seed: int, n: int, features: bool = False, fe: bool = False,
         if sa != sb or not same_t or ma != mb or counts[0] != counts[1]:
             bad.append(f"{kw}: {sa} after {a.shape[0]} steps, compiled {sb} after {b.shape[0]}")
             continue
+        if walls and (why := ledger_difference(pa, pb, kw["model"] == "lumped", rtol)):
+            bad.append(f"{kw}: {why}")
         if kw["model"] == "lumped":
             if not (np.array_equal(a, b) and np.array_equal(pa.now.theta, pb.now.theta)):
                 bad.append(f"{kw}: lumped not bit for bit")
@@ -256,6 +333,27 @@ def compare(seed: int, n: int, features: bool = False, fe: bool = False,
         if (excess := friction_excess(a, b, pa)) > 0.0:
             bad.append(f"{kw}: F or the friction force beyond its bound by {excess:.3g}")
     return bad
+
+
+def ledger_difference(pa, pb, exact: bool, rtol: float) -> str | None:
+    """Why the wall ledgers and secant iterations of two runs differ (None: they agree).
+
+    ``exact``: bit for bit; else the ledger to ``rtol`` of each total (at least 1) and the
+    iterations to :data:`EXCHANGE_ITERATIONS_ATOL` (round-off decides a last iteration
+    now and then, and the number of an event locator's trials).
+    """
+    wa, wb = pa.walls_balance(), pb.walls_balance()
+    xa, xb = (p.counters.extra.get("exchange_iterations") for p in (pa, pb))
+    for k in ("friction_heat", "into_walls", "plate_heat_change"):
+        if exact and wa[k] != wb[k]:
+            return f"{k} not bit for bit"
+        if abs(wa[k] - wb[k]) > rtol * max(1.0, abs(wa[k])):
+            return f"{k} differs by {abs(wa[k] - wb[k]):.3g}"
+    if (xa is None) != (xb is None) or (exact and xa != xb):
+        return f"exchange iterations {xa} against {xb}"
+    if xa is not None and abs(xa - xb) > EXCHANGE_ITERATIONS_ATOL:
+        return f"exchange iterations {xa} against {xb}"
+    return None
 
 
 @pytest.mark.parametrize("seed", range(1, 7))
@@ -296,10 +394,26 @@ def test_opening_contact_on_the_compiled_fe_loop_agrees_on_random_scenes(seed):
     assert compare(seed, 8, contact=True) == []
 
 
+@pytest.mark.parametrize("seed", range(401, 405))
+def test_the_wall_options_agree_on_random_scenes(seed):
+    assert compare(seed, SCENES_PER_SEED, walls=True) == []
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", range(4001, 4005))
 def test_opening_contact_on_the_compiled_fe_loop_agrees_on_many_random_scenes(seed):
     assert compare(seed, 50, contact=True) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(4001, 4005))
+def test_the_wall_options_agree_on_many_random_scenes(seed):
+    assert compare(seed, 100, walls=True) == []
+
+
+@pytest.mark.parametrize("seed", range(501, 503))
+def test_the_wall_options_on_the_compiled_fe_loop_agree_on_random_scenes(seed):
+    assert compare(seed, 8, fe=True, walls=True) == []
 
 
 def test_the_checks_see_a_difference_beyond_the_bounds():

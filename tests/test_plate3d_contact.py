@@ -126,7 +126,7 @@ def test_bi_gap_needs_held_sides(faces):
 
 def test_a_box_with_held_sides_and_free_ends_takes_bi_gap_through_loss_and_closure():
     kw = {**BOX_FREE, "sides": "constrained", **LOSS_AND_CLOSURE, "Bi_gap": 1.0}
-    m, infos = _run(**kw)
+    _, infos = _run(**kw)
     assert [e for _, e in _events(infos)] == ["contact-closure", "contact-loss",
                                                "contact-closure"]  # fmt: skip
     assert max(abs(i.energy_residual) for i in infos) <= 1e-12

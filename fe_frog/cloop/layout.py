@@ -28,6 +28,7 @@ __all__ = [
     "EVENT_MAX_ITER",
     "EVENT_PHI_FLOOR",
     "EVENT_RTOL",
+    "EXCHANGES",
     "EXPR_OPS",
     "EXPR_STACK",
     "FRICTION_MODES",
@@ -56,6 +57,7 @@ __all__ = [
     "SNAPSHOT_SCALARS",
     "STATUS",
     "STEP_RTOL",
+    "WALL_LEDGER",
     "header",
     "index",
 ]  # fmt: skip
@@ -112,9 +114,20 @@ PRM = (
     "friction_mode", "set_valued", "drive_kind", "drive_value", "unilateral", "adaptive",
     "rtol", "atol", "dt_max", "per_octave", "safety", "fac_min", "fac_max", "exponent",
     "Bi_gap", "contact_events",
+    "walls", "eta", "hc_kind", "hc_value", "hc_rows", "hg_kind", "hg_value", "hg_rows",
+    "layer", "perfect", "layer_cells", "layer_k", "layer_cap", "layer_hx", "far_kind",
+    "far_value",
 )  # fmt: skip
 #: ``contact_events``: 1 the loop locates contact loss and closure itself, 0 it hands
 #: the step over to the Python coupler (status HANDOVER).
+#: ``walls``: 1 with the wall model of :mod:`fe_frog.physics.walls` (sink walls: a
+#: numeric heat partition ``eta``, the exchange laws h(p) ``hc_*`` and h(gap) ``hg_*``),
+#: 0 for the paper's walls. A law is (kind of :data:`EXCHANGES`, value, rows): a constant
+#: is its value; a table's ``rows`` abscissae then Biot numbers and a formula's program
+#: start at ``code[value]``. ``layer``: 1 with conducting walls (:class:`WallLayer
+#: <fe_frog.physics.walls.WallLayer>`: ``layer_cells`` P1 cells of width ``layer_hx``,
+#: conductivity ``layer_k``, heat capacity ``layer_cap``; the far side at the load
+#: ``far_kind``, ``far_value``), ``perfect``: 1 for ``heat_partition = "contact"``.
 #: ``drive_kind`` < 0: the force drive; else the velocity drive ż(τ) as a load of LOADS.
 #: ``dt_max`` ... ``exponent``: the :class:`~fe_frog.engine.timestepping.Controller`.
 #: The friction law: Stribeck (43) coefficients, or the Coulomb coefficient in ``F0``.
@@ -122,14 +135,26 @@ LP = ("kind", "F0", "fmin", "b1", "b2", "b3", "vmin", "f_vmin")
 #: Control of one call (``tau``, ``k_next`` and ``dt_prev`` are updated by the call;
 #: ``dt_prev`` < 0 stands for None: no previous step).
 #: ``dt_prev`` is the coupler's (BDF2's and etd2's history), < 0 for None; it is updated too.
+#: The wall ledger of a snapshot (:data:`fe_frog.physics.walls.LEDGER`: heat put in by
+#: friction, into the walls, through their far sides; totals, then the increments since
+#: the step's start).
+WALL_LEDGER = ("Fric", "Win", "Far", "dFric", "dWin", "dFar")
+#: The kinds of an exchange law h(p), h(gap) (``prm[hc_kind]``, ``prm[hg_kind]``).
+EXCHANGES = ("constant", "table", "formula")
 CTL = ("tau", "k_next", "out_dt", "tau_end", "dt", "dt_min", "E0", "scheme", "dt_prev",
-       "mode", "contact_open", "milestone_stop")
+       "mode", "contact_open", "milestone_stop", "reaction",
+       *(f"now_{k}" for k in WALL_LEDGER), *(f"prev_{k}" for k in WALL_LEDGER))  # fmt: skip
 #: ``dt`` is ``Coupler.dt_next`` (updated by adaptive runs), ``mode`` ``Coupler.mode``
 #: (MODE_NONE for None; updated at events). ``milestone_stop`` 0: the call goes on past
 #: an output milestone (the row still says it; a consumer of the series only).
+#: ``reaction`` is ``now.reaction``, and the wall ledgers of ``now`` and ``prev`` (their
+#: ``ext``; updated by a run with ``prm[walls]``) follow.
+#: With ``prm[layer]`` the layer temperatures of ``now`` and of ``prev`` (``layer_cells``
+#: + 1 each) follow the CTL entries (from ``CTL_LEN`` on), and each row of the state
+#: buffer carries the layer of ``now`` after its SBUF entries.
 #: Counters of one call (int64).
 CNT = ("steps", "redos", "rows", "rejected", "events", "event_trials", "stick_to_slip",
-       "slip_to_stick", "contact_loss", "contact_closure")
+       "slip_to_stick", "contact_loss", "contact_closure", "exchange_iterations")  # fmt: skip
 #: Results of the last body stage (``c`` and ``D`` after HEATING_TOO_FAST are in the
 #: slots of ``P`` and ``g``, the step after DT_UNDERFLOW in that of ``w``), the body code
 #: of a STEP_TOO_LARGE and the Newton iterations summed over the call.
@@ -143,9 +168,10 @@ OUT = (
 #: The state after each row, after its n entries of θ.
 SBUF = (*SNAPSHOT_SCALARS, "mp_lo", "mp_hi", "mode", "dt_prev", "dt_next", "rejected", "events",
         "event_trials", "stick_to_slip", "slip_to_stick", "contact_loss", "contact_closure",
-        "contact_open", "reaction")
+        "contact_open", "reaction", *WALL_LEDGER, "exchange_iterations")  # fmt: skip
 #: (after mp_hi: the coupler's mode, dt_prev (< 0: None), dt_next and the event counters
-#: of the call so far; a kernel that does not write them leaves them NaN)
+#: of the call so far; a kernel that does not write them leaves them NaN; the wall ledger
+#: of now and the h(p) / h(gap) iterations of the call so far with ``prm[walls]``)
 #: Rows handed back per call at most.
 ROWS = 4096
 #: The banded FE model (``loop_banded.c``, :mod:`fe_frog.models.fe.banded`): a factorization cache
@@ -189,7 +215,8 @@ _TABLES = (
     ("S", SNAPSHOT_SCALARS), ("PRM", PRM), ("LP", LP), ("CTL", CTL), ("CNT", CNT),
     ("RES", RES), ("OUT", OUT), ("SB", SBUF), ("SCHEME", SCHEMES), ("LAW", LAWS),
     ("LOAD", LOADS), ("BODY", BODY_CODES), ("BH", BAND_HEAD), ("BS", BAND_SLOT),
-    ("OP", EXPR_OPS), ("FRICTION", FRICTION_MODES), ("EVENT", EVENTS),
+    ("OP", EXPR_OPS), ("FRICTION", FRICTION_MODES), ("EVENT", EVENTS), ("WL", WALL_LEDGER),
+    ("EXCH", EXCHANGES),
 )  # fmt: skip
 _CONSTANTS = (
     "NEWTON_RTOL", "NEWTON_MAX_ITER", "NEWTON_SCALE_FLOOR", "NEWTON_SCALE_FRACTION",
@@ -229,6 +256,8 @@ def header() -> str:
         f"#define SBUF_COLS {len(SBUF)} /* a row of sbuf is n + SBUF_COLS */",
         f"#define BH_LEN {len(BAND_HEAD)}",
         f"#define BS_LEN {len(BAND_SLOT)}",
+        f"#define WL_LEN {len(WALL_LEDGER)}",
+        f"#define CTL_LEN {len(CTL)}",
         "",
         "enum { " + ", ".join(f"{name} = {i}" for i, name in enumerate(STATUS)) + " };",
     ]

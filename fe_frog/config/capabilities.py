@@ -13,6 +13,10 @@ Two engines step the reduced models and the 1-D FE model (``engine`` in a scene)
   :mod:`~fe_frog.cloop.loadcode` translates (not a chained comparison, not arithmetic on
   comparison results alone). Unilateral contact runs on both loops: the located contact
   loss and closure and the open phase (for ``fe`` with its own K + Bi_gap B operator).
+  The thermal-contact options (:mod:`fe_frog.physics.walls`) are compiled
+  (``loop_walls.c``): a numeric ``heat_partition``, ``Bi_contact`` h(p) and
+  ``Bi_gap_law`` h(gap) as numbers, tables or formulas loadcode translates, and
+  conducting walls (``wall_theta_far`` a load it translates).
 
 ``auto`` takes the compiled loop where the scene allows it and the loop can be built.
 :func:`unsupported` says why a scene cannot take it; :class:`~fe_frog.config.scene.Scene`
@@ -29,7 +33,7 @@ This module imports nothing of the scene or the coupler: they import it.
 from __future__ import annotations
 
 from fe_frog.cloop import layout as loop_layout
-from fe_frog.cloop.loadcode import load_program
+from fe_frog.cloop.loadcode import compile_formula, load_program
 from fe_frog.core.parameters import ParameterError
 
 __all__ = [
@@ -84,11 +88,14 @@ def unsupported(values: dict) -> list[str]:
     for key in ("h_T", "h_F"):
         if reason := load_program(key, v[key])[1]:
             why.append(f"{reason} (formulas are compiled where Python's result is certain)")
-    # thermal contact beyond the paper (fe_frog/physics/walls.py): the Python stage only
-    for key, default in (("Bi_contact", None), ("Bi_gap_law", None), ("heat_partition", 1.0),
-                         ("wall", "sink")):  # fmt: skip
-        if v.get(key, default) != default:
-            why.append(f"{key} = {v[key]!r} (thermal-contact options run the Python loop)")
+    # thermal contact beyond the paper (fe_frog/physics/walls.py): compiled (loop_walls.c)
+    if v.get("wall", "sink") == "conducting" and v.get("wall_theta_far") is not None:
+        if reason := load_program("wall_theta_far", v["wall_theta_far"])[1]:
+            why.append(f"{reason} (formulas are compiled where Python's result is certain)")
+    for key, var in (("Bi_contact", "p"), ("Bi_gap_law", "g")):
+        law = v.get(key)
+        if isinstance(law, str) and (reason := compile_formula(law, var, key)[1]):
+            why.append(f"{reason} (formulas are compiled where Python's result is certain)")
     return why
 
 

@@ -22,7 +22,8 @@ rejected with the reason (:func:`unsupported`): every scheme (``be``, ``bdf2``,
 estimate, rejections, the level ladder), regularized or set-valued friction (exact stick,
 located stick/slip events, the mode switches and the event counters) with the Stribeck
 (43) or Coulomb law, the force or the velocity drive, implicit coupling, and loads that
-are constants, ``"step"`` or formulas (as programs, :mod:`fe_frog.cloop.loadcode`). The
+are constants, ``"step"`` or formulas (as programs, :mod:`fe_frog.cloop.loadcode`), and
+the thermal-contact options (``loop_walls.c``, :mod:`.compiled_walls`). The
 multistep history (the previous θ and scalars and ``Coupler.dt_prev``), the mode and
 ``Coupler.dt_next`` go into every kernel call and come back out of it.
 
@@ -78,6 +79,17 @@ from fe_frog.config.scene import Scene
 from fe_frog.core.parameters import ParameterError
 from fe_frog.engine.coupler import MP_RTOL, Coupler, RunStopped, StepInfo
 from fe_frog.engine.timestepping import SDIRK2
+from fe_frog.models.compiled_walls import (
+    walls_bounds,
+    walls_columns,
+    walls_control,
+    walls_layers,
+    walls_prm,
+    walls_restore,
+    walls_rewind,
+    walls_start,
+    walls_sync,
+)
 from fe_frog.physics.body import D_MIN, StepTooLarge
 
 __all__ = [
@@ -188,6 +200,7 @@ class CompiledCoupler(Coupler):
             "dt_max": ctrl.dt_max, "per_octave": ctrl.per_octave, "safety": ctrl.safety,
             "fac_min": ctrl.fac_min, "fac_max": ctrl.fac_max, "exponent": ctrl.exponent,
         }  # fmt: skip
+        prm.update(walls_prm(self.walls, v, code))  # the wall model (loop_walls.c)
         self._code = np.array([*code, 0.0, 0.0])  # never empty
         self._lp = np.array([lp[k] for k in loop_layout.LP])
         self._prm = np.array([prm[k] for k in loop_layout.PRM])
@@ -198,7 +211,8 @@ class CompiledCoupler(Coupler):
         # zeros and NaN: what a kernel does not write (loop_banded.c: stick, event, the
         # state after mp_hi) reads as no stick, no event, not carried (see _rewind)
         self._out = np.zeros((self._rows, len(loop_layout.OUT)))
-        self._sbuf = np.full((self._rows, n + len(loop_layout.SBUF)), np.nan)
+        self._sbuf = np.full((self._rows, n + len(loop_layout.SBUF) + walls_columns(self)),
+                             np.nan)  # fmt: skip
         self._res = np.zeros(len(loop_layout.RES))
         self._cnt = np.zeros(len(loop_layout.CNT), dtype=np.int64)
         #: steps the Python engine took for the loop (a hand-over, see :meth:`evolve`)
@@ -314,6 +328,7 @@ class CompiledCoupler(Coupler):
             mode = loop_layout.MODE_NONE if start[6] is None else start[6]
             self._sync_events(start[5], dict.fromkeys(_EVENT_COUNTERS, 0), mode, start[7])
             self.counters.extra = extra
+            walls_restore(self, start[8])
         return keep, True
 
     def _evolve_compiled(self, tau_end: float | None = None, output_dtau: float | None = None,
@@ -329,7 +344,7 @@ class CompiledCoupler(Coupler):
         n = self.now.theta.size
         Sn = np.array([getattr(self.now, k) for k in _SNAPSHOT_SCALARS])
         Sp = np.array([getattr(self.prev, k) for k in _SNAPSHOT_SCALARS])
-        mp = np.array([self._mp_lo, self._mp_hi])
+        mp = walls_bounds(self)
         cnt = self._cnt
         dt_prev = -1.0 if self.dt_prev is None else self.dt_prev  # < 0: None
         control = {"tau": self.tau, "k_next": k_next, "out_dt": out_dt, "tau_end": tau_end,
@@ -337,8 +352,8 @@ class CompiledCoupler(Coupler):
                    "scheme": self._scheme, "dt_prev": dt_prev,
                    "mode": loop_layout.MODE_NONE if self.mode is None else self.mode,
                    "contact_open": float(self.contact_open),
-                   "milestone_stop": 0.0 if blocks else 1.0}  # fmt: skip
-        ctl = np.array([float(control[k]) for k in loop_layout.CTL])
+                   "milestone_stop": 0.0 if blocks else 1.0, **walls_control(self)}  # fmt: skip
+        ctl = np.array([float(control[k]) for k in loop_layout.CTL] + walls_layers(self))
         out, res, sbuf = self._out, self._res, self._sbuf
         x_now, x_prev = self.now.theta, self.prev.theta
         run = self._kernel(x_now, x_prev, Sn, Sp, ctl, mp, cnt, out, sbuf, res)
@@ -346,7 +361,7 @@ class CompiledCoupler(Coupler):
             start = (x_now.copy(), Sn.copy(), self.counters.steps,
                      self.counters.extra.get("monotone_fallbacks", 0), self.dt_prev,
                      {k: getattr(self.counters, k) for k in _EVENT_COUNTERS}, self.mode,
-                     self.dt_next)  # fmt: skip
+                     self.dt_next, walls_start(self))  # fmt: skip
             cnt[:] = 0
             res[_RES["newton_iterations"]] = 0.0
             # what the call changes beyond start: a hand-over at its first row rewinds to it
@@ -360,6 +375,7 @@ class CompiledCoupler(Coupler):
                        float(ctl[_CTL["dt_prev"]]))  # fmt: skip
             self._sync_events(start[5], {k: int(cnt[_CNT[k]]) for k in _EVENT_COUNTERS},
                               ctl[_CTL["mode"]], float(ctl[_CTL["dt"]]))  # fmt: skip
+            walls_sync(self, ctl, cnt, start[8])
             if self._kernel_contact:
                 self.contact_open = bool(ctl[_CTL["contact_open"]])
                 if rows:
@@ -478,6 +494,7 @@ class CompiledCoupler(Coupler):
             self._sync_contact(j, n)
             dtp = float(b[n + _SB["dt_prev"]])
             self.dt_prev = None if dtp < 0.0 else dtp
+        walls_rewind(self, self._sbuf, j, n, start[8])
 
     def _stop(self, status: int) -> None:
         now = self.now
