@@ -8,6 +8,11 @@ tags: :data:`LEFT` (x = -1), :data:`RIGHT` (x = +1) -- the walls, the contact fa
 * :func:`structured_box`: ``nx × ny × nz`` equal hexahedra (or tetrahedra, 6 per cube),
   the same x-nodes as the 1-D interval mesh (tensor meshes: the 3-D model then agrees
   with the 1-D one to round-off where the theory says it must, docs/plate3d.md).
+* :func:`tensor_box`: hexahedra on given node lines (x, y, z), e.g. from
+  :func:`graded_nodes` (uniform cells with the end cells split geometrically: the edge
+  and corner study of docs/plate3d.md §5).
+* :func:`quarter_tags`: the tags of the quarter y < Wa, z < A of a box symmetric in y
+  and z (the faces y = Wa, z = A its symmetry planes, the faces y = 0, z = 0 free).
 * :func:`gmsh_box`: tetrahedra from gmsh, graded from ``h_corner`` at the 8 edges of the
   two walls (where the wall meets a free face: the pressure singularities) and
   ``h_wall`` on the walls to ``h`` in the bulk; built on rank 0 and distributed.
@@ -20,10 +25,15 @@ import numpy as np
 from fe_frog.fem._dolfinx import MPI, mesh
 from fe_frog.models.plate2d.mesh import gmsh_mesh, tag_boundary
 
-__all__ = ["BACK", "BOTTOM", "FRONT", "LEFT", "RIGHT", "TOP", "gmsh_box", "structured_box"]
+__all__ = [
+    "BACK", "BOTTOM", "FREE_BOTTOM", "FREE_FRONT", "FRONT", "LEFT", "RIGHT", "TOP", "gmsh_box",
+    "graded_nodes", "quarter_tags", "structured_box", "tensor_box",
+]  # fmt: skip
 
 #: Facet tags: walls x = ∓1, ends z = 0, A (as in 2-D), sides y = 0, Wa.
 LEFT, RIGHT, BOTTOM, TOP, FRONT, BACK = 1, 2, 3, 4, 5, 6
+#: Tags of a quarter box's free faces y = 0, z = 0 (:func:`quarter_tags`): no roller.
+FREE_FRONT, FREE_BOTTOM = 7, 8
 
 
 def _tag_box(msh: mesh.Mesh, width: float, aspect: float) -> mesh.MeshTags:
@@ -49,6 +59,87 @@ def structured_box(
         cell_type=ct,
     )  # fmt: skip
     return msh, _tag_box(msh, width, aspect)
+
+
+def graded_nodes(
+    a: float, b: float, n: int, layers: int = 0, ends: str = "both", *, zone: float = 0.0,
+    refine: int = 0,
+) -> np.ndarray:  # fmt: skip
+    """Nodes of (a, b): ``n`` equal cells, refined toward the end(s) named by ``ends``.
+
+    ``ends`` = ``"both"``, ``"a"`` or ``"b"``. The cells lying within ``zone`` of such an
+    end are bisected ``refine`` times (h/2^refine there; nested under n → 2n when zone is a
+    whole number of cells h), then the cell at the end is split in
+    half ``layers`` times more: the last cells are h', h'/2, ..., h'/2^layers toward the
+    end (h' the end cell's size), a geometric mesh with ratio 2. Bisecting every cell of
+    the result (``n`` → 2n, the rest the same) gives the nested refinement.
+    """
+    if n < 1 or layers < 0 or refine < 0 or zone < 0.0 or ends not in ("both", "a", "b"):
+        raise ValueError(f"graded_nodes: n >= 1, layers, refine, zone >= 0, ends in both|a|b "
+                         f"(got {n}, {layers}, {refine}, {zone}, {ends!r})")  # fmt: skip
+    h = (b - a) / n
+    t = a + h * np.arange(n + 1)
+    which = [e for e in ("a", "b") if ends in (e, "both")]
+
+    def near(x):
+        d = np.full(np.shape(x), np.inf)
+        if "a" in which:
+            d = np.minimum(d, x - a)
+        if "b" in which:
+            d = np.minimum(d, b - x)
+        return d
+
+    for _ in range(refine):  # the cells lying within zone of an end (nested if zone/h is whole)
+        mid = 0.5 * (t[1:] + t[:-1])
+        inside = near(mid) + 0.5 * np.diff(t) <= zone * (1.0 + 1e-12)
+        t = np.sort(np.concatenate([t, mid[inside]]))
+    parts = [t]
+    if "a" in which:
+        parts.append(a + (t[1] - a) * 0.5 ** np.arange(layers, 0, -1))
+    if "b" in which:
+        parts.append(b - (b - t[-2]) * 0.5 ** np.arange(layers, 0, -1))
+    return np.unique(np.concatenate(parts))
+
+
+def tensor_box(
+    comm: MPI.Comm, xs: np.ndarray, ys: np.ndarray, zs: np.ndarray
+) -> tuple[mesh.Mesh, mesh.MeshTags]:
+    """Hexahedra on the node lines ``xs`` × ``ys`` × ``zs`` (increasing), with facet tags.
+
+    The box is (xs[0], xs[-1]) × (ys[0], ys[-1]) × (zs[0], zs[-1]); the walls must be
+    x = ∓1 (xs[0] = −1, xs[-1] = 1) and the faces y = 0, z = 0. Built as DOLFINx's equal
+    box whose lattice points are moved to the given lines (a piecewise linear map in each
+    direction, exact on Q1 geometry).
+    """
+    xs, ys, zs = (np.asarray(v, dtype=float) for v in (xs, ys, zs))
+    for name, v in (("xs", xs), ("ys", ys), ("zs", zs)):
+        if v.ndim != 1 or v.size < 2 or np.any(np.diff(v) <= 0.0):
+            raise ValueError(f"tensor_box: {name} must be increasing with >= 2 nodes")
+    if not (xs[0] == -1.0 and xs[-1] == 1.0 and ys[0] == 0.0 and zs[0] == 0.0):
+        raise ValueError("tensor_box: the box must be (-1, 1) x (0, Wa) x (0, A)")
+    msh = mesh.create_box(
+        comm, [np.array([0.0, 0.0, 0.0]), np.array([1.0, 1.0, 1.0])],
+        [xs.size - 1, ys.size - 1, zs.size - 1], cell_type=mesh.CellType.hexahedron,
+    )  # fmt: skip
+    g = msh.geometry.x
+    for axis, v in enumerate((xs, ys, zs)):
+        g[:, axis] = np.interp(g[:, axis], np.linspace(0.0, 1.0, v.size), v)
+    return msh, _tag_box(msh, float(ys[-1]), float(zs[-1]))
+
+
+def quarter_tags(msh: mesh.Mesh, facet_tags: mesh.MeshTags) -> mesh.MeshTags:
+    """The tags of a box as the quarter of one twice as wide and high (symmetric in y, z).
+
+    The faces y = 0 and z = 0 become :data:`FREE_FRONT`, :data:`FREE_BOTTOM` (traction
+    free); y = Wa (``BACK``) and z = A (``TOP``) keep their tags, so ``sides = ends =
+    "constrained"`` puts the frictionless rollers of the symmetry planes there. For a
+    θ(x, y, z) symmetric about y = Wa and z = A, the solution is the whole box's (every
+    face free) on its quarter (tests/test_plate3d_edges.py), at a quarter of the cost.
+    """
+    v = facet_tags.values.copy()
+    v[v == FRONT] = FREE_FRONT
+    v[v == BOTTOM] = FREE_BOTTOM
+    return mesh.meshtags(msh, msh.topology.dim - 1, facet_tags.indices, v)
 
 
 def gmsh_box(
