@@ -149,6 +149,8 @@ def observed_rates(rows: list[dict], keys: list[str]) -> list[dict]:
             for key in keys:
                 d1, d2 = b[key] - a[key], c[key] - b[key]
                 rec[key] = float(np.log2(abs(d1) / abs(d2))) if d1 and d2 else float("nan")
+                # Aitken's limit of the three values (geometric increments assumed)
+                rec[key + "_aitken"] = float(c[key] - d2**2 / (d2 - d1)) if d2 != d1 else c[key]
             out.append(rec)
     return out
 
@@ -241,14 +243,19 @@ def main(argv=None) -> int:
     keys = ["pbar", "P_centre", "P_y025", "P_band", "P_mid_edge", "P_corner"]
     if args.contact == "unilateral":
         keys += ["open_fraction", "liftoff_width"]
-    rates = observed_rates(good, keys)
+    # p̄ of the bilateral box is exact (round-off has no rate)
+    rates = observed_rates(good, keys[1:] if args.contact == "bilateral" else keys)
     factors = layer_factors(good, keys)
     if comm.rank == 0:
         cols = ["n", "refine", "zone", "layers", "h_zone", "h_min", "dofs", *keys, "ok", "seconds"]
         print("\nrows (pressures by kappa theta_bar, right wall):\n" + _table(rows, cols))
         if rates:
+            rk = [k for k in keys if k in rates[0]]
             print("\nobserved rates q = log2(|d1|/|d2|), successive n at fixed layers:\n"
-                  + _table(rates, ["refine", "zone", "layers", "n", *keys]))  # fmt: skip
+                  + _table(rates, ["refine", "zone", "layers", "n", *rk]))  # fmt: skip
+            print("\nAitken limits of those triples:\n"
+                  + _table(rates, ["refine", "zone", "layers", "n",
+                                   *(k + "_aitken" for k in rk)]))  # fmt: skip
         if factors:
             print("\nincrements between successive layers at fixed n:\n"
                   + _table(factors, ["refine", "zone", "n", "layers", *keys]))  # fmt: skip

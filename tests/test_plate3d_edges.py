@@ -111,7 +111,7 @@ def test_quarter_box_is_the_whole_box(comm, contact):
 def test_bilateral_edge_pressure_is_bounded_under_geometric_layers(comm):
     """The bilateral mid-edge and corner tractions converge as the cells at the wall edges
     shrink (n = 8 fixed, 4, 6, 8 geometric layers: h_min = h/16, h/64, h/256): the
-    increments fall by 0.37 per two layers (observed; rate 0.72 in h_min). A logarithmic
+    increments fall by 0.37 per two layers (observed; rate 0.72, 0.71 in h_min). A logarithmic
     singularity would keep them constant (rate 0). Values: the benchmark's n = 8 rows."""
     mid, corner = [], []
     for k in (4, 6, 8):
