@@ -170,6 +170,15 @@ def layer_factors(rows: list[dict], keys: list[str]) -> list[dict]:
     return out
 
 
+def _no_nan(v):
+    """``v`` with NaN floats as None (JSON has no NaN): a value the mesh does not have."""
+    if isinstance(v, dict):
+        return {k: _no_nan(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_no_nan(x) for x in v]
+    return None if isinstance(v, float) and v != v else v
+
+
 def _table(rows: list[dict], cols: list[str]) -> str:
     def fmt(v):
         if isinstance(v, float):
@@ -219,7 +228,8 @@ def main(argv=None) -> int:
     size = 2.0 if args.full else 1.0
     rows = []
     for name in args.from_json:  # earlier runs' rows, tabulated with this run's
-        rows += json.loads(Path(name).read_text())["rows"]
+        rows += [{k: float("nan") if v is None else v for k, v in r.items()}
+                 for r in json.loads(Path(name).read_text())["rows"]]  # fmt: skip
     for n in [] if args.from_json else args.n:
         for k in args.layers:
             t0 = time.perf_counter()
@@ -264,7 +274,7 @@ def main(argv=None) -> int:
         doc = {"command": "python benchmarks/plate3d_edges.py " + " ".join(sys.argv[1:]
                if argv is None else argv), "rows": rows, "rates": rates,
                "layer_increments": factors}  # fmt: skip
-        Path(str(out) + ".json").write_text(json.dumps(doc, indent=1))
+        Path(str(out) + ".json").write_text(json.dumps(_no_nan(doc), indent=1, allow_nan=False))
         print(f"\nwrote {out}.csv, {out}.json")
     return 0
 

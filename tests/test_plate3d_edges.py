@@ -9,8 +9,13 @@ docs/plate3d.md §5 quotes; the quarter is checked against the whole box here.
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+
 import numpy as np
 import pytest
+from conftest import ROOT
 
 from fe_frog.models.plate3d.mesh import (
     FREE_BOTTOM,
@@ -124,3 +129,24 @@ def test_bilateral_edge_pressure_is_bounded_under_geometric_layers(comm):
     for v in (mid, corner):
         q = 0.5 * np.log2((v[1] - v[0]) / (v[2] - v[1]))  # per halving of h_min
         assert q > 0.5
+
+
+@pytest.mark.serial
+def test_the_benchmark_prints_and_writes_the_rates(tmp_path):
+    """benchmarks/plate3d_edges.py on n = 4, 8, 16 (equal cells) and 2 layers: CSV, JSON
+    with the rows, the observed rates and the layer increments; the centre rate is the
+    one of test_plate3d_interior_pressure_converges (3.3), the p̄ identity holds."""
+    out = tmp_path / "edges"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "plate3d_edges.py"), "--n", "4", "8", "16",
+         "--layers", "0", "2", "--out", str(out)],
+        capture_output=True, text=True, cwd=ROOT, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "observed rates" in proc.stdout and out.with_suffix(".csv").stat().st_size > 0
+    doc = json.loads(out.with_suffix(".json").read_text())
+    assert len(doc["rows"]) == 6 and all(r["ok"] for r in doc["rows"])
+    (eq,) = [r for r in doc["rates"] if r["layers"] == 0]
+    assert eq["P_centre"] == pytest.approx(3.31, abs=0.01)  # 1.8179, 1.7073, 1.6961 (§5)
+    inc = [r for r in doc["layer_increments"] if r["n"] == 16]
+    assert inc[0]["P_mid_edge"] < 0.0  # the layers deepen the edge tension (§5)
