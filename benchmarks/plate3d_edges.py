@@ -20,7 +20,8 @@ by more than 1e-9 (the solve lost accuracy on too thin cells) is marked ``ok = F
 
 Per mesh, on the right wall, pressures by κ θ̄ (κ = 1 − 2ν): p̄; P at the centre
 (y, z) = (1, 1), at y = 0.25 on the mid-height line z = 1, the band mean over
-y ∈ (0, 0.25) (the Q1 interpolant of the nodal P integrated exactly), the mid-edge (0, 1)
+y ∈ (0, 0.25) (the Q1 interpolant of the nodal P integrated exactly when y = 0.25 is a
+node line, i.e. n a multiple of 8; NaN in P columns: no node there), the mid-edge (0, 1)
 and the corner (0, 0); unilateral: the open fraction of the wall area and the lift-off
 width b on the line z = 1 (the midpoint between the last open and the first closed node).
 Then the observed rates: per ``layers``, q = log2(|d1|/|d2|) from three successive n; per
