@@ -167,6 +167,30 @@ def _partition(name, v):
     return check_range(name, v, 0.0, 1.0)
 
 
+#: The keys ``wall_right`` may give the right wall (x = +L): the wall model of one face.
+WALL_RIGHT_KEYS = ("wall", "wall_lambda", "wall_a", "wall_thickness", "wall_theta_far",
+                   "wall_theta0", "wall_cells", "Bi_contact", "Bi_gap_law", "heat_partition")  # fmt: skip
+
+
+def _wall_right(name, v):
+    """A table of walls keys for the right wall, each checked by its own key's check."""
+    if v is None:
+        return None
+    if not isinstance(v, dict):
+        raise ParameterError(
+            f"{name} must be a table of the right wall's keys ({', '.join(WALL_RIGHT_KEYS)}), "
+            f"e.g. {{wall = 'conducting', wall_lambda = 50, ...}}, got {v!r}"
+        )
+    out = {}
+    for key, item in v.items():
+        if key not in WALL_RIGHT_KEYS:
+            raise ParameterError(
+                f"{name}.{key} is not a key of the right wall; allowed: {', '.join(WALL_RIGHT_KEYS)}"
+            )
+        out[key] = SPEC[key].check(f"{name}.{key}", item)
+    return out
+
+
 _POS = _num(0.0, None, lo_open=True)
 _POS_OPT = _num(0.0, None, lo_open=True, optional=True)
 _NONNEG_OPT = _num(0.0, None, optional=True)
@@ -229,6 +253,13 @@ SPEC: dict[str, SceneKey] = {
     ),
     "wall_theta0": SceneKey("walls", 0.0, _num(), "conducting wall: initial temperature"),
     "wall_cells": SceneKey("walls", 32, _int(2, 100_000), "conducting wall: P1 cells"),
+    "wall_right": SceneKey(
+        "walls", None, _wall_right,
+        "the right wall (x = +L) its own wall model: a table overriding the walls keys above "
+        "for that face (wall, wall_lambda, wall_a, wall_thickness, wall_theta_far, "
+        "wall_theta0, wall_cells, Bi_contact, Bi_gap_law, heat_partition); the flat keys are "
+        "then the left wall's (default: both walls alike; model = 'fe' only)",
+    ),
     # what is modelled
     "model": SceneKey(
         "model",
@@ -449,4 +480,6 @@ def _toml_value(value: Any) -> str:
         return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
     if isinstance(value, list):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):  # an inline table (wall_right)
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
     return str(value)

@@ -149,6 +149,9 @@ class Coupler(Stages, Events):
                 snap.ext = self._new_ext()
             n = self.walls.layer.n + 1 if self.walls.layer is not None else 0
             self._rl = [np.zeros(n), np.zeros(n)]
+            right = self.walls.right
+            n = right.layer.n + 1 if right is not None and right.layer is not None else 0
+            self._rlR = [np.zeros(n), np.zeros(n)]
         self._e = make()
         self.tau = 0.0
         self.dt_prev: float | None = None
@@ -202,13 +205,10 @@ class Coupler(Stages, Events):
         self.prev.copy_scalars(now)
         th.combine(self.prev.theta, [(1.0, now.theta)])
         if self.walls is not None:
-            from fe_frog.physics.walls import LEDGER
-
-            for k in LEDGER:
+            for k in self.walls.ledger:
                 now.ext[k] = now.ext["d" + k] = 0.0
             _ext_copy(self.prev.ext, now.ext)
-            lay = self.walls.layer
-            self.H0 = 2.0 * lay.heat(now.ext["layer"]) if lay is not None else 0.0
+            self.H0 = self.walls.stored_heat(now.ext)
         self.counters = Counters()
         self._mp_lo, self._mp_hi = -math.inf, math.inf
         self._check_finite(now)
@@ -266,16 +266,22 @@ class Coupler(Stages, Events):
         now = self.now
         E = self.th.balance_integral(now.theta) - self.E0
         lay = self.walls.layer
-        H = 2.0 * lay.heat(now.ext["layer"]) - self.H0 if lay is not None else 0.0
+        H = self.walls.stored_heat(now.ext) - self.H0
         fric, win, far = now.ext["Fric"], now.ext["Win"], now.ext["Far"]
         # conducting: plate + walls change = friction + far-side inflow; sink: the plate's
         # change plus what went into the sinks = friction
         total = (E + H) - (fric + far) if lay is not None else (E + win) - fric
+        if self.walls.right is not None:  # per wall: the sinks' part of win leaves the system
+            sink = self.walls.sink_inflow(now.ext)
+            total = (E + H + sink) - (fric + far)
+            per = {"into_right_wall": now.ext["WinR"], "far_side_inflow_right": now.ext["FarR"]}
         scale = max(1.0, abs(fric), abs(E), abs(H), abs(win), abs(far))
         return {
             "friction_heat": fric, "into_walls": win, "far_side_inflow": far,
             "plate_heat_change": E, "walls_heat_change": H,
-            "walls_residual": ((H - (win + far)) / scale) if lay is not None else 0.0,
+            "walls_residual": (((H - (win + far)) / scale) if lay is not None else 0.0)
+            if self.walls.right is None else (H - ((win - sink) + far)) / scale,
+            **(per if self.walls.right is not None else {}),
             "total_residual": total / scale,
             "plate_share": (E / fric) if fric != 0.0 else None,
             **self.walls.describe(),

@@ -90,6 +90,11 @@ class Stages:
             unit, P_unit, wall_unit = th.unit_exp(h, order=spec.exp, keep=keep)
         else:
             unit, P_unit, wall_unit = th.unit(c, keep=keep)
+        if walls is not None and walls.right is not None:  # walls that differ (wall_right)
+            from fe_frog.engine.faces import faces_stage
+
+            return faces_stage(self, i, spec, Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom,
+                               wall_hom, unit, P_unit, wall_unit, stages, mode, keep)  # fmt: skip
         if walls is not None:
             return self._walls_stage(i, spec, Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom,
                                      wall_hom, unit, P_unit, wall_unit, stages, mode)  # fmt: skip
@@ -210,11 +215,13 @@ class Stages:
 
     # ------------------------------------------------------- thermal contact (walls)
     def _new_ext(self) -> dict:
-        from fe_frog.physics.walls import LEDGER
-
-        lay = self.walls.layer
-        ext: dict = {"layer": np.full(lay.n + 1, self.walls.theta0) if lay is not None else None}
-        for k in LEDGER:
+        wl = self.walls
+        lay = wl.layer
+        ext: dict = {"layer": np.full(lay.n + 1, wl.theta0) if lay is not None else None}
+        if wl.right is not None:  # the right wall's own layer (wall_right)
+            lr = wl.right.layer
+            ext["layer_R"] = np.full(lr.n + 1, wl.right.theta0) if lr is not None else None
+        for k in wl.ledger:
             ext[k] = ext["d" + k] = 0.0
         return ext
 

@@ -94,6 +94,18 @@ class Thermal:
         """θ(-1) + θ(1)."""
         raise NotImplementedError
 
+    #: True for a backend that resolves the two faces apart (``unit_right``, ``wall_right``):
+    #: walls that differ between the faces (scene key ``wall_right``; the 1-D FE model)
+    faces = False
+
+    def unit_right(self, c: float, *, keep: bool) -> tuple[Any, float, float]:
+        """(Θ_R, p(Θ_R), Θ_R(+1)): the stage response to a unit flux at x = +1 alone."""
+        raise NotImplementedError(f"model {self.model_name!r} does not resolve the two faces")
+
+    def wall_right(self, theta: Any) -> float:
+        """θ(+1) (θ(−1) = wall_sum − this)."""
+        raise NotImplementedError(f"model {self.model_name!r} does not resolve the two faces")
+
     def integral(self, theta: Any) -> float:
         """∫ θ dx (the stored heat)."""
         raise NotImplementedError

@@ -25,10 +25,11 @@ __all__ = ["Heat"]
 
 
 class _Op:
-    __slots__ = ("A", "ksp", "unit")
+    __slots__ = ("A", "ksp", "unit", "unit_right")
 
     def __init__(self, A, ksp, unit):
         self.A, self.ksp, self.unit = A, ksp, unit
+        self.unit_right = None  # the response to a unit flux at x = +1 alone (on demand)
 
 
 class Heat:
@@ -48,6 +49,7 @@ class Heat:
         prefix: str = "fe_frog_heat_",
     ) -> None:
         self.V = V
+        self.ds = ds
         self.comm = V.mesh.comm
         self.Bi = float(Bi)
         self.mass = mass
@@ -74,6 +76,7 @@ class Heat:
         self.b = petsc.assemble_vector(fem.form(v * ds))
         self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         self._rhs = self.Kt.createVecLeft()
+        self._b_right: PETSc.Vec | None = None  # the wall vector of x = +1 (on demand)
         self._ops = OperatorCache(self._build, self._destroy)
         self.solves = 0
 
@@ -98,6 +101,8 @@ class Heat:
         op.ksp.destroy()
         op.A.destroy()
         op.unit.destroy()
+        if op.unit_right is not None:
+            op.unit_right.destroy()
 
     @property
     def operators_built(self) -> int:
@@ -107,6 +112,32 @@ class Heat:
     def unit(self, c: float, *, keep: bool = True) -> PETSc.Vec:
         """Θ_unit(c): the stage response to a unit wall flux."""
         return self._ops(c, keep=keep).unit
+
+    def b_right(self) -> PETSc.Vec:
+        """The wall vector of the face x = +1 alone (b = b_left + b_right; collective)."""
+        if self._b_right is None:
+            from fe_frog.fem.mesh import RIGHT
+
+            v = ufl.TestFunction(self.V)
+            self._b_right = fem.petsc.assemble_vector(fem.form(v * self.ds(RIGHT)))
+            self._b_right.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        return self._b_right
+
+    def unit_right(self, c: float, *, keep: bool = True) -> PETSc.Vec:
+        """The stage response to a unit flux at x = +1 alone, (M + c Kt) Θ = c b_right.
+
+        Cached with the factorization (one extra solve per c, on first use); the left
+        face's response is Θ_unit − this (b = b_left + b_right).
+        """
+        op = self._ops(c, keep=keep)
+        if op.unit_right is None:
+            br = self.b_right()
+            op.unit_right = op.A.createVecRight()
+            self._rhs.set(0.0)
+            self._rhs.axpy(c, br)
+            op.ksp.solve(self._rhs, op.unit_right)
+            check_solve(op.ksp, "heat (unit flux response of the right face)")
+        return op.unit_right
 
     def mass_action(self, r: PETSc.Vec, out: PETSc.Vec) -> None:
         """Out = M r."""
@@ -149,6 +180,6 @@ class Heat:
     def destroy(self) -> None:
         """Free the PETSc objects."""
         self._ops.clear()
-        for obj in (self.Kt, self.M, self.mvec, self.b, self._rhs):
+        for obj in (self.Kt, self.M, self.mvec, self.b, self._rhs, self._b_right):
             if obj is not None:
                 obj.destroy()

@@ -18,12 +18,15 @@ This module holds what replaces each of those assumptions (docs/thermal-contact.
   ``wall_theta_far`` (default h_T(τ)); the plate then exchanges heat with the layer's
   surface temperature θ_s instead of with h_T.
 
-Both walls share one wall model, so θ stays even in x when θ0 is. The stage algebra is in
+Both walls share one wall model unless ``wall_right`` gives the right wall (x = +1) its
+own (a table overriding these keys for that face; :func:`right_values`); with one model θ
+stays even in x when θ0 is. The stage algebra of walls alike is in
 :meth:`Walls.affine`: every option makes the extra wall flux G of the plate's stage (the
 flux beyond the known Bo h_T, Bo the operator's Biot number) an affine function of the
 frictional flux g, G = a0 + a1 g, for a frozen exchange coefficient h; the coupler solves
 the body with that (exact), and iterates h = h(p) (or h(gap)) by the secant method to
-round-off. No DOLFINx here.
+round-off; that of walls that differ is :meth:`Walls.face` (per face, the plate's flux
+φ_p = α + β g − κ θ_w) solved by :mod:`fe_frog.engine.faces`. No DOLFINx here.
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ __all__ = ["ExchangeLaw", "WallLayer", "Walls", "check_scene", "walls_active"]
 
 #: The keys of this module (scene section ``walls``).
 KEYS = ("Bi_contact", "Bi_gap_law", "heat_partition", "wall", "wall_lambda", "wall_a",
-        "wall_thickness", "wall_theta_far", "wall_theta0", "wall_cells")  # fmt: skip
+        "wall_thickness", "wall_theta_far", "wall_theta0", "wall_cells", "wall_right")  # fmt: skip
 #: The keys the plate models take (node by node: fe_frog.models.plate2d.exchange).
 PLATE_KEYS = ("Bi_contact", "Bi_gap_law", "heat_partition")
 #: Keys that only a conducting wall uses.
@@ -124,13 +127,47 @@ def walls_active(v: dict) -> bool:
     """True when a scene's resolved values ask for anything beyond the paper's walls."""
     return (
         v["Bi_contact"] is not None or v["Bi_gap_law"] is not None
-        or v["heat_partition"] != 1.0 or v["wall"] != "sink"
+        or v["heat_partition"] != 1.0 or v["wall"] != "sink" or v.get("wall_right") is not None
     )  # fmt: skip
+
+
+#: The keys a conducting layer alone takes (not inherited by a right wall of the other kind).
+_LAYER_ALL = (*LAYER_KEYS, "wall_theta0", "wall_cells")
+#: The models that take ``wall_right`` (θ not even in x: the 1-D FE model only).
+FACE_MODELS = ("fe",)
+
+
+def right_values(v: dict) -> dict:
+    """The right wall's resolved values: the flat (left) keys overridden by ``wall_right``.
+
+    When ``wall_right`` changes the kind of wall (sink/conducting), the right wall takes
+    none of the left's layer keys nor its ``heat_partition = "contact"``.
+    """
+    wr = v["wall_right"]
+    rv = {**v, "wall_right": None}
+    if wr.get("wall", v["wall"]) != v["wall"]:
+        for k in _LAYER_ALL:
+            rv[k] = _DEFAULTS[k]
+        if v["heat_partition"] == "contact":
+            rv["heat_partition"] = _DEFAULTS["heat_partition"]
+    rv.update(wr)
+    return rv
 
 
 def check_scene(v: dict, Bi: float) -> None:
     """The cross-checks of the ``walls`` keys (exit 2 with the key and model named)."""
     m = v["model"]
+    if v.get("wall_right") is not None:
+        if m not in FACE_MODELS:
+            raise ParameterError(
+                f"wall_right is not available for model = {m!r}: walls that differ make θ odd "
+                "in x, which the modal (even modes) and lumped models do not represent and the "
+                "plates' walls do not take (docs/thermal-contact.md §11); use model = 'fe'"
+            )
+        try:
+            check_scene(right_values(v), Bi)
+        except ParameterError as exc:
+            raise ParameterError(f"wall_right: {exc}") from None
     eta = v["heat_partition"]
     if isinstance(eta, str) and eta != "contact":
         raise ParameterError(f"heat_partition = {eta!r}: a number in [0, 1] or 'contact'")
@@ -192,7 +229,8 @@ def check_scene(v: dict, Bi: float) -> None:
 
 _DEFAULTS = {"Bi_contact": None, "Bi_gap_law": None, "heat_partition": 1.0, "wall": "sink",
              "wall_lambda": None, "wall_a": None, "wall_thickness": None,
-             "wall_theta_far": None, "wall_theta0": 0.0, "wall_cells": 32}  # fmt: skip
+             "wall_theta_far": None, "wall_theta0": 0.0, "wall_cells": 32,
+             "wall_right": None}  # fmt: skip
 
 
 class WallLayer:
@@ -275,8 +313,8 @@ LEDGER = ("Fric", "Win", "Far")
 class Walls:
     """The thermal-contact model of a scene (see the module docstring)."""
 
-    def __init__(self, scene) -> None:
-        v = scene.values
+    def __init__(self, scene, values: dict | None = None) -> None:
+        v = scene.values if values is None else values
         p = scene.params
         self.Bi = scene.groups["Bi"]
         self.Bi_gap = self.Bi if v["Bi_gap"] is None else float(v["Bi_gap"])
@@ -296,6 +334,47 @@ class Walls:
                                    v["wall_thickness"] / p.L, v["wall_cells"])  # fmt: skip
             if v["wall_theta_far"] is not None:
                 self.theta_far, _ = parse_load("wall_theta_far", v["wall_theta_far"])
+        #: the right wall's own model (``wall_right``); None: both walls are this one
+        self.right: Walls | None = None
+        if v.get("wall_right") is not None:
+            self.right = Walls(scene, right_values(v))
+
+    @property
+    def ledger(self) -> tuple[str, ...]:
+        """The ledger keys of a snapshot: :data:`LEDGER`, and the right wall's part of two."""
+        return LEDGER if self.right is None else (*LEDGER, "WinR", "FarR")
+
+    def stored_heat(self, ext: dict) -> float:
+        """The heat stored in both walls' layers of a snapshot's wall part (0 for sinks)."""
+        if self.right is None:
+            return 2.0 * self.layer.heat(ext["layer"]) if self.layer is not None else 0.0
+        left = self.layer.heat(ext["layer"]) if self.layer is not None else 0.0
+        lr = self.right.layer
+        return left + (lr.heat(ext["layer_R"]) if lr is not None else 0.0)
+
+    def sink_inflow(self, ext: dict) -> float:
+        """The heat that went into the walls that are sinks (it leaves plate and layers)."""
+        if self.right is None:
+            return ext["Win"] if self.layer is None else 0.0
+        left = (ext["Win"] - ext["WinR"]) if self.layer is None else 0.0
+        return left + (ext["WinR"] if self.right.layer is None else 0.0)
+
+    def face(self, h: float, S: float, U: float, *, open_: bool) -> tuple[float, float, float]:
+        """(α, β, κ): the flux into the plate at this wall's face is φ_p = α + β g − κ θ_w.
+
+        For a frozen exchange h and the layer's stage s = S + U φ_w (S = h_T, U = 0 for a
+        sink), with φ_w = g − φ_p the flux into the wall (the interface conserves heat):
+        sink: φ_p = η g + h (h_T − θ_w); conducting: eliminating s from φ_p = η g + h (s −
+        θ_w) gives κ = h/(1 + U h), α = κ S, β = η + κ U (1 − η); perfect contact (s = θ_w):
+        κ = 1/U, α = S/U, β = 1. While the contact is open, η = 0 (and g = 0).
+        """
+        eta = 0.0 if open_ else self.eta
+        if self.layer is None:
+            return h * S, eta, h
+        if self.perfect and not open_:
+            return S / U, 1.0, 1.0 / U
+        kap = h / (1.0 + U * h)
+        return kap * S, eta + kap * U * (1.0 - eta), kap
 
     @property
     def effusivity_partition(self) -> float | None:
@@ -377,4 +456,6 @@ class Walls:
             L = self.layer
             d.update(conductivity_ratio=L.k, diffusivity_ratio=L.a, thickness_by_L=L.d,
                      cells=L.n, blok_partition=self.effusivity_partition)  # fmt: skip
+        if self.right is not None:
+            d["right"] = self.right.describe()
         return d

@@ -81,6 +81,22 @@ class FEThermal(PETScThermal):
     def pressure(self, theta) -> float:  # noqa: D102
         return self._pressure(theta)
 
+    #: the two faces apart (walls that differ, ``wall_right``): see :meth:`unit_right`
+    faces = True
+
+    def unit_right(self, c, *, keep):
+        """(Θ_R, p(Θ_R), Θ_R(+1)) for a unit flux at x = +1 alone (cached per c).
+
+        With :meth:`unit`'s Θ_unit (both faces), the left face's response is Θ_unit − Θ_R.
+        """
+        self._keep = keep
+        unit = self.heat.unit_right(c, keep=keep)
+        return unit, self._pressure(unit), self.heat.b_right().dot(unit)
+
+    def wall_right(self, theta) -> float:
+        """θ(+1) (collective); θ(−1) = :meth:`wall_sum` − this."""
+        return self.heat.b_right().dot(theta)
+
     def wall_sum(self, theta) -> float:  # noqa: D102
         return self.heat.wall_sum(theta)
 
