@@ -338,7 +338,7 @@ class Scene:
         """Build from a flat or sectioned dict (as parsed from TOML) plus overrides."""
         flat: dict[str, Any] = {}
         for key, value in data.items():
-            if isinstance(value, dict) and key not in SPEC:  # a [section] (wall_right: a table)
+            if isinstance(value, dict) and (key in _SECTIONS or key not in SPEC):  # a [section]
                 if key not in _SECTIONS:
                     raise ParameterError(
                         f"unknown scene section [{key}]; sections: {', '.join(_SECTIONS)}"
