@@ -50,6 +50,16 @@ OPTIONS = [
      {**STEEL_WALL, "heat_partition": "contact", "tau_end": 120.0}),
     ("conducting bronze walls, heat_partition = 'contact'; τ_end = 120",
      {**BRONZE_WALL, "heat_partition": "contact", "tau_end": 120.0}),
+    # walls that differ (wall_right, model = fe): the paper's sink on the left (x = -L),
+    # the steel layer on the right (a brake's disc against its pad's backing plate)
+    ("left: the paper's sink; right: conducting steel, Bi_contact = 5, heat_partition = 1",
+     {"wall_right": {**STEEL_WALL, "Bi_contact": 5.0}}),
+    ("left: the paper's sink; right: conducting steel, heat_partition = 'contact'",
+     {"wall_right": {**STEEL_WALL, "heat_partition": "contact"}}),
+    ("left: the paper's sink; right: conducting steel, Bi_contact = 5; τ_end = 120",
+     {"wall_right": {**STEEL_WALL, "Bi_contact": 5.0}, "tau_end": 120.0}),
+    ("left: the paper's sink; right: conducting steel, 'contact'; τ_end = 120",
+     {"wall_right": {**STEEL_WALL, "heat_partition": "contact"}, "tau_end": 120.0}),
 ]
 
 
@@ -69,6 +79,8 @@ def main() -> None:
     for k, (name, kw) in enumerate(OPTIONS):
         if args.only is not None and k not in args.only:
             continue
+        if "wall_right" in kw and args.model != "fe":
+            continue  # walls that differ: the 1-D FE model only
         scene = Scene.from_toml("case4", overrides=list({**base, **kw}.items()))
         out = root / f"opt{k}"
         run_scene(MPI.COMM_WORLD, scene, out, progress=False)

@@ -70,7 +70,7 @@ def test_a_right_wall_equal_to_the_left_is_the_symmetric_run_to_round_off(left):
     b = _rows(sym)
     assert sym.walls.right is not None  # the per-face algebra ran
     assert a.shape == b.shape
-    # measured: 9.5e-16 relative (the two stage algebras round differently)
+    # measured: 9.4e-16 .. 2.4e-15 relative (the two stage algebras round differently)
     assert _rel(a[:, :5], b[:, :5]) < 1e-13
 
 
@@ -95,7 +95,8 @@ def test_swapping_the_walls_mirrors_theta_and_keeps_z_and_p(gap):
     if gap:
         assert a.counters.contact_loss >= 1 and a.counters.contact_closure >= 1
     assert ra.shape == rb.shape
-    # z, ż, p, θ(−1) + θ(1): measured 4e-15 relative (closed), 2e-13 (through the events)
+    # z, ż, p, θ(−1) + θ(1): measured 2.0e-15 relative (closed), 1.9e-14 (through the
+    # located events); θ(x) against θ(−x): 3.4e-15, 5.6e-15; θ is odd by 0.47, 0.86
     assert _rel(ra[:, :5], rb[:, :5]) < 1e-11
     xa, ta = _theta(a)
     xb, tb = _theta(b)
@@ -105,9 +106,7 @@ def test_swapping_the_walls_mirrors_theta_and_keeps_z_and_p(gap):
     assert np.max(np.abs(a.now.ext["layer_R"] - b.now.ext["layer"])) < 1e-11
 
 
-@pytest.mark.parametrize(
-    "case", ["sink-conducting", "conducting-perfect", "gap", "set-valued"]
-)
+@pytest.mark.parametrize("case", ["sink-conducting", "conducting-perfect", "gap", "set-valued"])
 def test_the_energy_balance_holds_per_wall(case):
     kw = dict(BRAKE)
     if case == "conducting-perfect":  # steel on the left, bronze in perfect contact right
@@ -117,13 +116,15 @@ def test_the_energy_balance_holds_per_wall(case):
         kw.update(LOSS, Bi_gap_law="0.3/(g + 0.1)")
         kw["wall_right"] = {**kw["wall_right"], "wall_theta_far": "4*cos(2*tau)"}
     elif case == "set-valued":
-        kw.update(friction="set-valued", tau_end=2.0)
+        kw.update(friction="set-valued", tau_end=10.0, dt=4e-3)  # through stick and slip
     m = _model(**kw)
     rows = _rows(m)
     b = m.walls_balance()
     if case == "gap":
         assert m.counters.contact_loss >= 1 and m.counters.contact_closure >= 1
-    # measured ≤ 5e-14 (the round-off of the increments)
+    if case == "set-valued":
+        assert m.counters.slip_to_stick >= 1 and m.counters.stick_to_slip >= 1
+    # measured ≤ 3e-14 (plate), 5.7e-14 (total), 4e-14 (layers): the increments' round-off
     assert np.max(np.abs(rows[:, 6])) < 1e-12
     assert abs(b["total_residual"]) < 1e-12
     assert abs(b["walls_residual"]) < 1e-12
@@ -147,7 +148,7 @@ def test_a_restart_from_a_checkpoint_is_bit_for_bit(tmp_path):
     second = _model(**kw)
     load_checkpoint(second, tmp_path / "ck.npz")
     b = _rows(second)
-    assert np.array_equal(a[-len(b):], b)
+    assert np.array_equal(a[-len(b) :], b)
     assert np.array_equal(whole.now.ext["layer_R"], second.now.ext["layer_R"])
     assert whole.walls_balance() == second.walls_balance()
 
@@ -174,8 +175,10 @@ def test_the_compiled_loop_is_not_taken_and_auto_says_why():
 
 BAD = [
     ({"wall_right": {"wall_lamda": 50.0}}, "wall_right.wall_lamda is not a key of the right wall"),
-    ({"wall_right": {"heat_partition": 1.5}},
-     "wall_right.heat_partition = 1.5 is outside its allowed range [0, 1]"),
+    (
+        {"wall_right": {"heat_partition": 1.5}},
+        "wall_right.heat_partition = 1.5 is outside its allowed range [0, 1]",
+    ),
     ({"wall_right": {"wall_cells": 1}}, "wall_right.wall_cells = 1 is outside its allowed range"),
     ({"wall_right": {"Bi_contact": "5 - p"}}, "wall_right.Bi_contact = '5 - p' is -0.05"),
     ({"wall_right": {"wall": "conducting"}}, "wall_right: wall = 'conducting' needs wall_lambda"),

@@ -169,7 +169,8 @@ def _partition(name, v):
 
 #: The keys ``wall_right`` may give the right wall (x = +L): the wall model of one face.
 WALL_RIGHT_KEYS = ("wall", "wall_lambda", "wall_a", "wall_thickness", "wall_theta_far",
-                   "wall_theta0", "wall_cells", "Bi_contact", "Bi_gap_law", "heat_partition")  # fmt: skip
+                   "wall_theta0", "wall_cells", "Bi_contact", "Bi_gap_law",
+                   "heat_partition")  # fmt: skip
 
 
 def _wall_right(name, v):
@@ -184,9 +185,8 @@ def _wall_right(name, v):
     out = {}
     for key, item in v.items():
         if key not in WALL_RIGHT_KEYS:
-            raise ParameterError(
-                f"{name}.{key} is not a key of the right wall; allowed: {', '.join(WALL_RIGHT_KEYS)}"
-            )
+            allowed = ", ".join(WALL_RIGHT_KEYS)
+            raise ParameterError(f"{name}.{key} is not a key of the right wall; allowed: {allowed}")
         out[key] = SPEC[key].check(f"{name}.{key}", item)
     return out
 
