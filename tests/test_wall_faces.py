@@ -188,6 +188,7 @@ BAD = [
     ({"model": "lumped", "wall_right": STEEL}, "wall_right is not available for model = 'lumped'"),
     ({"model": "plate2d", "wall_right": {}}, "wall_right is not available for model = 'plate2d'"),
     ({"model": "plate3d", "wall_right": {}}, "wall_right is not available for model = 'plate3d'"),
+    ({"model": "auto", "wall_right": {}}, "wall_right is not available for model = 'auto'"),
     ({"coupling": "staggered", "wall_right": {}}, "coupling = 'staggered'"),
 ]
 
