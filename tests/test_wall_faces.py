@@ -215,3 +215,35 @@ def test_a_toml_scene_takes_the_table_and_the_cli_exits_2_on_a_bad_one(tmp_path,
     code = main(["run", str(bad), "--out", str(tmp_path / "never"), "--no-progress"])
     assert code == 2
     assert "wall_right.wall_cells" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{"scheme": "sdirk2", "adaptive": True, "tau_end": 3.0},
+     {"drive": "velocity", "zdot_drive": 20.0}, {"scheme": "be"}, {"pressure": "reaction"}],
+    ids=["adaptive-sdirk2", "velocity-drive", "be", "reaction-pressure"],
+)  # fmt: skip
+def test_every_scheme_and_drive_keeps_the_balance(kw):
+    m = _model(**BRAKE, **kw)
+    rows = _rows(m)
+    b = m.walls_balance()
+    # measured ≤ 5.5e-14 (plate), 1.4e-13 (total, the velocity drive), 8.7e-14 (layers)
+    assert np.max(np.abs(rows[:, 6])) < 1e-12
+    assert abs(b["total_residual"]) < 1e-12
+    assert abs(b["walls_residual"]) < 1e-12
+
+
+@pytest.mark.mpi
+def test_a_restart_on_several_ranks_is_bit_for_bit(comm, shared_tmp):
+    kw = {**BRAKE, "friction": "set-valued"}
+    a = _rows(_model(comm, **kw))
+    first = _model(comm, **kw)
+    for _ in first.evolve(tau_end=0.5):
+        pass
+    ck = shared_tmp / "faces_ck.npz"
+    save_checkpoint(first, ck, series_rows=0)
+    comm.barrier()
+    second = _model(comm, **kw)
+    load_checkpoint(second, ck)
+    b = _rows(second)
+    assert np.array_equal(a[-len(b) :], b)
