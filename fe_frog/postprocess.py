@@ -91,13 +91,14 @@ def _plots_reply(p: dict) -> dict:
 
 
 def _warm_up() -> None:
-    """Import Matplotlib and load its fonts (the first text layout) before the series come."""
+    """Import Matplotlib (fonts loaded by a first text layout) and h5py before the series."""
     try:
         from fe_frog.output.plotting import new_figure
 
         fig = new_figure(figsize=(1, 1))
         fig.text(0.5, 0.5, "θ ż")
         fig.canvas.draw()
+        import h5py  # noqa: F401  (the fields figure reads the run's .h5)
     except Exception:  # the real plot will raise it again, in the run
         pass
 
@@ -317,7 +318,7 @@ class Worker:
                     reply = None
             if reply is not None:
                 if reply.get("forked"):
-                    self.where = "worker process (plots in two processes)"
+                    self.where = "worker process (plots in parallel processes)"
                 return reply["plots"]
         self.where = "in-process"
         from fe_frog.output.plotting import plot_run

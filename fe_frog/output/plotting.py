@@ -247,30 +247,37 @@ def _drawn(jobs) -> list[Path]:
     return [path for path, draw in jobs if draw(path) is not None]
 
 
+#: a forked child's exit codes: drawn, and nothing to draw (a job that returned None)
+_DRAWN, _NOTHING = 0, 3
+
+
 def plot_run(run_dir: Path, series: dict, summary: dict, *, fork: bool = False) -> list[Path]:
     """All PNGs of a run directory; returns their paths.
 
-    ``fork``: draw the time histories (the costliest figure) in a forked child process
-    while this one draws the rest (POSIX; the figures are independent files). The
-    post-processing worker (:mod:`fe_frog.postprocess`) does: the run waits for its plots
-    then, so a core is free.
-    A child that fails has its figures drawn again here, so an error is raised as
-    without ``fork``.
+    ``fork``: draw every figure but the last in a forked child process of its own while
+    this one draws the last (POSIX; the figures are independent files, about 0.25 s of
+    Matplotlib rendering each). The post-processing worker (:mod:`fe_frog.postprocess`)
+    does: the run waits for its plots then, so its core is free. A figure whose child
+    fails is drawn again here, so an error is raised as without ``fork``.
     """
     jobs = plot_jobs(run_dir, series, summary)
     if not fork or len(jobs) < 2 or not can_fork():
         return _drawn(jobs)
-    theirs, mine = jobs[:1], jobs[1:]  # the child's figure is always drawn
-    pid = os.fork()
-    if pid == 0:  # the child: its figures, then out without the interpreter's teardown
-        code = 1
-        try:
-            _drawn(theirs)
-            code = 0
-        finally:
-            os._exit(code)
-    done = _drawn(mine)
-    _, status = os.waitpid(pid, 0)
-    if not (os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0):
-        return _drawn(jobs)
-    return [path for path, _ in theirs] + done
+    children = []
+    for job in jobs[:-1]:
+        pid = os.fork()
+        if pid == 0:  # the child: its figure, then out without the interpreter's teardown
+            code = 1
+            try:
+                code = _DRAWN if _drawn([job]) else _NOTHING
+            finally:
+                os._exit(code)
+        children.append((job, pid))
+    out = {}
+    last = jobs[-1]
+    out[last[0]] = bool(_drawn([last]))
+    for job, pid in children:
+        _, status = os.waitpid(pid, 0)
+        code = os.WEXITSTATUS(status) if os.WIFEXITED(status) else None
+        out[job[0]] = bool(_drawn([job])) if code not in (_DRAWN, _NOTHING) else code == _DRAWN
+    return [path for path, _ in jobs if out[path]]
