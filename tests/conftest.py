@@ -47,11 +47,37 @@ def pytest_collection_modifyitems(config, items):
                 item.add_marker(skip)
 
 
+#: models a test made through :func:`tracked`, destroyed when it ends, in creation order
+_TRACKED: list = []
+
+
+def tracked(model):
+    """``model``, destroyed when the test ends (collective: every rank made the same ones).
+
+    A plate model holds PETSc solvers that Python's collector cannot free (the C side
+    keeps references), each MUMPS factorization with communicators of its own: left to
+    the collector, the plate models of the MPI tier used up MPICH's 2048 communicators
+    (measured: 38 runs of test_plate_walls' h(P) scene on 2 ranks, ~54 each).
+    """
+    _TRACKED.append(model)
+    return model
+
+
 @pytest.fixture(autouse=True)
 def _gc_barrier():
-    """Free PETSc objects collectively after each test (as dolfinx's conftest does)."""
+    """Free PETSc objects collectively after each test (as dolfinx's conftest does).
+
+    petsc4py does not destroy a parallel object when Python collects it (the ranks would
+    do so at different times): it keeps it until ``PETSc.garbage_cleanup``, collective.
+    Objects the C side still references are not freed so: see :func:`tracked`.
+    """
     yield
+    while _TRACKED:
+        _TRACKED.pop(0).destroy()
     gc.collect()
+    petsc = sys.modules.get("petsc4py.PETSc")
+    if petsc is not None:
+        petsc.garbage_cleanup(_comm())
     _comm().barrier()
 
 

@@ -24,6 +24,7 @@ from mpi4py import MPI
 
 import numpy as np
 import pytest
+from conftest import tracked
 from test_contact import _closure_instant
 
 from fe_frog.config.scene import Scene
@@ -44,8 +45,8 @@ LOSS_AND_CLOSURE = {"theta0": -1.0, "h_T": "2*cos(2*tau)", "tau_end": 6.0, "Bi_g
 
 def _run(comm=SELF, **kw):
     """(the coupler, every StepInfo) of one run."""
-    m = make_model(comm, Scene.from_dict({"outputs": ["series"], "fields": False, **TIME,
-                                            **kw}))  # fmt: skip
+    m = tracked(make_model(comm, Scene.from_dict({"outputs": ["series"], "fields": False, **TIME,
+                                            **kw})))  # fmt: skip
     return m, list(m.evolve())
 
 

@@ -25,6 +25,7 @@ from mpi4py import MPI
 
 import numpy as np
 import pytest
+from conftest import tracked
 
 from fe_frog.config.scene import Scene
 from fe_frog.core.parameters import ParameterError
@@ -45,8 +46,8 @@ LOSS_AND_CLOSURE = {"theta0": -1.0, "h_T": "2*cos(2*tau)", "tau_end": 6.0}
 
 def _run(comm=SELF, **kw):
     """(the coupler, every StepInfo) of one run."""
-    m = make_model(comm, Scene.from_dict({"outputs": ["series"], "fields": False, **TIME,
-                                            **kw}))  # fmt: skip
+    m = tracked(make_model(comm, Scene.from_dict({"outputs": ["series"], "fields": False, **TIME,
+                                            **kw})))  # fmt: skip
     return m, list(m.evolve())
 
 

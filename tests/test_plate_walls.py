@@ -18,6 +18,7 @@ from mpi4py import MPI
 
 import numpy as np
 import pytest
+from conftest import tracked
 
 from fe_frog.config.scene import Scene
 from fe_frog.run import make_model
@@ -26,7 +27,8 @@ SELF = MPI.COMM_SELF
 
 
 def _rows(comm, kw: dict, tau_end: float = 1.0):
-    m = make_model(comm, Scene.from_dict({"outputs": ["series"], "fields": False, **kw}))
+    m = tracked(make_model(comm, Scene.from_dict({"outputs": ["series"], "fields": False,
+                                                  **kw})))  # fmt: skip
     rows = np.array([(i.tau, i.z, i.zdot, i.p, i.theta_wall, i.energy_residual)
                      for i in m.evolve(tau_end, 0.25)])  # fmt: skip
     return rows, m
