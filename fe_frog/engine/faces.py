@@ -21,7 +21,7 @@ and the same gap) by the coupler's secant, to round-off. No DOLFINx here.
 
 from __future__ import annotations
 
-from fe_frog.engine.state import STICK, Snapshot
+from fe_frog.engine.state import Snapshot
 
 __all__ = ["faces_stage"]
 
@@ -90,21 +90,10 @@ def faces_stage(cp, i, spec, Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom, wall
 
         x0 = max(-prior.reaction, 0.0)
     else:
-        body = cp.body
 
         def phase(x):
             coef, Ph, Pu = affine(x)
-            if cp.velocity_drive is not None:
-                w = cp.velocity_drive(t)
-                F = body.coefficient(w)[0]
-                P = body.coupled_pressure(w, Ph, Pu)
-                return P, (w, P, cp.gamma * F * w * P, F, 1.0, coef)
-            if mode == STICK:
-                F = cp.m0 * hF / Ph if Ph > 0.0 else 0.0
-                return Ph, (0.0, Ph, 0.0, F, 1.0, coef)
-            branch = 0 if mode is None else mode
-            res = body.solve_stage(zd_r, c, hF, Ph, Pu, prior.zd, branch=branch)
-            return res.P, (res.w, res.P, res.g, res.F, res.dG, coef)
+            return cp._contact_phase(t, mode, zd_r, c, hF, Ph, Pu, prior.zd, coef)
 
         x0 = max(prior.p, 0.0)
     varies = wl.varies(gap) or wr.varies(gap)

@@ -279,23 +279,12 @@ class Stages:
 
             x0 = max(-prior.reaction, 0.0)
         else:
-            body = self.body
 
             def phase(x):
                 h = Bo if own else wl.exchange(False, x)
                 coef = wl.affine(h, Bo, hT, A, B, S, U, open_=False)
                 Ph, Pu = P_hom + coef[0] * P_unit, coef[1] * P_unit
-                if self.velocity_drive is not None:
-                    w = self.velocity_drive(t)
-                    F = body.coefficient(w)[0]
-                    P = body.coupled_pressure(w, Ph, Pu)
-                    return P, (w, P, self.gamma * F * w * P, F, 1.0, coef)
-                if mode == STICK:
-                    F = self.m0 * hF / Ph if Ph > 0.0 else 0.0
-                    return Ph, (0.0, Ph, 0.0, F, 1.0, coef)
-                branch = 0 if mode is None else mode
-                res = body.solve_stage(zd_r, c, hF, Ph, Pu, prior.zd, branch=branch)
-                return res.P, (res.w, res.P, res.g, res.F, res.dG, coef)
+                return self._contact_phase(t, mode, zd_r, c, hF, Ph, Pu, prior.zd, coef)
 
             x0 = max(prior.p, 0.0)
         w, P, g, F, dG, coef = self._exchange_solve(phase, x0, wl.varies(gap) and not own)
@@ -321,6 +310,27 @@ class Stages:
             Y.ext["d" + k] = led[k] + c * inc
             Y.ext[k] = now.ext[k] + Y.ext["d" + k]
         return Y
+
+    def _contact_phase(self, t, mode, zd_r, c, hF, Ph, Pu, zd_prior, coef):
+        """(P, (w, P, g, F, dG, coef)) of a stage in contact whose p is Ph + g Pu.
+
+        The body's stage under the velocity drive, in stick or in slip (the Newton of
+        :meth:`Body.solve_stage`), for the wall algebra's ``coef`` of one exchange h: the
+        phase function of :meth:`_exchange_solve`, shared by the symmetric walls and the
+        walls that differ (:mod:`fe_frog.engine.faces`).
+        """
+        body = self.body
+        if self.velocity_drive is not None:
+            w = self.velocity_drive(t)
+            F = body.coefficient(w)[0]
+            P = body.coupled_pressure(w, Ph, Pu)
+            return P, (w, P, self.gamma * F * w * P, F, 1.0, coef)
+        if mode == STICK:
+            F = self.m0 * hF / Ph if Ph > 0.0 else 0.0
+            return Ph, (0.0, Ph, 0.0, F, 1.0, coef)
+        branch = 0 if mode is None else mode
+        res = body.solve_stage(zd_r, c, hF, Ph, Pu, zd_prior, branch=branch)
+        return res.P, (res.w, res.P, res.g, res.F, res.dG, coef)
 
     def _exchange_solve(self, phase, x0: float, varies: bool):
         """The stage with an exchange h(x) of its own state x (p, or the gap): x = phase(x).

@@ -97,17 +97,7 @@ class Heat2D(Heat):
         if key is None:
             self._cur = None
             return
-        cur = self._sets.get(key)
-        if cur is None:
-            cur = self._assemble_open(dofs)
-            self._sets[key] = cur
-            if len(self._sets) > OPEN_SETS:
-                _, old = self._sets.popitem(last=False)
-                self._evicted_builds += old.ops.builds
-                self._destroy_set(old)
-        else:
-            self._sets.move_to_end(key)
-        self._cur = cur
+        self._select(key, lambda: self._assemble_open(dofs))
 
     def set_exchange(self, key, dofs: np.ndarray, dh: np.ndarray) -> None:
         """Select the Robin operator of the wall function h = Bi + dh (owned wall ``dofs``).
@@ -117,10 +107,13 @@ class Heat2D(Heat):
         values, and the wall load h_T ∫ (Bi + dh) v ds. ``key``: the same on every rank.
         """
         self.open_key = key
+        self._select(key, lambda: self._assemble_open(dofs, dh))
+
+    def _select(self, key, assemble) -> None:
+        """Make the operator set ``key`` current: kept, or ``assemble()``d (LRU of OPEN_SETS)."""
         cur = self._sets.get(key)
         if cur is None:
-            cur = self._assemble_open(dofs, dh)
-            self._sets[key] = cur
+            cur = self._sets[key] = assemble()
             if len(self._sets) > OPEN_SETS:
                 _, old = self._sets.popitem(last=False)
                 self._evicted_builds += old.ops.builds
