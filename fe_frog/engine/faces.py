@@ -58,14 +58,7 @@ def faces_stage(cp, i, spec, Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom, wall
     AL = wall_hom - AR
     SL, UL, luL = _layer_stage(cp, wl, "layer", cp._rl[i], spec, stages, c, t, Y, hT)
     SR, UR, luR = _layer_stage(cp, wr, "layer_R", cp._rlR[i], spec, stages, c, t, Y, hT)
-    keys = wl.ledger
-    led = dict.fromkeys(keys, 0.0)
-    for name, a in spec.sources:
-        X = cp._source(name, stages)
-        if X is now:
-            continue
-        for k in keys:
-            led[k] += a * ((X.ext[k] - now.ext[k]) if name == "n-1" else X.ext["d" + k])
+    led = cp._ledger_sources(spec, stages, now, wl.ledger)
     prior = stages[i - 1] if i > 0 else now
 
     def affine(x):

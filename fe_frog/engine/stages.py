@@ -260,13 +260,7 @@ class Stages:
             lay.stage_hom(c, rl, wl.theta_far(t), Y.ext["layer"])
             lu = lay.unit(c)
             S, U = float(Y.ext["layer"][0]), float(lu[0])
-        led = dict.fromkeys(LEDGER, 0.0)
-        for name, a in spec.sources:
-            X = self._source(name, stages)
-            if X is now:
-                continue
-            for k in LEDGER:
-                led[k] += a * ((X.ext[k] - now.ext[k]) if name == "n-1" else X.ext["d" + k])
+        led = self._ledger_sources(spec, stages, now, LEDGER)
         prior = stages[i - 1] if i > 0 else now
         if gap:
             w = self.velocity_drive(t) if self.velocity_drive is not None else (
@@ -310,6 +304,17 @@ class Stages:
             Y.ext["d" + k] = led[k] + c * inc
             Y.ext[k] = now.ext[k] + Y.ext["d" + k]
         return Y
+
+    def _ledger_sources(self, spec, stages, now, keys) -> dict:
+        """The stage's known part of the wall ledger ``keys``: its sources' increments."""
+        led = dict.fromkeys(keys, 0.0)
+        for name, a in spec.sources:
+            X = self._source(name, stages)
+            if X is now:
+                continue
+            for k in keys:
+                led[k] += a * ((X.ext[k] - now.ext[k]) if name == "n-1" else X.ext["d" + k])
+        return led
 
     def _contact_phase(self, t, mode, zd_r, c, hF, Ph, Pu, zd_prior, coef):
         """(P, (w, P, g, F, dG, coef)) of a stage in contact whose p is Ph + g Pu.
