@@ -25,15 +25,11 @@ from mpi4py import MPI
 
 import numpy as np
 import pytest
-from conftest import tracked
+from test_plate2d_contact import CONTACT_EVENTS, SELF, _events, _run, _series
 
 from fe_frog.config.scene import Scene
 from fe_frog.core.parameters import ParameterError
-from fe_frog.run import make_model
 
-SELF = MPI.COMM_SELF
-CONTACT_EVENTS = ("contact-loss", "contact-closure")
-TIME = {"dt": 2e-3, "scheme": "bdf2"}
 #: the held tensor box that is the 1-D model (2 × 2 cells across are enough)
 BOX_1D = {"model": "plate3d", "plate_mesh": "structured", "aspect": 2.0, "width_aspect": 2.0,
           "mesh_ny": 2, "mesh_nz": 2, "sides": "constrained", "ends": "constrained",
@@ -42,21 +38,6 @@ BOX_1D = {"model": "plate3d", "plate_mesh": "structured", "aspect": 2.0, "width_
 BOX_FREE = {"model": "plate3d", "plate_mesh": "structured", "aspect": 2.0, "width_aspect": 2.0,
             "mesh_ny": 4, "mesh_nz": 4, "sides": "free", "ends": "free", "cells": 4}  # fmt: skip
 LOSS_AND_CLOSURE = {"theta0": -1.0, "h_T": "2*cos(2*tau)", "tau_end": 6.0}
-
-
-def _run(comm=SELF, **kw):
-    """(the coupler, every StepInfo) of one run."""
-    m = tracked(make_model(comm, Scene.from_dict({"outputs": ["series"], "fields": False, **TIME,
-                                            **kw})))  # fmt: skip
-    return m, list(m.evolve())
-
-
-def _events(infos) -> list[tuple[float, str]]:
-    return [(i.tau, i.event) for i in infos if i.event in CONTACT_EVENTS]
-
-
-def _series(infos) -> np.ndarray:
-    return np.array([[i.tau, i.z, i.zdot, i.p, i.theta_wall, i.gap] for i in infos])
 
 
 @pytest.mark.mpi
