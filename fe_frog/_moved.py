@@ -14,6 +14,7 @@ from __future__ import annotations
 import importlib
 import importlib.abc
 import importlib.machinery
+import importlib.util
 import sys
 import warnings
 
@@ -127,10 +128,13 @@ def forwarder(package: str, target: str):
 
     The old module's names are looked up in ``target`` on first use (so importing the
     package imports nothing more), with a DeprecationWarning that names their new place.
+    A submodule of the package is not looked up there: ``from package import submodule``
+    asks the package first, and looking in ``target`` would import it (for
+    ``fe_frog.output``, DOLFINx) before the submodule is found.
     """
 
     def __getattr__(name: str):
-        if name.startswith("__"):
+        if name.startswith("__") or importlib.util.find_spec(f"{package}.{name}") is not None:
             raise AttributeError(name)
         module = importlib.import_module(target)
         if not hasattr(module, name):

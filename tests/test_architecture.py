@@ -210,6 +210,18 @@ def test_old_names_are_the_new_modules():
     assert FieldWriter is new_writer and load_run is new_load_run
 
 
+def test_a_submodule_of_a_forwarding_package_imports_only_itself():
+    # ``from fe_frog.output import forking`` asks the package's forwarder first; it must
+    # not look the name up in the old module's new place (fields: DOLFINx)
+    code = (
+        "import sys\n"
+        "from fe_frog.output import forking\n"
+        f"print([m for m in sys.modules if m.split('.')[0] in {DOLFINX_MODULES!r}])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
 def test_own_code_uses_the_new_names():
     # the old names are for users' code; ours would hide a dependency from the layer check
     root = PKG.parent
