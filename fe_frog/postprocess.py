@@ -7,11 +7,10 @@ therefore starts this worker on rank 0 before it builds its model (:class:`Worke
 while the run imports DOLFINx, solves and writes its fields, the worker runs the
 companions and computes the stationary states of the scene (each in a forked child of
 its own, :func:`_fork`: SciPy and MPI are imported there), imports Matplotlib and loads
-its fonts; when the run ends it draws the PNGs from the run's series, the time
-histories in a forked child while it draws the others (the run waits then, so a core is
-free). The machine has two cores, so the work overlaps. Forking needs a
-single-threaded process: the worker stays one because MPI (which starts a thread) is
-initialized only in the companions' child.
+its fonts; when the run ends it draws the PNGs from the run's series, each but the
+last in a forked child (the run waits then, so a core is free). The machine has two
+cores, so the work overlaps. Forking needs a single-threaded process: the worker stays
+one because MPI (which starts a thread) is initialized only in the companions' child.
 
 The protocol is JSON lines over the worker's stdin and stdout; each reply names its kind:
 
@@ -83,7 +82,7 @@ def plot_series(run_dir: Path, series_npz: Path, summary: dict) -> list[str]:
 
 def _plots_reply(p: dict) -> dict:
     """The PNGs of a plot request, and whether a forked child drew one of them."""
-    from fe_frog.output.plotting import can_fork
+    from fe_frog.output.forking import can_fork
 
     forked = can_fork()
     return {"plots": plot_series(Path(p["dir"]), Path(p["series"]), p["summary"]),
@@ -150,24 +149,23 @@ def _fork(work) -> tuple[int, int] | None:
     The companions initialize MPI (their models run on COMM_SELF), whose library starts a
     thread, and the stationary states import SciPy: in children, this process stays
     single-threaded and lean, and may fork again for the plots
-    (:func:`fe_frog.output.plotting.plot_run`). None: no fork here (:func:`_collect` then
-    runs ``work`` itself).
+    (:func:`fe_frog.output.plotting.plot_run`). Called before the Matplotlib import, so
+    the children start at once (:mod:`fe_frog.output.forking` imports nothing heavy).
+    None: no fork here (:func:`_collect` then runs ``work`` itself).
     """
-    from fe_frog.output.plotting import can_fork
+    import fe_frog.output.forking as forking
 
-    if not can_fork():
+    if not forking.can_fork():
         return None
     r, w = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: the reply as JSON into the pipe, then out at once
-        code = 1
-        try:
-            os.close(r)
-            with os.fdopen(w, "w") as out:
-                json.dump(work(), out)
-            code = 0
-        finally:
-            os._exit(code)
+
+    def child() -> int:  # the reply as JSON into the pipe
+        os.close(r)
+        with os.fdopen(w, "w") as out:
+            json.dump(work(), out)
+        return 0
+
+    pid = forking.start(child)
     os.close(w)
     return pid, r
 
@@ -176,13 +174,12 @@ def _collect(child: tuple[int, int] | None, work) -> dict:
     """The forked child's reply (:func:`_fork`); ``work()`` here if there is none or it failed."""
     if child is None:
         return work()
+    import fe_frog.output.forking as forking
+
     pid, r = child
     with os.fdopen(r) as f:
         text = f.read()
-    _, status = os.waitpid(pid, 0)
-    if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0:
-        return json.loads(text)
-    return work()
+    return json.loads(text) if forking.exit_code(pid) == 0 else work()
 
 
 def _serve() -> int:

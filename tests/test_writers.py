@@ -90,7 +90,8 @@ from pathlib import Path
 import numpy as np
 import fe_frog.output.plotting as pl
 
-assert pl.can_fork(), "a fresh interpreter with one thread may fork"
+from fe_frog.output.forking import can_fork
+assert can_fork(), "a fresh interpreter with one thread may fork"
 tau = np.linspace(0.0, 30.0, 400)
 series = {"tau": tau, "zdot": np.maximum(np.sin(tau), 0.0), "p": 2 + np.cos(tau),
           "theta_wall": 1 + 0.5 * np.sin(tau), "friction_force": np.cos(2 * tau),
@@ -156,7 +157,7 @@ print(_collect(child, lambda: {"here": True}))
 def test_no_fork_in_a_process_with_threads():
     import threading
 
-    from fe_frog.output.plotting import can_fork
+    from fe_frog.output.forking import can_fork
 
     ev = threading.Event()
     t = threading.Thread(target=ev.wait)

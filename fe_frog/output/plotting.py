@@ -8,15 +8,14 @@ No DOLFINx.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-__all__ = ["can_fork", "decimate", "new_figure", "plot_fields", "plot_jobs", "plot_phase",
-           "plot_run", "plot_timeseries", "title_of"]  # fmt: skip
+__all__ = ["decimate", "new_figure", "plot_fields", "plot_jobs", "plot_phase", "plot_run",
+           "plot_timeseries", "title_of"]  # fmt: skip
 
 
 def new_figure(**kwargs) -> Figure:
@@ -231,18 +230,6 @@ def plot_jobs(run_dir: Path, series: dict, summary: dict) -> list:
     return jobs
 
 
-def can_fork() -> bool:
-    """Whether this process may fork safely: POSIX, and a single thread (Linux: /proc).
-
-    A forked child of a multi-threaded process holds only the forking thread, and locks
-    another thread held stay locked in it; the post-processing worker runs one thread.
-    """
-    try:
-        return hasattr(os, "fork") and len(os.listdir("/proc/self/task")) == 1
-    except OSError:
-        return False
-
-
 def _drawn(jobs) -> list[Path]:
     return [path for path, draw in jobs if draw(path) is not None]
 
@@ -260,24 +247,16 @@ def plot_run(run_dir: Path, series: dict, summary: dict, *, fork: bool = False) 
     does: the run waits for its plots then, so its core is free. A figure whose child
     fails is drawn again here, so an error is raised as without ``fork``.
     """
+    import fe_frog.output.forking as forking
+
     jobs = plot_jobs(run_dir, series, summary)
-    if not fork or len(jobs) < 2 or not can_fork():
+    if not fork or len(jobs) < 2 or not forking.can_fork():
         return _drawn(jobs)
-    children = []
-    for job in jobs[:-1]:
-        pid = os.fork()
-        if pid == 0:  # the child: its figure, then out without the interpreter's teardown
-            code = 1
-            try:
-                code = _DRAWN if _drawn([job]) else _NOTHING
-            finally:
-                os._exit(code)
-        children.append((job, pid))
-    out = {}
+    children = [(job, forking.start(lambda job=job: _DRAWN if _drawn([job]) else _NOTHING))
+                for job in jobs[:-1]]  # fmt: skip
     last = jobs[-1]
-    out[last[0]] = bool(_drawn([last]))
+    out = {last[0]: bool(_drawn([last]))}
     for job, pid in children:
-        _, status = os.waitpid(pid, 0)
-        code = os.WEXITSTATUS(status) if os.WIFEXITED(status) else None
+        code = forking.exit_code(pid)
         out[job[0]] = bool(_drawn([job])) if code not in (_DRAWN, _NOTHING) else code == _DRAWN
     return [path for path, _ in jobs if out[path]]
