@@ -26,8 +26,11 @@ __all__ = ["Checkpoints", "check_restart_scene", "checkpoint_bytes", "load_check
 
 
 
-def checkpoint_bytes(model, *, series_rows: int, extra: dict | None = None) -> bytes | None:
-    """The checkpoint file's bytes for a coupler ``model`` now (collective; None off rank 0)."""
+def _checkpoint_parts(model, *, series_rows: int, extra: dict | None = None):
+    """The checkpoint of a coupler ``model`` now as (meta, now, prev), not yet serialized.
+
+    Collective (the θ levels are gathered, as copies); None off rank 0.
+    """
     st = model.state()
     now = model.th.gather(st.now.theta)
     prev = model.th.gather(st.prev.theta)
@@ -49,9 +52,21 @@ def checkpoint_bytes(model, *, series_rows: int, extra: dict | None = None) -> b
         **(extra or {}),
     }
     meta["tau"] = st.tau
+    return meta, now, prev
+
+
+def _npz(parts) -> bytes:
+    """The checkpoint file's bytes of :func:`_checkpoint_parts`' result."""
+    meta, now, prev = parts
     buf = BytesIO()
     np.savez(buf, meta=np.array(json.dumps(meta)), x=now[0], theta=now[1], theta_prev=prev[1])
     return buf.getvalue()
+
+
+def checkpoint_bytes(model, *, series_rows: int, extra: dict | None = None) -> bytes | None:
+    """The checkpoint file's bytes for a coupler ``model`` now (collective; None off rank 0)."""
+    parts = _checkpoint_parts(model, series_rows=series_rows, extra=extra)
+    return None if parts is None else _npz(parts)
 
 
 def save_checkpoint(model, path: Path, *, series_rows: int, extra: dict | None = None,
@@ -87,18 +102,22 @@ class Checkpoints:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         self.writes = 0
-        self._pending: bytes | None = None
+        self._pending = None  #: the checkpoint taken last and not yet written (its parts)
         self._at = -math.inf
 
     def save(self, model, *, series_rows: int, last: bool = False) -> None:
-        """Take the checkpoint of ``model`` now (collective); write it if due."""
-        self._pending = checkpoint_bytes(model, series_rows=series_rows)
+        """Take the checkpoint of ``model`` now (collective); write it if due.
+
+        The state is gathered now and serialized only when the file is written: the
+        serialization (np.savez) cost two thirds of taking it.
+        """
+        self._pending = _checkpoint_parts(model, series_rows=series_rows)
         if last or time.monotonic() - self._at >= self.EVERY_S:
             self._write(durable=last)
 
     def _write(self, *, durable: bool) -> None:
         if self._pending is not None:
-            atomic_write(self.path, self._pending, durable=durable)
+            atomic_write(self.path, _npz(self._pending), durable=durable)
             self._pending = None
             self.writes += 1
         self._at = time.monotonic()

@@ -247,7 +247,7 @@ class FieldWriter:
             group = self._group(name)
             if (name, key) in self._written:  # a restart writing its start time again (or
                 del group[key]  # a time the XML of a killed run had not listed yet)
-            group.create_dataset(key, data=out[name].reshape(-1, 1))
+            _dataset(group, key, out[name].reshape(-1, 1))
             self._written.add((name, key))
         if new:
             self._times.append(tau)
@@ -319,6 +319,22 @@ class FieldWriter:
                 self._write_xml()
             self._h5.close()
             self._h5, self._groups = None, {}
+
+
+def _dataset(group, name: str, data) -> None:
+    """A contiguous float64 dataset ``name`` of ``group`` holding ``data`` (h5py's low-level API).
+
+    The same dataset as ``group.create_dataset(name, data=data)`` (type, shape, layout,
+    creation properties) at a third of the cost: the high-level call's argument handling
+    took two thirds of the field output of a planned run (726 datasets at 121 output times).
+    """
+    import h5py
+    import numpy as np
+
+    data = np.ascontiguousarray(data, dtype=np.float64)
+    space = h5py.h5s.create_simple(data.shape)
+    dset = h5py.h5d.create(group.id, name.encode(), h5py.h5t.IEEE_F64LE, space)
+    dset.write(h5py.h5s.ALL, h5py.h5s.ALL, data)
 
 
 def _time_name(t: float) -> str:
