@@ -11,7 +11,10 @@ Measured in the same run, on this machine:
 * ``mpirun -n 2 fe-frog run`` (``make demo``; forms and the C loop cached);
 * with ``--before DIR`` (a checkout of an earlier commit, e.g. made with
   ``git worktree add DIR COMMIT``) the same run of that code, for a before/after table;
-* the import times of the heavy libraries (``python -X importtime``).
+* the import times of the heavy libraries (``python -X importtime``);
+* the CPU time (user + system) of each command's whole process tree (the worker, its
+  forked children and MPI ranks included): the run's CPU over the machine's cores is a
+  lower bound of its wall time however well the work overlaps.
 
 Targets (the speed issue): the default run at most 1.0x the baseline, the demo at most
 1.5x. Tables go to results/benchmarks/whole_run.{csv,md}.
@@ -22,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -53,10 +57,26 @@ def _env(pythonpath: str | None = None) -> dict:
     return env
 
 
+#: the CPU seconds (user + system) of the last :func:`_timed` command's whole process tree
+_CPU = [0.0]
+
+
+def _children_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def _timed(cmd: list[str], env: dict, cwd: Path = ROOT) -> float:
+    """The wall time of ``cmd``; its process tree's CPU time goes to ``_CPU[0]``.
+
+    RUSAGE_CHILDREN counts every descendant that was waited for: the run's worker, its
+    forked children and the MPI launcher's ranks all are.
+    """
+    c0 = _children_cpu()
     t0 = time.perf_counter()
     res = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
     dt = time.perf_counter() - t0
+    _CPU[0] = _children_cpu() - c0
     if res.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} exited {res.returncode}:\n{res.stderr[-2000:]}")
     return dt
@@ -90,43 +110,50 @@ def main() -> int:
     env = _env()
     base = [sys.executable, str(ROOT / "benchmarks" / "mol_baseline.py"), "--N", "16",
             "--rtol", "1e-6", "--tau-end", "60"]  # fmt: skip
-    rows, parts = [], {}
+    rows, parts = [], {}  # rows: (command, median wall [s], median CPU [s])
     load0 = os.getloadavg()[0]
+
+    def median_of(walls, cpus):
+        return statistics.median(walls), statistics.median(cpus)
+
+    def runs(label, out_stem, renv, cwd=ROOT):
+        walls, cpus, sums = [], [], []
+        for k in range(rep):
+            w, s = _run(tmp / f"{out_stem}{k}", renv, cwd=cwd)
+            walls.append(w)
+            cpus.append(_CPU[0])
+            sums.append(s)
+        rows.append((label, *median_of(walls, cpus)))
+        return sums, {p: statistics.median(s["timing"].get(p, 0.0) for s in sums) for p in PARTS}
+
+    def timed(label, cmd):
+        walls, cpus = [], []
+        for _ in range(rep):
+            walls.append(_timed(cmd, env))
+            cpus.append(_CPU[0])
+        rows.append((label, *median_of(walls, cpus)))
+
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         _run(tmp / "warm", env)  # JIT and the C loop cached, fonts loaded
-        t_base = statistics.median(_timed(base, env) for _ in range(rep))
-        rows.append(("baseline: mol_baseline.py --N 16 --rtol 1e-6 --tau-end 60", t_base))
-        walls, sums = [], []
-        for k in range(rep):
-            w, s = _run(tmp / f"run{k}", env)
-            walls.append(w)
-            sums.append(s)
-        t_run = statistics.median(walls)
-        rows.append(("fe-frog run --set tau_end=60 (default scene)", t_run))
-        parts["now"] = {p: statistics.median(s["timing"].get(p, 0.0) for s in sums)
-                        for p in PARTS}  # fmt: skip
+        timed("baseline: mol_baseline.py --N 16 --rtol 1e-6 --tau-end 60", base)
+        sums, parts["now"] = runs("fe-frog run --set tau_end=60 (default scene)", "run", env)
         period = sums[0]["diagnostics"].get("period")
         if args.before:
             before = Path(args.before).resolve()
-            benv = _env(str(before))
-            bw, bs = [], []
-            for k in range(rep):
-                w, s = _run(tmp / f"before{k}", benv, cwd=before)
-                bw.append(w)
-                bs.append(s)
-            rows.append((f"before ({args.before}): fe-frog run --set tau_end=60",
-                         statistics.median(bw)))
-            parts["before"] = {p: statistics.median(s["timing"].get(p, 0.0) for s in bs)
-                               for p in PARTS}  # fmt: skip
+            _, parts["before"] = runs(f"before ({args.before}): fe-frog run --set tau_end=60",
+                                      "before", _env(str(before)), cwd=before)  # fmt: skip
         if not args.quick:
             demo = [str(BIN / "mpirun"), "-n", "2", str(BIN / "fe-frog"), "run", "--no-progress",
                     "--out", str(tmp / "demo")]  # fmt: skip
-            t_demo = statistics.median(_timed(demo, env) for _ in range(rep))
-            rows.append(("make demo: mpirun -n 2 fe-frog run (default scene, tau_end 40)", t_demo))
+            timed("make demo: mpirun -n 2 fe-frog run (default scene, tau_end 40)", demo)
+    t_base, c_base = rows[0][1], rows[0][2]
+    t_run, c_run = rows[1][1], rows[1][2]
     imports = {name: _import_time(stmt) for name, stmt in IMPORTS.items()}
-    lines = ["| command | wall [s] | / baseline |", "|---|---|---|"]
-    lines += [f"| {name} | {t:.2f} | {t / t_base:.2f} |" for name, t in rows]
+    lines = ["| command | wall [s] | / baseline | CPU [s] | CPU / baseline's wall |",
+             "|---|---|---|---|---|"]  # fmt: skip
+    lines += [f"| {name} | {t:.2f} | {t / t_base:.2f} | {c:.2f} | {c / t_base:.2f} |"
+              for name, t, c in rows]  # fmt: skip
     lines += ["", "| part of the default run [s] | " + " | ".join(parts) + " |",
               "|---|" + "---|" * len(parts)]  # fmt: skip
     for p in PARTS:
@@ -146,6 +173,10 @@ def main() -> int:
     ok = t_run <= 1.0 * t_base
     print(f"default run / baseline = {t_run / t_base:.2f} (target <= 1.0): "
           + ("met" if ok else "NOT met"))
+    ncpu = os.cpu_count() or 1
+    print(f"CPU of the default run (every process) {c_run:.2f} s, of the baseline {c_base:.2f} s: "
+          f"on {ncpu} cores the run cannot take less than {c_run / ncpu:.2f} s of wall time, "
+          f"{c_run / ncpu / t_base:.2f}x the baseline's wall, unless its CPU work shrinks")
     return 0
 
 
