@@ -134,8 +134,10 @@ def _cmd_plan(args, comm) -> int:
     import json
 
     from fe_frog.analysis.planner import plan_scene
+    from fe_frog.run import lift_off_samples
 
-    plan = plan_scene(_load_scene(args, planned_default=True), comm=comm)
+    plan = plan_scene(_load_scene(args, planned_default=True), comm=comm,
+                      lift_off=lift_off_samples)  # fmt: skip
     if comm.rank == 0:
         if args.json:
             print(json.dumps(plan.report(), indent=1))

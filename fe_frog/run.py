@@ -130,6 +130,16 @@ def _is_main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
+def lift_off_samples(comm, plate, layer, *, samples: int = 0) -> dict:
+    """The planner's lift-off hook (:func:`fe_frog.models.plate2d.liftoff.layer_samples`).
+
+    Imported only when a plate scene asks for it (DOLFINx).
+    """
+    from fe_frog.models.plate2d.liftoff import layer_samples
+
+    return layer_samples(comm, plate, layer, samples=samples)
+
+
 def make_model(comm: MPI.Comm, scene: Scene, *, setups=None):
     """The model the scene asks for (``model`` key; ``auto`` is planned first).
 
@@ -141,7 +151,7 @@ def make_model(comm: MPI.Comm, scene: Scene, *, setups=None):
     if scene["model"] == "auto":  # a plate scene may be planned to a plate model
         from fe_frog.analysis.planner import plan_scene
 
-        scene = plan_scene(scene, comm=comm).scene
+        scene = plan_scene(scene, comm=comm, lift_off=lift_off_samples).scene
     if scene["model"] == "plate2d":  # the 2-D cross-section (DOLFINx + gmsh)
         from fe_frog.models.plate2d.model import FrogSlider2D
 
@@ -191,7 +201,7 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
     if scene["model"] == "auto":  # the planner picks model and discretization
         from fe_frog.analysis.planner import plan_scene
 
-        plan = plan_scene(scene, comm=comm)
+        plan = plan_scene(scene, comm=comm, lift_off=lift_off_samples)
         scene = plan.scene
         if rank0:
             print(plan.one_line(), file=sys.stderr)

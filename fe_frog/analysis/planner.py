@@ -159,7 +159,9 @@ class Plan:
         """What was picked and why, in one line (``fe-frog run`` prints it)."""
         c = self.choice
         if self.tier is not None:
-            return _tier_line(self)
+            from fe_frog.analysis.tier_error import tier_line
+
+            return tier_line(self, _label)
         err = max(self.predicted_error.values())
         return (
             f"planned: {_label(c)} -- the cheapest choice "
@@ -267,6 +269,7 @@ def plan_scene(
     models_path: str | Path | None = None,
     allowed: tuple[str, ...] | None = None,
     comm=None,
+    lift_off=None,
 ) -> Plan:
     """Choose model and discretization for ``scene`` (see the module docstring).
 
@@ -279,6 +282,11 @@ def plan_scene(
             can be built enters the costs, so on several ranks pass it: the planner then
             asks every rank (collectively) and all of them make the same plan. None: this
             process alone.
+        lift_off: the hook that runs the 1-D layer and the plate's static contact
+            (:func:`fe_frog.models.plate2d.liftoff.layer_samples`; ``run.lift_off_samples``
+            imports it). With it, a plate that lifts off may get the inexact 1-D layer
+            when its estimated error fits (:mod:`fe_frog.analysis.tier_error`); without,
+            it keeps the plate model.
 
     Returns:
         The :class:`Plan`; ``plan.scene`` is the scene with the chosen keys set.
@@ -287,7 +295,7 @@ def plan_scene(
 
     if is_plate_scene(scene):  # which tier the plate needs first (analysis/tiers.py)
         return _plan_plate(scene, safety=safety, models_path=models_path, allowed=allowed,
-                           comm=comm)  # fmt: skip
+                           comm=comm, lift_off=lift_off)  # fmt: skip
     em = load_error_models(models_path)
     v = scene.values
     rtol = v["accuracy_rtol"]
@@ -498,29 +506,36 @@ def plan_scene(
     )
 
 
-def _plan_plate(scene: Scene, *, safety, models_path, allowed, comm) -> Plan:
-    """Plan a plate scene: the cheapest exact tier, then (the 1-D layer) its discretization.
+def _plan_plate(scene: Scene, *, safety, models_path, allowed, comm, lift_off=None) -> Plan:
+    """Plan a plate scene: the cheapest tier, then (the 1-D layer) its discretization.
 
-    The 1-D layer is planned as any 1-D scene (its error models, ``accuracy.rtol``); the
-    plate models have no error or cost model, so a plate tier keeps the discretization
-    the scene gives and the plan says so.
+    The exact tiers first; where only lift-off rules out the 1-D layer and ``lift_off`` is
+    given, its estimated error (:mod:`fe_frog.analysis.tier_error`) decides. The 1-D layer
+    is planned as any 1-D scene (an inexact one for the rest of rtol); the plate models
+    have no error or cost model, so a plate tier keeps the scene's discretization.
     """
+    from fe_frog.analysis import tier_error as te
     from fe_frog.analysis.tiers import cheapest_tier
 
     tier = cheapest_tier(scene)
-    head = [f"plate scene (the {tier.full_model} model): {tier.name}, exact -- {tier.why}"]
-    head += [f"not taken: {r}" for r in tier.rejected]
+    v = scene.values
+    rtol = v["accuracy_rtol"] if v["accuracy_rtol"] is not None else DEFAULT_RTOL
+    quantities = list(v["accuracy_quantities"])
+    tier, est, lines = te.consider_layer(comm, scene, tier, rtol, quantities, lift_off,
+                                         limit_cycle_quantities)  # fmt: skip
+    head = [f"plate scene (the {tier.full_model} model): {tier.name}, "
+            f"{'exact' if tier.exact else 'inexact'} -- {tier.why}", *lines]
+    share = 1.0 if tier.exact else 1.0 - te.SHARE
     if tier.scene["model"] == "auto":  # the κ-scaled 1-D layer, sized to accuracy.rtol
-        plan = plan_scene(tier.scene, safety=safety, models_path=models_path,
+        sub = tier.scene if share == 1.0 else tier.scene.replace(accuracy_rtol=share * rtol)
+        plan = plan_scene(sub, safety=safety, models_path=models_path,
                           allowed=allowed, comm=comm)  # fmt: skip
         plan.choice = {**tier.keys, **plan.choice}
         plan.scene = scene.replace(**plan.choice)
         plan.reasoning = head + plan.reasoning
-        plan.tier = tier.report()
+        plan.requested["rtol"] = rtol
+        plan.tier = {**tier.report(), "estimate": est}
         return plan
-    v = scene.values
-    rtol = v["accuracy_rtol"] if v["accuracy_rtol"] is not None else DEFAULT_RTOL
-    quantities = list(v["accuracy_quantities"])
     return Plan(
         scene=tier.scene,
         choice=dict(tier.keys),
@@ -530,22 +545,8 @@ def _plan_plate(scene: Scene, *, safety, models_path, allowed, comm) -> Plan:
         reasoning=head,
         warnings=["the plate models have no error models: the discretization (cells, the "
                   "mesh keys, scheme, dt) is the scene's, and accuracy.rtol is not checked"],
-        tier=tier.report(),
+        tier={**tier.report(), "estimate": est},
     )  # fmt: skip
-
-
-def _tier_line(plan: Plan) -> str:
-    """The one-line plan of a plate scene: the tier, why, and (1-D layer) the discretization."""
-    t = plan.tier
-    reason = t["why"].split(":")[0]
-    if t["tier"] != "the κ-scaled 1-D layer":
-        return (f"planned: {t['tier']} for the {t['full_model']} scene -- exact ({reason}); "
-                f"discretization as given (no error model for the plate models; fe-frog plan "
-                f"explains)")  # fmt: skip
-    err = max(plan.predicted_error.values())
-    return (f"planned: {t['tier']} (κ = {t['p_factor']:.4g}) for the {t['full_model']} scene "
-            f"-- exact ({reason}); {_label(plan.choice)}, predicted to reach rtol = "
-            f"{plan.requested['rtol']:g} (predicted {err:.2g}; fe-frog plan explains)")
 
 
 def _compiled_schemes(values: dict, em: dict, comm=None, model: str = "modal") -> set[str]:

@@ -34,8 +34,11 @@ tensor meshes discretely, to round-off):
   sides as its ends);
 * otherwise **the full model**. The cheaper tiers that are not exact (the 1-D layer with
   lift-off: p̄ exceeds κ θ̄ by the gap term of §3; generalized plane strain, the W → ∞
-  limit of free sides) are named in :attr:`Tier.rejected` with the reason: no error model
-  bounds their difference for the planner's quantities, so they are not chosen.
+  limit of free sides) are named in :attr:`Tier.rejected` with the reason. For the 1-D layer
+  with lift-off the tier carries its keys (:attr:`Tier.layer_keys`), and the planner
+  estimates its error (:mod:`fe_frog.analysis.tier_error`: static plate solves for the
+  layer's θ(x)) and takes it when the estimate is within its share of ``accuracy.rtol``;
+  generalized plane strain has no error model and is never chosen.
 
 The planner (:func:`fe_frog.analysis.planner.plan_scene`) calls :func:`cheapest_tier` for a plate
 scene and sizes the 1-D layer to ``accuracy.rtol`` as any 1-D scene. This module imports
@@ -78,6 +81,9 @@ class Tier:
         full_model: the model the scene describes (``plate2d`` or ``plate3d``).
         why: the reason, one sentence.
         rejected: the cheaper tiers not taken, each with its reason.
+        layer_keys: where the only obstacle to the 1-D layer is lift-off (unilateral walls,
+            a free face pair), the changes that make the (inexact) κ-scaled layer; the
+            planner estimates its error (:mod:`fe_frog.analysis.tier_error`). Else None.
     """
 
     scene: Scene
@@ -88,6 +94,7 @@ class Tier:
     full_model: str
     why: str
     rejected: tuple[str, ...] = field(default=())
+    layer_keys: dict | None = None
 
     def report(self) -> dict:
         """The tier as the planner report's ``tier`` section (JSON)."""
@@ -212,11 +219,13 @@ def cheapest_tier(scene: Scene) -> Tier:
         one_d = _make(scene, _one_d_keys(scene, k, "auto" if auto else "fe"))
         return Tier(*one_d, k, True,
                     "the κ-scaled 1-D layer", model, why)  # fmt: skip
+    lift = None
     if not not_1d:
         not_1d.append("the κ-scaled 1-D layer: unilateral walls with a free face pair lift off "
                       "at the edges, and the gap term raises p̄ above κ θ̄ (docs/plate3d.md §3, "
-                      "§6: 5-8 % of p̄ in the static study at h = L/8); no error model "
-                      "bounds it")  # fmt: skip
+                      "§6: 5-8 % of p̄ in the static study at h = L/8); not exact, its error is "
+                      "estimated where the planner has the lift-off hook")  # fmt: skip
+        lift = _one_d_keys(scene, k, "auto" if auto else "fe")
     rejected = list(not_1d)
     if model == "plate3d" and not fields and free != (True, True):
         sides_held = not free[0]
@@ -231,11 +240,11 @@ def cheapest_tier(scene: Scene) -> Tier:
                    "is its x-y cross-section in plane strain (aspect = W/L, the sides as its "
                    "ends), lift-off included")
         return Tier(*_make(scene, keys), 1.0, True,
-                    "plate2d in plane strain", model, why, tuple(rejected))  # fmt: skip
+                    "plate2d in plane strain", model, why, tuple(rejected), lift)  # fmt: skip
     if model == "plate3d" and not fields:
         rejected.append("plate2d, generalized plane strain: the W -> ∞ limit of free sides, "
                         f"not exact at W/L = {_width(scene):g} (docs/plate3d.md §6)")
     why = ("no cheaper tier is exact for this scene" if not fields else
            "fields are asked for: the plate model writes them")  # fmt: skip
     return Tier(*_make(scene, here), 1.0, True, model, model, why,
-                tuple(rejected))  # fmt: skip
+                tuple(rejected), lift)  # fmt: skip

@@ -367,13 +367,15 @@ def _plan(points: list[Point], chains: dict[str, list[str]], comm=None) -> None:
     if not auto:
         return
     from fe_frog.analysis.planner import plan_scene
+    from fe_frog.run import lift_off_samples
 
     plans, made = {}, {}
     for p in auto:
         key = _plan_key(p.scene)
         try:
             if key is None or key not in made:
-                plan = plan_scene(p.scene, comm=comm)  # collective: every rank, same points
+                # collective: every rank, same points
+                plan = plan_scene(p.scene, comm=comm, lift_off=lift_off_samples)
                 if key is not None:
                     made[key] = plan
             plans[p.id] = plan if key is None else made[key]

@@ -1,0 +1,186 @@
+"""The error model of the inexact tier: the κ-scaled 1-D layer of a plate that lifts off.
+
+A unilateral plate with a free face pair that meets the walls lifts off at the edges, and
+its mean pressure is p̄(θ) = κ θ̄ + (the gap term of docs/plate3d.md §3) ≥ κ θ̄: the
+κ-scaled 1-D layer is not exact for it. This module *computes* (does not fit) how far off
+it is for a given scene, at plan time (docs/plate3d.md §6, "the inexact tier"):
+
+1. run the layer itself (FE on the plate's x-nodes, the plate scene's scheme and dt, to
+   its ``tau_end``) and take θ(x) at :data:`SAMPLES` output times;
+2. solve the plate's static unilateral contact for each θ(x), on the plate scene's own
+   mesh (the mesh the plate run would use, so there is no coarse-mesh error against that
+   run): the lift-off term is p̄_plate(θ) − κ θ̄, and
+   ``e_p = max_k |p̄_plate(θ_k) − κ θ̄_k| / max_τ κ p_1D`` is the layer's error in the
+   pressure series for the layer's own θ (and bounds its error in max p);
+3. the dynamics: a perturbation of p of that size also moves ż and the period. The layer
+   is run once more with κ → κ (1 + e_p) (p moves by at most e_p max p everywhere, the
+   size of the lift-off term), and the relative changes of the run's max ż, max p and
+   (when both runs complete :data:`N_CYCLES` stick-slip cycles) the period are that
+   quantity's estimate;
+4. ``est = FACTOR × max(e_p, the requested quantities' estimates)``. The layer is
+   accepted when ``est ≤ SHARE × accuracy.rtol``; the planner then sizes its
+   discretization for the other ``(1 − SHARE) × rtol``. :data:`FACTOR` covers what the
+   static estimate does not see: the plate's θ is not the layer's θ(x) under lift-off
+   (the local frictional flux follows P(y, z); ``Bi_gap`` acts at the open nodes), and
+   the p error feeds back into the heating. Its value comes from the measured est/true
+   ratios of docs/plate3d.md §6.
+
+The static solves and the layer runs need DOLFINx, so they are the *hook* the planner
+receives (:func:`fe_frog.models.plate2d.liftoff.layer_samples`, passed in by ``run.py``,
+the CLI and the sweeps); this module imports no DOLFINx.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from fe_frog.config.scene import Scene
+
+__all__ = ["FACTOR", "SAMPLES", "SHARE", "consider_layer", "describe", "estimate_layer_error",
+           "tier_line"]
+
+#: Output times at which the plate's static contact is solved.
+SAMPLES = 16
+#: The share of accuracy.rtol given to the layer's model error (the rest: its discretization).
+SHARE = 0.5
+#: Safety factor on the estimate (docs/plate3d.md §6: the measured true/est ratios).
+FACTOR = 2.0
+#: Stick-slip cycles both runs must complete for a period estimate.
+N_CYCLES = 2
+_FE_SCHEMES = ("be", "bdf2", "sdirk2")
+
+
+def _run_scene(scene: Scene, keys: dict, plate: Scene) -> Scene:
+    """The layer as run for the estimate: FE on the plate's x-nodes, the plate's steps."""
+    v = plate.values
+    scheme = v["scheme"] if v["scheme"] in _FE_SCHEMES else "bdf2"
+    return scene.replace(**{**keys, "model": "fe", "cells": v["cells"], "scheme": scheme,
+                            "outputs": ["series"], "fields": False})  # fmt: skip
+
+
+def _rel(a: float, b: float) -> float:
+    v = abs(a - b) / abs(b)
+    return v if math.isfinite(v) else math.inf
+
+
+def estimate_layer_error(comm, scene: Scene, plate: Scene, kappa: float, quantities, hook,
+                         cycles, *, samples: int = SAMPLES) -> dict:  # fmt: skip
+    """The estimated error of the κ-scaled 1-D layer for ``scene`` (collective).
+
+    Args:
+        comm: the communicator (every rank runs the same layer and static solves).
+        scene: the scene as given (``model = "auto"`` or a plate model).
+        plate: the plate tier's scene (``plate2d``/``plate3d``): the static solves' mesh.
+        kappa: the bilateral κ of the plate.
+        quantities: the requested accuracy quantities.
+        hook: :func:`fe_frog.models.plate2d.liftoff.layer_samples` (or the same signature).
+        cycles: :func:`fe_frog.analysis.planner.limit_cycle_quantities` (passed in: the
+            planner imports this module).
+        samples: the static solves (output times).
+
+    Returns:
+        ``e_p`` (the static lift-off estimate), ``quantities`` (each requested quantity's
+        estimate, or None where undefined), ``est`` (FACTOR × the largest), the counts
+        and the seconds spent.
+    """
+    from fe_frog.analysis.tiers import _one_d_keys
+
+    t0 = time.perf_counter()
+    base = _run_scene(scene, _one_d_keys(scene, kappa, "fe"), plate)
+    s = hook(comm, plate, base, samples=samples)
+    p_max = kappa * float(np.max(s["p"]))
+    lift = s["sample_pbar"] - kappa * s["sample_theta_bar"]
+    e_p = float(np.max(np.abs(lift))) / p_max if lift.size else math.inf
+    k2 = kappa * (1.0 + e_p)
+    pert = hook(comm, plate, _run_scene(scene, _one_d_keys(scene, k2, "fe"), plate), samples=0)
+    per = {"p_max": _rel(k2 * float(np.max(pert["p"])), p_max),
+           "zdot_max": _rel(float(np.max(pert["zdot"])), float(np.max(s["zdot"])))}
+    a = cycles(s["tau"], s["zdot"], s["p"], n_cycles=N_CYCLES)
+    b = cycles(pert["tau"], pert["zdot"], pert["p"], n_cycles=N_CYCLES)
+    fa, fb = math.isfinite(a["period"]), math.isfinite(b["period"])
+    per["period"] = _rel(b["period"], a["period"]) if fa and fb else (None if fa == fb else
+                                                                      math.inf)  # fmt: skip
+    q_est = {q: (max(e_p, per[q]) if q == "p_max" else per.get(q)) for q in quantities}
+    worst = max([e_p, *(e for e in q_est.values() if e is not None)])
+    return {"e_p": e_p, "quantities": q_est, "est": FACTOR * worst, "factor": FACTOR,
+            "share": SHARE, "samples": int(lift.size), "static_cells": s["static_cells"],
+            "layer_steps": int(s["tau"].size - 1),
+            "seconds": time.perf_counter() - t0,
+            "seconds_static": s["seconds_static"]}  # fmt: skip
+
+
+def describe(est: dict, rtol: float) -> str:
+    """The reasoning line of the estimate: the numbers and the decision."""
+    undefined = [q for q, e in est["quantities"].items() if e is None]
+    qs = ", ".join(f"{q} {e:.2e}" for q, e in est["quantities"].items() if e is not None)
+    ok = est["est"] <= est["share"] * rtol
+    line = (f"estimated lift-off error of the κ-scaled 1-D layer: {est['est']:.2e} "
+            f"(= {est['factor']:g} × max of the static lift-off term e_p = {est['e_p']:.2e}"
+            f"{', ' + qs if qs else ''}; {est['samples']} static solves on the plate's "
+            f"{est['static_cells']} cells, {est['seconds']:.2g} s) "
+            f"{'<=' if ok else '>'} {est['share']:g} × rtol = {est['share'] * rtol:.3g}: "
+            + ("the layer is taken" if ok else "the plate model is kept"))  # fmt: skip
+    if undefined:
+        line += f" (undefined, not counted: {', '.join(undefined)}: the layer's run completes "
+        line += f"fewer than {N_CYCLES} stick-slip cycles)"
+    return line
+
+
+def consider_layer(comm, scene: Scene, tier, rtol: float, quantities, hook, cycles):
+    """The tier the planner takes: ``tier``, or the inexact 1-D layer if its estimate fits.
+
+    Returns:
+        (the tier, the estimate or None, the reasoning lines: the tiers not taken and the
+        estimate).
+    """
+    from dataclasses import replace
+
+    from fe_frog.analysis.tiers import plate_kappa
+
+    lines = [f"not taken: {r}" for r in tier.rejected]
+    if tier.layer_keys is None:
+        return tier, None, lines
+    if hook is None:
+        lines.append("the lift-off error of the κ-scaled 1-D layer is not estimated here (no "
+                     "lift-off hook given to the planner): the plate tier is kept")  # fmt: skip
+        return tier, None, lines
+    k = plate_kappa(scene)
+    est = estimate_layer_error(comm, scene, tier.scene, k, quantities, hook, cycles)
+    lines.append(describe(est, rtol))
+    if est["est"] > SHARE * rtol:
+        return tier, est, lines
+    why = (f"unilateral walls lift off at the free edges (not exact), but the estimated "
+           f"lift-off error {est['est']:.2g} is within {SHARE:g} × rtol; it runs as "
+           "E1 -> κ E1: SI series are the plate's, p = p̄/κ")  # fmt: skip
+    keys = {k_: v for k_, v in tier.layer_keys.items() if k_ == "model" or scene[k_] != v}
+    layer = replace(tier, scene=scene.replace(**keys), keys=keys, p_factor=k, exact=False,
+                    name="the κ-scaled 1-D layer", why=why,
+                    rejected=(*tier.rejected[1:], f"{tier.name}: the 1-D layer is estimated "
+                              "to be within rtol"))  # fmt: skip
+    lines = [f"not taken: {r}" for r in layer.rejected] + lines[len(tier.rejected):]
+    lines.append(f"the layer's discretization is planned for the rest of rtol: "
+                 f"{1.0 - SHARE:g} × {rtol:g}")  # fmt: skip
+    return layer, est, lines
+
+
+def tier_line(plan, label) -> str:
+    """The one-line plan of a plate scene: the tier, why, and (1-D layer) the discretization.
+
+    ``label``: the planner's label of a 1-D choice.
+    """
+    t = plan.tier
+    reason = t["why"].split(":")[0]
+    if t["tier"] != "the κ-scaled 1-D layer":
+        return (f"planned: {t['tier']} for the {t['full_model']} scene -- exact ({reason}); "
+                f"discretization as given (no error model for the plate models; fe-frog plan "
+                f"explains)")  # fmt: skip
+    err = max(plan.predicted_error.values())
+    how = (f"exact ({reason})" if t["exact"] else
+           f"estimated lift-off error {t['estimate']['est']:.2g}")  # fmt: skip
+    return (f"planned: {t['tier']} (κ = {t['p_factor']:.4g}) for the {t['full_model']} scene "
+            f"-- {how}; {label(plan.choice)}, predicted to reach rtol = "
+            f"{plan.requested['rtol']:g} (predicted {err:.2g}; fe-frog plan explains)")
+
