@@ -7,16 +7,20 @@ it is for a given scene, at plan time (docs/plate3d.md §6, "the inexact tier"):
 
 1. run the layer itself (FE on the plate's x-nodes, the plate scene's scheme and dt, to
    its ``tau_end``) and take θ(x) at :data:`SAMPLES` output times;
-2. solve the plate's static unilateral contact for each θ(x), on the plate scene's own
-   mesh (the mesh the plate run would use, so there is no coarse-mesh error against that
-   run): the lift-off term is p̄_plate(θ) − κ θ̄, and
+2. solve the plate's static unilateral contact for θ(x) at the steps where it lifts off
+   most, on the plate scene's own mesh (the mesh the plate run would use, so there is no
+   coarse-mesh error against that run). The steps are screened exactly: the bilateral P
+   is linear in θ (one bilateral solve per x-node gives it at every step by a mat-vec),
+   a θ with bilateral P ≥ 0 does not lift off, and the :data:`SAMPLES` steps of largest
+   bilateral tension get a unilateral solve. The lift-off term is p̄_plate(θ) − κ θ̄, and
    ``e_p = max_k |p̄_plate(θ_k) − κ θ̄_k| / max_τ κ p_1D`` is the layer's error in the
    pressure series for the layer's own θ (and bounds its error in max p);
-3. the dynamics: a perturbation of p of that size also moves ż and the period. The layer
-   is run once more with κ → κ (1 + e_p) (p moves by at most e_p max p everywhere, the
-   size of the lift-off term), and the relative changes of the run's max ż, max p and
-   (when both runs complete :data:`N_CYCLES` stick-slip cycles) the period are that
-   quantity's estimate;
+3. max p: |max p̄ − max κ p_1D| ≤ max |p̄ − κ p_1D|, so e_p is its estimate. ż and the
+   period: a perturbation of p of that size moves them too. The layer is run once more
+   with κ → κ (1 + e_p) (p moves by up to e_p max p, the size of the lift-off term, but
+   at every time, not only while the plate lifts off: an over-estimate, docs/plate3d.md
+   §6), and the relative changes of the run's max ż and (when both runs complete
+   :data:`N_CYCLES` stick-slip cycles) the period are those quantities' estimates;
 4. ``est = FACTOR × max(e_p, the requested quantities' estimates)``. The layer is
    accepted when ``est ≤ SHARE × accuracy.rtol``; the planner then sizes its
    discretization for the other ``(1 − SHARE) × rtol``. :data:`FACTOR` covers what the
@@ -42,7 +46,7 @@ from fe_frog.config.scene import Scene
 __all__ = ["FACTOR", "SAMPLES", "SHARE", "consider_layer", "describe", "estimate_layer_error",
            "tier_line"]
 
-#: Output times at which the plate's static contact is solved.
+#: At most this many unilateral static solves (the steps of largest bilateral tension).
 SAMPLES = 16
 #: The share of accuracy.rtol given to the layer's model error (the rest: its discretization).
 SHARE = 0.5
@@ -93,20 +97,22 @@ def estimate_layer_error(comm, scene: Scene, plate: Scene, kappa: float, quantit
     s = hook(comm, plate, base, samples=samples)
     p_max = kappa * float(np.max(s["p"]))
     lift = s["sample_pbar"] - kappa * s["sample_theta_bar"]
-    e_p = float(np.max(np.abs(lift))) / p_max if lift.size else math.inf
+    # no step in bilateral tension: no lift-off at all, e_p = 0 exactly
+    e_p = float(np.max(np.abs(lift), initial=0.0)) / p_max if p_max > 0.0 else math.inf
     k2 = kappa * (1.0 + e_p)
     pert = hook(comm, plate, _run_scene(scene, _one_d_keys(scene, k2, "fe"), plate), samples=0)
-    per = {"p_max": _rel(k2 * float(np.max(pert["p"])), p_max),
-           "zdot_max": _rel(float(np.max(pert["zdot"])), float(np.max(s["zdot"])))}
+    per = {"zdot_max": _rel(float(np.max(pert["zdot"])), float(np.max(s["zdot"])))}
     a = cycles(s["tau"], s["zdot"], s["p"], n_cycles=N_CYCLES)
     b = cycles(pert["tau"], pert["zdot"], pert["p"], n_cycles=N_CYCLES)
     fa, fb = math.isfinite(a["period"]), math.isfinite(b["period"])
     per["period"] = _rel(b["period"], a["period"]) if fa and fb else (None if fa == fb else
                                                                       math.inf)  # fmt: skip
-    q_est = {q: (max(e_p, per[q]) if q == "p_max" else per.get(q)) for q in quantities}
+    # max p: |max a − max b| <= max |a − b|, so e_p bounds it; ż and the period: the run
+    q_est = {q: (e_p if q == "p_max" else per.get(q)) for q in quantities}
     worst = max([e_p, *(e for e in q_est.values() if e is not None)])
     return {"e_p": e_p, "quantities": q_est, "est": FACTOR * worst, "factor": FACTOR,
             "share": SHARE, "samples": int(lift.size), "static_cells": s["static_cells"],
+            "steps_in_tension": s["steps_in_tension"],
             "layer_steps": int(s["tau"].size - 1),
             "seconds": time.perf_counter() - t0,
             "seconds_static": s["seconds_static"]}  # fmt: skip
@@ -119,8 +125,10 @@ def describe(est: dict, rtol: float) -> str:
     ok = est["est"] <= est["share"] * rtol
     line = (f"estimated lift-off error of the κ-scaled 1-D layer: {est['est']:.2e} "
             f"(= {est['factor']:g} × max of the static lift-off term e_p = {est['e_p']:.2e}"
-            f"{', ' + qs if qs else ''}; {est['samples']} static solves on the plate's "
-            f"{est['static_cells']} cells, {est['seconds']:.2g} s) "
+            f"{', ' + qs if qs else ''}; {est['steps_in_tension']} of {est['layer_steps']} steps "
+            f"of the layer put the bilateral plate in tension, {est['samples']} unilateral "
+            f"static solves on the plate's {est['static_cells']} cells, "
+            f"{est['seconds']:.2g} s) "
             f"{'<=' if ok else '>'} {est['share']:g} × rtol = {est['share'] * rtol:.3g}: "
             + ("the layer is taken" if ok else "the plate model is kept"))  # fmt: skip
     if undefined:

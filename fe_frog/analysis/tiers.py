@@ -225,7 +225,12 @@ def cheapest_tier(scene: Scene) -> Tier:
                       "at the edges, and the gap term raises p̄ above κ θ̄ (docs/plate3d.md §3, "
                       "§6: 5-8 % of p̄ in the static study at h = L/8); not exact, its error is "
                       "estimated where the planner has the lift-off hook")  # fmt: skip
-        lift = _one_d_keys(scene, k, "auto" if auto else "fe")
+        gap = v["Bi_gap_law"] is not None or v["Bi_gap"] not in (None, scene.groups["Bi"])
+        if gap:  # docs/plate3d.md §6: an insulated gap made the error 5x the estimate
+            not_1d[-1] += ("; its error is not estimated with Bi_gap or Bi_gap_law (the open "
+                           "edges exchange differently, which the static estimate misses)")
+        else:
+            lift = _one_d_keys(scene, k, "auto" if auto else "fe")
     rejected = list(not_1d)
     if model == "plate3d" and not fields and free != (True, True):
         sides_held = not free[0]

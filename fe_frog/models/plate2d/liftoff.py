@@ -30,16 +30,37 @@ def _theta_profile(comm, model) -> tuple[np.ndarray, np.ndarray]:
     return rows[:, 0], rows[:, 1]
 
 
-def _pick(tau: np.ndarray, score: np.ndarray, samples: int) -> list[int]:
-    """Half the samples where the wall excess is largest, half spread evenly in time."""
-    top = [int(i) for i in np.argsort(-score, kind="stable")[: samples // 2]]
-    marks = tau[-1] * np.arange(1, samples - len(top) + 1) / (samples - len(top))
-    even = [min(int(np.searchsorted(tau, m * (1.0 - 1e-12))), tau.size - 1) for m in marks]
-    return sorted(set(top + even))
+def _wall_pressure(st, x: np.ndarray, th: np.ndarray) -> np.ndarray:
+    """This rank's wall-node pressures of a static solve for θ(x) (both walls)."""
+    st.theta.interpolate(lambda X: np.interp(X[0], x, th))
+    st.el.set_all_active()
+    return np.array(st.el.solve_contact(st.theta.x.petsc_vec).P, dtype=float)
 
 
-def _static_solver(comm, plate: Scene):
-    """The plate's static unilateral contact on the plate scene's own mesh, and its cells."""
+def _tension(comm, plate: Scene, x: np.ndarray, thetas: np.ndarray) -> np.ndarray:
+    """max(0, −min P) of the *bilateral* plate for each θ(x) row of ``thetas`` (collective).
+
+    The bilateral P is linear in the nodal θ: one bilateral solve per node of x gives the
+    matrix G, and G θ at every step costs a mat-vec. A θ whose bilateral P ≥ 0 on both
+    walls does not lift off (the bilateral solution is the unilateral one, p̄ = κ θ̄):
+    only steps with tension need a unilateral solve.
+    """
+    st, _ = _static_solver(comm, plate, "bilateral")
+    try:
+        G = np.column_stack([_wall_pressure(st, x, np.eye(x.size)[i]) for i in range(x.size)])
+    finally:
+        st.destroy()
+    from mpi4py import MPI
+
+    low = (G @ thetas.T).min(axis=0) if G.shape[0] else np.full(len(thetas), np.inf)
+    low = np.ascontiguousarray(low, dtype=float)
+    out = np.empty_like(low)
+    comm.Allreduce(low, out, op=MPI.MIN)
+    return np.maximum(-out, 0.0)
+
+
+def _static_solver(comm, plate: Scene, contact: str = "unilateral"):
+    """The plate's static contact on the plate scene's own mesh, and its cells."""
     v = plate.values
     nu = plate.params.nu1
     if plate["model"] == "plate3d":
@@ -49,14 +70,14 @@ def _static_solver(comm, plate: Scene):
         msh, tags = box_mesh(comm, plate)
         st = StaticBox(msh, tags, plate_aspect(plate), plate_width(plate), nu=nu,
                        ends=v["ends"], sides=v["sides"] or "free",
-                       contact="unilateral")  # fmt: skip
+                       contact=contact)  # fmt: skip
     else:
         from fe_frog.models.plate2d.model import plate_aspect, plate_mesh
         from fe_frog.models.plate2d.static import StaticPlate
 
         msh, tags = plate_mesh(comm, plate)
         st = StaticPlate(msh, tags, plate_aspect(plate), nu=nu, ends=v["ends"],
-                         contact="unilateral", plane=v["plane"] or "strain")  # fmt: skip
+                         contact=contact, plane=v["plane"] or "strain")  # fmt: skip
     cells = comm.allreduce(msh.topology.index_map(msh.topology.dim).size_local)
     return st, int(cells)
 
@@ -70,19 +91,18 @@ def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0) -> dict
         comm: the communicator of the runs.
         plate: the plate scene (``model`` = ``plate2d`` or ``plate3d``): its mesh, ν, faces.
         layer: a 1-D scene (``model = "fe"``, fixed steps) to run to its ``tau_end``.
-        samples: at how many steps to solve the static contact (0: the run only): half
-            of them the steps where e²/θ_w is largest (θ_w = max θ(±1), the wall excess
-            e = θ_w − θ̄: the lift-off term is positively homogeneous in θ, ∝ its size, and
-            appears only above a wall concentration e/θ_w, e.g. in the first steps from
-            rest), half the first steps at
-            or after k ``tau_end``/(samples/2). The run takes the layer's steps and
+        samples: at most how many steps to solve the unilateral static contact at (0: the
+            run only): the steps whose θ(x) puts the *bilateral* plate in the most tension
+            (max(0, −min P) over both walls, :func:`_tension`); steps without tension have
+            no lift-off (exactly) and need no solve. The run takes the layer's steps and
             milestones (``output_dtau``) on the Python engine, whose state is that of
             every step it yields, and keeps θ(x) of every step (1-D: small).
 
     Returns:
         ``tau``, ``zdot``, ``p`` (every step, the layer's own p), ``sample_tau``,
         ``sample_theta_bar`` (the layer's θ̄ = its p by eq. (9)), ``sample_pbar`` (the
-        plate's static p̄ for the layer's θ(x), plate units), ``static_cells``,
+        plate's static p̄ for the layer's θ(x), plate units), ``steps_in_tension``,
+        ``static_cells``,
         ``seconds_layer``, ``seconds_static``.
     """
     from fe_frog.models import make_coupler
@@ -105,22 +125,19 @@ def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0) -> dict
     if samples <= 0:
         return out
     x = profiles[0][0]
-    w = np.gradient(x) if x.size > 1 else np.ones(1)  # trapezoidal-like weights for θ̄
-    tw = np.array([max(th[0], th[-1]) for _, th in profiles])
-    ex = tw - np.array([np.dot(w, th) / np.sum(w) for _, th in profiles])
-    score = np.where(tw > 0.0, np.maximum(ex, 0.0) ** 2 / np.where(tw > 0.0, tw, 1.0), 0.0)
-    picked = _pick(out["tau"][1:], score, samples)
+    tension = _tension(comm, plate, x, np.array([th for _, th in profiles]))
+    order = np.argsort(-tension, kind="stable")
+    picked = sorted(int(i) for i in order[:samples] if tension[i] > 0.0)
     st, cells = _static_solver(comm, plate)
     pbar, tbar = [], []
     try:
         for i in picked:
-            xs, th = profiles[i]
-            w = st.solve(lambda X, xs=xs, th=th: np.interp(X[0], xs, th))
+            w = st.solve(lambda X, th=profiles[i][1]: np.interp(X[0], x, th))
             pbar.append(w.pbar)
             tbar.append(w.theta_bar)
     finally:
         st.destroy()
-    out.update({"sample_tau": out["tau"][1:][picked],
+    out.update({"sample_tau": out["tau"][1:][picked], "steps_in_tension": int(np.sum(tension > 0)),
                 "sample_theta_bar": np.array(tbar), "sample_pbar": np.array(pbar),
                 "static_cells": cells, "seconds_static": time.perf_counter() - t1})  # fmt: skip
     return out
