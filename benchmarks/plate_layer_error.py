@@ -82,7 +82,8 @@ def compare(comm, over: dict) -> dict:
     a = limit_cycle_quantities(plate[:, 0], plate[:, 1], plate[:, 2])
     b = limit_cycle_quantities(layer[:, 0], layer[:, 1], layer[:, 2])
     true["period"] = abs(a["period"] - b["period"]) / a["period"]
-    row = {"planner_estimates": tier.layer_keys is not None, "tier_model": tier.scene["model"], "kappa": k, "steps": est["layer_steps"],
+    row = {"planner_estimates": tier.layer_keys is not None,
+           "tier_model": tier.scene["model"], "kappa": k, "steps": est["layer_steps"],
            "static_cells": est["static_cells"], "e_p": est["e_p"], "true_p": true["p"],
            "e_p_over_true": est["e_p"] / true["p"]}  # fmt: skip
     for q in ("p_max", "zdot_max", "period"):

@@ -130,3 +130,32 @@ def test_cli_plan_prints_the_estimate():
     assert r.returncode == 0, r.stderr
     assert "estimated lift-off error of the κ-scaled 1-D layer" in r.stdout
     assert "the layer is taken" in r.stdout and "inexact" in r.stdout
+
+
+def test_a_sweep_chain_does_not_mix_the_inexact_layer_with_the_plate():
+    """A continuation chain shares one discretization: where the estimate takes the layer at
+    one point (eps1 = 3000: est 1.9e-3) and not at another (eps1 = 200: est 1.2e-2; rtol
+    0.01, share 0.005), every point keeps the plate; alone, each point gets its own tier."""
+    from mpi4py import MPI
+
+    from fe_frog.studies.sweep import sweep_from_dict
+
+    plate = {k: v for k, v in PLATE2D.items() if k not in ("model", "tau_end")}
+    plate.update({"tau_end": 1.0, "accuracy_rtol": 0.01})
+    grid = {"eps1": [200.0, 3000.0]}
+
+    def points(initial):
+        spec = {"model": "auto", "set": plate, "grid": grid}
+        if initial:
+            spec.update({"initial": "continue", "along": "eps1"})
+        return sweep_from_dict({"sweep": spec}, source="test").points
+
+    chained = points(True)
+    assert [pt.scene["model"] for pt in chained] == ["plate2d", "plate2d"]
+    assert all(pt.scene["E1"] == Scene.from_dict(PLATE2D)["E1"] for pt in chained)
+    alone = points(False)
+    assert sorted(pt.scene["model"] for pt in alone) == ["fe", "plate2d"]
+    for pt in alone:
+        solo = plan_scene(Scene.from_dict({**plate, "model": "auto", "eps1": pt.params["eps1"]}),
+                          comm=MPI.COMM_SELF, lift_off=lift_off_samples).scene  # fmt: skip
+        assert pt.scene["model"] == solo["model"]

@@ -88,7 +88,7 @@ def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0) -> dict
     Collective on ``comm``.
 
     Args:
-        comm: the communicator of the runs.
+        comm: the communicator of the runs (None: this process alone).
         plate: the plate scene (``model`` = ``plate2d`` or ``plate3d``): its mesh, ν, faces.
         layer: a 1-D scene (``model = "fe"``, fixed steps) to run to its ``tau_end``.
         samples: at most how many steps to solve the unilateral static contact at (0: the
@@ -107,6 +107,10 @@ def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0) -> dict
     """
     from fe_frog.models import make_coupler
 
+    if comm is None:  # the planner's "this process alone"
+        from mpi4py import MPI
+
+        comm = MPI.COMM_SELF
     v = layer.values
     tau_end, out_dt = float(v["tau_end"]), float(v["output_dtau"])
     t0 = time.perf_counter()

@@ -390,6 +390,11 @@ def _plan(points: list[Point], chains: dict[str, list[str]], comm=None) -> None:
     for ids in groups:
         if not ids:
             continue
+        tiers = {(plans[i].tier or {}).get("tier") for i in ids}
+        if len(tiers) > 1:  # the inexact layer for some points only: the chain keeps the plate
+            for i in ids:
+                if plans[i].tier is not None and not plans[i].tier["exact"]:
+                    plans[i] = plan_scene(by_id[i].scene, comm=comm)  # no hook: the plate tier
         costliest = max((plans[i] for i in ids), key=lambda pl: pl.predicted_solve_s).choice
         shared = {k: v for k, v in costliest.items() if k in shared_keys}
         for i in ids:
