@@ -38,6 +38,12 @@ SCENES = {
     # case 4's groups): stick-slip, so the period is defined
     "ps_A1_stickslip": {"plane": "strain", "eps1": 800.0 / K2, "gamma": G4 / K2,
                         "m0": 0.14 * K2, "tau_end": 30.0, "output_dtau": 0.5},
+    # lift-off in mid-run: the wall temperature jumps at tau = 2 (p is large by then)
+    "ps_A1_hT_jump": {"plane": "strain", "h_T": "1 + 2 * (tau > 2)", "tau_end": 4.0},
+    # a wall-concentrated initial temperature
+    "ps_A1_theta0_walls": {"plane": "strain", "theta0": "cosh(5 * x) / cosh(5)"},
+    "box_W1_H1_hT_jump": {"width_aspect": 1.0, "mesh_ny": 4, "mesh_nz": 4,
+                          "h_T": "1 + 2 * (tau > 2)", "tau_end": 4.0},
     # Bi_gap != Bi: the planner does not estimate it (tiers.py), measured here
     "ps_A1_insulated_gap": {"plane": "strain", "Bi_gap": 0.0},
     "ps_A1_n16": {"plane": "strain", "cells": 16, "dt": 0.005},

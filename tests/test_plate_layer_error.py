@@ -78,11 +78,14 @@ def test_loose_rtol_takes_the_layer_and_the_plate_agrees_to_rtol(comm, over, ful
 
 
 @pytest.mark.mpi
-def test_static_estimate_against_the_measured_error_on_the_same_nodes(comm):
+@pytest.mark.parametrize("extra", [{}, {"theta0": "cosh(5 * x) / cosh(5)"}])
+def test_static_estimate_against_the_measured_error_on_the_same_nodes(comm, extra):
     """e_p (before the safety factor) against the measured max_τ |p̄ − κ p_1D| / max p̄ of
     the layer on the plate's x-nodes and steps: the static lift-off term for the layer's
-    θ(x) is the error when the exchange is uniform (Bi_gap = Bi). Observed ratio 0.983."""
-    scene = Scene.from_dict(PLATE2D)
+    θ(x) is the error when the exchange is uniform (Bi_gap = Bi). Observed ratio 0.983
+    from rest; 1.000 with a wall-heated θ0, which lifts off at τ = 0 only (the initial
+    state must be screened too)."""
+    scene = Scene.from_dict({**PLATE2D, **extra})
     tier = cheapest_tier(scene)
     k = plate_kappa(scene)
     est = estimate_layer_error(comm, scene, tier.scene, k, ["p_max"], lift_off_samples,
@@ -90,7 +93,7 @@ def test_static_estimate_against_the_measured_error_on_the_same_nodes(comm):
     plate = _p_series(comm, tier.scene)
     layer = _p_series(comm, _run_scene(scene, _one_d_keys(scene, k, "fe"), tier.scene))
     true = _rel(plate, layer)  # the layer's P [Pa] is the plate's p̄ P*: κ p_1D
-    assert est["e_p"] / true == pytest.approx(1.0, abs=0.2)  # observed 0.983
+    assert est["e_p"] / true == pytest.approx(1.0, abs=0.2)  # observed 0.983, 1.000
     assert est["quantities"]["p_max"] == est["e_p"]
     assert est["est"] == pytest.approx(FACTOR * est["e_p"], rel=1e-14)
     assert est["steps_in_tension"] > 0 and est["samples"] == min(16, est["steps_in_tension"])

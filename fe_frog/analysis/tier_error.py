@@ -125,8 +125,9 @@ def describe(est: dict, rtol: float) -> str:
     ok = est["est"] <= est["share"] * rtol
     line = (f"estimated lift-off error of the κ-scaled 1-D layer: {est['est']:.2e} "
             f"(= {est['factor']:g} × max of the static lift-off term e_p = {est['e_p']:.2e}"
-            f"{', ' + qs if qs else ''}; {est['steps_in_tension']} of {est['layer_steps']} steps "
-            f"of the layer put the bilateral plate in tension, {est['samples']} unilateral "
+            f"{', ' + qs if qs else ''}; {est['steps_in_tension']} of the layer's "
+            f"{est['layer_steps'] + 1} states (θ0 and every step) put the bilateral plate in "
+            f"tension, {est['samples']} unilateral "
             f"static solves on the plate's {est['static_cells']} cells, "
             f"{est['seconds']:.2g} s) "
             f"{'<=' if ok else '>'} {est['share']:g} × rtol = {est['share'] * rtol:.3g}: "

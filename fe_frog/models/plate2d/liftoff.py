@@ -96,7 +96,8 @@ def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0) -> dict
             (max(0, −min P) over both walls, :func:`_tension`); steps without tension have
             no lift-off (exactly) and need no solve. The run takes the layer's steps and
             milestones (``output_dtau``) on the Python engine, whose state is that of
-            every step it yields, and keeps θ(x) of every step (1-D: small).
+            every step it yields, and keeps θ(x) of the initial state and every step (1-D:
+            small).
 
     Returns:
         ``tau``, ``zdot``, ``p`` (every step, the layer's own p), ``sample_tau``,
@@ -117,6 +118,8 @@ def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0) -> dict
     model = make_coupler(comm, layer.replace(engine="python") if samples > 0 else layer)
     series, profiles = [(model.tau, model.now.zd, model.now.p)], []
     try:
+        if samples > 0:  # the initial state too: θ0 may lift off by itself
+            profiles.append(_theta_profile(comm, model))
         for info in model.evolve(tau_end, out_dt):
             series.append((info.tau, info.zdot, info.p))
             if samples > 0:
@@ -141,7 +144,7 @@ def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0) -> dict
             tbar.append(w.theta_bar)
     finally:
         st.destroy()
-    out.update({"sample_tau": out["tau"][1:][picked], "steps_in_tension": int(np.sum(tension > 0)),
+    out.update({"sample_tau": out["tau"][picked], "steps_in_tension": int(np.sum(tension > 0)),
                 "sample_theta_bar": np.array(tbar), "sample_pbar": np.array(pbar),
                 "static_cells": cells, "seconds_static": time.perf_counter() - t1})  # fmt: skip
     return out
