@@ -304,11 +304,11 @@ class Scene:
                     f"{key} = {v[key]!r} applies to model = {' or '.join(map(repr, models))} "
                     f"only, not model = {m!r}"
                 )
-        if v["friction_shear"] and (m != "plate2d" or v["plane"] == "generalized"):
-            where = f"model = {m!r}" if m != "plate2d" else "plane = 'generalized'"
+        if v["friction_shear"] and m not in ("plate2d", "plate3d"):
             raise ParameterError(
-                f"friction_shear = true applies to model = 'plate2d' in plane strain only, not "
-                f"{where} (the 1-D models' stress is uniaxial, eq. 8: no shear to add)"
+                f"friction_shear = true applies to model = 'plate2d' or 'plate3d' only, not "
+                f"model = {m!r} (the 1-D models' stress is uniaxial, eq. 8: no shear to add; "
+                "'auto' may plan one of them: name the plate model)"
             )
         if v["drive_point"] is not None and not v["friction_shear"]:
             raise ParameterError(

@@ -385,13 +385,13 @@ SPEC: dict[str, SceneKey] = {
     ),
     "friction_shear": SceneKey(
         "plate", False, _bool,
-        "plate2d: the wall friction traction -F(zdot) P(z) in the elastic problem, in slip "
-        "(docs/thermal-contact.md)",
+        "plate2d (plane strain or generalized), plate3d: the wall friction traction "
+        "-F(zdot) P along z in the elastic problem, in slip (docs/thermal-contact.md §6)",
     ),
     "drive_point": SceneKey(
         "plate", None, _choice(None, "bottom", "top", "distributed"),
-        "plate2d with friction_shear: where the drive acts (bottom end pushing, the "
-        "default; top end pulling; distributed body force)",
+        "plate2d, plate3d with friction_shear: where the drive acts (bottom end z = 0 "
+        "pushing, the default; top end z = H pulling; distributed body force)",
     ),
     "shape_tol": SceneKey("plate", 1e-4, _num(0.0, 1.0), "max change of P/p̄ before re-solving"),
     "contact_tol": SceneKey("plate", 1e-9, _num(0.0, 1e-2), "active-set tolerance (relative)"),

@@ -328,18 +328,35 @@ class PlateElasticity:
         self.shear_point = point
         w = ufl.TestFunction(self.W)
         msh = self.W.mesh
-        vecs = {"body": fem.form(w[1] * ufl.dx(domain=msh))}
+        zc = msh.topology.dim - 1  # the sliding direction: z, the last component (2-D, 3-D)
+        bottom, top = self._end_tags
+        vecs = {"body": fem.form(w[zc] * ufl.dx(domain=msh))}
         ds = ufl.Measure("ds", domain=msh, subdomain_data=facet_tags)
         if point != "distributed":
-            vecs["end"] = fem.form(w[1] * ds(BOTTOM if point == "bottom" else TOP))
+            vecs["end"] = fem.form(w[zc] * ds(bottom if point == "bottom" else top))
         self._shear_vecs = {}
         for k, form in vecs.items():
             vec = fem.petsc.assemble_vector(form)
             vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
             self._shear_vecs[k] = vec
         self._shear_load = self.A_full.createVecLeft()
-        self.wall_z = self.wall_x + 1  # the z-dof of each wall node (blocked, bs = 2)
+        self.wall_z = self.wall_x + zc  # the z-dof of each wall node (blocked, bs = dim)
         self._shear_start: dict = {}
+
+    #: the facet tags of the ends z = 0, A (the 3-D model has its own)
+    _end_tags = (BOTTOM, TOP)
+
+    @property
+    def _height(self) -> float:
+        """A = H/L (2-D: ``aspect``; the 3-D model's ``aspect`` is the wall area Wa A)."""
+        return self.aspect
+
+    def _balance_shear(self, load: PETSc.Vec) -> None:
+        """Balance the tangential load against the free rigid modes (2-D: nothing to do).
+
+        The drive, the d'Alembert force and the wall shear have zero resultant along z by
+        construction; no other rigid mode of the 2-D plate is free (the walls hold u_x).
+        """
 
     def solve(self, theta: PETSc.Vec, u: PETSc.Vec | None = None, *,
               drive: bool = True) -> tuple[PETSc.Vec, WallState]:  # fmt: skip
@@ -363,9 +380,10 @@ class PlateElasticity:
             load.set(0.0)
             body = -(D - F * pbar) + (D if self.shear_point == "distributed" else 0.0)
             load.axpy(body, self._shear_vecs["body"])
-            if self.shear_point != "distributed":
-                load.axpy(D * self.aspect, self._shear_vecs["end"])
+            if self.shear_point != "distributed":  # the end traction: total 2 (Wa) A D
+                load.axpy(D * self._height, self._shear_vecs["end"])
             load.array[self.wall_z] -= F * R
+            self._balance_shear(load)
             u, st = self._solve(theta, u, load)
             self.shear_iterations += 1
             R_new = st.P * self.m
@@ -379,7 +397,7 @@ class PlateElasticity:
             if change <= 1e-13 * max(scale, 1e-300):
                 self._shear_start[drive] = (R, pbar)
                 return u, st
-        raise RuntimeError("plate2d: the friction shear iteration did not converge in 200 solves")
+        raise RuntimeError("plate: the friction shear iteration did not converge in 200 solves")
 
     def _solve(self, theta: PETSc.Vec, u: PETSc.Vec | None = None,
                load: PETSc.Vec | None = None) -> tuple[PETSc.Vec, WallState]:  # fmt: skip

@@ -43,7 +43,6 @@ from __future__ import annotations
 import numpy as np
 
 from fe_frog.fem._dolfinx import PETSc, fem, ufl
-from fe_frog.fem.linalg import SolveError
 from fe_frog.models.plate2d.elasticity2d import PlateElasticity, WallState
 
 __all__ = ["GeneralizedPlateElasticity"]
@@ -91,6 +90,10 @@ class GeneralizedPlateElasticity(PlateElasticity):
         #: plate hold the curvature e_yy ∝ z: u_z would contain −e1 y²/2 there)
         self.bending = self.ends == "free"
         self.e = (0.0, 0.0)  #: (e0, e1) of the last solve
+        #: a prescribed resultant moment M = ∫ s_yy ζ dΩ (0: the free, infinitely wide plate).
+        #: With the friction shear the mid-width of a finite plate with free sides carries the
+        #: edge couple of its side zones (docs/thermal-contact.md §6); for checks and studies.
+        self.moment = 0.0
         self.eyy = fem.Function(V, name="e_yy")  #: e_yy of the last displacement()
 
     # ------------------------------------------------------------------ basis
@@ -106,7 +109,7 @@ class GeneralizedPlateElasticity(PlateElasticity):
         for load in (self._one, self._zeta):
             u = self.A_full.createVecRight()
             u.set(0.0)
-            _, st = super().solve(load.x.petsc_vec, u)
+            _, st = PlateElasticity._solve(self, load.x.petsc_vec, u)  # thermal load only
             us.append(u)
             states.append(st)
         a = [u.dot(self._f1) for u in us]
@@ -118,17 +121,21 @@ class GeneralizedPlateElasticity(PlateElasticity):
         return b
 
     # ------------------------------------------------------------------ solves
-    def solve(self, theta: PETSc.Vec, u: PETSc.Vec | None = None,
-              **kw) -> tuple[PETSc.Vec, WallState]:  # fmt: skip
-        """u and the wall state of θ with the out-of-plane strain that makes N = M = 0."""
-        if getattr(self, "shear_point", None) is not None:
-            raise SolveError("plane = 'generalized' with the friction shear is not implemented "
-                             "(the shear iteration would see the plane-strain part only)")
+    def _solve(self, theta: PETSc.Vec, u: PETSc.Vec | None = None,
+               load: PETSc.Vec | None = None) -> tuple[PETSc.Vec, WallState]:  # fmt: skip
+        """u and the wall state of θ (and a tangential ``load``) with N = M = 0.
+
+        The friction shear's iteration (:meth:`PlateElasticity.solve`) calls this for each
+        lagged wall shear, so the shear it updates from is the generalized solution's and
+        the resultant conditions are met with the shear in place: the shear's axial strain
+        e_zz enters s_yy through ν' tr e, so it changes (e0, e1) (it bends the plate about
+        x with an end drive); u[1], u[ζ] carry no tangential load (it is in u[θ, load]).
+        """
         basis = self._basis()
-        u, st = super().solve(theta, u, **kw)
+        u, st = super()._solve(theta, u, load)
         nup = self.lam
         rhs = np.array([self._w1.dot(theta) - nup * u.dot(self._f1),
-                        self._wz.dot(theta) - nup * u.dot(self._fz)])  # fmt: skip
+                        self._wz.dot(theta) - nup * u.dot(self._fz) + self.moment])  # fmt: skip
         if self.bending:
             e0, e1 = np.linalg.solve(basis.G, rhs)
         else:

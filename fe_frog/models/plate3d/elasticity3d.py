@@ -34,7 +34,6 @@ from __future__ import annotations
 import numpy as np
 
 from fe_frog.fem._dolfinx import PETSc, fem, ufl
-from fe_frog.fem.linalg import SolveError
 from fe_frog.models.plate2d.elasticity2d import PlateElasticity
 from fe_frog.models.plate2d.solvers import ITERATIVE, orthonormal_nullspace
 from fe_frog.models.plate3d.mesh import BACK, BOTTOM, FRONT, TOP
@@ -121,9 +120,45 @@ class PlateElasticity3D(PlateElasticity):
         self._near = self._rigid_modes() if solver == "cg-gamg" else None
         self._init_state()
 
+    # ------------------------------------------------------------------ friction shear
+    _end_tags = (BOTTOM, TOP)
+
+    @property
+    def _height(self) -> float:
+        return self.height
+
     def enable_shear(self, point: str, facet_tags) -> None:
-        """Friction shear on the walls: not implemented in 3-D."""
-        raise SolveError("plate3d: friction shear in the elastic problem is not implemented")
+        """Friction shear −F P(y, z) e_z on both walls in slip (the 2-D iteration, in 3-D).
+
+        The drive (total 2 Wa A m0 h_F) enters as a uniform traction on the ``bottom`` end
+        face z = 0 (pushing) or the ``top`` one z = A (pulling), or ``distributed`` as a
+        uniform body force; the d'Alembert force −(m0 h_F − F p̄) per unit volume balances
+        the resultant along z exactly (Σ R_i = 2 Wa A p̄ on the mesh). With free sides and
+        ends the rotation about x (the wall normal) is free too: a pressure map that is not
+        symmetric in y gives the wall shear a moment about x, which is balanced by the
+        d'Alembert force of the body's angular acceleration, the body force
+        α (0, −(z − A/2), y − Wa/2) with α = −M_x/J (:meth:`_balance_shear`). So the load
+        is orthogonal to every free rigid mode and the pins carry no reaction.
+        """
+        super().enable_shear(point, facet_tags)
+        self._shear_rot = None
+        if "rotation about x" in self.modes:
+            w = ufl.TestFunction(self.W)
+            x = ufl.SpatialCoordinate(self.W.mesh)
+            rot = ufl.as_vector((0.0, -(x[2] - 0.5 * self.height), x[1] - 0.5 * self.width))
+            dx = ufl.dx(domain=self.W.mesh)
+            vec = fem.petsc.assemble_vector(fem.form(ufl.inner(rot, w) * dx))
+            vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+            (mode,) = self._mode_vectors(["rotation about x"])
+            self._shear_vecs["rot"] = vec
+            self._shear_vecs["rot_mode"] = mode
+            self._shear_rot = (vec, mode, vec.dot(mode))  # J = ∫ |rot|² (rot is in the space)
+
+    def _balance_shear(self, load: PETSc.Vec) -> None:
+        """Remove the moment about x of the tangential load (free sides and ends)."""
+        if self._shear_rot is not None:
+            vec, mode, J = self._shear_rot
+            load.axpy(-load.dot(mode) / J, vec)
 
     def _gauge_rows(self) -> np.ndarray:
         """u_x pins of a box off both walls (empty active set) at corners of the left wall.
