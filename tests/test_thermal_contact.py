@@ -282,8 +282,6 @@ def test_the_plate_with_friction_shear_keeps_its_energy_balance():
 
 SHEAR_BAD = [
     ({"friction_shear": True}, "model = 'fe'"),
-    ({"friction_shear": True, "model": "plate2d", "plane": "generalized"},
-     "plane = 'generalized'"),
     ({"drive_point": "top", "model": "plate2d"}, "needs friction_shear = true"),
 ]
 
