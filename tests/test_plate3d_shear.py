@@ -269,3 +269,20 @@ def test_friction_shear_is_rejected_for_the_1d_models(model):
     with pytest.raises(ParameterError) as exc:
         Scene.from_dict({"model": model, "friction_shear": True})
     assert "friction_shear" in str(exc.value) and f"model = {model!r}" in str(exc.value)
+
+
+def test_the_planner_maps_a_sheared_box_with_sides_held_to_plane_strain_only():
+    """Sides held: the plane-strain section with the same shear (the identity tested above);
+    ends held: the box is loaded along z, across its x-y section: plate3d stays."""
+    from fe_frog.analysis.planner import plan_scene
+    from fe_frog.analysis.tiers import cheapest_tier
+
+    base = {"friction_shear": True, "drive_point": "top", "outputs": ["series"],
+            "fields": False}  # fmt: skip
+    plan = plan_scene(Scene.from_dict({**base, "model": "auto", "sides": "constrained"}))
+    assert plan.scene["model"] == "plate2d" and plan.scene["plane"] is None
+    assert plan.scene["friction_shear"] and plan.scene["drive_point"] == "top"
+    tier = cheapest_tier(Scene.from_dict({**base, "model": "plate3d", "ends": "constrained"}))
+    assert tier.scene["model"] == "plate3d"
+    assert any("x-y cross-section: friction_shear" in r for r in tier.rejected)
+    assert any("1-D layer: friction_shear" in r for r in tier.rejected)

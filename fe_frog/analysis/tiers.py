@@ -31,7 +31,9 @@ tensor meshes discretely, to round-off):
 * **plate2d in plane strain** for a box with one face pair held (any contact, lift-off
   included): with the sides held θ and u do not depend on y and the box is the x-z
   cross-section; with the ends held it is the x-y cross-section (``aspect`` = W/L, the
-  sides as its ends);
+  sides as its ends). With ``friction_shear`` only the sides-held box is (the wall shear
+  along z does not depend on y, and plate2d carries the same shear, tests/
+  test_plate3d_shear.py); the ends-held one is loaded along z, across its x-y section;
 * otherwise **the full model**. The cheaper tiers that are not exact (the 1-D layer with
   lift-off: p̄ exceeds κ θ̄ by the gap term of §3; generalized plane strain, the W → ∞
   limit of free sides) are named in :attr:`Tier.rejected` with the reason: no error model
@@ -218,12 +220,17 @@ def cheapest_tier(scene: Scene) -> Tier:
                       "§6: 5-8 % of p̄ in the static study at h = L/8); no error model "
                       "bounds it")  # fmt: skip
     rejected = list(not_1d)
-    if model == "plate3d" and not fields and free != (True, True):
-        sides_held = not free[0]
+    sides_held = not free[0]
+    if model == "plate3d" and not fields and free == (True, False) and v["friction_shear"]:
+        rejected.append("plate2d, the x-y cross-section: friction_shear loads the box along z, "
+                        "across that section, so θ and u depend on z")  # fmt: skip
+    elif model == "plate3d" and not fields and free != (True, True):
         keys = {"model": "plate2d", **_RESET_3D, "mesh_cell": _CELL_2D[v["mesh_cell"]]}
         if sides_held:  # the x-z cross-section
             why = ("sides held (frictionless rollers): θ and u do not depend on y, so the box "
                    "is its x-z cross-section in plane strain, lift-off included")
+            if v["friction_shear"]:
+                why += ", and the wall shear along z with it (tests/test_plate3d_shear.py)"
         else:  # ends held: the x-y cross-section, the sides as its ends
             keys.update({"H": None, "aspect": _width(scene), "ends": v["sides"] or "free",
                          "mesh_nz": v["mesh_ny"]})  # fmt: skip
@@ -234,7 +241,9 @@ def cheapest_tier(scene: Scene) -> Tier:
                     "plate2d in plane strain", model, why, tuple(rejected))  # fmt: skip
     if model == "plate3d" and not fields:
         rejected.append("plate2d, generalized plane strain: the W -> ∞ limit of free sides, "
-                        f"not exact at W/L = {_width(scene):g} (docs/plate3d.md §6)")
+                        f"not exact at W/L = {_width(scene):g} (docs/plate3d.md §6)"
+                        + ("; with friction_shear it also misses the side zones' edge couple "
+                           "(docs/thermal-contact.md §6)" if v["friction_shear"] else ""))
     why = ("no cheaper tier is exact for this scene" if not fields else
            "fields are asked for: the plate model writes them")  # fmt: skip
     return Tier(*_make(scene, here), 1.0, True, model, model, why,

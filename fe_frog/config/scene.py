@@ -304,11 +304,15 @@ class Scene:
                     f"{key} = {v[key]!r} applies to model = {' or '.join(map(repr, models))} "
                     f"only, not model = {m!r}"
                 )
-        if v["friction_shear"] and m not in ("plate2d", "plate3d"):
+        # model = "auto" with a plate's geometry keys plans a plate tier (analysis/tiers.py:
+        # PLATE_GEOMETRY_KEYS), never the 1-D layer with the shear on
+        plate_auto = m == "auto" and any(
+            v[k] is not None for k in ("width_aspect", "W", "sides", "mesh_ny", "plane", "H"))
+        if v["friction_shear"] and m not in ("plate2d", "plate3d") and not plate_auto:
             raise ParameterError(
-                f"friction_shear = true applies to model = 'plate2d' or 'plate3d' only, not "
-                f"model = {m!r} (the 1-D models' stress is uniaxial, eq. 8: no shear to add; "
-                "'auto' may plan one of them: name the plate model)"
+                f"friction_shear = true applies to model = 'plate2d' or 'plate3d' (or 'auto' "
+                f"with a plate's keys) only, not model = {m!r} (the 1-D models' stress is "
+                "uniaxial, eq. 8: no shear to add)"
             )
         if v["drive_point"] is not None and not v["friction_shear"]:
             raise ParameterError(
