@@ -9,12 +9,14 @@ boxes (8 cells across the thickness, the same cell size along y and z); p̄ / (�
 drive point, κ the box's bilateral factor (docs/plate3d.md §3), with sides free and held,
 and the generalized plane strain section (W → ∞, M = 0) and plane strain (sides held) of
 the same H/L for comparison. Transient: case 4 (model = plate3d, unilateral, free sides
-and ends, 4 cells across, W/L = H/L = 1, dt = 0.01, τ ∈ [0, 40]) without and with the shear.
+and ends, 4 cells across, (W/L, H/L) = (1, 1), (4, 1), (1, 4), dt = 0.01, τ ∈ [0, 40])
+without and with the shear.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import tempfile
 import time
@@ -86,33 +88,35 @@ def static_table(boxes=((1.0, 1.0), (4.0, 1.0), (1.0, 4.0), (4.0, 4.0))) -> None
                   f"{row[2]:.5f} | {time.perf_counter() - t0:.1f} |", flush=True)  # fmt: skip
 
 
-def transient_table(out: Path, only: list[str] | None = None) -> None:
+def transient_table(out: Path, only: list[str] | None = None,
+                    boxes=((1.0, 1.0), (4.0, 1.0), (1.0, 4.0))) -> None:
     """Case 4 on a coarse box with and without the shear (Markdown)."""
     from fe_frog.config.scene import Scene
     from fe_frog.run import run_scene
 
-    print("\ncase 4, model = plate3d, structured, 4 cells across, W/L = H/L = 1, unilateral, "
-          "free sides and ends, dt = 0.01, tau in [0, 40]\n")
-    print("| shear | regime | zdot max | zdot min | p̄ max | p̄ min | p̄ mean | wall s |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
-    for point in (None, "bottom", "top"):
-        if only and (point or "off") not in only:
+    print("\ncase 4, model = plate3d, structured, 4 cells across (2 per L along y and z), "
+          "unilateral, free sides and ends, dt = 0.01, tau in [0, 40]\n")
+    print("| W/L | H/L | shear | regime | zdot max | zdot min | p̄ max | p̄ min | p̄ mean | wall s |")
+    print("|---:|---:|---|---|---:|---:|---:|---:|---:|---:|")
+    for (Wa, A), point in itertools.product(boxes, (None, "bottom", "top")):
+        if only and f"{Wa:g}:{A:g}:{point or 'off'}" not in only:
             continue
-        kw = {"model": "plate3d", "plate_mesh": "structured", "cells": 4, "aspect": 1.0,
-              "width_aspect": 1.0, "mesh_ny": 2, "mesh_nz": 2, "dt": 0.01, "tau_end": 40.0,
-              "fields": False, "plots": False, "checkpoint": False, "error_estimate": False,
-              "outputs": ["series"]}  # fmt: skip
+        kw = {"model": "plate3d", "plate_mesh": "structured", "cells": 4, "aspect": A,
+              "width_aspect": Wa, "mesh_ny": round(2 * Wa), "mesh_nz": round(2 * A),
+              "dt": 0.01, "tau_end": 40.0, "fields": False, "plots": False,
+              "checkpoint": False, "error_estimate": False, "outputs": ["series"]}  # fmt: skip
         if point:
             kw.update(friction_shear=True, drive_point=point)
         scene = Scene.from_toml("case4", overrides=list(kw.items()))
-        d_out = out / f"box_{point}"
+        d_out = out / f"box_{Wa:g}_{A:g}_{point}"
         t0 = time.perf_counter()
         run_scene(MPI.COMM_WORLD, scene, d_out, progress=False)
         wall = time.perf_counter() - t0
         d = json.loads((d_out / "summary.json").read_text())["diagnostics"]
         a = d["amplitudes"]
-        print(f"| {point or 'off'} | {d['regime']} | {a['zdot_max']:.3f} | {a['zdot_min']:.3f} | "
-              f"{a['p_max']:.4f} | {a['p_min']:.4f} | {d['p_mean']:.4f} | {wall:.0f} |",
+        print(f"| {Wa:g} | {A:g} | {point or 'off'} | {d['regime']} | {a['zdot_max']:.3f} | "
+              f"{a['zdot_min']:.3f} | {a['p_max']:.4f} | {a['p_min']:.4f} | "
+              f"{d['p_mean']:.4f} | {wall:.0f} |",
               flush=True)  # fmt: skip
 
 
@@ -120,7 +124,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--transient", action="store_true", help="also run case 4 (minutes)")
     ap.add_argument("--out", default=None)
-    ap.add_argument("--only", nargs="*", help="transient rows only: off, bottom, top")
+    ap.add_argument("--only", nargs="*", help="transient rows only, as W/L:H/L:point (1:4:top)")
     args = ap.parse_args()
     if not args.only:
         static_table()
