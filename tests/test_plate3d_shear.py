@@ -264,6 +264,17 @@ def test_shear_runs_on_two_ranks_equal_the_serial_run(comm, model):
     assert np.max(np.abs(par[:, 5])) < 1e-13 and np.any(ser[:, 2] != 0.0)
 
 
+def test_the_unilateral_free_box_with_shear_keeps_its_energy_balance():
+    """Unilateral walls, free sides and ends, regularized friction from rest: the contact
+    set changes (the cold box's edges), the shear acts from the second step."""
+    over = {"model": "plate3d", "plate_mesh": "structured", "cells": 4, "aspect": 1.0,
+            "width_aspect": 1.0, "mesh_ny": 2, "mesh_nz": 2, "outputs": ["series"],
+            "fields": False, "contact": "unilateral", "friction_shear": True, "dt": 0.01}
+    rows, m = _rows(SELF, over, 1.0)
+    assert m.fe.contact_updates > 0 and m.fe.describe()["friction_shear"]["shear_updates"] > 0
+    assert np.max(np.abs(rows[:, 5])) < 1e-13  # measured 1.1e-14
+
+
 @pytest.mark.parametrize("model", ["fe", "modal", "lumped", "auto"])
 def test_friction_shear_is_rejected_for_the_1d_models(model):
     with pytest.raises(ParameterError) as exc:
