@@ -19,9 +19,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from fe_frog.core.parameters import ParameterError
+from fe_frog.core.roots import brent_minimize, brent_root
 
 TWO_PI = 2.0 * math.pi
 
@@ -381,7 +381,7 @@ def _scan_roots_1d(
     for i in np.nonzero(y == 0.0)[0]:
         roots.append((float(x[i]), 1))
     for i in np.nonzero(sg[:-1] * sg[1:] < 0)[0]:
-        r = brentq(fun, x[i], x[i + 1], xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=200)
+        r = brent_root(fun, x[i], x[i + 1], xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=200)
         roots.append((float(r), 1))
     ay = np.abs(y)
     for i in range(n):
@@ -404,15 +404,13 @@ def _scan_roots_1d(
         if dfun is not None:
             da, db = dfun(a), dfun(b)
             if da * db < 0:
-                tm = brentq(dfun, a, b, xtol=1e-300, rtol=4 * np.finfo(float).eps)
+                tm = brent_root(dfun, a, b, xtol=1e-300, rtol=4 * np.finfo(float).eps)
         if tm is None:
-            res = minimize_scalar(h, bounds=(a, b), method="bounded",
-                                  options={"xatol": 1e-14 * max(abs(a), abs(b))})
-            tm = float(res.x)
+            tm = brent_minimize(h, a, b, xatol=1e-14 * max(abs(a), abs(b)))
         hm = h(tm)
         if hm < 0.0:
             for lo, hi in ((a, tm), (tm, b)):
-                r = brentq(fun, lo, hi, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=200)
+                r = brent_root(fun, lo, hi, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=200)
                 roots.append((float(r), 1))
         elif hm <= atol:
             roots.append((float(tm), 2))
