@@ -90,6 +90,9 @@ class Stages:
             unit, P_unit, wall_unit = th.unit_exp(h, order=spec.exp, keep=keep)
         else:
             unit, P_unit, wall_unit = th.unit(c, keep=keep)
+        if walls is not None and getattr(th, "layers", None) is not None:  # per wall node
+            return self._layers_stage(i, spec, Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom,
+                                      wall_hom, unit, P_unit, wall_unit, stages, mode)  # fmt: skip
         if walls is not None and walls.right is not None:  # walls that differ (wall_right)
             from fe_frog.engine.faces import faces_stage
 

@@ -44,8 +44,9 @@ __all__ = ["ExchangeLaw", "WallLayer", "Walls", "check_scene", "walls_active"]
 #: The keys of this module (scene section ``walls``).
 KEYS = ("Bi_contact", "Bi_gap_law", "heat_partition", "wall", "wall_lambda", "wall_a",
         "wall_thickness", "wall_theta_far", "wall_theta0", "wall_cells", "wall_right")  # fmt: skip
-#: The keys the plate models take (node by node: fe_frog.models.plate2d.exchange).
-PLATE_KEYS = ("Bi_contact", "Bi_gap_law", "heat_partition")
+#: The keys the plate models take (node by node: fe_frog.models.plate2d.exchange, and the
+#: wall layers behind every wall node: fe_frog.models.plate2d.layers).
+PLATE_KEYS = KEYS
 #: Keys that only a conducting wall uses.
 LAYER_KEYS = ("wall_lambda", "wall_a", "wall_thickness", "wall_theta_far")
 #: Ranges on which formulas and tables are checked (finite and >= 0): p and gap by their
@@ -133,8 +134,10 @@ def walls_active(v: dict) -> bool:
 
 #: The keys a conducting layer alone takes (not inherited by a right wall of the other kind).
 _LAYER_ALL = (*LAYER_KEYS, "wall_theta0", "wall_cells")
-#: The models that take ``wall_right`` (θ not even in x: the 1-D FE model only).
-FACE_MODELS = ("fe",)
+#: The models that take ``wall_right`` (θ not even in x: the 1-D FE model and the plates).
+FACE_MODELS = ("fe", "plate2d", "plate3d")
+#: The plate models (a wall model per wall node: fe_frog.models.plate2d.layers).
+PLATE_MODELS = ("plate2d", "plate3d")
 
 
 def right_values(v: dict) -> dict:
@@ -161,8 +164,8 @@ def check_scene(v: dict, Bi: float) -> None:
         if m not in FACE_MODELS:
             raise ParameterError(
                 f"wall_right is not available for model = {m!r}: walls that differ make θ odd "
-                "in x, which the modal (even modes) and lumped models do not represent and the "
-                "plates' walls do not take (docs/thermal-contact.md §11); use model = 'fe'"
+                "in x, which the modal (even modes) and lumped models do not represent "
+                "(docs/thermal-contact.md §11); use model = 'fe', 'plate2d' or 'plate3d'"
             )
         try:
             check_scene(right_values(v), Bi)
@@ -179,21 +182,22 @@ def check_scene(v: dict, Bi: float) -> None:
             raise ParameterError("give either Bi_gap (a constant) or Bi_gap_law, not both")
     if all(v[k] == _DEFAULTS[k] for k in KEYS):
         return
-    if m in ("plate2d", "plate3d"):
-        # a fixed partition scales the local flux κ P(z); h(p), h(g) are per wall node
-        # (fe_frog.models.plate2d.exchange); a wall layer behind every node is not built
-        bad = [k for k in KEYS if k not in PLATE_KEYS and v[k] != _DEFAULTS[k]]
-        if eta == "contact":
-            bad.insert(0, "heat_partition")
-        if bad:
-            key = bad[0]
-            raise ParameterError(
-                f"{key} = {v[key]!r} is not available for model = {m!r}: a conducting wall "
-                "(and the partition of perfect contact it needs) would be a wall layer behind "
-                "every wall node of the plate, which is not implemented (docs/thermal-contact"
-                ".md §2); it applies to model = 'fe', 'modal', 'lumped'. The plates take "
-                "Bi_contact, Bi_gap_law and a numeric heat_partition"
-            )
+    if m in PLATE_MODELS and (v["wall"] == "conducting" or v.get("wall_right") is not None):
+        # a wall model per wall node (fe_frog.models.plate2d.layers): its Robin coefficient
+        # κ_i is one operator per (contact set, c), so the exchange must be a constant
+        sides = [("", v)]
+        if v.get("wall_right") is not None:
+            sides.append(("wall_right.", right_values(v)))
+        for (pre, side), key in ((sd, k) for sd in sides for k in ("Bi_contact", "Bi_gap_law")):
+            law = side[key]
+            if law is not None and not (isinstance(law, int | float)
+                                        and not isinstance(law, bool)):  # fmt: skip
+                raise ParameterError(
+                    f"{pre}{key} = {law!r} is not available for model = {m!r} with "
+                    f"{'wall_right' if v['wall'] == 'sink' else 'wall = conducting'}: the "
+                    "plates' wall layers (and walls that differ) take a constant exchange only "
+                    "(docs/thermal-contact.md §9); give a number, or use model = 'fe'"
+                )
     if v["coupling"] != "implicit":
         raise ParameterError(
             f"coupling = {v['coupling']!r}: the thermal-contact options (Bi_contact, "
@@ -292,6 +296,33 @@ class WallLayer:
         out[:n] = lapack.dgttrs(dl, d, du, du2, ipiv, rhs)[0]
         out[n] = far
 
+    def stage_hom_many(self, c: float, r: np.ndarray, far: float, out: np.ndarray) -> None:
+        """:meth:`stage_hom` of many layers at once: rows of ``r``, ``out`` (N, n + 1).
+
+        One tridiagonal factorization, the N right-hand sides as columns of one solve
+        (the layers behind the wall nodes of a plate).
+        """
+        from scipy.linalg import lapack
+
+        dl, d, du, du2, ipiv, coupling, _ = self._op(c)
+        n = self.n
+        if r.shape[0] == 0:
+            return
+        rhs = (self.cap * self.ml[:n]) * r[:, :n]
+        rhs[:, n - 1] -= coupling * far
+        out[:, :n] = lapack.dgttrs(dl, d, du, du2, ipiv, np.ascontiguousarray(rhs.T))[0].T
+        out[:, n] = far
+
+    def far_flux_many(self, c: float, r: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """:meth:`far_flux` of many layers (rows)."""
+        n, k, hx = self.n, self.k, self.hx
+        return (self.cap * self.ml[n] * (theta[:, n] - r[:, n]) / c
+                + k * (theta[:, n] - theta[:, n - 1]) / hx)  # fmt: skip
+
+    def heat_many(self, theta: np.ndarray) -> np.ndarray:
+        """:meth:`heat` of many layers (rows)."""
+        return self.cap * (theta @ self.ml)
+
     def unit(self, c: float) -> np.ndarray:
         """The stage response to a unit contact flux (Θ_n = 0)."""
         return self._op(c)[6]
@@ -344,8 +375,13 @@ class Walls:
         """The ledger keys of a snapshot: :data:`LEDGER`, and the right wall's part of two."""
         return LEDGER if self.right is None else (*LEDGER, "WinR", "FarR")
 
+    #: the stored heat of a model whose layers are per wall node (the plates), ext -> float
+    node_heat = None
+
     def stored_heat(self, ext: dict) -> float:
         """The heat stored in both walls' layers of a snapshot's wall part (0 for sinks)."""
+        if self.node_heat is not None:
+            return self.node_heat(ext)
         if self.right is None:
             return 2.0 * self.layer.heat(ext["layer"]) if self.layer is not None else 0.0
         left = self.layer.heat(ext["layer"]) if self.layer is not None else 0.0

@@ -42,10 +42,10 @@ OPEN_SETS = 4
 class _OpenSet:
     """The heat operator of one set of open wall nodes: Kt_χ, its wall load, solvers per c."""
 
-    __slots__ = ("Kt", "b_h", "d", "ops")
+    __slots__ = ("Kt", "b_h", "beta", "d", "ops")
 
-    def __init__(self, Kt, b_h, d, ops):
-        self.Kt, self.b_h, self.d, self.ops = Kt, b_h, d, ops
+    def __init__(self, Kt, b_h, d, ops, beta=None):
+        self.Kt, self.b_h, self.d, self.ops, self.beta = Kt, b_h, d, ops, beta
 
 
 class Heat2D(Heat):
@@ -76,6 +76,43 @@ class Heat2D(Heat):
         self.open_key = None  #: the key of the current open set (None: all in contact)
         self.open_builds = 0  #: Robin operators assembled for an open set
         self._evicted_builds = 0
+        self._K0: PETSc.Mat | None = None  # the stiffness alone (wall layers: enable_layers)
+        #: the stage's whole wall load (wall layers): (M + c Kt_κ) Θ = M r + c wall_load
+        self.wall_load: PETSc.Vec | None = None
+
+    # ---------------------------------------------------------------- wall layers
+    def enable_layers(self) -> None:
+        """A Robin term of its own per wall node (fe_frog.models.plate2d.layers)."""
+        u, v = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
+        K0 = fem.petsc.assemble_matrix(fem.form(ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx))
+        K0.assemble()
+        self._K0 = K0
+        self.wall_load = self.b.duplicate()
+        self.wall_load.set(0.0)
+
+    def set_layers(self, open_key, key, dofs: np.ndarray, mk: np.ndarray, beta: np.ndarray):
+        """Select the operator K + diag(m κ) on the wall ``dofs`` (lumped, node by node).
+
+        ``mk`` = m_i κ_i (m_i = ∫ v_i ds) at the owned wall dofs; ``beta`` scales the
+        frictional wall load of :meth:`response` there (the share the plate keeps). ``key``
+        (the same on every rank) caches the operator; ``open_key`` is the contact set's.
+        The stage load is :attr:`wall_load`, set by the caller.
+        """
+        self.open_key = open_key
+
+        def assemble() -> _OpenSet:
+            Kt = self._K0.copy()
+            dv = self.b.duplicate()
+            dv.set(0.0)
+            dv.array[dofs] = mk
+            Kt.setDiagonal(dv, addv=PETSc.InsertMode.ADD_VALUES)
+            dv.set(1.0)
+            dv.array[dofs] = beta
+            self.open_builds += 1
+            ops = OperatorCache(lambda c: self._build(c, Kt), self._destroy)
+            return _OpenSet(Kt, None, None, ops, beta=dv)
+
+        self._select(key, assemble)
 
     # ---------------------------------------------------------------- open wall nodes
     def enable_gap(self, Bi_gap: float) -> None:
@@ -147,9 +184,9 @@ class Heat2D(Heat):
     @staticmethod
     def _destroy_set(s: _OpenSet) -> None:
         s.ops.clear()
-        s.Kt.destroy()
-        s.b_h.destroy()
-        s.d.destroy()
+        for obj in (s.Kt, s.b_h, s.d, s.beta):
+            if obj is not None:
+                obj.destroy()
 
     def _op(self, c: float, keep: bool) -> _Op:
         """The operator of c for the current open set."""
@@ -161,7 +198,7 @@ class Heat2D(Heat):
         The heat the walls put in is Bi ∫ (h_T − θ) ds plus this (0 with every node in
         contact), exactly as the discrete operator exchanges it (its row sums).
         """
-        if self._cur is None:
+        if self._cur is None or self._cur.d is None:
             return 0.0
         d = self._cur.d
         return hT * d.sum() - d.dot(theta)
@@ -189,6 +226,8 @@ class Heat2D(Heat):
         op = self._op(c, keep)
         self._rhs.set(0.0)
         self._rhs.axpy(c, load)
+        if self._cur is not None and self._cur.beta is not None:  # the plate's share (layers)
+            self._rhs.pointwiseMult(self._rhs, self._cur.beta)
         out.set(0.0)
         t0 = time.perf_counter()
         op.ksp.solve(self._rhs, out)
@@ -206,6 +245,13 @@ class Heat2D(Heat):
         t0 = time.perf_counter()
         if self._cur is None:
             super().solve_stage(c, r, q, out, keep=keep)
+        elif self._cur.b_h is None:  # wall layers: the whole wall load is given
+            op = self._op(c, keep)
+            self.mass_action(r, self._rhs)
+            self._rhs.axpy(c, self.wall_load)
+            op.ksp.solve(self._rhs, out)
+            self.solves += 1
+            check_solve(op.ksp, "heat")
         else:
             if hT is None:
                 raise ValueError("Heat2D.solve_stage: hT is needed while wall nodes are open")
@@ -238,4 +284,7 @@ class Heat2D(Heat):
         for s in self._sets.values():
             self._destroy_set(s)
         self._sets.clear()
+        for obj in (self._K0, self.wall_load):
+            if obj is not None:
+                obj.destroy()
         super().destroy()

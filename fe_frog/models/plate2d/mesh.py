@@ -37,6 +37,8 @@ __all__ = [
     "default_cache_dir",
     "gmsh_mesh",
     "gmsh_plate",
+    "plate_aspect",
+    "plate_mesh",
     "spec_from_scene",
     "structured_plate",
     "tag_boundary",
@@ -306,3 +308,21 @@ def write_mesh_files(spec: PlateMeshSpec, folder: str | Path) -> tuple[Path, Pat
         "h_max": float(h.max()),
     }
     return msh_path, xdmf_path, stats
+
+
+def plate_aspect(scene) -> float:
+    """A = H/L of the scene (``H`` in metres, or ``aspect``)."""
+    v = scene.values
+    return v["H"] / scene.params.L if v["H"] is not None else float(v["aspect"])
+
+
+def plate_mesh(comm: MPI.Comm, scene):
+    """The plate mesh and facet tags the scene asks for (collective)."""
+    v = scene.values
+    A = plate_aspect(scene)
+    if v["plate_mesh"] == "structured":
+        nz = v["mesh_nz"] if v["mesh_nz"] is not None else max(1, round(v["cells"] * A / 2.0))
+        return structured_plate(comm, A, v["cells"], nz, cell=v["mesh_cell"] or "quadrilateral")
+    cell = v["mesh_cell"] or "triangle"
+    spec = PlateMeshSpec(A, v["mesh_h"], v["mesh_h_corner"], v["mesh_h_wall"], cell)
+    return gmsh_plate(comm, spec)

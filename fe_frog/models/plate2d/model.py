@@ -52,31 +52,14 @@ from fe_frog.models.fe.petsc_backend import FEModel, PETScThermal
 from fe_frog.models.plate2d.elasticity2d import ROUNDOFF, PlateElasticity, WallState
 from fe_frog.models.plate2d.exchange import PlateExchange
 from fe_frog.models.plate2d.heat2d import Heat2D
-from fe_frog.models.plate2d.mesh import LEFT, RIGHT, PlateMeshSpec, gmsh_plate, structured_plate
+from fe_frog.models.plate2d.layers import LayeredSlider, NodeLayers
+from fe_frog.models.plate2d.mesh import LEFT, RIGHT, plate_aspect, plate_mesh
 from fe_frog.models.plate2d.solvers import elastic_solver_kind
 
 __all__ = ["FrogSlider2D", "PlateThermal", "plate_aspect", "plate_mesh"]
 
 #: Stage re-solves (shape or contact set updates) before giving up.
 MAX_RESTAGES = 30
-
-
-def plate_aspect(scene: Scene) -> float:
-    """A = H/L of the scene (``H`` in metres, or ``aspect``)."""
-    v = scene.values
-    return v["H"] / scene.params.L if v["H"] is not None else float(v["aspect"])
-
-
-def plate_mesh(comm: MPI.Comm, scene: Scene):
-    """The plate mesh and facet tags the scene asks for (collective)."""
-    v = scene.values
-    A = plate_aspect(scene)
-    if v["plate_mesh"] == "structured":
-        nz = v["mesh_nz"] if v["mesh_nz"] is not None else max(1, round(v["cells"] * A / 2.0))
-        return structured_plate(comm, A, v["cells"], nz, cell=v["mesh_cell"] or "quadrilateral")
-    cell = v["mesh_cell"] or "triangle"
-    spec = PlateMeshSpec(A, v["mesh_h"], v["mesh_h_corner"], v["mesh_h_wall"], cell)
-    return gmsh_plate(comm, spec)
 
 
 class _Unit:
@@ -128,7 +111,10 @@ class PlateThermal(PlateExchange, PETScThermal):
         self.gap_exchange = unilateral and self.Bi_gap != Bi
         if self.gap_exchange:
             self.heat.enable_gap(self.Bi_gap)
-        self._init_exchange(v, Bi)  # h(P), h(gap) node by node (fe_frog.models.plate2d.exchange)
+        #: a wall model per wall node: conducting layers, walls that differ (plate2d.layers)
+        self.layers = NodeLayers.make(self, scene)
+        self._init_exchange(v if self.layers is None else {"Bi_contact": None, "Bi_gap_law": None},
+                            Bi)  # h(P), h(gap) node by node (fe_frog.models.plate2d.exchange)
         self.stage_hT: float | None = None  #: the stage's wall temperature (FrogSlider2D)
         self._heat_sets: set = set()  # the open sets whose operator this stage has used
         self.heat_lagged = 0  #: stages that kept their heat operator (a cycling set)
@@ -228,6 +214,8 @@ class PlateThermal(PlateExchange, PETScThermal):
 
     def _sync_heat(self) -> None:
         """The heat operator of the current active set: Bi_gap at the open wall nodes."""
+        if self.layers is not None:  # κ_i of each node's wall model
+            return self.layers.sync()
         if self.node_exchange is not None:
             return self._sync_exchange()
         if not self.gap_exchange:
@@ -542,7 +530,7 @@ class PlateThermal(PlateExchange, PETScThermal):
             w.destroy()
 
 
-class FrogSlider2D(FEModel):
+class FrogSlider2D(LayeredSlider, FEModel):
     """The 2-D plate frog-slider: the coupler on :class:`PlateThermal` (``model = "plate2d"``)."""
 
     backend = PlateThermal
