@@ -132,6 +132,36 @@ class NodeLayers:
             order = np.lexsort(x.T[::-1])
             ext[sd.key], ext[sd.key + "@x"] = rows[order], x[order]
 
+    def globalize_plate(self, ext: dict) -> None:
+        """The plate's frozen flux shape and contact set per wall node, gathered (collective).
+
+        They are the plate's state beside θ (re-derived from θ they may differ in the last
+        bits, docs/plate2d.md §8): kept in the checkpoint, a restart is the run bit for bit.
+        """
+        el = self.plate.el
+        x = np.concatenate(self.comm.allgather(self.xyz))
+        order = np.lexsort(x.T[::-1])
+        for key, val in (("shape", self.plate.s), ("active", el.active.astype(float))):
+            ext[key] = np.concatenate(self.comm.allgather(val))[order]
+        ext["shape@x"] = x[order]
+
+    def localize_plate(self, ext: dict) -> bool:
+        """Restore :meth:`globalize_plate`'s shape and contact set; False if not there."""
+        from scipy.spatial import cKDTree
+
+        x = ext.pop("shape@x", None)
+        shape, active = ext.pop("shape", None), ext.pop("active", None)
+        if x is None:
+            return False
+        x = np.asarray(x, dtype=float).reshape(len(shape), -1)
+        _, idx = cKDTree(x).query(self.xyz)
+        pl = self.plate
+        pl.el.active = np.asarray(active, dtype=float)[idx] > 0.5
+        pl.s = np.asarray(shape, dtype=float)[idx].copy()
+        pl._apply_shape()
+        pl._hom = {}
+        return True
+
     def localize(self, ext: dict) -> None:
         """The rows of :meth:`globalize` back at this rank's nodes (by coordinates)."""
         from scipy.spatial import cKDTree
@@ -293,6 +323,7 @@ class LayeredSlider:
         if lay is not None:
             for snap in (st.now, st.prev):
                 lay.globalize(snap.ext)
+            lay.globalize_plate(st.now.ext)
         return st
 
     def set_state(self, st) -> None:
@@ -304,4 +335,8 @@ class LayeredSlider:
             for snap in (st.now, st.prev):
                 snap.ext = copy.deepcopy(snap.ext)
                 lay.localize(snap.ext)
+            plate = {k: st.now.ext.pop(k) for k in ("shape", "active", "shape@x")
+                     if k in st.now.ext}  # fmt: skip
         super().set_state(st)
+        if lay is not None:
+            lay.localize_plate(plate)

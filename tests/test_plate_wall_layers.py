@@ -1,0 +1,208 @@
+"""A wall model behind every wall node of the plates: conducting layers, perfect contact and
+walls that differ (``wall_right``) in plate2d and plate3d (docs/thermal-contact.md §9, §11).
+
+Reference results and where they come from:
+
+* the held plate (plate2d with constrained ends, plate3d with constrained sides and ends,
+  bilateral walls, a tensor mesh) has uniform wall fields and p̄ = θ̄ (docs/plate3d.md §3),
+  so with the same walls it is the 1-D FE model (``model = "fe"``, the same x nodes and
+  steps, whose layer algebra is tests/test_thermal_contact.py's and test_wall_faces.py's):
+  equal to round-off, through located contact loss and closure too;
+* the energy balance of plate and layers closes to round-off (an exact discrete identity);
+* a layer stage of many nodes (one factorization, the nodes as columns) is the one-layer
+  stage of each node.
+"""
+
+from __future__ import annotations
+
+from mpi4py import MPI
+
+import numpy as np
+import pytest
+from conftest import tracked
+
+from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
+from fe_frog.run import make_model
+
+SELF = MPI.COMM_SELF
+
+STEEL = {"wall": "conducting", "wall_lambda": 21.0, "wall_a": 5.9e-6, "wall_thickness": 0.01,
+         "wall_cells": 8}  # fmt: skip
+BRONZE = {"wall": "conducting", "wall_lambda": 60.0, "wall_a": 1.8e-5, "wall_thickness": 0.02,
+          "wall_cells": 6}  # fmt: skip
+#: the held plates: uniform wall fields, p̄ = θ̄ (κ = 1)
+HELD = {
+    "plate2d": {"model": "plate2d", "plate_mesh": "structured", "aspect": 2.0, "mesh_nz": 2,
+                "ends": "constrained"},
+    "plate3d": {"model": "plate3d", "plate_mesh": "structured", "aspect": 1.0,
+                "width_aspect": 1.0, "mesh_ny": 2, "mesh_nz": 2, "sides": "constrained",
+                "ends": "constrained"},
+}  # fmt: skip
+#: a free-ends plate that lifts off at its corners (h_T swings the wall temperature)
+LIFT = {"model": "plate2d", "plate_mesh": "structured", "cells": 8, "aspect": 2.0,
+        "mesh_nz": 8, "ends": "free", "contact": "unilateral", "h_T": "2*cos(2*tau)"}  # fmt: skip
+
+
+def _model(comm, kw: dict):
+    return tracked(make_model(comm, Scene.from_dict({"outputs": ["series"], "fields": False,
+                                                     **kw})))  # fmt: skip
+
+
+def _rows(comm, kw: dict, tau_end: float = 0.5):
+    m = _model(comm, kw)
+    rows = np.array([(i.tau, i.z, i.zdot, i.p, i.theta_wall, i.energy_residual)
+                     for i in m.evolve(tau_end, 0.25)])  # fmt: skip
+    return rows, m
+
+
+def _rel(a, b, cols=slice(1, 5)) -> float:
+    assert a.shape == b.shape
+    scale = np.maximum(np.abs(a[:, cols]).max(axis=0), 1e-300)
+    return float(np.max(np.abs(a[:, cols] - b[:, cols]) / scale))
+
+
+def _balanced(m, rows, tol: float = 3e-13) -> None:
+    """The plate's and the walls' energy balances close (measured ≤ 3.7e-14 below)."""
+    bal = m.walls_balance()
+    assert np.max(np.abs(rows[:, 5])) < tol
+    assert abs(bal["total_residual"]) < tol
+    assert abs(bal["walls_residual"]) < tol
+
+
+# --------------------------------------------------------------- the held plate is the 1-D model
+WALLS = {
+    "steel-eta": {**STEEL, "heat_partition": 0.6, "Bi_contact": 4.0},
+    "steel-contact": {**STEEL, "heat_partition": "contact"},
+    "sink|steel": {"heat_partition": 0.8,
+                   "wall_right": {**STEEL, "heat_partition": 0.6, "Bi_contact": 4.0}},
+    "steel|bronze-contact": {**STEEL, "heat_partition": "contact", "wall_right": BRONZE},
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("walls", list(WALLS))
+@pytest.mark.parametrize("model", ["plate2d", "plate3d"])
+def test_the_held_plate_with_layers_behind_its_nodes_is_the_1d_model(model, walls):
+    """Conducting walls (η, or perfect contact) and walls that differ: 250 BDF2 steps."""
+    kw = {"cells": 8, "contact": "bilateral", **WALLS[walls]}
+    a, _ = _rows(SELF, kw)
+    b, m = _rows(SELF, {**HELD[model], **kw})
+    assert m.fe.layers is not None and m.fe.node_exchange is None
+    # measured: 2.1e-15 .. 4.2e-15 (plate2d), 5.4e-15 .. 8.8e-15 (plate3d)
+    assert _rel(a, b) < 1e-13
+    # measured: plate ≤ 1.2e-14, total ≤ 2.9e-14, layers ≤ 2.4e-14 (the 1-D model's alike)
+    _balanced(m, b)
+    # the layers hold heat: the walls' stored heat is not the sink's zero
+    assert abs(m.walls_balance()["walls_heat_change"]) > 1e-3
+
+
+def test_the_held_plate_loses_and_closes_contact_as_the_1d_model():
+    """A cold plate between thin steel walls whose far side follows h_T = 2 cos 3τ: it
+    touches, lets go and touches again (located events), as the 1-D model does."""
+    kw = {"cells": 8, "theta0": -1.0, "h_T": "2*cos(3*tau)", "Bi_gap": 8.0, "dt": 4e-3,
+          **STEEL, "wall_thickness": 0.001, "heat_partition": 0.6, "wall_theta0": -1.0}  # fmt: skip
+    a, m1 = _rows(SELF, kw, 2.5)
+    b, m2 = _rows(SELF, {**HELD["plate2d"], **kw}, 2.5)
+    c1, c2 = m1.counters, m2.counters
+    assert (c2.contact_closure, c2.contact_loss) == (c1.contact_closure, c1.contact_loss) == (2, 1)
+    assert _rel(a, b) < 2e-13  # measured: 1.9e-14 (the located instants, to 1e-12 in τ)
+    _balanced(m2, b, 4e-13)  # measured: plate 3.7e-14, total 3.9e-15
+
+
+# --------------------------------------------------------------- a plate that lifts off
+@pytest.mark.parametrize("partition", [0.6, "contact"])
+def test_a_free_plate_with_conducting_walls_lifts_off_and_balances(partition):
+    """Free ends: P(z) is not uniform and the corners lift off (the open nodes exchange
+    with Bi_gap, η = 0 there); each node's layer takes its own flux, and the energy of
+    plate and layers closes."""
+    kw = {**LIFT, **STEEL, "heat_partition": partition, "Bi_gap": 2.0}
+    b, m = _rows(SELF, kw)
+    assert m.fe.contact_updates > 0  # the contact set changed (lift-off)
+    # measured: plate 5.2e-15 / 3.7e-15, total 3.3e-14 / 3.0e-14, layers 3.1e-14 / 2.8e-14
+    _balanced(m, b)
+    # the layers differ node by node (P(z), θ(z) differ along the wall)
+    lay = m.now.ext["layer"]
+    assert np.ptp(lay[:, 0]) > 1e-2 * np.max(np.abs(lay[:, 0]))  # measured: 0.13, 0.14
+
+
+# --------------------------------------------------------------- the layer stage of many nodes
+def test_the_layer_stage_of_many_nodes_is_each_nodes_own_stage():
+    from fe_frog.physics.walls import WallLayer
+
+    lay = WallLayer(0.7, 1.3, 0.4, 16)
+    rng = np.random.default_rng(3)
+    r = rng.normal(size=(5, 17))
+    out = np.empty_like(r)
+    lay.stage_hom_many(0.01, r, 0.3, out)
+    one = np.empty(17)
+    for k in range(5):
+        lay.stage_hom(0.01, r[k], 0.3, one)
+        assert np.max(np.abs(out[k] - one)) <= 1e-15 * np.max(np.abs(one))  # measured: 0
+        assert lay.far_flux_many(0.01, r, out)[k] == pytest.approx(
+            lay.far_flux(0.01, r[k], one), rel=1e-13, abs=1e-13)  # fmt: skip
+        assert lay.heat_many(out)[k] == pytest.approx(lay.heat(one), rel=1e-14)
+
+
+# --------------------------------------------------------------- restarts and ranks
+@pytest.mark.mpi
+@pytest.mark.parametrize("model", ["plate2d", "plate3d"])
+def test_a_restart_continues_the_held_plate_bit_for_bit(comm, shared_tmp, model):
+    """A checkpoint at τ = 0.25 (each node's layer gathered with its coordinates) continued
+    to 0.5 is the whole run: the layers and the series bit for bit."""
+    from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
+
+    kw = {**HELD[model], "cells": 8, "contact": "bilateral", **STEEL, "heat_partition": 0.6,
+          "wall_right": {**BRONZE, "heat_partition": "contact"}}  # fmt: skip
+    a, whole = _rows(comm, kw)
+    first = _model(comm, kw)
+    for _ in first.evolve(0.25, 0.25):
+        pass
+    ck = shared_tmp / f"layers_{model}.npz"
+    save_checkpoint(first, ck, series_rows=0)
+    comm.barrier()
+    second = _model(comm, kw)
+    load_checkpoint(second, ck)
+    for key in ("layer", "layer_R"):
+        assert np.array_equal(second.now.ext[key], first.now.ext[key])
+        assert np.array_equal(second.prev.ext[key], first.prev.ext[key])
+    b = np.array([(i.tau, i.z, i.zdot, i.p, i.theta_wall, i.energy_residual)
+                  for i in second.evolve(0.5, 0.25)])  # fmt: skip
+    n = len(b)
+    assert np.array_equal(a[-n:, :5], b[:, :5])
+    for key in ("layer", "layer_R"):
+        assert np.array_equal(second.now.ext[key], whole.now.ext[key])
+
+
+@pytest.mark.mpi
+def test_two_ranks_are_the_serial_run(comm):
+    """The free plate with a steel wall on the left and perfect contact with bronze on the
+    right: every rank owns its wall nodes' layers; the series and the ledger are serial's."""
+    kw = {
+        **LIFT,
+        **STEEL,
+        "heat_partition": 0.6,
+        "wall_right": {**BRONZE, "heat_partition": "contact"},
+    }
+    a, m = _rows(comm, kw)
+    _balanced(m, a)
+    b, s = _rows(SELF, kw)
+    assert _rel(a, b) < 2e-14  # measured: 1.4e-15 (4 + 5 wall nodes per wall and rank)
+    for k in ("friction_heat", "into_walls", "far_side_inflow", "walls_heat_change"):
+        x, y = m.walls_balance()[k], s.walls_balance()[k]
+        assert abs(x - y) <= 5e-15 * max(1.0, abs(y))  # measured: ≤ 3.9e-16
+
+
+# --------------------------------------------------------------- what the plates still refuse
+@pytest.mark.parametrize(
+    ("kw", "expect"),
+    [({**HELD["plate2d"], **STEEL, "Bi_contact": "2 + 3*p"},
+      "Bi_contact = '2 + 3*p' is not available for model = 'plate2d' with wall = conducting"),
+     ({**HELD["plate3d"], "wall_right": {"Bi_gap_law": "4/(g + 0.5)"}},
+      "wall_right.Bi_gap_law = '4/(g + 0.5)' is not available for model = 'plate3d'"),
+     ({**HELD["plate2d"], **STEEL, "scheme": "etd1"}, "scheme = 'etd1'")],
+    ids=["h(p)-with-layers", "h(gap)-with-wall_right", "etd1"],
+)  # fmt: skip
+def test_what_remains_unsupported_is_named(kw, expect):
+    with pytest.raises(ParameterError) as exc:
+        Scene.from_dict(kw)
+    assert expect in str(exc.value)
