@@ -237,13 +237,12 @@ SPEC: dict[str, SceneKey] = {
     "heat_partition": SceneKey(
         "walls", 1.0, _partition,
         "fraction of the frictional heat entering the plate (1: the paper; the rest enters "
-        "the walls), or 'contact': equal surface temperatures with conducting walls (not "
-        "plate2d, plate3d)",
+        "the walls), or 'contact': equal surface temperatures with conducting walls",
     ),
     "wall": SceneKey(
         "walls", "sink", _choice("sink", "conducting"),
-        "the walls: heat sinks at h_T (the paper) or 1-D conducting layers (not plate2d, "
-        "plate3d)",
+        "the walls: heat sinks at h_T (the paper) or 1-D conducting layers (plates: one "
+        "behind every wall node, constant Bi_contact / Bi_gap)",
     ),
     "wall_lambda": SceneKey("walls", None, _POS_OPT, "conducting wall: conductivity [W/(m K)]"),
     "wall_a": SceneKey("walls", None, _POS_OPT, "conducting wall: diffusivity [m^2/s]"),
@@ -258,7 +257,7 @@ SPEC: dict[str, SceneKey] = {
         "the right wall (x = +L) its own wall model: a table overriding the walls keys above "
         "for that face (wall, wall_lambda, wall_a, wall_thickness, wall_theta_far, "
         "wall_theta0, wall_cells, Bi_contact, Bi_gap_law, heat_partition); the flat keys are "
-        "then the left wall's (default: both walls alike; model = 'fe' only)",
+        "then the left wall's (default: both walls alike; model = 'fe', 'plate2d', 'plate3d')",
     ),
     # what is modelled
     "model": SceneKey(

@@ -92,6 +92,7 @@ class NodeLayers:
         self.c: float | None = None
         self.hT = 0.0
         self.builds = 0  #: operators (contact set, c) formed
+        self.nodes = self.comm.allreduce(int(n))  #: wall nodes (with a wall model each)
         plate.heat.enable_layers()
         plate.gap_exchange = True  # the heat operator follows the contact set
 
@@ -258,9 +259,8 @@ class NodeLayers:
         return dict(zip(("plate", "share", "fric", "win", "far", "winR", "farR"), s, strict=True))
 
     def describe(self) -> dict:
-        """For the summary: the nodes and operators."""
-        n = self.comm.allreduce(int(self.m.size))
-        return {"wall_nodes": n, "layer_operators": self.builds,
+        """For the summary: the wall nodes, their walls, the operators formed (no collective)."""
+        return {"wall_nodes": self.nodes, "layer_operators": self.builds,
                 "sides": [sd.key for sd in self.sides]}  # fmt: skip
 
 

@@ -512,6 +512,7 @@ class PlateThermal(PlateExchange, PETScThermal):
                                    "shear_iterations": self.el.shear_iterations}}
                if self.friction_shear else {}),
             **({"exchange": self.node_exchange.describe()} if self.node_exchange else {}),
+            **({"wall_layers": self.layers.describe()} if self.layers is not None else {}),
             "unit_builds": self._unit_builds,
             "heat_solves": self.heat.solves,
             "elastic_solves": self.el.solves,
