@@ -1,4 +1,6 @@
-"""The cost of a per-node exchange h(P), h(gap) in the 2-D plate (docs/thermal-contact.md §9).
+"""The cost of a per-node exchange h(P), h(gap), and of wall layers, in the 2-D plate.
+
+(docs/thermal-contact.md §9)
 
     .venv/bin/python benchmarks/plate_exchange.py [--cells 8] [--repeat 3] [--tau-end 1]
 
@@ -6,7 +8,9 @@ A free plate (H/L = 2, structured, ``cells`` across, as many along z) from rest 
 at h_T = 2 cos 2τ, BDF2, dt = 2e-3: it lifts off at the corners. The same run with the
 paper's exchange (Bi = 5), a constant ``Bi_contact`` (one operator per contact set), a
 pressure law and a table h(P) with a gas-gap law at the open nodes (an operator per
-iteration). The table gives the best of ``repeat`` wall-clock times, their ratio to the
+iteration); and with a conducting steel layer behind every wall node (η = 0.6, perfect
+contact, and on one side only: the per-node wall models of thermal-contact.md §9). The
+table gives the best of ``repeat`` wall-clock times, their ratio to the
 first row in the same run, the heat operators built and the h iterations per step.
 """
 
@@ -17,12 +21,21 @@ import time
 
 from mpi4py import MPI
 
+#: a 1 cm steel wall (its far side at h_T), 32 P1 cells across
+STEEL = {"wall": "conducting", "wall_lambda": 21.0, "wall_a": 5.9e-6, "wall_thickness": 0.01}
+
 CASES = (
     ("the paper (Bi = 5)", {}),
     ("Bi_contact = 2 (constant)", {"Bi_contact": 2.0}),
     ("Bi_contact = '2 + 3*p'", {"Bi_contact": "2 + 3*p"}),
     ("Bi_contact = [[0, 5], [1, 6], [3, 8]], Bi_gap_law = '0.5/(g + 0.1)'",
      {"Bi_contact": [[0.0, 5.0], [1.0, 6.0], [3.0, 8.0]], "Bi_gap_law": "0.5/(g + 0.1)"}),
+    # a wall model behind every wall node (fe_frog/models/plate2d/layers.py)
+    ("steel layers (32 cells), heat_partition = 0.6, Bi_contact = 4", {**STEEL,
+     "heat_partition": 0.6, "Bi_contact": 4.0}),
+    ("steel layers (32 cells), heat_partition = 'contact'", {**STEEL, "heat_partition": "contact"}),
+    ("left: the paper's sink; right: steel layers, 'contact'",
+     {"wall_right": {**STEEL, "heat_partition": "contact"}}),
 )  # fmt: skip
 
 
