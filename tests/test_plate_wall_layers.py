@@ -109,6 +109,34 @@ def test_the_held_plate_loses_and_closes_contact_as_the_1d_model():
     _balanced(m2, b, 4e-13)  # measured: plate 3.7e-14, total 3.9e-15
 
 
+STEPPING = {
+    "set-valued-sdirk2": ({"friction": "set-valued", "scheme": "sdirk2"}, 3.0, 1.5e-12, 1e-12),
+    "adaptive-sdirk2": ({"scheme": "sdirk2", "adaptive": True}, 1.0, 1e-13, 1e-13),
+    "velocity-drive-be": ({"drive": "velocity", "zdot_drive": 20.0, "scheme": "be"}, 0.5, 1e-13,
+                          1e-13),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(STEPPING))
+def test_the_held_plate_with_layers_steps_as_the_1d_model(case):
+    """Perfect contact with steel walls under set-valued friction (a located slip -> stick
+    event), adaptive SDIRK2 (the same accepted and rejected steps: the error filter takes
+    Bi's operator, as the 1-D model's does) and the velocity drive with backward Euler."""
+    extra, tau_end, tol, etol = STEPPING[case]
+    kw = {"cells": 8, "contact": "bilateral", **STEEL, "heat_partition": "contact", **extra}
+    a, m1 = _rows(SELF, kw, tau_end)
+    b, m2 = _rows(SELF, {**HELD["plate2d"], **kw}, tau_end)
+    c1, c2 = m1.counters, m2.counters
+    assert (c2.steps, c2.rejected, c2.slip_to_stick) == (c1.steps, c1.rejected, c1.slip_to_stick)
+    if case.startswith("set-valued"):
+        assert c2.slip_to_stick == 1
+    # measured: 1.4e-13 (the located event), 1.1e-14 (adaptive), 9.6e-15 (drive)
+    assert _rel(a, b) < tol
+    # measured: total 9.4e-14 (set-valued), 9.7e-15 (adaptive), 3.8e-15 (drive); layers
+    # 4.7e-14, 1.0e-14, 2.7e-15
+    _balanced(m2, b, etol)
+
+
 # --------------------------------------------------------------- a plate that lifts off
 @pytest.mark.parametrize("partition", [0.6, "contact"])
 def test_a_free_plate_with_conducting_walls_lifts_off_and_balances(partition):

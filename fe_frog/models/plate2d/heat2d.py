@@ -266,7 +266,9 @@ class Heat2D(Heat):
         self.iterations += self._op(c, keep).ksp.getIterationNumber()
 
     def solve_mass_filtered(self, c, e, out, *, keep=True) -> None:  # noqa: D102
-        if self._cur is None:
+        # the wall layers' operator (b_h None) is per stage c: the filter takes Bi's, as the
+        # 1-D models' filter does with their wall models
+        if self._cur is None or self._cur.b_h is None:
             return super().solve_mass_filtered(c, e, out, keep=keep)
         op = self._op(c, keep)
         self.mass_action(e, self._rhs)
