@@ -153,6 +153,25 @@ def test_a_free_plate_with_conducting_walls_lifts_off_and_balances(partition):
     assert np.ptp(lay[:, 0]) > 1e-2 * np.max(np.abs(lay[:, 0]))  # measured: 0.13, 0.14
 
 
+FREE = {
+    "box-free-sides": {"model": "plate3d", "plate_mesh": "structured", "cells": 4,
+                       "aspect": 2.0, "width_aspect": 2.0, "mesh_ny": 4, "mesh_nz": 4,
+                       "ends": "free", "sides": "free", "contact": "unilateral",
+                       "h_T": "2*cos(2*tau)", **STEEL, "heat_partition": 0.6},
+    "plate2d-friction-shear": {**LIFT, **STEEL, "heat_partition": "contact",
+                               "friction_shear": True},
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(FREE))
+def test_a_free_box_and_a_sheared_plate_with_layers_balance(case):
+    """The box with free sides and ends lifting off, and plate2d with the friction shear in
+    its elastic problem: the layers behind their nodes keep both balances."""
+    b, m = _rows(SELF, FREE[case])
+    assert m.fe.contact_updates > 0
+    _balanced(m, b)  # measured: plate 5.6e-15 / 4.1e-15, total 3.2e-14, layers 3.0e-14
+
+
 # --------------------------------------------------------------- the layer stage of many nodes
 def test_the_layer_stage_of_many_nodes_is_each_nodes_own_stage():
     from fe_frog.physics.walls import WallLayer
