@@ -40,15 +40,22 @@ def _layer_stage(cp, w, key: str, rl, spec, stages, c: float, t: float, Y, hT: f
 
 
 def faces_stage(cp, i, spec, Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom, wall_hom, unit,
-                P_unit, wall_unit, stages, mode, keep) -> Snapshot:  # fmt: skip
-    """Steps 2-4 of a stage of coupler ``cp`` with a wall model per face (see the module)."""
+                P_unit, wall_unit, stages, mode, keep, h=None) -> Snapshot:  # fmt: skip
+    """Steps 2-4 of a stage of coupler ``cp`` with a wall model per face (see the module).
+
+    ``h``: the exponential heat step's length (schemes etd1/etd2, diagonal models), whose
+    right-face response is the backend's ``unit_right_exp``.
+    """
     wl = cp.walls
     wr = wl.right
     th = cp.th
     now = cp.now
     gap = cp.contact_open
     Bo = cp.Bi
-    uR, PuR, bRR = th.unit_right(c, keep=keep)
+    if spec.exp:
+        uR, PuR, bRR = th.unit_right_exp(h, order=spec.exp, keep=keep)
+    else:
+        uR, PuR, bRR = th.unit_right(c, keep=keep)
     PuL = P_unit - PuR
     bLR = th.wall_sum(uR) - bRR  # θ_R(−1)
     uwR = th.wall_right(unit)

@@ -97,7 +97,8 @@ class Stages:
             from fe_frog.engine.faces import faces_stage
 
             return faces_stage(self, i, spec, Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom,
-                               wall_hom, unit, P_unit, wall_unit, stages, mode, keep)  # fmt: skip
+                               wall_hom, unit, P_unit, wall_unit, stages, mode, keep,
+                               h=h if spec.exp else None)  # fmt: skip
         if walls is not None:
             return self._walls_stage(i, spec, Y, c, t, hT, hF, z_r, zd_r, dW_r, dQ_r, P_hom,
                                      wall_hom, unit, P_unit, wall_unit, stages, mode)  # fmt: skip

@@ -110,15 +110,45 @@ class DiagonalThermal(Thermal):
         self.scene = scene
         self.Bi = float(scene.groups["Bi"])
 
+    #: flux slots at the head of a vector: 1 ([q, a...]), 2 with the odd flux ([q, d, a...])
+    K = 1
+    #: True when the backend resolves the two faces apart (``unit_right``, ``wall_right``)
+    faces = False
+
     def _setup(self, error_points: np.ndarray) -> None:
         self.M = int(self.lam.size)
         #: p = sx · Θ and θ(−1) + θ(1) = wx · Θ, with Θ = [q, a_1..a_M]
-        self.sx = np.concatenate([[self.R_p], self.s])
-        self.wx = np.concatenate([[self.R_w], self.w])
+        K = self.K
+        head = np.zeros(K - 1)  # the odd flux d carries no pressure and no wall sum
+        self.sx = np.concatenate([[self.R_p], head, self.s])
+        self.wx = np.concatenate([[self.R_w], head, self.w])
+        self._zK = np.zeros(K)  # the stage's coefficients on the flux slots
+        self._eK = np.concatenate([[1.0], head])
+        if self.faces:
+            self._setup_faces()
         self._res = _Cache(self._build_resolvent)
         self._exp = _Cache(self._build_exp)
         self._Phi = self.evaluate_matrix(error_points)  # for the error norm
         self._tmp = np.empty(self.M)
+
+    def _setup_faces(self) -> None:
+        """The two faces apart (walls that differ, scene key ``wall_right``).
+
+        A unit flux at x = +1 alone is the mean flux q = 1/2 and the odd flux d = 1/2
+        (q_R = q + d, q_L = q − d). Its modal forcing is ``beta_R`` = (β + β_d)/2 and
+        θ(+1) = ``wrx`` · Θ. With K = 2 the subclass sets ``beta_d`` (the odd forcing per
+        unit d), ``wr`` (θ(+1) of each mode) and ``R_d`` (θ(+1) of the odd modes left out,
+        quasi-static, per unit d); with K = 1 (no odd modes: the lumped model) θ(+1) is
+        half the wall sum and the right face's response half the two faces' one.
+        """
+        if self.K == 1:
+            self.beta_R = 0.5 * self.beta
+            self.wrx = 0.5 * self.wx
+            self._hK = np.array([0.5])
+        else:
+            self.beta_R = 0.5 * (self.beta + self.beta_d)
+            self.wrx = np.concatenate([[0.5 * self.R_w, self.R_d], self.wr])
+            self._hK = np.array([0.5, 0.5])
 
     # ------------------------------------------------------------------ model
     def project(self, theta0) -> np.ndarray:
@@ -131,14 +161,16 @@ class DiagonalThermal(Thermal):
 
     def evaluate(self, theta: np.ndarray, x: np.ndarray) -> np.ndarray:
         """θ(x) of a state (the series; for fields and tests)."""
-        return self.evaluate_matrix(np.asarray(x, float)) @ theta[1:]
+        return self.evaluate_matrix(np.asarray(x, float)) @ theta[self.K :]
 
     # ------------------------------------------------------------------ vectors
     def vector(self) -> np.ndarray:  # noqa: D102
-        return np.zeros(self.M + 1)
+        return np.zeros(self.M + self.K)
 
     def set_initial(self, out: np.ndarray) -> None:  # noqa: D102
-        out[1:] = self.project(self.scene["theta0"])
+        """θ0's amplitudes and q(0); the odd flux d(0) = 0 (the walls' G is not known yet)."""
+        out[self.K :] = self.project(self.scene["theta0"])
+        out[: self.K] = 0.0
         out[0] = self._initial_flux(out)
 
     def _initial_flux(self, theta: np.ndarray) -> float:
@@ -149,7 +181,7 @@ class DiagonalThermal(Thermal):
         F0 = sc.friction.value_and_slope(zd0)[0]
         k = sc.groups["gamma"] * F0 * zd0
         qT = self.Bi * sc.h_T(0.0)
-        p_a = float(self.s @ theta[1:])
+        p_a = float(self.s @ theta[self.K :])
         # q = qT + k p,  p = p_a + R_p q  =>  q = (qT + k p_a) / (1 − k R_p)
         den = 1.0 - k * self.R_p
         q = (qT + k * p_a) / den if den > 0.0 else qT + k * p_a
@@ -158,7 +190,7 @@ class DiagonalThermal(Thermal):
             # Coupler._open_stage): q = Bi_gap h_T + kg (θ(−1) + θ(1)), kg = (Bi − Bi_gap)/2
             Bg = self.Bi if v["Bi_gap"] is None else float(v["Bi_gap"])
             kg = 0.5 * (self.Bi - Bg)
-            q = (Bg * sc.h_T(0.0) + kg * float(self.w @ theta[1:])) / (1.0 - kg * self.R_w)
+            q = (Bg * sc.h_T(0.0) + kg * float(self.w @ theta[self.K :])) / (1.0 - kg * self.R_w)
         return q
 
     def combine(self, out: np.ndarray, terms) -> None:  # noqa: D102
@@ -175,12 +207,16 @@ class DiagonalThermal(Thermal):
     # array operations (no slicing): D_x[0] = 0 and unit[0] = 1 make out[0] = q.
     def _build_resolvent(self, c: float):
         D = 1.0 / (1.0 + c * self.lam)
-        D_x = np.concatenate([[0.0], D])
-        unit = np.concatenate([[1.0], c * D * self.beta])
-        return D, D_x, (unit, float(self.sx @ unit), float(self.wx @ unit))
+        D_x = np.concatenate([self._zK, D])
+        unit = np.concatenate([self._eK, c * D * self.beta])
+        right = None
+        if self.faces:
+            uR = np.concatenate([self._hK, c * D * self.beta_R])
+            right = (uR, float(self.sx @ uR), float(self.wrx @ uR))
+        return D, D_x, (unit, float(self.sx @ unit), float(self.wx @ unit)), right
 
     def stage_hom(self, c, r, q, out, *, keep) -> None:  # noqa: D102
-        _D, D_x, (unit, _p, _w) = self._res(c, keep)
+        _D, D_x, (unit, _p, _w), _r = self._res(c, keep)
         np.multiply(D_x, r, out=out)
         out += q * unit
 
@@ -193,21 +229,33 @@ class DiagonalThermal(Thermal):
         E = np.exp(z)
         if order == 1:
             A0 = np.zeros(self.M)
-            A1 = h * phi1(z) * self.beta
+            f1 = h * phi1(z)  # the response to the flux at the step's end
         else:
             p2 = phi2(z)
-            A0 = h * (phi1(z) - p2) * self.beta
-            A1 = h * p2 * self.beta
-        E_x = np.concatenate([[0.0], E])
-        A0_x = np.concatenate([[0.0], A0])
-        unit = np.concatenate([[1.0], A1])
-        return E_x, A0_x, (unit, float(self.sx @ unit), float(self.wx @ unit))
+            f0 = h * (phi1(z) - p2)  # ... to the flux at the step's start
+            A0 = f0 * self.beta
+            f1 = h * p2
+        A1 = f1 * self.beta
+        E_x = np.concatenate([self._zK, E])
+        A0_x = np.concatenate([self._zK, A0])
+        unit = np.concatenate([self._eK, A1])
+        right = None
+        if self.faces:
+            uR = np.concatenate([self._hK, f1 * self.beta_R])
+            right = (uR, float(self.sx @ uR), float(self.wrx @ uR))
+            if order == 2 and self.K == 2:  # the odd flux's history
+                A0_x = (A0_x, np.concatenate([self._zK, f0 * self.beta_d]))
+        return E_x, A0_x, (unit, float(self.sx @ unit), float(self.wx @ unit)), right
 
     def stage_exp(self, h, x, q, out, *, order, keep) -> None:  # noqa: D102
-        E_x, A0_x, (unit, _p, _w) = self._exp((h, order), keep)
+        E_x, A0_x, (unit, _p, _w), _r = self._exp((h, order), keep)
         np.multiply(E_x, x, out=out)
         if order == 2:
-            out += x[0] * A0_x
+            if isinstance(A0_x, tuple):  # two flux slots: the mean and the odd flux
+                out += x[0] * A0_x[0]
+                out += x[1] * A0_x[1]
+            else:
+                out += x[0] * A0_x
         out += q * unit
 
     def unit_exp(self, h, *, order, keep):  # noqa: D102
@@ -219,6 +267,22 @@ class DiagonalThermal(Thermal):
 
     def wall_sum(self, theta) -> float:  # noqa: D102
         return float(self.wx @ theta)
+
+    def unit_right(self, c, *, keep):
+        """(Θ_R, p(Θ_R), Θ_R(+1)): the resolvent stage's response to a unit flux at x = +1."""
+        if not self.faces:
+            raise NotImplementedError(f"model {self.model_name!r} was built for walls alike")
+        return self._res(c, keep)[3]
+
+    def unit_right_exp(self, h, *, order, keep):
+        """:meth:`unit_right` of the exponential step (schemes etd1/etd2)."""
+        if not self.faces:
+            raise NotImplementedError(f"model {self.model_name!r} was built for walls alike")
+        return self._exp((h, order), keep)[3]
+
+    def wall_right(self, theta) -> float:
+        """θ(+1) (θ(−1) = :meth:`wall_sum` − this)."""
+        return float(self.wrx @ theta)
 
     def integral(self, theta) -> float:  # noqa: D102
         return 2.0 * float(self.sx @ theta)
@@ -236,20 +300,21 @@ class DiagonalThermal(Thermal):
         θ(±1) including R_w q. The tail 2 R_p q changes with q and no flux brings that
         heat in: it is the model's energy defect, 2 R_p (q − q(0)).
         """
-        return 2.0 * float(self.s @ theta[1:])
+        return 2.0 * float(self.s @ theta[self.K :])
 
     def error_norm(self, e, c, now, new, rtol, atol, *, keep) -> float:  # noqa: D102
         D = self._res(c, keep)[0]
         Phi = self._Phi
-        ef = Phi @ (D * e[1:])
-        sc = np.maximum(np.abs(Phi @ now[1:]), np.abs(Phi @ new[1:]))
+        K = self.K
+        ef = Phi @ (D * e[K:])
+        sc = np.maximum(np.abs(Phi @ now[K:]), np.abs(Phi @ new[K:]))
         return float(np.max(np.abs(ef) / (atol + rtol * sc)))
 
     # ------------------------------------------------------------------ checkpoints
     def gather(self, theta):  # noqa: D102
         if self.comm.rank != 0:
             return None
-        return np.arange(self.M + 1, dtype=float), np.array(theta, dtype=float)
+        return np.arange(self.M + self.K, dtype=float), np.array(theta, dtype=float)
 
     def scatter(self, x, values, out) -> bool:  # noqa: D102
         values = np.asarray(values, float)

@@ -13,6 +13,13 @@ walls remove it) *and* the flux changes slowly compared with the diffusion time
 L²/a1 (τ = 1). The frog-slider's stick-slip cycles (period ≈ 4.6 at Bi = 5) violate
 both: at the paper's Bi = 5 its errors are tens of per cent (``docs/models.md``). It
 is kept as the cheapest model and as a qualitative check.
+
+Walls that differ (scene key ``wall_right``): θ stays uniform, so each face exchanges
+with θ̄ (θ(−1) = θ(+1) = θ̄) and the energy balance sees only the sum of the two faces'
+fluxes, 2θ̄' = q_L + q_R − 2 Bi θ̄: the response to a unit flux at one face is half the
+two faces' one. What the model then leaves out is the odd part of θ, θ(+1) − θ(−1),
+which is large when the walls differ much (a conducting layer against a sink): each
+wall then sees the wrong plate temperature. It is a cheap bound, not an answer.
 """
 
 from __future__ import annotations
@@ -42,6 +49,7 @@ class LumpedThermal(DiagonalThermal):
         self.s = np.array([1.0])
         self.w = np.array([2.0])
         self.R_p = self.R_w = 0.0
+        self.faces = scene.values.get("wall_right") is not None
         self._setup(np.array([0.0]))
 
     def project(self, theta0) -> np.ndarray:  # noqa: D102
@@ -58,11 +66,20 @@ class LumpedThermal(DiagonalThermal):
         skipped = ["spatial variation of theta (uniform)", "elasticity: p = mean theta (eq. 9)"]
         if fields:
             skipped.append("fields: not written by reduced models (use model = 'fe')")
+        validity = "Bi << 1 and slow dynamics (errors ~ Bi (theta_wall - mean theta))"
+        computed = ["heat: lumped energy balance theta' = q - Bi theta"]
+        if self.faces:
+            skipped.append("walls that differ (wall_right): theta(+1) - theta(-1) (the odd "
+                           "part of theta); each wall exchanges with the mean theta")  # fmt: skip
+            computed.append("wall_right: theta' = (q_L + q_R)/2 - Bi theta, one face's unit "
+                            "response half the two faces' one")  # fmt: skip
+            validity += ("; with wall_right also walls that differ little (the odd part of "
+                         "theta, which each wall should see, is left out)")  # fmt: skip
         return {
             "name": self.model_name,
             "pressure": "eq9",
             "modes": 1,
-            "computed": ["heat: lumped energy balance theta' = q - Bi theta"],
+            "computed": computed,
             "skipped": skipped,
-            "validity": "Bi << 1 and slow dynamics (errors ~ Bi (theta_wall - mean theta))",
+            "validity": validity,
         }

@@ -22,6 +22,21 @@ Where it is valid: everywhere the 1-D FE model is (any Bi ≥ 0, ε1, both frict
 modes and drives); it is a discretization of the same PDE, converging in M. The odd
 part of a non-symmetric θ0 is dropped: it decays on its own and changes neither p nor
 θ(−1) + θ(1), the only quantities that enter the coupling and the series output.
+
+**Walls that differ** (scene key ``wall_right``): the two faces then take different
+fluxes q_L, q_R, and the odd part of θ matters (θ(+1) ≠ θ(−1)). The operator keeps the
+scene's Bi at both faces (the engine puts the differences in the walls' extra fluxes,
+:mod:`fe_frog.engine.faces`), so the odd eigenfunctions are sin(ν_k x), ν cot ν = −Bi,
+ν_k ∈ ((k−½)π, kπ) (:func:`odd_roots`). The model then takes ``modes`` = M even **and**
+M odd modes (2M amplitudes), the state [q, d, a_1..a_M, b_1..b_M] with the mean flux
+q = (q_L + q_R)/2 and the odd flux d = (q_R − q_L)/2:
+
+    b_k' = −ν_k² b_k + β°_k d,   β°_k = 2 sin ν_k / N°_k,   N°_k = 1 − sin 2ν_k/(2ν_k),
+    θ(±1) = ½ (Σ w_m a_m + R_w q) ± (Σ b_k sin ν_k + R_d d),
+
+the odd modes adding nothing to p (eq. 9: ∫ sin = 0) nor to the wall sum. Their static
+correction R_d = 1/(1 + Bi) − Σ_{k≤M} β°_k sin ν_k/ν_k² (the steady odd solution is
+θ = d x/(1 + Bi)). Without ``wall_right`` none of this is built (the model is unchanged).
 """
 
 from __future__ import annotations
@@ -34,7 +49,7 @@ import numpy as np
 from fe_frog.config.scene import Scene
 from fe_frog.models.base import DiagonalThermal, theta0_samples
 
-__all__ = ["ModalThermal", "robin_roots"]
+__all__ = ["ModalThermal", "odd_roots", "robin_roots"]
 
 
 def robin_roots(Bi: float, M: int) -> np.ndarray:
@@ -68,6 +83,32 @@ def _robin_roots(Bi: float, M: int) -> np.ndarray:
     return mu
 
 
+def odd_roots(Bi: float, M: int) -> np.ndarray:
+    """The first M roots ν_k > 0 of ν cot ν = −Bi (odd modes sin(ν x)), ν ∈ ((k−½)π, kπ).
+
+    Solved as ν = kπ − arctan(ν/Bi) by vectorized bisection and Newton polishing (for
+    Bi = 0: ν_k = (k−½)π; for Bi → ∞: kπ).
+    """
+    Bi = float(Bi)
+    k = np.arange(1, int(M) + 1, dtype=float) * math.pi
+    lo, hi = k - 0.5 * math.pi, k.copy()
+    if Bi == 0.0:
+        return lo
+
+    def h(nu):
+        return nu - k + np.arctan2(nu, Bi)
+
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        neg = h(mid) < 0.0
+        lo = np.where(neg, mid, lo)
+        hi = np.where(neg, hi, mid)
+    nu = 0.5 * (lo + hi)
+    for _ in range(3):
+        nu = nu - h(nu) / (1.0 + Bi / (nu * nu + Bi * Bi))
+    return nu
+
+
 class ModalThermal(DiagonalThermal):
     """M Robin eigenmodes with the static correction (see the module docstring).
 
@@ -98,7 +139,34 @@ class ModalThermal(DiagonalThermal):
         self.w = 2.0 * np.cos(mu)
         self.static_correction = bool(static_correction)
         self.R_p, self.R_w = self._tail() if static_correction else (0.0, 0.0)
+        self.M_even = M
+        self.nu = None
+        if scene.values.get("wall_right") is not None:  # walls that differ: + M odd modes
+            self._add_odd(M)
+            self._setup(np.linspace(-1.0, 1.0, min(4 * M + 1, 129)))
+            return
         self._setup(np.linspace(0.0, 1.0, min(2 * M + 1, 65)))
+
+    def _add_odd(self, M: int) -> None:
+        """Append M odd modes sin(ν_k x) (see the module docstring); two flux slots."""
+        nu = odd_roots(self.Bi, M)
+        self.nu = nu
+        sn = np.sin(nu)
+        norm_o = 1.0 - sn * np.cos(nu) / nu  # ∫ sin²(νx) dx
+        beta_o = 2.0 * sn / norm_o
+        lam_o = nu * nu
+        R_d = 1.0 / (1.0 + self.Bi) - float(np.sum(beta_o * sn / lam_o))
+        self.R_d = max(R_d, 0.0) if self.static_correction else 0.0
+        zero, zero_o = np.zeros(M), np.zeros(nu.size)
+        self.wr = np.concatenate([np.cos(self.mu), sn])  # θ(+1) of each mode
+        self.beta_d = np.concatenate([zero, beta_o])
+        self.lam = np.concatenate([self.lam, lam_o])
+        self.beta = np.concatenate([self.beta, zero_o])
+        self.s = np.concatenate([self.s, zero_o])
+        self.w = np.concatenate([self.w, zero_o])
+        self.norm = np.concatenate([self.norm, norm_o])
+        self.K = 2
+        self.faces = True
 
     def _tail(self) -> tuple[float, float]:
         """Quasi-static pressure and wall-sum response of the modes m > M to a unit q."""
@@ -115,33 +183,45 @@ class ModalThermal(DiagonalThermal):
 
     def project(self, theta0) -> np.ndarray:  # noqa: D102
         if not isinstance(theta0, str):
-            # a constant: ∫ cos(μ x) dx = 2 sin μ / μ
+            # a constant: ∫ cos(μ x) dx = 2 sin μ / μ (and ∫ sin(ν x) dx = 0)
             return float(theta0) * 2.0 * self.s / self.norm
         x, wts, vals = theta0_samples(theta0, n=max(400, 16 * self.lam.size))
-        return (np.cos(np.outer(self.mu, x)) @ (wts * vals)) / self.norm
+        if self.nu is None:
+            return (np.cos(np.outer(self.mu, x)) @ (wts * vals)) / self.norm
+        return (self.evaluate_matrix(x).T @ (wts * vals)) / self.norm
 
     def evaluate_matrix(self, x: np.ndarray) -> np.ndarray:  # noqa: D102
-        return np.cos(np.outer(np.asarray(x, float), self.mu))
+        x = np.asarray(x, float)
+        if self.nu is None:
+            return np.cos(np.outer(x, self.mu))
+        return np.hstack([np.cos(np.outer(x, self.mu)), np.sin(np.outer(x, self.nu))])
 
     def describe(self) -> dict:  # noqa: D102
         fields = "fields" in self.scene["outputs"] and self.scene["fields"]
         skipped = ["elasticity: p from eq. (9), p = Σ a_m sin μ_m/μ_m"]
         if fields:
             skipped.append("fields: not written by reduced models (use model = 'fe')")
-        return {
+        d = {
             "name": self.model_name,
             "pressure": "eq9",
-            "modes": self.M,
+            "modes": self.M_even,
             "mu_1": float(self.mu[0]),
             "mu_M": float(self.mu[-1]),
             "static_correction": self.static_correction,
             "R_p": self.R_p,
             "R_w": self.R_w,
             "computed": [
-                f"heat: {self.M} Robin eigenmodes cos(mu_m x), tan mu = Bi/mu (eq. 28)"
+                f"heat: {self.M_even} Robin eigenmodes cos(mu_m x), tan mu = Bi/mu (eq. 28)"
                 + (" + static correction of the rest" if self.static_correction else ""),
                 "pressure from eq. (9) on the modes",
             ],
             "skipped": skipped,
             "validity": "same PDE as the FE model (any Bi, eps1); converges in modes",
         }
+        if self.nu is not None:
+            d.update(odd_modes=int(self.nu.size), nu_1=float(self.nu[0]),
+                     nu_M=float(self.nu[-1]), R_d=self.R_d)  # fmt: skip
+            d["computed"].insert(1, f"walls that differ (wall_right): + {self.nu.size} odd "
+                                 "eigenmodes sin(nu_k x), nu cot nu = -Bi, for theta(+1) - "
+                                 "theta(-1) (they carry no pressure)")  # fmt: skip
+        return d
