@@ -167,7 +167,7 @@ class DiagonalThermal(Thermal):
     def vector(self) -> np.ndarray:  # noqa: D102
         return np.zeros(self.M + self.K)
 
-    def set_initial(self, out: np.ndarray) -> None:  # noqa: D102
+    def set_initial(self, out: np.ndarray) -> None:
         """θ0's amplitudes and q(0); the odd flux d(0) = 0 (the walls' G is not known yet)."""
         out[self.K :] = self.project(self.scene["theta0"])
         out[: self.K] = 0.0
