@@ -50,8 +50,9 @@ OPTIONS = [
      {**STEEL_WALL, "heat_partition": "contact", "tau_end": 120.0}),
     ("conducting bronze walls, heat_partition = 'contact'; τ_end = 120",
      {**BRONZE_WALL, "heat_partition": "contact", "tau_end": 120.0}),
-    # walls that differ (wall_right, model = fe): the paper's sink on the left (x = -L),
-    # the steel layer on the right (a brake's disc against its pad's backing plate)
+    # walls that differ (wall_right; fe, and modal with its odd modes): the paper's sink on
+    # the left (x = -L), the steel layer on the right (a brake's disc against its pad's
+    # backing plate)
     ("left: the paper's sink; right: conducting steel, Bi_contact = 5, heat_partition = 1",
      {"wall_right": {**STEEL_WALL, "Bi_contact": 5.0}}),
     ("left: the paper's sink; right: conducting steel, heat_partition = 'contact'",
@@ -79,8 +80,8 @@ def main() -> None:
     for k, (name, kw) in enumerate(OPTIONS):
         if args.only is not None and k not in args.only:
             continue
-        if "wall_right" in kw and args.model != "fe":
-            continue  # walls that differ: the 1-D FE model only
+        if "wall_right" in kw and args.model == "lumped":
+            continue  # walls that differ: θ uniform leaves out θ(+1) − θ(−1) (docs §11)
         scene = Scene.from_toml("case4", overrides=list({**base, **kw}.items()))
         out = root / f"opt{k}"
         run_scene(MPI.COMM_WORLD, scene, out, progress=False)

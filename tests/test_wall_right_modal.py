@@ -245,3 +245,46 @@ def test_the_planner_chooses_only_models_that_take_wall_right():
                                        "accuracy_rtol": 3e-2}))  # fmt: skip
     assert any(r.startswith("lumped:") for r in plan.reasoning) or any(
         a["family"] == "lumped" for a in plan.alternatives)
+
+
+def test_the_error_estimate_brackets_the_true_error_under_wall_right():
+    """The estimate's modal companion now runs these walls (it used to stop, unreliable).
+
+    Scene: the default at ε1 = 700, Bi = 4, τ_end = 10, a 1 cm steel layer on the right.
+    True error against the FE model P2/32 cells, SDIRK2 at dt/8 = 1.25e-3: measured, it
+    changes p_final by 1.2e-8 at dt/16, and agrees with the modal model at 64 + 64 modes
+    (same steps, Richardson) to 4.2e-7 (p_final) and 9.6e-7 (zdot_final) relative, far
+    below the errors measured here (≥ 2e-2 relative in p_final).
+    """
+    from fe_frog.analysis import error_estimate as ee
+    from fe_frog.analysis.diagnostics import diagnose
+
+    quiet = {k: v for k, v in QUIET.items() if k != "engine"}
+    right = ("wall_right", {**STEEL_WALL, "Bi_contact": 4.0})
+    base = Scene.default([("tau_end", 10.0), ("eps1", 700.0), ("Bi", 4.0), right])
+    base = base.replace(**quiet)
+
+    def run(scene):
+        m = tracked(make_coupler(SELF, scene))
+        s = ee.series_of(m, scene["tau_end"])
+        d = diagnose(s["tau"], s["zdot"], s["p"], s["theta_wall"], None, eps0=scene["eps0"])
+        q = ee.quantities_of(d, {"zdot": s["zdot"][-1], "p": s["p"][-1]})
+        return q, d, ee.events_per_cycle(s["tau"], s["zdot"], None, d, scene["eps0"])
+
+    ref = run(base.replace(model="fe", degree=2, cells=32, scheme="sdirk2",
+                           dt=base["dt"] / 8, output_dtau=10.0))[0]  # fmt: skip
+    for kw in ({"cells": 6, "dt": 0.02}, {"model": "modal", "modes": 3, "dt": 0.005,
+                                          "scheme": "be"}):  # fmt: skip
+        scene = base.replace(**kw)
+        q, d, events = run(scene)
+        est = ee.estimate_errors(scene, q, regime=d.get("regime"), events=events,
+                                 dt_fixed=scene["dt"], solve_s=1.0)  # fmt: skip
+        assert est["reasons"] == [], est["reasons"]
+        assert "error" not in est["companions"]["space"]
+        # measured (true, estimate): FE 6 cells p_final 2.98e-2, 2.91e-2; zdot_final
+        # 4.2e-6, 4.1e-6; modal M = 3 (backward Euler) 1.81e-2, 1.74e-2; 2.4e-6, 2.5e-6
+        for k in ("p_final", "zdot_final"):
+            assert est[k]["reliable"], (k, est[k])
+            true = abs(q[k] - ref[k])
+            assert 0.5 * true <= est[k]["absolute"] <= 10.0 * true + 1e-6, (k, true, est[k])
+        assert abs(q["p_final"] - ref["p_final"]) > 1e-2 * abs(ref["p_final"])

@@ -95,7 +95,8 @@ class Thermal:
         raise NotImplementedError
 
     #: True for a backend that resolves the two faces apart (``unit_right``, ``wall_right``):
-    #: walls that differ between the faces (scene key ``wall_right``; the 1-D FE model)
+    #: walls that differ between the faces (scene key ``wall_right``; the 1-D FE model, and
+    #: the modal (odd modes) and lumped models built for them)
     faces = False
 
     def unit_right(self, c: float, *, keep: bool) -> tuple[Any, float, float]:
