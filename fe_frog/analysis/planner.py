@@ -36,7 +36,7 @@ import numpy as np
 from fe_frog.analysis.diagnostics import crossings
 from fe_frog.config.scene import Scene
 from fe_frog.core.parameters import ParameterError
-from fe_frog.physics.walls import PLAN_FACE_MODELS, PLAN_FACE_NOTES
+from fe_frog.physics.walls import PLAN_FACE_MODELS, PLAN_FACE_NOTE
 
 __all__ = [
     "DATA_FILE",
@@ -295,8 +295,6 @@ def plan_scene(
     from fe_frog.analysis.tiers import is_plate_scene
 
     faces = scene.values.get("wall_right") is not None  # walls that differ
-    if faces and is_plate_scene(scene):
-        raise ParameterError(f"wall_right: {PLAN_FACE_NOTES[1]}")
     if is_plate_scene(scene):  # which tier the plate needs first (analysis/tiers.py)
         return _plan_plate(scene, safety=safety, models_path=models_path, allowed=allowed,
                            comm=comm, lift_off=lift_off)  # fmt: skip
@@ -315,7 +313,7 @@ def plan_scene(
     families = allowed or ("lumped", "modal", "fe")
     if faces:  # only the models that resolve θ(+1) ≠ θ(−1)
         families = tuple(f for f in families if f in PLAN_FACE_MODELS)
-        reasoning.append(PLAN_FACE_NOTES[0])
+        reasoning.append(PLAN_FACE_NOTE)
     if fields:
         families = tuple(f for f in families if f == "fe")
         reasoning.append(

@@ -142,13 +142,11 @@ FACE_MODELS = ("fe", "modal", "lumped", "plate2d", "plate3d", "auto")
 PLATE_MODELS = ("plate2d", "plate3d")
 #: The models the planner (``model = "auto"``) considers for ``wall_right``, and what it says.
 PLAN_FACE_MODELS = ("fe", "modal")
-PLAN_FACE_NOTES = (
+PLAN_FACE_NOTE = (
     "wall_right (walls that differ): only fe and modal (M even + M odd modes, costed as 2M "
     "amplitudes) resolve the two faces; lumped (θ uniform) is not considered. The error "
     "models were measured with walls alike: the odd modes' truncation is taken to be the "
-    "even ones'",
-    "the scene's plate keys make model = 'auto' a plate tier, whose walls take no wall "
-    "model per face (docs/thermal-contact.md §11); drop them for the 1-D models",
+    "even ones'"
 )
 
 
