@@ -143,11 +143,13 @@ def test_swapping_the_walls_mirrors_the_modal_theta():
     assert np.max(np.abs(ta - ta[::-1])) > 1e-2 * np.max(np.abs(ta))
 
 
-def test_the_lumped_model_with_two_sinks_is_the_lumped_model_with_their_mean_exchange():
+@pytest.mark.parametrize("scheme", ["bdf2", "etd2"])
+def test_the_lumped_model_with_two_sinks_is_the_lumped_model_with_their_mean_exchange(scheme):
     # θ uniform: the balance sees h_L + h_R only, so Bi_contact 5 | 1 is 3 | 3
-    a = _rows(_model(model="lumped", Bi_contact=5.0, wall_right={"Bi_contact": 1.0}))
-    b = _rows(_model(model="lumped", Bi_contact=3.0))
-    # measured 3.6e-15 relative
+    a = _rows(_model(model="lumped", scheme=scheme, Bi_contact=5.0,
+                     wall_right={"Bi_contact": 1.0}))  # fmt: skip
+    b = _rows(_model(model="lumped", scheme=scheme, Bi_contact=3.0))
+    # measured 3.6e-15 relative (bdf2), 3.1e-15 (etd2)
     assert _rel(a[:, :5], b[:, :5]) < 4e-14
 
 
