@@ -134,10 +134,9 @@ def walls_active(v: dict) -> bool:
 
 #: The keys a conducting layer alone takes (not inherited by a right wall of the other kind).
 _LAYER_ALL = (*LAYER_KEYS, "wall_theta0", "wall_cells")
-#: The models that take ``wall_right`` (θ not even in x): the 1-D FE model, the modal model
-#: with its odd modes, the lumped model (θ uniform, each face against θ̄), the plates, and
-#: ``auto`` (the planner then chooses fe or modal only, or a plate tier).
-FACE_MODELS = ("fe", "modal", "lumped", "plate2d", "plate3d", "auto")
+# Every model takes ``wall_right`` (θ not even in x): the 1-D FE model, the modal model
+# with its odd modes, the lumped model (θ uniform, each face against θ̄), the plates, and
+# ``auto`` (the planner then chooses fe or modal only, or a plate tier).
 #: The plate models (a wall model per wall node: fe_frog.models.plate2d.layers).
 PLATE_MODELS = ("plate2d", "plate3d")
 #: The models the planner (``model = "auto"``) considers for ``wall_right``, and what it says.
@@ -171,11 +170,6 @@ def check_scene(v: dict, Bi: float) -> None:
     """The cross-checks of the ``walls`` keys (exit 2 with the key and model named)."""
     m = v["model"]
     if v.get("wall_right") is not None:
-        if m not in FACE_MODELS:
-            raise ParameterError(
-                f"wall_right is not available for model = {m!r} (docs/thermal-contact.md §11); "
-                "use model = 'fe', 'modal', 'lumped', 'plate2d', 'plate3d' or 'auto'"
-            )
         try:
             check_scene(right_values(v), Bi)
         except ParameterError as exc:
