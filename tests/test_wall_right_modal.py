@@ -213,6 +213,22 @@ def test_a_restart_from_a_checkpoint_is_bit_for_bit(tmp_path):
     assert np.array_equal(whole.now.ext["layer_R"], second.now.ext["layer_R"])
 
 
+def test_a_restart_that_adds_or_drops_wall_right_is_refused(tmp_path):
+    """The amplitudes of a checkpoint without wall_right have no odd modes: no silent restart.
+
+    Before the check, the scatter zero-padded the state: p jumped from 4.39 to 0 at the
+    restart time and the run went on without a word.
+    """
+    sym = {"friction": "set-valued", "tau_end": 1.0}
+    for ck_kw, run_kw in ((sym, {**sym, **BRAKE}), ({**sym, **BRAKE}, sym)):
+        first = _model(**ck_kw)
+        for _ in first.evolve(tau_end=0.5):
+            pass
+        save_checkpoint(first, tmp_path / "ck.npz", series_rows=0)
+        with pytest.raises(ParameterError, match="amplitudes.*wall_right"):
+            load_checkpoint(_model(**run_kw), tmp_path / "ck.npz")
+
+
 @pytest.mark.mpi
 def test_mpi_gives_the_serial_result(comm):
     par = _rows(_model(comm, **BRAKE))

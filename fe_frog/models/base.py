@@ -37,6 +37,7 @@ from collections import OrderedDict
 import numpy as np
 
 from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
 from fe_frog.engine.coupler import Thermal
 
 __all__ = ["DiagonalThermal", "phi1", "phi2"]
@@ -318,10 +319,17 @@ class DiagonalThermal(Thermal):
 
     def scatter(self, x, values, out) -> bool:  # noqa: D102
         values = np.asarray(values, float)
-        n = min(values.size, out.size)
-        out[:] = 0.0
-        out[:n] = values[:n]
-        return values.size == out.size
+        if values.size != out.size:
+            # the amplitudes are not θ at points: another count or layout (the odd modes and
+            # the face difference of wall_right) cannot be mapped, and padding or cutting
+            # would restart from another state without a word
+            raise ParameterError(
+                f"restart: the checkpoint holds {values.size} amplitudes, this {self.model_name} "
+                f"model has {out.size} (its modes, and wall_right, which adds the odd modes, "
+                "must be the checkpoint's)"
+            )
+        out[:] = values
+        return True
 
     def operators_built(self) -> int:  # noqa: D102
         return self._res.builds + self._exp.builds
