@@ -69,18 +69,20 @@ def _robin_roots(Bi: float, M: int) -> np.ndarray:
         return k
     lo, hi = k.copy(), k + 0.5 * math.pi
 
-    def h(mu):
-        return mu - k - np.arctan2(Bi, mu)
+    return _bisect_polish(lambda mu: mu - k - np.arctan2(Bi, mu), lo, hi, Bi)
 
+
+def _bisect_polish(h, lo: np.ndarray, hi: np.ndarray, Bi: float) -> np.ndarray:
+    """The roots of h (increasing, h' = 1 + Bi/(x² + Bi²)) in [lo, hi]: 60 bisections, 3 Newton."""
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         neg = h(mid) < 0.0
         lo = np.where(neg, mid, lo)
         hi = np.where(neg, hi, mid)
-    mu = 0.5 * (lo + hi)
+    x = 0.5 * (lo + hi)
     for _ in range(3):
-        mu = mu - h(mu) / (1.0 + Bi / (mu * mu + Bi * Bi))
-    return mu
+        x = x - h(x) / (1.0 + Bi / (x * x + Bi * Bi))
+    return x
 
 
 def odd_roots(Bi: float, M: int) -> np.ndarray:
@@ -95,18 +97,7 @@ def odd_roots(Bi: float, M: int) -> np.ndarray:
     if Bi == 0.0:
         return lo
 
-    def h(nu):
-        return nu - k + np.arctan2(nu, Bi)
-
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        neg = h(mid) < 0.0
-        lo = np.where(neg, mid, lo)
-        hi = np.where(neg, hi, mid)
-    nu = 0.5 * (lo + hi)
-    for _ in range(3):
-        nu = nu - h(nu) / (1.0 + Bi / (nu * nu + Bi * Bi))
-    return nu
+    return _bisect_polish(lambda nu: nu - k + np.arctan2(nu, Bi), lo, hi, Bi)
 
 
 class ModalThermal(DiagonalThermal):
