@@ -68,7 +68,6 @@ def _robin_roots(Bi: float, M: int) -> np.ndarray:
     if Bi == 0.0:
         return k
     lo, hi = k.copy(), k + 0.5 * math.pi
-
     return _bisect_polish(lambda mu: mu - k - np.arctan2(Bi, mu), lo, hi, Bi)
 
 
