@@ -47,8 +47,20 @@ if __name__ == "__cffi__":  # run by path from setup.py: the package is not impo
 else:
     from fe_frog.cloop import layout
 __all__ = [
-    "CDEF", "CFLAGS", "EXTENSION", "SOURCE", "SOURCE_BANDED", "SOURCE_WALLS", "cache_dir",
-    "error", "ffibuilder", "library", "load", "origin", "tag",
+    "CDEF",
+    "CFLAGS",
+    "EXTENSION",
+    "SOURCE",
+    "SOURCE_BANDED",
+    "SOURCE_FACES",
+    "SOURCE_WALLS",
+    "cache_dir",
+    "error",
+    "ffibuilder",
+    "library",
+    "load",
+    "origin",
+    "tag",
 ]  # fmt: skip
 
 #: the C source of the loop
@@ -57,6 +69,8 @@ SOURCE = _HERE / "loop.c"
 SOURCE_BANDED = _HERE / "loop_banded.c"
 #: the wall model's stage (fe_frog.physics.walls), appended after it
 SOURCE_WALLS = _HERE / "loop_walls.c"
+#: walls that differ between the faces (fe_frog.engine.faces), appended after that
+SOURCE_FACES = _HERE / "loop_faces.c"
 #: the module the install-time build produces
 EXTENSION = "fe_frog.cloop._loop"
 #: what Python calls (cffi parses int64_t as the fixed-width type)
@@ -97,11 +111,11 @@ def cache_dir() -> Path:
 
 
 def _source_text() -> str:
-    """What is compiled: ``loop.c``, then ``loop_banded.c`` and ``loop_walls.c``.
+    """What is compiled: ``loop.c``, then ``loop_banded.c``, ``loop_walls.c``, ``loop_faces.c``.
 
-    The two use loop.c's helpers.
+    They use loop.c's helpers (and loop_faces.c loop_walls.c's).
     """
-    return "\n".join(p.read_text() for p in (SOURCE, SOURCE_BANDED, SOURCE_WALLS))
+    return "\n".join(p.read_text() for p in (SOURCE, SOURCE_BANDED, SOURCE_WALLS, SOURCE_FACES))
 
 
 def tag() -> str:

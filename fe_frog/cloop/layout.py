@@ -117,7 +117,18 @@ PRM = (
     "walls", "eta", "hc_kind", "hc_value", "hc_rows", "hg_kind", "hg_value", "hg_rows",
     "layer", "perfect", "layer_cells", "layer_k", "layer_cap", "layer_hx", "far_kind",
     "far_value",
+    "faces", "slots", "faces_at",
+    "eta_R", "hc_kind_R", "hc_value_R", "hc_rows_R", "hg_kind_R", "hg_value_R", "hg_rows_R",
+    "layer_R", "perfect_R", "layer_cells_R", "layer_k_R", "layer_cap_R", "layer_hx_R",
+    "far_kind_R", "far_value_R",
 )  # fmt: skip
+#: ``faces``: 1 with walls that differ (scene key ``wall_right``, ``loop_faces.c``): the
+#: entries ``eta_R`` ... ``far_value_R`` are the right wall's, in the order of ``eta`` ...
+#: ``far_value`` (the left wall's), so that one offset (``PRM_ETA_R - PRM_ETA``) selects
+#: a face. ``slots``: the flux slots at the head of a diagonal model's vector (1: [q,
+#: a...], 2 with the odd flux: [q, d, a...]); ``faces_at``: the offset in ``code`` of
+#: the right face's arrays of a diagonal model (h_K (2), β_R (M), β_d (M), the weights
+#: of θ(+1) (n)), or of the FE model's right-face load vector (n).
 #: ``contact_events``: 1 the loop locates contact loss and closure itself, 0 it hands
 #: the step over to the Python coupler (status HANDOVER).
 #: ``walls``: 1 with the wall model of :mod:`fe_frog.physics.walls` (sink walls: a
@@ -138,7 +149,8 @@ LP = ("kind", "F0", "fmin", "b1", "b2", "b3", "vmin", "f_vmin")
 #: The wall ledger of a snapshot (:data:`fe_frog.physics.walls.LEDGER`: heat put in by
 #: friction, into the walls, through their far sides; totals, then the increments since
 #: the step's start).
-WALL_LEDGER = ("Fric", "Win", "Far", "dFric", "dWin", "dFar")
+WALL_LEDGER = ("Fric", "Win", "Far", "WinR", "FarR", "dFric", "dWin", "dFar", "dWinR", "dFarR")
+#: (``WinR``, ``FarR``: the right wall's part, with ``wall_right``; 0 otherwise)
 #: The kinds of an exchange law h(p), h(gap) (``prm[hc_kind]``, ``prm[hg_kind]``).
 EXCHANGES = ("constant", "table", "formula")
 CTL = ("tau", "k_next", "out_dt", "tau_end", "dt", "dt_min", "E0", "scheme", "dt_prev",
@@ -257,6 +269,7 @@ def header() -> str:
         f"#define BH_LEN {len(BAND_HEAD)}",
         f"#define BS_LEN {len(BAND_SLOT)}",
         f"#define WL_LEN {len(WALL_LEDGER)}",
+        f"#define WL_KEYS {len(WALL_LEDGER) // 2} /* totals, then increments */",
         f"#define CTL_LEN {len(CTL)}",
         "",
         "enum { " + ", ".join(f"{name} = {i}" for i, name in enumerate(STATUS)) + " };",

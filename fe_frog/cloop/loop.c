@@ -333,6 +333,11 @@ typedef struct {
     double *res;
     double Y0s[NS], Y1s[NS];
     double *Y0x, *Y1x, *xr, *unit, *e, *ec; /* stage vectors, r[1], unit, _e, exp cache */
+    int K; /* the flux slots at the head of a diagonal model's vector (prm[PRM_SLOTS]) */
+    /* walls that differ (prm[PRM_FACES], loop_faces.c): the right face's unit response;
+     * of a diagonal model h_K, β_R, β_d and the weights of θ(+1) (code + prm[PRM_FACES_AT]) */
+    double *uR;
+    const double *hK, *betaR, *betad, *wrx;
 } run_t;
 
 static int walls_stage(run_t *R, double *Yx, const double *unit, double c, double t,
@@ -344,37 +349,50 @@ static int walls_begin(run_t *R, double *ctl);
 static int walls_columns(const run_t *R);
 static void walls_row(const run_t *R, double *b);
 static void walls_end(run_t *R);
+static int faces_stage(run_t *R, double *Yx, const double *unit, const double *uR, double c,
+                       double t, double hT, double hF, const double *sh, int mode,
+                       double P_hom, double wall_hom, double P_unit, double wall_unit,
+                       double *Ys);
 
 /* DiagonalThermal._build_exp: the coefficients of the exponential heat step of length h
- * and order 1 or 2 (phi1, phi2 as base.phi1, base.phi2). ec (3 (n - 1)): E, A0, A1. */
-static void exp_coefficients(double h, int order, int n, const double *lam,
-                             const double *beta, double *ec)
+ * and order 1 or 2 (phi1, phi2 as base.phi1, base.phi2) of the m = n - K modes. ec
+ * (5 m): E, A0, A1, and with walls that differ (betaR not NULL) f1 β_R (the right face's
+ * response) and f0 β_d (the odd flux's history). */
+static void exp_coefficients(double h, int order, int m, const double *lam,
+                             const double *beta, const double *betaR, const double *betad,
+                             double *ec)
 {
-    int m = n - 1, i;
+    int i;
     for (i = 0; i < m; ++i) {
-        double z = -lam[i] * h, p1 = z != 0.0 ? expm1(z) / z : 1.0, p2;
+        double z = -lam[i] * h, p1 = z != 0.0 ? expm1(z) / z : 1.0, p2, f0 = 0.0, f1;
         ec[i] = exp(z);
         if (order == 1) {
             ec[m + i] = 0.0;
-            ec[2 * m + i] = h * p1 * beta[i];
+            f1 = h * p1;
         } else {
             if (fabs(z) < 1e-2)
                 p2 = 0.5 + z * (1.0 / 6 + z * (1.0 / 24 + z * (1.0 / 120 + z / 720)));
             else
                 p2 = (expm1(z) - z) / (z * z);
-            ec[m + i] = h * (p1 - p2) * beta[i];
-            ec[2 * m + i] = h * p2 * beta[i];
+            f0 = h * (p1 - p2);
+            ec[m + i] = f0 * beta[i];
+            f1 = h * p2;
+        }
+        ec[2 * m + i] = f1 * beta[i];
+        if (betaR) {
+            ec[3 * m + i] = f1 * betaR[i];
+            ec[4 * m + i] = f0 * betad[i];
         }
     }
 }
 
 /* The coefficients of the exponential step (h, order), kept while h and order stay the
  * same (DiagonalThermal's cache): ec[0] h, ec[1] order, then exp_coefficients. */
-static const double *exp_cached(double h, int order, int n, const double *lam,
-                                const double *beta, double *ec)
+static const double *exp_cached(const run_t *R, double h, int order)
 {
+    double *ec = R->ec;
     if (!(ec[0] == h && ec[1] == order)) {
-        exp_coefficients(h, order, n, lam, beta, ec + 2);
+        exp_coefficients(h, order, R->n - R->K, R->lam, R->beta, R->betaR, R->betad, ec + 2);
         ec[0] = h;
         ec[1] = order;
     }
@@ -421,7 +439,7 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
     double hF = load_at(prm, R->code, PRM_HF_KIND, PRM_HF_VALUE, t, &err);
     double q = Bi_wall * hT, P_hom = 0.0, wall_hom = 0.0, P_unit = 0.0, wall_unit = 0.0;
     double w, P, g, F, dG, wall;
-    int i, st, n = R->n, m = n - 1;
+    int i, st, n = R->n, K = R->K, m = n - K;
     if (err) return BODY_LOAD_ERROR;
     if (R->band) { /* the FE model: 1.-3. on its band factors */
         /* a backend with its own Bi_gap operator takes the open stage exactly (1-D FE;
@@ -430,22 +448,34 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
         exact = B == R->band_gap;
         unit = band_heat(B, c, R->keep, xr, q, Yx, &P_hom, &wall_hom, &P_unit, &wall_unit);
     } else {
-        double *u = R->unit;
-        /* 1. heat (homogeneous part) and the unit response */
+        double *u = R->unit, *uR = R->uR;
+        const double *hK = R->hK, *bR = R->betaR;
+        /* 1. heat (homogeneous part) and the unit response; the slots after the first
+         * (the odd flux d) carry nothing of their own (D_x = 0, unit = 0) */
         u[0] = 1.0;
         Yx[0] = q;
-        for (i = 1; i < n; ++i) {
+        for (i = 1; i < K; ++i) {
+            u[i] = 0.0;
+            Yx[i] = 0.0 * xr[i];
+            if (ex == 2) Yx[i] += xr[0] * 0.0 + xr[1] * 0.0;
+            Yx[i] += q * u[i];
+        }
+        for (i = K; i < n; ++i) {
             if (ex == 0) {
-                double D = 1.0 / (1.0 + c * lam[i - 1]);
-                u[i] = c * D * beta[i - 1];
+                double D = 1.0 / (1.0 + c * lam[i - K]);
+                u[i] = c * D * beta[i - K];
                 Yx[i] = D * xr[i] + q * u[i];
-            } else { /* out = E x (+ x[0] A0 for order 2) + q unit, as stage_exp */
-                u[i] = ec[2 * m + i - 1];
-                Yx[i] = ec[i - 1] * xr[i];
-                if (ex == 2) Yx[i] += xr[0] * ec[m + i - 1];
+                if (bR) uR[i] = c * D * bR[i - K];
+            } else { /* out = E x (+ x[0] A0 (+ x[1] A0_d) for order 2) + q unit, as stage_exp */
+                u[i] = ec[2 * m + i - K];
+                Yx[i] = ec[i - K] * xr[i];
+                if (ex == 2) Yx[i] += xr[0] * ec[m + i - K];
+                if (ex == 2 && K == 2) Yx[i] += xr[1] * ec[4 * m + i - K];
                 Yx[i] += q * u[i];
+                if (bR) uR[i] = ec[3 * m + i - K];
             }
         }
+        for (i = 0; bR && i < K; ++i) uR[i] = hK[i];
         /* 2.-3. the pressure and the wall sum, affine in the flux g */
         for (i = 0; i < n; ++i) {
             P_hom += sx[i] * Yx[i];
@@ -454,6 +484,9 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
             wall_unit += wx[i] * u[i];
         }
     }
+    if (R->walls && prm[PRM_FACES] != 0.0) /* walls that differ (fe_frog/engine/faces.py) */
+        return faces_stage(R, Yx, unit, R->uR, c, t, hT, hF, sh, mode, P_hom, wall_hom,
+                           P_unit, wall_unit, Ys);
     if (R->walls) /* Stages._walls_stage (open too: on the contact operator, with Bi h_T) */
         return walls_stage(R, Yx, unit, c, t, hT, hF, sh, mode, P_hom, wall_hom, P_unit,
                            wall_unit, Ys);
@@ -529,8 +562,7 @@ static int trial(run_t *R, int scheme, double dt, int mode)
     if (scheme == SCHEME_BE || (scheme == SCHEME_BDF2 && dtp < 0.0))
         return stage(R, xn, dt, tau + dt, 0, NULL, sh, mode, Y1s, Y1x);
     if (scheme == SCHEME_ETD1 || (scheme == SCHEME_ETD2 && dtp < 0.0))
-        return stage(R, xn, dt, tau + dt, 1, exp_cached(dt, 1, n, R->lam, R->beta, R->ec), sh,
-                     mode, Y1s, Y1x);
+        return stage(R, xn, dt, tau + dt, 1, exp_cached(R, dt, 1), sh, mode, Y1s, Y1x);
     if (scheme == SCHEME_BDF2 || scheme == SCHEME_ETD2) {
         /* BDF2.stages: sources ("n", a1), ("n-1", a2), cfac; z_r, zd_r, dW_r, dQ_r summed
          * over the sources as in _stage_solve (W, Q of "n-1" by their increments) */
@@ -544,8 +576,7 @@ static int trial(run_t *R, int scheme, double dt, int mode)
         sh[3] = 0.0 + a2 * ((Sp[S_Q] - Sn[S_Q]) + (Sp[S_QC] - Sn[S_QC]));
         walls_sources(R, 1, a1, a2);
         if (scheme == SCHEME_ETD2) /* etd2: the heat by the exponential step, the body by BDF2 */
-            return stage(R, xn, c, tau + dt, 2, exp_cached(dt, 2, n, R->lam, R->beta, R->ec),
-                         sh, mode, Y1s, Y1x);
+            return stage(R, xn, c, tau + dt, 2, exp_cached(R, dt, 2), sh, mode, Y1s, Y1x);
         for (i = 0; i < n; ++i) xr[i] = a1 * xn[i] + a2 * xp[i];
         return stage(R, xr, c, tau + dt, 0, NULL, sh, mode, Y1s, Y1x);
     }
@@ -608,7 +639,7 @@ static double error_norm(run_t *R, double dt)
     double g = prm[PRM_SDIRK2_GAMMA], d = g - 0.5, k = d / g, c = g * dt, kk;
     double rtol = prm[PRM_RTOL], atol = prm[PRM_ATOL];
     double err_theta = -INFINITY, zd_r1, z_r1, e_zd, e_z, err_zd, err_z;
-    int i, j, n = R->n, m = n - 1;
+    int i, j, n = R->n, K = R->K, m = n - K;
     double *e = R->e;
     for (i = 0; i < n; ++i) {
         e[i] = R->Y1x[i] * k;
@@ -620,15 +651,15 @@ static double error_norm(run_t *R, double dt)
         err_theta = band_error_norm(R->band, c, R->keep, e, R->xn, R->Y1x, rtol, atol,
                                     R->unit);
     } else {
-        for (i = 1; i < n; ++i) e[i] = 1.0 / (1.0 + c * R->lam[i - 1]) * e[i]; /* D e[1:] */
+        for (i = K; i < n; ++i) e[i] = 1.0 / (1.0 + c * R->lam[i - K]) * e[i]; /* D e[K:] */
     }
     for (j = 0; j < (R->band ? 0 : R->nphi); ++j) {
         double ef = 0.0, a = 0.0, b = 0.0, sc, r;
         const double *row = phi + (size_t)m * j;
         for (i = 0; i < m; ++i) {
-            ef += row[i] * e[i + 1];
-            a += row[i] * R->xn[i + 1];
-            b += row[i] * R->Y1x[i + 1];
+            ef += row[i] * e[i + K];
+            a += row[i] * R->xn[i + K];
+            b += row[i] * R->Y1x[i + K];
         }
         sc = PYMAX(fabs(a), fabs(b));
         r = fabs(ef) / (atol + rtol * sc);
@@ -939,13 +970,21 @@ static int run_loop(run_t *R, double *ctl, double *out, int out_rows, double *sb
     R->open = ctl[CTL_CONTACT_OPEN] != 0.0; R->reaction = R->reaction_now = ctl[CTL_REACTION];
     R->keep = 1;
     if (!walls_begin(R, ctl)) return NON_FINITE;
-    R->Y0x = malloc((8 * (size_t)n + 2) * sizeof(double));
+    R->Y0x = malloc((11 * (size_t)n + 2) * sizeof(double));
     if (!R->Y0x) {
         walls_end(R);
         return NON_FINITE;
     }
     R->Y1x = R->Y0x + n; R->xr = R->Y1x + n; R->unit = R->xr + n; R->e = R->unit + n;
     R->ec = R->e + n;
+    R->uR = R->ec + 5 * (size_t)n + 2; /* ec: 2 + 5 (n - K) */
+    R->K = prm[PRM_SLOTS] >= 1.0 ? (int)prm[PRM_SLOTS] : 1;
+    R->hK = R->betaR = R->betad = R->wrx = NULL;
+    if (prm[PRM_FACES] != 0.0 && !R->band) {
+        const double *at = R->code + (size_t)prm[PRM_FACES_AT];
+        int mm = n - R->K;
+        R->hK = at; R->betaR = at + 2; R->betad = at + 2 + mm; R->wrx = at + 2 + 2 * mm;
+    }
     R->ec[0] = NAN; /* no exponential coefficients yet */
     R->ec[1] = 0.0;
     while (R->tau < tau_end * (1.0 - END_RTOL)) {

@@ -29,22 +29,28 @@
 
 #define EXCHANGE_MAX_ITER 61 /* Stages._exchange_solve: range(1, 61) */
 
+/* A conducting wall's layer (one per face with prm[PRM_FACES]); o: the offset of its
+ * wall's prm entries (0 the left wall or both, PRM_ETA_R - PRM_ETA the right one) */
+typedef struct {
+    int nl, o;            /* the layer's cells (nodes 0..nl), 0 for a sink wall */
+    double *lnow, *lprev; /* the layers of now and prev (in ctl after CTL_LEN) */
+    double *lY[2], *rl, *lu, *dl, *d, *du; /* stage layers, history, unit, factors */
+} layer_t;
+
 struct walls { /* walls_t, declared in loop.c */
     double *now, *prev;  /* ctl + CTL_NOW_FRIC, ctl + CTL_PREV_FRIC */
     double Y[2][WL_LEN]; /* the ledgers of the stages in Y0s, Y1s */
-    double led[3];       /* the stage's history part of Fric, Win, Far */
+    double led[WL_KEYS]; /* the stage's history part of Fric, Win, Far, WinR, FarR */
     double prior_p, prior_reaction; /* the prior stage's p and wall reaction */
-    int nl;              /* conducting walls: the layer's cells (nodes 0..nl), else 0 */
-    double *lnow, *lprev; /* the layers of now and prev (ctl + CTL_LEN) */
-    double *lY[2], *rl, *lu, *dl, *d, *du; /* stage layers, history, unit, factors */
+    int faces;           /* walls that differ (loop_faces.c): lay[1] is the right wall's */
+    layer_t lay[2];
 };
 
 /* WallLayer._op's factors of (C + c K) on the nodes 0..nl-1 (LAPACK dgttrf without row
  * interchanges); 0 where dgttrf would interchange rows (then Python takes the step). */
-static int layer_factor(const run_t *R, double c)
+static int layer_factor(const run_t *R, const layer_t *wl, double c)
 {
-    const walls_t *wl = R->walls;
-    const double *prm = R->prm;
+    const double *prm = R->prm + wl->o;
     double k = prm[PRM_LAYER_K], cap = prm[PRM_LAYER_CAP], hx = prm[PRM_LAYER_HX];
     int n = wl->nl, i;
     for (i = 0; i < n; ++i) { /* cap ml[:n] + c k (2/hx), ml = hx (hx/2 at the ends) */
@@ -67,7 +73,7 @@ static int layer_factor(const run_t *R, double c)
 }
 
 /* dgtts2 (no transpose, one right-hand side, no interchanges): x <- A^-1 x, n rows */
-static void layer_solve(const walls_t *wl, double *x)
+static void layer_solve(const layer_t *wl, double *x)
 {
     int n = wl->nl, i;
     for (i = 0; i < n - 1; ++i) x[i + 1] = x[i + 1] - wl->dl[i] * x[i];
@@ -79,13 +85,12 @@ static void layer_solve(const walls_t *wl, double *x)
 
 /* WallLayer.stage_hom and .unit: out = the layer's stage without contact flux (Θ_n =
  * far), lu = its response to a unit contact flux. 0: Python takes the step. */
-static int layer_stage(const run_t *R, double c, double far, double *out)
+static int layer_stage(const run_t *R, const layer_t *wl, double c, double far, double *out)
 {
-    const walls_t *wl = R->walls;
-    const double *prm = R->prm;
+    const double *prm = R->prm + wl->o;
     double k = prm[PRM_LAYER_K], cap = prm[PRM_LAYER_CAP], hx = prm[PRM_LAYER_HX];
     int n = wl->nl, i;
-    if (!layer_factor(R, c)) return 0;
+    if (!layer_factor(R, wl, c)) return 0;
     for (i = 0; i < n; ++i) out[i] = cap * (i == 0 ? 0.5 * hx : hx) * wl->rl[i];
     out[n - 1] -= -c * k / hx * far; /* rhs[n-1] -= coupling * far */
     layer_solve(wl, out);
@@ -97,11 +102,11 @@ static int layer_stage(const run_t *R, double c, double far, double *out)
 }
 
 /* WallLayer.far_flux: the flux into the wall through its far side over the stage */
-static double layer_far_flux(const run_t *R, double c, const double *theta)
+static double layer_far_flux(const run_t *R, const layer_t *wl, double c, const double *theta)
 {
-    const double *prm = R->prm, *r = R->walls->rl;
+    const double *prm = R->prm + wl->o, *r = wl->rl;
     double k = prm[PRM_LAYER_K], cap = prm[PRM_LAYER_CAP], hx = prm[PRM_LAYER_HX];
-    int n = R->walls->nl;
+    int n = wl->nl;
     return cap * (0.5 * hx) * (theta[n] - r[n]) / c + k * (theta[n] - theta[n - 1]) / hx;
 }
 
@@ -131,9 +136,9 @@ static double walls_interp(double x, const double *xs, const double *hs, int n)
 
 /* Walls.exchange: the Biot number of the contact at p = x (open: of the gap of width x),
  * ExchangeLaw.__call__ (x < 0 taken as 0). */
-static double walls_exchange(const run_t *R, int open, double x, int *err)
+static double walls_exchange(const run_t *R, int o, int open, double x, int *err)
 {
-    const double *prm = R->prm;
+    const double *prm = R->prm + o;
     double kind = prm[open ? PRM_HG_KIND : PRM_HC_KIND];
     double value = prm[open ? PRM_HG_VALUE : PRM_HC_VALUE];
     x = PYMAX(x, 0.0);
@@ -189,6 +194,9 @@ static void walls_affine(int kind, double h, double Bo, double hT, double A, dou
     coef[5] = 1.0 - (a1 - Bo * t1);
 }
 
+static int walls_body(run_t *R, double c, double hF, const double *sh, int mode, double w,
+                      double Ph, double Pu, double *out, double *pay);
+
 /* The frozen-h stage of _walls_stage (its phase(x)): *out the stage's x (p, or the gap),
  * pay the body's w, P, g, F, dG then coef. w: the open phase's or the drive's velocity. */
 static int walls_phase(run_t *R, int open, double x, double c, double hT, double hF,
@@ -196,9 +204,9 @@ static int walls_phase(run_t *R, int open, double x, double c, double hT, double
                        double A, double B, double S, double U, double *out, double *pay)
 {
     const double *prm = R->prm;
-    double *coef = pay + 5, Ph, Pu, F, dF, D, P;
-    int err = 0, st, kind = prm[PRM_LAYER] == 0.0 ? 0 : prm[PRM_PERFECT] != 0.0 && !open ? 2 : 1;
-    double h = walls_exchange(R, open, x, &err);
+    double *coef = pay + 5, Ph, Pu;
+    int err = 0, kind = prm[PRM_LAYER] == 0.0 ? 0 : prm[PRM_PERFECT] != 0.0 && !open ? 2 : 1;
+    double h = walls_exchange(R, 0, open, x, &err);
     if (err) return BODY_LOAD_ERROR;
     walls_affine(kind, h, prm[PRM_BI], hT, A, B, S, U, open ? 0.0 : prm[PRM_ETA], coef);
     if (open) {
@@ -208,6 +216,17 @@ static int walls_phase(run_t *R, int open, double x, double c, double hT, double
     }
     Ph = P_hom + coef[0] * P_unit;
     Pu = coef[1] * P_unit;
+    return walls_body(R, c, hF, sh, mode, w, Ph, Pu, out, pay);
+}
+
+/* Stages._contact_phase: the body's stage in contact with p = Ph + g Pu; *out its p,
+ * pay its w, P, g, F, dG. */
+static int walls_body(run_t *R, double c, double hF, const double *sh, int mode, double w,
+                      double Ph, double Pu, double *out, double *pay)
+{
+    const double *prm = R->prm;
+    double F, dF, D, P;
+    int st;
     if (prm[PRM_DRIVE_KIND] >= 0.0) { /* RigidBody.coupled_pressure */
         coefficient(w, 0, prm, R->lp, &F, &dF);
         D = 1.0 - prm[PRM_GAMMA] * F * w * Pu;
@@ -249,14 +268,15 @@ static int walls_stage(run_t *R, double *Yx, const double *unit, double c, doubl
     double *Yl = wl->Y[Ys == R->Y0s ? 0 : 1];
     double Bo = prm[PRM_BI], A = 0.5 * wall_hom, B = 0.5 * wall_unit, w = 0.0, x, out;
     double pay[11], G, phi, share, wall, eta = prm[PRM_ETA], S = 0.0, U = 0.0, far = 0.0;
-    double *Ylay = wl->nl ? wl->lY[Ys == R->Y0s ? 0 : 1] : NULL;
+    layer_t *ly = &wl->lay[0];
+    double *Ylay = ly->nl ? ly->lY[Ys == R->Y0s ? 0 : 1] : NULL;
     int err = 0, st, i, k, open = R->open, n = R->n;
     int varies = prm[open ? PRM_HG_KIND : PRM_HC_KIND] != EXCH_CONSTANT;
     if (Ylay) { /* the layer's own stage: its surface temperature affine in its flux */
         double tf = load_at(prm, R->code, PRM_FAR_KIND, PRM_FAR_VALUE, t, &err);
-        if (err || !layer_stage(R, c, tf, Ylay)) return BODY_LOAD_ERROR;
+        if (err || !layer_stage(R, ly, c, tf, Ylay)) return BODY_LOAD_ERROR;
         S = Ylay[0];
-        U = wl->lu[0];
+        U = ly->lu[0];
     }
     if (open || prm[PRM_DRIVE_KIND] >= 0.0) {
         if (prm[PRM_DRIVE_KIND] >= 0.0) {
@@ -295,8 +315,8 @@ static int walls_stage(run_t *R, double *Yx, const double *unit, double c, doubl
     for (i = 0; i < n; ++i) Yx[i] += G * unit[i];
     phi = pay[9] + pay[10] * pay[2]; /* the flux into each wall at its contact face */
     if (Ylay) {
-        for (i = 0; i <= wl->nl; ++i) Ylay[i] += phi * wl->lu[i];
-        far = layer_far_flux(R, c, Ylay);
+        for (i = 0; i <= ly->nl; ++i) Ylay[i] += phi * ly->lu[i];
+        far = layer_far_flux(R, ly, c, Ylay);
     }
     share = open ? 0.0 : prm[PRM_PERFECT] != 0.0 ? pay[2] : eta * pay[2];
     wall = wall_hom + G * wall_unit;
@@ -327,14 +347,17 @@ static int walls_stage(run_t *R, double *Yx, const double *unit, double c, doubl
 static void walls_sources(run_t *R, int kind, double a_n, double a)
 {
     walls_t *wl = R->walls;
-    int k;
+    int k, f;
     if (!wl) return;
-    for (k = 0; wl->nl && k <= wl->nl; ++k) { /* rl = 0 + sum of a X.ext["layer"] */
-        wl->rl[k] = 0.0 + a_n * wl->lnow[k];
-        if (kind == 1) wl->rl[k] += a * wl->lprev[k];
-        if (kind == 2) wl->rl[k] += a * wl->lY[0][k];
+    for (f = 0; f < 2; ++f) { /* rl = 0 + sum of a X.ext["layer"] (and "layer_R") */
+        layer_t *ly = &wl->lay[f];
+        for (k = 0; ly->nl && k <= ly->nl; ++k) {
+            ly->rl[k] = 0.0 + a_n * ly->lnow[k];
+            if (kind == 1) ly->rl[k] += a * ly->lprev[k];
+            if (kind == 2) ly->rl[k] += a * ly->lY[0][k];
+        }
     }
-    for (k = 0; k < 3; ++k) {
+    for (k = 0; k < WL_KEYS; ++k) {
         if (kind == 1) wl->led[k] = 0.0 + a * (wl->prev[WL_FRIC + k] - wl->now[WL_FRIC + k]);
         else if (kind == 2) wl->led[k] = 0.0 + a * wl->Y[0][WL_DFRIC + k];
         else wl->led[k] = 0.0;
@@ -353,64 +376,90 @@ static void walls_accept(run_t *R)
 {
     walls_t *wl = R->walls;
     double *end;
-    int k;
+    int k, f;
     if (!wl) return;
     end = wl->Y[1];
-    for (k = 0; k < 3; ++k) end[WL_FRIC + k] = wl->now[WL_FRIC + k] + end[WL_DFRIC + k];
+    for (k = 0; k < WL_KEYS; ++k) end[WL_FRIC + k] = wl->now[WL_FRIC + k] + end[WL_DFRIC + k];
     for (k = 0; k < WL_LEN; ++k) {
         wl->prev[k] = wl->now[k];
         wl->now[k] = end[k];
     }
-    for (k = 0; wl->nl && k <= wl->nl; ++k) {
-        wl->lprev[k] = wl->lnow[k];
-        wl->lnow[k] = wl->lY[1][k];
+    for (f = 0; f < 2; ++f) {
+        layer_t *ly = &wl->lay[f];
+        for (k = 0; ly->nl && k <= ly->nl; ++k) {
+            ly->lprev[k] = ly->lnow[k];
+            ly->lnow[k] = ly->lY[1][k];
+        }
     }
 }
 
-/* The wall model of a call (NULL for the paper's walls); 0 if it cannot be allocated. */
+/* The cells of a wall's layer (0 for a sink) of prm offset o */
+static int walls_cells(const double *prm, int o)
+{
+    return prm[PRM_LAYER + o] != 0.0 ? (int)prm[PRM_LAYER_CELLS + o] : 0;
+}
+
+/* The wall model of a call (NULL for the paper's walls); 0 if it cannot be allocated.
+ * ctl after CTL_LEN: the left (or both) layer of now and prev, then the right one's. */
 static int walls_begin(run_t *R, double *ctl)
 {
     walls_t *wl;
+    double *at = ctl + CTL_LEN;
+    int f;
     R->walls = NULL;
     if (R->prm[PRM_WALLS] == 0.0) return 1;
-    R->walls = malloc(sizeof(walls_t));
+    R->walls = calloc(1, sizeof(walls_t));
     if (!R->walls) return 0;
     wl = R->walls;
     wl->now = ctl + CTL_NOW_FRIC;
     wl->prev = ctl + CTL_PREV_FRIC;
-    wl->nl = R->prm[PRM_LAYER] != 0.0 ? (int)R->prm[PRM_LAYER_CELLS] : 0;
-    wl->lY[0] = NULL;
-    if (wl->nl) {
-        size_t m = (size_t)wl->nl + 1;
-        wl->lnow = ctl + CTL_LEN;
-        wl->lprev = wl->lnow + m;
-        wl->lY[0] = malloc(7 * m * sizeof(double));
-        if (!wl->lY[0]) return 0;
-        wl->lY[1] = wl->lY[0] + m; wl->rl = wl->lY[1] + m; wl->lu = wl->rl + m;
-        wl->dl = wl->lu + m; wl->d = wl->dl + m; wl->du = wl->d + m;
+    wl->faces = R->prm[PRM_FACES] != 0.0;
+    for (f = 0; f < 2; ++f) {
+        layer_t *ly = &wl->lay[f];
+        ly->o = f ? PRM_ETA_R - PRM_ETA : 0;
+        ly->nl = f && !wl->faces ? 0 : walls_cells(R->prm, ly->o);
+        ly->lY[0] = NULL;
+        if (ly->nl) {
+            size_t m = (size_t)ly->nl + 1;
+            ly->lnow = at;
+            ly->lprev = ly->lnow + m;
+            at += 2 * m;
+            ly->lY[0] = malloc(7 * m * sizeof(double));
+            if (!ly->lY[0]) return 0;
+            ly->lY[1] = ly->lY[0] + m; ly->rl = ly->lY[1] + m; ly->lu = ly->rl + m;
+            ly->dl = ly->lu + m; ly->d = ly->dl + m; ly->du = ly->d + m;
+        }
     }
     return 1;
 }
 
-/* The columns a row of the state buffer has after its SBUF entries: the layer of now */
+/* The columns a row of the state buffer has after its SBUF entries: the layers of now */
 static int walls_columns(const run_t *R)
 {
-    return R->prm[PRM_LAYER] != 0.0 ? (int)R->prm[PRM_LAYER_CELLS] + 1 : 0;
+    const double *prm = R->prm;
+    int nl = walls_cells(prm, 0), nr = prm[PRM_FACES] != 0.0 ? walls_cells(prm, PRM_ETA_R - PRM_ETA) : 0;
+    return (nl ? nl + 1 : 0) + (nr ? nr + 1 : 0);
 }
 
 /* The state buffer's wall columns after a row (b: the row's scalars, after its θ) */
 static void walls_row(const run_t *R, double *b)
 {
-    int k;
+    int k, f, at = SBUF_COLS;
     if (!R->walls) return;
     for (k = 0; k < WL_LEN; ++k) b[SB_FRIC + k] = R->walls->now[k];
     b[SB_EXCHANGE_ITERATIONS] = (double)R->cnt[CNT_EXCHANGE_ITERATIONS];
-    for (k = 0; R->walls->nl && k <= R->walls->nl; ++k) b[SBUF_COLS + k] = R->walls->lnow[k];
+    for (f = 0; f < 2; ++f) {
+        const layer_t *ly = &R->walls->lay[f];
+        for (k = 0; ly->nl && k <= ly->nl; ++k) b[at++] = ly->lnow[k];
+    }
 }
 
 static void walls_end(run_t *R)
 {
-    if (R->walls) free(R->walls->lY[0]);
+    if (R->walls) {
+        free(R->walls->lay[0].lY[0]);
+        free(R->walls->lay[1].lY[0]);
+    }
     free(R->walls);
     R->walls = NULL;
 }

@@ -89,10 +89,10 @@ def unsupported(values: dict) -> list[str]:
         if reason := load_program(key, v[key])[1]:
             why.append(f"{reason} (formulas are compiled where Python's result is certain)")
     # thermal contact beyond the paper (fe_frog/physics/walls.py): compiled (loop_walls.c)
-    if v.get("wall_right") is not None:
+    if v.get("wall_right") is not None and v["model"] in BANDED_MODELS:
         why.append(
-            "wall_right (walls that differ between the faces: two unit responses and two "
-            "layers per stage, fe_frog/engine/faces.py) runs on the Python loop only"
+            "wall_right (walls that differ between the faces) with model = 'fe' runs on the "
+            "Python loop only (the compiled loop takes it for modal and lumped, loop_faces.c)"
         )
     if v.get("wall", "sink") == "conducting" and v.get("wall_theta_far") is not None:
         if reason := load_program("wall_theta_far", v["wall_theta_far"])[1]:

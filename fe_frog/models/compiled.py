@@ -80,6 +80,7 @@ from fe_frog.core.parameters import ParameterError
 from fe_frog.engine.coupler import MP_RTOL, Coupler, RunStopped, StepInfo
 from fe_frog.engine.timestepping import SDIRK2
 from fe_frog.models.compiled_walls import (
+    faces_arrays,
     walls_bounds,
     walls_columns,
     walls_control,
@@ -200,7 +201,10 @@ class CompiledCoupler(Coupler):
             "dt_max": ctrl.dt_max, "per_octave": ctrl.per_octave, "safety": ctrl.safety,
             "fac_min": ctrl.fac_min, "fac_max": ctrl.fac_max, "exponent": ctrl.exponent,
         }  # fmt: skip
-        prm.update(walls_prm(self.walls, v, code))  # the wall model (loop_walls.c)
+        faces = self._faces_arrays() if self.walls is not None and self.walls.right else None
+        # the wall model (loop_walls.c; a wall model per face: loop_faces.c)
+        prm.update(walls_prm(self.walls, v, code, faces))
+        prm["slots"] = float(getattr(thermal, "K", 1))  # flux slots of a diagonal vector
         self._code = np.array([*code, 0.0, 0.0])  # never empty
         self._lp = np.array([lp[k] for k in loop_layout.LP])
         self._prm = np.array([prm[k] for k in loop_layout.PRM])
@@ -222,6 +226,10 @@ class CompiledCoupler(Coupler):
         """The heat model's arrays the kernel reads (diagonal: λ, β, the p and wall weights)."""
         th = self.th
         return tuple(np.ascontiguousarray(a, dtype=float) for a in (th.lam, th.beta, th.sx, th.wx))
+
+    def _faces_arrays(self) -> np.ndarray:
+        """The right face's arrays the kernel reads (walls that differ, ``wall_right``)."""
+        return faces_arrays(self.th)
 
     def _row_count(self, n: int) -> int:
         """Steps handed back per kernel call at most, for a state of n entries."""
@@ -427,7 +435,7 @@ class CompiledCoupler(Coupler):
         if not th.static_energy:
             return [0.0] * rows
         b = self._sbuf[:rows]
-        E = 2.0 * (b[:, 1:n] @ th.s)
+        E = 2.0 * (b[:, getattr(th, "K", 1) : n] @ th.s)
         W, Q = b[:, n + _SB["W"]], b[:, n + _SB["Q"]]
         scale = np.maximum(np.maximum(1.0, np.abs(W) + np.abs(Q)), np.abs(E))
         return ((2.0 * th.R_p * b[:, 0] - self.S0) / scale).tolist()

@@ -29,6 +29,7 @@ import numpy as np
 
 from fe_frog.cloop import layout as loop_layout
 from fe_frog.cloop.loadcode import compile_formula, load_program
+from fe_frog.physics.walls import right_values
 
 __all__ = ["walls_bounds", "walls_columns", "walls_control", "walls_layers", "walls_prm",
            "walls_restore", "walls_rewind", "walls_start", "walls_sync"]  # fmt: skip
@@ -58,14 +59,51 @@ def _law(law, default: float, code: list) -> tuple[float, float, float]:
     return float(_EXCH["formula"]), offset, 0.0
 
 
-def walls_prm(walls, values: dict, code: list) -> dict:
-    """The ``prm`` entries of the wall model (``walls``: the coupler's, or None)."""
-    out = dict.fromkeys(("walls", "eta", "hc_kind", "hc_value", "hc_rows", "hg_kind",
-                         "hg_value", "hg_rows", "layer", "perfect", "layer_cells", "layer_k",
-                         "layer_cap", "layer_hx", "far_kind", "far_value"), 0.0)  # fmt: skip
+_WALL_KEYS = ("eta", "hc_kind", "hc_value", "hc_rows", "hg_kind", "hg_value", "hg_rows",
+              "layer", "perfect", "layer_cells", "layer_k", "layer_cap", "layer_hx",
+              "far_kind", "far_value")  # fmt: skip
+
+
+def walls_prm(walls, values: dict, code: list, faces=None) -> dict:
+    """The ``prm`` entries of the wall model (``walls``: the coupler's, or None).
+
+    With walls that differ (``walls.right``) the right wall's entries (``*_R``) follow,
+    and ``faces`` (the thermal backend's right-face arrays, :func:`faces_arrays`) go into
+    ``code`` at ``faces_at``.
+    """
+    out = dict.fromkeys(("walls", "faces", "faces_at", *_WALL_KEYS,
+                         *(k + "_R" for k in _WALL_KEYS)), 0.0)  # fmt: skip
     if walls is None:
         return out
-    out.update(walls=1.0, eta=walls.eta, perfect=float(walls.perfect))
+    out.update(_wall_prm(walls, values, code))
+    out["walls"] = 1.0
+    if walls.right is not None:
+        if faces is None:
+            raise ValueError("wall_right on the compiled loop needs the backend's right face")
+        rv = _wall_prm(walls.right, right_values(values), code)
+        out.update({k + "_R": x for k, x in rv.items()})
+        out["faces"] = 1.0
+        out["faces_at"] = float(len(code))
+        code.extend(float(x) for x in faces)
+    return out
+
+
+def faces_arrays(th) -> np.ndarray:
+    """A diagonal backend's right face for the kernel: h_K (2), β_R, β_d, the θ(+1) weights.
+
+    (:meth:`DiagonalThermal._setup_faces`; the lumped model has no odd modes: β_d = 0.)
+    """
+    hK = np.zeros(2)
+    hK[: th.K] = th._hK
+    beta_d = getattr(th, "beta_d", None)
+    beta_d = np.zeros(th.M) if beta_d is None or th.K == 1 else beta_d
+    return np.concatenate([hK, th.beta_R, beta_d, th.wrx])
+
+
+def _wall_prm(walls, values: dict, code: list) -> dict:
+    """One wall's entries (the names of :data:`_WALL_KEYS`)."""
+    out = dict.fromkeys(_WALL_KEYS, 0.0)
+    out.update(eta=walls.eta, perfect=float(walls.perfect))
     if (lay := walls.layer) is not None:
         far = values["wall_theta_far"]
         far = values["h_T"] if far is None else far
@@ -88,23 +126,33 @@ def walls_control(coupler) -> dict:
     """The ``ctl`` entries: ``now.reaction`` and the ledgers of ``now`` and ``prev``."""
     out = {"reaction": coupler.now.reaction}
     for pre, snap in (("now_", coupler.now), ("prev_", coupler.prev)):
-        for k in _LEDGER:
-            out[pre + k] = snap.ext[k] if snap.ext is not None else 0.0
+        for k in _LEDGER:  # WinR, FarR: only with walls that differ
+            out[pre + k] = snap.ext.get(k, 0.0) if snap.ext is not None else 0.0
+    return out
+
+
+def _layer_keys(coupler) -> list[tuple[str, int]]:
+    """(ext key, nodes) of the conducting layers, in the kernel's order (left, right)."""
+    wl = coupler.walls
+    if wl is None:
+        return []
+    out = [("layer", wl.layer.n + 1)] if wl.layer is not None else []
+    if wl.right is not None and wl.right.layer is not None:
+        out.append(("layer_R", wl.right.layer.n + 1))
     return out
 
 
 def walls_layers(coupler) -> list[float]:
     """The layers of ``now`` and ``prev`` after the ``ctl`` entries (conducting walls)."""
-    if coupler.walls is None or coupler.walls.layer is None:
-        return []
-    return [*coupler.now.ext["layer"].tolist(), *coupler.prev.ext["layer"].tolist()]
+    out: list[float] = []
+    for key, _m in _layer_keys(coupler):
+        out += [*coupler.now.ext[key].tolist(), *coupler.prev.ext[key].tolist()]
+    return out
 
 
 def walls_columns(coupler) -> int:
-    """The state buffer's columns after the SBUF entries: the layer of each row's ``now``."""
-    if coupler.walls is None or coupler.walls.layer is None:
-        return 0
-    return coupler.walls.layer.n + 1
+    """The state buffer's columns after the SBUF entries: the layers of each row's ``now``."""
+    return sum(m for _k, m in _layer_keys(coupler))
 
 
 def walls_bounds(coupler) -> np.ndarray:
@@ -116,7 +164,8 @@ def walls_bounds(coupler) -> np.ndarray:
 
 def walls_start(coupler) -> tuple:
     """What :func:`walls_rewind` needs of the call's start (ledgers, iterations, reaction)."""
-    ext = [{k: (np.array(x) if k == "layer" and x is not None else x) for k, x in s.ext.items()}
+    ext = [{k: (np.array(x) if k.startswith("layer") and x is not None else x)
+            for k, x in s.ext.items()}
            if s.ext is not None else None for s in (coupler.now, coupler.prev)]  # fmt: skip
     return ext, coupler.counters.extra.get(_KEY), coupler.now.reaction
 
@@ -126,9 +175,16 @@ def walls_restore(coupler, start: tuple) -> None:
     ext, iters, reaction = start
     for snap, e in zip((coupler.now, coupler.prev), ext, strict=True):
         snap.ext = None if e is None else {
-            k: (np.array(x) if k == "layer" and x is not None else x) for k, x in e.items()}
+            k: (np.array(x) if k.startswith("layer") and x is not None else x)
+            for k, x in e.items()}
     _count(coupler, iters, 0)
     coupler.now.reaction = reaction
+
+
+def _ledger_keys(coupler) -> list[str]:
+    """The ledger entries the coupler keeps (with their increments; WinR, FarR: wall_right)."""
+    keys = coupler.walls.ledger
+    return [*keys, *("d" + k for k in keys)]
 
 
 def _count(coupler, base: int | None, calls: int) -> None:
@@ -148,13 +204,15 @@ def walls_sync(coupler, ctl: np.ndarray, cnt: np.ndarray, start: tuple) -> None:
     coupler.now.reaction = float(ctl[_CTL["reaction"]])
     if coupler.walls is None:
         return
+    keys = _ledger_keys(coupler)
     for pre, snap in (("now_", coupler.now), ("prev_", coupler.prev)):
-        for k in _LEDGER:
+        for k in keys:
             snap.ext[k] = float(ctl[_CTL[pre + k]])
-    if (m := walls_columns(coupler)) > 0:
-        at = len(loop_layout.CTL)
-        coupler.now.ext["layer"][:] = ctl[at : at + m]
-        coupler.prev.ext["layer"][:] = ctl[at + m : at + 2 * m]
+    at = len(loop_layout.CTL)
+    for key, m in _layer_keys(coupler):
+        coupler.now.ext[key][:] = ctl[at : at + m]
+        coupler.prev.ext[key][:] = ctl[at + m : at + 2 * m]
+        at += 2 * m
     _count(coupler, start[1], int(cnt[_CNT[_KEY]]))
 
 
@@ -165,11 +223,12 @@ def walls_rewind(coupler, sbuf: np.ndarray, j: int, n: int, start: tuple) -> Non
         coupler.now.reaction = float(b[_SB["reaction"]])
     if coupler.walls is None:
         return
-    for k in _LEDGER:
+    for k in _ledger_keys(coupler):
         coupler.now.ext[k] = float(b[_SB[k]])
         coupler.prev.ext[k] = float(sbuf[j - 1, n + _SB[k]]) if j > 0 else start[0][0][k]
-    if (m := walls_columns(coupler)) > 0:
-        at = n + len(loop_layout.SBUF)
-        coupler.now.ext["layer"][:] = sbuf[j, at : at + m]
-        coupler.prev.ext["layer"][:] = sbuf[j - 1, at : at + m] if j > 0 else start[0][0]["layer"]
+    at = n + len(loop_layout.SBUF)
+    for key, m in _layer_keys(coupler):
+        coupler.now.ext[key][:] = sbuf[j, at : at + m]
+        coupler.prev.ext[key][:] = sbuf[j - 1, at : at + m] if j > 0 else start[0][0][key]
+        at += m
     _count(coupler, start[1], int(b[_SB[_KEY]]))
