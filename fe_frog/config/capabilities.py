@@ -94,13 +94,19 @@ def unsupported(values: dict) -> list[str]:
             "wall_right (walls that differ between the faces) with model = 'fe' runs on the "
             "Python loop only (the compiled loop takes it for modal and lumped, loop_faces.c)"
         )
-    if v.get("wall", "sink") == "conducting" and v.get("wall_theta_far") is not None:
-        if reason := load_program("wall_theta_far", v["wall_theta_far"])[1]:
-            why.append(f"{reason} (formulas are compiled where Python's result is certain)")
-    for key, var in (("Bi_contact", "p"), ("Bi_gap_law", "g")):
-        law = v.get(key)
-        if isinstance(law, str) and (reason := compile_formula(law, var, key)[1]):
-            why.append(f"{reason} (formulas are compiled where Python's result is certain)")
+    walls = [("", v)]
+    if isinstance(wr := v.get("wall_right"), dict):  # the right wall's own keys
+        walls.append(("wall_right.", {**wr, "wall": wr.get("wall", v.get("wall", "sink"))}))
+    for pre, w in walls:
+        if w.get("wall", "sink") == "conducting" and w.get("wall_theta_far") is not None:
+            if reason := load_program("wall_theta_far", w["wall_theta_far"])[1]:
+                why.append(f"{pre}{reason} (formulas are compiled where Python's result is "
+                           "certain)")  # fmt: skip
+        for key, var in (("Bi_contact", "p"), ("Bi_gap_law", "g")):
+            law = w.get(key)
+            if isinstance(law, str) and (reason := compile_formula(law, var, key)[1]):
+                why.append(f"{pre}{reason} (formulas are compiled where Python's result is "
+                           "certain)")  # fmt: skip
     return why
 
 
