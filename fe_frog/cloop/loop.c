@@ -313,6 +313,8 @@ static double band_error_norm(const band_t *B, double c, int keep, const double 
                               const double *now, const double *new_, double rtol,
                               double atol, double *out);
 static double band_integral(const band_t *B, const double *theta);
+static void band_unit_right(const band_t *B, const double *unit, double c, const double *bR,
+                            double *uR);
 /* The wall model's stage of fe_frog/physics/walls.py (loop_walls.c, appended to this file). */
 typedef struct walls walls_t;
 
@@ -447,6 +449,8 @@ static int stage(run_t *R, const double *xr, double c, double t, int ex, const d
         const band_t *B = gap && R->band_gap && !R->walls ? R->band_gap : R->band;
         exact = B == R->band_gap;
         unit = band_heat(B, c, R->keep, xr, q, Yx, &P_hom, &wall_hom, &P_unit, &wall_unit);
+        if (R->walls && prm[PRM_FACES] != 0.0) /* the right face's: (M + c Kt) Θ_R = c b_R */
+            band_unit_right(B, unit, c, R->wrx, R->uR);
     } else {
         double *u = R->unit, *uR = R->uR;
         const double *hK = R->hK, *bR = R->betaR;
@@ -984,6 +988,8 @@ static int run_loop(run_t *R, double *ctl, double *out, int out_rows, double *sb
         const double *at = R->code + (size_t)prm[PRM_FACES_AT];
         int mm = n - R->K;
         R->hK = at; R->betaR = at + 2; R->betad = at + 2 + mm; R->wrx = at + 2 + 2 * mm;
+    } else if (prm[PRM_FACES] != 0.0) { /* the FE model: b_R (θ(+1) = b_R · θ) */
+        R->wrx = R->code + (size_t)prm[PRM_FACES_AT];
     }
     R->ec[0] = NAN; /* no exponential coefficients yet */
     R->ec[1] = 0.0;

@@ -243,6 +243,17 @@ static double band_error_norm(const band_t *B, double c, int keep, const double 
     return err;
 }
 
+/* FEThermal.unit_right with the slot whose Theta_unit is unit: uR = A^-1 (c b_R) (one
+ * solve per stage, where Python caches it per c with the factors) */
+static void band_unit_right(const band_t *B, const double *unit, double c, const double *bR,
+                            double *uR)
+{
+    int n = B->n, i;
+    const double *LU = unit - (size_t)n * BAND_W(B->kb);
+    for (i = 0; i < n; ++i) uR[i] = 0.0 + c * 1.0 * bR[i];
+    band_solve(n, B->kb, LU, uR);
+}
+
 /* Heat.integral: the heat integral mv . theta (balance_integral of the FE model) */
 static double band_integral(const band_t *B, const double *theta)
 {

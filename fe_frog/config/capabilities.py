@@ -89,11 +89,6 @@ def unsupported(values: dict) -> list[str]:
         if reason := load_program(key, v[key])[1]:
             why.append(f"{reason} (formulas are compiled where Python's result is certain)")
     # thermal contact beyond the paper (fe_frog/physics/walls.py): compiled (loop_walls.c)
-    if v.get("wall_right") is not None and v["model"] in BANDED_MODELS:
-        why.append(
-            "wall_right (walls that differ between the faces) with model = 'fe' runs on the "
-            "Python loop only (the compiled loop takes it for modal and lumped, loop_faces.c)"
-        )
     walls = [("", v)]
     if isinstance(wr := v.get("wall_right"), dict):  # the right wall's own keys
         walls.append(("wall_right.", {**wr, "wall": wr.get("wall", v.get("wall", "sink"))}))

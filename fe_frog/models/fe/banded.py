@@ -133,6 +133,7 @@ class BandedFEThermal(Thermal):
         self._p_Kb = fb("double[]", self.Kb)
         self._p_Mb = self._ffi.NULL if self.Mb is None else fb("double[]", self.Mb)
         self._p_vec = fb("double[]", self.vec)
+        self._bR = None  # the right face's wall vector (walls that differ), on demand
 
     def fresh(self) -> None:
         """Forget every factorization (the loop's and Python's): as just built."""
@@ -256,6 +257,33 @@ class BandedFEThermal(Thermal):
     def unit(self, c, *, keep):  # noqa: D102
         return self._units(c, keep=keep)[1]
 
+    #: the two faces apart (walls that differ, ``wall_right``): :meth:`right_vector`
+    faces = True
+
+    def right_vector(self) -> np.ndarray:
+        """b_R, the wall vector of the face x = +1 alone, sorted (collective on first use)."""
+        if self._bR is None:
+            self._bR = np.ascontiguousarray(self._vector(self.fe.heat.b_right()))
+            #: [∫φ_i | b_R | s]: the stage of a unit flux at x = +1 (unit_right)
+            self._vecR = np.ascontiguousarray(np.concatenate([self.mv, self._bR, self.sv]))
+            self._p_vecR = self._ffi.from_buffer("double[]", self._vecR)
+        return self._bR
+
+    def unit_right(self, c, *, keep):
+        """(Θ_R, p(Θ_R), Θ_R(+1)): (M + c Kt) Θ_R = c b_R on the slot's factors."""
+        bR = self.right_vector()
+        slot = self._units(c, keep=keep)[0]
+        fb = self._ffi.from_buffer
+        out, r = np.zeros(self.n), np.zeros(self.n)
+        self._lib.fe_frog_band_stage(self.n, self.kb, int(self.lumped), self._p_Mb, self._p_vecR,
+                                     fb("double[]", slot), c, fb("double[]", r), 1.0,
+                                     fb("double[]", out))  # fmt: skip
+        return out, float(self.sv @ out), float(bR @ out)
+
+    def wall_right(self, theta) -> float:
+        """θ(+1) = b_R · θ (θ(−1) = :meth:`wall_sum` − this)."""
+        return float(self.right_vector() @ theta)
+
     def stage_hom_open(self, c, r, q, out, *, keep) -> None:
         """The open-contact stage on K + Bi_gap B (FEThermal.stage_hom_open; Python path)."""
         self.stage_hom(c, r, q, out, keep=keep, gap=True)
@@ -365,6 +393,9 @@ class CompiledFrogSlider1D(CompiledCoupler):
 
     def _model_arrays(self) -> tuple:
         return ()
+
+    def _faces_arrays(self) -> np.ndarray:
+        return self.th.right_vector()  # b_R: loop_faces.c's θ(+1) weights and right load
 
     def _row_count(self, n: int) -> int:
         return max(16, min(loop_layout.ROWS, ROW_BUDGET // (n + len(loop_layout.SBUF))))
