@@ -8,13 +8,16 @@ slot of the modal model) is formed in ``stage()``. Held to the Python coupler on
 scenes: the same steps, events, stick flags and counters, the wall ledger with its right
 wall's part (``WinR``, ``FarR``), both layers and the secant iterations.
 
-Measured (these scenes, 2e-3 steps; relative to each column's size, at least 1): the
-lumped model bit for bit (``array_equal``, the ledger and the iteration count included);
-the modal model (8 + 8 modes) 5.0e-14 in the state without events (F 1.4e-13, but 2.5e-10
-on the adaptive SDIRK2 scene, where the regularized law's steep slope near ż = 0 amplifies
-ż's round-off of 3.7e-15), 4.4e-13
-with located events (τ included; the locator's own tolerance), the ledger 3.6e-14, the
-layers 3.1e-14; the secant iterations equal or ±2 over a run.
+Measured (these scenes, 2e-3 steps, modal 8 + 8 modes, FE 16 P1 cells; relative to each
+column's size, at least 1): the lumped model bit for bit (``array_equal``, the ledger,
+the layers, the iteration and event-trial counts included). The modal model: the state
+≤ 3.3e-14 without events, ≤ 9.2e-14 with located events (τ included), F ≤ 2.4e-13, the
+ledger ≤ 1.1e-14, the layers ≤ 1.8e-14. The FE model: the state ≤ 3.5e-13 (≤ 5.6e-13 with
+events), F ≤ 6.5e-12, the ledger ≤ 1.5e-13, the layers ≤ 4.7e-13. On the adaptive SDIRK2
+scene F differs by 2.5e-10 (modal) and 2.2e-8 (FE) at one row where ż ≈ 5e-5 lies in the
+regularized law's creep zone (|ż| < ε0 = 1e-4, F ∝ ż there): ż's absolute round-off
+(2e-11 on the FE model) times the slope F/ż ≈ 1.7e3. Secant iterations equal or ±4 over a
+run, event-locator trials ±1 (round-off decides a last iteration or trial).
 """
 
 from __future__ import annotations
@@ -35,7 +38,10 @@ SELF = MPI.COMM_SELF
 KEYS = ("tau", "z", "zdot", "p", "theta_wall", "gap", "energy_residual", "F")
 #: 10× the measured agreement of the modal model (module docstring): the state, F, with
 #: located events, the ledger and the layers
-RTOL, RTOL_F, EVENT_RTOL, LEDGER_RTOL, LAYER_ATOL = 5e-13, 3e-9, 5e-12, 5e-13, 5e-13
+TOL = {"modal": dict(state=4e-13, F=3e-12, F_adaptive=3e-9, events=1e-12, ledger=1.5e-13,
+                     layer=2e-13),
+       "fe": dict(state=4e-12, F=7e-11, F_adaptive=3e-7, events=6e-12, ledger=1.5e-12,
+                  layer=5e-12)}  # fmt: skip
 #: a conducting wall (λ = 50 W/(m K), a = 1.2e-5 m²/s, 1 cm) and §11's steel (λ = 21)
 WALL = {"wall": "conducting", "wall_lambda": 50.0, "wall_a": 1.2e-5, "wall_thickness": 0.01}
 STEEL = {"wall": "conducting", "wall_lambda": 21.0, "wall_a": 5.9e-6, "wall_thickness": 0.01}
@@ -88,7 +94,8 @@ LEDGER = ("friction_heat", "into_walls", "far_side_inflow", "plate_heat_change",
 
 
 def _scene(model: str, engine: str, **kw) -> Scene:
-    base = {"outputs": ["series"], "dt": 2e-3, "scheme": "bdf2", "tau_end": 8.0, "modes": 8}
+    base = {"outputs": ["series"], "dt": 2e-3, "scheme": "bdf2", "tau_end": 8.0, "modes": 8,
+            "cells": 16}  # fmt: skip
     return Scene.from_dict({**base, "model": model, **kw, "engine": engine})
 
 
@@ -129,27 +136,31 @@ def _held_equal(model: str, kw: dict, comm=SELF) -> tuple:
             assert np.array_equal(py.now.ext[k], cc.now.ext[k])
             assert np.array_equal(py.prev.ext[k], cc.prev.ext[k])
         return py, cc
+    tol = TOL[model]
     d = np.abs(a - b).max(axis=0) / np.maximum(np.abs(a).max(axis=0), 1.0)
     events = py.counters.events > 0
-    assert d[:-1].max() <= (EVENT_RTOL if events else RTOL), d
-    assert d[-1] <= (EVENT_RTOL if events else RTOL_F), d
+    assert d[:-1].max() <= (tol["events"] if events else tol["state"]), d
+    F_tol = tol["F_adaptive"] if kw.get("adaptive") else tol["F"]
+    assert d[-1] <= max(F_tol, tol["events"] if events else 0.0), d
     for k in wa:
         if isinstance(wa[k], float):
-            assert abs(wa[k] - wb[k]) <= LEDGER_RTOL * max(1.0, abs(wa[k])), k
+            assert abs(wa[k] - wb[k]) <= tol["ledger"] * max(1.0, abs(wa[k])), k
     for k in layers:
-        assert np.allclose(py.now.ext[k], cc.now.ext[k], rtol=0.0, atol=LAYER_ATOL), k
+        assert np.allclose(py.now.ext[k], cc.now.ext[k], rtol=0.0, atol=tol["layer"]), k
     # round-off decides a last secant iteration, and an event locator's trial, now and then
-    assert abs(py.counters.event_trials - cc.counters.event_trials) <= 3  # measured: ≤ 1
+    assert abs(py.counters.event_trials - cc.counters.event_trials) <= 10  # measured: ≤ 1
     assert (xa is None) == (xb is None)
     if xa is not None:
-        assert abs(xa - xb) <= 20  # measured: ≤ 2
+        assert abs(xa - xb) <= 40  # measured: ≤ 4
     return py, cc
 
 
-@pytest.mark.parametrize("model", ["lumped", "modal"])
+@pytest.mark.parametrize("model", ["lumped", "modal", "fe"])
 @pytest.mark.parametrize("name", list(SCENES))
 def test_walls_that_differ_on_the_compiled_loop_are_the_python_coupler(model, name):
     kw = SCENES[name]
+    if model == "fe" and kw.get("scheme", "").startswith("etd"):
+        pytest.skip("no exponential heat step for the FE model")
     py, cc = _held_equal(model, kw)
     c = py.counters
     if "Bi_gap_law" in kw:
@@ -165,9 +176,13 @@ def test_walls_that_differ_on_the_compiled_loop_are_the_python_coupler(model, na
         assert k in _balance(cc), k
     if model == "modal":  # θ is not even: the odd modes carry something
         assert np.abs(cc.now.theta[1]) > 1e-6
+    if model == "fe":  # θ(−1) ≠ θ(+1) at the end of the run
+        th = cc.th
+        right = th.wall_right(cc.now.theta)
+        assert abs((th.wall_sum(cc.now.theta) - right) - right) > 1e-6
 
 
-@pytest.mark.parametrize("model", ["lumped", "modal"])
+@pytest.mark.parametrize("model", ["lumped", "modal", "fe"])
 def test_auto_takes_the_compiled_loop_for_wall_right(model):
     scene = _scene(model, "auto", **SCENES["h(p) sink | layer h(p) table"])
     assert unsupported(scene.values) == []
@@ -175,7 +190,8 @@ def test_auto_takes_the_compiled_loop_for_wall_right(model):
     # a formula the loop does not translate keeps the Python loop, on either face
     refused = _scene(model, "auto", wall_right={"Bi_contact": "1 + ((p > 1) + (p > 2))"})
     m = make_coupler(SELF, refused)
-    assert type(m) is Coupler and any("Bi_contact" in w for w in m.engine_why)
+    assert not isinstance(m, CompiledCoupler) and isinstance(m, Coupler)
+    assert any(w.startswith("wall_right.Bi_contact") for w in m.engine_why)
 
 
 @pytest.mark.parametrize("first", ["compiled", "python"])
@@ -198,7 +214,7 @@ def test_a_restart_with_wall_right_is_bit_for_bit_on_either_engine(tmp_path, fir
             assert np.array_equal(whole.now.ext[k], second.now.ext[k])
 
 
-@pytest.mark.parametrize("model", ["lumped", "modal"])
+@pytest.mark.parametrize("model", ["lumped", "modal", "fe"])
 def test_a_consumer_that_stops_early_leaves_the_python_coupler_state(model):
     kw = SCENES["loss, a right wall that cools"]
     states = []
@@ -216,17 +232,19 @@ def test_a_consumer_that_stops_early_leaves_the_python_coupler_state(model):
             if model == "lumped":
                 assert np.array_equal(x, y), k
             else:
-                assert np.allclose(x, y, rtol=LEDGER_RTOL, atol=LAYER_ATOL), k
+                tol = TOL[model]
+                assert np.allclose(x, y, rtol=tol["ledger"], atol=tol["layer"]), k
     xa, xb = (m.counters.extra["exchange_iterations"] for m in (pa, pb))
-    assert xa == xb if model == "lumped" else abs(xa - xb) <= 20
+    assert xa == xb if model == "lumped" else abs(xa - xb) <= 40
 
 
 @pytest.mark.mpi
+@pytest.mark.parametrize("model", ["modal", "fe"])
 @pytest.mark.parametrize("name", ["set-valued, layer | perfect", "loss, a right wall that cools"])
-def test_on_several_ranks_the_compiled_faces_are_the_serial_run(comm, name):
+def test_on_several_ranks_the_compiled_faces_are_the_serial_run(comm, model, name):
     kw = {**SCENES[name], "tau_end": 4.0}
-    dist, b, _ = _run("modal", "compiled", comm, **kw)
-    serial, c, _ = _run("modal", "compiled", SELF, **kw)
+    dist, b, _ = _run(model, "compiled", comm, **kw)
+    serial, c, _ = _run(model, "compiled", SELF, **kw)
     assert isinstance(dist, CompiledCoupler)
     assert np.array_equal(b, c) and dist.walls_balance() == serial.walls_balance()
     assert comm.allgather(b.tobytes()) == [b.tobytes()] * comm.size

@@ -162,15 +162,15 @@ def test_mpi_gives_the_serial_result(comm):
     assert _rel(ser[:, :5], par[:, :5]) <= 1e-12
 
 
-def test_the_compiled_loop_is_not_taken_and_auto_says_why():
+def test_the_compiled_loop_takes_wall_right():
+    # (held to the Python coupler in tests/test_compiled_faces.py)
+    from fe_frog.models.compiled import CompiledCoupler
+
     scene = Scene.from_dict({"model": "fe", "engine": "auto", "outputs": ["series"], **BRAKE})
-    why = unsupported(scene.values)
-    assert any("wall_right" in w for w in why)
+    assert unsupported(scene.values) == []
     m = make_coupler(SELF, scene)
-    assert m.engine_why and "wall_right" in " ".join(m.engine_why)
+    assert isinstance(m, CompiledCoupler) and not getattr(m, "engine_why", None)
     assert m.walls.right is not None
-    with pytest.raises(ParameterError, match="wall_right"):
-        Scene.from_dict({"model": "fe", "engine": "compiled", **BRAKE})
 
 
 BAD = [

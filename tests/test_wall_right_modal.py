@@ -20,7 +20,6 @@ from conftest import tracked
 
 from fe_frog.config.capabilities import unsupported
 from fe_frog.config.scene import Scene
-from fe_frog.core.parameters import ParameterError
 from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
 from fe_frog.models import make_coupler
 
@@ -221,14 +220,15 @@ def test_mpi_gives_the_serial_result(comm):
     assert np.array_equal(par, ser)
 
 
-def test_the_compiled_loop_is_not_taken_and_auto_says_why():
+def test_the_compiled_loop_takes_wall_right():
+    # (held to the Python coupler in tests/test_compiled_faces.py)
+    from fe_frog.models.compiled import CompiledCoupler
+
     scene = Scene.from_dict({**QUIET, "model": "modal", "engine": "auto", **BRAKE})
-    assert any("wall_right" in w for w in unsupported(scene.values))
+    assert unsupported(scene.values) == []
     m = tracked(make_coupler(SELF, scene))
-    assert m.engine_why and "wall_right" in " ".join(m.engine_why)
+    assert isinstance(m, CompiledCoupler) and not getattr(m, "engine_why", None)
     assert m.th.faces and m.th.describe()["odd_modes"] == scene["modes"]
-    with pytest.raises(ParameterError, match="wall_right"):
-        Scene.from_dict({"model": "modal", "engine": "compiled", **BRAKE})
 
 
 def test_the_planner_chooses_only_models_that_take_wall_right():
