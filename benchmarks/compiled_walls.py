@@ -6,7 +6,10 @@ wall option: the paper's walls (the baseline), ``heat_partition = 0.8``, ``Bi_co
 "1 + 4*p**0.95"`` (the secant iteration on h(p)), the table ``[[0, 1], [1, 5], [3, 8]]``,
 a gas gap ``Bi_gap_law = "0.3/(g + 0.1)"`` with h_T = 2 cos 2τ (located contact loss
 and closure), and conducting steel walls (32 cells) behind ``Bi_contact = "2 + 3*p"`` with
-η = 0.6, and in perfect contact (``heat_partition = "contact"``). Each run is timed on
+η = 0.6, and in perfect contact (``heat_partition = "contact"``), and walls that differ
+(``wall_right``: the paper's sink on the left, §11's 1 cm steel layer behind Bi_contact = 5
+on the right; and h(p) = 2 + 3 p on the left with a steel layer behind h(p) = 1 + 4 p,
+η = 0.6, on the right: two layers' worth of work and the joint secant). Each run is timed on
 both engines in the same process (the whole ``evolve``, best of ``--repeats``). The
 table gives the time per step, the compiled loop against the Python loop on that scene
 (both through ``evolve``, a StepInfo per step), the compiled run through
@@ -31,6 +34,8 @@ BASE = {"scheme": "bdf2", "dt": 2e-3, "output_dtau": 0.5, "modes": 8, "cells": 1
         "outputs": ["series"], "plots": False, "checkpoint": False}  # fmt: skip
 #: steel walls as thick as L, 32 cells (docs/thermal-contact.md §7)
 WALL = {"wall": "conducting", "wall_lambda": 50.0, "wall_a": 1.2e-5, "wall_thickness": 0.01}
+#: §11's steel: λ = 21 W/(m K), a = 5.9e-6 m²/s, 1 cm (the right wall of a brake)
+STEEL = {"wall": "conducting", "wall_lambda": 21.0, "wall_a": 5.9e-6, "wall_thickness": 0.01}
 OPTIONS = {
     "the paper's walls": {},
     "heat_partition = 0.8": {"heat_partition": 0.8},
@@ -40,6 +45,10 @@ OPTIONS = {
                                  "Bi_contact": 4.0},
     "conducting, h(p), 0.6": {**WALL, "Bi_contact": "2 + 3*p", "heat_partition": 0.6},
     "conducting, contact": {**WALL, "heat_partition": "contact"},
+    "wall_right: sink | steel": {"wall_right": {**STEEL, "Bi_contact": 5.0}},
+    "wall_right: h(p) | steel h(p)": {"Bi_contact": "2 + 3*p", "heat_partition": 0.8,
+                                      "wall_right": {**STEEL, "Bi_contact": "1 + 4*p",
+                                                     "heat_partition": 0.6}},
 }  # fmt: skip
 
 
@@ -70,9 +79,9 @@ def main() -> None:
     ap.add_argument("--models", nargs="+", default=["lumped", "modal", "fe"])
     args = ap.parse_args()
     BASE["tau_end"] = args.tau_end
-    print(f"{'model':7s} {'option':26s} {'steps':>6s} {'it/step':>7s} {'python':>9s} "
+    print(f"{'model':7s} {'option':30s} {'steps':>6s} {'it/step':>7s} {'python':>9s} "
           f"{'compiled':>9s} {'speed-up':>9s} {'blocks':>9s} {'vs paper':>9s}")  # fmt: skip
-    print(f"{'':7s} {'':26s} {'':>6s} {'':>7s} {'[µs/step]':>9s} {'[µs/step]':>9s} {'':>9s} "
+    print(f"{'':7s} {'':30s} {'':>6s} {'':>7s} {'[µs/step]':>9s} {'[µs/step]':>9s} {'':>9s} "
           f"{'[µs/step]':>9s}")  # fmt: skip
     for model in args.models:
         paper = None
@@ -82,7 +91,7 @@ def main() -> None:
             tb, steps_b, _ = timed(model, "compiled", kw, args.repeats, blocks=True)
             assert steps == steps_c == steps_b
             paper = tb if paper is None else paper
-            print(f"{model:7s} {name:26s} {steps:6d} {its:7.2f} {1e6 * tp / steps:9.2f} "
+            print(f"{model:7s} {name:30s} {steps:6d} {its:7.2f} {1e6 * tp / steps:9.2f} "
                   f"{1e6 * tc / steps:9.3f} {tp / tc:8.1f}x {1e6 * tb / steps:9.3f} "
                   f"{tb / paper:8.2f}x", flush=True)  # fmt: skip
 

@@ -227,6 +227,59 @@ def draw_walls(rng: np.random.Generator, fe: bool = False) -> dict:
     return kw
 
 
+def draw_faces(rng: np.random.Generator, fe: bool = False) -> dict:
+    """A scene of :func:`draw_walls` with a right wall of its own (``wall_right``).
+
+    The right wall: the other kind of wall (40 %); ``heat_partition`` U(0.3, 1) (60 %), or
+    ``"contact"`` for a conducting one (25 %, not when the left's ``Bi_contact`` would be
+    inherited; fixed steps then, as for the left); ``Bi_contact`` a number U(0.5, 10), a
+    table of 2 rows or a formula a + b p (70 %, a third each); ``Bi_gap_law`` a table of 2
+    rows (30 %); a conducting one λ U(20, 80), a U(5e-6, 3e-5), 5..20 mm, 4..16 cells,
+    from θ 0.5 (and the plate from 0.5), with a scheme that has a layer stage.
+    """
+    kw = draw_walls(rng, fe)
+    left = kw.get("wall", "sink")
+    u = rng.random(6)
+    kind = ("conducting" if left == "sink" else "sink") if u[0] < 0.4 else left
+    wr: dict = {"wall": kind}
+    if u[1] < 0.6:
+        wr["heat_partition"] = float(rng.uniform(0.3, 1.0))
+    law = int(rng.integers(0, 3))
+    if u[2] < 0.7 and law == 0:
+        wr["Bi_contact"] = float(rng.uniform(0.5, 10.0))
+    elif u[2] < 0.7 and law == 1:
+        wr["Bi_contact"] = [[0.0, float(rng.uniform(0.5, 5.0))],
+                            [float(rng.uniform(0.5, 3.0)), float(rng.uniform(0.5, 10.0))]]
+    elif u[2] < 0.7:
+        wr["Bi_contact"] = f"{rng.uniform(0.5, 3.0):.3f} + {rng.uniform(0.0, 4.0):.3f}*p"
+    if u[3] < 0.3:
+        wr["Bi_gap_law"] = [[0.0, float(rng.uniform(0.5, 5.0))],
+                            [float(rng.uniform(0.1, 1.0)), float(rng.uniform(0.1, 2.0))]]
+    if kind == "conducting":
+        if kind != left:
+            wr.update(wall_lambda=float(rng.uniform(20.0, 80.0)),
+                      wall_a=float(rng.uniform(5e-6, 3e-5)),
+                      wall_thickness=float(rng.uniform(0.005, 0.02)),
+                      wall_cells=int(rng.integers(4, 17)))  # fmt: skip
+        wr["wall_theta0"] = 0.5
+        kw["theta0"] = 0.5
+        inherits = "Bi_contact" in kw and kind == left
+        contact = left == "conducting" and kw.get("heat_partition") == "contact"
+        if u[4] < 0.25 and not inherits:
+            wr["heat_partition"] = "contact"
+            wr.pop("Bi_contact", None)
+            contact = True
+        elif contact and kind == left and "heat_partition" not in wr:
+            wr.pop("Bi_contact", None)  # the left's perfect contact, inherited
+        if contact:  # fixed steps (draw_walls)
+            for key in ("adaptive", "rtol", "dt_max"):
+                kw.pop(key, None)
+        if kw["scheme"] in ("etd1", "etd2"):  # the layer has no exponential step
+            kw["scheme"] = str(rng.choice(["be", "sdirk2", "bdf2"]))
+    kw["wall_right"] = wr
+    return kw
+
+
 def draw_fe_contact(rng: np.random.Generator) -> dict:
     """A scene of draw_fe's domain whose contact opens (and may close again).
 
@@ -285,19 +338,20 @@ def friction_excess(a: np.ndarray, b: np.ndarray, model) -> float:
     return float(max((dF - bound_F).max(), (dff - bound_ff).max()))
 
 
-def compare(seed: int, n: int, features: bool = False, fe: bool = False,
-            walls: bool = False, contact: bool = False) -> list[str]:  # fmt: skip
+def compare(seed: int, n: int, features: bool = False, fe: bool = False, walls: bool = False,
+            contact: bool = False, faces: bool = False) -> list[str]:  # fmt: skip
     """The scenes of one seed on which the engines disagree beyond today's agreement.
 
     ``fe``: the scenes of :func:`draw_fe` (``features`` then does not matter); ``walls``:
     those of :func:`draw_walls` (of the extended or the FE domain), the wall ledger and
-    the h(p) iterations compared too; ``contact``: those of :func:`draw_fe_contact`.
+    the h(p) iterations compared too; ``contact``: those of :func:`draw_fe_contact`;
+    ``faces`` (with ``walls``): those of :func:`draw_faces`.
     """
     rng = np.random.default_rng(seed)
     bad = []
     for _ in range(n):
         if walls:
-            kw = draw_walls(rng, fe)
+            kw = draw_faces(rng, fe) if faces else draw_walls(rng, fe)
         elif contact:
             kw = draw_fe_contact(rng)
         else:
@@ -344,7 +398,9 @@ def ledger_difference(pa, pb, exact: bool, rtol: float) -> str | None:
     """
     wa, wb = pa.walls_balance(), pb.walls_balance()
     xa, xb = (p.counters.extra.get("exchange_iterations") for p in (pa, pb))
-    for k in ("friction_heat", "into_walls", "plate_heat_change"):
+    keys = ("friction_heat", "into_walls", "plate_heat_change", "into_right_wall",
+            "far_side_inflow_right")  # fmt: skip
+    for k in (k for k in keys if k in wa):
         if exact and wa[k] != wb[k]:
             return f"{k} not bit for bit"
         if abs(wa[k] - wb[k]) > rtol * max(1.0, abs(wa[k])):
@@ -428,3 +484,13 @@ def test_the_checks_see_a_difference_beyond_the_bounds():
     c = a.copy()
     c[7, COLUMNS.index("F")] += 1e-10
     assert state_difference(a, c) == 0.0 and friction_excess(a, c, model) > 0.0
+
+
+@pytest.mark.parametrize("seed", range(451, 455))
+def test_walls_that_differ_agree_on_random_scenes(seed):
+    assert compare(seed, SCENES_PER_SEED, walls=True, faces=True) == []
+
+
+@pytest.mark.parametrize("seed", range(551, 553))
+def test_walls_that_differ_on_the_fe_loop_agree_on_random_scenes(seed):
+    assert compare(seed, 8, walls=True, fe=True, faces=True) == []

@@ -163,7 +163,8 @@ CTL = ("tau", "k_next", "out_dt", "tau_end", "dt", "dt_min", "E0", "scheme", "dt
 #: ``ext``; updated by a run with ``prm[walls]``) follow.
 #: With ``prm[layer]`` the layer temperatures of ``now`` and of ``prev`` (``layer_cells``
 #: + 1 each) follow the CTL entries (from ``CTL_LEN`` on), and each row of the state
-#: buffer carries the layer of ``now`` after its SBUF entries.
+#: buffer carries the layer of ``now`` after its SBUF entries; with ``prm[faces]`` and
+#: ``prm[layer_R]`` the right wall's layer (now, prev; now in a row) follows the left's.
 #: Counters of one call (int64).
 CNT = ("steps", "redos", "rows", "rejected", "events", "event_trials", "stick_to_slip",
        "slip_to_stick", "contact_loss", "contact_closure", "exchange_iterations")  # fmt: skip

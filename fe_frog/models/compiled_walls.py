@@ -3,7 +3,9 @@
 Every option runs compiled: a numeric ``heat_partition``, ``Bi_contact`` h(p) and
 ``Bi_gap_law`` h(gap) as numbers, tables or formulas that :mod:`~fe_frog.cloop.loadcode`
 translates, and the conducting wall layer (``wall = "conducting"``, with
-``heat_partition = "contact"`` too). ``loop_walls.c`` transcribes
+``heat_partition = "contact"`` too), and walls that differ (``wall_right``: the right
+wall's entries ``*_R``, its layer ``layer_R`` and ledger part ``WinR``, ``FarR``; the
+backend's right face in ``code``, ``loop_faces.c``). ``loop_walls.c`` transcribes
 ``Stages._walls_stage`` and ``_exchange_solve``; this module packs what it reads and
 carries what it keeps between kernel calls, the functions :class:`CompiledCoupler
 <fe_frog.models.compiled.CompiledCoupler>` calls at five places:
