@@ -248,3 +248,18 @@ def test_on_several_ranks_the_compiled_faces_are_the_serial_run(comm, model, nam
     assert isinstance(dist, CompiledCoupler)
     assert np.array_equal(b, c) and dist.walls_balance() == serial.walls_balance()
     assert comm.allgather(b.tobytes()) == [b.tobytes()] * comm.size
+
+
+def test_the_banded_fe_backend_has_the_petsc_right_face():
+    # the compiled FE model's Python steps (a hand-over) take BandedFEThermal.unit_right
+    kw = SCENES["sink | steel"]
+    py = make_coupler(SELF, _scene("fe", "python", **kw))
+    cc = make_coupler(SELF, _scene("fe", "compiled", **kw))
+    for c in (2e-3, 0.05):
+        _u, Pa, wa = py.th.unit_right(c, keep=True)
+        _v, Pb, wb = cc.th.unit_right(c, keep=True)
+        # measured: ≤ 2.9e-16 relative (two LU factorizations of one matrix)
+        assert Pb == pytest.approx(Pa, rel=3e-15) and wb == pytest.approx(wa, rel=3e-15)
+        ua, ub = py.th.unit(c, keep=True)[0], cc.th.unit(c, keep=True)[0]
+        assert 0.0 < wb < cc.th.wall_sum(ub)  # the right face's share of both faces' response
+        assert cc.th.wall_right(ub) == pytest.approx(py.th.wall_right(ua), rel=3e-15)
