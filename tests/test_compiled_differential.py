@@ -263,7 +263,7 @@ def draw_faces(rng: np.random.Generator, fe: bool = False) -> dict:
                       wall_cells=int(rng.integers(4, 17)))  # fmt: skip
         wr["wall_theta0"] = 0.5
         kw["theta0"] = 0.5
-        inherits = "Bi_contact" in kw and kind == left
+        inherits = "Bi_contact" in kw  # (not a layer key: inherited by either kind)
         contact = left == "conducting" and kw.get("heat_partition") == "contact"
         if u[4] < 0.25 and not inherits:
             wr["heat_partition"] = "contact"
