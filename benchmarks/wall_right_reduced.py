@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/wall_right_reduced.py [--reps 3] [--tau-end 4]
 
-Case 4 (BDF2, dt = 2e-3, the Python loop: the compiled loop does not take ``wall_right``),
+Case 4 (BDF2, dt = 2e-3, the Python loop; benchmarks/compiled_walls.py times wall_right compiled),
 CPU time per step (best of ``reps``), for the modal model (16 modes; 16 + 16 with
 ``wall_right``), the lumped model and the FE model (P1, 64 cells). The rows with walls
 alike are the baseline of the same run. Prints a Markdown table.

@@ -4,8 +4,8 @@ The right wall (x = +1) takes its own wall model; the 1-D FE model solves each f
 wall flux (fe_frog/engine/faces.py). Checked: the right wall equal to the left is the
 symmetric run to round-off (the two algebras differ), swapping the two walls mirrors θ(x)
 → θ(−x) and leaves z, ż, p unchanged, the energy ledger closes per wall, a restart is bit
-for bit, two ranks are the serial run, the compiled loop is not taken (engine = "auto"
-falls back with the reason), and the validation names ``wall_right.<key>``.
+for bit, two ranks are the serial run, engine = "auto" takes the compiled loop (held to
+this engine in tests/test_compiled_faces.py), and the validation names ``wall_right.<key>``.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ scheme) at the measured rate M⁻³ on case 4 with a steel layer on the right an
 of another Bi_contact on the right; ``wall_right = {}`` is the symmetric run with the odd
 part at round-off; swapping the walls mirrors θ; the lumped model with two sinks is the
 lumped model with their mean exchange; the energy ledger closes; a restart is bit for bit;
-2 ranks = serial; the compiled loop is not taken (engine = "auto" says why).
+2 ranks = serial; engine = "auto" takes the compiled loop (tests/test_compiled_faces.py).
 """
 
 from __future__ import annotations
