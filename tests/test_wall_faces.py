@@ -4,8 +4,8 @@ The right wall (x = +1) takes its own wall model; the 1-D FE model solves each f
 wall flux (fe_frog/engine/faces.py). Checked: the right wall equal to the left is the
 symmetric run to round-off (the two algebras differ), swapping the two walls mirrors θ(x)
 → θ(−x) and leaves z, ż, p unchanged, the energy ledger closes per wall, a restart is bit
-for bit, two ranks are the serial run, the compiled loop is not taken (engine = "auto"
-falls back with the reason), and the validation names ``wall_right.<key>``.
+for bit, two ranks are the serial run, engine = "auto" takes the compiled loop (held to
+this engine in tests/test_compiled_faces.py), and the validation names ``wall_right.<key>``.
 """
 
 from __future__ import annotations
@@ -162,15 +162,15 @@ def test_mpi_gives_the_serial_result(comm):
     assert _rel(ser[:, :5], par[:, :5]) <= 1e-12
 
 
-def test_the_compiled_loop_is_not_taken_and_auto_says_why():
+def test_the_compiled_loop_takes_wall_right():
+    # (held to the Python coupler in tests/test_compiled_faces.py)
+    from fe_frog.models.compiled import CompiledCoupler
+
     scene = Scene.from_dict({"model": "fe", "engine": "auto", "outputs": ["series"], **BRAKE})
-    why = unsupported(scene.values)
-    assert any("wall_right" in w for w in why)
+    assert unsupported(scene.values) == []
     m = make_coupler(SELF, scene)
-    assert m.engine_why and "wall_right" in " ".join(m.engine_why)
+    assert isinstance(m, CompiledCoupler) and not getattr(m, "engine_why", None)
     assert m.walls.right is not None
-    with pytest.raises(ParameterError, match="wall_right"):
-        Scene.from_dict({"model": "fe", "engine": "compiled", **BRAKE})
 
 
 BAD = [
