@@ -20,6 +20,7 @@ from conftest import tracked
 
 from fe_frog.config.capabilities import unsupported
 from fe_frog.config.scene import Scene
+from fe_frog.core.parameters import ParameterError
 from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
 from fe_frog.models import make_coupler
 
@@ -224,7 +225,7 @@ def test_a_restart_that_adds_or_drops_wall_right_is_refused(tmp_path):
         for _ in first.evolve(tau_end=0.5):
             pass
         save_checkpoint(first, tmp_path / "ck.npz", series_rows=0)
-        with pytest.raises(ParameterError, match="amplitudes.*wall_right"):
+        with pytest.raises(ParameterError, match=r"amplitudes.*wall_right"):
             load_checkpoint(_model(**run_kw), tmp_path / "ck.npz")
 
 
