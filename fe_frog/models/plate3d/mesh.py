@@ -26,8 +26,21 @@ from fe_frog.fem._dolfinx import MPI, mesh
 from fe_frog.models.plate2d.mesh import gmsh_mesh, tag_boundary
 
 __all__ = [
-    "BACK", "BOTTOM", "FREE_BOTTOM", "FREE_FRONT", "FRONT", "LEFT", "RIGHT", "TOP", "gmsh_box",
-    "graded_nodes", "quarter_tags", "structured_box", "tensor_box",
+    "BACK",
+    "BOTTOM",
+    "FREE_BOTTOM",
+    "FREE_FRONT",
+    "FRONT",
+    "LEFT",
+    "RIGHT",
+    "TOP",
+    "edge_nodes",
+    "gmsh_box",
+    "graded_nodes",
+    "quarter_tags",
+    "structured_box",
+    "tensor_box",
+    "wall_nodes",
 ]  # fmt: skip
 
 #: Facet tags: walls x = ∓1, ends z = 0, A (as in 2-D), sides y = 0, Wa.
@@ -99,6 +112,46 @@ def graded_nodes(
     if "b" in which:
         parts.append(b - (b - t[-2]) * 0.5 ** np.arange(layers, 0, -1))
     return np.unique(np.concatenate(parts))
+
+
+def edge_nodes(
+    length: float, h_edge: float, zone: float, h_max: float, ratio: float = 2.0
+) -> np.ndarray:
+    """Nodes of (0, length), fine at s = 0 (a free edge) and coarse away from it.
+
+    Cells of size ``h_edge`` up to s = ``zone`` (rounded to whole cells), then cells growing
+    by ``ratio`` per cell up to ``h_max``, then cells of about ``h_max``; the cells beyond
+    the zone are scaled to end at ``length`` (none shorter than ``h_edge``). Halving
+    ``h_edge`` at a fixed zone refines the zone and keeps the far cells (the tier study of
+    docs/plate3d.md §6, where the solution far from the edges depends on x only).
+    """
+    if not (length > 0.0 and h_edge > 0.0 and zone >= 0.0 and h_max >= h_edge and ratio >= 1.0):
+        raise ValueError(
+            f"edge_nodes: length, h_edge > 0, zone >= 0, h_max >= h_edge, ratio >= 1 "
+            f"(got {length}, {h_edge}, {zone}, {h_max}, {ratio})"
+        )
+    nz = max(1, round(zone / h_edge))
+    if nz * h_edge >= length * (1.0 - 1e-12):
+        return np.linspace(0.0, length, max(1, round(length / h_edge)) + 1)
+    z = nz * h_edge
+    sizes, h = [], h_edge
+    while z + sum(sizes) < length:
+        h = min(h * ratio, h_max)
+        sizes.append(h)
+    rest = np.asarray(sizes)
+    scale = (length - z) / rest.sum()
+    if rest.size > 1 and rest[-1] * scale < h_edge:  # a sliver at the end: drop a cell
+        rest = rest[:-1]
+        scale = (length - z) / rest.sum()
+    far = z + np.cumsum(rest * scale)
+    far[-1] = length
+    return np.concatenate([np.linspace(0.0, z, nz + 1), far])
+
+
+def wall_nodes(h_edge: float, zone: float, h_max: float, ratio: float = 2.0) -> np.ndarray:
+    """x-nodes of (−1, 1) fine at both walls: :func:`edge_nodes` of (0, 1) from each wall."""
+    s = edge_nodes(1.0, h_edge, zone, h_max, ratio)
+    return np.concatenate([-1.0 + s, (1.0 - s[::-1])[1:]])
 
 
 def tensor_box(
