@@ -130,8 +130,15 @@ def run_box(comm, Wa, A, levels, args) -> list[dict]:
     return rows
 
 
-def extrapolate(values, h):
-    """(limit, error bar, q, how) of values on h halving per step (the last three)."""
+def extrapolate(values, quantized=False):
+    """(limit, error bar, q, how) of the last three values, h halving per step.
+
+    q = log2(|d1|/|d2|). Where the rate is established (both increments of one sign and
+    1 <= q <= 4) and the value is not ``quantized``: Richardson's limit c + d2/(2^q − 1),
+    its correction the error bar. Else the finest value and the last difference |d2|.
+    Contact fronts and open fractions are quantized (they move by whole node spacings), so
+    they get the last difference (and the fronts ± h_zone/2 besides, in the table).
+    """
     import math
 
     if len(values) < 3:
@@ -140,9 +147,9 @@ def extrapolate(values, h):
     a, b, c = values[-3:]
     d1, d2 = b - a, c - b
     if d1 == 0.0 or d2 == 0.0:
-        return c, abs(d1 + d2), float("nan"), "last difference"
+        return c, abs(d2), float("nan"), "last difference"
     q = math.log2(abs(d1) / abs(d2))
-    if d1 * d2 > 0.0 and 0.5 <= q <= 4.0:
+    if not quantized and d1 * d2 > 0.0 and 1.0 <= q <= 4.0:
         corr = d2 / (2.0**q - 1.0)
         return c + corr, abs(corr), q, "Richardson (observed q)"
     return c, abs(d2), q, "last difference"
@@ -153,7 +160,7 @@ def table(rows, group, key) -> list[dict]:
     for g in sorted({tuple(r[k] for k in group) for r in rows}):
         seq = sorted((r for r in rows if tuple(r[k] for k in group) == g),
                      key=lambda r: r["h_zone"], reverse=True)  # fmt: skip
-        lim, err, q, how = extrapolate([r[key] for r in seq], [r["h_zone"] for r in seq])
+        lim, err, q, how = extrapolate([r[key] for r in seq], quantized=key != "pbar")
         rec = dict(zip(group, g, strict=True))
         rec.update({f"{key}_finest": seq[-1][key], f"{key}_limit": lim, f"{key}_err": err,
                     f"{key}_q": q, f"{key}_how": how, "levels": len(seq)})  # fmt: skip
@@ -164,6 +171,8 @@ def table(rows, group, key) -> list[dict]:
 def converged_part(args, out) -> list[dict]:
     rows = []
     boxes = [(W, H) for W in args.ratios for H in args.ratios if W >= H]
+    if args.boxes:
+        boxes = list(zip(args.boxes[::2], args.boxes[1::2], strict=True))
     for Wa, A in boxes:
         cmd = [sys.executable, __file__, "--box", f"{Wa:g}", f"{A:g}", "--levels",
                *map(str, args.levels), "--x-zone", str(args.x_zone), "--h-max",
@@ -210,6 +219,20 @@ def tiers2d_part(comm, args) -> list[dict]:
     return rows
 
 
+def read_rows(path) -> list[dict]:
+    """Rows of a CSV written by this benchmark (numbers as float, text kept)."""
+    import csv
+
+    def num(v):
+        try:
+            return float(v)
+        except ValueError:
+            return v
+
+    with open(path) as f:
+        return [{k: num(v) for k, v in r.items()} for r in csv.DictReader(f)]
+
+
 def main(argv=None) -> int:
     from fe_frog.fem._dolfinx import MPI
 
@@ -224,6 +247,10 @@ def main(argv=None) -> int:
     ap.add_argument("--hx-max", type=float, default=0.125)
     ap.add_argument("--nx2d", type=int, nargs="+", default=[16, 32, 64, 128])
     ap.add_argument("--max-cells-2d", type=int, default=100_000)
+    ap.add_argument("--boxes", type=float, nargs="+", default=None, metavar="W H",
+                    help="converged: these (W/L, H/L) pairs instead of --ratios")  # fmt: skip
+    ap.add_argument("--table-only", action="store_true",
+                    help="rebuild the tables from OUT's row CSVs (no solve)")  # fmt: skip
     ap.add_argument("--box", type=float, nargs=2, default=None, help="worker: one box W H")
     ap.add_argument("--bulk-check", type=float, nargs=2, default=None, metavar=("W", "H"),
                     help="one box at the finest level with the far cells halved")  # fmt: skip
@@ -245,7 +272,7 @@ def main(argv=None) -> int:
         write_records(out / f"bulk_check_W{Wa:g}_H{A:g}.csv", rows)
         return 0
     if "converged" in args.part:
-        rows = converged_part(args, out)
+        rows = read_rows(out / "converged.csv") if args.table_only else converged_part(args, out)
         tab = []
         for key in ("pbar", "front_side", "front_end", "open_fraction"):
             for i, rec in enumerate(table(rows, ["W_over_L", "H_over_L"], key)):
@@ -263,8 +290,11 @@ def main(argv=None) -> int:
             print("table", json.dumps(rec), flush=True)
         write_records(out / "converged_table.csv", tab)
     if "tiers2d" in args.part:
-        rows = tiers2d_part(comm, args)
-        write_records(out / "tiers2d.csv", rows)
+        if args.table_only:
+            rows = read_rows(out / "tiers2d.csv")
+        else:
+            rows = tiers2d_part(comm, args)
+            write_records(out / "tiers2d.csv", rows)
         tab = []
         for rec in table(rows, ["plane", "H_over_L"], "pbar"):
             rec.update({k: v for k, v in next(t for t in table(rows, ["plane", "H_over_L"],
