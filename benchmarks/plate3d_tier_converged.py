@@ -49,7 +49,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ZONE = 0.5  # the refined zone's depth at the free faces in y and z [L]
 
 
-def box_mesh(comm, Wa, A, level, *, x_zone, h_max, hx_max, full=False):
+def box_mesh(comm, Wa, A, level, *, x_zone, h_max, hx_max, zone=ZONE, full=False):
     """The quarter (or whole) box's tensor mesh, refined toward the free edges, and tags."""
     import numpy as np
 
@@ -57,8 +57,8 @@ def box_mesh(comm, Wa, A, level, *, x_zone, h_max, hx_max, full=False):
 
     he = 1.0 / level
     xs = wall_nodes(he, x_zone, hx_max)
-    ys = edge_nodes(0.5 * Wa, he, ZONE, h_max)
-    zs = edge_nodes(0.5 * A, he, ZONE, h_max)
+    ys = edge_nodes(0.5 * Wa, he, zone, h_max)
+    zs = edge_nodes(0.5 * A, he, zone, h_max)
     if full:  # mirror the quarter's lines: the whole box on the same nodes
         ys = np.concatenate([ys, (Wa - ys[::-1])[1:]])
         zs = np.concatenate([zs, (A - zs[::-1])[1:]])
@@ -112,7 +112,8 @@ def run_box(comm, Wa, A, levels, args) -> list[dict]:
     for level in levels:
         t0 = time.perf_counter()
         (msh, ft), (xs, ys, zs) = box_mesh(comm, Wa, A, level, x_zone=args.x_zone,
-                                           h_max=args.h_max, hx_max=args.hx_max)  # fmt: skip
+                                           h_max=args.h_max, hx_max=args.hx_max,
+                                           zone=args.zone)  # fmt: skip
         sb = StaticBox(msh, ft, 0.5 * A, 0.5 * Wa, nu=NU, sides="constrained",
                        ends="constrained", contact="unilateral")  # fmt: skip
         w = sb.solve(theta_wall_heated)
@@ -120,6 +121,7 @@ def run_box(comm, Wa, A, levels, args) -> list[dict]:
         sb.destroy()
         row = {"W_over_L": Wa, "H_over_L": A, "level": level, "h_zone": 1.0 / level,
                "h_max": args.h_max, "hx_max": args.hx_max, "x_zone": args.x_zone,
+               "zone": args.zone,
                "cells": (xs.size - 1) * (ys.size - 1) * (zs.size - 1), "dofs": dofs}  # fmt: skip
         row.update(quarter_quantities(w, 0.5 * Wa, 0.5 * A))
         row["seconds"] = time.perf_counter() - t0
@@ -176,7 +178,7 @@ def converged_part(args, out) -> list[dict]:
     for Wa, A in boxes:
         cmd = [sys.executable, __file__, "--box", f"{Wa:g}", f"{A:g}", "--levels",
                *map(str, args.levels), "--x-zone", str(args.x_zone), "--h-max",
-               str(args.h_max), "--hx-max", str(args.hx_max)]  # fmt: skip
+               str(args.h_max), "--hx-max", str(args.hx_max), "--zone", str(args.zone)]  # fmt: skip
         t0 = time.perf_counter()
         res = subprocess.run(cmd, capture_output=True, text=True)
         if res.returncode:
@@ -243,6 +245,7 @@ def main(argv=None) -> int:
     ap.add_argument("--levels", type=int, nargs="+", default=[8, 16, 32],
                     help="1/h_zone per level (each twice the last)")  # fmt: skip
     ap.add_argument("--x-zone", type=float, default=0.25)
+    ap.add_argument("--zone", type=float, default=ZONE, help="refined depth at y, z = 0 [L]")
     ap.add_argument("--h-max", type=float, default=0.5)
     ap.add_argument("--hx-max", type=float, default=0.125)
     ap.add_argument("--nx2d", type=int, nargs="+", default=[16, 32, 64, 128])
