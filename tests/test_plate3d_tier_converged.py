@@ -62,18 +62,19 @@ def _solve(comm, Wa, A, full):
 def test_graded_quarter_is_the_whole_box_when_w_differs_from_h(comm):
     """W/L = 3, H/L = 1, unilateral, every face free, θ = θ(x): the quarter y < 1.5, z < 0.5
     with rollers on the symmetry planes has the whole box's p̄, contact set and wall
-    pressures (observed: p̄ to ~1e-15, P to ~1e-13 of max P); lift-off happens (p̄ > κθ̄)."""
+    pressures (observed serially: p̄ to 6e-15, P to 1.2e-13 of max P; a third of the wall
+    nodes open); lift-off happens (p̄ > κθ̄)."""
     yq, zq, Pq, gq, pq = _solve(comm, 3.0, 1.0, full=False)
     yf, zf, Pf, gf, pf = _solve(comm, 3.0, 1.0, full=True)
-    assert pq == pytest.approx(pf, rel=1e-10)
+    assert pq == pytest.approx(pf, rel=1e-13)
     assert pq > 1.01 and np.any(gq > 0.0) and np.any(gq == 0.0)
     for y, z, P, g in zip(yq, zq, Pq, gq, strict=True):
         i = np.argmin((yf - y) ** 2 + (zf - z) ** 2)
         assert abs(yf[i] - y) + abs(zf[i] - z) < 1e-12
-        assert P == pytest.approx(Pf[i], abs=1e-9 * np.max(np.abs(Pf)))
+        assert P == pytest.approx(Pf[i], abs=1e-12 * np.max(np.abs(Pf)))
         assert (g > 0.0) == (gf[i] > 0.0)  # the same contact set
-    # the whole box is symmetric about y = 1.5 and z = 0.5: its mirrored nodes agree too
+    # the whole box is symmetric about y = 1.5 and z = 0.5: mirrored nodes agree (2e-13 observed)
     ym, zm = 3.0 - yf, 1.0 - zf
     for y, z, P in zip(ym, zm, Pf, strict=True):
         i = np.argmin((yf - y) ** 2 + (zf - z) ** 2)
-        assert P == pytest.approx(Pf[i], abs=1e-9 * np.max(np.abs(Pf)))
+        assert P == pytest.approx(Pf[i], abs=2e-12 * np.max(np.abs(Pf)))
