@@ -221,6 +221,30 @@ def tiers2d_part(comm, args) -> list[dict]:
     return rows
 
 
+def _plot(out, tab) -> None:
+    """p̄/(κθ̄) − 1 [%] against W/L per H/L with error bars (and the open fraction)."""
+    from fe_frog.output.plotting import new_figure
+
+    fig = new_figure(figsize=(10, 4))
+    ax = fig.subplots(1, 2)
+    for i, A in enumerate(sorted({t["H_over_L"] for t in tab})):
+        sel = sorted((t for t in tab if t["H_over_L"] == A), key=lambda t: t["W_over_L"])
+        ws = [t["W_over_L"] for t in sel]
+        ax[0].errorbar(ws, [100 * (t["pbar_limit"] - 1) for t in sel], fmt="o-", ms=3,
+                       yerr=[100 * t["pbar_err_total"] for t in sel], color=f"C{i}",
+                       label=f"H/L = {A:g}", capsize=2)  # fmt: skip
+        ax[1].errorbar(ws, [t["open_fraction_finest"] for t in sel], fmt="o-", ms=3,
+                       yerr=[t["open_fraction_err"] for t in sel], color=f"C{i}", capsize=2)
+    for a in ax:
+        a.set_xscale("log")
+        a.set_xlabel("W/L (W ≥ H)")
+    ax[0].set_ylabel("p̄/(κθ̄) − 1 [%] (static lift-off)")
+    ax[1].set_ylabel("lifted-off fraction of the wall (h_zone = L/32)")
+    ax[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "plate3d_tier_converged.png", dpi=110)
+
+
 def read_rows(path) -> list[dict]:
     """Rows of a CSV written by this benchmark (numbers as float, text kept)."""
     import csv
@@ -250,6 +274,10 @@ def main(argv=None) -> int:
     ap.add_argument("--hx-max", type=float, default=0.125)
     ap.add_argument("--nx2d", type=int, nargs="+", default=[16, 32, 64, 128])
     ap.add_argument("--max-cells-2d", type=int, default=100_000)
+    ap.add_argument("--join", nargs="+", default=None, metavar="CSV",
+                    help="with --table-only: the converged rows of these CSVs (several runs)")
+    ap.add_argument("--far-err", type=float, default=0.0,
+                    help="added to p̄'s error bar: the far-cell error of --bulk-check")
     ap.add_argument("--boxes", type=float, nargs="+", default=None, metavar="W H",
                     help="converged: these (W/L, H/L) pairs instead of --ratios")  # fmt: skip
     ap.add_argument("--table-only", action="store_true",
@@ -275,7 +303,10 @@ def main(argv=None) -> int:
         write_records(out / f"bulk_check_W{Wa:g}_H{A:g}.csv", rows)
         return 0
     if "converged" in args.part:
-        rows = read_rows(out / "converged.csv") if args.table_only else converged_part(args, out)
+        if args.table_only:
+            rows = [r for f in (args.join or [out / "converged.csv"]) for r in read_rows(f)]
+        else:
+            rows = converged_part(args, out)
         tab = []
         for key in ("pbar", "front_side", "front_end", "open_fraction"):
             for i, rec in enumerate(table(rows, ["W_over_L", "H_over_L"], key)):
@@ -290,8 +321,12 @@ def main(argv=None) -> int:
             rec["peak_rss_MB"] = max(r["peak_rss_MB"] for r in sel)
             rec["seconds"] = sum(r["seconds"] for r in sel)
             rec["dofs_finest"] = max(r["dofs"] for r in sel)
+            rec["pbar_err_total"] = rec["pbar_err"] + args.far_err
+            for k in ("front_side", "front_end"):  # node quantization: at least h_zone/2
+                rec[k + "_err"] = max(rec[k + "_err"], 0.5 * rec["h_zone_finest"])
             print("table", json.dumps(rec), flush=True)
         write_records(out / "converged_table.csv", tab)
+        _plot(out, tab)
     if "tiers2d" in args.part:
         if args.table_only:
             rows = read_rows(out / "tiers2d.csv")
