@@ -2,7 +2,14 @@
 
     python benchmarks/plate3d_tier_converged.py --part converged tiers2d
         [--ratios 1 2 4 8 20] [--levels 8 16 32] [--nx2d 16 32 64 128]
-        [--bulk-check 2 2] [--out results/benchmarks/plate3d_tier_converged]
+        [--boxes W H ...] [--zone 0.5] [--h-max 1.0] [--bulk-check 2 2]
+        [--table-only [--join CSV ...] [--far-err 1e-3]]
+        [--out results/benchmarks/plate3d_tier_converged]
+
+docs/plate3d.md §6 quotes `--part converged --levels 8 16 32 --h-max 1.0` (the W = 20
+boxes in a second process with `--boxes`), joined by `--table-only --join ... --far-err
+1e-3`; `--bulk-check 2 2 --levels 32 --h-max 1.0`; `--zone 0.25 --levels 16 32 64`
+for W = H = L and 2 L (h_zone = L/64 fits only with the smaller zone).
 
 The static unilateral contact of θ = cosh(5x)/cosh(5) (the wall-heated shape of
 ``plate3d_tier_study.py --part static``), every face free, p̄ by κθ̄ (κ = 1 − 2ν).
@@ -270,7 +277,7 @@ def main(argv=None) -> int:
                     help="1/h_zone per level (each twice the last)")  # fmt: skip
     ap.add_argument("--x-zone", type=float, default=0.25)
     ap.add_argument("--zone", type=float, default=ZONE, help="refined depth at y, z = 0 [L]")
-    ap.add_argument("--h-max", type=float, default=0.5)
+    ap.add_argument("--h-max", type=float, default=1.0)
     ap.add_argument("--hx-max", type=float, default=0.125)
     ap.add_argument("--nx2d", type=int, nargs="+", default=[16, 32, 64, 128])
     ap.add_argument("--max-cells-2d", type=int, default=100_000)

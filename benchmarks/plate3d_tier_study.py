@@ -16,7 +16,9 @@ Three parts, each writing a CSV (and the PNG ``plate3d_tier_study.png`` of all t
   mid-height (``side_zone``), each the midpoint between the last open and the first
   closed node (± h/2). Beside it the two 2-D tiers on the same x-z grid: generalized
   plane strain (the W → ∞ limit) and plane strain with free ends (the sides-held box).
-  Several ``nx`` give the mesh convergence (``static_convergence`` rows);
+  Several ``nx`` give the mesh convergence (``static_convergence`` rows). Not converged
+  on equal cells (±0.02 at h = L/8): the converged table is
+  ``benchmarks/plate3d_tier_converged.py`` (quarter boxes refined toward the free edges);
 * ``spot``: the 3-D spot checks where a cheaper tier is provably exact
   (docs/plate3d.md §3, §6): bilateral walls, every face combination: p̄/(κ θ̄) − 1; the
   unilateral box with the sides held against plate2d plane strain (x-z), and with the ends
