@@ -63,9 +63,9 @@ def box_mesh(comm, Wa, A, level, *, x_zone, h_max, hx_max, zone=ZONE, full=False
     from fe_frog.models.plate3d.mesh import edge_nodes, quarter_tags, tensor_box, wall_nodes
 
     he = 1.0 / level
-    xs = wall_nodes(he, x_zone, hx_max)
-    ys = edge_nodes(0.5 * Wa, he, zone, h_max)
-    zs = edge_nodes(0.5 * A, he, zone, h_max)
+    xs = wall_nodes(he, x_zone, max(hx_max, he))  # far cells never finer than the zone
+    ys = edge_nodes(0.5 * Wa, he, zone, max(h_max, he))
+    zs = edge_nodes(0.5 * A, he, zone, max(h_max, he))
     if full:  # mirror the quarter's lines: the whole box on the same nodes
         ys = np.concatenate([ys, (Wa - ys[::-1])[1:]])
         zs = np.concatenate([zs, (A - zs[::-1])[1:]])
