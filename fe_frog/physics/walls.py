@@ -182,22 +182,6 @@ def check_scene(v: dict, Bi: float) -> None:
             raise ParameterError("give either Bi_gap (a constant) or Bi_gap_law, not both")
     if all(v[k] == _DEFAULTS[k] for k in KEYS):
         return
-    if m in PLATE_MODELS and (v["wall"] == "conducting" or v.get("wall_right") is not None):
-        # a wall model per wall node (fe_frog.models.plate2d.layers): its Robin coefficient
-        # κ_i is one operator per (contact set, c), so the exchange must be a constant
-        sides = [("", v)]
-        if v.get("wall_right") is not None:
-            sides.append(("wall_right.", right_values(v)))
-        for (pre, side), key in ((sd, k) for sd in sides for k in ("Bi_contact", "Bi_gap_law")):
-            law = side[key]
-            if law is not None and not (isinstance(law, int | float)
-                                        and not isinstance(law, bool)):  # fmt: skip
-                raise ParameterError(
-                    f"{pre}{key} = {law!r} is not available for model = {m!r} with "
-                    f"{'wall_right' if v['wall'] == 'sink' else 'wall = conducting'}: the "
-                    "plates' wall layers (and walls that differ) take a constant exchange only "
-                    "(docs/thermal-contact.md §9); give a number, or use model = 'fe'"
-                )
     if v["coupling"] != "implicit":
         raise ParameterError(
             f"coupling = {v['coupling']!r}: the thermal-contact options (Bi_contact, "

@@ -46,15 +46,32 @@ class NodeExchange:
         Bi_gap: the constant exchange of the open nodes without ``Bi_gap_law``.
     """
 
-    def __init__(self, values: dict, Bi: float, Bi_gap: float) -> None:
-        hc, hg = values["Bi_contact"], values["Bi_gap_law"]
-        self.h_contact = ExchangeLaw("Bi_contact", hc, "p") if hc is not None else None
-        self.h_gap = ExchangeLaw("Bi_gap_law", hg, "g") if hg is not None else None
+    def __init__(self, values: dict, Bi: float, Bi_gap: float, faces=None) -> None:
         self.Bi, self.Bi_gap = float(Bi), float(Bi_gap)
+        if faces is None:  # sink walls alike: one face of every wall node, the scene's laws
+            hc, hg = values["Bi_contact"], values["Bi_gap_law"]
+            faces = [_Face(None, ExchangeLaw("Bi_contact", hc, "p") if hc is not None else None,
+                           ExchangeLaw("Bi_gap_law", hg, "g") if hg is not None else None,
+                           self.Bi, self.Bi_gap)]  # fmt: skip
+        self.faces: list[_Face] = faces
+        self.h_contact, self.h_gap = faces[0].h_contact, faces[0].h_gap
         self.x: np.ndarray | None = None  #: the nodal P (in contact) or gap (open) of h
         self.dh: np.ndarray | None = None  #: h − Bi of the operator in use
         self.version = 0  #: operators formed (the key of the heat operator)
         self.iterations = 0  #: stage re-solves for h
+
+    @staticmethod
+    def for_sides(sides, Bi: float) -> NodeExchange | None:
+        """The laws of the plate's wall models, or None if every face's are constants.
+
+        ``sides``: ``(name, wall node indices, Walls)`` per face
+        (fe_frog.models.plate2d.layers, which take constants as they are).
+        """
+        if not any(m.varies(True) or m.varies(False) for _, _, m in sides):
+            return None
+        faces = [_Face(idx, m.h_contact, m.h_gap, m.Bi, m.Bi_gap, name)
+                 for name, idx, m in sides]  # fmt: skip
+        return NodeExchange({}, Bi, faces[0].Bi_gap, faces)
 
     @staticmethod
     def wanted(values: dict, Bi: float) -> bool:
@@ -64,16 +81,15 @@ class NodeExchange:
                               and float(hc) == Bi)  # fmt: skip
         return values["Bi_gap_law"] is not None or not same
 
-    def _law(self, active: bool):
-        return self.h_contact if active else self.h_gap
-
     def varying(self, active: np.ndarray) -> np.ndarray:
         """The nodes whose h depends on their x (a law that is not a constant)."""
         out = np.zeros(active.size, dtype=bool)
-        for flag in (True, False):
-            law = self._law(flag)
-            if law is not None and law.const is None:
-                out |= active == flag
+        for f in self.faces:
+            sel = f.select(active.size)
+            for flag in (True, False):
+                law = f.law(flag)
+                if law is not None and law.const is None:
+                    out[sel] |= active[sel] == flag
         return out
 
     @staticmethod
@@ -81,16 +97,25 @@ class NodeExchange:
         """x per node: P where in contact, the gap max(−pen, 0) where open."""
         return np.where(active, P, np.maximum(-pen, 0.0))
 
+    def h(self, active: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """h per node: its face's law of its x (the constants Bi, Bi_gap without a law)."""
+        out = np.empty(x.size)
+        for f in self.faces:
+            idx = np.arange(x.size) if f.idx is None else f.idx
+            for flag in (True, False):
+                law = f.law(flag)
+                const = (f.Bi if flag else f.Bi_gap) if law is None else law.const
+                nodes = idx[active[idx] == flag]
+                if const is not None:
+                    out[nodes] = const
+                    continue
+                for i in nodes:  # (a law of a formula or a table is a scalar function)
+                    out[i] = law(float(x[i]))
+        return out
+
     def values(self, active: np.ndarray, x: np.ndarray) -> np.ndarray:
         """h − Bi per node (0 at a node in contact without ``Bi_contact``)."""
-        dh = np.empty(x.size)
-        closed = self.Bi if self.h_contact is None else None
-        opened = self.Bi_gap if self.h_gap is None else None
-        for i, (a, xi) in enumerate(zip(active, x, strict=True)):
-            const = closed if a else opened
-            h = const if const is not None else self._law(bool(a))(float(xi))
-            dh[i] = h - self.Bi
-        return dh
+        return self.h(active, x) - self.Bi
 
     def moved(self, comm, active: np.ndarray, x_new: np.ndarray, last: float | None) -> tuple:
         """(max |x_new − x| over the varying nodes, its tolerance) (collective)."""
@@ -112,12 +137,30 @@ class NodeExchange:
 
     def describe(self) -> dict:
         """The exchange laws and the iteration counts, for the summary."""
-        return {
-            "Bi_contact": self.h_contact.text if self.h_contact is not None else self.Bi,
-            "Bi_gap": self.h_gap.text if self.h_gap is not None else self.Bi_gap,
-            "operators": self.version,
-            "iterations": self.iterations,
-        }
+        out = {}
+        for f in self.faces:
+            laws = {"Bi_contact": f.h_contact.text if f.h_contact is not None else f.Bi,
+                    "Bi_gap": f.h_gap.text if f.h_gap is not None else f.Bi_gap}  # fmt: skip
+            if f.name == "layer":
+                out.update(laws)
+            else:
+                out["right"] = laws
+        return {**out, "operators": self.version, "iterations": self.iterations}
+
+
+class _Face:
+    """The exchange laws of one face's wall nodes (``idx``; None: every wall node)."""
+
+    def __init__(self, idx, h_contact, h_gap, Bi: float, Bi_gap: float, name="layer") -> None:
+        self.idx, self.name = idx, name
+        self.h_contact, self.h_gap = h_contact, h_gap
+        self.Bi, self.Bi_gap = float(Bi), float(Bi_gap)
+
+    def law(self, active: bool):
+        return self.h_contact if active else self.h_gap
+
+    def select(self, n: int):
+        return slice(None) if self.idx is None else self.idx
 
 
 class PlateExchange:
@@ -133,7 +176,10 @@ class PlateExchange:
         self._x_dprev: float | None = None
         self._h_frozen = False  # the set and h cycle in this stage: h kept (heat_lagged)
         self._h_sets: set = set()
-        if NodeExchange.wanted(values, Bi):
+        if self.layers is not None:  # the laws inside each node's wall model (per face)
+            sides = [(sd.key, sd.idx, sd.model) for sd in self.layers.sides]
+            self.node_exchange = NodeExchange.for_sides(sides, Bi)
+        elif NodeExchange.wanted(values, Bi):
             self.node_exchange = NodeExchange(values, Bi, self.Bi_gap)
             self.gap_exchange = True  # the heat operator follows the wall state
             self.heat.enable_gap(self.Bi_gap)
@@ -182,16 +228,29 @@ class PlateExchange:
         self._apply_exchange()
 
     def _apply_exchange(self) -> None:
-        """The heat operator of h(x) on the current active set (collective; cached by key)."""
+        """The heat operator of h(x) on the current active set (collective; cached by key).
+
+        With wall layers (fe_frog.models.plate2d.layers) h enters each node's wall model
+        (κ_i = h_i/(1 + U h_i), ...): the layers' operator of this h is selected, every time
+        (their load follows the stage's layer history too).
+        """
         from mpi4py import MPI
 
         ne = self.node_exchange
         act = self.el.active
         if ne.x is None or ne.x.size != act.size:
             ne.x = np.zeros(act.size)
-        dh = ne.values(act, ne.x)
+        h = ne.h(act, ne.x)
+        dh = h - ne.Bi
         same = ne.dh is not None and np.array_equal(dh, ne.dh)
-        if self.comm.allreduce(bool(same), op=MPI.LAND):
+        same = self.comm.allreduce(bool(same), op=MPI.LAND)
+        if self.layers is not None:
+            if not same:
+                ne.dh = dh
+                ne.version += 1
+            self.layers.sync(h, ne.version)
+            return
+        if same:
             return
         ne.dh = dh
         if not self.comm.allreduce(bool(np.any(dh != 0.0)), op=MPI.LOR):

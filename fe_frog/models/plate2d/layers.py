@@ -142,7 +142,11 @@ class NodeLayers:
         el = self.plate.el
         x = np.concatenate(self.comm.allgather(self.xyz))
         order = np.lexsort(x.T[::-1])
-        for key, val in (("shape", self.plate.s), ("active", el.active.astype(float))):
+        ne = self.plate.node_exchange
+        vals = [("shape", self.plate.s), ("active", el.active.astype(float))]
+        if ne is not None and ne.x is not None:  # the nodal P/gap of the laws' h
+            vals.append(("hx", ne.x))
+        for key, val in vals:
             ext[key] = np.concatenate(self.comm.allgather(val))[order]
         ext["shape@x"] = x[order]
 
@@ -152,6 +156,7 @@ class NodeLayers:
 
         x = ext.pop("shape@x", None)
         shape, active = ext.pop("shape", None), ext.pop("active", None)
+        hx = ext.pop("hx", None)
         if x is None:
             return False
         x = np.asarray(x, dtype=float).reshape(len(shape), -1)
@@ -159,6 +164,8 @@ class NodeLayers:
         pl = self.plate
         pl.el.active = np.asarray(active, dtype=float)[idx] > 0.5
         pl.s = np.asarray(shape, dtype=float)[idx].copy()
+        if hx is not None and pl.node_exchange is not None:
+            pl.node_exchange.x = np.asarray(hx, dtype=float)[idx].copy()
         pl._apply_shape()
         pl._hom = {}
         return True
@@ -198,10 +205,13 @@ class NodeLayers:
             sd.U = float(sd.unit[0])
             self.S[sd.idx] = hom[:, 0]
 
-    def sync(self) -> None:
+    def sync(self, h: np.ndarray | None = None, version=None) -> None:
         """κ, α, β per node for the current contact set; the plate's operator and load.
 
-        Collective (the contact set's key). Before the first stage there is nothing to do.
+        ``h``: the exchange per wall node of the laws (``Bi_contact``, ``Bi_gap_law``:
+        :class:`~fe_frog.models.plate2d.exchange.NodeExchange`), ``version`` its key (the
+        same on every rank); None: each face's constants. Collective (the contact set's
+        key). Before the first stage there is nothing to do.
         """
         if self.c is None:
             return
@@ -211,14 +221,14 @@ class NodeLayers:
         for sd in self.sides:
             i = sd.idx
             a = act[i]
-            h = np.where(a, sd.h_closed, sd.h_open)
+            h_i = np.where(a, sd.h_closed, sd.h_open) if h is None else h[i]
             eta = np.where(a, sd.model.eta, 0.0)
             S = self.S[i]
             if sd.layer is None:
-                kap, beta = h, eta
+                kap, beta = h_i, eta
             else:
                 U = sd.U
-                kap = h / (1.0 + U * h)
+                kap = h_i / (1.0 + U * h_i)
                 beta = eta + kap * U * (1.0 - eta)
                 if sd.model.perfect:
                     kap = np.where(a, 1.0 / U, kap)
@@ -226,6 +236,8 @@ class NodeLayers:
             self.kap[i], self.alpha[i], self.beta[i] = kap, kap * S, beta
             self.share[i] = np.where(a, 1.0 if sd.model.perfect else sd.model.eta, 0.0)
         open_key = el._key() if el._any(~act) else None
+        if version is not None:  # the operator (and the plate's unit responses) of this h
+            open_key = ("h", version, open_key)
         before = pl.heat.open_builds
         pl.heat.set_layers(open_key, ("layers", open_key, self.c), el.wall, self.m * self.kap,
                            self.beta)  # fmt: skip
@@ -335,7 +347,7 @@ class LayeredSlider:
             for snap in (st.now, st.prev):
                 snap.ext = copy.deepcopy(snap.ext)
                 lay.localize(snap.ext)
-            plate = {k: st.now.ext.pop(k) for k in ("shape", "active", "shape@x")
+            plate = {k: st.now.ext.pop(k) for k in ("shape", "active", "shape@x", "hx")
                      if k in st.now.ext}  # fmt: skip
         super().set_state(st)
         if lay is not None:

@@ -113,8 +113,7 @@ class PlateThermal(PlateExchange, PETScThermal):
             self.heat.enable_gap(self.Bi_gap)
         #: a wall model per wall node: conducting layers, walls that differ (plate2d.layers)
         self.layers = NodeLayers.make(self, scene)
-        self._init_exchange(v if self.layers is None else {"Bi_contact": None, "Bi_gap_law": None},
-                            Bi)  # h(P), h(gap) node by node (fe_frog.models.plate2d.exchange)
+        self._init_exchange(v, Bi)  # h(P), h(gap) node by node (fe_frog.models.plate2d.exchange)
         self.stage_hT: float | None = None  #: the stage's wall temperature (FrogSlider2D)
         self._heat_sets: set = set()  # the open sets whose operator this stage has used
         self.heat_lagged = 0  #: stages that kept their heat operator (a cycling set)
@@ -214,10 +213,10 @@ class PlateThermal(PlateExchange, PETScThermal):
 
     def _sync_heat(self) -> None:
         """The heat operator of the current active set: Bi_gap at the open wall nodes."""
+        if self.node_exchange is not None:  # h(P), h(gap) (inside the layers' κ_i too)
+            return self._sync_exchange()
         if self.layers is not None:  # κ_i of each node's wall model
             return self.layers.sync()
-        if self.node_exchange is not None:
-            return self._sync_exchange()
         if not self.gap_exchange:
             return
         act = self.el.active
