@@ -9,7 +9,8 @@ at h_T = 2 cos 2τ, BDF2, dt = 2e-3: it lifts off at the corners. The same run w
 paper's exchange (Bi = 5), a constant ``Bi_contact`` (one operator per contact set), a
 pressure law and a table h(P) with a gas-gap law at the open nodes (an operator per
 iteration); and with a conducting steel layer behind every wall node (η = 0.6, perfect
-contact, and on one side only: the per-node wall models of thermal-contact.md §9). The
+contact, and on one side only: the per-node wall models of thermal-contact.md §9), and
+with the pressure and gas-gap laws inside those layers (h iterated node by node). The
 table gives the best of ``repeat`` wall-clock times, their ratio to the
 first row in the same run, the heat operators built and the h iterations per step.
 """
@@ -36,6 +37,9 @@ CASES = (
     ("steel layers (32 cells), heat_partition = 'contact'", {**STEEL, "heat_partition": "contact"}),
     ("left: the paper's sink; right: steel layers, 'contact'",
      {"wall_right": {**STEEL, "heat_partition": "contact"}}),
+    # the laws inside the layers (an operator per h iteration, as the sink's laws)
+    ("steel layers, heat_partition = 0.6, Bi_contact = '2 + 3*p', Bi_gap_law = '0.5/(g + 0.1)'",
+     {**STEEL, "heat_partition": 0.6, "Bi_contact": "2 + 3*p", "Bi_gap_law": "0.5/(g + 0.1)"}),
 )  # fmt: skip
 
 

@@ -10,7 +10,11 @@ Reference results and where they come from:
   equal to round-off, through located contact loss and closure too;
 * the energy balance of plate and layers closes to round-off (an exact discrete identity);
 * a layer stage of many nodes (one factorization, the nodes as columns) is the one-layer
-  stage of each node.
+  stage of each node;
+* with exchange laws (``Bi_contact`` of P, ``Bi_gap_law`` of the gap) inside the layers, per
+  face, the held plate is again the 1-D FE model with the same walls and laws (its h
+  iterated by the secant, the plate's node by node by NodeExchange's restage, both to
+  round-off), through located loss and closure too.
 """
 
 from __future__ import annotations
@@ -172,6 +176,65 @@ def test_a_free_box_and_a_sheared_plate_with_layers_balance(case):
     _balanced(m, b)  # measured: plate 5.6e-15 / 4.1e-15, total 3.2e-14, layers 3.0e-14
 
 
+# --------------------------------------------------------------- exchange laws inside the layers
+LAWS = {
+    "h(p)+steel": {**STEEL, "heat_partition": 0.6, "Bi_contact": "2 + 3*p"},
+    "sink|steel-h(p)-table": {"heat_partition": 0.8,
+                              "wall_right": {**STEEL, "heat_partition": 0.6,
+                                             "Bi_contact": [[0.0, 2.0], [2.0, 8.0]]}},
+    "sink-4|sink-h(p)": {"Bi_contact": 4.0, "wall_right": {"Bi_contact": "1 + 2*p"}},
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("walls", list(LAWS))
+@pytest.mark.parametrize("model", ["plate2d", "plate3d"])
+def test_the_held_plate_with_exchange_laws_in_its_wall_models_is_the_1d_model(model, walls):
+    """A law with a conducting wall, and a law on one face only (wall_right, behind a layer
+    or a sink): h_i = Bi_contact(P_i) inside each node's wall model, 250 BDF2 steps."""
+    kw = {"cells": 8, "contact": "bilateral", **LAWS[walls]}
+    a, _ = _rows(SELF, kw)
+    b, m = _rows(SELF, {**HELD[model], **kw})
+    assert m.fe.layers is not None and m.fe.node_exchange is not None
+    assert m.fe.node_exchange.iterations > 0  # h was iterated (measured: 767 .. 968)
+    # measured: 2.7e-15 .. 5.7e-15 (plate2d), 6.4e-15 .. 1.2e-14 (plate3d)
+    assert _rel(a, b) < 1.5e-13
+    # measured: plate ≤ 1.3e-14, total ≤ 3.3e-14, layers ≤ 2.5e-14
+    _balanced(m, b)
+
+
+def test_the_held_plate_with_laws_loses_and_closes_contact_as_the_1d_model():
+    """h(P) in contact and the gas gap's h(gap) = 4/(g + 0.5) while open, behind thin
+    steel walls: two closures and a loss, located as the 1-D model locates them."""
+    kw = {"cells": 8, "theta0": -1.0, "h_T": "2*cos(3*tau)", "Bi_gap_law": "4/(g + 0.5)",
+          "Bi_contact": "2 + 3*p", "dt": 4e-3, **STEEL, "wall_thickness": 0.001,
+          "heat_partition": 0.6, "wall_theta0": -1.0}  # fmt: skip
+    a, m1 = _rows(SELF, kw, 2.5)
+    b, m2 = _rows(SELF, {**HELD["plate2d"], **kw}, 2.5)
+    c1, c2 = m1.counters, m2.counters
+    assert (c2.contact_closure, c2.contact_loss) == (c1.contact_closure, c1.contact_loss) == (2, 1)
+    assert _rel(a, b) < 5e-13  # measured: 4.8e-14 (the located instants)
+    _balanced(m2, b, 6e-13)  # measured: plate 5.6e-14, total 3.3e-15, layers 1.7e-15
+
+
+LIFT_LAWS = {
+    "h(p)+h(gap)+steel": {"heat_partition": 0.6, "Bi_contact": "2 + 3*p",
+                          "Bi_gap_law": "4/(g + 0.5)"},
+    "contact+h(gap)": {"heat_partition": "contact", "Bi_gap_law": "4/(g + 0.5)"},
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(LIFT_LAWS))
+def test_a_free_plate_with_laws_and_layers_lifts_off_and_balances(case):
+    """Free ends, corners lifting off: h(P_i) at the nodes in contact, h(gap_i) at the open
+    ones, each inside its node's layer model; plate and layers keep their energy."""
+    b, m = _rows(SELF, {**LIFT, **STEEL, **LIFT_LAWS[case]})
+    assert m.fe.contact_updates > 0 and m.fe.node_exchange.iterations > 0
+    _balanced(m, b)  # measured: plate 3.1e-15 / 4.7e-15, total 3.4e-14 / 3.2e-14
+    if case.startswith("h(p)"):  # h(P_i) differs node by node along the wall (P(z))
+        h = m.fe.node_exchange.dh + m.fe.node_exchange.Bi
+        assert np.ptp(h) > 1e-2 * np.max(h)  # measured: 0.15
+
+
 # --------------------------------------------------------------- the layer stage of many nodes
 def test_the_layer_stage_of_many_nodes_is_each_nodes_own_stage():
     from fe_frog.physics.walls import WallLayer
@@ -239,15 +302,61 @@ def test_two_ranks_are_the_serial_run(comm):
         assert abs(x - y) <= 5e-15 * max(1.0, abs(y))  # measured: ≤ 3.9e-16
 
 
+#: the free plate with laws on both faces, a steel layer left and bronze (laws of its own)
+#: right
+LAWS_LR = {**LIFT, **STEEL, "heat_partition": 0.6, "Bi_contact": "2 + 3*p",
+           "Bi_gap_law": "4/(g + 0.5)",
+           "wall_right": {**BRONZE, "heat_partition": 0.5, "Bi_contact": "1 + p",
+                          "Bi_gap_law": "2/(g + 0.2)"}}  # fmt: skip
+
+
+@pytest.mark.mpi
+def test_a_restart_with_laws_continues_the_free_plate_bit_for_bit(comm, shared_tmp):
+    """The checkpoint keeps each node's P/gap of its h (with its coordinates) beside the
+    layers, the flux shape and the contact set: continued, the run is the whole run."""
+    from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
+
+    a, whole = _rows(comm, LAWS_LR)
+    first = _model(comm, LAWS_LR)
+    for _ in first.evolve(0.25, 0.25):
+        pass
+    ck = shared_tmp / "layers_laws.npz"
+    save_checkpoint(first, ck, series_rows=0)
+    comm.barrier()
+    second = _model(comm, LAWS_LR)
+    load_checkpoint(second, ck)
+    assert np.array_equal(second.fe.node_exchange.x, first.fe.node_exchange.x)
+    b = np.array([(i.tau, i.z, i.zdot, i.p, i.theta_wall, i.energy_residual)
+                  for i in second.evolve(0.5, 0.25)])  # fmt: skip
+    n = len(b)
+    assert np.array_equal(a[-n:, :5], b[:, :5])
+    for key in ("layer", "layer_R"):
+        assert np.array_equal(second.now.ext[key], whole.now.ext[key])
+
+
+@pytest.mark.mpi
+def test_two_ranks_with_laws_are_the_serial_run(comm):
+    """Laws on both faces of the free plate: each rank evaluates its own nodes' h and the
+    iteration's stopping test is collective; the series and the ledger are serial's."""
+    a, m = _rows(comm, LAWS_LR)
+    _balanced(m, a)
+    b, s = _rows(SELF, LAWS_LR)
+    assert _rel(a, b) < 1e-14  # measured: 6.8e-16
+    for k in ("friction_heat", "into_walls", "far_side_inflow", "walls_heat_change"):
+        x, y = m.walls_balance()[k], s.walls_balance()[k]
+        assert abs(x - y) <= 2e-15 * max(1.0, abs(y))  # measured: ≤ 1.7e-16
+
+
 # --------------------------------------------------------------- what the plates still refuse
 @pytest.mark.parametrize(
     ("kw", "expect"),
-    [({**HELD["plate2d"], **STEEL, "Bi_contact": "2 + 3*p"},
-      "Bi_contact = '2 + 3*p' is not available for model = 'plate2d' with wall = conducting"),
-     ({**HELD["plate3d"], "wall_right": {"Bi_gap_law": "4/(g + 0.5)"}},
-      "wall_right.Bi_gap_law = '4/(g + 0.5)' is not available for model = 'plate3d'"),
+    [({**HELD["plate2d"], **STEEL, "heat_partition": "contact", "Bi_contact": "2 + 3*p"},
+      "heat_partition = 'contact' is perfect thermal contact"),
+     ({**HELD["plate3d"], "wall_right": {**STEEL, "heat_partition": "contact",
+                                         "Bi_contact": [[0.0, 2.0], [1.0, 3.0]]}},
+      "wall_right: heat_partition = 'contact' is perfect thermal contact"),
      ({**HELD["plate2d"], **STEEL, "scheme": "etd1"}, "scheme = 'etd1'")],
-    ids=["h(p)-with-layers", "h(gap)-with-wall_right", "etd1"],
+    ids=["h(p)-with-perfect-contact", "h(p)-with-perfect-contact-right", "etd1"],
 )  # fmt: skip
 def test_what_remains_unsupported_is_named(kw, expect):
     with pytest.raises(ParameterError) as exc:

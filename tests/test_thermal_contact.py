@@ -178,11 +178,6 @@ BAD = [
     ({"wall": "conducting"}, "needs wall_lambda, wall_a, wall_thickness"),
     ({"wall_lambda": 50.0}, "wall_lambda applies to wall = 'conducting' only"),
     ({**WALL, "scheme": "etd1", "model": "modal"}, "scheme = 'etd1'"),
-    # the plates' wall layers take a constant exchange only (tests/test_plate_wall_layers.py)
-    ({"model": "plate2d", "wall": "conducting", "Bi_contact": "2 + 3*p", **WALL},
-     "Bi_contact = '2 + 3*p' is not available for model = 'plate2d' with wall = conducting"),
-    ({"model": "plate3d", "wall": "conducting", "Bi_gap_law": "4/(g + 0.5)", **WALL},
-     "Bi_gap_law = '4/(g + 0.5)' is not available for model = 'plate3d'"),
     ({"coupling": "staggered", "heat_partition": 0.5}, "coupling = 'staggered'"),
     ({"engine": "compiled", "model": "lumped", "Bi_contact": "1 + ((p > 1) + (p > 2))"},
      "Bi_contact = '1 + ((p > 1) + (p > 2))': arithmetic on two comparison results"),
@@ -199,7 +194,9 @@ def test_bad_input_names_the_key(kw, expect):
 @pytest.mark.mpi
 def test_bad_input_exits_2(capsys, comm, shared_tmp):
     out = shared_tmp / "never"
+    # (a law with perfect contact: the plates take laws with layers, docs/thermal-contact.md §9)
     code = main(["run", "--set", 'model="plate2d"', "--set", 'wall="conducting"',
+                 "--set", 'heat_partition="contact"',
                  "--set", 'Bi_contact="2 + 3*p"', "--set", "wall_lambda=50",
                  "--set", "wall_a=1.2e-5",
                  "--set", "wall_thickness=0.01", "--out", str(out), "--no-progress"])  # fmt: skip
@@ -208,7 +205,7 @@ def test_bad_input_exits_2(capsys, comm, shared_tmp):
     comm.barrier()
     assert not out.exists()
     if comm.rank == 0:
-        assert "Bi_contact" in err and "plate2d" in err, err
+        assert "Bi_contact" in err and "heat_partition = 'contact'" in err, err
 
 
 # ------------------------------------------------------------- friction shear (plate2d)

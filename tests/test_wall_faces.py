@@ -186,11 +186,6 @@ BAD = [
     ({"wall_right": 3.0}, "wall_right must be a table"),
     ({"model": "modal", "wall_right": STEEL}, "wall_right is not available for model = 'modal'"),
     ({"model": "lumped", "wall_right": STEEL}, "wall_right is not available for model = 'lumped'"),
-    # the plates take wall_right with constant exchanges (tests/test_plate_wall_layers.py)
-    ({"model": "plate2d", "wall_right": {"Bi_contact": "2 + 3*p"}},
-     "wall_right.Bi_contact = '2 + 3*p' is not available for model = 'plate2d' with wall_right"),
-    ({"model": "plate3d", "Bi_contact": [[0.0, 5.0], [1.0, 6.0]], "wall_right": {}},
-     "Bi_contact = [[0.0, 5.0], [1.0, 6.0]] is not available for model = 'plate3d'"),
     ({"model": "auto", "wall_right": {}}, "wall_right is not available for model = 'auto'"),
     ({"coupling": "staggered", "wall_right": {}}, "coupling = 'staggered'"),
 ]

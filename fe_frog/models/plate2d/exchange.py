@@ -17,7 +17,13 @@ model's secant. Each iteration costs a new operator (an assembly of B_dh on the 
 and a factorization per c), a heat solve and the unit response: an h that changes node by
 node changes the operator in as many directions as there are wall nodes, so the 1-D model's
 rank-2 correction has no cheap counterpart. The last converged h starts the next stage.
-A constant law costs one operator per contact set, as ``Bi_gap`` does. No DOLFINx here.
+A constant law costs one operator per contact set, as ``Bi_gap`` does.
+
+**With a wall model per node** (:mod:`fe_frog.models.plate2d.layers`: conducting walls,
+perfect contact, ``wall_right``) the laws are per face (the right face's from
+``wall_right``), and h_i goes into the node's wall model (κ_i = h_i/(1 + U h_i), ...;
+:meth:`NodeLayers.sync`) instead of into ∫ dh θ v ds: the same iteration, another operator.
+No DOLFINx here.
 """
 
 from __future__ import annotations

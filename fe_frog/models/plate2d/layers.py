@@ -10,8 +10,10 @@ h_i a wall gives the plate at wall node i the flux
 sink: κ = h, α = h h_T, β = η; conducting layer (its stage surface temperature
 θ_s = S_i + U φ_w eliminated): κ = h/(1 + U h), α = κ S_i, β = η + κ U (1 − η); perfect
 contact (``"contact"``): κ = 1/U, α = S_i/U, β = 1. h_i is ``Bi_contact`` (default Bi) at
-the nodes in contact and ``Bi_gap`` at the open ones (η = 0 there); both must be constants,
-so κ_i takes one value per (contact set, c) and side, and so does β_i.
+the nodes in contact and ``Bi_gap`` at the open ones (η = 0 there): constants give κ_i one
+value per (contact set, c) and side; laws (h(P_i), h(gap_i), per face) come from
+:class:`~fe_frog.models.plate2d.exchange.NodeExchange`, whose stage iteration forms an
+operator per h.
 
 **The plate's stage.** The Robin term is lumped, node by node: K + diag(m_i κ_i) (m_i =
 ∫ v_i ds; the heat operator of :meth:`Heat2D.set_layers`, one per (contact set, c)), its
