@@ -167,8 +167,7 @@ def right_values(v: dict) -> dict:
 
 
 def check_scene(v: dict, Bi: float) -> None:
-    """The cross-checks of the ``walls`` keys (exit 2 with the key and model named)."""
-    m = v["model"]
+    """The cross-checks of the ``walls`` keys (exit 2 with the key named)."""
     if v.get("wall_right") is not None:
         try:
             check_scene(right_values(v), Bi)
