@@ -325,9 +325,15 @@ def test_reduced_run_imports_no_dolfinx(tmp_path, model):
     assert s["files"]["fields"] is None
 
 
+@pytest.mark.slow
 @pytest.mark.serial
 def test_benchmark_quick_mode(tmp_path):
-    """Smoke test of benchmarks/accuracy_vs_cost.py --quick (the CI-sized run)."""
+    """Smoke test of benchmarks/accuracy_vs_cost.py --quick (`make test-all`: 40-65 s).
+
+    The slowest test of the fast tier by five times; the FE/modal agreement it checks is
+    held in the fast tier by test_modal_converges_to_fe_at_the_predicted_rates and
+    test_modal_agrees_with_fe_in_every_mode.
+    """
     proc = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "accuracy_vs_cost.py"), "--quick",
          "--out", str(tmp_path)],
