@@ -92,6 +92,21 @@ static int faces_phase(run_t *R, const faces_t *f, int open, double x, double c,
     return walls_body(R, c, hF, sh, mode, w, Ph, Pu, out, pay);
 }
 
+/* faces_phase's arguments but x, for exchange_secant */
+typedef struct {
+    const faces_t *f;
+    int open, mode;
+    double c, hF, w;
+    const double *sh;
+    double *pay;
+} faces_ctx_t;
+
+static int faces_phase_at(run_t *R, const void *ctx, double x, double *out)
+{
+    const faces_ctx_t *a = (const faces_ctx_t *)ctx;
+    return faces_phase(R, a->f, a->open, x, a->c, a->hF, a->sh, a->mode, a->w, out, a->pay);
+}
+
 /* _layer_stage: the layer's stage without contact flux into *Ylay, S, U; a sink h_T, 0 */
 static int faces_layer(run_t *R, layer_t *ly, double *Ylay, double c, double t, double hT,
                        double *S, double *U)
@@ -120,7 +135,7 @@ static int faces_stage(run_t *R, double *Yx, const double *unit, const double *u
     walls_t *wl = R->walls;
     const double *prm = R->prm, *now = wl->now;
     int s = Ys == R->Y0s ? 0 : 1, o = PRM_ETA_R - PRM_ETA, open = R->open, n = R->n;
-    int i, k, st, err = 0;
+    int i, k, st;
     double *Yl = wl->Y[s], *YL = wl->lay[0].nl ? wl->lay[0].lY[s] : NULL;
     double *YR = wl->lay[1].nl ? wl->lay[1].lY[s] : NULL;
     double PuR, uwR, x, out, pay[9], w = 0.0, GL, GR, thL, thR, phiL, phiR, farL = 0.0;
@@ -143,35 +158,14 @@ static int faces_stage(run_t *R, double *Yx, const double *unit, const double *u
     f.P_hom = P_hom;
     if ((st = faces_layer(R, &wl->lay[0], YL, c, t, hT, &f.SL, &f.UL)) != BODY_OK) return st;
     if ((st = faces_layer(R, &wl->lay[1], YR, c, t, hT, &f.SR, &f.UR)) != BODY_OK) return st;
-    if (open || prm[PRM_DRIVE_KIND] >= 0.0) {
-        if (prm[PRM_DRIVE_KIND] >= 0.0) {
-            w = load_at(prm, R->code, PRM_DRIVE_KIND, PRM_DRIVE_VALUE, t, &err);
-            if (err) return BODY_LOAD_ERROR;
-        } else {
-            w = sh[1] + c * prm[PRM_EPS1] * prm[PRM_M0] * hF;
-        }
-    }
+    if ((st = stage_velocity(R, open, c, t, hF, sh, &w)) != BODY_OK) return st;
     x = open ? PYMAX(-wl->prior_reaction, 0.0) : PYMAX(wl->prior_p, 0.0);
-    st = faces_phase(R, &f, open, x, c, hF, sh, mode, w, &out, pay);
-    if (st != BODY_OK) return st;
-    if (varies) { /* Stages._exchange_solve: the secant on x_out - x (as walls_stage) */
-        double x_prev = 0.0, r_prev = 0.0, r, x_new;
-        int have_prev = 0, done = 0;
-        for (k = 1; k < EXCHANGE_MAX_ITER; ++k) {
-            r = out - x;
-            if (fabs(r) <= NEWTON_RTOL * PYMAX(1.0, fabs(out))) {
-                R->cnt[CNT_EXCHANGE_ITERATIONS] += k;
-                done = 1;
-                break;
-            }
-            if (have_prev && r != r_prev) x_new = x - r * (x - x_prev) / (r - r_prev);
-            else x_new = out;
-            x_prev = x; r_prev = r; x = x_new;
-            have_prev = 1;
-            st = faces_phase(R, &f, open, x, c, hF, sh, mode, w, &out, pay);
-            if (st != BODY_OK) return st;
-        }
-        if (!done) return BODY_LOAD_ERROR; /* StepTooLarge in Python: its step */
+    {
+        faces_ctx_t a = {&f, open, mode, c, hF, w, sh, pay};
+        st = faces_phase_at(R, &a, x, &out);
+        if (st != BODY_OK) return st;
+        if (varies && (st = exchange_secant(R, faces_phase_at, &a, x, &out)) != BODY_OK)
+            return st;
     }
     /* pay: w, P, g, F, dG; pay + 5: G0L, G0R, G1L, G1R */
     GL = pay[5] + pay[7] * pay[2];

@@ -255,6 +255,64 @@ static int walls_body(run_t *R, double c, double hF, const double *sh, int mode,
     return BODY_OK;
 }
 
+/* The stage's body velocity where it is known beforehand (Stages._walls_stage, faces_stage):
+ * a velocity drive's w(t), or off both walls the free body's; 0 otherwise. */
+static int stage_velocity(const run_t *R, int open, double c, double t, double hF,
+                          const double *sh, double *w)
+{
+    const double *prm = R->prm;
+    int err = 0;
+    *w = 0.0;
+    if (prm[PRM_DRIVE_KIND] >= 0.0) {
+        *w = load_at(prm, R->code, PRM_DRIVE_KIND, PRM_DRIVE_VALUE, t, &err);
+        return err ? BODY_LOAD_ERROR : BODY_OK;
+    }
+    if (open) *w = sh[1] + c * prm[PRM_EPS1] * prm[PRM_M0] * hF;
+    return BODY_OK;
+}
+
+/* A stage's phase(x) for the exchange's argument x (p, or the gap): *out the stage's own x. */
+typedef int (*phase_at_t)(run_t *R, const void *ctx, double x, double *out);
+
+/* Stages._exchange_solve: from phase(x) = *out, the secant on x_out − x until it repeats
+ * to round-off (the same for walls alike and walls that differ). A secant that does not
+ * converge returns BODY_LOAD_ERROR: Python takes the step and raises StepTooLarge. */
+static int exchange_secant(run_t *R, phase_at_t phase, const void *ctx, double x,
+                           double *out)
+{
+    double x_prev = 0.0, r_prev = 0.0, r, x_new;
+    int k, st, have_prev = 0;
+    for (k = 1; k < EXCHANGE_MAX_ITER; ++k) {
+        r = *out - x;
+        if (fabs(r) <= NEWTON_RTOL * PYMAX(1.0, fabs(*out))) {
+            R->cnt[CNT_EXCHANGE_ITERATIONS] += k;
+            return BODY_OK;
+        }
+        if (have_prev && r != r_prev) x_new = x - r * (x - x_prev) / (r - r_prev);
+        else x_new = *out;
+        x_prev = x; r_prev = r; x = x_new;
+        have_prev = 1;
+        st = phase(R, ctx, x, out);
+        if (st != BODY_OK) return st;
+    }
+    return BODY_LOAD_ERROR;
+}
+
+/* walls_phase's arguments but x, for exchange_secant */
+typedef struct {
+    int open, mode;
+    double c, hT, hF, w, P_hom, P_unit, A, B, S, U;
+    const double *sh;
+    double *pay;
+} walls_ctx_t;
+
+static int walls_phase_at(run_t *R, const void *ctx, double x, double *out)
+{
+    const walls_ctx_t *a = (const walls_ctx_t *)ctx;
+    return walls_phase(R, a->open, x, a->c, a->hT, a->hF, a->sh, a->mode, a->w, a->P_hom,
+                       a->P_unit, a->A, a->B, a->S, a->U, out, a->pay);
+}
+
 /* Steps 2.-4. of Coupler._stage_solve with the wall model (Stages._walls_stage and
  * _exchange_solve; a conducting layer's own stage first). The heat stage in Yx (with Bi h_T), its unit response, P_hom,
  * wall_hom, P_unit, wall_unit as stage() computed them; sh as stage()'s. A secant that
@@ -270,7 +328,7 @@ static int walls_stage(run_t *R, double *Yx, const double *unit, double c, doubl
     double pay[11], G, phi, share, wall, eta = prm[PRM_ETA], S = 0.0, U = 0.0, far = 0.0;
     layer_t *ly = &wl->lay[0];
     double *Ylay = ly->nl ? ly->lY[Ys == R->Y0s ? 0 : 1] : NULL;
-    int err = 0, st, i, k, open = R->open, n = R->n;
+    int err = 0, st, i, open = R->open, n = R->n;
     int varies = prm[open ? PRM_HG_KIND : PRM_HC_KIND] != EXCH_CONSTANT;
     if (Ylay) { /* the layer's own stage: its surface temperature affine in its flux */
         double tf = load_at(prm, R->code, PRM_FAR_KIND, PRM_FAR_VALUE, t, &err);
@@ -278,37 +336,14 @@ static int walls_stage(run_t *R, double *Yx, const double *unit, double c, doubl
         S = Ylay[0];
         U = ly->lu[0];
     }
-    if (open || prm[PRM_DRIVE_KIND] >= 0.0) {
-        if (prm[PRM_DRIVE_KIND] >= 0.0) {
-            w = load_at(prm, R->code, PRM_DRIVE_KIND, PRM_DRIVE_VALUE, t, &err);
-            if (err) return BODY_LOAD_ERROR;
-        } else {
-            w = sh[1] + c * prm[PRM_EPS1] * prm[PRM_M0] * hF;
-        }
-    }
+    if ((st = stage_velocity(R, open, c, t, hF, sh, &w)) != BODY_OK) return st;
     x = open ? PYMAX(-wl->prior_reaction, 0.0) : PYMAX(wl->prior_p, 0.0);
-    st = walls_phase(R, open, x, c, hT, hF, sh, mode, w, P_hom, P_unit, A, B, S, U, &out,
-                     pay);
-    if (st != BODY_OK) return st;
-    if (varies) { /* the secant on x_out - x until it repeats to round-off */
-        double x_prev = 0.0, r_prev = 0.0, r, x_new;
-        int have_prev = 0, done = 0;
-        for (k = 1; k < EXCHANGE_MAX_ITER; ++k) {
-            r = out - x;
-            if (fabs(r) <= NEWTON_RTOL * PYMAX(1.0, fabs(out))) {
-                R->cnt[CNT_EXCHANGE_ITERATIONS] += k;
-                done = 1;
-                break;
-            }
-            if (have_prev && r != r_prev) x_new = x - r * (x - x_prev) / (r - r_prev);
-            else x_new = out;
-            x_prev = x; r_prev = r; x = x_new;
-            have_prev = 1;
-            st = walls_phase(R, open, x, c, hT, hF, sh, mode, w, P_hom, P_unit, A, B, S, U,
-                             &out, pay);
-            if (st != BODY_OK) return st;
-        }
-        if (!done) return BODY_LOAD_ERROR; /* StepTooLarge in Python: its step */
+    {
+        walls_ctx_t a = {open, mode, c, hT, hF, w, P_hom, P_unit, A, B, S, U, sh, pay};
+        st = walls_phase_at(R, &a, x, &out);
+        if (st != BODY_OK) return st;
+        if (varies && (st = exchange_secant(R, walls_phase_at, &a, x, &out)) != BODY_OK)
+            return st;
     }
     /* pay: w, P, g, F, dG; pay + 5: a0, a1, t0, t1, f0, f1 */
     G = pay[5] + pay[6] * pay[2];
