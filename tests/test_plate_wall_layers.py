@@ -24,6 +24,7 @@ from mpi4py import MPI
 import numpy as np
 import pytest
 from conftest import tracked
+from test_plate_walls import _evolved, _rel
 
 from fe_frog.config.scene import Scene
 from fe_frog.core.parameters import ParameterError
@@ -55,15 +56,7 @@ def _model(comm, kw: dict):
 
 def _rows(comm, kw: dict, tau_end: float = 0.5):
     m = _model(comm, kw)
-    rows = np.array([(i.tau, i.z, i.zdot, i.p, i.theta_wall, i.energy_residual)
-                     for i in m.evolve(tau_end, 0.25)])  # fmt: skip
-    return rows, m
-
-
-def _rel(a, b, cols=slice(1, 5)) -> float:
-    assert a.shape == b.shape
-    scale = np.maximum(np.abs(a[:, cols]).max(axis=0), 1e-300)
-    return float(np.max(np.abs(a[:, cols] - b[:, cols]) / scale))
+    return _evolved(m, tau_end), m
 
 
 def _balanced(m, rows, tol: float = 3e-13) -> None:
@@ -275,8 +268,7 @@ def test_a_restart_continues_the_held_plate_bit_for_bit(comm, shared_tmp, model)
     for key in ("layer", "layer_R"):
         assert np.array_equal(second.now.ext[key], first.now.ext[key])
         assert np.array_equal(second.prev.ext[key], first.prev.ext[key])
-    b = np.array([(i.tau, i.z, i.zdot, i.p, i.theta_wall, i.energy_residual)
-                  for i in second.evolve(0.5, 0.25)])  # fmt: skip
+    b = _evolved(second, 0.5)
     n = len(b)
     assert np.array_equal(a[-n:, :5], b[:, :5])
     for key in ("layer", "layer_R"):
@@ -326,8 +318,7 @@ def test_a_restart_with_laws_continues_the_free_plate_bit_for_bit(comm, shared_t
     second = _model(comm, LAWS_LR)
     load_checkpoint(second, ck)
     assert np.array_equal(second.fe.node_exchange.x, first.fe.node_exchange.x)
-    b = np.array([(i.tau, i.z, i.zdot, i.p, i.theta_wall, i.energy_residual)
-                  for i in second.evolve(0.5, 0.25)])  # fmt: skip
+    b = _evolved(second, 0.5)
     n = len(b)
     assert np.array_equal(a[-n:, :5], b[:, :5])
     for key in ("layer", "layer_R"):

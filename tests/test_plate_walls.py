@@ -26,12 +26,16 @@ from fe_frog.run import make_model
 SELF = MPI.COMM_SELF
 
 
+def _evolved(m, tau_end: float) -> np.ndarray:
+    """The rows (τ, z, ż, p, θ_wall, energy residual) of ``m`` evolved to ``tau_end``."""
+    return np.array([(i.tau, i.z, i.zdot, i.p, i.theta_wall, i.energy_residual)
+                     for i in m.evolve(tau_end, 0.25)])  # fmt: skip
+
+
 def _rows(comm, kw: dict, tau_end: float = 1.0):
     m = tracked(make_model(comm, Scene.from_dict({"outputs": ["series"], "fields": False,
                                                   **kw})))  # fmt: skip
-    rows = np.array([(i.tau, i.z, i.zdot, i.p, i.theta_wall, i.energy_residual)
-                     for i in m.evolve(tau_end, 0.25)])  # fmt: skip
-    return rows, m
+    return _evolved(m, tau_end), m
 
 
 def _rel(a, b, cols=slice(1, 5)) -> float:
@@ -247,8 +251,7 @@ def test_a_restarted_plate_with_h_of_p_continues_the_run(comm, shared_tmp):
     comm.barrier()
     second = make_model(comm, Scene.from_dict({"outputs": ["series"], "fields": False, **kw}))
     load_checkpoint(second, ck)
-    b = np.array([(i.tau, i.z, i.zdot, i.p, i.theta_wall, i.energy_residual)
-                  for i in second.evolve(0.5, 0.25)])  # fmt: skip
+    b = _evolved(second, 0.5)
     assert second.fe.node_exchange.iterations > 0
     n = len(b)
     assert _rel(a[-n:], b) < 1e-9
