@@ -190,17 +190,8 @@ static int faces_stage(run_t *R, double *Yx, const double *unit, const double *u
         double sR = prm[PRM_PERFECT + o] != 0.0 ? pay[2] : prm[PRM_ETA + o] * pay[2];
         share = sL + sR;
     }
-    Ys[S_ZD] = pay[0];
-    Ys[S_Z] = sh[0] + c * pay[0];
-    Ys[S_WALL] = thL + thR;
-    Ys[S_DW] = sh[2] + c * share;
-    Ys[S_DQ] = sh[3] + c * f.Bo * (2.0 * hT - Ys[S_WALL]) + c * ((GL + GR) - share);
-    Ys[S_W] = sh[5] + Ys[S_DW];
-    Ys[S_WC] = 0.0;
-    Ys[S_Q] = sh[6] + Ys[S_DQ];
-    Ys[S_QC] = 0.0;
-    Ys[S_P] = pay[1]; Ys[S_G] = pay[2]; Ys[S_F] = pay[3]; Ys[S_HF] = hF; Ys[S_DG] = pay[4];
-    Ys[S_HT] = hT;
+    stage_scalars(Ys, sh, pay, c, hF, hT, thL + thR, c * share,
+                  c * f.Bo * (2.0 * hT - (thL + thR)), c * ((GL + GR) - share));
     R->reaction = !open ? pay[1] : P_hom + GL * f.PuL + GR * f.PuR;
     inc[0] = 2.0 * pay[2];   /* Fric */
     inc[1] = phiL + phiR;    /* Win */

@@ -313,6 +313,26 @@ static int walls_phase_at(run_t *R, const void *ctx, double x, double *out)
                        a->P_unit, a->A, a->B, a->S, a->U, out, a->pay);
 }
 
+/* The stage's scalars in Ys from the body's pay (w, P, g, F, dG) and the stage's wall sum:
+ * dW the frictional heat the plate takes, dQ = dQ_sink + dQ_wall the heat exchanged (the
+ * two terms added in this order, as Python does). */
+static void stage_scalars(double *Ys, const double *sh, const double *pay, double c,
+                          double hF, double hT, double wall, double dW, double dQ_sink,
+                          double dQ_wall)
+{
+    Ys[S_ZD] = pay[0];
+    Ys[S_Z] = sh[0] + c * pay[0];
+    Ys[S_WALL] = wall;
+    Ys[S_DW] = sh[2] + dW;
+    Ys[S_DQ] = sh[3] + dQ_sink + dQ_wall;
+    Ys[S_W] = sh[5] + Ys[S_DW];
+    Ys[S_WC] = 0.0;
+    Ys[S_Q] = sh[6] + Ys[S_DQ];
+    Ys[S_QC] = 0.0;
+    Ys[S_P] = pay[1]; Ys[S_G] = pay[2]; Ys[S_F] = pay[3]; Ys[S_HF] = hF; Ys[S_DG] = pay[4];
+    Ys[S_HT] = hT;
+}
+
 /* Steps 2.-4. of Coupler._stage_solve with the wall model (Stages._walls_stage and
  * _exchange_solve; a conducting layer's own stage first). The heat stage in Yx (with Bi h_T), its unit response, P_hom,
  * wall_hom, P_unit, wall_unit as stage() computed them; sh as stage()'s. A secant that
@@ -355,17 +375,8 @@ static int walls_stage(run_t *R, double *Yx, const double *unit, double c, doubl
     }
     share = open ? 0.0 : prm[PRM_PERFECT] != 0.0 ? pay[2] : eta * pay[2];
     wall = wall_hom + G * wall_unit;
-    Ys[S_ZD] = pay[0];
-    Ys[S_Z] = sh[0] + c * pay[0];
-    Ys[S_WALL] = wall;
-    Ys[S_DW] = sh[2] + c * 2.0 * share;
-    Ys[S_DQ] = sh[3] + c * Bo * (2.0 * hT - wall) + c * 2.0 * (G - share);
-    Ys[S_W] = sh[5] + Ys[S_DW];
-    Ys[S_WC] = 0.0;
-    Ys[S_Q] = sh[6] + Ys[S_DQ];
-    Ys[S_QC] = 0.0;
-    Ys[S_P] = pay[1]; Ys[S_G] = pay[2]; Ys[S_F] = pay[3]; Ys[S_HF] = hF; Ys[S_DG] = pay[4];
-    Ys[S_HT] = hT;
+    stage_scalars(Ys, sh, pay, c, hF, hT, wall, c * 2.0 * share, c * Bo * (2.0 * hT - wall),
+                  c * 2.0 * (G - share));
     R->reaction = open ? P_hom + G * P_unit : pay[1];
     Yl[WL_DFRIC] = wl->led[0] + c * (2.0 * pay[2]);
     Yl[WL_DWIN] = wl->led[1] + c * (2.0 * phi);
