@@ -26,10 +26,10 @@ from mpi4py import MPI
 
 import numpy as np
 import pytest
+from test_compiled_walls import restarted
 
 from fe_frog.config.capabilities import unsupported
 from fe_frog.config.scene import Scene
-from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
 from fe_frog.engine.coupler import Coupler
 from fe_frog.models import make_coupler
 from fe_frog.models.compiled import CompiledCoupler
@@ -198,16 +198,7 @@ def test_auto_takes_the_compiled_loop_for_wall_right(model):
 @pytest.mark.parametrize("name", ["loss, a right wall that cools", "set-valued, layer | perfect"])
 def test_a_restart_with_wall_right_is_bit_for_bit_on_either_engine(tmp_path, first, name):
     kw = {**SCENES[name], "tau_end": 4.0}
-    whole = make_coupler(SELF, _scene("lumped", "compiled", **kw))
-    a = np.array([[getattr(i, k) for k in KEYS] for i in whole.evolve()])
-    part = make_coupler(SELF, _scene("lumped", first, **kw))
-    for _ in part.evolve(tau_end=2.0):
-        pass
-    save_checkpoint(part, tmp_path / "ck.npz", series_rows=0)
-    second = make_coupler(SELF, _scene("lumped", "compiled", **kw))
-    load_checkpoint(second, tmp_path / "ck.npz")
-    b = np.array([[getattr(i, k) for k in KEYS] for i in second.evolve()])
-    assert np.array_equal(a[-len(b) :], b)
+    whole, second = restarted(_scene, tmp_path, first, kw)
     assert whole.walls_balance() == second.walls_balance()
     for k in ("layer", "layer_R"):
         if whole.now.ext.get(k) is not None:

@@ -201,20 +201,30 @@ def test_a_consumer_that_stops_early_leaves_the_python_coupler_state(model, opti
     assert xa == xb if model == "lumped" else abs(xa - xb) <= 30
 
 
+def restarted(scene, tmp_path, first: str, kw: dict):
+    """The lumped run of ``kw`` whole (compiled), and restarted at τ = 2 from a checkpoint
+    taken on engine ``first``; asserts the restarted series is the whole run's tail.
+
+    ``scene(model, engine, **kw)`` builds the scenes (each test file's own builder).
+    """
+    whole = make_coupler(SELF, scene("lumped", "compiled", **kw))
+    a = np.array([[getattr(i, k) for k in KEYS] for i in whole.evolve()])
+    part = make_coupler(SELF, scene("lumped", first, **kw))
+    for _ in part.evolve(tau_end=2.0):
+        pass
+    save_checkpoint(part, tmp_path / "ck.npz", series_rows=0)
+    second = make_coupler(SELF, scene("lumped", "compiled", **kw))
+    load_checkpoint(second, tmp_path / "ck.npz")
+    b = np.array([[getattr(i, k) for k in KEYS] for i in second.evolve()])
+    assert np.array_equal(a[-len(b) :], b)
+    return whole, second
+
+
 @pytest.mark.parametrize("option", ["h(gap) formula", "conducting, h(gap)"])
 @pytest.mark.parametrize("first", ["compiled", "python"])
 def test_a_restart_from_a_checkpoint_is_bit_for_bit_on_either_engine(tmp_path, first, option):
     kw = {**OPTIONS[option], "tau_end": 4.0}
-    whole = make_coupler(SELF, _scene("lumped", "compiled", **kw))
-    a = np.array([[getattr(i, k) for k in KEYS] for i in whole.evolve()])
-    part = make_coupler(SELF, _scene("lumped", first, **kw))
-    for _ in part.evolve(tau_end=2.0):
-        pass
-    save_checkpoint(part, tmp_path / "ck.npz", series_rows=0)
-    second = make_coupler(SELF, _scene("lumped", "compiled", **kw))
-    load_checkpoint(second, tmp_path / "ck.npz")
-    b = np.array([[getattr(i, k) for k in KEYS] for i in second.evolve()])
-    assert np.array_equal(a[-len(b) :], b)
+    whole, second = restarted(_scene, tmp_path, first, kw)
     assert whole.walls_balance() == second.walls_balance()
     assert whole.counters.extra == second.counters.extra or first == "python"
     if "wall" in kw:
