@@ -63,6 +63,29 @@ def tracked(model):
     return model
 
 
+def restarted_tail(make, rows, tmp_path, at: float):
+    """A run made by ``make()`` whole, and again restarted at τ = ``at`` from a checkpoint.
+
+    Asserts that the restarted rows (``rows(model)``, the model evolved to its τ_end) are
+    the whole run's tail, bit for bit; returns (whole, restarted) for further checks.
+    """
+    import numpy as np
+
+    from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
+
+    whole = make()
+    a = rows(whole)
+    first = make()
+    for _ in first.evolve(tau_end=at):
+        pass
+    save_checkpoint(first, tmp_path / "ck.npz", series_rows=0)
+    second = make()
+    load_checkpoint(second, tmp_path / "ck.npz")
+    b = rows(second)
+    assert np.array_equal(a[-len(b) :], b)
+    return whole, second
+
+
 @pytest.fixture(autouse=True)
 def _gc_barrier():
     """Free PETSc objects collectively after each test (as dolfinx's conftest does).

@@ -16,6 +16,7 @@ from mpi4py import MPI
 
 import numpy as np
 import pytest
+from conftest import restarted_tail
 
 from fe_frog.cli import main
 from fe_frog.config.capabilities import unsupported
@@ -139,16 +140,7 @@ def test_the_energy_balance_holds_per_wall(case):
 
 def test_a_restart_from_a_checkpoint_is_bit_for_bit(tmp_path):
     kw = {**BRAKE, "tau_end": 1.0}
-    whole = _model(**kw)
-    a = _rows(whole)
-    first = _model(**kw)
-    for _ in first.evolve(tau_end=0.5):
-        pass
-    save_checkpoint(first, tmp_path / "ck.npz", series_rows=0)
-    second = _model(**kw)
-    load_checkpoint(second, tmp_path / "ck.npz")
-    b = _rows(second)
-    assert np.array_equal(a[-len(b) :], b)
+    whole, second = restarted_tail(lambda: _model(**kw), _rows, tmp_path, 0.5)
     assert np.array_equal(whole.now.ext["layer_R"], second.now.ext["layer_R"])
     assert whole.walls_balance() == second.walls_balance()
 

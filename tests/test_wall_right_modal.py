@@ -16,7 +16,7 @@ from mpi4py import MPI
 
 import numpy as np
 import pytest
-from conftest import tracked
+from conftest import restarted_tail, tracked
 
 from fe_frog.config.capabilities import unsupported
 from fe_frog.config.scene import Scene
@@ -199,16 +199,7 @@ def test_the_exponential_steps_take_the_odd_modes(scheme):
 
 def test_a_restart_from_a_checkpoint_is_bit_for_bit(tmp_path):
     kw = {**BRAKE, "friction": "set-valued", "tau_end": 2.0}
-    whole = _model(**kw)
-    a = _rows(whole)
-    first = _model(**kw)
-    for _ in first.evolve(tau_end=1.0):
-        pass
-    save_checkpoint(first, tmp_path / "ck.npz", series_rows=0)
-    second = _model(**kw)
-    load_checkpoint(second, tmp_path / "ck.npz")
-    b = _rows(second)
-    assert np.array_equal(a[-len(b) :], b)
+    whole, second = restarted_tail(lambda: _model(**kw), _rows, tmp_path, 1.0)
     assert np.array_equal(whole.now.theta, second.now.theta)
     assert np.array_equal(whole.now.ext["layer_R"], second.now.ext["layer_R"])
 
