@@ -2,12 +2,14 @@
 
 The error estimate's companion runs (:func:`fe_frog.analysis.error_estimate.run_companions`)
 depend on the scene alone; the stationary analysis of section 5 needs SciPy, and the
-plots need Matplotlib, whose imports alone cost about as much as a planned solve. A run
+plots with ``output.plotter = "matplotlib"`` need Matplotlib, whose imports alone cost
+about as much as a planned solve. A run
 therefore starts this worker on rank 0 before it builds its model (:class:`Worker`):
 while the run imports DOLFINx, solves and writes its fields, the worker runs the
 companions and computes the stationary states of the scene (each in a forked child of
-its own, :func:`_fork`: SciPy and MPI are imported there), imports Matplotlib and loads
-its fonts; when the run ends it draws the PNGs from the run's series, each but the
+its own, :func:`_fork`: SciPy and MPI are imported there) and warms up the scene's
+plotter (``output.plotter``: Pillow's fonts, or Matplotlib's import and fonts); when the
+run ends it draws the PNGs from the run's series, each but the
 last in a forked child (the run waits then, so a core is free). The machine has two
 cores, so the work overlaps. Forking needs a single-threaded process: the worker stays
 one because MPI (which starts a thread) is initialized only in the companions' child.
@@ -89,14 +91,23 @@ def _plots_reply(p: dict) -> dict:
             "forked": forked}  # fmt: skip
 
 
-def _warm_up() -> None:
-    """Import Matplotlib (fonts loaded by a first text layout) and h5py before the series."""
-    try:
-        from fe_frog.output.plotting import new_figure
+def _warm_up(plotter: str | None = None) -> None:
+    """Ready the plotter before the series comes, and import h5py.
 
-        fig = new_figure(figsize=(1, 1))
-        fig.text(0.5, 0.5, "θ ż")
-        fig.canvas.draw()
+    "matplotlib": import it (fonts loaded by a first text layout); "pillow" (the default,
+    also for None): load its fonts, and import no Matplotlib.
+    """
+    try:
+        if plotter == "matplotlib":
+            from fe_frog.output.plotting import new_figure
+
+            fig = new_figure(figsize=(1, 1))
+            fig.text(0.5, 0.5, "θ ż")
+            fig.canvas.draw()
+        else:
+            from fe_frog.output.plotting_pil import warm_up
+
+            warm_up()
         import h5py  # noqa: F401  (the fields figure reads the run's .h5)
     except Exception:  # the real plot will raise it again, in the run
         pass
@@ -124,7 +135,7 @@ def _scene_replies(req: dict, Scene, warm_up) -> None:
     """The replies to a scene: its companions (when asked) and its stationary states.
 
     Each runs in a forked child of its own (:func:`_fork`) while this process calls
-    ``warm_up`` (the Matplotlib import); then the replies are written, companions first.
+    ``warm_up(plotter)`` (:func:`_warm_up`); then the replies are written, companions first.
     """
     try:
         scene = Scene.from_dict(req["scene"], source=req.get("source", "worker"))
@@ -133,12 +144,12 @@ def _scene_replies(req: dict, Scene, warm_up) -> None:
         kinds = ("companions", "stationary") if req.get("companions") else ("stationary",)
         for kind in kinds:
             _reply(kind, lambda: dict(error))
-        warm_up()
+        warm_up(None)
         return
     jobs = [("companions", lambda: _companions(scene))] if req.get("companions") else []
     jobs.append(("stationary", lambda: {"stationary": stationary_states(scene)}))
     pending = [(kind, work, _fork(work)) for kind, work in jobs]
-    warm_up()
+    warm_up(scene["plotter"])
     for kind, work, child in pending:
         _reply(kind, lambda work=work, child=child: _collect(child, work))
 
@@ -149,7 +160,7 @@ def _fork(work) -> tuple[int, int] | None:
     The companions initialize MPI (their models run on COMM_SELF), whose library starts a
     thread, and the stationary states import SciPy: in children, this process stays
     single-threaded and lean, and may fork again for the plots
-    (:func:`fe_frog.output.plotting.plot_run`). Called before the Matplotlib import, so
+    (:func:`fe_frog.output.plotting.plot_run`). Called before the plotter's warm-up, so
     the children start at once (:mod:`fe_frog.output.forking` imports nothing heavy).
     None: no fork here (:func:`_collect` then runs ``work`` itself).
     """
@@ -188,9 +199,9 @@ def _serve() -> int:
 
     warmed = []
 
-    def warm_up() -> None:  # once per worker
+    def warm_up(plotter) -> None:  # once per worker
         if not warmed:
-            _warm_up()
+            _warm_up(plotter)
             warmed.append(True)
 
     for line in sys.stdin:

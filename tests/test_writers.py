@@ -99,7 +99,7 @@ series = {"tau": tau, "zdot": np.maximum(np.sin(tau), 0.0), "p": 2 + np.cos(tau)
 summary = {"groups": {"eps1": 800.0}, "diagnostics": {"regime": "stick-slip"}}
 root = Path(sys.argv[1])
 if sys.argv[2] == "broken":
-    def broken(*args):
+    def broken(*args, **kwargs):
         raise RuntimeError("no figure")
     pl.plot_timeseries = broken
     try:

@@ -411,6 +411,11 @@ SPEC: dict[str, SceneKey] = {
     ),
     "fields": SceneKey("output", True, _bool, "write fields.xdmf"),
     "plots": SceneKey("output", True, _bool, "write PNG plots"),
+    "plotter": SceneKey(
+        "output", "pillow", _choice("pillow", "matplotlib"),
+        "what draws the 1-D run's PNGs: pillow (fast, no Matplotlib import) or matplotlib "
+        "(publication quality)",
+    ),
     "checkpoint": SceneKey("output", True, _bool, "write a checkpoint at output steps"),
     "error_estimate": SceneKey(
         "output",
