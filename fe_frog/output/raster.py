@@ -69,7 +69,8 @@ def nice_ticks(lo: float, hi: float, max_intervals: int = 8) -> np.ndarray:
     for exp in (k - 1, k, k + 1, k + 2):
         for m in (1, 2, 5):
             step = m * 10.0**exp
-            first, last = math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9)
+            tol = 1e-9 * max(1.0, abs(lo / step), abs(hi / step))  # ends on a tick count
+            first, last = math.ceil(lo / step - tol), math.floor(hi / step + tol)
             if last - first <= n:
                 ticks = np.arange(first, last + 1) * step
                 return np.where(np.abs(ticks) < step * 1e-9, 0.0, ticks)
