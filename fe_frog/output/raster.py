@@ -291,6 +291,8 @@ class Axes:
         box, and reduced with a box filter: their anti-aliasing.
         """
         k = self.fig.scale
+        if all(it[0] == "image" for it in self.items) and not self.legend_opts:
+            k = 1  # cells on whole pixels: nothing to smooth (3x faster for θ(x, τ))
         x0, y0, x1, y1 = self.box
         w, h = (x1 - x0) * k, (y1 - y0) * k
         layer = Image.new("RGB", (w, h), "white")
@@ -414,7 +416,7 @@ class Axes:
                  "lower left": (m, h - m - bh), "lower right": (w - m - bw, h - m - bh),
                  "upper center": (0.5 * (w - bw), m), "lower center": (0.5 * (w - bw), h - m - bh)}
         if loc == "best":  # the spot over the fewest points of the lines (Matplotlib's order)
-            k = self.fig.scale
+            k = w / (self.box[2] - self.box[0])
             pts = np.concatenate([self.to_px(it[1], it[2], origin=False) * k for it in self.items
                                   if it[0] in ("line", "cline", "star")])  # fmt: skip
 
