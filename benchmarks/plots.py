@@ -8,9 +8,10 @@ series and fields; then, for each plotter, ``--repeat`` fresh processes (medians
 * import the backend (Pillow, or Matplotlib's Figure and Agg canvas, with the module);
 * draw timeseries.png, phase.png and fields.png one after the other, twice: the first
   time (cold: fonts loaded, caches filled) and again (warm);
-* draw the three as the run's worker does (:func:`fe_frog.output.plotting.plot_run`
-  with ``fork=True``: two in forked children while the process draws the third), warm:
-  the plots' share of a run's critical path once the solve ends.
+* draw the three with :func:`fe_frog.output.plotting.plot_run` from the full series
+  (decimation and the fields' read included), warm: in this process (``plot_run``), and
+  as the run's worker does (``plot_run forked``: two in forked children while the
+  process draws the third): the plots' share of a run's critical path after the solve.
 
 Both plotters draw the same decimated series in the same run. Prints a table (and writes
 results/benchmarks/plots.md); the last row is matplotlib / pillow.
@@ -62,10 +63,11 @@ for tag in ("cold", "warm"):
         res[f"{tag} {name}"] = time.perf_counter() - t
 shutil.copy(run_dir / "fields.h5", out / "fields.h5")
 summary["scene"]["output"]["plotter"] = plotter
-t = time.perf_counter()
-drawn = plot_run(out, full, summary, fork=True)
-res["forked"] = time.perf_counter() - t
-assert len(drawn) == 3, drawn
+for fork in (False, True):
+    t = time.perf_counter()
+    drawn = plot_run(out, full, summary, fork=fork)
+    res["plot_run forked" if fork else "plot_run"] = time.perf_counter() - t
+    assert len(drawn) == 3, drawn
 print(json.dumps(res))
 """
 
@@ -108,7 +110,7 @@ def main() -> int:
             for name in NAMES:
                 shutil.copy(tmp / f"{plotter}0" / f"{name}.png", keep / f"{name}.png")
     cols = ["import", *(f"cold {n}" for n in NAMES), "cold 3 PNGs", *(f"warm {n}" for n in NAMES),
-            "warm 3 PNGs", "forked"]  # fmt: skip
+            "warm 3 PNGs", "plot_run", "plot_run forked"]  # fmt: skip
     for m in med.values():
         m["cold 3 PNGs"] = sum(m[f"cold {n}"] for n in NAMES)
         m["warm 3 PNGs"] = sum(m[f"warm {n}"] for n in NAMES)
