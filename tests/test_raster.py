@@ -90,6 +90,16 @@ def test_a_band_shades_its_columns_and_no_others():
     assert np.all(img[31:269, 130, 0] == 128)  # full height
 
 
+def test_the_secondary_top_axis_ticks_sit_at_their_bottom_axis_values():
+    fig, ax = _figure()
+    ax.secondary_top(7.0, "t [s]")  # t = 7 τ
+    img = np.asarray(fig.render())
+    cols = 38 + np.flatnonzero(img[27, 38:, 0] < 100)  # tick marks' ink over the frame
+    ticks = np.arange(0.0, 71.0, 10.0)  # 1-2-5 ticks of [0, 70]
+    expect = 40 + ticks / 7.0 / 10.0 * 320  # at τ = t / 7 on columns 40..360
+    assert cols.size == ticks.size and np.all(np.abs(cols - expect) <= 1.0), (cols, expect)
+
+
 def test_unicode_labels_render():
     fig, ax = _figure()
     ax.set_ylabel("θ ż τ ε ±")

@@ -33,22 +33,28 @@ __all__ = ["Axes", "Figure", "Mappable", "colormap", "font", "nice_ticks", "tick
            "to_rgb"]  # fmt: skip
 
 
+#: DejaVu Sans where a system keeps it, if Matplotlib's copy is not there
+_SYSTEM_FONTS = ("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+                 "/usr/share/fonts/TTF/DejaVuSans.ttf", "/usr/share/fonts/dejavu/DejaVuSans.ttf")
+
+
 @lru_cache(maxsize=1)
 def _font_path() -> str | None:
-    """Matplotlib's DejaVu Sans, located without importing Matplotlib (None: not installed)."""
+    """Matplotlib's DejaVu Sans, located without importing Matplotlib, else a system one."""
     try:
         spec = importlib.util.find_spec("matplotlib")
     except (ImportError, ValueError):
-        return None
-    if spec is None or not spec.submodule_search_locations:
-        return None
-    path = Path(spec.submodule_search_locations[0]) / "mpl-data/fonts/ttf/DejaVuSans.ttf"
-    return str(path) if path.is_file() else None
+        spec = None
+    if spec is not None and spec.submodule_search_locations:
+        path = Path(spec.submodule_search_locations[0]) / "mpl-data/fonts/ttf/DejaVuSans.ttf"
+        if path.is_file():
+            return str(path)
+    return next((p for p in _SYSTEM_FONTS if Path(p).is_file()), None)
 
 
 @lru_cache(maxsize=32)
 def font(px: int):
-    """DejaVu Sans at ``px`` pixels (Pillow's own font when Matplotlib's is not there)."""
+    """DejaVu Sans at ``px`` pixels (Pillow's own font, without θ, if there is none)."""
     path = _font_path()
     if path is None:
         return ImageFont.load_default(px)
