@@ -21,6 +21,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
+# The compiled FE model's operators are built, not read from a user's cache, so a test's
+# outcome does not depend on what earlier runs left there (the CLI processes the tests
+# start inherit this); tests/test_operator_cache.py turns the cache on in a tmp directory.
+os.environ["FE_FROG_OPERATOR_CACHE"] = "off"
 
 
 def _comm():

@@ -160,7 +160,7 @@ def test_the_banded_operators_are_the_ones_dolfinx_assembled(comm, degree):
         r0, r1 = A.getOwnershipRange()
         indptr, cols, vals = A.getValuesCSR()
         rows = np.repeat(np.arange(r0, r1), np.diff(indptr))
-        i, j = th._pos[rows], th._pos[cols]
+        i, j = th._ex.pos[rows], th._ex.pos[cols]
         assert np.array_equal(band.reshape(n, w)[i, j - i + th.kb], vals)  # entry for entry
     # p = s·θ: the wall reaction of the elasticity solve, and eq. (9)
     theta = np.cos(1.3 * th.x) + 0.2 * th.x

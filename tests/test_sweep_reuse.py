@@ -89,15 +89,13 @@ def test_the_set_up_reads_only_its_keys(monkeypatch, kw):
     writes fields and describes itself.
     """
     from fe_frog.cloop import build as cloop
-    from fe_frog.models.fe.problem import FEThermal
 
     scene = Scene.from_dict({**BASE, **kw})
     seen: set = set()
     groups = Scene.groups.fget
     monkeypatch.setattr(Scene, "groups", property(lambda s: _Reads(groups(s), seen)))
     scene.values = _Reads(scene.values, seen)
-    th = BandedFEThermal(MPI.COMM_SELF, scene, FEThermal(MPI.COMM_SELF, scene, fields=True),
-                         cloop.load(MPI.COMM_SELF)[0])  # fmt: skip
+    th = BandedFEThermal.build(MPI.COMM_SELF, scene, True, cloop.load(MPI.COMM_SELF)[0])
     x, out = th.vector(), th.vector()
     th.set_initial(x)
     th.stage_hom(0.01, x, 1.0, out, keep=True)
@@ -105,6 +103,7 @@ def test_the_set_up_reads_only_its_keys(monkeypatch, kw):
     if th._Kb_gap is not None:
         th.stage_hom_open(0.01, x, 1.0, out, keep=True)
     th.update_fields(x)
+    th.field_values(x, free=True)
     th.describe()
     th.destroy()
     assert seen <= {*SETUP_KEYS, "Bi"}, sorted(seen - {*SETUP_KEYS, "Bi"})

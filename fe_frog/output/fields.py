@@ -10,8 +10,10 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from fe_frog.fem._dolfinx import fem, io
+if TYPE_CHECKING:  # DOLFINx is imported where a writer needs it: the 1-D writer on
+    from dolfinx import fem  # cached operators (field maps) runs without it
 
 __all__ = ["FieldWriter", "XdmfSeries"]
 
@@ -36,6 +38,8 @@ class XdmfSeries:
         #: SI scales: displacement U* = L α T0 (1 + ν)/(1 − ν), temperature T0, stress P*
         self._U_scale = p.L * p.alpha1 * p.T0 * (1.0 + p.nu1) / (1.0 - p.nu1)
         self._T0, self._P = p.T0, p.P_star
+        from fe_frog.fem._dolfinx import io
+
         self.f: dict[str, fem.Function] = {}
         msh = problem.msh
         self._xdmf = io.XDMFFile(msh.comm, str(self.path), "a" if append else "w")
@@ -61,6 +65,8 @@ class XdmfSeries:
         θ, T_K, u, U_m (P1, u a vector of the plate's dimension), then per cell each of
         ``stresses`` and σ_xx in Pa, in that order (the XDMF order).
         """
+        from fe_frog.fem._dolfinx import fem
+
         msh = self.problem.msh
         V1 = fem.functionspace(msh, ("Lagrange", 1))
         W1 = fem.functionspace(msh, ("Lagrange", 1, (msh.topology.dim,)))
@@ -132,7 +138,9 @@ class FieldWriter:
     The file has the layout of DOLFINx's ``XDMFFile`` (a PolyLine mesh, one temporal
     collection per field, HDF5 datasets ``/Function/<name>/<time>``), so ParaView's
     Xdmf3ReaderT and :func:`fe_frog.output.series.load_run` read it the same way. It is written
-    with h5py by rank 0, from values gathered there (a 1-D mesh is small): DOLFINx
+    with h5py by rank 0, from values gathered there (a 1-D mesh is small), or, for the
+    compiled FE model, from its field maps (``field_values``: DOLFINx's interpolations as
+    linear maps of Θ, taken once; no DOLFINx in the run then). DOLFINx
     rewrites its XML document and reopens the HDF5 file for every Function it writes,
     which cost five times the whole time step loop of a planned run. Nodes are stored
     sorted by x. The datasets are written at every output time; the XML document (which
@@ -163,17 +171,15 @@ class FieldWriter:
         #: SI scales: displacement U* = L α T0 (1 + ν)/(1 − ν), temperature T0, stress P*
         self._U_scale = p.L * p.alpha1 * p.T0 * (1.0 + p.nu1) / (1.0 - p.nu1)
         self._T0, self._P = p.T0, p.P_star
-        msh = problem.msh
-        self.comm = msh.comm
-        V1 = fem.functionspace(msh, ("Lagrange", 1))
-        W0 = fem.functionspace(msh, ("DG", 0))
-        self.f = {"theta": fem.Function(V1, name="theta"), "u": fem.Function(V1, name="u"),
-                  "sigma_xx": fem.Function(W0, name="sigma_xx")}  # fmt: skip
-        theta, u = problem.theta, problem.update_fields()["u"]
-        self._sigma_expr = fem.Expression(u.dx(0) - theta, W0.element.interpolation_points)
-        # where each rank's owned values go in the file: nodes and cells sorted by x
-        xv = self._gather(V1.tabulate_dof_coordinates()[: self._owned(V1), 0])
-        xc = self._gather(W0.tabulate_dof_coordinates()[: self._owned(W0), 0])
+        self.comm = problem.comm
+        # the field maps of the compiled FE model (sorted arrays on every rank), else
+        # DOLFINx's Functions, interpolated and gathered on rank 0
+        maps = getattr(problem, "field_values", None)
+        self._maps = maps is not None and maps() is not None
+        if self._maps:
+            xv, xc = problem.field_points()
+        else:
+            xv, xc = self._functions(problem)
         self._times: list[float] = []
         self._grids: dict = {}
         self._h5 = None
@@ -186,6 +192,8 @@ class FieldWriter:
         if self.comm.rank != 0:
             return
         self._node_order, self._cell_order = np.argsort(xv), np.argsort(xc)
+        if self._maps:  # already sorted
+            self._node_order, self._cell_order = np.arange(xv.size), np.arange(xc.size)
         n = xv.size
         import h5py
 
@@ -207,6 +215,40 @@ class FieldWriter:
         self._n, self._nc = n, xc.size
         self._write_xml()
 
+    def _functions(self, problem):
+        """The DOLFINx Functions the fields are interpolated into, and their x (rank 0)."""
+        from fe_frog.fem._dolfinx import fem
+
+        msh = problem.msh
+        V1 = fem.functionspace(msh, ("Lagrange", 1))
+        W0 = fem.functionspace(msh, ("DG", 0))
+        self.f = {"theta": fem.Function(V1, name="theta"), "u": fem.Function(V1, name="u"),
+                  "sigma_xx": fem.Function(W0, name="sigma_xx")}  # fmt: skip
+        theta, u = problem.theta, problem.update_fields()["u"]
+        self._sigma_expr = fem.Expression(u.dx(0) - theta, W0.element.interpolation_points)
+        # where each rank's owned values go in the file: nodes and cells sorted by x
+        xv = self._gather(V1.tabulate_dof_coordinates()[: self._owned(V1), 0])
+        xc = self._gather(W0.tabulate_dof_coordinates()[: self._owned(W0), 0])
+        return xv, xc
+
+    def _values(self) -> dict | None:
+        """θ, u, σ_xx now, in the file's order, on rank 0 (None elsewhere; collective)."""
+        if self._maps:
+            vals = self.problem.field_values()
+        else:
+            fields = self.problem.update_fields()
+            f = self.f
+            f["theta"].interpolate(fields["theta"])
+            f["u"].interpolate(fields["u"])
+            f["sigma_xx"].interpolate(self._sigma_expr)
+            vals = {k: self._gather(fn.x.array[: self._owned(fn.function_space)])
+                    for k, fn in f.items()}  # fmt: skip
+        if self.comm.rank != 0:
+            return None
+        node, cell = self._node_order, self._cell_order
+        return {"theta": vals["theta"][node], "u": vals["u"][node],
+                "sigma_xx": vals["sigma_xx"][cell]}  # fmt: skip
+
     @staticmethod
     def _owned(V) -> int:
         return V.dofmap.index_map.size_local * V.dofmap.index_map_bs
@@ -226,18 +268,9 @@ class FieldWriter:
 
     def write(self, tau: float) -> None:
         """Write all fields at time τ (collective)."""
-        fields = self.problem.update_fields()
-        f = self.f
-        f["theta"].interpolate(fields["theta"])
-        f["u"].interpolate(fields["u"])
-        f["sigma_xx"].interpolate(self._sigma_expr)
-        vals = {k: self._gather(fn.x.array[: self._owned(fn.function_space)])
-                for k, fn in f.items()}  # fmt: skip
-        if self.comm.rank != 0:
+        out = self._values()
+        if out is None:
             return
-        node, cell = self._node_order, self._cell_order
-        out = {"theta": vals["theta"][node], "u": vals["u"][node],
-               "sigma_xx": vals["sigma_xx"][cell]}  # fmt: skip
         out["T_K"] = self._T0 * out["theta"]
         out["U_m"] = self._U_scale * out["u"]
         out["sigma_xx_Pa"] = self._P * out["sigma_xx"]

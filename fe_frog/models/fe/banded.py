@@ -1,27 +1,26 @@
 """The 1-D FE model on the compiled loop: DOLFINx's assembled operators in band form.
 
 In 1-D the heat operators of :mod:`fe_frog.fem.heat` are banded once the dofs are sorted
-along x (half bandwidth 1 for P1, 2 for P2; DOLFINx numbers P2 dofs, and the dofs of
-several ranks, in another order). :class:`BandedFEThermal` takes, once, after DOLFINx
-assembled them, the entries of the PETSc matrices M (consistent) and Kt = K + Bi B, and
-the vectors ∫φ_i (the lumped mass and the heat integral), b (the wall load and the wall
-sum θ(−1) + θ(1)) and the pressure weights s with p = s·Θ: the wall reaction of
-:class:`~fe_frog.fem.elasticity.Elasticity` written as one functional of θ (s = Cᵀ Z A⁻¹ w_a −
-w_c, one elasticity solve; it equals eq. (9), ½∫θ dx, to round-off), or ½∫φ_i for
-``pressure = "eq9"``. The discretization is DOLFINx's, entry for entry; only the
+along x (half bandwidth 1 for P1, 2 for P2). :mod:`fe_frog.models.fe.extract` takes them,
+once, from DOLFINx's PETSc matrices and vectors into
+:class:`~fe_frog.models.fe.operators.BandedOperators` (M, Kt = K + Bi B in band form, ∫φ_i,
+b, b_R, θ0, the pressure weights s with p = s·Θ, the field maps), and
+:mod:`fe_frog.models.fe.operators` caches them on disk: a run whose operators are cached
+imports no DOLFINx. The discretization is DOLFINx's, entry for entry; only the
 factorization of (M + c Kt) is another one (a band LU, ``loop_banded.c``), so the results
 are the PETSc engine's to round-off.
 
 The vectors of this backend are NumPy arrays of the whole system, in the sorted order,
-on every rank: the redundant small-system path. Every rank gathers the operators once
-and then runs the same loop on the same data, with no collective per step; the values
-every "collective" method returns are the same on every rank by construction.
+on every rank: the redundant small-system path. Every rank holds the operators and runs
+the same loop on the same data, with no collective per step; the values every
+"collective" method returns are the same on every rank by construction.
 
 :class:`CompiledFrogSlider1D` is :class:`~fe_frog.models.compiled.CompiledCoupler` on this
 backend: ``fe_frog_run_banded`` runs the steps between output milestones; at a milestone
-the fields are written through DOLFINx (:meth:`CompiledFrogSlider1D.update_fields` copies
-Θ into the Function and solves the elasticity there). Checkpoints hold (x, θ) as the PETSc
-engine's do, so either engine restarts from the other's.
+the fields come from the field maps (:meth:`CompiledFrogSlider1D.field_values`), or for a
+system too large for them through DOLFINx (:meth:`CompiledFrogSlider1D.update_fields`).
+Checkpoints hold (x, θ) as the PETSc engine's do, so either engine restarts from the
+other's.
 """
 
 from __future__ import annotations
@@ -33,9 +32,7 @@ from fe_frog.cloop import layout as loop_layout
 from fe_frog.config.capabilities import check_supported
 from fe_frog.core.parameters import ParameterError
 from fe_frog.engine.coupler import Thermal
-from fe_frog.fem.mesh import LEFT, RIGHT
 from fe_frog.models.compiled import CompiledCoupler
-from fe_frog.models.fe.problem import FEThermal
 
 __all__ = ["SETUP_KEYS", "BandedFEThermal", "CompiledFrogSlider1D", "Setups",
            "too_large_to_replicate"]  # fmt: skip
@@ -60,11 +57,11 @@ def too_large_to_replicate(comm, values: dict) -> str | None:
     """Why ``engine = "auto"`` keeps a parallel FE run distributed (None: it replicates).
 
     Every rank holds the whole system on this path, which pays while the system is small:
-    from :data:`fe_frog.fem.linalg.REDUNDANT_BELOW` dofs on, as for the redundant LU, a run on
+    from :data:`fe_frog.core.operators.REDUNDANT_BELOW` dofs on, as for the redundant LU, a run on
     several ranks stays on the distributed PETSc loop (``engine = "compiled"`` replicates
     it anyway).
     """
-    from fe_frog.fem.linalg import REDUNDANT_BELOW
+    from fe_frog.core.operators import REDUNDANT_BELOW
 
     dofs = values["cells"] * values["degree"] + 1
     if comm.size == 1 or values["engine"] == "compiled" or dofs < REDUNDANT_BELOW:
@@ -81,45 +78,31 @@ class BandedFEThermal(Thermal):
     Args:
         comm: communicator (every rank holds the whole system).
         scene: the scene.
-        fe: the DOLFINx backend that assembled the operators (kept: θ0, fields).
+        ops: the operators (:class:`~fe_frog.models.fe.operators.BandedOperators`).
         lib: ``(ffi, lib)`` of the compiled loop (its band factorization and stage).
+        built: ``(fe, extraction)``, the DOLFINx backend that assembled ``ops`` and its
+            :class:`~fe_frog.models.fe.extract.Extraction` (None: ``ops`` came from the
+            cache, and the run needs no DOLFINx; the large systems' fields need it).
+
+    :meth:`build` makes one, through the operator cache.
     """
 
     model_name = "fe"
 
-    def __init__(self, comm, scene, fe: FEThermal, lib) -> None:
-        self.comm, self.scene, self.fe = comm, scene, fe
+    def __init__(self, comm, scene, ops, lib, built=None) -> None:
+        self.comm, self.scene, self.ops = comm, scene, ops
+        self.fe, self._ex = (None, None) if built is None else built
+        self._pvec = None  # a PETSc vector of V (built backends: update_fields), on demand
         self._ffi, self._lib = lib
-        V = fe.V
-        im = V.dofmap.index_map
-        self._lo, self._n_own = int(im.local_range[0]), int(im.size_local)
-        n = int(im.size_global)
-        x = self._global(V.tabulate_dof_coordinates()[: self._n_own, 0])
-        order = np.argsort(x, kind="stable")  # sorted position -> PETSc index
-        self._pos = np.empty(n, dtype=np.int64)
-        self._pos[order] = np.arange(n)  # PETSc index -> sorted position
-        self._own = self._pos[self._lo : self._lo + self._n_own]  # owned dofs' positions
-        self.x = x[order]
-        self.n = n
-        heat = fe.heat
-        self.lumped = heat.M is None
-        trip = [self._triplets(heat.Kt)]
-        if not self.lumped:
-            trip.append(self._triplets(heat.M))
-        self.kb = max(1, max(int(np.max(np.abs(r - c))) for r, c, _ in trip))
-        self.Kb = self._band(*trip[0])
-        self.Mb = None if self.lumped else self._band(*trip[1])
-        mv = self._vector(heat.mvec)
-        bv = self._vector(heat.b)
-        sv = self._reaction_weights() if fe.pressure_mode == "reaction" else 0.5 * mv
-        #: [∫φ_i | b | s], as loop_banded.c reads them
-        self.vec = np.ascontiguousarray(np.concatenate([mv, bv, sv]))
+        self.n, self.kb, self.lumped, self.x = ops.n, ops.kb, ops.lumped, ops.x
+        self.Kb, self.Mb, self.vec = ops.Kb, ops.Mb, ops.vec
+        n = self.n
         self.mv, self.bv, self.sv = self.vec[:n], self.vec[n : 2 * n], self.vec[2 * n :]
         self._slot_len = len(loop_layout.BAND_SLOT) + n * (2 * self.kb + 2)
         #: the compiled loop's factorizations (it keeps them across calls)
         self.slots = max(4, min(SLOTS, SLOT_BUDGET // self._slot_len))
         self.cache = np.zeros(len(loop_layout.BAND_HEAD) + self.slots * self._slot_len)
-        self._Kb_gap = self._gap_operator(scene)
+        self._Kb_gap = ops.Kb_gap
         #: the compiled loop's factorizations of the open contact's K + Bi_gap B (as many
         #: slots; only the head when there is no gap operator)
         self.cache_gap = np.zeros(len(loop_layout.BAND_HEAD))
@@ -128,16 +111,31 @@ class BandedFEThermal(Thermal):
             self._p_Kb_gap = self._ffi.from_buffer("double[]", self._Kb_gap)
             self.cache_gap = np.zeros(self.cache.size)
         self.fresh()
-        self._pvec = fe.vector()
         fb = self._ffi.from_buffer
         self._p_Kb = fb("double[]", self.Kb)
         self._p_Mb = self._ffi.NULL if self.Mb is None else fb("double[]", self.Mb)
         self._p_vec = fb("double[]", self.vec)
         self._bR = None  # the right face's wall vector (walls that differ), on demand
 
+    @classmethod
+    def build(cls, comm, scene, fields: bool, lib) -> BandedFEThermal:
+        """The backend of ``scene``, its operators from the cache or assembled (collective)."""
+        from fe_frog.models.fe import operators
+
+        def assemble():
+            from fe_frog.models.fe.extract import assemble
+
+            ops, fe, ex = assemble(comm, scene, fields)
+            return ops, (fe, ex)
+
+        v = scene.values
+        ops, built = operators.cached(comm, Setups.key(scene, fields),
+                                      v["cells"] * v["degree"] + 1, assemble)  # fmt: skip
+        return cls(comm, scene, ops, lib, built)
+
     def fresh(self) -> None:
         """Forget every factorization (the loop's and Python's): as just built."""
-        from fe_frog.fem.linalg import OperatorCache
+        from fe_frog.core.operators import OperatorCache
 
         self.cache[:] = 0.0
         self.cache_gap[:] = 0.0
@@ -146,86 +144,12 @@ class BandedFEThermal(Thermal):
             self._units_gap = OperatorCache(lambda c: self._build_slot(c, gap=True),
                                             lambda _s: None)  # fmt: skip
 
-    # ------------------------------------------------------------- extraction
-    def _global(self, own: np.ndarray) -> np.ndarray:
-        """The whole vector (PETSc order) from every rank's owned part (collective)."""
-        own = np.array(own, dtype=float)
-        parts = [(self._lo, own)] if self.comm.size == 1 else self.comm.allgather((self._lo, own))
-        out = np.empty(sum(p.size for _, p in parts))
-        for lo, p in parts:
-            out[lo : lo + p.size] = p
-        return out
-
-    def _vector(self, vec) -> np.ndarray:
-        """A PETSc vector of V in the sorted order (collective)."""
-        g = self._global(vec.getArray(readonly=True)[: self._n_own])
-        out = np.empty_like(g)
-        out[self._pos] = g
-        return out
-
-    def _triplets(self, A):
-        """(rows, cols, values) of an assembled matrix, sorted positions (collective)."""
-        r0, r1 = A.getOwnershipRange()
-        indptr, cols, vals = A.getValuesCSR()
-        rows = np.repeat(np.arange(r0, r1), np.diff(indptr))
-        parts = self.comm.allgather((rows, np.asarray(cols, dtype=np.int64), vals.copy()))
-        rows, cols, vals = (np.concatenate([p[k] for p in parts]) for k in range(3))
-        return self._pos[rows], self._pos[cols], vals
-
-    def _band(self, rows, cols, vals) -> np.ndarray:
-        """Band storage: out[i, j − i + kb] = A_ij (flattened, C order)."""
-        out = np.zeros((self.n, 2 * self.kb + 1))
-        out[rows, cols - rows + self.kb] = vals
-        return np.ascontiguousarray(out.ravel())
-
-    def _gap_operator(self, scene) -> np.ndarray | None:
-        """K + Bi_gap B as DOLFINx assembles it (FEThermal.stage_hom_open), if it differs.
-
-        Assembled at set-up (collective) when the contact can open with another Biot number.
-        """
-        v = scene.values
-        Bi, Bi_gap = float(scene.groups["Bi"]), v["Bi_gap"]
-        if v["contact"] != "unilateral" or Bi_gap is None or float(Bi_gap) == Bi:
-            return None
-        from fe_frog.fem.heat import Heat
-
-        fe = self.fe
-        heat = Heat(fe.V, fe._ds, float(Bi_gap), mass=v["mass"], prefix="fe_frog_heat_gap_")
-        rows, cols, vals = self._triplets(heat.Kt)
-        heat.destroy()
-        if np.max(np.abs(rows - cols)) > self.kb:
-            raise AssertionError("the gap operator's band is wider than the contact one's")
-        return self._band(rows, cols, vals)
-
-    def _reaction_weights(self) -> np.ndarray:
-        """s with s·θ = Elasticity(θ), the mean wall reaction: Cᵀ Z A⁻¹ w_a − w_c (collective).
-
-        p = ½(R_left − R_right), R = a·u − c·θ, u = A⁻¹ Z C θ (Z: the wall rows zeroed), so
-        p = w_a·A⁻¹ Z C θ − w_c·θ with w = ½(left − right); A is symmetric.
-        """
-        el = self.fe.elasticity
-        (a_l, c_l), (a_r, c_r) = el._react[LEFT], el._react[RIGHT]
-        wa, wc, y, s = (a_l.duplicate() for _ in range(4))
-        wa.waxpy(-1.0, a_r, a_l)
-        wa.scale(0.5)
-        wc.waxpy(-1.0, c_r, c_l)
-        wc.scale(0.5)
-        el.ksp.solve(wa, y)
-        y.array[el._bc_owned] = 0.0
-        el.C.multTranspose(y, s)
-        s.axpy(-1.0, wc)
-        out = self._vector(s)
-        for v in (wa, wc, y, s):
-            v.destroy()
-        return out
-
     # ------------------------------------------------------------- vectors
     def vector(self) -> np.ndarray:  # noqa: D102
         return np.zeros(self.n)
 
     def set_initial(self, out: np.ndarray) -> None:  # noqa: D102
-        self.fe.set_initial(self._pvec)
-        out[:] = self._vector(self._pvec)
+        out[:] = self.ops.theta0
 
     def combine(self, out, terms) -> None:  # noqa: D102
         a, x = terms[0]
@@ -263,7 +187,7 @@ class BandedFEThermal(Thermal):
     def right_vector(self) -> np.ndarray:
         """b_R, the wall vector of the face x = +1 alone, sorted (collective on first use)."""
         if self._bR is None:
-            self._bR = np.ascontiguousarray(self._vector(self.fe.heat.b_right()))
+            self._bR = self.ops.bR
             #: [∫φ_i | b_R | s]: the stage of a unit flux at x = +1 (unit_right)
             self._vecR = np.ascontiguousarray(np.concatenate([self.mv, self._bR, self.sv]))
             self._p_vecR = self._ffi.from_buffer("double[]", self._vecR)
@@ -305,14 +229,37 @@ class BandedFEThermal(Thermal):
         return float(np.max(np.abs(ef / sc)))
 
     # ------------------------------------------------------------- fields, checkpoints
+    @property
+    def _own(self) -> np.ndarray:
+        """The sorted positions of this rank's owned PETSc dofs (built backends only)."""
+        return self._ex.own
+
     def petsc_theta(self, theta: np.ndarray):
-        """θ as a PETSc vector of V (this rank's owned dofs; no communication)."""
-        self._pvec.array[: self._n_own] = theta[self._own]
+        """θ as a PETSc vector of V (this rank's owned dofs; no communication; built only)."""
+        if self._pvec is None:
+            self._pvec = self.fe.vector()
+        self._pvec.array[: self._ex.own.size] = theta[self._ex.own]
         return self._pvec
 
     def update_fields(self, theta: np.ndarray, *, free: bool = False) -> dict:
-        """θ and u as DOLFINx Functions (collective), as :meth:`FEThermal.update_fields`."""
+        """θ and u as DOLFINx Functions (collective; backends built, not cached, only)."""
+        if self.fe is None:
+            raise RuntimeError("operators from the cache: no DOLFINx Functions "
+                               "(field_values gives the fields)")  # fmt: skip
         return self.fe.update_fields(self.petsc_theta(theta), free=free)
+
+    def field_values(self, theta: np.ndarray, *, free: bool = False) -> dict | None:
+        """The field writer's θ, u (vertices) and σ_xx (cells), sorted by x, or None.
+
+        From the field maps (:mod:`~fe_frog.models.fe.operators`): the same on every rank,
+        no communication, no DOLFINx. None for a system too large for maps.
+        """
+        m = self.ops.maps
+        if not m:
+            return None
+        tag = "_free" if free else ""
+        return {"theta": m["Ft"] @ theta, "u": m["Fu" + tag] @ theta,
+                "sigma_xx": m["Fs" + tag] @ theta}  # fmt: skip
 
     def gather(self, theta):  # noqa: D102
         if self.comm.rank != 0:
@@ -338,7 +285,7 @@ class BandedFEThermal(Thermal):
         return self._units.builds + gap + kernel
 
     def describe(self) -> dict:  # noqa: D102
-        d = self.fe.describe()
+        d = dict(self.ops.describe)
         d["operators"] = (
             f"DOLFINx's assembled M, K + Bi B, b, p weights in band form (half bandwidth "
             f"{self.kb}), factorized per c by a band LU; the whole system on every rank"
@@ -347,8 +294,10 @@ class BandedFEThermal(Thermal):
 
     def destroy(self) -> None:  # noqa: D102
         self._units.clear()
-        self._pvec.destroy()
-        self.fe.destroy()
+        if self._pvec is not None:
+            self._pvec.destroy()
+        if self.fe is not None:
+            self.fe.destroy()
 
 
 class CompiledFrogSlider1D(CompiledCoupler):
@@ -371,25 +320,25 @@ class CompiledFrogSlider1D(CompiledCoupler):
         self.want_fields = fields
         if setups is None:
             self._shared = False
-            th = BandedFEThermal(comm, scene, FEThermal(comm, scene, fields=fields), lib)
+            th = BandedFEThermal.build(comm, scene, fields, lib)
         else:
             self._shared = True
             th = setups.backend(comm, scene, fields, lib)
-        self.fe = th.fe
+        self.fe = th.fe  # None: operators from the cache (no DOLFINx in this run)
         super().__init__(comm, scene, th)
-        self.msh, self.V, self.facet_tags = self.fe.msh, self.fe.V, self.fe.facet_tags
-        self.heat = self.fe.heat
-        self.theta = self.fe.theta
+        if self.fe is not None:
+            self.msh, self.V, self.facet_tags = self.fe.msh, self.fe.V, self.fe.facet_tags
+            self.heat, self.theta = self.fe.heat, self.fe.theta
 
     @property
     def pressure_mode(self) -> str:
         """``reaction`` or ``eq9``."""
-        return self.fe.pressure_mode
+        return self.th.ops.describe["pressure"]
 
     @property
     def elasticity(self):
-        """The elasticity problem, if built."""
-        return self.fe.elasticity
+        """The elasticity problem, if built (None from the cache)."""
+        return None if self.fe is None else self.fe.elasticity
 
     def _model_arrays(self) -> tuple:
         return ()
@@ -413,6 +362,15 @@ class CompiledFrogSlider1D(CompiledCoupler):
     def update_fields(self) -> dict:
         """θ and u of the current state as Functions (collective; output times only)."""
         return self.th.update_fields(self.now.theta, free=self.contact_open)
+
+    def field_values(self) -> dict | None:
+        """The fields of the current state as sorted arrays (the field maps), or None."""
+        return self.th.field_values(self.now.theta, free=self.contact_open)
+
+    def field_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """The x of the vertices and of the cell midpoints, sorted (with the field maps)."""
+        m = self.th.ops.maps
+        return m["xv"], m["xc"]
 
     def destroy(self) -> None:
         """Free the backend, unless it is shared (its :class:`Setups` frees it)."""
@@ -458,7 +416,7 @@ class Setups:
             self._backend.fresh()
             return self._backend
         self.close()
-        self._backend = BandedFEThermal(comm, scene, FEThermal(comm, scene, fields=fields), lib)
+        self._backend = BandedFEThermal.build(comm, scene, fields, lib)
         self._key = key
         return self._backend
 
