@@ -186,9 +186,9 @@ class Plan:
             *[f"  - {r}" for r in self.reasoning],
         ]
         if self.tier is not None and self.tier["tier"] != "the κ-scaled 1-D layer":
-            lines[1:4] = ["choice: " + ", ".join(f"{k} = {v!r}" for k, v in c.items()),
-                          "predicted error, solve time: none (no error or cost model for the "
-                          "plate models)"]  # fmt: skip
+            lines[3] = "predicted solve time: none (no cost model for the plate models)"
+            if "sizing" not in self.tier:
+                lines[2] = "predicted error: none (the plate tier is not sized, see warnings)"
         if self.warnings:
             lines += ["warnings:", *[f"  - {w}" for w in self.warnings]]
         if self.alternatives:
@@ -516,8 +516,9 @@ def _plan_plate(scene: Scene, *, safety, models_path, allowed, comm, lift_off=No
 
     The exact tiers first; where only lift-off rules out the 1-D layer and ``lift_off`` is
     given, its estimated error (:mod:`fe_frog.analysis.tier_error`) decides. The 1-D layer
-    is planned as any 1-D scene (an inexact one for the rest of rtol); the plate models
-    have no error or cost model, so a plate tier keeps the scene's discretization.
+    is planned as any 1-D scene (an inexact one for the rest of rtol); a plate tier is
+    sized by :func:`fe_frog.analysis.plate_sizing.size_plate` (time and thickness by the
+    layer's 1-D plan, the in-plane mesh by static lift-off solves).
     """
     from fe_frog.analysis import tier_error as te
     from fe_frog.analysis.tiers import cheapest_tier
@@ -541,17 +542,11 @@ def _plan_plate(scene: Scene, *, safety, models_path, allowed, comm, lift_off=No
         plan.requested["rtol"] = rtol
         plan.tier = {**tier.report(), "estimate": est}
         return plan
-    return Plan(
-        scene=tier.scene,
-        choice=dict(tier.keys),
-        predicted_error={q: math.nan for q in quantities},
-        predicted_solve_s=math.nan,
-        requested={"quantities": quantities, "rtol": rtol, "safety": safety},
-        reasoning=head,
-        warnings=["the plate models have no error models: the discretization (cells, the "
-                  "mesh keys, scheme, dt) is the scene's, and accuracy.rtol is not checked"],
-        tier={**tier.report(), "estimate": est},
-    )  # fmt: skip
+    from fe_frog.analysis.plate_sizing import size_plate
+
+    return size_plate(comm, scene, tier, est, head, rtol, quantities, safety=safety,
+                      models_path=models_path, hook=lift_off,
+                      cycles=limit_cycle_quantities)  # fmt: skip
 
 
 def _compiled_schemes(values: dict, em: dict, comm=None, model: str = "modal") -> set[str]:

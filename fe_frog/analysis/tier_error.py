@@ -183,9 +183,18 @@ def tier_line(plan, label) -> str:
     t = plan.tier
     reason = t["why"].split(":")[0]
     if t["tier"] != "the κ-scaled 1-D layer":
-        return (f"planned: {t['tier']} for the {t['full_model']} scene -- exact ({reason}); "
-                f"discretization as given (no error model for the plate models; fe-frog plan "
-                f"explains)")  # fmt: skip
+        head = f"planned: {t['tier']} for the {t['full_model']} scene -- exact ({reason}); "
+        if "sizing" not in t:
+            return head + "discretization as given (not sized; fe-frog plan explains)"
+        c = plan.scene
+        keys = ("cells", "mesh_ny", "mesh_nz") if c["plate_mesh"] == "structured" else (
+            "mesh_h", "mesh_h_corner", "mesh_h_wall")  # fmt: skip
+        mesh = ", ".join(f"{k} = {c[k]:g}" for k in keys if c[k] is not None)
+        err = max(plan.predicted_error.values())
+        met = not any("rtol is not met" in w for w in plan.warnings)
+        return (head + f"{mesh}, {c['scheme']}, dt = {c['dt']:.4g}, sized to rtol = "
+                f"{plan.requested['rtol']:g} (predicted {err:.2g}"
+                + ("" if met else "; NOT met, see the warnings") + "; fe-frog plan explains)")
     err = max(plan.predicted_error.values())
     how = (f"exact ({reason})" if t["exact"] else
            f"estimated lift-off error {t['estimate']['est']:.2g}")  # fmt: skip

@@ -82,7 +82,7 @@ def _static_solver(comm, plate: Scene, contact: str = "unilateral"):
     return st, int(cells)
 
 
-def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0) -> dict:
+def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0, refine=None) -> dict:
     """Run the 1-D scene ``layer`` and, if ``samples`` > 0, the plate's static contact.
 
     Collective on ``comm``.
@@ -98,13 +98,20 @@ def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0) -> dict
             milestones (``output_dtau``) on the Python engine, whose state is that of
             every step it yields, and keeps θ(x) of the initial state and every step (1-D:
             small).
+        refine: the in-plane sizing's callback (:mod:`fe_frog.analysis.plate_sizing`):
+            called with the list of p̄ arrays solved so far (one per mesh, the same picked
+            steps) and the layer's run (``tau``, ``zdot``, ``p``), it returns the next
+            plate scene (a refined in-plane mesh) to solve the same steps on, or None to
+            stop. Its decisions must be the same on every rank
+            (they are: p̄ is global). None: ``plate`` only.
 
     Returns:
         ``tau``, ``zdot``, ``p`` (every step, the layer's own p), ``sample_tau``,
         ``sample_theta_bar`` (the layer's θ̄ = its p by eq. (9)), ``sample_pbar`` (the
         plate's static p̄ for the layer's θ(x), plate units), ``steps_in_tension``,
         ``static_cells``,
-        ``seconds_layer``, ``seconds_static``.
+        ``seconds_layer``, ``seconds_static``; with ``refine`` also ``levels_pbar`` (p̄ of
+        the picked steps on ``plate`` and each refined mesh) and ``levels_cells``.
     """
     from fe_frog.models import make_coupler
 
@@ -144,6 +151,19 @@ def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0) -> dict
             tbar.append(w.theta_bar)
     finally:
         st.destroy()
+    if refine is not None:
+        levels, level_cells = [np.array(pbar)], [cells]
+        nxt = refine(levels, out) if picked else None
+        while nxt is not None:
+            st, c = _static_solver(comm, nxt)
+            try:
+                levels.append(np.array([st.solve(lambda X, th=profiles[i][1]: np.interp(
+                    X[0], x, th)).pbar for i in picked]))  # fmt: skip
+            finally:
+                st.destroy()
+            level_cells.append(c)
+            nxt = refine(levels, out)
+        out.update({"levels_pbar": levels, "levels_cells": level_cells})
     out.update({"sample_tau": out["tau"][picked], "steps_in_tension": int(np.sum(tension > 0)),
                 "sample_theta_bar": np.array(tbar), "sample_pbar": np.array(pbar),
                 "static_cells": cells, "seconds_static": time.perf_counter() - t1})  # fmt: skip

@@ -1,0 +1,113 @@
+"""Sizing the plate tier to accuracy.rtol (fe_frog/analysis/plate_sizing.py, docs/plate3d.md §6).
+
+Where the planner keeps a plate model, it plans the time and thickness discretization as the
+κ-scaled 1-D layer's (half of rtol) and refines the in-plane mesh by static lift-off solves
+until their estimate fits the other half. Checked here against the truth: the planned plate
+run against finer plate runs (2× in-plane and dt / 4; and 2× cells as well), the in-plane
+estimate against the measured difference of the two in-plane meshes, a coarse mesh given
+by the user reported as not meeting rtol, and the keys the user set kept.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fe_frog.analysis.planner import plan_scene
+from fe_frog.analysis.plate_sizing import FACTOR, SHARE_IN
+from fe_frog.config.scene import Scene
+from fe_frog.run import lift_off_samples
+
+#: the unilateral cross-section with free ends, a wall-heated θ0 (it lifts off at τ = 0),
+#: fields asked for (so the plate model is kept: the local P is the answer)
+PLATE = {"model": "auto", "plane": "strain", "plate_mesh": "structured", "aspect": 1.0,
+         "outputs": ["series", "fields"], "fields": True, "contact": "unilateral",
+         "tau_end": 1.0, "output_dtau": 0.05, "theta0": "cosh(5 * x) / cosh(5)",
+         "accuracy_rtol": 0.02, "accuracy_quantities": ["p_max"]}  # fmt: skip
+
+
+def _p(comm, scene: Scene) -> np.ndarray:
+    """(τ, P [Pa]) of a run of ``scene`` (every step, the initial state included)."""
+    from fe_frog.run import make_model
+
+    m = make_model(comm, scene)
+    P = scene.params.P_star
+    rows = [(0.0, m.now.p * P)]
+    rows += [(i.tau, i.p * P) for i in m.evolve(scene["tau_end"], scene["output_dtau"])]
+    m.destroy()
+    return np.array(rows)
+
+
+def _max_p(a: np.ndarray, ref: np.ndarray) -> float:
+    return abs(a[:, 1].max() - ref[:, 1].max()) / ref[:, 1].max()
+
+
+def _series(a: np.ndarray, ref: np.ndarray) -> float:
+    """max_τ |P_a − P_ref| / max P_ref at a's times (ref's steps divide a's)."""
+    sel = np.isin(np.round(ref[:, 0], 9), np.round(a[:, 0], 9))
+    assert sel.sum() == len(a)
+    return float(np.abs(a[:, 1] - ref[sel, 1]).max() / ref[:, 1].max())
+
+
+@pytest.mark.mpi
+def test_the_sized_plate_meets_rtol_against_finer_runs(comm):
+    """The planned plate2d run's max p agrees with finer runs to rtol, and the in-plane
+    estimate is the measured in-plane difference (the lift-off sits at τ = 0, a static
+    state). Observed: max p 1.0e-6 against 2× mesh_nz and dt / 4, 2.0e-3 with 2× cells as
+    well (rtol 0.02); in-plane: measured 5.41e-4 against e = 5.41e-4 (ratio 1.000)."""
+    plan = plan_scene(Scene.from_dict(PLATE), comm=comm, lift_off=lift_off_samples)
+    sc = plan.scene
+    assert sc["model"] == "plate2d" and "sizing" in plan.tier
+    assert not any("not met" in w for w in plan.warnings), plan.warnings
+    assert "sized to rtol = 0.02" in plan.one_line()
+    assert all(np.isfinite(e) and e <= PLATE["accuracy_rtol"]
+               for e in plan.predicted_error.values())  # fmt: skip
+    # the plan set what the scene left open: cells, scheme, dt (the 1-D plan), mesh_nz
+    assert {"cells", "scheme", "dt", "mesh_nz"} <= set(plan.choice)
+    nz, dt = sc["mesh_nz"], sc["dt"]
+    a = _p(comm, sc)
+    finer = _p(comm, sc.replace(mesh_nz=2 * nz, dt=dt / 4))
+    assert _max_p(a, finer) <= PLATE["accuracy_rtol"]  # observed 1.0e-6
+    finest = _p(comm, sc.replace(mesh_nz=2 * nz, cells=2 * sc["cells"], dt=dt / 4))
+    assert _max_p(a, finest) <= PLATE["accuracy_rtol"]  # observed 2.0e-3
+    assert _series(a, finest) <= PLATE["accuracy_rtol"]  # observed 4.2e-3
+    # the in-plane estimate against the same runs on the next in-plane mesh
+    e = plan.tier["sizing"]["levels"][0]["e"]
+    true = _series(a, _p(comm, sc.replace(mesh_nz=2 * nz)))
+    assert 0.5 * e <= true <= FACTOR * e  # observed ratio 1.000
+
+
+@pytest.mark.mpi
+def test_a_coarse_mesh_given_by_the_user_is_reported_and_kept(comm):
+    """mesh_nz = 1 as given (and cells, scheme, dt): the plan keeps every key the scene set,
+    says that rtol is not met in the plane with the number, and the run's in-plane error is
+    indeed above what the budget admits. Observed: e = 5.9e-4 (FACTOR × e = 1.2e-3 > 5e-4),
+    measured 5.9e-4 (mesh_nz 1 against 4)."""
+    over = {**PLATE, "accuracy_rtol": 1e-3, "mesh_nz": 1, "cells": 16, "scheme": "sdirk2",
+            "dt": 0.05}  # fmt: skip
+    plan = plan_scene(Scene.from_dict(over), comm=comm, lift_off=lift_off_samples)
+    sc = plan.scene
+    assert (sc["mesh_nz"], sc["cells"], sc["scheme"], sc["dt"]) == (1, 16, "sdirk2", 0.05)
+    budget = SHARE_IN * over["accuracy_rtol"]
+    est = plan.tier["sizing"]["estimate"]
+    assert est > budget
+    assert any("accuracy.rtol is not met in the plane" in w and f"{est:.2e}" in w
+               and "as given" in w for w in plan.warnings)  # fmt: skip
+    assert "NOT met" in plan.one_line()
+    assert any("kept as given: mesh_nz" in r for r in plan.reasoning)
+    true = _series(_p(comm, sc), _p(comm, sc.replace(mesh_nz=4)))
+    assert true > budget / FACTOR  # observed 5.9e-4 > 2.5e-4
+
+
+def test_where_the_sizing_does_not_apply_the_plan_says_so():
+    """Bi_gap ≠ Bi: the layer's discretization does not carry over, the scene's is kept and
+    the warning says why; without the lift-off hook the in-plane mesh is not sized."""
+    plan = plan_scene(Scene.from_dict({**PLATE, "Bi_gap": 0.0, "cells": 8}))
+    assert plan.scene["model"] == "plate2d" and plan.scene["cells"] == 8
+    assert plan.scene["dt"] == Scene.from_dict(PLATE)["dt"]  # the scene's (default) step
+    assert any("not sized with Bi_gap" in w and "not checked" in w for w in plan.warnings)
+    assert "not sized" in plan.one_line()
+    plan = plan_scene(Scene.from_dict(PLATE))  # no hook
+    assert plan.scene["model"] == "plate2d" and "mesh_nz" not in plan.choice
+    assert any("in-plane mesh is not sized (no lift-off hook" in w for w in plan.warnings)
+    assert plan.choice["dt"] != Scene.from_dict(PLATE)["dt"]  # time + x are still sized
