@@ -139,7 +139,10 @@ def test_unilateral_plate_with_a_free_pair_keeps_the_plate_model(comm):
             "contact": "unilateral", "accuracy_rtol": 1e-3}  # fmt: skip
     plan = plan_scene(Scene.from_dict(over))
     assert plan.scene["model"] == "plate2d" and plan.tier["tier"] == "plate2d"
-    assert "no error model" in " ".join(plan.warnings)
+    # the kept keys (8 cells, bdf2, dt = 0.01) miss the 1-D plan's half of rtol, and without
+    # the lift-off hook the in-plane mesh is not sized (tests/test_plate_sizing.py)
+    assert any("accuracy.rtol is not met: time and thickness" in w for w in plan.warnings)
+    assert any("in-plane mesh is not sized" in w for w in plan.warnings)
     layer = cheapest_tier(Scene.from_dict({**over, "contact": "bilateral"}))
     assert layer.name == "the κ-scaled 1-D layer"  # the tier the lift-off rules out
     one_d, _ = _series(comm, layer.scene.replace(model="fe"), tau_end=1.0)

@@ -544,9 +544,9 @@ def _plan_plate(scene: Scene, *, safety, models_path, allowed, comm, lift_off=No
         return plan
     from fe_frog.analysis.plate_sizing import size_plate
 
-    return size_plate(comm, scene, tier, est, head, rtol, quantities, safety=safety,
-                      models_path=models_path, hook=lift_off,
-                      cycles=limit_cycle_quantities)  # fmt: skip
+    return Plan(**size_plate(comm, scene, tier, est, head, rtol, quantities, safety=safety,
+                             models_path=models_path, hook=lift_off, plan_scene=plan_scene,
+                             cycles=limit_cycle_quantities))  # fmt: skip
 
 
 def _compiled_schemes(values: dict, em: dict, comm=None, model: str = "modal") -> set[str]:

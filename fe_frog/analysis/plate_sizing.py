@@ -114,9 +114,8 @@ def _refined(plate: Scene, j: int) -> tuple[dict, int | None]:
     return keys, None  # gmsh: the dofs are known after meshing only (the cap: MAX_REFINE)
 
 
-def _plan_xt(scene: Scene, kappa: float, rtol: float, safety, models_path, comm):
+def _plan_xt(scene: Scene, kappa: float, rtol: float, safety, models_path, comm, plan_scene):
     """The 1-D planner's plan of the κ-scaled layer for SHARE_XT × rtol (None: none fits)."""
-    from fe_frog.analysis.planner import plan_scene
     from fe_frog.analysis.tiers import _one_d_keys
 
     keys = {**_one_d_keys(scene, kappa, "auto"), "accuracy_rtol": SHARE_XT * rtol}
@@ -130,8 +129,11 @@ def _plan_xt(scene: Scene, kappa: float, rtol: float, safety, models_path, comm)
 
 
 def size_plate(comm, scene: Scene, tier, est, head: list[str], rtol: float, quantities,
-               *, safety, models_path, hook, cycles):  # fmt: skip
+               *, safety, models_path, hook, cycles, plan_scene) -> dict:  # fmt: skip
     """The plan of a plate tier, sized to ``rtol`` where it can be (see the module docstring).
+
+    Returns the keyword arguments of :class:`fe_frog.analysis.planner.Plan` (the planner
+    makes it: this module does not import the planner, which imports it).
 
     Args:
         comm: the communicator (the hook's solves are collective).
@@ -145,8 +147,8 @@ def size_plate(comm, scene: Scene, tier, est, head: list[str], rtol: float, quan
         models_path: the 1-D planner's error models (None: the packaged ones).
         hook: the lift-off hook, or None (then the in-plane mesh is not sized).
         cycles: :func:`fe_frog.analysis.planner.limit_cycle_quantities`.
+        plan_scene: :func:`fe_frog.analysis.planner.plan_scene` (passed in, as ``cycles``).
     """
-    from fe_frog.analysis.planner import Plan
     from fe_frog.analysis.tiers import plate_kappa
 
     plate = tier.scene
@@ -154,7 +156,7 @@ def size_plate(comm, scene: Scene, tier, est, head: list[str], rtol: float, quan
     req = {"quantities": quantities, "rtol": rtol, "safety": safety}
     reasons = not_sizable(plate)
     if reasons:
-        return Plan(scene=plate, choice=dict(tier.keys),
+        return dict(scene=plate, choice=dict(tier.keys),
                     predicted_error={q: math.nan for q in quantities}, predicted_solve_s=math.nan,
                     requested=req, reasoning=head,
                     warnings=["the plate tier is not sized with " + "; ".join(reasons)
@@ -167,7 +169,7 @@ def size_plate(comm, scene: Scene, tier, est, head: list[str], rtol: float, quan
                  f"κ-scaled 1-D layer, κ = {k:.4g}, by the 1-D planner), {SHARE_IN:g} × rtol "
                  "for the in-plane mesh (static lift-off solves, refined by 2)")  # fmt: skip
     # ---------------------------------------------------------------- time and thickness
-    xt, err = _plan_xt(scene, k, rtol, safety, models_path, comm)
+    xt, err = _plan_xt(scene, k, rtol, safety, models_path, comm, plan_scene)
     gmsh = plate["plate_mesh"] == "gmsh"
     if xt is None:
         xt_pred = {q: math.inf for q in quantities}
@@ -209,7 +211,7 @@ def size_plate(comm, scene: Scene, tier, est, head: list[str], rtol: float, quan
     pred = {q: xt_pred[q] + in_q[q] for q in quantities}
     sizing["in_plane_estimate"] = in_q
     report["sizing"] = sizing
-    return Plan(scene=plate, choice=choice, predicted_error=pred, predicted_solve_s=math.nan,
+    return dict(scene=plate, choice=choice, predicted_error=pred, predicted_solve_s=math.nan,
                 requested=req, reasoning=head + lines, warnings=warnings,
                 tier=report)  # fmt: skip
 

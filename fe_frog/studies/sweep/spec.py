@@ -395,8 +395,14 @@ def _plan(points: list[Point], chains: dict[str, list[str]], comm=None) -> None:
             for i in ids:
                 if plans[i].tier is not None and not plans[i].tier["exact"]:
                     plans[i] = plan_scene(by_id[i].scene, comm=comm)  # no hook: the plate tier
-        costliest = max((plans[i] for i in ids), key=lambda pl: pl.predicted_solve_s).choice
+        costliest = max((plans[i] for i in ids), key=_cost).choice
         shared = {k: v for k, v in costliest.items() if k in shared_keys}
+        # a sized plate tier's in-plane mesh (analysis/plate_sizing.py): the finest of the chain
+        for k, pick in (("mesh_nz", max), ("mesh_ny", max), ("mesh_h", min),
+                        ("mesh_h_corner", min), ("mesh_h_wall", min)):  # fmt: skip
+            vals = [plans[i].choice[k] for i in ids if k in plans[i].choice]
+            if vals:
+                shared[k] = pick(vals)
         for i in ids:
             pt = by_id[i]
             # the discretization is the chain's; what a plate tier sets (the κ-scaled E1 and
@@ -407,6 +413,15 @@ def _plan(points: list[Point], chains: dict[str, list[str]], comm=None) -> None:
             pt.scene = pt.scene.replace(**choice)
             pt.scene.source = src
             pt.planned = dict(choice)
+
+
+def _cost(plan) -> float:
+    """A plan's predicted solve time; a plate tier has none: its work, cells × steps."""
+    if math.isfinite(plan.predicted_solve_s):
+        return plan.predicted_solve_s
+    sc = plan.scene
+    cells = sc["cells"] * (sc["mesh_nz"] or 1) * (sc["mesh_ny"] or 1)
+    return cells * sc["tau_end"] / sc["dt"]
 
 
 def _check_chains(points: list[Point], chains: dict[str, list[str]]) -> None:
