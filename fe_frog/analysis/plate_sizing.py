@@ -178,6 +178,7 @@ def size_plate(comm, scene: Scene, tier, est, head: list[str], rtol: float, quan
                         f"{err}")  # fmt: skip
     else:
         xt_pred = dict(xt.predicted_error)
+        warnings += [f"time and thickness (the layer's 1-D plan): {w}" for w in xt.warnings]
         carry = {key: xt.choice[key] for key in ("cells", "scheme", "dt")
                  if key not in scene.explicit and not (gmsh and key == "cells")}
         choice.update(carry)
