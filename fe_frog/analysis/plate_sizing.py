@@ -184,8 +184,9 @@ def size_plate(comm, scene: Scene, tier, est, head: list[str], rtol: float, quan
         choice.update(carry)
         plate = plate.replace(**carry)
         kept = [key for key in ("cells", "scheme", "dt") if key in scene.explicit]
-        lines.append(f"time and thickness: the layer planned as fe P1 {plate['cells']} cells, "
-                     f"{plate['scheme']}, dt = {plate['dt']:.4g}, predicted "
+        c = xt.choice
+        lines.append(f"time and thickness: the layer planned as fe P1 {c['cells']} cells, "
+                     f"{c['scheme']}, dt = {c['dt']:.4g}, predicted "
                      + ", ".join(f"{q} {e:.2e}" for q, e in xt_pred.items())
                      + (f" (kept as given: {', '.join(kept)})" if kept else "")
                      + ("; gmsh mesh: cells does not set the plate's x-resolution (mesh_h "
