@@ -226,6 +226,7 @@ def _size_in_plane(comm, scene, plate, k, rtol, quantities, hook, cycles, lines,
     fixed = [key for key in IN_PLANE_KEYS if key in scene.explicit]
     budget = SHARE_IN * rtol
     cap = MAX_DOFS[plate["model"]]
+
     def scene_of(j):
         return plate.replace(**_refined(plate, j)[0])
 
@@ -233,6 +234,10 @@ def _size_in_plane(comm, scene, plate, k, rtol, quantities, hook, cycles, lines,
         dofs = _refined(plate, j)[1]
         return j > MAX_REFINE or (dofs is not None and dofs > cap)
 
+    if over_cap(1):
+        warnings.append(f"accuracy.rtol is not checked in the plane: the in-plane mesh refined "
+                        f"by 2 passes the cap of {cap:,} elastic dofs, so no estimate is made")
+        return scene_of(0), {q: math.nan for q in quantities}, {"keys": {}, "levels": []}
     base = _run_scene(scene, {**_one_d_keys(scene, k, "fe"), "dt": plate["dt"]}, scene_of(0))
     # the steps are screened for bilateral tension on level 1, the next finer mesh (a coarse
     # in-plane mesh may not see the edges' tension at all), else on the next, up to the cap
