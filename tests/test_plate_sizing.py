@@ -111,3 +111,26 @@ def test_where_the_sizing_does_not_apply_the_plan_says_so():
     assert plan.scene["model"] == "plate2d" and "mesh_nz" not in plan.choice
     assert any("in-plane mesh is not sized (no lift-off hook" in w for w in plan.warnings)
     assert plan.choice["dt"] != Scene.from_dict(PLATE)["dt"]  # time + x are still sized
+
+
+@pytest.mark.slow
+def test_the_box_refines_its_in_plane_mesh_until_the_estimate_fits(comm):
+    """The unilateral box, every face free (W = H = L), cells, scheme, dt as given: the scene's
+    4 × 4 in-plane cells miss the budget (observed 2 × 5.3e-3 > 0.01), 8 × 8 fit (2 × 1.8e-3),
+    and the runs on 8 × 8 and 16 × 16 differ by e (observed 1.81e-3 against e = 1.81e-3).
+    The kept time and thickness keys miss their half of rtol, and the plan says so. Slow:
+    26 s on the loaded 2-core machine (the plan 8 s, the 16 × 16 run 7-14 s)."""
+    over = {**{k: v for k, v in PLATE.items() if k != "plane"}, "width_aspect": 1.0,
+            "cells": 8, "scheme": "bdf2", "dt": 0.01}  # fmt: skip
+    plan = plan_scene(Scene.from_dict(over), comm=comm, lift_off=lift_off_samples)
+    sc = plan.scene
+    assert sc["model"] == "plate3d" and (sc["cells"], sc["scheme"], sc["dt"]) == (8, "bdf2", 0.01)
+    levels = plan.tier["sizing"]["levels"]
+    budget = SHARE_IN * over["accuracy_rtol"]
+    assert (levels[0]["mesh_ny"], levels[0]["mesh_nz"]) == (4, 4)
+    assert FACTOR * levels[0]["e"] > budget and FACTOR * levels[1]["e"] <= budget
+    assert (sc["mesh_ny"], sc["mesh_nz"]) == (8, 8)
+    assert not any("not met in the plane" in w for w in plan.warnings)
+    assert any("not met: time and thickness" in w for w in plan.warnings)
+    true = _series(_p(comm, sc), _p(comm, sc.replace(mesh_ny=16, mesh_nz=16)))
+    assert 0.5 * levels[1]["e"] <= true <= FACTOR * levels[1]["e"]  # observed ratio 1.00
