@@ -121,6 +121,8 @@ def _plan_xt(scene: Scene, kappa: float, rtol: float, safety, models_path, comm,
     keys = {**_one_d_keys(scene, kappa, "auto"), "accuracy_rtol": SHARE_XT * rtol}
     if "degree" not in scene.explicit:
         keys["degree"] = 1  # the plate models are P1
+    # costed on the Python loop: the plate runs Python/PETSc stages, not the compiled loop
+    keys["engine"] = "python"
     try:
         return plan_scene(scene.replace(**keys), safety=safety, models_path=models_path,
                           allowed=("fe",), comm=comm), None  # fmt: skip
