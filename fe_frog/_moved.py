@@ -12,7 +12,6 @@ finder. Standard library only.
 from __future__ import annotations
 
 import importlib
-import importlib.abc
 import importlib.machinery
 import importlib.util
 import sys
@@ -89,8 +88,13 @@ def new_name(fullname: str) -> str | None:
     return None
 
 
-class _Alias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Finds an old name and loads it as the module at the new name."""
+class _Alias:
+    """Finds an old name and loads it as the module at the new name.
+
+    A meta path finder and loader by protocol (``find_spec``, ``create_module``,
+    ``exec_module``), not by subclassing ``importlib.abc``: that import (it brings
+    importlib.resources) took 37 ms of every run's start.
+    """
 
     def __init__(self):
         self._specs = {}
