@@ -22,13 +22,33 @@ DPI = 110
 
 
 def warm_up() -> None:
-    """Load the font sizes the figures use (the worker calls this while the run solves)."""
-    from fe_frog.output.raster import colormap, font
+    """Draw a small figure of every kind of item into memory.
 
-    fig = Figure(dpi=DPI)
+    The worker does, while the run solves: fonts, colour maps, Pillow's PNG plug-in and
+    the drawing code paths are then loaded, and the run's first figure draws as fast as
+    the next.
+    """
+    import io
+
+    from fe_frog.output.raster import font
+
+    fig = Figure((2.0, 1.5), dpi=DPI)
     for px in {round(size * k * fig.pt) for size in (7, 8, 10, 12) for k in (1, fig.scale)}:
         font(px).getbbox("θ ż τ")
-    colormap("viridis"), colormap("inferno")
+    ax, right = fig.subplots(1, 2, sharex=True)
+    x = np.linspace(0.0, 1.0, 8)
+    ax.bands([0.2], [0.4])
+    ax.plot(x, x, label="θ ż")
+    ax.plot(x, 1 - x, ls="--")
+    fig.colorbar(ax.colored_line(x, x * x, x), ax, label="τ")
+    ax.marker(0.5, 0.5, label="star")
+    ax.legend("best")
+    ax.grid()
+    ax.secondary_top(2.0, "t [s]")
+    ax.set_ylabel("ż")
+    fig.colorbar(right.image(x, x, np.outer(x, x), cmap="inferno"), right, label="θ")
+    fig.suptitle("warm-up")
+    fig.render().save(io.BytesIO(), format="PNG", compress_level=1)
 
 
 def _bands(ax, tau, mask, color) -> None:
