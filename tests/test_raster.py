@@ -78,6 +78,18 @@ def test_a_horizontal_line_lands_on_its_row(c):
     assert red[:, :].sum() > 0 and np.all(red.sum(0) > 0)
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_point_not_finite_breaks_the_line(bad):
+    fig, ax = _figure()
+    ax.plot([0.0, 2.0, 4.0, 6.0, 8.0, 10.0], [5.0, 5.0, bad, 5.0, 5.0, 5.0], color="#ff0000")
+    img = np.asarray(fig.render()).astype(int)
+    red = (img[:, :, 0] - img[:, :, 1]) > 100  # the line's ink
+    inked = np.flatnonzero(red.any(axis=0))
+    # x = 2 and 6 at columns 104 and 232: ink up to one and from the other, none between
+    assert inked.min() <= 42 and inked.max() >= 358
+    assert not red[:, 108:228].any() and red[:, 60:100].any() and red[:, 240:350].any()
+
+
 def test_a_band_shades_its_columns_and_no_others():
     fig, ax = _figure()
     ax.bands([2.0], [4.0], color="0.5")

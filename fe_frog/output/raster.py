@@ -121,15 +121,8 @@ def _dashed(xy: np.ndarray, on: float, off: float) -> list[np.ndarray]:
     b = np.unique(np.r_[s, cuts, cuts + on])
     b = b[b <= s[-1]]
     pts = np.stack([np.interp(b, s, xy[:, 0]), np.interp(b, s, xy[:, 1])], 1)
-    lit = np.fmod(0.5 * (b[:-1] + b[1:]), period) < on
-    pieces, start = [], None
-    for i, v in enumerate(np.r_[lit, False]):
-        if v and start is None:
-            start = i
-        elif not v and start is not None:
-            pieces.append(pts[start:i + 1])
-            start = None
-    return pieces
+    lit = np.fmod(0.5 * (b[:-1] + b[1:]), period) < on  # each interval between them
+    return [pts[i:j + 1] for i, j in _runs(lit)]
 
 
 def _polyline(draw, xy: np.ndarray, color, width: int) -> None:
@@ -322,16 +315,22 @@ class Axes:
                 draw.line([(p, 0), (p, h)], fill=g, width=gw)
             for p in (self.ticks["y"][1] - y0) * k:
                 draw.line([(0, p), (w, p)], fill=g, width=gw)
-        lim = 4.0 * max(w, h)  # far points: kept inside Pillow's coordinates
+        lim = 4.0 * max(w, h)
+
+        def clipped(x, y):  # far points kept inside Pillow's coordinates, ±inf as NaN
+            xy = px(x, y)
+            xy[~np.isfinite(xy)] = np.nan
+            return np.clip(xy, -lim, lim)
+
         for it in self.items:
             if it[0] == "line":
-                xy = np.clip(px(it[1], it[2]), -lim, lim)
+                xy = clipped(it[1], it[2])
                 width = max(1, int(it[4] * pt + 0.5))
                 for a, b in _runs(np.isfinite(xy).all(1)):
                     for piece in _pieces(xy[a:b], it[5], it[4] * pt):
                         _polyline(draw, piece, it[3], width)
             elif it[0] == "cline":
-                self._draw_cline(draw, it, np.clip(px(it[1], it[2]), -lim, lim), pt)
+                self._draw_cline(draw, it, clipped(it[1], it[2]), pt)
             elif it[0] == "star":
                 for cx, cy in px(it[1], it[2]):
                     draw.polygon(_star(cx, cy, 0.5 * it[4] * pt), fill=it[3])
@@ -344,11 +343,14 @@ class Axes:
         m, width = it[4], max(1, int(it[5] * pt + 0.5))
         c = 0.5 * (it[3][1:] + it[3][:-1])  # a segment's value: its ends' mean
         span = m.vmax - m.vmin or 1.0
-        level = np.clip(((c - m.vmin) / span * 63).round(), 0, 63).astype(int)  # 64 colours
-        lut = colormap(m.cmap)[np.linspace(0, 255, 64).round().astype(int)]
+        level = np.clip(np.nan_to_num((c - m.vmin) / span * 63).round(), 0, 63).astype(int)
+        ok = np.isfinite(xy).all(1) & np.isfinite(it[3])
+        level[~(ok[1:] & ok[:-1])] = -1  # a segment with an end not finite: not drawn
+        lut = colormap(m.cmap)[np.linspace(0, 255, 64).round().astype(int)]  # 64 colours
         cuts = np.flatnonzero(np.diff(level)) + 1
         for a, b in zip(np.r_[0, cuts], np.r_[cuts, level.size], strict=True):
-            _polyline(draw, xy[a:b + 1], tuple(int(v) for v in lut[level[a]]), width)
+            if level[a] >= 0:
+                _polyline(draw, xy[a:b + 1], tuple(int(v) for v in lut[level[a]]), width)
 
     def _image_layer(self, it, w, h) -> Image.Image:
         _, ex, ey, v, m = it
