@@ -1,6 +1,6 @@
 """The run's three PNGs drawn by each plotter (``output.plotter``): import and drawing time.
 
-    python benchmarks/plots.py [--repeat N] [--tau-end T]
+    python benchmarks/plots.py [--repeat N] [--tau-end T] [--quick]
 
 One run of the default scene (``fe-frog run --set tau_end=T``, default 60) gives the
 series and fields; then, for each plotter, ``--repeat`` fresh processes (medians) each
@@ -91,7 +91,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5, help="fresh processes per plotter")
     ap.add_argument("--tau-end", type=float, default=60.0)
+    ap.add_argument("--quick", action="store_true", help="one process per plotter")
     args = ap.parse_args()
+    if args.quick:
+        args.repeat = 1
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

@@ -17,6 +17,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 BENCHMARKS = [
     "bench_core.py", "accuracy_vs_cost.py", "plate2d_scaling.py", "error_estimate_cost.py",
+    "plots.py",
 ]
 
 
