@@ -194,9 +194,11 @@ def test_the_workers_warm_up_imports_matplotlib_only_for_it(plotter, imports):
     assert _python(code) is imports
 
 
-def test_a_bad_plotter_exits_2_naming_the_key(tmp_path, capsys):
-    out = tmp_path / "bad"
+def test_a_bad_plotter_exits_2_naming_the_key(shared_tmp, comm, capsys):
+    out = shared_tmp / "bad"
     assert main(["run", "--out", str(out), "--set", 'plotter="svg"']) == 2
     err = capsys.readouterr().err
-    assert "plotter" in err and "'pillow', 'matplotlib'" in err, err
-    assert not out.exists()
+    comm.barrier()
+    assert not out.exists()  # nothing written, not even the directory
+    if comm.rank == 0:  # rank 0 says why
+        assert "plotter" in err and "'pillow', 'matplotlib'" in err, err
