@@ -193,8 +193,18 @@ def _collect(child: tuple[int, int] | None, work) -> dict:
     return json.loads(text) if forking.exit_code(pid) == 0 else work()
 
 
+#: the worker's niceness: the run's own process is the critical path (its solve and output;
+#: the worker's replies are needed only after them), so on a machine with as many cores as
+#: runnable processes the worker and its forked children take what the run leaves
+NICE = 5
+
+
 def _serve() -> int:
     """The worker's loop (``python -m fe_frog.postprocess``)."""
+    try:
+        os.nice(int(os.environ.get("FE_FROG_WORKER_NICE", NICE)))
+    except (OSError, ValueError):
+        pass
     from fe_frog.config.scene import Scene
 
     warmed = []
