@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_plate_layer_error import _p_series
 
 from fe_frog.analysis.planner import plan_scene
 from fe_frog.analysis.plate_sizing import FACTOR, SHARE_IN
@@ -24,18 +25,6 @@ PLATE = {"model": "auto", "plane": "strain", "plate_mesh": "structured", "aspect
          "outputs": ["series", "fields"], "fields": True, "contact": "unilateral",
          "tau_end": 1.0, "output_dtau": 0.05, "theta0": "cosh(5 * x) / cosh(5)",
          "accuracy_rtol": 0.02, "accuracy_quantities": ["p_max"]}  # fmt: skip
-
-
-def _p(comm, scene: Scene) -> np.ndarray:
-    """(τ, P [Pa]) of a run of ``scene`` (every step, the initial state included)."""
-    from fe_frog.run import make_model
-
-    m = make_model(comm, scene)
-    P = scene.params.P_star
-    rows = [(0.0, m.now.p * P)]
-    rows += [(i.tau, i.p * P) for i in m.evolve(scene["tau_end"], scene["output_dtau"])]
-    m.destroy()
-    return np.array(rows)
 
 
 def _max_p(a: np.ndarray, ref: np.ndarray) -> float:
@@ -65,15 +54,15 @@ def test_the_sized_plate_meets_rtol_against_finer_runs(comm):
     # the plan set what the scene left open: cells, scheme, dt (the 1-D plan), mesh_nz
     assert {"cells", "scheme", "dt", "mesh_nz"} <= set(plan.choice)
     nz, dt = sc["mesh_nz"], sc["dt"]
-    a = _p(comm, sc)
-    finer = _p(comm, sc.replace(mesh_nz=2 * nz, dt=dt / 4))
+    a = _p_series(comm, sc)
+    finer = _p_series(comm, sc.replace(mesh_nz=2 * nz, dt=dt / 4))
     assert _max_p(a, finer) <= PLATE["accuracy_rtol"]  # observed 1.0e-6
-    finest = _p(comm, sc.replace(mesh_nz=2 * nz, cells=2 * sc["cells"], dt=dt / 4))
+    finest = _p_series(comm, sc.replace(mesh_nz=2 * nz, cells=2 * sc["cells"], dt=dt / 4))
     assert _max_p(a, finest) <= PLATE["accuracy_rtol"]  # observed 2.0e-3
     assert _series(a, finest) <= PLATE["accuracy_rtol"]  # observed 4.2e-3
     # the in-plane estimate against the same runs on the next in-plane mesh
     e = plan.tier["sizing"]["levels"][0]["e"]
-    true = _series(a, _p(comm, sc.replace(mesh_nz=2 * nz)))
+    true = _series(a, _p_series(comm, sc.replace(mesh_nz=2 * nz)))
     assert 0.5 * e <= true <= FACTOR * e  # observed ratio 1.000
 
 
@@ -95,7 +84,7 @@ def test_a_coarse_mesh_given_by_the_user_is_reported_and_kept(comm):
                and "as given" in w for w in plan.warnings)  # fmt: skip
     assert "NOT met" in plan.one_line()
     assert any("kept as given: mesh_nz" in r for r in plan.reasoning)
-    true = _series(_p(comm, sc), _p(comm, sc.replace(mesh_nz=4)))
+    true = _series(_p_series(comm, sc), _p_series(comm, sc.replace(mesh_nz=4)))
     assert true > budget / FACTOR  # observed 5.9e-4 > 2.5e-4
 
 
@@ -132,5 +121,5 @@ def test_the_box_refines_its_in_plane_mesh_until_the_estimate_fits(comm):
     assert (sc["mesh_ny"], sc["mesh_nz"]) == (8, 8)
     assert not any("not met in the plane" in w for w in plan.warnings)
     assert any("not met: time and thickness" in w for w in plan.warnings)
-    true = _series(_p(comm, sc), _p(comm, sc.replace(mesh_ny=16, mesh_nz=16)))
+    true = _series(_p_series(comm, sc), _p_series(comm, sc.replace(mesh_ny=16, mesh_nz=16)))
     assert 0.5 * levels[1]["e"] <= true <= FACTOR * levels[1]["e"]  # observed ratio 1.00
