@@ -8,7 +8,7 @@ Measured in the same run, on this machine:
   (SciPy BDF on the method of lines, equal accuracy in the period);
 * ``fe-frog run --set tau_end=60`` (the default scene: fields, plots, summary, error
   estimate), whole process, and its parts from ``summary.json``;
-* ``mpirun -n 2 fe-frog run`` (``make demo``; forms and the C loop cached);
+* ``mpirun -n 2 fe-frog run`` (``make demo``; forms, the C loop and the FE operators cached);
 * with ``--before DIR`` (a checkout of an earlier commit, e.g. made with
   ``git worktree add DIR COMMIT``) the same run of that code, for a before/after table;
 * the import times of the heavy libraries (``python -X importtime``);
@@ -135,7 +135,7 @@ def main() -> int:
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        _run(tmp / "warm", env)  # JIT and the C loop cached, fonts loaded
+        _run(tmp / "warm", env)  # JIT, the C loop and the FE operators cached, fonts loaded
         timed("baseline: mol_baseline.py --N 16 --rtol 1e-6 --tau-end 60", base)
         sums, parts["now"] = runs("fe-frog run --set tau_end=60 (default scene)", "run", env)
         period = sums[0]["diagnostics"].get("period")
@@ -146,6 +146,7 @@ def main() -> int:
         if not args.quick:
             demo = [str(BIN / "mpirun"), "-n", "2", str(BIN / "fe-frog"), "run", "--no-progress",
                     "--out", str(tmp / "demo")]  # fmt: skip
+            _timed(demo, env)  # its operators cached for 2 ranks (as the JIT is)
             timed("make demo: mpirun -n 2 fe-frog run (default scene, tau_end 40)", demo)
     t_base, c_base = rows[0][1], rows[0][2]
     t_run, c_run = rows[1][1], rows[1][2]
