@@ -1,6 +1,7 @@
 # fe_frog: all set-up goes through this file.
 #   make demo      create/refresh .venv, run the default scene (paper case 4) on 2 ranks
-#   make test      create/refresh .venv, run the fast test tier serially, its mpi tests on 2 ranks
+#   make test      create/refresh .venv, run the fast test tier (on 2 pytest-xdist workers),
+#                  then its mpi tests on 2 ranks
 #   make test-all  the fast tier plus the slow studies
 #   make bench     the benchmarks (tables in results/benchmarks)
 #   make verify    docs/verification.md from the convergence studies
@@ -14,6 +15,8 @@ CONSTRAINTS := requirements/constraints.txt
 NP ?= 2
 MPIRUN := $(VENV)/bin/mpirun -n $(NP)
 PYTEST_MPI := $(MPIRUN) $(VPY) -m mpi4py -m pytest -p no:cacheprovider
+WORKERS ?= 2
+XDIST := $(if $(filter 0,$(WORKERS)),-p no:xdist,-n $(WORKERS) --dist loadfile)
 OUT ?= results/default
 export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
@@ -51,8 +54,10 @@ test: $(STAMP) lint test-serial test-mpi
 lint: $(STAMP)
 	$(VENV)/bin/ruff check fe_frog tests demos benchmarks meshes tools
 
+# the fast tier on WORKERS pytest-xdist processes (WORKERS=0: one process, no xdist);
+# --dist loadfile keeps a file on one worker, so a module fixture is computed once
 test-serial: $(STAMP)
-	$(VPY) -m pytest -m "not slow" tests
+	$(VPY) -m pytest $(XDIST) -m "not slow" tests
 
 # only the tests whose behaviour depends on the communicator (marked mpi); every other
 # test runs once, serially, in test-serial
