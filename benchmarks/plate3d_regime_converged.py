@@ -1,0 +1,337 @@
+"""The case-4 regime of the unilateral box on meshes refined toward the free edges (§6).
+
+    python benchmarks/plate3d_regime_converged.py [--boxes 1 1 2 2 4 4 1 4]
+        [--levels 8 16 32] [--nx 8] [--dt 0.01] [--scheme bdf2] [--tau-end 40]
+        [--zone 0.5] [--h-max 1.0] [--sized-rtol 0.02] [--stickslip]
+        [--quick] [--table-only] [--out results/benchmarks/plate3d_regime_converged]
+
+The paper's case 4 (ε1 = 800, m0 = 0.14, Bi = 5, from rest) on the unilateral box, every
+face free, against the κ-scaled 1-D layer (κ = 1 − 2ν) on the same x-nodes and steps (the
+tier the planner rejects or takes by its estimate, docs/plate3d.md §6). Each box is run
+on its quarter y < W/2, z < H/2 with rollers on the symmetry planes (``quarter_tags``;
+θ, u and P stay symmetric, so the quarter is the whole box, as in the static study
+``plate3d_tier_converged.py``), on hexahedral tensor meshes: x uniform with ``nx``
+cells (the layer's FE nodes, so p̄ − κ p_1D is the in-plane lift-off term only), y and
+z refined toward the free faces as the converged static study does (``edge_nodes``:
+h_zone = 1/level within ``zone`` of y = 0, z = 0, then doubling up to ``h_max``). The
+levels halve h_zone.
+
+Per run (rows.csv): the regime of the run's diagnosis, the period if any, the final ż
+and p̄ (and p̄/κ, the layer's units), the transient error of the layer
+e = max_τ |p̄ − κ p_1D| / max_τ κ p_1D (the layer interpolated to the box's steps, which
+are the same steps), the time of that maximum, p_max, dofs, seconds. Per box
+(table.csv): e and p_max extrapolated over the last three levels as in
+``plate3d_tier_converged.extrapolate`` (Richardson at the observed rate where it is
+established, else the finest value with the last difference).
+
+``--sized-rtol``: the planner's sizing (``plan_scene`` with ``accuracy.rtol``, ``p_max``,
+the lift-off hook; nx, scheme and dt given) picks the equal in-plane cells of the whole
+box for the first box; that mesh is run (as its quarter) and its p̄ series compared with
+the finest graded level: max_τ |p̄_sized − p̄_finest| / max p̄_finest against rtol.
+``--stickslip``: the boxes (instead of case 4) with ε1, γ, m0 given so that the κ-scaled
+layer *is* case 4 (ε1 = 800/κ, γ = γ4/κ, m0 = 0.14 κ): the layer sticks and slips, the
+box lifts off.
+``--quick``: one small box, two coarse levels, τ ≤ 2 (a smoke run, not a result).
+"""
+
+import argparse
+import json
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+from plate3d_tier_converged import extrapolate, read_rows
+from plate3d_tier_study import K3
+
+from fe_frog.output.series import write_records
+
+ROOT = Path(__file__).resolve().parents[1]
+G4 = 1.8683333333333334  # the default γ (Scene.from_dict({}).groups), as plate_layer_error.py
+
+
+@contextmanager
+def quarter_mesh(xs, ys, zs):
+    """Make the plate3d model build the quarter box on these node lines (collective)."""
+    import fe_frog.models.plate3d.model as pm
+    from fe_frog.models.plate3d.mesh import quarter_tags, tensor_box
+
+    old = pm.box_mesh
+
+    def make(comm, scene):
+        msh, ft = tensor_box(comm, xs, ys, zs)
+        return msh, quarter_tags(msh, ft)
+
+    pm.box_mesh = make
+    try:
+        yield
+    finally:
+        pm.box_mesh = old
+
+
+def nodes(Wa, A, level, args):
+    import numpy as np
+
+    from fe_frog.models.plate3d.mesh import edge_nodes
+
+    he = 1.0 / level
+    xs = np.linspace(-1.0, 1.0, args.nx + 1)
+    ys = edge_nodes(0.5 * Wa, he, args.zone, max(args.h_max, he))
+    zs = edge_nodes(0.5 * A, he, args.zone, max(args.h_max, he))
+    return xs, ys, zs
+
+
+def base(args, stickslip=False):
+    d = {"contact": "unilateral", "plate_mesh": "structured", "tau_end": args.tau_end,
+         "cells": args.nx, "dt": args.dt, "scheme": args.scheme, "adaptive": False,
+         "outputs": ["series"], "fields": False, "plots": False, "checkpoint": False,
+         "error_estimate": False}  # fmt: skip
+    if stickslip:
+        d.update({"eps1": 800.0 / K3, "gamma": G4 / K3, "m0": 0.14 * K3})
+    return d
+
+
+def series(comm, scene, run_dir):
+    import numpy as np
+
+    from fe_frog.run import run_scene
+
+    s = run_scene(comm, scene, run_dir, progress=False)
+    data = np.genfromtxt(run_dir / "timeseries.csv", delimiter=",", names=True)
+    return s, data["tau"], data["p"], data["zdot"]
+
+
+def layer_run(comm, args, out, stickslip):
+    """The κ-scaled 1-D layer on the box's x-nodes and steps: (τ, κ p_1D, diagnostics)."""
+    from fe_frog.analysis.tiers import cheapest_tier
+    from fe_frog.config.scene import Scene
+
+    one = Scene.from_dict({**base(args, stickslip), "model": "plate3d", "sides": "free",
+                           "contact": "bilateral", "width_aspect": 1.0, "aspect": 1.0,
+                           "mesh_ny": 1, "mesh_nz": 1})  # fmt: skip
+    layer = cheapest_tier(one)
+    tag = "_ss" if stickslip else ""
+    s, t, p, _ = series(comm, layer.scene.replace(contact="unilateral"),
+                        out / f"layer_nx{args.nx}_dt{args.dt:g}{tag}")  # fmt: skip
+    return t, layer.p_factor * p, s["diagnostics"]
+
+
+def run_name(Wa, A, label, nx, dt, stickslip) -> str:
+    return f"box_W{Wa:g}_H{A:g}_{label}_nx{nx:g}_dt{dt:g}" + ("_ss" if stickslip else "")
+
+
+def box_run(comm, args, out, Wa, A, ys, zs, label, lay, stickslip=False):
+    import numpy as np
+
+    from fe_frog.config.scene import Scene
+
+    xs = np.linspace(-1.0, 1.0, args.nx + 1)
+    scene = Scene.from_dict({**base(args, stickslip), "model": "plate3d",
+                             "width_aspect": 0.5 * Wa, "aspect": 0.5 * A,
+                             "sides": "constrained", "ends": "constrained",
+                             "mesh_ny": ys.size - 1, "mesh_nz": zs.size - 1})  # fmt: skip
+    name = run_name(Wa, A, label, args.nx, args.dt, stickslip)
+    t0 = time.perf_counter()
+    with quarter_mesh(xs, ys, zs):
+        s, t, p, zd = series(comm, scene, out / name)
+    t1, p1, d1 = lay
+    d = s["diagnostics"]
+    q1 = np.interp(t, t1, p1)
+    diff = np.abs(p - q1)
+    i = int(diff.argmax())
+    row = {"W_over_L": Wa, "H_over_L": A, "level": label, "stickslip": int(stickslip),
+           "h_zone_y": float(ys[1] - ys[0]), "h_zone_z": float(zs[1] - zs[0]),
+           "ny_q": ys.size - 1, "nz_q": zs.size - 1, "nx": args.nx, "dt": args.dt,
+           "scheme": args.scheme, "tau_end": args.tau_end,
+           "dofs_elastic": s.get("model", {}).get("dofs_elastic"),
+           "regime": d.get("regime"), "period": d.get("period"),
+           "regime_layer": d1.get("regime"), "period_layer": d1.get("period"),
+           "zdot_end": float(zd[-1]), "p_end": float(p[-1]), "p_end_over_kappa": float(p[-1] / K3),
+           "p_max": float(p.max()), "p_max_layer": float(p1.max()),
+           "e_layer": float(diff[i] / p1.max()), "tau_at_e": float(t[i]),
+           "steps": int(t.size - 1), "seconds": time.perf_counter() - t0,
+           "run_dir": str(out)}  # fmt: skip
+    np.savetxt(out / f"{name}_p.csv", np.column_stack([t, p, q1]), delimiter=",",
+               header="tau,p,kappa_p_layer", comments="")  # fmt: skip
+    if comm.rank == 0:
+        print("row", json.dumps({k: (float(f"{v:.6g}") if isinstance(v, float) else v)
+                                 for k, v in row.items()}), flush=True)  # fmt: skip
+    return row
+
+
+def sized_mesh(comm, args, Wa, A):
+    """The planner's in-plane cells for the whole box (nx, scheme, dt given): (ny, nz, plan)."""
+    from fe_frog.analysis.planner import plan_scene
+    from fe_frog.config.scene import Scene
+    from fe_frog.run import lift_off_samples
+
+    sc = {**base(args), "model": "auto", "width_aspect": Wa, "aspect": A, "sides": "free",
+          "ends": "free", "outputs": ["series", "fields"], "fields": True,
+          "accuracy_rtol": args.sized_rtol, "accuracy_quantities": ["p_max"]}  # fmt: skip
+    t0 = time.perf_counter()
+    plan = plan_scene(Scene.from_dict(sc), comm=comm, lift_off=lift_off_samples)
+    s = plan.scene
+    info = {"plan_seconds": time.perf_counter() - t0, "one_line": plan.one_line(),
+            "levels": plan.tier.get("sizing", {}).get("levels"), "warnings": plan.warnings}
+    return s["mesh_ny"], s["mesh_nz"], info
+
+
+def compare(out, a, b):
+    """max_τ |p_a − p_b| / max p_b on a's steps (the same steps)."""
+    import numpy as np
+
+    pa = np.loadtxt(out / a, delimiter=",", skiprows=1)
+    pb = np.loadtxt(out / b, delimiter=",", skiprows=1)
+    q = np.interp(pa[:, 0], pb[:, 0], pb[:, 1])
+    return float(np.abs(pa[:, 1] - q).max() / pb[:, 1].max())
+
+
+#: what a study varies, its size (halved per level) and the row keys it keeps fixed
+STUDIES = {"level": ("h_zone_y", ("nx", "dt")), "nx": ("h_x", ("h_zone_y", "dt")),
+           "dt": ("dt", ("h_zone_y", "nx"))}
+
+
+def make_table(rows, vary="level"):
+    """Per box and fixed other keys: e and p_max extrapolated over the ``vary`` sequence."""
+    size, fixed = STUDIES[vary]
+    rows = [dict(r, h_x=2.0 / r["nx"]) for r in rows if str(r["level"]).startswith("L")]
+    tab = []
+    key = ("W_over_L", "H_over_L", "stickslip", *fixed)
+    for g in sorted({tuple(r[k] for k in key) for r in rows}):
+        seq = sorted((r for r in rows if tuple(r[k] for k in key) == g),
+                     key=lambda r: r[size], reverse=True)  # fmt: skip
+        if len(seq) < 2:
+            continue
+        rec = dict(zip(key, g, strict=True))
+        rec.update({"vary": vary, "levels": len(seq),
+                    "sizes": " ".join(f"{r[size]:.6g}" for r in seq),
+                    "regimes": "/".join(sorted({str(r["regime"]) for r in seq})),
+                    "periods": " ".join(f"{r['period']:.6g}" if isinstance(r["period"], float)
+                                        else "-" for r in seq),
+                    "zdot_end": seq[-1]["zdot_end"], "p_end": seq[-1]["p_end"],
+                    "dofs_finest": seq[-1]["dofs_elastic"],
+                    "seconds": sum(r["seconds"] for r in seq)})  # fmt: skip
+        for q in ("e_layer", "p_max"):
+            vals = [r[q] for r in seq]
+            lim, err, rate, how = extrapolate(vals)
+            rec.update({f"{q}_levels": " ".join(f"{v:.6g}" for v in vals),
+                        f"{q}_limit": lim, f"{q}_err": err, f"{q}_q": rate,
+                        f"{q}_how": how})  # fmt: skip
+        tab.append(rec)
+        print("table", json.dumps(rec), flush=True)
+    return tab
+
+
+def _plot(out, rows, tab):
+    """Left: e against h_zone per box (dotted: the limit). Right: the error's time course."""
+    import numpy as np
+
+    from fe_frog.output.plotting import new_figure
+
+    fig = new_figure(figsize=(10, 4))
+    ax = fig.subplots(1, 2)
+    key = ("W_over_L", "H_over_L", "stickslip", "nx", "dt")
+    for i, t in enumerate(tab):
+        sel = sorted((r for r in rows if str(r["level"]).startswith("L")
+                      and tuple(r[k] for k in key) == tuple(t[k] for k in key)),
+                     key=lambda r: r["h_zone_y"])  # fmt: skip
+        lab = (f"W/L = {t['W_over_L']:g}, H/L = {t['H_over_L']:g}, nx = {t['nx']:g}, "
+               f"dt = {t['dt']:g}" + (" (stick-slip groups)" if t["stickslip"] else ""))
+        ax[0].loglog([r["h_zone_y"] for r in sel], [r["e_layer"] for r in sel], "o-",
+                     color=f"C{i}", ms=3, label=lab)  # fmt: skip
+        ax[0].axhline(t["e_layer_limit"], color=f"C{i}", lw=0.6, ls=":")
+        f = sel[0]  # the finest level
+        name = run_name(f["W_over_L"], f["H_over_L"], f["level"], f["nx"], f["dt"],
+                        f["stickslip"])  # fmt: skip
+        path = Path(f["run_dir"]) / f"{name}_p.csv"
+        if path.exists():
+            d = np.loadtxt(path, delimiter=",", skiprows=1)
+            m = d[:, 0] <= 2.0
+            ax[1].plot(d[m, 0], (d[m, 1] - d[m, 2]) / d[:, 2].max(), color=f"C{i}", lw=0.8)
+    ax[0].set_xlabel("h_zone [L] (in-plane cells at the free edges)")
+    ax[0].set_ylabel("e = max |p̄ − κ p_1D| / max κ p_1D")
+    ax[0].set_title("case 4, unilateral box, every face free (dotted: the limit)", fontsize=8)
+    ax[0].legend(fontsize=5)
+    ax[1].set_xlabel("τ")
+    ax[1].set_ylabel("(p̄ − κ p_1D) / max κ p_1D, finest level")
+    ax[1].set_title("the layer's error sits in the first steps (τ ≤ 2 shown)", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "plate3d_regime_converged.png", dpi=110)
+
+
+def main(argv=None) -> int:
+    import numpy as np
+
+    from fe_frog.fem._dolfinx import MPI
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--boxes", type=float, nargs="+", default=[1, 1, 2, 2, 4, 4, 1, 4],
+                    metavar="W H")  # fmt: skip
+    ap.add_argument("--levels", type=int, nargs="*", default=[8, 16, 32])
+    ap.add_argument("--nx", type=int, default=8)
+    ap.add_argument("--dt", type=float, default=0.01)
+    ap.add_argument("--scheme", default="bdf2")
+    ap.add_argument("--tau-end", type=float, default=40.0)
+    ap.add_argument("--zone", type=float, default=0.5)
+    ap.add_argument("--h-max", type=float, default=1.0)
+    ap.add_argument("--sized-rtol", type=float, default=None)
+    ap.add_argument("--stickslip", action="store_true")
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--table-only", action="store_true")
+    ap.add_argument("--join", nargs="+", default=None, metavar="DIR",
+                    help="with --table-only: the rows.csv of these output folders too")
+    ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks" /
+                                         "plate3d_regime_converged"))  # fmt: skip
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.boxes, args.levels, args.tau_end = [1.0, 1.0], [4, 8], 2.0
+    comm = MPI.COMM_WORLD
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = read_rows(out / "rows.csv") if (out / "rows.csv").exists() else []
+    for d in (args.join or []) if args.table_only else []:
+        rows += read_rows(Path(d) / "rows.csv")
+    if not args.table_only:
+        ss = args.stickslip
+        lay = layer_run(comm, args, out, ss)
+        for Wa, A in zip(args.boxes[::2], args.boxes[1::2], strict=True):
+            for level in args.levels:
+                _, ys, zs = nodes(Wa, A, level, args)
+                rows.append(box_run(comm, args, out, Wa, A, ys, zs, f"L{level}", lay, ss))
+                write_records(out / "rows.csv", rows)
+        if args.sized_rtol and not ss:
+            Wa, A = args.boxes[0], args.boxes[1]
+            ny, nz, info = sized_mesh(comm, args, Wa, A)
+            if comm.rank == 0:
+                print("plan", json.dumps(info, default=str), flush=True)
+                (out / f"plan_W{Wa:g}_H{A:g}.json").write_text(json.dumps(info, default=str))
+            if ny % 2 or nz % 2:
+                print(f"sized mesh {ny} x {nz} is not a quarter's double: not run", flush=True)
+            else:
+                ys, zs = np.linspace(0, 0.5 * Wa, ny // 2 + 1), np.linspace(0, 0.5 * A, nz // 2 + 1)
+                r = box_run(comm, args, out, Wa, A, ys, zs, "sized", lay)
+                fin = min((x for x in rows if (x["W_over_L"], x["H_over_L"]) == (Wa, A)
+                           and not x["stickslip"] and str(x["level"]).startswith("L")
+                           and x["nx"] == args.nx and x["dt"] == args.dt),
+                          key=lambda x: x["h_zone_y"])  # fmt: skip
+                r["rtol"] = args.sized_rtol
+                r["vs_finest"] = compare(
+                    out, run_name(Wa, A, "sized", args.nx, args.dt, False) + "_p.csv",
+                    run_name(Wa, A, fin["level"], args.nx, args.dt, False) + "_p.csv")
+                r["p_max_vs_finest"] = abs(r["p_max"] / fin["p_max"] - 1.0)
+                print("sized", json.dumps(r), flush=True)
+                rows.append(r)
+                write_records(out / "rows.csv", rows)
+    tab = make_table(rows)
+    checks = make_table(rows, "nx") + make_table(rows, "dt")
+    if tab:
+        write_records(out / "table.csv", tab)
+        _plot(out, rows, tab)
+    if checks:
+        write_records(out / "checks.csv", checks)
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
