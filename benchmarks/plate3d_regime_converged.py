@@ -159,6 +159,37 @@ def box_run(comm, args, out, Wa, A, ys, zs, label, lay, stickslip=False):
     return row
 
 
+def spread_run(comm, args, out, Wa, A, level, every=1.0):
+    """The wall pressure map's spread along one run (the mode p̄ does not see while the wall
+    is closed: p̄ = κ θ̄ for any θ in full contact): every ``every`` in τ, p̄, min and max
+    of P on the right wall by p̄, and the open fraction of its nodes. Writes spread_*.csv."""
+    import numpy as np
+
+    from fe_frog.config.scene import Scene
+    from fe_frog.run import make_model
+
+    xs, ys, zs = nodes(Wa, A, level, args)
+    scene = Scene.from_dict({**base(args), "model": "plate3d", "width_aspect": 0.5 * Wa,
+                             "aspect": 0.5 * A, "sides": "constrained", "ends": "constrained",
+                             "mesh_ny": ys.size - 1, "mesh_nz": zs.size - 1})  # fmt: skip
+    rows = []
+    with quarter_mesh(xs, ys, zs):
+        m = make_model(comm, scene)
+        for info in m.evolve(args.tau_end, every):
+            if not info.milestone:
+                continue
+            w = m.wall_profile()
+            if comm.rank == 0:
+                P = w["right"]["P"]
+                rows.append({"tau": info.tau, "p": info.p, "P_min_over_p": P.min() / w["pbar"],
+                             "P_max_over_p": P.max() / w["pbar"],
+                             "open_nodes": float(np.mean(w["right"]["gap"] > 0.0))})  # fmt: skip
+                print("spread", json.dumps(rows[-1]), flush=True)
+        m.destroy()
+    if comm.rank == 0:
+        write_records(out / f"spread_W{Wa:g}_H{A:g}_L{level}_nx{args.nx}.csv", rows)
+
+
 def sized_mesh(comm, args, Wa, A):
     """The planner's in-plane cells for the whole box (nx, scheme, dt given): (ny, nz, plan)."""
     from fe_frog.analysis.planner import plan_scene
@@ -194,7 +225,13 @@ STUDIES = {"level": ("h_zone_y", ("nx", "dt")), "nx": ("h_x", ("h_zone_y", "dt")
 def make_table(rows, vary="level"):
     """Per box and fixed other keys: e and p_max extrapolated over the ``vary`` sequence."""
     size, fixed = STUDIES[vary]
-    rows = [dict(r, h_x=2.0 / r["nx"]) for r in rows if str(r["level"]).startswith("L")]
+    seen, runs = set(), []
+    for r in rows:  # one row per run (joined folders may repeat one: the same numbers)
+        k = (r["W_over_L"], r["H_over_L"], r["stickslip"], r["level"], r["nx"], r["dt"])
+        if str(r["level"]).startswith("L") and k not in seen:
+            seen.add(k)
+            runs.append(dict(r, h_x=2.0 / r["nx"]))
+    rows = runs
     tab = []
     key = ("W_over_L", "H_over_L", "stickslip", *fixed)
     for g in sorted({tuple(r[k] for k in key) for r in rows}):
@@ -277,6 +314,8 @@ def main(argv=None) -> int:
     ap.add_argument("--sized-rtol", type=float, default=None)
     ap.add_argument("--stickslip", action="store_true")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--spread", type=int, default=None, metavar="LEVEL",
+                    help="only the wall-pressure spread of the first box at this level")
     ap.add_argument("--table-only", action="store_true")
     ap.add_argument("--join", nargs="+", default=None, metavar="DIR",
                     help="with --table-only: the rows.csv of these output folders too")
@@ -291,6 +330,11 @@ def main(argv=None) -> int:
     rows = read_rows(out / "rows.csv") if (out / "rows.csv").exists() else []
     for d in (args.join or []) if args.table_only else []:
         rows += read_rows(Path(d) / "rows.csv")
+    if args.table_only and args.join:
+        write_records(out / "rows_joined.csv", rows)
+    if args.spread:
+        spread_run(comm, args, out, args.boxes[0], args.boxes[1], args.spread)
+        return 0
     if not args.table_only:
         ss = args.stickslip
         lay = layer_run(comm, args, out, ss)
