@@ -260,7 +260,7 @@ def make_table(rows, vary="level"):
 
 
 def _plot(out, rows, tab):
-    """Left: e against h_zone per box (dotted: the limit). Right: the error's time course."""
+    """Left: e against h_zone per box (dotted: the limit). Right: the error for τ ≤ 2."""
     import numpy as np
 
     from fe_frog.output.plotting import new_figure
@@ -291,7 +291,8 @@ def _plot(out, rows, tab):
     ax[0].legend(fontsize=5)
     ax[1].set_xlabel("τ")
     ax[1].set_ylabel("(p̄ − κ p_1D) / max κ p_1D, finest level")
-    ax[1].set_title("the layer's error sits in the first steps (τ ≤ 2 shown)", fontsize=8)
+    ax[1].set_title("τ ≤ 2 only: a later departure (W = H = 20 L, τ ≈ 26) is not drawn",
+                    fontsize=8)  # fmt: skip
     fig.tight_layout()
     fig.savefig(out / "plate3d_regime_converged.png", dpi=110)
 
