@@ -79,7 +79,13 @@ def plot_series(run_dir: Path, series_npz: Path, summary: dict) -> list[str]:
 
     with np.load(series_npz) as d:
         series = {k: d[k] for k in d.files}
-    return [p.name for p in plot_run(Path(run_dir), series, summary, fork=True)]
+    fields = tuple(series.pop(k, None) for k in FIELDS_KEYS)
+    fields = None if fields[0] is None else fields
+    return [p.name for p in plot_run(Path(run_dir), series, summary, fork=True, fields=fields)]
+
+
+#: the keys of θ(x, τ) (times, x, θ) in a plot request's series file
+FIELDS_KEYS = ("_fields_times", "_fields_x", "_fields_theta")
 
 
 def _plots_reply(p: dict) -> dict:
@@ -92,10 +98,12 @@ def _plots_reply(p: dict) -> dict:
 
 
 def _warm_up(plotter: str | None = None) -> None:
-    """Ready the plotter before the series comes, and import h5py.
+    """Ready the plotter before the series comes.
 
     "matplotlib": import it (fonts loaded by a first text layout); "pillow" (the default,
-    also for None): load its fonts, and import no Matplotlib.
+    also for None): load its fonts, and import no Matplotlib. No h5py: the run sends the
+    fields figure's θ(x, τ) with the series (it reads ``fields.h5`` only when the run
+    could not keep it: a restart appended to the file).
     """
     try:
         if plotter == "matplotlib":
@@ -108,7 +116,6 @@ def _warm_up(plotter: str | None = None) -> None:
             from fe_frog.output.plotting_pil import warm_up
 
             warm_up()
-        import h5py  # noqa: F401  (the fields figure reads the run's .h5)
     except Exception:  # the real plot will raise it again, in the run
         pass
 
@@ -317,8 +324,11 @@ class Worker:
         self.where = "in-process"
         return stationary_states(self.scene)
 
-    def plots(self, run_dir: Path, series: dict, summary: dict) -> list[str]:
-        """Draw the 1-D PNGs of ``run_dir`` (in the worker, else here); their names."""
+    def plots(self, run_dir: Path, series: dict, summary: dict, *, fields=None) -> list[str]:
+        """Draw the 1-D PNGs of ``run_dir`` (in the worker, else here); their names.
+
+        ``fields``: θ(x, τ) as :func:`fe_frog.output.plotting.plot_jobs` takes it, or None.
+        """
         import tempfile
 
         import numpy as np
@@ -326,7 +336,9 @@ class Worker:
         if self.proc is not None:
             with tempfile.TemporaryDirectory() as tmp:
                 path = Path(tmp) / "series.npz"
-                np.savez(path, **{k: np.asarray(v) for k, v in series.items()})
+                arrays = {k: np.asarray(v) for k, v in series.items()}
+                arrays.update(zip(FIELDS_KEYS, fields or (), strict=False))
+                np.savez(path, **arrays)
                 try:
                     self._send({"plot": {"dir": str(run_dir), "series": str(path),
                                          "summary": summary}})  # fmt: skip
@@ -341,7 +353,7 @@ class Worker:
         self.where = "in-process"
         from fe_frog.output.plotting import plot_run
 
-        return [p.name for p in plot_run(Path(run_dir), series, summary)]
+        return [p.name for p in plot_run(Path(run_dir), series, summary, fields=fields)]
 
     def close(self) -> None:
         """End the worker (idempotent)."""

@@ -384,8 +384,9 @@ def _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_sta
         summary = _summary(comm, scene, problem, plan, worker, history, run, t_start)
         if v["plots"]:
             t1 = time.perf_counter()
+            kept = fields.theta_history() if hasattr(fields, "theta_history") else None
             summary["files"]["plots"] = [q.name for q in _plots(problem, worker, out, history,
-                                                                 summary)]  # fmt: skip
+                                                                 summary, kept)]  # fmt: skip
             summary["timing"]["plots_s"] = time.perf_counter() - t1
         summary["timing"]["postprocess"] = worker.where
         summary["timing"]["wall_s"] = time.perf_counter() - t_start
@@ -524,14 +525,18 @@ def _energy_balance(problem, history: _History) -> dict:
     }  # fmt: skip
 
 
-def _plots(problem, worker, out: Path, history: _History, summary: dict) -> list[Path]:
-    """The run's PNG figures (rank 0): drawn by the worker, or by the plate model itself."""
+def _plots(problem, worker, out: Path, history: _History, summary: dict,
+           fields=None) -> list[Path]:  # fmt: skip
+    """The run's PNG figures (rank 0): drawn by the worker, or by the plate model itself.
+
+    ``fields``: θ(x, τ) the 1-D field writer kept (``FieldWriter.theta_history``), or None.
+    """
     arr, stick, in_contact, _ = history.arrays()
     series = {k: arr[k] for k in _HISTORY}
     series["stick"] = stick.astype(float)
     series["contact"] = in_contact.astype(float)
     if getattr(problem, "field_writer", None) is None:
-        return [out / name for name in worker.plots(out, series, summary)]
+        return [out / name for name in worker.plots(out, series, summary, fields=fields)]
     # the 2-D model draws its own profiles.png; fields.png is a 1-D plot
     from fe_frog.output.plotting import plot_phase, plot_timeseries, title_of
 

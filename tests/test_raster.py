@@ -189,9 +189,11 @@ def test_matplotlib_draws_the_same_three_pngs_of_the_run(pillow_run, tmp_path):
 
 @pytest.mark.parametrize(("plotter", "imports"), [("pillow", False), ("matplotlib", True)])
 def test_the_workers_warm_up_imports_matplotlib_only_for_it(plotter, imports):
+    """And never h5py: the run sends θ(x, τ) with the series (0.17 s of import saved)."""
     code = ("import json, sys\nfrom fe_frog.postprocess import _warm_up\n"
-            f"_warm_up({plotter!r})\nprint(json.dumps('matplotlib' in sys.modules))")  # fmt: skip
-    assert _python(code) is imports
+            f"_warm_up({plotter!r})\n"
+            "print(json.dumps(['matplotlib' in sys.modules, 'h5py' in sys.modules]))")  # fmt: skip
+    assert _python(code) == [imports, False]
 
 
 def test_a_bad_plotter_exits_2_naming_the_key(shared_tmp, comm, capsys):

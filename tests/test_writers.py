@@ -227,3 +227,33 @@ def test_no_global_backend_switch_in_the_package():
     bad = [str(p.relative_to(root)) for p in root.rglob("*.py")
            if any(n in p.read_text() for n in needles)]  # fmt: skip
     assert bad == []
+
+
+@pytest.mark.parametrize("engine", ["compiled", "python"])
+def test_the_field_writer_keeps_theta_as_the_file_reads_it_back(tmp_path, engine):
+    """FieldWriter.theta_history (what the fields figure is drawn from) = Run.fields.
+
+    Bit for bit, for the compiled model's field maps and DOLFINx's Functions alike; a
+    writer that appends to an earlier run's file keeps nothing (the figure reads it).
+    """
+    from fe_frog.models import make_coupler
+    from fe_frog.output.fields import FieldWriter
+    from fe_frog.output.series import Run
+
+    scene = Scene.from_dict({"model": "fe", "cells": 8, "degree": 2, "engine": engine,
+                             "scheme": "sdirk2", "dt": 0.03125, "tau_end": 3.0})  # fmt: skip
+    model = make_coupler(MPI.COMM_SELF, scene)
+    path = tmp_path / "fields.xdmf"
+    with FieldWriter(model, path) as w:
+        w.write(0.0)
+        for info in model.evolve():
+            if info.milestone:
+                w.write(info.tau)
+    kept = w.theta_history()
+    back = Run(tmp_path, {}, {}).fields("theta")
+    assert len(back[0]) > 5
+    for a, b in zip(kept, back, strict=True):
+        assert a.shape == b.shape and np.array_equal(a, b)
+    with FieldWriter(model, path, append=True) as again:
+        assert again.theta_history() is None
+    model.destroy()

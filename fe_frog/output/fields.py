@@ -160,6 +160,8 @@ class FieldWriter:
     CELL = ("sigma_xx", "sigma_xx_Pa")
     #: the longest wall time [s] between two rewrites of the XML document
     XML_EVERY_S = 0.5
+    #: θ values kept in memory at most for :meth:`theta_history` (rank 0)
+    KEEP_MAX = 2_000_000
 
     def __init__(self, problem, path: Path, *, append: bool = False) -> None:
         import numpy as np
@@ -189,6 +191,8 @@ class FieldWriter:
         self._written: set[tuple[str, str]] = set()
         self._xml_at = -math.inf  # when the XML was last written (time.monotonic)
         self._xml_stale = False
+        #: (τ, θ at the nodes) of every output time, while the file is this run's alone
+        self._kept: list | None = None if append else []
         if self.comm.rank != 0:
             return
         self._node_order, self._cell_order = np.argsort(xv), np.argsort(xc)
@@ -209,6 +213,7 @@ class FieldWriter:
         self._h5 = h5py.File(self.h5_path, "w")
         geo = np.zeros((n, 2))
         geo[:, 0] = xv[self._node_order]
+        self._xv_file = geo[:, 0].copy()  # the nodes' x as the file holds them (sorted)
         self._h5.create_dataset("Mesh/mesh/geometry", data=geo)
         cells = np.column_stack([np.arange(n - 1), np.arange(1, n)])
         self._h5.create_dataset("Mesh/mesh/topology", data=cells)
@@ -276,6 +281,11 @@ class FieldWriter:
         out["sigma_xx_Pa"] = self._P * out["sigma_xx"]
         key = _time_name(tau)
         new = not self._times or tau > self._times[-1]
+        if self._kept is not None:
+            if new and (len(self._kept) + 1) * self._n <= self.KEEP_MAX:
+                self._kept.append((float(tau), out["theta"]))
+            else:  # a time written again, or too many: the figure reads the file
+                self._kept = None
         for name in (*self.NODE, *self.CELL):
             group = self._group(name)
             if (name, key) in self._written:  # a restart writing its start time again (or
@@ -288,6 +298,20 @@ class FieldWriter:
         if time.monotonic() - self._xml_at >= self.XML_EVERY_S:
             self._h5.flush()
             self._write_xml()
+
+    def theta_history(self):
+        """θ(x, τ) of the file, from memory (rank 0), or None.
+
+        (times, x, θ[time, node]) as :meth:`fe_frog.output.series.Run.fields` reads it
+        back. None: the file holds other runs' times too (a restart appended to it), or
+        more than :data:`KEEP_MAX` values.
+        """
+        import numpy as np
+
+        if not self._kept or self.comm.rank != 0:
+            return None
+        times = np.array([t for t, _ in self._kept])
+        return times, self._xv_file.copy(), np.array([th for _, th in self._kept])
 
     def _group(self, name: str):
         """The HDF5 group ``/Function/<name>`` (opened or made once, then kept)."""

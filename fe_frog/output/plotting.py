@@ -103,8 +103,14 @@ def decimate(series: dict, n_max: int = 3000) -> dict:
     return {key: np.asarray(val)[keep] for key, val in series.items()}
 
 
-def plot_jobs(run_dir: Path, series: dict, summary: dict, *, plotter=None) -> list:
-    """The PNGs of a run directory as jobs: (path, a function that draws it) each."""
+def plot_jobs(run_dir: Path, series: dict, summary: dict, *, plotter=None,
+              fields=None) -> list:  # fmt: skip
+    """The PNGs of a run directory as jobs: (path, a function that draws it) each.
+
+    ``fields``: θ(x, τ) of the run's ``fields.h5`` as (times, x, θ[time, node]), as
+    :meth:`~fe_frog.output.series.Run.fields` reads it (the field writer keeps it: no
+    h5py, no read); None: read from the file.
+    """
     run_dir = Path(run_dir)
     plotter = plotter_of(summary, plotter)
     series = decimate(series)
@@ -118,7 +124,7 @@ def plot_jobs(run_dir: Path, series: dict, summary: dict, *, plotter=None) -> li
         def fields_png(path):
             from fe_frog.output.series import Run
 
-            times, x, th = Run(run_dir, series, summary).fields("theta")
+            times, x, th = fields or Run(run_dir, series, summary).fields("theta")
             if times.size < 2:
                 return None
             return plot_fields(times, x, th, summary, path, plotter=plotter)
@@ -136,7 +142,7 @@ _DRAWN, _NOTHING = 0, 3
 
 
 def plot_run(run_dir: Path, series: dict, summary: dict, *, fork: bool = False,
-             plotter: str | None = None) -> list[Path]:
+             plotter: str | None = None, fields=None) -> list[Path]:
     """All PNGs of a run directory; returns their paths.
 
     ``fork``: draw every figure but the last in a forked child process of its own while
@@ -144,11 +150,12 @@ def plot_run(run_dir: Path, series: dict, summary: dict, *, fork: bool = False,
     Matplotlib rendering each, 0.05-0.1 s with Pillow). The post-processing worker
     (:mod:`fe_frog.postprocess`) does: the run waits for its plots then, so its core is
     free. A figure whose child fails is drawn again here, so an error is raised as without
-    ``fork``. ``plotter``: the backend, as :func:`plotter_of`.
+    ``fork``. ``plotter``: the backend, as :func:`plotter_of`; ``fields`` as
+    :func:`plot_jobs`.
     """
     import fe_frog.output.forking as forking
 
-    jobs = plot_jobs(run_dir, series, summary, plotter=plotter)
+    jobs = plot_jobs(run_dir, series, summary, plotter=plotter, fields=fields)
     if not fork or len(jobs) < 2 or not forking.can_fork():
         return _drawn(jobs)
     children = [(job, forking.start(lambda job=job: _DRAWN if _drawn([job]) else _NOTHING))
