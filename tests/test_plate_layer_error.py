@@ -162,3 +162,35 @@ def test_a_sweep_chain_does_not_mix_the_inexact_layer_with_the_plate():
         solo = plan_scene(Scene.from_dict({**plate, "model": "auto", "eps1": pt.params["eps1"]}),
                           comm=MPI.COMM_SELF, lift_off=lift_off_samples).scene  # fmt: skip
         assert pt.scene["model"] == solo["model"]
+
+
+def test_a_box_wide_and_high_keeps_the_plate(monkeypatch):
+    """W, H >= WIDE_BOX: the layer is not offered (the W = H = 20 L box left steady sliding,
+    which the static estimate cannot see); the estimate is not even computed."""
+    from fe_frog.analysis import tier_error
+    from fe_frog.analysis.planner import limit_cycle_quantities
+
+    calls = []
+    monkeypatch.setattr(tier_error, "estimate_layer_error", lambda *a: calls.append(a))
+    wide = Scene.from_dict({**BOX, "width_aspect": 20.0, "aspect": 20.0, "accuracy_rtol": 0.5})
+    tier = cheapest_tier(wide)
+    assert tier.layer_keys is not None  # lift-off alone rules the layer out: it is offered
+    got, est, lines = tier_error.consider_layer(None, wide, tier, 0.5, ["p_max"],
+                                                lift_off_samples, limit_cycle_quantities)
+    assert got is tier and est is None and not calls
+    assert any("not offered for a box this wide and high" in r for r in lines)
+    for W, H in ((20.0, 4.0), (4.0, 20.0)):  # one of them below: the estimate decides
+        assert tier_error._wide_box(wide.replace(width_aspect=W, aspect=H)) is None
+
+
+@pytest.mark.slow
+def test_the_plan_of_a_wide_box_sizes_the_plate():
+    """The whole plan of the wide box: the plate tier, sized in the plane (its screening
+    went past a gap of levels: the bookkeeping that once raised KeyError)."""
+    wide = Scene.from_dict({**BOX, "width_aspect": 20.0, "aspect": 20.0, "accuracy_rtol": 0.5})
+    plan = plan_scene(wide, lift_off=lift_off_samples)
+    assert plan.scene["model"] == "plate3d" and plan.tier["estimate"] is None
+    assert any("not offered for a box this wide and high" in r for r in plan.reasoning)
+    levels = plan.tier["sizing"]["levels"]  # every level solved, in order, with its cells
+    assert len(levels) >= 2 and all(r["cells"] > 0 for r in levels)
+    assert [r["cells"] for r in levels] == sorted(r["cells"] for r in levels)

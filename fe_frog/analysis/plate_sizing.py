@@ -276,21 +276,22 @@ def _size_in_plane(comm, scene, plate, k, rtol, quantities, hook, cycles, lines,
                      f"{2**screen}: nothing lifts off, e = 0")  # fmt: skip
         return scene_of(0), {q: 0.0 for q in quantities}, {"keys": {}, "levels": []}
     cells_of = dict(zip(seq, out["levels_cells"], strict=True))
-    n = len(seq)
-    es = [es[i] for i in sorted(es)]
-    levels = [scene_of(i) for i in range(n)]
-    out["levels_cells"] = [cells_of[i] for i in range(n)]
+    # the levels solved, in order: 0, 1, ... and the screening level, which may lie beyond
+    # a gap (screened on level 3, the estimate fitting on levels 0 and 1)
+    solved = sorted(seq)
+    es = [es[i] for i in sorted(es)]  # es[j]: level j against the finer ones (j = 0, 1, ...)
+    out["levels_cells"] = [cells_of[i] for i in solved]
     # the chosen level: the first whose estimate fits, else the last with an estimate
     ok = [i for i, e in enumerate(es) if FACTOR * e <= budget]
     j = ok[0] if ok else max(len(es) - 1, 0)
     e = es[j] if es else math.inf
-    chosen = levels[j]
-    table = [{**_refined(plate, i)[0], "cells": c, "e": (es[i] if i < len(es) else None)}
-             for i, c in enumerate(out["levels_cells"][:n])]
+    chosen = scene_of(j)
+    table = [{**_refined(plate, i)[0], "cells": cells_of[i],
+              "e": (es[i] if i < len(es) else None)} for i in solved]  # fmt: skip
     desc = "; ".join(", ".join(f"{key} {val:g}" for key, val in _refined(plate, i)[0].items())
                      + f" ({row['cells']} cells): e = "
                      + (f"{row['e']:.2e}" if row["e"] is not None else "-")
-                     for i, row in enumerate(table))  # fmt: skip
+                     for i, row in zip(solved, table, strict=True))  # fmt: skip
     # ż and the period: the layer with κ -> κ (1 + e), as for the inexact tier
     q_est = {q: e for q in quantities}
     if any(q != "p_max" for q in quantities) and math.isfinite(e):

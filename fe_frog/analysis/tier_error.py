@@ -138,6 +138,31 @@ def describe(est: dict, rtol: float) -> str:
     return line
 
 
+#: A box at least this wide and high (W/L and H/L) does not get the inexact layer: case 4
+#: on the unilateral free box W = H = 20 L left steady sliding at τ ≈ 26 through a growing
+#: non-uniform wall pressure (p̄ = κθ̄ while the wall is closed, so neither the layer nor
+#: the static estimate sees it), while W = H = 4 L slides steadily on converged meshes;
+#: 8 L was not run (docs/plate3d.md §6, "the case-4 regime on converged meshes").
+WIDE_BOX = 8.0
+
+
+def _wide_box(scene: Scene) -> str | None:
+    """Why a 3-D box is too wide and high for the layer's estimate (None: it is not)."""
+    from fe_frog.analysis.tiers import _width, full_model
+
+    if full_model(scene) != "plate3d":
+        return None
+    v = scene.values
+    W = _width(scene)
+    H = v["H"] / scene.params.L if v["H"] is not None else float(v["aspect"])
+    if min(W, H) < WIDE_BOX:
+        return None
+    return (f"the κ-scaled 1-D layer is not offered for a box this wide and high (W/L = "
+            f"{W:g}, H/L = {H:g} >= {WIDE_BOX:g}): case 4 on W = H = 20 L left steady "
+            "sliding through a growing non-uniform wall pressure that the layer and the "
+            "static lift-off estimate cannot see (docs/plate3d.md §6); the plate tier is kept")
+
+
 def consider_layer(comm, scene: Scene, tier, rtol: float, quantities, hook, cycles):
     """The tier the planner takes: ``tier``, or the inexact 1-D layer if its estimate fits.
 
@@ -152,6 +177,9 @@ def consider_layer(comm, scene: Scene, tier, rtol: float, quantities, hook, cycl
     lines = [f"not taken: {r}" for r in tier.rejected]
     if tier.layer_keys is None:
         return tier, None, lines
+    wide = _wide_box(scene)
+    if wide is not None:
+        return tier, None, [*lines, wide]
     if hook is None:
         lines.append("the lift-off error of the κ-scaled 1-D layer is not estimated here (no "
                      "lift-off hook given to the planner): the plate tier is kept")  # fmt: skip
