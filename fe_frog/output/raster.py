@@ -465,10 +465,12 @@ class Figure:
     """A canvas of ``figsize`` inches at ``dpi``.
 
     The axes' data are drawn at ``scale`` times the final size (:meth:`Axes._layer`);
-    text, frames and ticks at the final size (text anti-aliased by FreeType).
+    text, frames and ticks at the final size (text anti-aliased by FreeType). 2, not 3:
+    the time histories took 49 against 95 ms (on the critical path of a run), and their
+    curves look the same at 110 dpi.
     """
 
-    def __init__(self, figsize=(6.4, 4.8), dpi: float = 110, scale: int = 3) -> None:
+    def __init__(self, figsize=(6.4, 4.8), dpi: float = 110, scale: int = 2) -> None:
         self.W, self.H = round(figsize[0] * dpi), round(figsize[1] * dpi)
         self.scale = max(1, int(scale))
         self.pt = dpi / 72.0  # pixels per point
