@@ -136,8 +136,21 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         _run(tmp / "warm", env)  # JIT, the C loop and the FE operators cached, fonts loaded
-        timed("baseline: mol_baseline.py --N 16 --rtol 1e-6 --tau-end 60", base)
-        sums, parts["now"] = runs("fe-frog run --set tau_end=60 (default scene)", "run", env)
+        # the baseline and the run alternate, so a drift of the machine's speed during the
+        # benchmark (seen: 20 % within minutes) moves both alike
+        bw, bc, walls, cpus, sums = [], [], [], [], []
+        for k in range(rep):
+            bw.append(_timed(base, env))
+            bc.append(_CPU[0])
+            w, s = _run(tmp / f"run{k}", env)
+            walls.append(w)
+            cpus.append(_CPU[0])
+            sums.append(s)
+        rows.append(("baseline: mol_baseline.py --N 16 --rtol 1e-6 --tau-end 60",
+                     *median_of(bw, bc)))  # fmt: skip
+        rows.append(("fe-frog run --set tau_end=60 (default scene)", *median_of(walls, cpus)))
+        parts["now"] = {p: statistics.median(s["timing"].get(p, 0.0) for s in sums)
+                        for p in PARTS}  # fmt: skip
         period = sums[0]["diagnostics"].get("period")
         if args.before:
             before = Path(args.before).resolve()
