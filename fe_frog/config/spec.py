@@ -32,9 +32,12 @@ PLATE3D_MUMPS_MAX_DOFS = 600_000
 #: Largest structured plate3d mesh (elastic dofs) for any solver (CG + GAMG: 3.5 GiB per 1e6
 #: dofs on 1 rank, 5.3 GiB on 2, docs/plate3d.md §7).
 PLATE3D_MAX_DOFS = 2_000_000
-#: ``elastic_solver = "auto"`` in 3-D: MUMPS up to this many elastic dofs, CG + GAMG above
-#: (the measured crossover of benchmarks/plate3d_solvers.py, docs/plate3d.md §7).
-PLATE3D_AUTO_MUMPS_MAX_DOFS = 270_000
+#: ``elastic_solver = "auto"`` in 3-D: MUMPS up to this many elastic dofs, CG + GAMG above.
+#: Quiet, MUMPS's set-up + 100 solves was the cheaper at the largest size it was measured,
+#: 292 008 dofs (385 s against 613 s; benchmarks/plate3d_solvers.py, docs/plate3d.md §7); the
+#: extrapolated crossover (7e5) lies past the sizes it fits in memory comfortably (12.7 GiB
+#: predicted at 6.2e5), so GAMG, linear in memory, takes over just above the measured size.
+PLATE3D_AUTO_MUMPS_MAX_DOFS = 300_000
 
 #: Schemes that need a backend with an exponential heat step (modal, lumped).
 SCHEMES_EXPONENTIAL = ("etd1", "etd2")
