@@ -252,22 +252,32 @@ def test_the_layer_stage_of_many_nodes_is_each_nodes_own_stage():
 def test_a_restart_continues_the_held_plate_bit_for_bit(comm, shared_tmp, model):
     """A checkpoint at τ = 0.25 (each node's layer gathered with its coordinates) continued
     to 0.5 is the whole run: the layers and the series bit for bit."""
-    from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
-
     kw = {**HELD[model], "cells": 8, "contact": "bilateral", **STEEL, "heat_partition": 0.6,
           "wall_right": {**BRONZE, "heat_partition": "contact"}}  # fmt: skip
+
+    def loaded(first, second):
+        for key in ("layer", "layer_R"):
+            assert np.array_equal(second.now.ext[key], first.now.ext[key])
+            assert np.array_equal(second.prev.ext[key], first.prev.ext[key])
+
+    _restarted_is_whole(comm, shared_tmp / f"layers_{model}.npz", kw, loaded)
+
+
+def _restarted_is_whole(comm, ck, kw: dict, loaded) -> None:
+    """The run of ``kw`` checkpointed at τ = 0.25 into ``ck`` and continued to 0.5 is the
+    whole run: its series rows and layers bit for bit. ``loaded(first, second)`` checks
+    the restored model against the checkpointed one before it goes on."""
+    from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
+
     a, whole = _rows(comm, kw)
     first = _model(comm, kw)
     for _ in first.evolve(0.25, 0.25):
         pass
-    ck = shared_tmp / f"layers_{model}.npz"
     save_checkpoint(first, ck, series_rows=0)
     comm.barrier()
     second = _model(comm, kw)
     load_checkpoint(second, ck)
-    for key in ("layer", "layer_R"):
-        assert np.array_equal(second.now.ext[key], first.now.ext[key])
-        assert np.array_equal(second.prev.ext[key], first.prev.ext[key])
+    loaded(first, second)
     b = _evolved(second, 0.5)
     n = len(b)
     assert np.array_equal(a[-n:, :5], b[:, :5])
@@ -306,23 +316,11 @@ LAWS_LR = {**LIFT, **STEEL, "heat_partition": 0.6, "Bi_contact": "2 + 3*p",
 def test_a_restart_with_laws_continues_the_free_plate_bit_for_bit(comm, shared_tmp):
     """The checkpoint keeps each node's P/gap of its h (with its coordinates) beside the
     layers, the flux shape and the contact set: continued, the run is the whole run."""
-    from fe_frog.engine.checkpoint import load_checkpoint, save_checkpoint
 
-    a, whole = _rows(comm, LAWS_LR)
-    first = _model(comm, LAWS_LR)
-    for _ in first.evolve(0.25, 0.25):
-        pass
-    ck = shared_tmp / "layers_laws.npz"
-    save_checkpoint(first, ck, series_rows=0)
-    comm.barrier()
-    second = _model(comm, LAWS_LR)
-    load_checkpoint(second, ck)
-    assert np.array_equal(second.fe.node_exchange.x, first.fe.node_exchange.x)
-    b = _evolved(second, 0.5)
-    n = len(b)
-    assert np.array_equal(a[-n:, :5], b[:, :5])
-    for key in ("layer", "layer_R"):
-        assert np.array_equal(second.now.ext[key], whole.now.ext[key])
+    def loaded(first, second):
+        assert np.array_equal(second.fe.node_exchange.x, first.fe.node_exchange.x)
+
+    _restarted_is_whole(comm, shared_tmp / "layers_laws.npz", LAWS_LR, loaded)
 
 
 @pytest.mark.mpi
