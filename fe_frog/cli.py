@@ -28,6 +28,8 @@ from fe_frog.engine.parallel import abort_on_error
 __all__ = ["main"]
 
 _T_START = time.perf_counter()
+#: the command :func:`main` ran last (for :func:`entry`)
+_COMMAND: list[str | None] = [None]
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -235,7 +237,7 @@ def _cmd_sweep(args, comm) -> int:
     return 4 if res["failed"] else 0
 
 
-def _cmd_run(args, comm) -> int:
+def _cmd_run(args, comm, worker=None) -> int:
     scene = _load_scene(args, restart=args.restart, planned_default=True)
     out = Path(args.out)
     try:
@@ -259,6 +261,7 @@ def _cmd_run(args, comm) -> int:
         restart=args.restart,
         progress=False if args.no_progress else None,
         timings=timings,
+        worker=worker,
     )
     if comm.rank == 0:
         d = summary["diagnostics"]
@@ -286,8 +289,37 @@ def _cmd_run(args, comm) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``fe-frog``."""
     args = _parser().parse_args(argv)
+    _COMMAND[0] = args.command
     if args.command == "keys":
         return _cmd_keys()
+    worker = None
+    if args.command == "run":  # forked before MPI starts its threads (fe_frog.postprocess)
+        from fe_frog.postprocess import fork_early
+
+        worker = fork_early()
+    try:
+        return _main(args, worker)
+    finally:
+        if worker is not None:  # the run closed it; not when it failed before that
+            _close_forked(worker)
+
+
+def _close_forked(proc) -> None:
+    """End a forked worker the run did not take over and close (rejected input, an error).
+
+    It has written nothing (it writes only what a run asks for), so it is killed, not
+    waited for: a rejected scene exits at once.
+    """
+    import contextlib
+
+    with contextlib.suppress(OSError, ValueError):
+        proc.stdin.close()
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+
+
+def _main(args, worker) -> int:
     from mpi4py import MPI
 
     comm = MPI.COMM_WORLD
@@ -297,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
                 "shoot": lambda: _cmd_shoot(args, comm)}  # fmt: skip
     try:
         with abort_on_error(comm):  # an error on one rank ends the job, never a hang
-            return commands.get(args.command, lambda: _cmd_run(args, comm))()
+            return commands.get(args.command, lambda: _cmd_run(args, comm, worker))()
     except ParameterError as exc:  # raised identically on every rank, before collectives
         if comm.rank == 0:
             print(f"fe-frog: error: {exc}", file=sys.stderr)
@@ -308,5 +340,27 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def entry() -> None:
+    """The console script ``fe-frog``: :func:`main`, then a quick exit after ``run``.
+
+    A run has closed and flushed its files when :func:`main` returns. Without DOLFINx and
+    PETSc loaded (a reduced or cached run), the interpreter's teardown of NumPy, h5py and
+    the rest would only keep the user waiting (about 0.05 s here), so the process
+    finalizes MPI and leaves with ``os._exit``. With PETSc loaded it exits normally:
+    ``PetscFinalize`` prints what ``-log_view`` and similar options ask for.
+    """
+    code = main()
+    if _COMMAND[0] == "run" and not ({"petsc4py", "dolfinx"} & set(sys.modules)):
+        import os
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        mpi = sys.modules.get("mpi4py.MPI")
+        if mpi is not None and mpi.Is_initialized() and not mpi.Is_finalized():
+            mpi.Finalize()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

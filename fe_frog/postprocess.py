@@ -1,18 +1,21 @@
 """The run's post-processing in a second process: companions, stationary states, plots.
 
 The error estimate's companion runs (:func:`fe_frog.analysis.error_estimate.run_companions`)
-depend on the scene alone; the stationary analysis of section 5 needs SciPy, and the
-plots with ``output.plotter = "matplotlib"`` need Matplotlib, whose imports alone cost
-about as much as a planned solve. A run
-therefore starts this worker on rank 0 before it builds its model (:class:`Worker`):
-while the run imports DOLFINx, solves and writes its fields, the worker runs the
-companions and computes the stationary states of the scene (each in a forked child of
-its own, :func:`_fork`: SciPy and MPI are imported there) and warms up the scene's
-plotter (``output.plotter``: Pillow's fonts, or Matplotlib's import and fonts); when the
-run ends it draws the PNGs from the run's series, each but the
-last in a forked child (the run waits then, so a core is free). The machine has two
-cores, so the work overlaps. Forking needs a single-threaded process: the worker stays
-one because MPI (which starts a thread) is initialized only in the companions' child.
+depend on the scene alone; the stationary analysis of section 5 and the plots need
+modules the run itself does not (Pillow's fonts, or Matplotlib with ``output.plotter =
+"matplotlib"``). ``fe-frog run`` therefore forks this worker first thing, before it loads
+its scene or imports MPI (:func:`fork_early`; rank 0 only, by the launcher's
+environment): the worker imports what the companions need (:func:`_preload`) while the
+run loads and plans its scene, then runs the companions and the stationary states, each
+in a forked child of its own (:func:`_fork`), and warms up the scene's plotter; when the
+run ends it draws the PNGs from the run's series, each but the last in a forked child
+(the run waits then, so a core is free). The machine has two cores, so the work
+overlaps. Where no early fork is possible (``run_scene`` called from Python, a process
+with threads or MPI already up) :class:`Worker` starts ``python -m fe_frog.postprocess``
+instead: the same loop (:func:`_serve`), the same replies. Forking needs a
+single-threaded process: the worker stays one, as it imports no MPI (the companions run
+on :class:`~fe_frog.core.selfcomm.SelfComm`). Every process of it dies with its parent
+(:func:`fe_frog.output.forking.die_with_parent`): a killed run leaves nothing computing.
 
 The protocol is JSON lines over the worker's stdin and stdout; each reply names its kind:
 
@@ -206,12 +209,23 @@ def _collect(child: tuple[int, int] | None, work) -> dict:
 NICE = 5
 
 
-def _serve() -> int:
-    """The worker's loop (``python -m fe_frog.postprocess``)."""
+def _serve(inp=None, out=None, *, preload: bool = False, parent: int | None = None) -> int:
+    """The worker's loop: requests from ``inp``, replies to ``out`` (default: stdin, stdout).
+
+    ``preload``: import what the first request needs before reading it (:func:`_preload`).
+    ``parent``: the run's pid (:func:`fe_frog.output.forking.die_with_parent`).
+    """
+    from fe_frog.output.forking import die_with_parent
+
+    die_with_parent(parent)
+    if out is not None:
+        sys.stdout = out
     try:
         os.nice(int(os.environ.get("FE_FROG_WORKER_NICE", NICE)))
     except (OSError, ValueError):
         pass
+    if preload:
+        _preload()
     from fe_frog.config.scene import Scene
 
     warmed = []
@@ -221,7 +235,7 @@ def _serve() -> int:
             _warm_up(plotter)
             warmed.append(True)
 
-    for line in sys.stdin:
+    for line in inp if inp is not None else sys.stdin:
         req = json.loads(line)
         if "scene" in req:
             _scene_replies(req, Scene, warm_up)
@@ -233,6 +247,128 @@ def _serve() -> int:
     return 0
 
 
+#: the variables by which MPI launchers tell a process its rank (MPICH/Hydra and PMI-2,
+#: PMIx, Open MPI, MVAPICH, Slurm)
+RANK_VARIABLES = ("PMI_RANK", "PMIX_RANK", "OMPI_COMM_WORLD_RANK", "MV2_COMM_WORLD_RANK",
+                  "SLURM_PROCID")  # fmt: skip
+#: the prefixes of the launchers' variables, which a worker must not see
+LAUNCHER_PREFIXES = ("PMI_", "PMIX_", "HYDRA", "OMPI_")
+
+
+def _rank_zero_by_environment() -> bool:
+    """Whether the launcher's environment makes this process rank 0 (no launcher: yes)."""
+    for name in RANK_VARIABLES:
+        if name in os.environ:
+            return os.environ[name].strip() == "0"
+    return True
+
+
+def _worker_environment(env: dict) -> dict:
+    """``env`` without the MPI launcher's variables, one thread for BLAS and OpenMP."""
+    env = {k: v for k, v in env.items() if not k.startswith(LAUNCHER_PREFIXES)}
+    env.update(OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    return env
+
+
+class _Forked:
+    """The handle of a worker forked from this process (the parts of ``Popen`` Worker uses)."""
+
+    def __init__(self, pid: int, stdin, stdout) -> None:
+        self.pid, self.stdin, self.stdout = pid, stdin, stdout
+        self.returncode = None
+
+    def poll(self):
+        if self.returncode is None:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        end = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if end is not None and time.monotonic() > end:
+                raise subprocess.TimeoutExpired("fe_frog worker", timeout)
+            time.sleep(0.001)
+        return self.returncode
+
+    def kill(self) -> None:
+        import signal
+
+        if self.poll() is None:
+            os.kill(self.pid, signal.SIGKILL)
+
+
+def _preload() -> None:
+    """What the first request will need (the companions' modal model, the stationary states).
+
+    Imported while the run imports and plans, on the other core; the jobs forked for the
+    scene then start with it in memory.
+    """
+    try:
+        import fe_frog.analysis.error_estimate
+        import fe_frog.analysis.stability
+        import fe_frog.config.scene
+        import fe_frog.models  # noqa: F401
+    except Exception:  # the request will raise it again, and the run falls back
+        pass
+
+
+def fork_early():
+    """The worker as a fork of this process, started before the run imports MPI; or None.
+
+    ``fe-frog run`` calls this first: a forked worker starts with what this process has
+    imported and imports the rest (:func:`_preload`) while the run loads and plans its
+    scene, so the error estimate's companions start the moment the scene comes. None
+    (then :class:`Worker` starts ``python -m fe_frog.postprocess``): ``FE_FROG_NO_WORKER``,
+    a launcher's rank other than 0, MPI already initialized here, or a process that may not
+    fork (threads, not POSIX).
+    """
+    from fe_frog.output.forking import can_fork
+
+    if (os.environ.get("FE_FROG_NO_WORKER") or not _rank_zero_by_environment()
+            or "mpi4py.MPI" in sys.modules or not can_fork()):  # fmt: skip
+        return None
+    req_r, req_w = os.pipe()
+    rep_r, rep_w = os.pipe()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    run = os.getpid()
+    pid = os.fork()
+    if pid == 0:  # the worker: leaves with os._exit, never returns into the run's code
+        code = 1
+        try:
+            os.close(req_w)
+            os.close(rep_r)
+            _become_worker()
+            code = _serve(os.fdopen(req_r, "r"), os.fdopen(rep_w, "w"), preload=True,
+                          parent=run)  # fmt: skip
+            sys.stdout.flush()
+        finally:
+            os._exit(code)
+    os.close(req_r)
+    os.close(rep_w)
+    return _Forked(pid, os.fdopen(req_w, "w"), os.fdopen(rep_r, "rb"))
+
+
+def _become_worker() -> None:
+    """The forked worker's process state: the spawned worker's environment and streams."""
+    pmi_fd = os.environ.get("PMI_FD")  # the launcher's socket of the run, not the worker's
+    env = _worker_environment(dict(os.environ))
+    os.environ.clear()
+    os.environ.update(env)
+    if pmi_fd is not None and pmi_fd.isdigit():
+        try:
+            os.close(int(pmi_fd))
+        except OSError:
+            pass
+    null = os.open(os.devnull, os.O_RDWR)
+    for fd in (0, 1, 2):  # stray output goes nowhere, as the spawned worker's stderr
+        os.dup2(null, fd)
+    os.close(null)
+    sys.stdin = open(os.devnull)
+
+
 class Worker:
     """The post-processing process of one run (rank 0); every method falls back in-process.
 
@@ -240,9 +376,11 @@ class Worker:
         scene: the scene as run (its stationary states are computed at once).
         enabled: start a process (False: do everything in this one).
         companions: also run the error estimate's companions at once.
+        early: a worker :func:`fork_early` started, to take over (None: start one here).
     """
 
-    def __init__(self, scene, *, enabled: bool = True, companions: bool = False) -> None:
+    def __init__(self, scene, *, enabled: bool = True, companions: bool = False,
+                 early=None) -> None:  # fmt: skip
         self.scene = scene
         self.proc = None
         self.where = "in-process"
@@ -250,15 +388,18 @@ class Worker:
         self._buf = b""
         self._asked_companions = companions
         if not enabled or os.environ.get("FE_FROG_NO_WORKER"):
+            if early is not None:  # forked before the rank was known: not needed here
+                self.proc = early
+                self.close()
             return
-        env = {k: v for k, v in os.environ.items()
-               if not k.startswith(("PMI_", "PMIX_", "HYDRA", "OMPI_"))}  # fmt: skip
-        env.update(OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
         try:
-            self.proc = subprocess.Popen(
-                [sys.executable, "-m", "fe_frog.postprocess"], stdin=subprocess.PIPE,
-                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env,
-            )  # fmt: skip
+            self.proc = early
+            if early is None:
+                self.proc = subprocess.Popen(
+                    [sys.executable, "-m", "fe_frog.postprocess"], stdin=subprocess.PIPE,
+                    stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                    env=_worker_environment(dict(os.environ)),
+                )  # fmt: skip
             self._send({"scene": scene.given(), "source": scene.source,
                         "companions": companions})  # fmt: skip
             self.where = "worker process"

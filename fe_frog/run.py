@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import csv
 import math
-import platform
 import signal
-import subprocess
 import sys
 import time
 from contextlib import ExitStack, contextmanager
@@ -23,11 +21,11 @@ from mpi4py import MPI
 
 import numpy as np
 
-import fe_frog
 from fe_frog.analysis.diagnostics import diagnose
 from fe_frog.config.scene import Scene
 from fe_frog.engine.checkpoint import Checkpoints, check_restart_scene, load_checkpoint
 from fe_frog.engine.coupler import RunStopped
+from fe_frog.output.provenance import provenance
 from fe_frog.output.series import SCHEMA_VERSION, SERIES_UNITS, SeriesWriter, write_json, xdmf_times
 
 __all__ = ["Progress", "check_restart_scene", "make_model", "provenance", "run_scene"]
@@ -67,43 +65,6 @@ class Progress:
         if self.enabled:
             sys.stdout.write("\n")
             sys.stdout.flush()
-
-
-def _git_commit() -> str | None:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=Path(fe_frog.__file__).resolve().parent,
-            capture_output=True,
-            text=True,
-            timeout=5,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip() or None if out.returncode == 0 else None
-
-
-def provenance(comm: MPI.Comm) -> dict:
-    """Versions, commit and MPI size for summaries.
-
-    DOLFINx and PETSc versions are reported when they were loaded (the FE model); a
-    reduced model never imports them, and they are reported as ``None``.
-    """
-    dolfinx_v = petsc_v = None
-    if "dolfinx" in sys.modules:
-        from fe_frog.fem._dolfinx import PETSc, dolfinx
-
-        dolfinx_v = dolfinx.__version__
-        petsc_v = ".".join(str(v) for v in PETSc.Sys.getVersion())
-    return {
-        "fe_frog": fe_frog.__version__,
-        "dolfinx": dolfinx_v,
-        "petsc": petsc_v,
-        "python": platform.python_version(),
-        "git_commit": _git_commit(),
-        "mpi_size": comm.size,
-        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-    }
 
 
 @contextmanager
@@ -171,6 +132,7 @@ def run_scene(
     restart: str | Path | None = None,
     progress: bool | None = None,
     timings: dict | None = None,
+    worker=None,
 ) -> dict:
     """Run ``scene`` and write its outputs to ``out_dir``; returns the summary (all ranks).
 
@@ -181,6 +143,8 @@ def run_scene(
         restart: checkpoint to continue from.
         progress: show a progress bar (default: when stdout is a terminal).
         timings: times measured by the caller (e.g. imports), merged into the summary.
+        worker: a post-processing worker the caller started already
+            (:func:`fe_frog.postprocess.fork_early`), or None: the run starts one.
 
     Under MPI an unexpected exception on one rank aborts the job (:mod:`fe_frog.engine.parallel`)
     rather than leaving the other ranks waiting; a ParameterError or a RunStopped
@@ -190,10 +154,10 @@ def run_scene(
 
     with abort_on_error(comm, collective=(RunStopped,)):
         return _run_scene(comm, scene, out_dir, restart=restart, progress=progress,
-                          timings=timings)  # fmt: skip
+                          timings=timings, early=worker)  # fmt: skip
 
 
-def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
+def _run_scene(comm, scene, out_dir, *, restart, progress, timings, early) -> dict:
     t_start = time.perf_counter()
     out = Path(out_dir)
     rank0 = comm.rank == 0
@@ -210,7 +174,7 @@ def _run_scene(comm, scene, out_dir, *, restart, progress, timings) -> dict:
     # stationary states and plots in a second process, beside the run (rank 0)
     # the error estimate's companions depend on the scene alone: the worker runs them ahead
     ahead = bool(scene["error_estimate"]) and scene["model"] in ("fe", "modal", "lumped")
-    worker = Worker(scene, enabled=rank0, companions=ahead)
+    worker = Worker(scene, enabled=rank0, companions=ahead, early=early)
     try:
         return _run_model(comm, scene, out, restart, progress, timings, plan, worker, t_start)
     finally:

@@ -136,16 +136,15 @@ def _companion_scene(scene, modes: int, **changes):
 
 def _run_companion(run_scene, modes: int, **changes) -> dict:
     """Quantities, regime and events per cycle of one companion (an error is reported)."""
-    from mpi4py import MPI
-
     from fe_frog.core.parameters import ParameterError
+    from fe_frog.core.selfcomm import SelfComm
     from fe_frog.engine.coupler import RunStopped
     from fe_frog.models import make_coupler
 
     t0 = time.perf_counter()
     try:
         scene = _companion_scene(run_scene, modes, **changes)
-        model = make_coupler(MPI.COMM_SELF, scene)
+        model = make_coupler(SelfComm(), scene)  # no MPI: a modal model on its own
         s = series_of(model, float(scene["tau_end"]))
         events = model.counters.events
         model.destroy()
