@@ -91,14 +91,15 @@ def _is_main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def lift_off_samples(comm, plate, layer, *, samples: int = 0, refine=None) -> dict:
+def lift_off_samples(comm, plate, layer, *, samples: int = 0, refine=None,
+                     compare=None) -> dict:  # fmt: skip
     """The planner's lift-off hook (:func:`fe_frog.models.plate2d.liftoff.layer_samples`).
 
     Imported only when a plate scene asks for it (DOLFINx).
     """
     from fe_frog.models.plate2d.liftoff import layer_samples
 
-    return layer_samples(comm, plate, layer, samples=samples, refine=refine)
+    return layer_samples(comm, plate, layer, samples=samples, refine=refine, compare=compare)
 
 
 def make_model(comm: MPI.Comm, scene: Scene, *, setups=None):

@@ -515,20 +515,23 @@ def _plan_plate(scene: Scene, *, safety, models_path, allowed, comm, lift_off=No
     """Plan a plate scene: the cheapest tier, then (the 1-D layer) its discretization.
 
     The exact tiers first; where only lift-off rules out the 1-D layer and ``lift_off`` is
-    given, its estimated error (:mod:`fe_frog.analysis.tier_error`) decides. The 1-D layer
-    is planned as any 1-D scene (an inexact one for the rest of rtol); a plate tier is
+    given, its estimated error (:mod:`fe_frog.analysis.tier_error`) decides, and then for a
+    box with free sides that of generalized plane strain (:mod:`fe_frog.analysis.tier_gps`).
+    The 1-D layer is planned as any 1-D scene (an inexact one for the rest of rtol); a plate
+    tier (the inexact section: for the rest of rtol) is
     sized by :func:`fe_frog.analysis.plate_sizing.size_plate` (time and thickness by the
     layer's 1-D plan, the in-plane mesh by static lift-off solves).
     """
     from fe_frog.analysis import tier_error as te
+    from fe_frog.analysis import tier_gps
     from fe_frog.analysis.tiers import cheapest_tier
 
     tier = cheapest_tier(scene)
     v = scene.values
     rtol = v["accuracy_rtol"] if v["accuracy_rtol"] is not None else DEFAULT_RTOL
     quantities = list(v["accuracy_quantities"])
-    tier, est, lines = te.consider_layer(comm, scene, tier, rtol, quantities, lift_off,
-                                         limit_cycle_quantities)  # fmt: skip
+    tier, est, gps, lines = tier_gps.consider(comm, scene, tier, rtol, quantities, lift_off,
+                                              limit_cycle_quantities)  # fmt: skip
     head = [f"plate scene (the {tier.full_model} model): {tier.name}, "
             f"{'exact' if tier.exact else 'inexact'} -- {tier.why}", *lines]
     share = 1.0 if tier.exact else 1.0 - te.SHARE
@@ -540,13 +543,13 @@ def _plan_plate(scene: Scene, *, safety, models_path, allowed, comm, lift_off=No
         plan.scene = scene.replace(**plan.choice)
         plan.reasoning = head + plan.reasoning
         plan.requested["rtol"] = rtol
-        plan.tier = {**tier.report(), "estimate": est}
+        plan.tier = {**tier.report(), "estimate": est, "gps_estimate": gps}
         return plan
     from fe_frog.analysis.plate_sizing import size_plate
 
     return Plan(**size_plate(comm, scene, tier, est, head, rtol, quantities, safety=safety,
                              models_path=models_path, hook=lift_off, plan_scene=plan_scene,
-                             cycles=limit_cycle_quantities))  # fmt: skip
+                             cycles=limit_cycle_quantities, gps=gps))  # fmt: skip
 
 
 def _compiled_schemes(values: dict, em: dict, comm=None, model: str = "modal") -> set[str]:

@@ -131,7 +131,7 @@ def _plan_xt(scene: Scene, kappa: float, rtol: float, safety, models_path, comm,
 
 
 def size_plate(comm, scene: Scene, tier, est, head: list[str], rtol: float, quantities,
-               *, safety, models_path, hook, cycles, plan_scene) -> dict:  # fmt: skip
+               *, safety, models_path, hook, cycles, plan_scene, gps=None) -> dict:  # fmt: skip
     """The plan of a plate tier, sized to ``rtol`` where it can be (see the module docstring).
 
     Returns the keyword arguments of :class:`fe_frog.analysis.planner.Plan` (the planner
@@ -150,12 +150,18 @@ def size_plate(comm, scene: Scene, tier, est, head: list[str], rtol: float, quan
         hook: the lift-off hook, or None (then the in-plane mesh is not sized).
         cycles: :func:`fe_frog.analysis.planner.limit_cycle_quantities`.
         plan_scene: :func:`fe_frog.analysis.planner.plan_scene` (passed in, as ``cycles``).
+        gps: the generalized plane-strain section's estimate (or None), kept in the report.
+            Where the tier is that (inexact) section, its discretization is sized for the
+            rest of rtol, (1 − tier_error.SHARE) × rtol.
     """
+    from fe_frog.analysis.tier_error import SHARE
     from fe_frog.analysis.tiers import plate_kappa
 
     plate = tier.scene
-    report = {**tier.report(), "estimate": est}
+    report = {**tier.report(), "estimate": est, "gps_estimate": gps}
     req = {"quantities": quantities, "rtol": rtol, "safety": safety}
+    if not tier.exact:  # the section's model error has SHARE × rtol (analysis/tier_gps.py)
+        rtol *= 1.0 - SHARE
     reasons = not_sizable(plate)
     if reasons:
         return dict(scene=plate, choice=dict(tier.keys),

@@ -44,7 +44,7 @@ import numpy as np
 from fe_frog.config.scene import Scene
 
 __all__ = ["FACTOR", "SAMPLES", "SHARE", "consider_layer", "describe", "estimate_layer_error",
-           "tier_line"]
+           "perturbed_quantities", "tier_line"]
 
 #: At most this many unilateral static solves (the steps of largest bilateral tension).
 SAMPLES = 16
@@ -99,6 +99,26 @@ def estimate_layer_error(comm, scene: Scene, plate: Scene, kappa: float, quantit
     lift = s["sample_pbar"] - kappa * s["sample_theta_bar"]
     # no step in bilateral tension: no lift-off at all, e_p = 0 exactly
     e_p = float(np.max(np.abs(lift), initial=0.0)) / p_max if p_max > 0.0 else math.inf
+    q_est = perturbed_quantities(comm, scene, plate, kappa, e_p, s, quantities, hook, cycles)
+    worst = max([e_p, *(e for e in q_est.values() if e is not None)])
+    return {"e_p": e_p, "quantities": q_est, "est": FACTOR * worst, "factor": FACTOR,
+            "share": SHARE, "samples": int(lift.size), "static_cells": s["static_cells"],
+            "steps_in_tension": s["steps_in_tension"],
+            "layer_steps": int(s["tau"].size - 1),
+            "seconds": time.perf_counter() - t0,
+            "seconds_static": s["seconds_static"]}  # fmt: skip
+
+
+def perturbed_quantities(comm, scene: Scene, plate: Scene, kappa: float, e_p: float, s: dict,
+                         quantities, hook, cycles) -> dict:  # fmt: skip
+    """Each requested quantity's estimate for a p error of relative size ``e_p``.
+
+    max p: e_p itself (|max a − max b| <= max |a − b|); max ż and the period: the layer run
+    ``s`` once more with κ → κ (1 + e_p), their relative changes (the period None where
+    neither run completes :data:`N_CYCLES` cycles, inf where one does only).
+    """
+    from fe_frog.analysis.tiers import _one_d_keys
+
     k2 = kappa * (1.0 + e_p)
     pert = hook(comm, plate, _run_scene(scene, _one_d_keys(scene, k2, "fe"), plate), samples=0)
     per = {"zdot_max": _rel(float(np.max(pert["zdot"])), float(np.max(s["zdot"])))}
@@ -107,15 +127,7 @@ def estimate_layer_error(comm, scene: Scene, plate: Scene, kappa: float, quantit
     fa, fb = math.isfinite(a["period"]), math.isfinite(b["period"])
     per["period"] = _rel(b["period"], a["period"]) if fa and fb else (None if fa == fb else
                                                                       math.inf)  # fmt: skip
-    # max p: |max a − max b| <= max |a − b|, so e_p bounds it; ż and the period: the run
-    q_est = {q: (e_p if q == "p_max" else per.get(q)) for q in quantities}
-    worst = max([e_p, *(e for e in q_est.values() if e is not None)])
-    return {"e_p": e_p, "quantities": q_est, "est": FACTOR * worst, "factor": FACTOR,
-            "share": SHARE, "samples": int(lift.size), "static_cells": s["static_cells"],
-            "steps_in_tension": s["steps_in_tension"],
-            "layer_steps": int(s["tau"].size - 1),
-            "seconds": time.perf_counter() - t0,
-            "seconds_static": s["seconds_static"]}  # fmt: skip
+    return {q: (e_p if q == "p_max" else per.get(q)) for q in quantities}
 
 
 def describe(est: dict, rtol: float) -> str:
@@ -211,7 +223,9 @@ def tier_line(plan, label) -> str:
     t = plan.tier
     reason = t["why"].split(":")[0]
     if t["tier"] != "the κ-scaled 1-D layer":
-        head = f"planned: {t['tier']} for the {t['full_model']} scene -- exact ({reason}); "
+        how = (f"exact ({reason})" if t["exact"] else
+               f"estimated error against the box {t['gps_estimate']['est']:.2g}")  # fmt: skip
+        head = f"planned: {t['tier']} for the {t['full_model']} scene -- {how}; "
         if "sizing" not in t:
             return head + "discretization as given (not sized; fe-frog plan explains)"
         c = plan.scene

@@ -39,8 +39,14 @@ tensor meshes discretely, to round-off):
   limit of free sides) are named in :attr:`Tier.rejected` with the reason. For the 1-D layer
   with lift-off the tier carries its keys (:attr:`Tier.layer_keys`), and the planner
   estimates its error (:mod:`fe_frog.analysis.tier_error`: static plate solves for the
-  layer's θ(x)) and takes it when the estimate is within its share of ``accuracy.rtol``;
-  generalized plane strain has no error model and is never chosen.
+  layer's θ(x)) and takes it when the estimate is within its share of ``accuracy.rtol``.
+  For a box with free sides (series only, no ``friction_shear``, no ``Bi_gap``/
+  ``Bi_gap_law``, no pressure-dependent ``Bi_contact``) it carries the keys of the
+  generalized plane-strain section (:attr:`Tier.gps_keys`), and where the layer is not
+  taken the planner estimates the section's error against the box the same way (static
+  solves of both for the layer's θ(x), :mod:`fe_frog.analysis.tier_gps`) and takes the
+  section when that estimate fits; neither is offered for a box wide and high
+  (``tier_error.WIDE_BOX``).
 
 The planner (:func:`fe_frog.analysis.planner.plan_scene`) calls :func:`cheapest_tier` for a plate
 scene and sizes the 1-D layer to ``accuracy.rtol`` as any 1-D scene. This module imports
@@ -86,6 +92,10 @@ class Tier:
         layer_keys: where the only obstacle to the 1-D layer is lift-off (unilateral walls,
             a free face pair), the changes that make the (inexact) κ-scaled layer; the
             planner estimates its error (:mod:`fe_frog.analysis.tier_error`). Else None.
+        gps_keys: for a box with free sides whose only obstacle to the generalized
+            plane-strain section (the x-z section, W -> ∞) is the finite width, the changes
+            that make it (plate2d, ``plane = "generalized"``); the planner estimates its
+            error (:mod:`fe_frog.analysis.tier_gps`). Else None.
     """
 
     scene: Scene
@@ -97,6 +107,7 @@ class Tier:
     why: str
     rejected: tuple[str, ...] = field(default=())
     layer_keys: dict | None = None
+    gps_keys: dict | None = None
 
     def report(self) -> dict:
         """The tier as the planner report's ``tier`` section (JSON)."""
@@ -253,12 +264,32 @@ def cheapest_tier(scene: Scene) -> Tier:
                    "ends), lift-off included")
         return Tier(*_make(scene, keys), 1.0, True,
                     "plate2d in plane strain", model, why, tuple(rejected), lift)  # fmt: skip
+    gps = None
     if model == "plate3d" and not fields:
+        no_gps = _no_gps(scene)
         rejected.append("plate2d, generalized plane strain: the W -> ∞ limit of free sides, "
                         f"not exact at W/L = {_width(scene):g} (docs/plate3d.md §6)"
-                        + ("; with friction_shear it also misses the side zones' edge couple "
-                           "(docs/thermal-contact.md §6)" if v["friction_shear"] else ""))
+                        + ("; " + "; ".join(no_gps) if no_gps else "; its error is estimated "
+                           "where the planner has the lift-off hook"))  # fmt: skip
+        if not no_gps and free[0]:
+            gps = {"model": "plate2d", **_RESET_3D, "plane": "generalized",
+                   "mesh_cell": _CELL_2D[v["mesh_cell"]]}  # fmt: skip
     why = ("no cheaper tier is exact for this scene" if not fields else
            "fields are asked for: the plate model writes them")  # fmt: skip
     return Tier(*_make(scene, here), 1.0, True, model, model, why,
-                tuple(rejected), lift)  # fmt: skip
+                tuple(rejected), lift, gps)  # fmt: skip
+
+
+def _no_gps(scene: Scene) -> list[str]:
+    """Why the generalized plane-strain section of a free-sided box is not estimated."""
+    v, why = scene.values, []
+    if v["friction_shear"]:
+        why.append("with friction_shear it also misses the side zones' edge couple "
+                   "(docs/thermal-contact.md §6), so it is not offered")  # fmt: skip
+    if v["Bi_gap_law"] is not None or v["Bi_gap"] not in (None, scene.groups["Bi"]):
+        why.append("not offered with Bi_gap or Bi_gap_law (the side zones' open edges "
+                   "exchange heat that the static estimate does not see)")  # fmt: skip
+    if isinstance(v["Bi_contact"], str | list):
+        why.append(f"not offered with Bi_contact = {v['Bi_contact']!r} (an exchange of the "
+                   "local P(y, z), which the section has only at mid-width)")  # fmt: skip
+    return why

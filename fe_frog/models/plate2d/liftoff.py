@@ -82,7 +82,8 @@ def _static_solver(comm, plate: Scene, contact: str = "unilateral"):
     return st, int(cells)
 
 
-def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0, refine=None) -> dict:
+def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0, refine=None,
+                  compare: Scene | None = None) -> dict:  # fmt: skip
     """Run the 1-D scene ``layer`` and, if ``samples`` > 0, the plate's static contact.
 
     Collective on ``comm``.
@@ -104,6 +105,10 @@ def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0, refine=
             plate scene (a refined in-plane mesh) to solve the same steps on, or None to
             stop. Its decisions must be the same on every rank
             (they are: p̄ is global). None: ``plate`` only.
+        compare: a second plate scene (the generalized plane-strain section of a box,
+            :mod:`fe_frog.analysis.tier_gps`) solved at the same steps: the steps are then
+            screened for tension of either plate (where neither is in tension both are
+            bilateral, p̄ = κ θ̄ in each, with the same κ), and its static p̄ is returned too.
 
     Returns:
         ``tau``, ``zdot``, ``p`` (every step, the layer's own p), ``sample_tau``,
@@ -111,7 +116,9 @@ def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0, refine=
         plate's static p̄ for the layer's θ(x), plate units), ``steps_in_tension``,
         ``static_cells``,
         ``seconds_layer``, ``seconds_static``; with ``refine`` also ``levels_pbar`` (p̄ of
-        the picked steps on ``plate`` and each refined mesh) and ``levels_cells``.
+        the picked steps on ``plate`` and each refined mesh) and ``levels_cells``; with
+        ``compare`` also ``sample_pbar_compare`` (its static p̄ at the same steps) and
+        ``compare_cells``.
     """
     from fe_frog.models import make_coupler
 
@@ -139,7 +146,10 @@ def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0, refine=
     if samples <= 0:
         return out
     x = profiles[0][0]
-    tension = _tension(comm, plate, x, np.array([th for _, th in profiles]))
+    thetas = np.array([th for _, th in profiles])
+    tension = _tension(comm, plate, x, thetas)
+    if compare is not None:
+        tension = np.maximum(tension, _tension(comm, compare, x, thetas))
     order = np.argsort(-tension, kind="stable")
     picked = sorted(int(i) for i in order[:samples] if tension[i] > 0.0)
     st, cells = _static_solver(comm, plate)
@@ -151,6 +161,14 @@ def layer_samples(comm, plate: Scene, layer: Scene, *, samples: int = 0, refine=
             tbar.append(w.theta_bar)
     finally:
         st.destroy()
+    if compare is not None:
+        st, c = _static_solver(comm, compare)
+        try:
+            out["sample_pbar_compare"] = np.array([st.solve(lambda X, th=profiles[i][1]: np.interp(
+                X[0], x, th)).pbar for i in picked])  # fmt: skip
+        finally:
+            st.destroy()
+        out["compare_cells"] = c
     if refine is not None:
         levels, level_cells = [np.array(pbar)], [cells]
         nxt = refine(levels, out) if picked else None
