@@ -138,16 +138,9 @@ def consider(comm, scene: Scene, tier, rtol: float, quantities, hook, cycles):
     if wide is not None:
         return tier, est, None, [*lines, wide]
     if hook is None:
-        return (
-            tier,
-            est,
-            None,
-            [
-                *lines,
-                f"the error of {GPS_NAME} is not estimated here (no "
-                "lift-off hook given to the planner): the box is kept",
-            ],
-        )
+        lines.append(f"the error of {GPS_NAME} is not estimated here (no lift-off hook "
+                     "given to the planner): the box is kept")  # fmt: skip
+        return tier, est, None, lines
     from fe_frog.analysis.tiers import _make, plate_kappa
 
     k = plate_kappa(scene)
