@@ -9,7 +9,12 @@ parts, each with its own share of rtol (:data:`SHARE_XT`, :data:`SHARE_IN`):
    the 1-D planner (:func:`fe_frog.analysis.planner.plan_scene`, FE P1: the plate models
    take degree 1 and the FE schemes be, bdf2, sdirk2) for ``SHARE_XT × rtol``, and its
    cells, scheme and dt go to the plate, each only where the scene did not set it. On a
-   gmsh mesh ``cells`` does not set the plate's mesh: only scheme and dt go over.
+   gmsh mesh ``cells`` does not make the plate's mesh: the size that resolves the thickness
+   does, ``mesh_h`` (the graded mesh's bulk size, its coarsest), which is set to 2/cells
+   (the layer's P1 spacing on (-L, L): θ varies across the whole thickness), not below a
+   corner or wall size the scene set; a default ``mesh_h_corner`` (``mesh_h_wall``) above
+   it comes down to it. A ``mesh_h`` that stays above 2/cells (as given) is the warning
+   "accuracy.rtol is not met through the thickness" (:func:`_gmsh_x_keys`).
 2. **in the plane of the wall** (``mesh_nz``, plate3d also ``mesh_ny``; gmsh: ``mesh_h``,
    ``mesh_h_corner``, ``mesh_h_wall``): the lift-off band at the free edges. The lift-off
    hook (:func:`fe_frog.models.plate2d.liftoff.layer_samples`) runs the layer on the
@@ -23,7 +28,9 @@ parts, each with its own share of rtol (:data:`SHARE_XT`, :data:`SHARE_IN`):
    finer when level 1 shows none (a mesh too coarse to see the edges does not lift off).
    Refinement stops at the first level with :data:`FACTOR` × e ≤ ``SHARE_IN × rtol``, or
    at the cap (the finest static mesh the scene's refined :data:`MAX_REFINE` times, at most
-   :data:`MAX_DOFS` elastic dofs), which is then a warning that rtol is not met.
+   :data:`MAX_DOFS` elastic dofs; on gmsh the dofs estimated from the size field before
+   meshing, :func:`gmsh_dofs`), which is then a warning that rtol is not met. The levels
+   only divide the sizes, so none is coarser across the thickness than part 1 set.
    ż and the period: the layer once more with κ → κ (1 + e), as for the inexact tier.
 
 Where the x/time part does not carry over (:func:`not_sizable`: the wall shear, an open
@@ -40,7 +47,8 @@ import numpy as np
 from fe_frog.config.scene import Scene
 from fe_frog.core.parameters import ParameterError
 
-__all__ = ["FACTOR", "MAX_DOFS", "MAX_REFINE", "SHARE_IN", "SHARE_XT", "not_sizable",
+__all__ = ["FACTOR", "GMSH_GRADING", "GMSH_NODES_PER_INTEGRAL", "MAX_DOFS", "MAX_REFINE",
+           "SHARE_IN", "SHARE_XT", "gmsh_dofs", "not_sizable",
            "size_plate"]  # fmt: skip
 
 #: The share of accuracy.rtol for the time + thickness discretization (the 1-D planner).
@@ -100,6 +108,90 @@ def _counts(plate: Scene) -> dict:
     return out
 
 
+#: The distance (by L) over which a gmsh plate mesh grows from its corner/wall size to mesh_h
+#: (``grading`` of fe_frog/models/plate2d/mesh.py and plate3d/mesh.py).
+GMSH_GRADING = 0.5
+#: Nodes of a gmsh mesh per ∫ h(x)^-d dV of its size field, measured on the plate meshes at
+#: their finest checked sizes (2-D: 24 674 nodes for mesh_h 0.0125, mesh_h_corner 0.0025,
+#: H = L: 1.20; 3-D: 18 454 for h 0.0625, h_corner 0.02, W = H = L: 0.99). Coarse meshes have
+#: relatively more boundary nodes (up to 1.5× and 2.4× this), far below the dofs cap.
+GMSH_NODES_PER_INTEGRAL = {"plate2d": 1.2, "plate3d": 1.0}
+
+
+def _axis(a: float, hmin: float) -> tuple[np.ndarray, np.ndarray]:
+    """Midpoints and widths of a quadrature grid on (0, a), graded to both ends."""
+    d = np.geomspace(min(hmin, a / 8) / 8, a / 2, 40)
+    s = np.unique(np.concatenate([np.linspace(0.0, a, 81), d, a - d]))
+    return 0.5 * (s[1:] + s[:-1]), np.diff(s)
+
+
+def gmsh_dofs(plate: Scene, h: float, hc: float, hw: float | None) -> int:
+    """The estimated elastic dofs (P1) of the gmsh plate mesh with these sizes.
+
+    ∫ h(x)^-d dV of the mesh's size field (midpoint rule on a graded grid) times
+    :data:`GMSH_NODES_PER_INTEGRAL`, times d: the dofs before meshing (the in-plane cap).
+    """
+    from fe_frog.analysis.tiers import _width
+
+    v, three = plate.values, plate["model"] == "plate3d"
+    A = v["H"] / plate.params.L if v["H"] is not None else float(v["aspect"])
+    dim = 3 if three else 2
+    hmin = min(h, hc, hw if hw is not None else h)
+    # the distance to the nearer wall, 1 − |x| on (0, 1): the two halves are alike
+    lengths = [1.0, A] + ([_width(plate)] if three else [])
+    axes = [_axis(a, hmin) for a in lengths]
+    grid = np.meshgrid(*[a[0] for a in axes], indexing="ij", sparse=True)
+    vol = 2.0
+    for w in np.meshgrid(*[a[1] for a in axes], indexing="ij", sparse=True):
+        vol = vol * w
+    # the distance to the corners (3-D: the wall edges), from the wall and the nearest end/side
+    edge = np.minimum(grid[1], A - grid[1])
+    if three:
+        edge = np.minimum(edge, np.minimum(grid[2], lengths[2] - grid[2]))
+    d_c = np.sqrt(grid[0] ** 2 + edge**2)
+
+    def threshold(d, size):
+        return size + (h - size) * np.clip(d / GMSH_GRADING, 0.0, 1.0)
+
+    size = threshold(d_c, hc)
+    if hw is not None and hw < h:
+        size = np.minimum(size, threshold(grid[0], hw))
+    nodes = GMSH_NODES_PER_INTEGRAL[plate["model"]] * float(np.sum(vol / size**dim))
+    return math.ceil(dim * nodes)
+
+
+def _gmsh_x_keys(scene: Scene, plate: Scene, cells: int) -> tuple[dict, str | None]:
+    """The gmsh sizes that resolve the thickness as the layer's ``cells`` do, and a warning.
+
+    The size field of a gmsh plate mesh (fe_frog/models/plate2d/mesh.py, plate3d/mesh.py: the
+    Min of two Threshold fields) grows from ``mesh_h_corner`` at the wall corners (3-D: the
+    wall edges) and ``mesh_h_wall`` on the walls to ``mesh_h`` at :data:`GMSH_GRADING` from
+    them, so the bulk |x| < 1 − 0.5 has ``mesh_h``, the coarsest size (the scene keeps the
+    other two at or below it). The 1-D layer's error lives across the whole thickness (θ
+    varies across it), so ``mesh_h`` is set to 2/cells (the layer's uniform P1 spacing on
+    (-L, L)), not below a corner or wall size the scene set, and a corner or wall size the
+    scene did not set is brought down to it. Where ``mesh_h`` stays above 2/cells, the
+    warning says so.
+    """
+    v, need, keys = plate.values, 2.0 / cells, {}
+    given = {k: v[k] for k in ("mesh_h_corner", "mesh_h_wall")
+             if k in scene.explicit and v[k] is not None}  # fmt: skip
+    if "mesh_h" not in scene.explicit:
+        keys["mesh_h"] = max([need, *given.values()])
+    h = keys.get("mesh_h", v["mesh_h"])
+    for k in ("mesh_h_corner", "mesh_h_wall"):
+        if k not in given and v[k] is not None and v[k] > h:
+            keys[k] = h
+    if h <= need * (1.0 + 1e-9):
+        return keys, None
+    held = [f"{k} = {val:g}" for k, val in given.items() if val > need]
+    why = ("mesh_h as given" if "mesh_h" in scene.explicit else
+           " and ".join(held) + " as given, and mesh_h may not be below "
+           + ("them" if len(held) > 1 else "it"))  # fmt: skip
+    return keys, (f"accuracy.rtol is not met through the thickness: mesh_h = {h:g} > 2/cells "
+                  f"= {need:g}, the layer's x-spacing for its share of rtol ({why})")  # fmt: skip
+
+
 def _refined(plate: Scene, j: int) -> tuple[dict, int | None]:
     """The in-plane keys of level j (the scene's mesh refined j times by 2) and its dofs."""
     f = 2**j
@@ -111,7 +203,8 @@ def _refined(plate: Scene, j: int) -> tuple[dict, int | None]:
     keys = {"mesh_h": v["mesh_h"] / f, "mesh_h_corner": v["mesh_h_corner"] / f}
     if v["mesh_h_wall"] is not None:
         keys["mesh_h_wall"] = v["mesh_h_wall"] / f
-    return keys, None  # gmsh: the dofs are known after meshing only (the cap: MAX_REFINE)
+    # gmsh: the dofs are known after meshing only; the cap uses the size field's estimate
+    return keys, gmsh_dofs(plate, keys["mesh_h"], keys["mesh_h_corner"], keys.get("mesh_h_wall"))
 
 
 def _plan_xt(scene: Scene, kappa: float, rtol: float, safety, models_path, comm, plan_scene):
@@ -188,20 +281,24 @@ def size_plate(comm, scene: Scene, tier, est, head: list[str], rtol: float, quan
         xt_pred = dict(xt.predicted_error)
         warnings += [f"time and thickness (the layer's 1-D plan): {w}" for w in xt.warnings]
         carry = {key: xt.choice[key] for key in ("cells", "scheme", "dt")
-                 if key not in scene.explicit and not (gmsh and key == "cells")}
+                 if key not in scene.explicit}  # fmt: skip
+        kept = [key for key in ("cells", "scheme", "dt") if key in scene.explicit]
+        c, x_line = xt.choice, ""
+        if gmsh:  # cells does not make a gmsh mesh: its sizes resolve the thickness instead
+            x_keys, x_warn = _gmsh_x_keys(scene, plate, c["cells"])
+            carry.update(x_keys)
+            x_line = ("; gmsh mesh across the thickness: "
+                      + (", ".join(f"{key} = {val:g}" for key, val in x_keys.items()) or "none set")
+                      + f" (2/cells = {2.0 / c['cells']:g})")  # fmt: skip
+            if x_warn:
+                warnings.append(x_warn)
         choice.update(carry)
         plate = plate.replace(**carry)
-        kept = [key for key in ("cells", "scheme", "dt") if key in scene.explicit]
-        c = xt.choice
         lines.append(f"time and thickness: the layer planned as fe P1 {c['cells']} cells, "
                      f"{c['scheme']}, dt = {c['dt']:.4g}, predicted "
                      + ", ".join(f"{q} {e:.2e}" for q, e in xt_pred.items())
                      + (f" (kept as given: {', '.join(kept)})" if kept else "")
-                     + ("; gmsh mesh: cells does not set the plate's x-resolution (mesh_h "
-                        "does), not matched to the layer's" if gmsh else ""))  # fmt: skip
-        if gmsh:
-            warnings.append("gmsh plate mesh: the x-resolution (mesh_h) is not sized to the "
-                            "layer's cells; only scheme and dt are")  # fmt: skip
+                     + x_line)  # fmt: skip
     # ---------------------------------------------------------------- in-plane
     sizing = {"shares": {"time_x": SHARE_XT, "in_plane": SHARE_IN}, "time_x": xt_pred}
     in_q = {q: 0.0 for q in quantities}
