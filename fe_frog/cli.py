@@ -5,7 +5,8 @@
     fe-frog scene [SCENE.toml] [--set NAME=VALUE ...]      print the resolved scene
     fe-frog plan [SCENE.toml] [--set NAME=VALUE ...] [--json]   the planner's choice
     fe-frog keys                                             list every scene key
-    fe-frog mesh [SCENE.toml] [--set NAME=VALUE ...] [--out DIR]   plate2d gmsh mesh files
+    fe-frog mesh [SCENE.toml] [--set NAME=VALUE ...] [--out DIR] [--force]
+                                      the gmsh plate (2-D) or box (plate3d) mesh files
     fe-frog sweep SWEEP.toml [--out DIR] [--resume] [--retry-failed]   a parameter sweep
                                       (exit status 4 when some point failed)
     fe-frog shoot [SCENE.toml] [--set NAME=VALUE ...] [--out DIR]   periodic orbit + Floquet
@@ -67,9 +68,18 @@ def _parser() -> argparse.ArgumentParser:
     scene_args(pl)
     pl.add_argument("--json", action="store_true", help="print the plan as JSON")
     sub.add_parser("keys", help="list every scene key with its default and meaning")
-    me = sub.add_parser("mesh", help="write the scene's 2-D plate mesh (.msh cache + .xdmf)")
+    me = sub.add_parser(
+        "mesh",
+        help="write the scene's gmsh mesh (.msh cache + .xdmf): the 2-D plate, or the box for "
+        "model = 'plate3d'; runs read it instead of meshing",
+    )
     scene_args(me)
-    me.add_argument("--out", default=None, help="folder (default: meshes/cache)")
+    me.add_argument(
+        "--out", default=None, help="folder (default: $FE_FROG_MESH_CACHE or meshes/cache)"
+    )
+    me.add_argument(
+        "--force", action="store_true", help="mesh again even when a valid cached file exists"
+    )
     sw = sub.add_parser("sweep", help="run a parameter sweep (grid or list), resumable, MPI")
     sw.add_argument("sweep", help="sweep TOML (see docs/sweeps.md, demos/sweep_example.toml)")
     sw.add_argument("--out", help="output directory (default: the file's out, results/sweep)")
@@ -156,11 +166,24 @@ def _cmd_plan(args, comm) -> int:
 def _cmd_mesh(args, comm) -> int:
     from fe_frog.models.plate2d.mesh import default_cache_dir, spec_from_scene, write_mesh_files
 
-    spec = spec_from_scene(_load_scene(args))
+    scene = _load_scene(args)
+    v = scene.values
+    if v["plate_mesh"] != "gmsh" and v["model"] in ("plate2d", "plate3d"):
+        raise ParameterError(
+            f"mesh: plate_mesh = {v['plate_mesh']!r} (model = {v['model']!r}) is built in "
+            "memory at every run, not a gmsh mesh; fe-frog mesh needs plate_mesh = 'gmsh'"
+        )
+    if v["model"] == "plate3d":
+        from fe_frog.models.plate3d.model import box_spec
+
+        spec = box_spec(scene)
+    else:  # plate2d, and any other model: the 2-D plate of its [plate] keys
+        spec = spec_from_scene(scene)
     out = args.out or default_cache_dir() or "meshes/cache"
     if comm.rank == 0:  # gmsh meshes serially; the runs read the .msh on rank 0
-        msh, xdmf, stats = write_mesh_files(spec, out)
-        print(f"wrote {msh} and {xdmf}: {stats}")
+        msh, xdmf, stats = write_mesh_files(spec, out, force=args.force)
+        what = "read the cached" if stats.pop("cached") else "wrote"
+        print(f"{what} {msh}, wrote {xdmf}: {stats}")
     return 0
 
 

@@ -8,6 +8,8 @@ Two generators, both with the facet tags :data:`LEFT` (x = -1), :data:`RIGHT` (x
   ``h_wall`` along them to ``h`` in the bulk. The model is built on rank 0 and
   distributed by :func:`dolfinx.io.gmsh.model_to_mesh`; a ``.msh`` file of the same
   spec in the cache folder (``fe-frog mesh`` writes them) is read instead of meshing.
+  The cache (:func:`gmsh_cached`, :func:`write_msh`, :func:`write_mesh_files`) takes any
+  spec with ``key()``, ``build()`` and ``gdim``: the 3-D box uses it too.
 * :func:`structured_plate`: a tensor grid (quadrilaterals or triangles) with ``nx`` equal
   cells across the thickness, the same x-nodes as the 1-D model's interval mesh; used to
   verify the 2-D model against the 1-D one to solver precision.
@@ -20,8 +22,11 @@ from __future__ import annotations
 
 import hashlib
 import os
+import uuid
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
@@ -34,11 +39,14 @@ __all__ = [
     "RIGHT",
     "TOP",
     "PlateMeshSpec",
+    "cache_file_ok",
     "default_cache_dir",
+    "gmsh_cached",
     "gmsh_mesh",
     "gmsh_plate",
     "plate_aspect",
     "plate_mesh",
+    "spec_digest",
     "spec_from_scene",
     "structured_plate",
     "tag_boundary",
@@ -73,6 +81,8 @@ class PlateMeshSpec:
     h_wall: float | None = None
     cell: str = "triangle"
     grading: float = 0.5
+    #: the mesh's geometric dimension (for :func:`gmsh_mesh`)
+    gdim: ClassVar[int] = 2
 
     def __post_init__(self) -> None:
         for name in ("aspect", "h", "h_corner", "grading"):
@@ -85,9 +95,12 @@ class PlateMeshSpec:
 
     def key(self) -> str:
         """A file-name key unique to the spec and the generator version."""
-        text = repr(sorted(asdict(self).items())) + f"v{_VERSION[self.cell]}"
-        digest = hashlib.sha1(text.encode()).hexdigest()[:10]
+        digest = spec_digest(self, _VERSION[self.cell])
         return f"plate_A{self.aspect:g}_h{self.h:g}_hc{self.h_corner:g}_{self.cell[:3]}_{digest}"
+
+    def build(self) -> None:
+        """Mesh the plate in the (initialized) gmsh session."""
+        _build_gmsh_model(self)
 
     def scaled(self, factor: float) -> PlateMeshSpec:
         """The same grading with every size multiplied by ``factor`` (refinement studies)."""
@@ -95,6 +108,12 @@ class PlateMeshSpec:
         return PlateMeshSpec(
             self.aspect, self.h * factor, self.h_corner * factor, hw, self.cell, self.grading
         )
+
+
+def spec_digest(spec, version: int) -> str:
+    """10 hex digits of the spec's fields and its generator version (the cache key's tail)."""
+    text = repr(sorted(asdict(spec).items())) + f"v{version}"
+    return hashlib.sha1(text.encode()).hexdigest()[:10]
 
 
 def default_cache_dir() -> Path | None:
@@ -165,33 +184,92 @@ def _build_gmsh_model(spec: PlateMeshSpec) -> None:
     gmsh.model.mesh.generate(2)
 
 
-def write_msh(spec: PlateMeshSpec, path: str | Path) -> Path:
-    """Generate the mesh of ``spec`` and write it to a ``.msh`` file (serial, no MPI)."""
+def _checksum_path(path: Path) -> Path:
+    return path.with_name(path.name + ".sha256")
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _tmp_name(path: Path, suffix: str) -> Path:
+    """A private name next to ``path`` (unique per writer; gmsh needs the .msh suffix)."""
+    return path.with_name(f".{path.stem}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp{suffix}")
+
+
+def write_msh(spec, path: str | Path) -> Path:
+    """Mesh ``spec`` and write it to a binary ``.msh`` file and its checksum (serial).
+
+    Both files are written under private temporary names and moved into place with
+    :func:`os.replace`, the ``.msh`` first: a killed or concurrent writer leaves either no
+    file, or a ``.msh`` whose checksum file is missing or does not match, which
+    :func:`cache_file_ok` rejects; never a half file that is read.
+    """
     import gmsh
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    tmp, tmp_sum = _tmp_name(path, ".msh"), _tmp_name(path, ".sha256")
     gmsh.initialize(["-noenv"], readConfigFiles=False)
     try:
-        _build_gmsh_model(spec)
-        tmp = path.with_name(path.stem + ".tmp.msh")
+        gmsh.option.setNumber("General.Terminal", 0)
+        spec.build()
+        gmsh.option.setNumber("Mesh.Binary", 1)  # exact coordinates (ASCII keeps 16 digits)
         gmsh.write(str(tmp))
+        tmp_sum.write_text(f"{_sha256(tmp)}  {path.name}\n")
         os.replace(tmp, path)
+        os.replace(tmp_sum, _checksum_path(path))
     finally:
         gmsh.finalize()
+        for t in (tmp, tmp_sum):
+            t.unlink(missing_ok=True)
     return path
 
 
-def gmsh_plate(
-    comm: MPI.Comm, spec: PlateMeshSpec, *, cache_dir: str | Path | None = None
+def cache_file_ok(path: str | Path) -> bool:
+    """Whether the cached ``.msh`` at ``path`` exists and matches its checksum file.
+
+    A file without its checksum file (an older fe-frog's, or a writer killed between the
+    two moves) or with another SHA-256 (truncated, damaged) is not used: a warning names
+    it and the caller meshes afresh; ``fe-frog mesh`` replaces it.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return False
+    side = _checksum_path(path)
+    try:
+        want = side.read_text().split()[0]
+    except (OSError, IndexError):
+        why = f"has no checksum file {side.name}"
+    else:
+        try:
+            if _sha256(path) == want:
+                return True
+            why = f"does not match its checksum {side.name} (truncated or damaged)"
+        except OSError as exc:  # removed or unreadable since is_file()
+            why = f"cannot be read ({exc})"
+    warnings.warn(
+        f"mesh cache: {path} {why}; not used, meshing afresh (fe-frog mesh rewrites it)",
+        stacklevel=2,
+    )
+    return False
+
+
+def gmsh_cached(
+    comm: MPI.Comm, spec, *, cache_dir: str | Path | None = None
 ) -> tuple[mesh.Mesh, mesh.MeshTags]:
-    """The gmsh plate mesh, distributed over ``comm`` (built or read on rank 0).
+    """The gmsh mesh of ``spec``, distributed over ``comm`` (built or read on rank 0).
 
     Args:
         comm: communicator.
-        spec: the mesh definition.
+        spec: the mesh definition (``key()``, ``build()``, ``gdim``).
         cache_dir: folder of cached ``.msh`` files; a file ``spec.key() + ".msh"`` there
-            is read instead of meshing (default: :func:`default_cache_dir`).
+            that passes :func:`cache_file_ok` is read instead of meshing (default:
+            :func:`default_cache_dir`).
 
     Returns:
         The mesh and its facet tags.
@@ -200,15 +278,23 @@ def gmsh_plate(
 
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     path = cache / (spec.key() + ".msh") if cache is not None else None
-    use_file = comm.bcast(path is not None and path.is_file() if comm.rank == 0 else None, root=0)
+    use_file = comm.bcast(path is not None and cache_file_ok(path) if comm.rank == 0 else None,
+                          root=0)  # fmt: skip
 
     def build() -> None:
         if use_file:
             gmsh.merge(str(path))
         else:
-            _build_gmsh_model(spec)
+            spec.build()
 
-    return gmsh_mesh(comm, build, gdim=2)
+    return gmsh_mesh(comm, build, gdim=spec.gdim)
+
+
+def gmsh_plate(
+    comm: MPI.Comm, spec: PlateMeshSpec, *, cache_dir: str | Path | None = None
+) -> tuple[mesh.Mesh, mesh.MeshTags]:
+    """The gmsh plate mesh, distributed over ``comm``: :func:`gmsh_cached` of ``spec``."""
+    return gmsh_cached(comm, spec, cache_dir=cache_dir)
 
 
 def gmsh_mesh(comm: MPI.Comm, build, *, gdim: int) -> tuple[mesh.Mesh, mesh.MeshTags]:
@@ -281,16 +367,22 @@ def spec_from_scene(scene) -> PlateMeshSpec:
     )
 
 
-def write_mesh_files(spec: PlateMeshSpec, folder: str | Path) -> tuple[Path, Path, dict]:
+def write_mesh_files(spec, folder: str | Path, *, force: bool = False) -> tuple[Path, Path, dict]:
     """Write ``<key>.msh`` (the cache file) and ``<key>.xdmf`` (mesh + facet tags) (serial).
+
+    A cached ``.msh`` that passes :func:`cache_file_ok` is kept (read, not meshed again)
+    unless ``force``; ``stats["cached"]`` says which.
 
     Returns:
         The two paths and a few mesh statistics (cells, vertices, smallest/largest cell).
     """
     folder = Path(folder)
-    msh_path = write_msh(spec, folder / (spec.key() + ".msh"))
+    msh_path = folder / (spec.key() + ".msh")
+    cached = not force and cache_file_ok(msh_path)
+    if not cached:
+        write_msh(spec, msh_path)
     comm = MPI.COMM_SELF
-    msh, tags = gmsh_plate(comm, spec, cache_dir=folder)
+    msh, tags = gmsh_cached(comm, spec, cache_dir=folder)
     from fe_frog.fem._dolfinx import io
 
     xdmf_path = folder / (spec.key() + ".xdmf")
@@ -306,6 +398,7 @@ def write_mesh_files(spec: PlateMeshSpec, folder: str | Path) -> tuple[Path, Pat
         "vertices": int(msh.topology.index_map(0).size_local),
         "h_min": float(h.min()),
         "h_max": float(h.max()),
+        "cached": cached,
     }
     return msh_path, xdmf_path, stats
 
@@ -323,6 +416,4 @@ def plate_mesh(comm: MPI.Comm, scene):
     if v["plate_mesh"] == "structured":
         nz = v["mesh_nz"] if v["mesh_nz"] is not None else max(1, round(v["cells"] * A / 2.0))
         return structured_plate(comm, A, v["cells"], nz, cell=v["mesh_cell"] or "quadrilateral")
-    cell = v["mesh_cell"] or "triangle"
-    spec = PlateMeshSpec(A, v["mesh_h"], v["mesh_h_corner"], v["mesh_h_wall"], cell)
-    return gmsh_plate(comm, spec)
+    return gmsh_cached(comm, spec_from_scene(scene))

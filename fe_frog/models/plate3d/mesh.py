@@ -15,15 +15,21 @@ tags: :data:`LEFT` (x = -1), :data:`RIGHT` (x = +1) -- the walls, the contact fa
   and z (the faces y = Wa, z = A its symmetry planes, the faces y = 0, z = 0 free).
 * :func:`gmsh_box`: tetrahedra from gmsh, graded from ``h_corner`` at the 8 edges of the
   two walls (where the wall meets a free face: the pressure singularities) and
-  ``h_wall`` on the walls to ``h`` in the bulk; built on rank 0 and distributed.
+  ``h_wall`` on the walls to ``h`` in the bulk; built on rank 0 and distributed, or read
+  from the ``.msh`` cache of the 2-D plate (:class:`BoxMeshSpec`, ``fe-frog mesh``).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
 import numpy as np
 
+from fe_frog.core.parameters import ParameterError
 from fe_frog.fem._dolfinx import MPI, mesh
-from fe_frog.models.plate2d.mesh import gmsh_mesh, tag_boundary
+from fe_frog.models.plate2d.mesh import gmsh_cached, spec_digest, tag_boundary
 
 __all__ = [
     "BACK",
@@ -34,6 +40,7 @@ __all__ = [
     "LEFT",
     "RIGHT",
     "TOP",
+    "BoxMeshSpec",
     "edge_nodes",
     "gmsh_box",
     "graded_nodes",
@@ -195,60 +202,118 @@ def quarter_tags(msh: mesh.Mesh, facet_tags: mesh.MeshTags) -> mesh.MeshTags:
     return mesh.meshtags(msh, msh.topology.dim - 1, facet_tags.indices, v)
 
 
-def gmsh_box(
-    comm: MPI.Comm, aspect: float, width: float, *, h: float = 0.25, h_corner: float = 0.08,
-    h_wall: float | None = None, grading: float = 0.5,
-) -> tuple[mesh.Mesh, mesh.MeshTags]:  # fmt: skip
-    """Tetrahedra graded to the wall edges (``h_corner``) and walls (``h_wall``), tagged."""
+#: bump when :meth:`BoxMeshSpec.build` changes (invalidates cached files).
+_BOX_VERSION = 1
+
+
+@dataclass(frozen=True)
+class BoxMeshSpec:
+    """What defines a gmsh box (lengths by L): the cache key covers every field.
+
+    The facet tags and the mesh do not depend on ``sides``, ``ends`` or ``contact`` (the
+    rollers are boundary conditions on the tagged faces), so those are not in the key.
+
+    Attributes:
+        aspect: A = H/L, the height along the sliding direction.
+        width: Wa = W/L, the width across it.
+        h: cell size in the bulk.
+        h_corner: cell size at the 8 edges of the two walls.
+        h_wall: cell size on the walls (default: ``h``).
+        grading: distance (by L) over which sizes grow from the edge/wall value to h.
+        cell: ``"tetrahedron"`` (the only cell gmsh makes here).
+    """
+
+    aspect: float
+    width: float
+    h: float = 0.25
+    h_corner: float = 0.08
+    h_wall: float | None = None
+    grading: float = 0.5
+    cell: str = "tetrahedron"
+    #: the mesh's geometric dimension (for :func:`~fe_frog.models.plate2d.mesh.gmsh_mesh`)
+    gdim: ClassVar[int] = 3
+
+    def __post_init__(self) -> None:
+        for name in ("aspect", "width", "h", "h_corner", "grading"):
+            if not getattr(self, name) > 0.0:
+                raise ParameterError(f"box mesh: {name} must be > 0, got {getattr(self, name)}")
+        if self.h_wall is not None and not self.h_wall > 0.0:
+            raise ParameterError(f"box mesh: h_wall must be > 0, got {self.h_wall}")
+        if self.cell != "tetrahedron":
+            raise ParameterError(f"box mesh: cell = {self.cell!r}; gmsh makes tetrahedron only")
+
+    def key(self) -> str:
+        """A file-name key unique to the spec and the generator version."""
+        digest = spec_digest(self, _BOX_VERSION)
+        return (f"box_A{self.aspect:g}_W{self.width:g}_h{self.h:g}_hc{self.h_corner:g}_"
+                f"{self.cell[:3]}_{digest}")  # fmt: skip
+
+    def build(self) -> None:
+        """Mesh the box in the (initialized) gmsh session."""
+        _build_box(self)
+
+
+def _build_box(spec: BoxMeshSpec) -> None:
     import gmsh
 
-    def build() -> None:
-        gmsh.option.setNumber("General.NumThreads", 1)
-        gmsh.model.add("box")
-        occ = gmsh.model.occ
-        vol = occ.addBox(-1.0, 0.0, 0.0, 2.0, width, aspect)
-        occ.synchronize()
-        faces = {}
-        for _, s in gmsh.model.getBoundary([(3, vol)], oriented=False):
-            c = gmsh.model.occ.getCenterOfMass(2, s)
-            planes = ((LEFT, 0, -1.0), (RIGHT, 0, 1.0), (FRONT, 1, 0.0),
-                      (BACK, 1, width), (BOTTOM, 2, 0.0), (TOP, 2, aspect))  # fmt: skip
-            for tag, axis, val in planes:
-                if abs(c[axis] - val) < 1e-9:
-                    faces[tag] = s
-        for tag, s in faces.items():
-            gmsh.model.addPhysicalGroup(2, [s], tag)
-        gmsh.model.addPhysicalGroup(3, [vol], 1)
-        wall_edges = sorted({abs(c) for tag in (LEFT, RIGHT)
-                             for _, c in gmsh.model.getBoundary([(2, faces[tag])],
-                                                                oriented=False)})  # fmt: skip
-        fld = gmsh.model.mesh.field
-        d_e = fld.add("Distance")
-        fld.setNumbers(d_e, "CurvesList", wall_edges)
-        fld.setNumber(d_e, "Sampling", 200)
+    aspect, width, h = spec.aspect, spec.width, spec.h
+    gmsh.option.setNumber("General.NumThreads", 1)
+    gmsh.model.add("box")
+    occ = gmsh.model.occ
+    vol = occ.addBox(-1.0, 0.0, 0.0, 2.0, width, aspect)
+    occ.synchronize()
+    faces = {}
+    for _, s in gmsh.model.getBoundary([(3, vol)], oriented=False):
+        c = gmsh.model.occ.getCenterOfMass(2, s)
+        planes = ((LEFT, 0, -1.0), (RIGHT, 0, 1.0), (FRONT, 1, 0.0),
+                  (BACK, 1, width), (BOTTOM, 2, 0.0), (TOP, 2, aspect))  # fmt: skip
+        for tag, axis, val in planes:
+            if abs(c[axis] - val) < 1e-9:
+                faces[tag] = s
+    for tag, s in faces.items():
+        gmsh.model.addPhysicalGroup(2, [s], tag)
+    gmsh.model.addPhysicalGroup(3, [vol], 1)
+    wall_edges = sorted({abs(c) for tag in (LEFT, RIGHT)
+                         for _, c in gmsh.model.getBoundary([(2, faces[tag])],
+                                                            oriented=False)})  # fmt: skip
+    fld = gmsh.model.mesh.field
+    d_e = fld.add("Distance")
+    fld.setNumbers(d_e, "CurvesList", wall_edges)
+    fld.setNumber(d_e, "Sampling", 200)
 
-        def threshold(dist: int, size_min: float) -> int:
-            """h grading from ``size_min`` at the distance field ``dist`` = 0 to h."""
-            t = fld.add("Threshold")
-            fld.setNumber(t, "InField", dist)
-            fld.setNumber(t, "SizeMin", size_min)
-            fld.setNumber(t, "SizeMax", h)
-            fld.setNumber(t, "DistMin", 0.0)
-            fld.setNumber(t, "DistMax", grading)
-            return t
+    def threshold(dist: int, size_min: float) -> int:
+        """h grading from ``size_min`` at the distance field ``dist`` = 0 to h."""
+        t = fld.add("Threshold")
+        fld.setNumber(t, "InField", dist)
+        fld.setNumber(t, "SizeMin", size_min)
+        fld.setNumber(t, "SizeMax", h)
+        fld.setNumber(t, "DistMin", 0.0)
+        fld.setNumber(t, "DistMax", spec.grading)
+        return t
 
-        fields = [threshold(d_e, h_corner)]
-        hw = h if h_wall is None else h_wall
-        if hw < h:
-            d_w = fld.add("Distance")
-            fld.setNumbers(d_w, "SurfacesList", [faces[LEFT], faces[RIGHT]])
-            fields.append(threshold(d_w, hw))
-        f_min = fld.add("Min")
-        fld.setNumbers(f_min, "FieldsList", fields)
-        fld.setAsBackgroundMesh(f_min)
-        for opt in ("MeshSizeExtendFromBoundary", "MeshSizeFromPoints",
-                    "MeshSizeFromCurvature"):  # fmt: skip
-            gmsh.option.setNumber(f"Mesh.{opt}", 0)
-        gmsh.model.mesh.generate(3)
+    fields = [threshold(d_e, spec.h_corner)]
+    hw = h if spec.h_wall is None else spec.h_wall
+    if hw < h:
+        d_w = fld.add("Distance")
+        fld.setNumbers(d_w, "SurfacesList", [faces[LEFT], faces[RIGHT]])
+        fields.append(threshold(d_w, hw))
+    f_min = fld.add("Min")
+    fld.setNumbers(f_min, "FieldsList", fields)
+    fld.setAsBackgroundMesh(f_min)
+    for opt in ("MeshSizeExtendFromBoundary", "MeshSizeFromPoints",
+                "MeshSizeFromCurvature"):  # fmt: skip
+        gmsh.option.setNumber(f"Mesh.{opt}", 0)
+    gmsh.model.mesh.generate(3)
 
-    return gmsh_mesh(comm, build, gdim=3)
+
+def gmsh_box(
+    comm: MPI.Comm, aspect: float, width: float, *, h: float = 0.25, h_corner: float = 0.08,
+    h_wall: float | None = None, grading: float = 0.5, cache_dir: str | Path | None = None,
+) -> tuple[mesh.Mesh, mesh.MeshTags]:  # fmt: skip
+    """Tetrahedra graded to the wall edges (``h_corner``) and walls (``h_wall``), tagged.
+
+    Read on rank 0 from ``cache_dir`` (default ``$FE_FROG_MESH_CACHE`` or meshes/cache)
+    when a valid ``BoxMeshSpec(...).key() + ".msh"`` is there, else meshed (not written).
+    """
+    spec = BoxMeshSpec(aspect, width, h, h_corner, h_wall, grading)
+    return gmsh_cached(comm, spec, cache_dir=cache_dir)

@@ -21,12 +21,13 @@ import numpy as np
 
 from fe_frog.config.scene import Scene
 from fe_frog.fem._dolfinx import MPI
+from fe_frog.models.plate2d.mesh import gmsh_cached
 from fe_frog.models.plate2d.model import FrogSlider2D, PlateThermal, plate_aspect
 from fe_frog.models.plate2d.solvers import elastic_solver_kind
 from fe_frog.models.plate3d.elasticity3d import PlateElasticity3D, kappa3
-from fe_frog.models.plate3d.mesh import gmsh_box, structured_box
+from fe_frog.models.plate3d.mesh import BoxMeshSpec, structured_box
 
-__all__ = ["FrogSlider3D", "Plate3DThermal", "box_mesh", "plate_width"]
+__all__ = ["FrogSlider3D", "Plate3DThermal", "box_mesh", "box_spec", "plate_width"]
 
 #: W/L when neither ``W`` nor ``width_aspect`` is given.
 DEFAULT_WIDTH_ASPECT = 4.0
@@ -40,13 +41,20 @@ def plate_width(scene: Scene) -> float:
     return float(v["width_aspect"]) if v["width_aspect"] is not None else DEFAULT_WIDTH_ASPECT
 
 
+def box_spec(scene: Scene) -> BoxMeshSpec:
+    """The gmsh box spec of a scene's [plate] keys (its cache key: ``fe-frog mesh``)."""
+    v = scene.values
+    return BoxMeshSpec(plate_aspect(scene), plate_width(scene), v["mesh_h"],
+                       v["mesh_h_corner"], v["mesh_h_wall"])  # fmt: skip
+
+
 def box_mesh(comm: MPI.Comm, scene: Scene):
     """The box mesh and facet tags the scene asks for (collective).
 
     Structured: ``cells`` across the thickness, ``mesh_ny`` across the width and
     ``mesh_nz`` along the height (default: the cell size of the thickness).
     gmsh: tetrahedra, ``mesh_h`` in the bulk, ``mesh_h_corner`` at the wall edges,
-    ``mesh_h_wall`` on the walls.
+    ``mesh_h_wall`` on the walls, read from the mesh cache when ``fe-frog mesh`` wrote it.
     """
     v = scene.values
     A, Wa = plate_aspect(scene), plate_width(scene)
@@ -55,8 +63,7 @@ def box_mesh(comm: MPI.Comm, scene: Scene):
         ny = v["mesh_ny"] if v["mesh_ny"] is not None else max(1, round(nx * Wa / 2.0))
         nz = v["mesh_nz"] if v["mesh_nz"] is not None else max(1, round(nx * A / 2.0))
         return structured_box(comm, A, Wa, nx, ny, nz, cell=v["mesh_cell"] or "hexahedron")
-    return gmsh_box(comm, A, Wa, h=v["mesh_h"], h_corner=v["mesh_h_corner"],
-                    h_wall=v["mesh_h_wall"])  # fmt: skip
+    return gmsh_cached(comm, box_spec(scene))
 
 
 class Plate3DThermal(PlateThermal):
