@@ -18,14 +18,11 @@ factor) and the estimate's cost by the box run's (wall times of this machine, sa
 Writes plate_gps_error.csv.
 """
 
-import argparse
-import math
-import time
-from pathlib import Path
 
 import numpy as np
+from tier_estimate_rows import estimate_columns, run_series
+from tier_estimate_rows import main as run_scenes
 
-ROOT = Path(__file__).resolve().parents[1]
 KB = 0.4  # the free box's κ = 1 - 2 nu, nu = 0.3
 G4 = 1.8683333333333334  # the default gamma (Scene.from_dict({}).groups)
 #: case 4 from rest, unilateral, every face free, h = L/4 in x, y and z, BDF2 dt = 0.01
@@ -50,17 +47,6 @@ SCENES = {
 }
 
 
-def _run(comm, scene):
-    from fe_frog.run import make_model
-
-    t0 = time.perf_counter()
-    m = make_model(comm, scene)
-    rows = [(0.0, m.now.zd, m.now.p)]
-    rows += [(i.tau, i.zdot, i.p) for i in m.evolve(scene["tau_end"], scene["dt"])]
-    m.destroy()
-    return np.array(rows), time.perf_counter() - t0
-
-
 def compare(comm, over: dict) -> dict:
     """The estimate and the measured errors of the section for one box scene."""
     from fe_frog.analysis.planner import limit_cycle_quantities
@@ -77,8 +63,8 @@ def compare(comm, over: dict) -> dict:
     for _ in range(2):  # the first call compiles the static forms: time the second
         est = estimate_gps_error(comm, scene, tier.scene, section, k, qs, lift_off_samples,
                                  limit_cycle_quantities)  # fmt: skip
-    box, t_box = _run(comm, tier.scene)
-    sec, _ = _run(comm, section)
+    box, t_box = run_series(comm, tier.scene, "dt")
+    sec, _ = run_series(comm, section, "dt")
     assert np.allclose(box[:, 0], sec[:, 0], rtol=0, atol=1e-12)
     pb, ps = box[:, 2], sec[:, 2]
     true = {"p": float(np.max(np.abs(pb - ps)) / np.max(pb)),
@@ -91,42 +77,17 @@ def compare(comm, over: dict) -> dict:
            "box_cells": est["static_cells"], "section_cells": est["section_cells"],
            "e_g": est["e_g"], "true_p": true["p"], "e_g_over_true": est["e_g"] / true["p"],
            "tau_of_true_p": float(box[np.argmax(np.abs(pb - ps)), 0])}  # fmt: skip
-    for q in ("p_max", "zdot_max", "period"):
-        e = est["quantities"][q]
-        row[f"est_{q}"] = math.nan if e is None else e
-        row[f"true_{q}"] = true[q]
-    row.update({"est": est["est"], "est_over_true_p": est["est"] / true["p"],
-                "seconds_estimate": est["seconds"], "seconds_box_run": t_box,
-                "cost_ratio": est["seconds"] / t_box})  # fmt: skip
+    row.update(estimate_columns(est, true, "p", t_box, "seconds_box_run"))
     return row
 
 
-def main() -> None:
-    from mpi4py import MPI
-
-    from fe_frog.output.series import write_records
-
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenes", nargs="*", default=list(SCENES))
-    ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks"))
-    args = ap.parse_args()
-    comm = MPI.COMM_WORLD
-    rows = []
-    cols = ("e_g", "true_p", "e_g_over_true", "est_over_true_p", "est_p_max", "true_p_max",
+COLUMNS = ("e_g", "true_p", "e_g_over_true", "est_over_true_p", "est_p_max", "true_p_max",
             "est_zdot_max", "true_zdot_max", "est_period", "true_period", "est",
             "cost_ratio")  # fmt: skip
-    if comm.rank == 0:
-        print("scene", *cols, sep=" | ")
-    for name in args.scenes:
-        row = {"scene": name, **compare(comm, {**BASE, **SCENES[name]})}
-        rows.append(row)
-        if comm.rank == 0:
-            print(name, *(f"{row[c]:.3g}" for c in cols), sep=" | ", flush=True)
-    if comm.rank == 0:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        write_records(out / "plate_gps_error.csv", rows)
-        print(f"wrote {out / 'plate_gps_error.csv'}")
+
+
+def main() -> None:
+    run_scenes(compare, SCENES, BASE, COLUMNS, "plate_gps_error.csv", __doc__)
 
 
 if __name__ == "__main__":

@@ -17,14 +17,11 @@ factor) and the estimate's cost by the full run's (wall times of this machine, s
 run). Writes plate_layer_error.csv.
 """
 
-import argparse
-import math
-import time
-from pathlib import Path
 
 import numpy as np
+from tier_estimate_rows import estimate_columns, run_series
+from tier_estimate_rows import main as run_scenes
 
-ROOT = Path(__file__).resolve().parents[1]
 K2 = 0.4 / 0.7  # (1 - 2 nu)/(1 - nu), nu = 0.3
 G4 = 1.8683333333333334  # the default gamma (Scene.from_dict({}).groups)
 BASE = {"model": "auto", "plate_mesh": "structured", "cells": 8, "aspect": 1.0,
@@ -52,17 +49,6 @@ SCENES = {
 }
 
 
-def _run(comm, scene):
-    from fe_frog.run import make_model
-
-    t0 = time.perf_counter()
-    m = make_model(comm, scene)
-    rows = [(0.0, m.now.zd, m.now.p)]
-    rows += [(i.tau, i.zdot, i.p) for i in m.evolve(scene["tau_end"], scene["output_dtau"])]
-    m.destroy()
-    return np.array(rows), time.perf_counter() - t0
-
-
 def compare(comm, over: dict) -> dict:
     """The estimate and the measured errors of the 1-D layer for one plate scene."""
     from fe_frog.analysis.planner import limit_cycle_quantities
@@ -78,8 +64,9 @@ def compare(comm, over: dict) -> dict:
     for _ in range(2):  # the first call compiles the static forms: time the second
         est = estimate_layer_error(comm, scene, tier.scene, k, qs, lift_off_samples,
                                    limit_cycle_quantities)  # fmt: skip
-    plate, t_plate = _run(comm, scene.replace(model=full_model(scene)))
-    layer, _ = _run(comm, _run_scene(scene, _one_d_keys(scene, k, "fe"), tier.scene))
+    plate, t_plate = run_series(comm, scene.replace(model=full_model(scene)), "output_dtau")
+    layer, _ = run_series(comm, _run_scene(scene, _one_d_keys(scene, k, "fe"), tier.scene),
+                          "output_dtau")  # fmt: skip
     assert np.allclose(plate[:, 0], layer[:, 0], rtol=0, atol=1e-12)
     pl, la = plate[:, 2], k * layer[:, 2]
     true = {"p": float(np.max(np.abs(pl - la)) / np.max(pl)),
@@ -92,41 +79,16 @@ def compare(comm, over: dict) -> dict:
            "tier_model": tier.scene["model"], "kappa": k, "steps": est["layer_steps"],
            "static_cells": est["static_cells"], "e_p": est["e_p"], "true_p": true["p"],
            "e_p_over_true": est["e_p"] / true["p"]}  # fmt: skip
-    for q in ("p_max", "zdot_max", "period"):
-        e = est["quantities"][q]
-        row[f"est_{q}"] = math.nan if e is None else e
-        row[f"true_{q}"] = true[q]
-    row.update({"est": est["est"], "est_over_true_p": est["est"] / true["p"],
-                "seconds_estimate": est["seconds"], "seconds_plate_run": t_plate,
-                "cost_ratio": est["seconds"] / t_plate})  # fmt: skip
+    row.update(estimate_columns(est, true, "p", t_plate, "seconds_plate_run"))
     return row
 
 
-def main() -> None:
-    from mpi4py import MPI
-
-    from fe_frog.output.series import write_records
-
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenes", nargs="*", default=list(SCENES))
-    ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks"))
-    args = ap.parse_args()
-    comm = MPI.COMM_WORLD
-    rows = []
-    cols = ("e_p", "true_p", "e_p_over_true", "est_p_max", "true_p_max", "est_zdot_max",
+COLUMNS = ("e_p", "true_p", "e_p_over_true", "est_p_max", "true_p_max", "est_zdot_max",
             "true_zdot_max", "est_period", "true_period", "est", "cost_ratio")  # fmt: skip
-    if comm.rank == 0:
-        print("scene", *cols, sep=" | ")
-    for name in args.scenes:
-        row = {"scene": name, **compare(comm, {**BASE, **SCENES[name]})}
-        rows.append(row)
-        if comm.rank == 0:
-            print(name, *(f"{row[c]:.3g}" for c in cols), sep=" | ", flush=True)
-    if comm.rank == 0:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        write_records(out / "plate_layer_error.csv", rows)
-        print(f"wrote {out / 'plate_layer_error.csv'}")
+
+
+def main() -> None:
+    run_scenes(compare, SCENES, BASE, COLUMNS, "plate_layer_error.csv", __doc__)
 
 
 if __name__ == "__main__":

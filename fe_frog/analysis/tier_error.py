@@ -132,18 +132,30 @@ def perturbed_quantities(comm, scene: Scene, plate: Scene, kappa: float, e_p: fl
 
 def describe(est: dict, rtol: float) -> str:
     """The reasoning line of the estimate: the numbers and the decision."""
+    return decision_line(
+        est, rtol, "estimated lift-off error of the κ-scaled 1-D layer",
+        f"the static lift-off term e_p = {est['e_p']:.2e}",
+        f"{est['steps_in_tension']} of the layer's {est['layer_steps'] + 1} states (θ0 and "
+        f"every step) put the bilateral plate in tension, {est['samples']} unilateral static "
+        f"solves on the plate's {est['static_cells']} cells",
+        "the layer is taken", "the plate model is kept",
+    )  # fmt: skip
+
+
+def decision_line(est: dict, rtol: float, head: str, term: str, work: str, taken: str,
+                  kept: str) -> str:  # fmt: skip
+    """An inexact tier's reasoning line, its estimate against its share of rtol.
+
+    ``head: est (= factor × max of term, the other quantities; work, seconds) <= or >
+    share × rtol: taken or kept``, then the quantities the layer's run could not define.
+    """
     undefined = [q for q, e in est["quantities"].items() if e is None]
     qs = ", ".join(f"{q} {e:.2e}" for q, e in est["quantities"].items() if e is not None)
     ok = est["est"] <= est["share"] * rtol
-    line = (f"estimated lift-off error of the κ-scaled 1-D layer: {est['est']:.2e} "
-            f"(= {est['factor']:g} × max of the static lift-off term e_p = {est['e_p']:.2e}"
-            f"{', ' + qs if qs else ''}; {est['steps_in_tension']} of the layer's "
-            f"{est['layer_steps'] + 1} states (θ0 and every step) put the bilateral plate in "
-            f"tension, {est['samples']} unilateral "
-            f"static solves on the plate's {est['static_cells']} cells, "
-            f"{est['seconds']:.2g} s) "
+    line = (f"{head}: {est['est']:.2e} (= {est['factor']:g} × max of {term}"
+            f"{', ' + qs if qs else ''}; {work}, {est['seconds']:.2g} s) "
             f"{'<=' if ok else '>'} {est['share']:g} × rtol = {est['share'] * rtol:.3g}: "
-            + ("the layer is taken" if ok else "the plate model is kept"))  # fmt: skip
+            + (taken if ok else kept))  # fmt: skip
     if undefined:
         line += f" (undefined, not counted: {', '.join(undefined)}: the layer's run completes "
         line += f"fewer than {N_CYCLES} stick-slip cycles)"

@@ -90,22 +90,16 @@ def estimate_gps_error(comm, scene: Scene, box: Scene, section: Scene, kappa: fl
 
 def describe_gps(est: dict, rtol: float) -> str:
     """The reasoning line of the section's estimate: the numbers and the decision."""
-    undefined = [q for q, e in est["quantities"].items() if e is None]
-    qs = ", ".join(f"{q} {e:.2e}" for q, e in est["quantities"].items() if e is not None)
-    ok = est["est"] <= est["share"] * rtol
-    line = (f"estimated error of {GPS_NAME} (the W -> ∞ section) against the box at "
-            f"W/L = {est['width_aspect']:g}: {est['est']:.2e} (= {est['factor']:g} × max of the "
-            f"static difference e_g = max |p̄_box − p̄_section| / max p = {est['e_g']:.2e}"
-            f"{', ' + qs if qs else ''}; {est['steps_in_tension']} of the layer's "
-            f"{est['layer_steps'] + 1} states put the bilateral box or section in tension, "
-            f"{est['samples']} unilateral static solves on the box's {est['static_cells']} "
-            f"and the section's {est['section_cells']} cells, {est['seconds']:.2g} s) "
-            f"{'<=' if ok else '>'} {est['share']:g} × rtol = {est['share'] * rtol:.3g}: "
-            + ("the section is taken" if ok else "the box is kept"))  # fmt: skip
-    if undefined:
-        line += f" (undefined, not counted: {', '.join(undefined)}: the layer's run completes "
-        line += f"fewer than {te.N_CYCLES} stick-slip cycles)"
-    return line
+    return te.decision_line(
+        est, rtol,
+        f"estimated error of {GPS_NAME} (the W -> ∞ section) against the box at "
+        f"W/L = {est['width_aspect']:g}",
+        f"the static difference e_g = max |p̄_box − p̄_section| / max p = {est['e_g']:.2e}",
+        f"{est['steps_in_tension']} of the layer's {est['layer_steps'] + 1} states put the "
+        f"bilateral box or section in tension, {est['samples']} unilateral static solves on "
+        f"the box's {est['static_cells']} and the section's {est['section_cells']} cells",
+        "the section is taken", "the box is kept",
+    )  # fmt: skip
 
 
 def _wide(scene: Scene) -> str | None:
