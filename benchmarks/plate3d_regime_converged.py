@@ -3,7 +3,10 @@
     python benchmarks/plate3d_regime_converged.py [--boxes 1 1 2 2 4 4 1 4]
         [--levels 8 16 32] [--nx 8] [--dt 0.01] [--scheme bdf2] [--tau-end 40]
         [--zone 0.5] [--h-max 1.0] [--sized-rtol 0.02] [--stickslip]
-        [--quick] [--table-only] [--out results/benchmarks/plate3d_regime_converged]
+        [--quick] [--table-only [--join DIR ...]]
+        [--out results/benchmarks/plate3d_regime_converged]
+    python benchmarks/plate3d_regime_converged.py --spread LEVEL --boxes W H [--map-tau T ...]
+    python benchmarks/plate3d_regime_converged.py --map-profiles MAP.csv ...
 
 The paper's case 4 (ε1 = 800, m0 = 0.14, Bi = 5, from rest) on the unilateral box, every
 face free, against the κ-scaled 1-D layer (κ = 1 − 2ν) on the same x-nodes and steps (the
@@ -32,6 +35,11 @@ the finest graded level: max_τ |p̄_sized − p̄_finest| / max p̄_finest agai
 layer *is* case 4 (ε1 = 800/κ, γ = γ4/κ, m0 = 0.14 κ): the layer sticks and slips, the
 box lifts off.
 ``--quick``: one small box, two coarse levels, τ ≤ 2 (a smoke run, not a result).
+``--spread LEVEL``: one run of the first box at that level, the right wall's min and max
+P/p̄ (and where the max sits) and its open fraction every unit τ (spread_*.csv: the
+non-uniform pressure p̄ does not see while the wall is closed); with ``--map-tau`` the
+whole wall map at those τ (map_*_tau*.csv), which ``--map-profiles`` reads back as lines.
+Run rows carry ``tau_depart``, the first τ ≥ 5 where |p̄ − κ p_1D| passes 1e-4 of max p.
 """
 
 import argparse
@@ -120,6 +128,36 @@ def run_name(Wa, A, label, nx, dt, stickslip) -> str:
     return f"box_W{Wa:g}_H{A:g}_{label}_nx{nx:g}_dt{dt:g}" + ("_ss" if stickslip else "")
 
 
+#: the departure from the layer: |p̄ − κ p_1D| above this share of max κ p_1D after DEPART_T0
+#: (the lift-off transient before it reaches 3e-4 at W = H = L; after τ = 5 a run that
+#: follows the layer stays below 3e-5)
+DEPART_E, DEPART_T0 = 1e-4, 5.0
+
+
+def departure(t, p, q) -> float | None:
+    """The first τ ≥ DEPART_T0 where |p − q| passes DEPART_E × max q (None: never)."""
+    import numpy as np
+
+    hit = np.flatnonzero((t >= DEPART_T0) & (np.abs(p - q) > DEPART_E * np.abs(q).max()))
+    return float(t[hit[0]]) if hit.size else None
+
+
+def fill_departures(rows) -> None:
+    """``tau_depart`` for rows written before it existed, from their ``*_p.csv`` if kept
+    ("never": the run stays with the layer; left empty where the series is not kept)."""
+    import numpy as np
+
+    for r in rows:
+        if r.get("tau_depart") not in (None, ""):
+            continue
+        name = run_name(r["W_over_L"], r["H_over_L"], r["level"], r["nx"], r["dt"],
+                        bool(r["stickslip"]))  # fmt: skip
+        path = Path(r["run_dir"]) / f"{name}_p.csv"
+        if path.exists():
+            t, p, q = np.loadtxt(path, delimiter=",", skiprows=1).T
+            r["tau_depart"] = departure(t, p, q) or "never"
+
+
 def box_run(comm, args, out, Wa, A, ys, zs, label, lay, stickslip=False):
     import numpy as np
 
@@ -149,6 +187,7 @@ def box_run(comm, args, out, Wa, A, ys, zs, label, lay, stickslip=False):
            "zdot_end": float(zd[-1]), "p_end": float(p[-1]), "p_end_over_kappa": float(p[-1] / K3),
            "p_max": float(p.max()), "p_max_layer": float(p1.max()),
            "e_layer": float(diff[i] / p1.max()), "tau_at_e": float(t[i]),
+           "tau_depart": departure(t, p, q1) or "never",
            "steps": int(t.size - 1), "seconds": time.perf_counter() - t0,
            "run_dir": str(out)}  # fmt: skip
     np.savetxt(out / f"{name}_p.csv", np.column_stack([t, p, q1]), delimiter=",",
@@ -159,10 +198,60 @@ def box_run(comm, args, out, Wa, A, ys, zs, label, lay, stickslip=False):
     return row
 
 
+def write_map(out, Wa, A, level, args, tau, w):
+    """The wall map of one state (rank 0): per node of the quarter's walls y, z (y = 0, z = 0
+    the free faces, y = W/2, z = H/2 the symmetry planes), P by p̄ and the gap on both
+    walls, θ on the right wall. Writes map_*_tau*.csv."""
+    import numpy as np
+
+    r, left = w["right"], w["left"]
+    if not (np.allclose(r["y"], left["y"]) and np.allclose(r["z"], left["z"])):
+        raise RuntimeError("the two walls' nodes differ: not a tensor box")
+    rows = [{"tau": tau, "y": float(r["y"][i]), "z": float(r["z"][i]),
+             "P_over_p_right": float(r["P"][i] / w["pbar"]),
+             "P_over_p_left": float(left["P"][i] / w["pbar"]),
+             "gap_right": float(r["gap"][i]), "gap_left": float(left["gap"][i]),
+             "theta_right": float(r["theta"][i])} for i in range(r["P"].size)]  # fmt: skip
+    write_records(out / f"map_W{Wa:g}_H{A:g}_L{level}_nx{args.nx}_tau{tau:g}.csv", rows)
+
+
+def map_profiles(path) -> dict:
+    """One wall map (:func:`write_map`) read back as lines: the right wall's P/p̄ and θ along
+    the centre plane z = H/2, along the free face z = 0 (both against y), the extremes and
+    where they sit, and the right wall against the left."""
+    import numpy as np
+
+    d = np.genfromtxt(path, delimiter=",", names=True)
+    y, z = np.round(d["y"], 9) + 0.0, np.round(d["z"], 9) + 0.0
+    ys, zs = np.unique(y), np.unique(z)
+    order = np.lexsort((z, y))
+    P = d["P_over_p_right"][order].reshape(ys.size, zs.size)
+    th = d["theta_right"][order].reshape(ys.size, zs.size)
+    i, j = np.unravel_index(P.argmax(), P.shape)
+    k, m = np.unravel_index(P.argmin(), P.shape)
+    r = lambda a: [float(f"{v:.4g}") for v in a]  # noqa: E731
+    return {
+        "file": Path(path).name,
+        "tau": float(d["tau"][0]),
+        "y": r(ys),
+        "P_max": float(P.max()),
+        "at_max": [float(ys[i]), float(zs[j])],
+        "P_min": float(P.min()),
+        "at_min": [float(ys[k]), float(zs[m])],
+        "P_centre_plane": r(P[:, -1]),
+        "P_free_face": r(P[:, 0]),
+        "theta_centre_plane": r(th[:, -1]),
+        "theta_spread": float(th.max() - th.min()),
+        "left_vs_right": float(np.abs(d["P_over_p_right"] - d["P_over_p_left"]).max()),
+    }
+
+
 def spread_run(comm, args, out, Wa, A, level, every=1.0):
     """The wall pressure map's spread along one run (the mode p̄ does not see while the wall
     is closed: p̄ = κ θ̄ for any θ in full contact): every ``every`` in τ, p̄, min and max
-    of P on the right wall by p̄, and the open fraction of its nodes. Writes spread_*.csv."""
+    of P on the right wall by p̄ (and where the max sits), and the open fraction of its
+    nodes. Writes spread_*.csv; at the τ of ``args.map_tau`` (multiples of ``every``) the
+    whole wall map (:func:`write_map`)."""
     import numpy as np
 
     from fe_frog.config.scene import Scene
@@ -181,10 +270,15 @@ def spread_run(comm, args, out, Wa, A, level, every=1.0):
             w = m.wall_profile()
             if comm.rank == 0:
                 P = w["right"]["P"]
+                k = int(P.argmax())
                 rows.append({"tau": info.tau, "p": info.p, "P_min_over_p": P.min() / w["pbar"],
                              "P_max_over_p": P.max() / w["pbar"],
+                             "y_at_max": float(w["right"]["y"][k]),
+                             "z_at_max": float(w["right"]["z"][k]),
                              "open_nodes": float(np.mean(w["right"]["gap"] > 0.0))})  # fmt: skip
                 print("spread", json.dumps(rows[-1]), flush=True)
+                if any(abs(info.tau - t) < 1e-6 * every for t in args.map_tau or ()):
+                    write_map(out, Wa, A, level, args, info.tau, w)
         m.destroy()
     if comm.rank == 0:
         write_records(out / f"spread_W{Wa:g}_H{A:g}_L{level}_nx{args.nx}.csv", rows)
@@ -222,6 +316,12 @@ STUDIES = {"level": ("h_zone_y", ("nx", "dt")), "nx": ("h_x", ("h_zone_y", "dt")
            "dt": ("dt", ("h_zone_y", "nx"))}
 
 
+def _depart(r) -> str:
+    """A row's ``tau_depart`` as text: the τ, "never", or "-" where it is not known."""
+    v = r.get("tau_depart")
+    return f"{v:.4g}" if isinstance(v, float) else str(v or "-")
+
+
 def make_table(rows, vary="level"):
     """Per box and fixed other keys: e and p_max extrapolated over the ``vary`` sequence."""
     size, fixed = STUDIES[vary]
@@ -245,6 +345,7 @@ def make_table(rows, vary="level"):
                     "regimes": "/".join(sorted({str(r["regime"]) for r in seq})),
                     "periods": " ".join(f"{r['period']:.6g}" if isinstance(r["period"], float)
                                         else "-" for r in seq),
+                    "tau_depart": " ".join(_depart(r) for r in seq),
                     "zdot_end": seq[-1]["zdot_end"], "p_end": seq[-1]["p_end"],
                     "dofs_finest": seq[-1]["dofs_elastic"],
                     "seconds": sum(r["seconds"] for r in seq)})  # fmt: skip
@@ -317,12 +418,31 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--spread", type=int, default=None, metavar="LEVEL",
                     help="only the wall-pressure spread of the first box at this level")
+    ap.add_argument(
+        "--map-tau",
+        type=float,
+        nargs="*",
+        default=None,
+        metavar="TAU",
+        help="with --spread: write the wall map P(y, z) at these τ (whole numbers)",
+    )
+    ap.add_argument(
+        "--map-profiles",
+        nargs="+",
+        default=None,
+        metavar="CSV",
+        help="only print these wall maps' lines (map_profiles) and stop",
+    )
     ap.add_argument("--table-only", action="store_true")
     ap.add_argument("--join", nargs="+", default=None, metavar="DIR",
                     help="with --table-only: the rows.csv of these output folders too")
     ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks" /
                                          "plate3d_regime_converged"))  # fmt: skip
     args = ap.parse_args(argv)
+    if args.map_profiles:
+        for f in args.map_profiles:
+            print("map", json.dumps(map_profiles(f)), flush=True)
+        return 0
     if args.quick:
         args.boxes, args.levels, args.tau_end = [1.0, 1.0], [4, 8], 2.0
     comm = MPI.COMM_WORLD
@@ -331,6 +451,7 @@ def main(argv=None) -> int:
     rows = read_rows(out / "rows.csv") if (out / "rows.csv").exists() else []
     for d in (args.join or []) if args.table_only else []:
         rows += read_rows(Path(d) / "rows.csv")
+    fill_departures(rows)
     if args.table_only and args.join:
         write_records(out / "rows_joined.csv", rows)
     if args.spread:

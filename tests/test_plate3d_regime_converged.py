@@ -53,3 +53,31 @@ def test_the_quarter_run_is_the_whole_box_run(comm):
     scale = np.abs(p_whole).max()
     assert np.abs(p_quarter - p_whole).max() <= 1e-13 * scale
     assert np.abs(p_whole - p_bil).max() >= 3e-3 * scale  # it lifts off
+
+
+def test_the_wall_map_is_the_spread_s_wall(comm, tmp_path_factory):
+    """``--spread --map-tau``: the map written at a τ is the wall the spread row of that τ
+    summarizes (the same max P/p̄ and its place), on the quarter's (ny + 1)(nz + 1) nodes,
+    and the two walls carry the same P (case 4 is symmetric in x)."""
+    from argparse import Namespace
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        from plate3d_regime_converged import map_profiles, spread_run
+    finally:
+        sys.path.pop(0)
+    out = tmp_path_factory.mktemp("map") if comm.rank == 0 else None
+    out = Path(comm.bcast(str(out) if out else None, root=0))
+    args = Namespace(nx=4, zone=0.5, h_max=1.0, tau_end=0.1, dt=0.01, scheme="bdf2",
+                     map_tau=[0.05])  # fmt: skip
+    spread_run(comm, args, out, 2.0, 1.0, 4, every=0.05)
+    comm.barrier()
+    spread = np.genfromtxt(out / "spread_W2_H1_L4_nx4.csv", delimiter=",", names=True)
+    assert not (out / "map_W2_H1_L4_nx4_tau0.1.csv").exists()  # only the τ asked for
+    m = map_profiles(out / "map_W2_H1_L4_nx4_tau0.05.csv")
+    row = spread[np.isclose(spread["tau"], 0.05)]
+    assert m["tau"] == 0.05 and len(m["y"]) == 4 and len(m["P_centre_plane"]) == 4
+    assert abs(m["P_max"] - row["P_max_over_p"][0]) <= 1e-12
+    assert m["at_max"] == [round(float(row["y_at_max"][0]), 9), round(float(row["z_at_max"][0]), 9)]
+    assert m["P_max"] > 1.0 > m["P_min"]  # the lift-off transient: not uniform
+    assert m["left_vs_right"] <= 1e-10

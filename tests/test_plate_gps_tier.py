@@ -115,7 +115,7 @@ def test_narrow_box_refuses_the_section_with_the_estimate(comm):
 
 
 def test_wide_and_high_box_is_not_offered_the_section(monkeypatch):
-    """W, H >= WIDE_BOX: neither the layer nor the section is offered, and no estimate is
+    """W, H > WIDE_BOX: neither the layer nor the section is offered, and no estimate is
     computed (the W = H = 20 L box left steady sliding, which no static estimate sees)."""
     calls = []
     monkeypatch.setattr(tier_gps, "estimate_gps_error", lambda *a: calls.append(a))
@@ -130,6 +130,7 @@ def test_wide_and_high_box_is_not_offered_the_section(monkeypatch):
     assert got is tier and est is None and gps is None and not calls
     assert any(f"{GPS_NAME} is not offered for a box this wide and high" in r for r in lines)
     assert tier_gps._wide(wide.replace(aspect=4.0)) is None  # H < WIDE_BOX: the estimate decides
+    assert tier_gps._wide(wide.replace(aspect=8.0)) is None  # H = WIDE_BOX: 20 × 8 decays
 
 
 def test_the_section_is_offered_only_where_its_estimate_applies():

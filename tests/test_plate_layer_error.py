@@ -165,8 +165,10 @@ def test_a_sweep_chain_does_not_mix_the_inexact_layer_with_the_plate():
 
 
 def test_a_box_wide_and_high_keeps_the_plate(monkeypatch):
-    """W, H >= WIDE_BOX: the layer is not offered (the W = H = 20 L box left steady sliding,
-    which the static estimate cannot see); the estimate is not even computed."""
+    """W, H > WIDE_BOX: the layer is not offered (a hot spot at the centre grows at W = H =
+    12 L and leaves steady sliding at 20 L, which the static estimate cannot see); the
+    estimate is not even computed. W = H = 8 L and W = 20 L, H = 8 L, where it decays, and
+    boxes narrow in one direction are left to the estimate."""
     from fe_frog.analysis import tier_error
     from fe_frog.analysis.planner import limit_cycle_quantities
 
@@ -179,8 +181,10 @@ def test_a_box_wide_and_high_keeps_the_plate(monkeypatch):
                                                 lift_off_samples, limit_cycle_quantities)
     assert got is tier and est is None and not calls
     assert any("not offered for a box this wide and high" in r for r in lines)
-    for W, H in ((20.0, 4.0), (4.0, 20.0)):  # one of them below: the estimate decides
+    for W, H in ((20.0, 4.0), (4.0, 20.0), (8.0, 8.0), (20.0, 8.0), (8.0, 20.0)):
         assert tier_error._wide_box(wide.replace(width_aspect=W, aspect=H)) is None
+    for W, H in ((12.0, 12.0), (8.5, 20.0), (20.0, 8.5)):  # both above 8: kept
+        assert "both > 8" in tier_error._wide_box(wide.replace(width_aspect=W, aspect=H))
 
 
 @pytest.mark.slow

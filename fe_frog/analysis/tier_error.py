@@ -162,11 +162,13 @@ def decision_line(est: dict, rtol: float, head: str, term: str, work: str, taken
     return line
 
 
-#: A box at least this wide and high (W/L and H/L) does not get the inexact layer: case 4
-#: on the unilateral free box W = H = 20 L left steady sliding at τ ≈ 26 through a growing
-#: non-uniform wall pressure (p̄ = κθ̄ while the wall is closed, so neither the layer nor
-#: the static estimate sees it), while W = H = 4 L slides steadily on converged meshes;
-#: 8 L was not run (docs/plate3d.md §6, "the case-4 regime on converged meshes").
+#: A box wider and higher than this (W/L and H/L both above it) does not get the inexact
+#: layer. Case 4 on the unilateral free box (docs/plate3d.md §6, "the case-4 regime on
+#: converged meshes"): the uniform sliding state carries a hot spot at the box's centre
+#: (p̄ = κθ̄ while the wall is closed, so neither the layer nor the static estimate sees
+#: it). At W = H = 8 L and at W = 20 L, H = 8 L it decays (steady sliding); at W = H = 12 L
+#: it grows by about 1 % per unit τ; at W = H = 20 L it grows by 25-30 % per unit τ and the
+#: wall opens at τ ≈ 26 (steady sliding is left). Between 8 L and 12 L nothing was run.
 WIDE_BOX = 8.0
 
 
@@ -179,12 +181,15 @@ def _wide_box(scene: Scene) -> str | None:
     v = scene.values
     W = _width(scene)
     H = v["H"] / scene.params.L if v["H"] is not None else float(v["aspect"])
-    if min(W, H) < WIDE_BOX:
+    if min(W, H) <= WIDE_BOX:
         return None
-    return (f"the κ-scaled 1-D layer is not offered for a box this wide and high (W/L = "
-            f"{W:g}, H/L = {H:g} >= {WIDE_BOX:g}): case 4 on W = H = 20 L left steady "
-            "sliding through a growing non-uniform wall pressure that the layer and the "
-            "static lift-off estimate cannot see (docs/plate3d.md §6); the plate tier is kept")
+    return (
+        f"the κ-scaled 1-D layer is not offered for a box this wide and high (W/L = "
+        f"{W:g}, H/L = {H:g}, both > {WIDE_BOX:g}): in case 4 a hot spot at the box's "
+        "centre grows at W = H = 12 L and 20 L (at 20 L steady sliding is left), a "
+        "non-uniform wall pressure that the layer and the static lift-off estimate "
+        "cannot see (docs/plate3d.md §6); the plate tier is kept"
+    )
 
 
 def consider_layer(comm, scene: Scene, tier, rtol: float, quantities, hook, cycles):

@@ -107,9 +107,9 @@ def _wide(scene: Scene) -> str | None:
     if te._wide_box(scene) is None:
         return None
     return (
-        f"{GPS_NAME} is not offered for a box this wide and high either (W/L, H/L >= "
-        f"{te.WIDE_BOX:g}): the dynamic departure of W = H = 20 L (docs/plate3d.md §6) is "
-        "not seen by a static estimate"
+        f"{GPS_NAME} is not offered for a box this wide and high either (W/L and H/L > "
+        f"{te.WIDE_BOX:g}): the centre mode that grows at W = H = 12 L and leaves steady "
+        "sliding at 20 L (docs/plate3d.md §6) is not seen by a static estimate"
     )
 
 
