@@ -16,11 +16,13 @@ parts, each with its own share of rtol (:data:`SHARE_XT`, :data:`SHARE_IN`):
    it comes down to it. A ``mesh_h`` that stays above 2/cells (as given) is the warning
    "accuracy.rtol is not met through the thickness" (:func:`_gmsh_x_keys`).
 2. **in the plane of the wall** (``mesh_nz``, plate3d also ``mesh_ny``; gmsh: ``mesh_h``,
-   ``mesh_h_corner``, ``mesh_h_wall``): the lift-off band at the free edges. The lift-off
+   ``mesh_h_corner``, ``mesh_h_wall``; a structured mesh graded by ``mesh_edge_zone``:
+   ``mesh_edge_h``): the lift-off band at the free edges. The lift-off
    hook (:func:`fe_frog.models.plate2d.liftoff.layer_samples`) runs the layer on the
    planned x-nodes and steps, screens its θ(x) of every step for bilateral tension, and
    solves the static unilateral contact at the (at most 16) worst steps on the plate's
-   in-plane mesh and on meshes refined by 2 (the in-plane counts ×2, or the gmsh sizes /2).
+   in-plane mesh and on meshes refined by 2 (the in-plane counts ×2, or the gmsh sizes /2;
+   graded: ``mesh_edge_h`` /2 at the same zone and far cells, the levels of §6).
    The in-plane estimate of level j is e_j = max_{i>j} max_k |p̄_i(θ_k) − p̄_j(θ_k)| /
    max_τ κ p_1D over the finer levels i solved (computed, not fitted: the difference to the
    next level, and to the screening level when that is finer), and it bounds the error in
@@ -45,6 +47,7 @@ import math
 import numpy as np
 
 from fe_frog.config.scene import Scene
+from fe_frog.core.grading import edge_h, structured_lines
 from fe_frog.core.parameters import ParameterError
 
 __all__ = ["FACTOR", "GMSH_GRADING", "GMSH_NODES_PER_INTEGRAL", "MAX_DOFS", "MAX_REFINE",
@@ -63,7 +66,7 @@ MAX_REFINE = 3
 #: The cap on the elastic dofs of the finest static mesh (a plan must stay cheap; a 3-D
 #: direct factorization takes 1.4 GiB at 1e5 dofs, docs/plate3d.md §7).
 MAX_DOFS = {"plate2d": 200_000, "plate3d": 100_000}
-IN_PLANE_KEYS = ("mesh_nz", "mesh_ny", "mesh_h", "mesh_h_corner", "mesh_h_wall")
+IN_PLANE_KEYS = ("mesh_nz", "mesh_ny", "mesh_h", "mesh_h_corner", "mesh_h_wall", "mesh_edge_h")
 
 
 def not_sizable(scene: Scene) -> list[str]:
@@ -94,17 +97,30 @@ def _lifts_off(plate: Scene) -> bool:
     return any(free if plate["model"] == "plate3d" else free[1:])
 
 
-def _counts(plate: Scene) -> dict:
-    """The in-plane cell counts of a structured plate mesh, as the mesh makers default them."""
+def _lines(plate: Scene) -> dict:
+    """The node lines of a structured plate mesh (equal or graded), as the meshes make them."""
     from fe_frog.analysis.tiers import _width
 
     v, L = plate.values, plate.params.L
     A = v["H"] / L if v["H"] is not None else float(v["aspect"])
-    nx = v["cells"]
-    out = {"mesh_nz": v["mesh_nz"] if v["mesh_nz"] is not None else max(1, round(nx * A / 2))}
+    three = plate["model"] == "plate3d"
+    return structured_lines(v, plate["model"], A, _width(plate) if three else None)
+
+
+def _counts(plate: Scene) -> dict:
+    """The in-plane equal-cell counts (mesh_nz, plate3d mesh_ny) of a structured plate mesh.
+
+    As the mesh makers default them; a direction graded by mesh_edge_zone has none.
+    """
+    v, lines = plate.values, _lines(plate)
+    out = {"mesh_nz": lines["z"].size - 1}
     if plate["model"] == "plate3d":
-        ny = v["mesh_ny"]
-        out["mesh_ny"] = ny if ny is not None else max(1, round(nx * _width(plate) / 2))
+        out["mesh_ny"] = lines["y"].size - 1
+    if v["mesh_edge_zone"] > 0.0:  # graded toward the free faces: those take mesh_edge_h
+        if v["ends"] == "free":
+            out.pop("mesh_nz")
+        if (v["sides"] or "free") == "free":
+            out.pop("mesh_ny", None)
     return out
 
 
@@ -197,7 +213,9 @@ def _refined(plate: Scene, j: int) -> tuple[dict, int | None]:
     f = 2**j
     if plate["plate_mesh"] == "structured":
         keys = {k: n * f for k, n in _counts(plate).items()}
-        nodes = (plate["cells"] + 1) * (keys["mesh_nz"] + 1) * (keys.get("mesh_ny", 0) + 1)
+        if plate["mesh_edge_zone"] > 0.0:  # graded: the zone's cells halved, zone and far
+            keys["mesh_edge_h"] = edge_h(plate.values) / f  # cells kept (the §6 levels)
+        nodes = math.prod(a.size for a in _lines(plate.replace(**keys)).values())
         return keys, (3 if plate["model"] == "plate3d" else 2) * nodes
     v = plate.values
     keys = {"mesh_h": v["mesh_h"] / f, "mesh_h_corner": v["mesh_h_corner"] / f}

@@ -69,6 +69,8 @@ PLATE_GEOMETRY_KEYS = ("width_aspect", "W", "sides", "mesh_ny", "plane", "H")
 _KEYS_3D = PLATE_GEOMETRY_KEYS[:4]
 #: The 3-D-only keys, reset when a tier is not plate3d.
 _RESET_3D = {"width_aspect": None, "W": None, "sides": None, "mesh_ny": None}
+#: the graded structured mesh's keys at their defaults (the 1-D layer has no plane to grade)
+_RESET_GRADED = {"mesh_edge_zone": 0.0, "mesh_edge_h": None, "mesh_edge_hmax": 1.0}
 _CELL_2D = {"hexahedron": "quadrilateral", "tetrahedron": "triangle", None: None}
 #: Width of a plate3d scene without W or width_aspect (plate3d/model.py: DEFAULT_WIDTH_ASPECT).
 _DEFAULT_WA = 4.0
@@ -167,7 +169,7 @@ def _width(scene: Scene) -> float:
 def _one_d_keys(scene: Scene, k: float, model: str) -> dict:
     """The changes that make the κ-scaled 1-D layer: E1 → κ E1 and the groups given as such."""
     v, g, p = scene.values, scene.groups, scene.params
-    keys = {"model": model, **_RESET_3D, "plane": None, "H": None}
+    keys = {"model": model, **_RESET_3D, "plane": None, "H": None, **_RESET_GRADED}
     if k == 1.0:
         return keys
     keys.update({"E1": k * p.E1, "runaway_p": v["runaway_p"] / k})

@@ -54,6 +54,7 @@ from fe_frog.config.spec import _path as _path
 from fe_frog.config.spec import _quantities as _quantities
 from fe_frog.config.spec import _theta0 as _theta0
 from fe_frog.core.expressions import EVAL_ERRORS, Expression, eval_error, parse_load
+from fe_frog.core.grading import structured_lines
 from fe_frog.core.inputfiles import read_toml
 from fe_frog.core.parameters import ParameterError, Parameters
 from fe_frog.physics.friction import Friction, FrictionLaw, make_law
@@ -275,8 +276,8 @@ class Scene:
             else:
                 Wa = 4.0 if v["width_aspect"] is None else float(v["width_aspect"])
             nx = v["cells"]
-            ny = v["mesh_ny"] if v["mesh_ny"] is not None else max(1, round(nx * Wa / 2.0))
-            nz = v["mesh_nz"] if v["mesh_nz"] is not None else max(1, round(nx * A / 2.0))
+            lines = structured_lines(v, "plate3d", A, Wa)  # equal or graded (mesh_edge_*)
+            ny, nz = lines["y"].size - 1, lines["z"].size - 1
             dofs = 3 * (nx + 1) * (ny + 1) * (nz + 1)
             solver = v["elastic_solver"]
             limit = PLATE3D_MUMPS_MAX_DOFS if solver == "mumps" else PLATE3D_MAX_DOFS
@@ -294,6 +295,7 @@ class Scene:
         """Keys of one plate model given with another model: an error (docs/plate3d.md)."""
         v = self.values
         m = v["model"]
+        self._graded_keys()
         # model = "auto" takes them too: the planner picks the plate's tier (analysis/tiers.py)
         own = {"plane": ("plate2d", "auto"), "sides": ("plate3d", "auto"),
                "width_aspect": ("plate3d", "auto"), "W": ("plate3d", "auto"),
@@ -325,6 +327,51 @@ class Scene:
         if m == "auto" and v["plane"] is not None and box:
             raise ParameterError(f"plane = {v['plane']!r} (the 2-D cross-section) and "
                                  f"{', '.join(box)} (the 3-D box) describe different plates")
+
+    def _graded_keys(self) -> None:
+        """The graded structured mesh's keys (mesh_edge_*): where they mean something."""
+        v = self.values
+        m, keys = v["model"], ("mesh_edge_zone", "mesh_edge_h", "mesh_edge_hmax")
+        given = [k for k in keys if v[k] != SPEC[k].default]
+        if not given:
+            return
+        if m not in ("plate2d", "plate3d", "auto"):
+            raise ParameterError(
+                f"{given[0]} = {v[given[0]]!r} applies to model = 'plate2d', "
+                f"'plate3d' or 'auto' only, not model = {m!r}"
+            )
+        if v["plate_mesh"] != "structured":
+            raise ParameterError(
+                f"{given[0]} = {v[given[0]]!r} grades the structured mesh; it needs "
+                "plate_mesh = 'structured' (a gmsh mesh is graded by mesh_h_corner, "
+                "mesh_h_wall, mesh_h)"
+            )
+        if v["mesh_edge_zone"] == 0.0:
+            raise ParameterError(
+                f"{given[0]} = {v[given[0]]!r} needs mesh_edge_zone > 0 "
+                "(the depth of the refined zone, by L; 0 = equal cells)"
+            )
+        if m == "plate3d" and v["mesh_cell"] == "tetrahedron":
+            raise ParameterError(
+                "mesh_cell = 'tetrahedron': mesh_edge_zone > 0 makes hexahedra only (the "
+                "tensor box of docs/plate3d.md §6); leave mesh_cell unset or 'hexahedron'"
+            )
+        graded = {"mesh_nz": v["ends"] == "free"}
+        if m != "plate2d":
+            graded["mesh_ny"] = (v["sides"] or "free") == "free"
+        if not any(graded.values()):
+            raise ParameterError(
+                f"mesh_edge_zone = {v['mesh_edge_zone']:g} grades toward the free faces, and "
+                "every face pair is constrained (ends"
+                + (", sides" if m != "plate2d" else "")
+                + " = 'constrained'): leave mesh_edge_zone at 0"
+            )
+        for k, on in graded.items():
+            if on and v[k] is not None:
+                raise ParameterError(
+                    f"{k} = {v[k]}: with mesh_edge_zone > 0 the cells toward the free faces "
+                    f"are mesh_edge_h, mesh_edge_zone, mesh_edge_hmax; leave {k} unset"
+                )
 
     @classmethod
     def default(cls, overrides: Iterable[tuple[str, Any]] = ()) -> Scene:

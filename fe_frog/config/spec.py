@@ -365,6 +365,22 @@ SPEC: dict[str, SceneKey] = {
         "tetrahedron for gmsh, hexahedron for structured)",
     ),
     "mesh_nz": SceneKey("plate", None, _optional_int(1, 100_000), "structured: cells along z"),
+    "mesh_edge_zone": SceneKey(
+        "plate", 0.0, _num(0.0, 1e3),
+        "structured: depth (by L) of the zone at each free face (z: ends; plate3d y: sides) "
+        "with cells mesh_edge_h, then cells doubling up to mesh_edge_hmax (the graded "
+        "meshes of docs/plate3d.md §6); 0 = equal cells (mesh_nz, mesh_ny)",
+    ),
+    "mesh_edge_h": SceneKey(
+        "plate", None, _num(1e-4, 1.0, optional=True),
+        "structured, mesh_edge_zone > 0: the cell size (by L) within the zone (default "
+        "2/cells, the thickness's cell size)",
+    ),
+    "mesh_edge_hmax": SceneKey(
+        "plate", 1.0, _num(1e-4, 1e3),
+        "structured, mesh_edge_zone > 0: the largest cell (by L) beyond the zone (never "
+        "below mesh_edge_h)",
+    ),
     # generalized plane strain (plate2d) and the 3-D box (plate3d), see docs/plate3d.md
     "plane": SceneKey(
         "plate", None, _choice(None, "strain", "generalized"),

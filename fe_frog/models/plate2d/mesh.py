@@ -30,6 +30,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from fe_frog.core.grading import structured_lines
 from fe_frog.core.parameters import ParameterError
 from fe_frog.fem._dolfinx import MPI, mesh
 
@@ -414,6 +415,11 @@ def plate_mesh(comm: MPI.Comm, scene):
     v = scene.values
     A = plate_aspect(scene)
     if v["plate_mesh"] == "structured":
-        nz = v["mesh_nz"] if v["mesh_nz"] is not None else max(1, round(v["cells"] * A / 2.0))
-        return structured_plate(comm, A, v["cells"], nz, cell=v["mesh_cell"] or "quadrilateral")
+        zs = structured_lines(v, "plate2d", A)["z"]  # equal, or graded (mesh_edge_zone > 0)
+        msh, tags = structured_plate(comm, A, v["cells"], zs.size - 1,
+                                     cell=v["mesh_cell"] or "quadrilateral")  # fmt: skip
+        if v["mesh_edge_zone"] > 0.0:  # the lattice's z-lines moved to the graded nodes
+            g = msh.geometry.x
+            g[:, 1] = np.interp(g[:, 1], np.linspace(0.0, A, zs.size), zs)
+        return msh, tags
     return gmsh_cached(comm, spec_from_scene(scene))

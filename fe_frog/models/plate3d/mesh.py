@@ -27,6 +27,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from fe_frog.core.grading import edge_nodes, graded_nodes, wall_nodes
 from fe_frog.core.parameters import ParameterError
 from fe_frog.fem._dolfinx import MPI, mesh
 from fe_frog.models.plate2d.mesh import gmsh_cached, spec_digest, tag_boundary
@@ -79,86 +80,6 @@ def structured_box(
         cell_type=ct,
     )  # fmt: skip
     return msh, _tag_box(msh, width, aspect)
-
-
-def graded_nodes(
-    a: float, b: float, n: int, layers: int = 0, ends: str = "both", *, zone: float = 0.0,
-    refine: int = 0,
-) -> np.ndarray:  # fmt: skip
-    """Nodes of (a, b): ``n`` equal cells, refined toward the end(s) named by ``ends``.
-
-    ``ends`` = ``"both"``, ``"a"`` or ``"b"``. The cells lying within ``zone`` of such an
-    end are bisected ``refine`` times (h/2^refine there; nested under n → 2n when zone is a
-    whole number of cells h), then the cell at the end is split in
-    half ``layers`` times more: the last cells are h', h'/2, ..., h'/2^layers toward the
-    end (h' the end cell's size), a geometric mesh with ratio 2. Bisecting every cell of
-    the result (``n`` → 2n, the rest the same) gives the nested refinement.
-    """
-    if n < 1 or layers < 0 or refine < 0 or zone < 0.0 or ends not in ("both", "a", "b"):
-        raise ValueError(f"graded_nodes: n >= 1, layers, refine, zone >= 0, ends in both|a|b "
-                         f"(got {n}, {layers}, {refine}, {zone}, {ends!r})")  # fmt: skip
-    h = (b - a) / n
-    t = a + h * np.arange(n + 1)
-    which = [e for e in ("a", "b") if ends in (e, "both")]
-
-    def near(x):
-        d = np.full(np.shape(x), np.inf)
-        if "a" in which:
-            d = np.minimum(d, x - a)
-        if "b" in which:
-            d = np.minimum(d, b - x)
-        return d
-
-    for _ in range(refine):  # the cells lying within zone of an end (nested if zone/h is whole)
-        mid = 0.5 * (t[1:] + t[:-1])
-        inside = near(mid) + 0.5 * np.diff(t) <= zone * (1.0 + 1e-12)
-        t = np.sort(np.concatenate([t, mid[inside]]))
-    parts = [t]
-    if "a" in which:
-        parts.append(a + (t[1] - a) * 0.5 ** np.arange(layers, 0, -1))
-    if "b" in which:
-        parts.append(b - (b - t[-2]) * 0.5 ** np.arange(layers, 0, -1))
-    return np.unique(np.concatenate(parts))
-
-
-def edge_nodes(
-    length: float, h_edge: float, zone: float, h_max: float, ratio: float = 2.0
-) -> np.ndarray:
-    """Nodes of (0, length), fine at s = 0 (a free edge) and coarse away from it.
-
-    Cells of size ``h_edge`` up to s = ``zone`` (rounded to whole cells), then cells growing
-    by ``ratio`` per cell up to ``h_max``, then cells of about ``h_max``; the cells beyond
-    the zone are scaled to end at ``length`` (none shorter than ``h_edge``). Halving
-    ``h_edge`` at a fixed zone refines the zone and keeps the far cells (the tier study of
-    docs/plate3d.md §6, where the solution far from the edges depends on x only).
-    """
-    if not (length > 0.0 and h_edge > 0.0 and zone >= 0.0 and h_max >= h_edge and ratio >= 1.0):
-        raise ValueError(
-            f"edge_nodes: length, h_edge > 0, zone >= 0, h_max >= h_edge, ratio >= 1 "
-            f"(got {length}, {h_edge}, {zone}, {h_max}, {ratio})"
-        )
-    nz = max(1, round(zone / h_edge))
-    if nz * h_edge >= length * (1.0 - 1e-12):
-        return np.linspace(0.0, length, max(1, round(length / h_edge)) + 1)
-    z = nz * h_edge
-    sizes, h = [], h_edge
-    while z + sum(sizes) < length:
-        h = min(h * ratio, h_max)
-        sizes.append(h)
-    rest = np.asarray(sizes)
-    scale = (length - z) / rest.sum()
-    if rest.size > 1 and rest[-1] * scale < h_edge:  # a sliver at the end: drop a cell
-        rest = rest[:-1]
-        scale = (length - z) / rest.sum()
-    far = z + np.cumsum(rest * scale)
-    far[-1] = length
-    return np.concatenate([np.linspace(0.0, z, nz + 1), far])
-
-
-def wall_nodes(h_edge: float, zone: float, h_max: float, ratio: float = 2.0) -> np.ndarray:
-    """x-nodes of (−1, 1) fine at both walls: :func:`edge_nodes` of (0, 1) from each wall."""
-    s = edge_nodes(1.0, h_edge, zone, h_max, ratio)
-    return np.concatenate([-1.0 + s, (1.0 - s[::-1])[1:]])
 
 
 def tensor_box(

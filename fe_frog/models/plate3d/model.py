@@ -20,12 +20,13 @@ from __future__ import annotations
 import numpy as np
 
 from fe_frog.config.scene import Scene
+from fe_frog.core.grading import structured_lines
 from fe_frog.fem._dolfinx import MPI
 from fe_frog.models.plate2d.mesh import gmsh_cached
 from fe_frog.models.plate2d.model import FrogSlider2D, PlateThermal, plate_aspect
 from fe_frog.models.plate2d.solvers import elastic_solver_kind
 from fe_frog.models.plate3d.elasticity3d import PlateElasticity3D, kappa3
-from fe_frog.models.plate3d.mesh import BoxMeshSpec, structured_box
+from fe_frog.models.plate3d.mesh import BoxMeshSpec, structured_box, tensor_box
 
 __all__ = ["FrogSlider3D", "Plate3DThermal", "box_mesh", "box_spec", "plate_width"]
 
@@ -52,12 +53,17 @@ def box_mesh(comm: MPI.Comm, scene: Scene):
     """The box mesh and facet tags the scene asks for (collective).
 
     Structured: ``cells`` across the thickness, ``mesh_ny`` across the width and
-    ``mesh_nz`` along the height (default: the cell size of the thickness).
+    ``mesh_nz`` along the height (default: the cell size of the thickness); with
+    ``mesh_edge_zone`` > 0, y and z toward free faces on the graded lines of
+    :func:`fe_frog.core.grading.structured_lines` (hexahedra, :func:`tensor_box`).
     gmsh: tetrahedra, ``mesh_h`` in the bulk, ``mesh_h_corner`` at the wall edges,
     ``mesh_h_wall`` on the walls, read from the mesh cache when ``fe-frog mesh`` wrote it.
     """
     v = scene.values
     A, Wa = plate_aspect(scene), plate_width(scene)
+    if v["plate_mesh"] == "structured" and v["mesh_edge_zone"] > 0.0:
+        lines = structured_lines(v, "plate3d", A, Wa)  # graded toward the free faces
+        return tensor_box(comm, lines["x"], lines["y"], lines["z"])
     if v["plate_mesh"] == "structured":
         nx = v["cells"]
         ny = v["mesh_ny"] if v["mesh_ny"] is not None else max(1, round(nx * Wa / 2.0))
