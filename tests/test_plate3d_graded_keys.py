@@ -232,3 +232,78 @@ def test_tiers_carry_the_grading_where_the_section_has_the_free_faces(sides, end
     z = structured_lines(t.values, model, float(t["aspect"]) if t["H"] is None else 0.0,
                          2.0 if model == "plate3d" else None)["z"]  # fmt: skip
     np.testing.assert_array_equal(z, face_nodes(length, 0.125, 0.5, 1.0))
+
+
+def _csv_row(Wa, A, level):
+    import csv
+
+    path = ROOT / "docs" / "img" / "plate3d_regime_converged_rows.csv"
+    with path.open() as f:
+        for r in csv.DictReader(f):
+            if (
+                float(r["W_over_L"]),
+                float(r["H_over_L"]),
+                r["level"],
+                float(r["stickslip"]),
+                float(r["nx"]),
+                float(r["dt"]),
+            ) == (Wa, A, f"L{level}", 0.0, 16.0, 0.01):
+                return r
+    raise LookupError((Wa, A, level))
+
+
+@pytest.mark.parametrize("Wa,A,level", [
+    (1.0, 4.0, 8),  # z graded: 4 cells of L/8, then 3 growing, per half (51 s of CPU)
+    pytest.param(1.0, 1.0, 8, marks=pytest.mark.slow),  # the zone covers each half (29 s)
+])  # fmt: skip
+def test_case4_unilateral_graded_box_reproduces_the_s6_row(comm, tmp_path, Wa, A, level):
+    """The §6 regime study's run (benchmarks/plate3d_regime_converged.py, its quarter with
+    rollers on the symmetry planes) as a scene: the whole box, every face free, on the
+    scene keys' graded lines. Case 4 from rest, unilateral, nx = 16, dt = 0.01, bdf2,
+    τ ≤ 40: the regime and p̄ at τ = 40 and its maximum are the row's of
+    docs/img/plate3d_regime_converged_rows.csv (the quarter is the whole box by symmetry,
+    tests/test_plate3d_regime_converged.py; observed p_end 2.4e-15 relative at H = 4 L,
+    2.0e-15 at H = L: the round-off of a different MUMPS system)."""
+    from fe_frog.run import run_scene
+
+    row = _csv_row(Wa, A, level)
+    scene = Scene.from_dict({
+        "model": "plate3d", "contact": "unilateral", "plate_mesh": "structured", "cells": 16,
+        "dt": 0.01, "scheme": "bdf2", "adaptive": False, "tau_end": 40.0,
+        "outputs": ["series"], "fields": False, "plots": False, "checkpoint": False,
+        "error_estimate": False, "width_aspect": Wa, "aspect": A, "mesh_edge_zone": 0.5,
+        "mesh_edge_h": 1.0 / level, "mesh_edge_hmax": 1.0})  # fmt: skip
+    lines = structured_lines(scene.values, "plate3d", A, Wa)
+    assert (lines["y"].size - 1, lines["z"].size - 1) == (
+        2 * int(float(row["ny_q"])),
+        2 * int(float(row["nz_q"])),
+    )
+    run_dir = tmp_path / "run"
+    s = run_scene(comm, scene, run_dir, progress=False)
+    data = np.genfromtxt(run_dir / "timeseries.csv", delimiter=",", names=True)
+    assert s["diagnostics"]["regime"] == row["regime"]
+    assert data["tau"][-1] == pytest.approx(40.0)
+    assert data["p"][-1] == pytest.approx(float(row["p_end"]), rel=1e-12)
+    assert data["p"].max() == pytest.approx(float(row["p_max"]), rel=1e-12)
+
+
+def test_planner_sizes_a_graded_box_by_halving_the_zone_cells(comm):
+    """model = 'auto' on a graded unilateral box: the lift-off hook solves the static
+    contact on the scene's graded mesh and on mesh_edge_h / 2 (zone and far cells kept);
+    the plan keeps the grading and sets mesh_edge_h, never mesh_ny or mesh_nz."""
+    from fe_frog.analysis.planner import plan_scene
+    from fe_frog.run import lift_off_samples
+
+    scene = Scene.from_dict({
+        "model": "auto", "contact": "unilateral", "plate_mesh": "structured",
+        "width_aspect": 1.0, "aspect": 2.0, "outputs": ["series", "fields"], "fields": True,
+        "tau_end": 2.0, "mesh_edge_zone": 0.5, "accuracy_rtol": 0.05,
+        "accuracy_quantities": ["p_max"]})  # fmt: skip
+    plan = plan_scene(scene, comm=comm, lift_off=lift_off_samples)
+    s = plan.scene
+    assert s["model"] == "plate3d" and s["mesh_edge_zone"] == 0.5
+    assert s["mesh_ny"] is None and s["mesh_nz"] is None
+    h0 = 2.0 / s["cells"]  # level 0: the default 2/cells of the planned cells
+    levels = plan.tier["sizing"]["levels"]
+    assert [lv["mesh_edge_h"] for lv in levels][:2] == [h0, h0 / 2]
+    assert s["mesh_edge_h"] in [lv["mesh_edge_h"] for lv in levels]
