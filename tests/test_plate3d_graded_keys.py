@@ -252,9 +252,10 @@ def _csv_row(Wa, A, level):
     raise LookupError((Wa, A, level))
 
 
+@pytest.mark.slow  # a study, 45-51 s of CPU: the fast tier has the bilateral transient
 @pytest.mark.parametrize("Wa,A,level", [
     (1.0, 4.0, 8),  # z graded: 4 cells of L/8, then 3 growing, per half (51 s of CPU)
-    pytest.param(1.0, 1.0, 8, marks=pytest.mark.slow),  # the zone covers each half (29 s)
+    (1.0, 1.0, 8),  # the zone covers each half (29 s)
 ])  # fmt: skip
 def test_case4_unilateral_graded_box_reproduces_the_s6_row(comm, tmp_path, Wa, A, level):
     """The §6 regime study's run (benchmarks/plate3d_regime_converged.py, its quarter with
