@@ -209,15 +209,11 @@ def _collect(child: tuple[int, int] | None, work) -> dict:
 NICE = 5
 
 
-def _serve(inp=None, out=None, *, preload: bool = False, parent: int | None = None) -> int:
+def _serve(inp=None, out=None, *, preload: bool = False) -> int:
     """The worker's loop: requests from ``inp``, replies to ``out`` (default: stdin, stdout).
 
     ``preload``: import what the first request needs before reading it (:func:`_preload`).
-    ``parent``: the run's pid (:func:`fe_frog.output.forking.die_with_parent`).
     """
-    from fe_frog.output.forking import die_with_parent
-
-    die_with_parent(parent)
     if out is not None:
         sys.stdout = out
     try:
@@ -324,28 +320,25 @@ def fork_early():
     a launcher's rank other than 0, MPI already initialized here, or a process that may not
     fork (threads, not POSIX).
     """
-    from fe_frog.output.forking import can_fork
+    import fe_frog.output.forking as forking
 
     if (os.environ.get("FE_FROG_NO_WORKER") or not _rank_zero_by_environment()
-            or "mpi4py.MPI" in sys.modules or not can_fork()):  # fmt: skip
+            or "mpi4py.MPI" in sys.modules or not forking.can_fork()):  # fmt: skip
         return None
     req_r, req_w = os.pipe()
     rep_r, rep_w = os.pipe()
     sys.stdout.flush()
     sys.stderr.flush()
-    run = os.getpid()
-    pid = os.fork()
-    if pid == 0:  # the worker: leaves with os._exit, never returns into the run's code
-        code = 1
-        try:
-            os.close(req_w)
-            os.close(rep_r)
-            _become_worker()
-            code = _serve(os.fdopen(req_r, "r"), os.fdopen(rep_w, "w"), preload=True,
-                          parent=run)  # fmt: skip
-            sys.stdout.flush()
-        finally:
-            os._exit(code)
+
+    def worker() -> int:  # in the child (forking.start: it dies with the run)
+        os.close(req_w)
+        os.close(rep_r)
+        _become_worker()
+        code = _serve(os.fdopen(req_r, "r"), os.fdopen(rep_w, "w"), preload=True)
+        sys.stdout.flush()
+        return code
+
+    pid = forking.start(worker)
     os.close(req_r)
     os.close(rep_w)
     return _Forked(pid, os.fdopen(req_w, "w"), os.fdopen(rep_r, "rb"))
@@ -521,6 +514,9 @@ def _json_default(obj):
 
 
 if __name__ == "__main__":
+    from fe_frog.output.forking import die_with_parent
+
+    die_with_parent()  # spawned by the run: dies with it
     _serve()
     # every reply is written and flushed, and every file closed: the interpreter's own
     # teardown (Matplotlib's and SciPy's modules) would only keep the run waiting
