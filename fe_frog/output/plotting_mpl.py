@@ -58,25 +58,20 @@ def plot_timeseries(series: dict, summary: dict, path: Path) -> Path:
     axes = fig.subplots(4, 1, sharex=True)
     for a in axes:
         _stick_spans(a, tau, off, color="#dceefb")
-    ax = axes[0]
-    _stick_spans(ax, tau, shade)
-    ax.plot(tau, series["zdot"], color="C0", lw=1.2)
-    ax.set_ylabel("velocity ż")
-    ax = axes[1]
-    _stick_spans(ax, tau, shade)
-    ax.plot(tau, series["friction_force"], color="C3", lw=1.2, label="friction ε1 F(ż) p")
-    ax.plot(tau, series["applied_force"], color="k", lw=1.0, ls="--", label="drive ε1 m0 h_F")
-    ax.set_ylabel("force")
-    ax.legend(loc="upper right", fontsize=8)
-    ax = axes[2]
-    _stick_spans(ax, tau, shade)
-    ax.plot(tau, series["p"], color="C2", lw=1.2)
-    ax.set_ylabel("pressure p")
-    ax = axes[3]
-    _stick_spans(ax, tau, shade)
-    ax.plot(tau, series["theta_wall"], color="C1", lw=1.2)
-    ax.set_ylabel("wall temperature θ(±1)")
-    ax.set_xlabel("τ = t / t*")
+    panels = (("zdot", "C0", "velocity ż"), (None, None, "force"), ("p", "C2", "pressure p"),
+              ("theta_wall", "C1", "wall temperature θ(±1)"))  # fmt: skip
+    for ax, (key, color, ylabel) in zip(axes, panels, strict=True):
+        _stick_spans(ax, tau, shade)
+        if key is not None:
+            ax.plot(tau, series[key], color=color, lw=1.2)
+        else:  # the forces: friction against the drive
+            ax.plot(tau, series["friction_force"], color="C3", lw=1.2,
+                    label="friction ε1 F(ż) p")  # fmt: skip
+            ax.plot(tau, series["applied_force"], color="k", lw=1.0, ls="--",
+                    label="drive ε1 m0 h_F")  # fmt: skip
+            ax.legend(loc="upper right", fontsize=8)
+        ax.set_ylabel(ylabel)
+    axes[3].set_xlabel("τ = t / t*")
     st = summary.get("scales", {}).get("t_star")
     if st:
         sec = axes[0].secondary_xaxis("top", functions=(lambda x: x * st, lambda x: x / st))
