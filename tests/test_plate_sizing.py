@@ -123,3 +123,31 @@ def test_the_box_refines_its_in_plane_mesh_until_the_estimate_fits(comm):
     assert any("not met: time and thickness" in w for w in plan.warnings)
     true = _series(_p_series(comm, sc), _p_series(comm, sc.replace(mesh_ny=16, mesh_nz=16)))
     assert 0.5 * levels[1]["e"] <= true <= FACTOR * levels[1]["e"]  # observed ratio 1.00
+
+
+def test_the_keys_given_for_the_box_are_the_sections_given_keys():
+    """The sizing keeps the in-plane keys the scene set, as the tier's mesh sees them:
+    the box's mesh_ny is not a key of its x-z sections (sides held, or the generalized
+    plane-strain section), and it is the x-y section's mesh_nz (ends held)."""
+    from fe_frog.analysis.plate_sizing import given_in_plane
+    from fe_frog.analysis.tiers import _make, cheapest_tier
+
+    box = {"model": "auto", "width_aspect": 2.0, "contact": "unilateral", "mesh_ny": 6,
+           "plate_mesh": "structured", "fields": False, "outputs": ["series"]}  # fmt: skip
+    sides_held = Scene.from_dict({**box, "sides": "constrained", "ends": "free"})
+    tier = cheapest_tier(sides_held)
+    assert tier.scene["model"] == "plate2d" and tier.scene["mesh_ny"] is None
+    assert given_in_plane(sides_held, tier.keys) == []
+    both = Scene.from_dict({**box, "sides": "constrained", "ends": "free", "mesh_nz": 3})
+    assert given_in_plane(both, cheapest_tier(both).keys) == ["mesh_nz"]
+    ends_held = Scene.from_dict({**box, "sides": "free", "ends": "constrained"})
+    tier = cheapest_tier(ends_held)
+    assert tier.scene["model"] == "plate2d" and tier.scene["mesh_nz"] == 6
+    assert given_in_plane(ends_held, tier.keys) == ["mesh_nz"]
+    free = Scene.from_dict({**box, "sides": "free", "ends": "free"})
+    tier = cheapest_tier(free)
+    assert tier.gps_keys is not None
+    assert given_in_plane(free, _make(free, tier.gps_keys)[1]) == []
+    assert given_in_plane(free, tier.keys) == ["mesh_ny"]  # the box itself
+    plate = Scene.from_dict({**PLATE, "mesh_nz": 2})
+    assert given_in_plane(plate, cheapest_tier(plate).keys) == ["mesh_nz"]

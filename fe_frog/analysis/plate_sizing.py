@@ -51,7 +51,7 @@ from fe_frog.core.grading import edge_h, structured_lines
 from fe_frog.core.parameters import ParameterError
 
 __all__ = ["FACTOR", "GMSH_GRADING", "GMSH_NODES_PER_INTEGRAL", "MAX_DOFS", "MAX_REFINE",
-           "SHARE_IN", "SHARE_XT", "gmsh_dofs", "not_sizable",
+           "SHARE_IN", "SHARE_XT", "given_in_plane", "gmsh_dofs", "not_sizable",
            "size_plate"]  # fmt: skip
 
 #: The share of accuracy.rtol for the time + thickness discretization (the 1-D planner).
@@ -330,7 +330,7 @@ def size_plate(comm, scene: Scene, tier, est, head: list[str], rtol: float, quan
                         "planner): accuracy.rtol is not checked for the lift-off band")
     else:
         plate, in_q, more = _size_in_plane(comm, scene, plate, k, rtol, quantities, hook, cycles,
-                                           lines, warnings)  # fmt: skip
+                                           lines, warnings, tier.keys)  # fmt: skip
         choice.update(more["keys"])
         sizing.update(more)
     pred = {q: xt_pred[q] + in_q[q] for q in quantities}
@@ -341,12 +341,32 @@ def size_plate(comm, scene: Scene, tier, est, head: list[str], rtol: float, quan
                 tier=report)  # fmt: skip
 
 
-def _size_in_plane(comm, scene, plate, k, rtol, quantities, hook, cycles, lines, warnings):
+def given_in_plane(scene: Scene, tier_keys: dict) -> list[str]:
+    """The in-plane keys of the tier's mesh that the scene set (the sizing keeps them).
+
+    ``tier_keys``: the tier's changes to the scene (:attr:`fe_frog.analysis.tiers.Tier.keys`).
+    A key the tier resets to None is not the tier's: the box's ``mesh_ny`` for a plate2d
+    section. The x-y section of a box with its ends held takes the box's ``mesh_ny`` as
+    its ``mesh_nz`` (the one key a tier maps onto another, ``tiers.cheapest_tier``), so
+    there ``mesh_nz`` is given when ``mesh_ny`` was.
+    """
+    given = []
+    for key in IN_PLANE_KEYS:
+        if key in tier_keys and tier_keys[key] is None:
+            continue
+        source = "mesh_ny" if key == "mesh_nz" and "mesh_nz" in tier_keys else key
+        if source in scene.explicit:
+            given.append(key)
+    return given
+
+
+def _size_in_plane(comm, scene, plate, k, rtol, quantities, hook, cycles, lines, warnings,
+                   tier_keys):  # fmt: skip
     """Refine the in-plane mesh until FACTOR × e ≤ SHARE_IN × rtol (or the cap)."""
     from fe_frog.analysis.tier_error import _rel, _run_scene
     from fe_frog.analysis.tiers import _one_d_keys
 
-    fixed = [key for key in IN_PLANE_KEYS if key in scene.explicit]
+    fixed = given_in_plane(scene, tier_keys)
     budget = SHARE_IN * rtol
     cap = MAX_DOFS[plate["model"]]
 
