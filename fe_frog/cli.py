@@ -29,8 +29,6 @@ from fe_frog.engine.parallel import abort_on_error
 __all__ = ["main"]
 
 _T_START = time.perf_counter()
-#: the command :func:`main` ran last (for :func:`entry`)
-_COMMAND: list[str | None] = [None]
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -310,9 +308,11 @@ def _cmd_run(args, comm, worker=None) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``fe-frog``."""
-    args = _parser().parse_args(argv)
-    _COMMAND[0] = args.command
+    """Entry point of ``fe-frog`` in-process: the exit status (:func:`entry` is the script)."""
+    return _dispatch(_parser().parse_args(argv))
+
+
+def _dispatch(args) -> int:
     if args.command == "keys":
         return _cmd_keys()
     worker = None
@@ -372,8 +372,9 @@ def entry() -> None:
     finalizes MPI and leaves with ``os._exit``. With PETSc loaded it exits normally:
     ``PetscFinalize`` prints what ``-log_view`` and similar options ask for.
     """
-    code = main()
-    if _COMMAND[0] == "run" and not ({"petsc4py", "dolfinx"} & set(sys.modules)):
+    args = _parser().parse_args()
+    code = _dispatch(args)
+    if args.command == "run" and not ({"petsc4py", "dolfinx"} & set(sys.modules)):
         import os
 
         sys.stdout.flush()
