@@ -143,6 +143,22 @@ def test_plan_command_shows_the_choice_without_running(tmp_path):
     assert rep["requested"]["rtol"] == 1e-3  # the default when accuracy_rtol is not given
 
 
+@pytest.mark.parametrize("model", ["plate2d", "plate3d"])
+def test_plan_of_a_plate_model_given_by_name_says_why_nothing_is_planned(model, tmp_path):
+    # a plate model given by name runs as given; the planner used to fail with
+    # "no model is allowed for this scene", which named neither the key nor the way out
+    with pytest.raises(ParameterError, match=rf"model = '{model}' is given.*model = 'auto'"):
+        plan_scene(Scene.from_dict({"model": model}))
+    r = run_cli("plan", "--set", f"model={model}", cwd=tmp_path)
+    assert r.returncode == 2 and "model = 'auto'" in r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_no_allowed_model_names_the_filters():
+    with pytest.raises(ParameterError, match=r"no model is allowed.*only the FE model writes"):
+        plan_scene(Scene.from_dict({"model": "modal", "outputs": ["series", "fields"]}))
+
+
 def test_keys_the_scene_gives_are_kept():
     """model = "auto" chooses only what the scene leaves open; a given key stays, even at
     its default value (cells = 64 is the default)."""

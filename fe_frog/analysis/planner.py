@@ -338,6 +338,13 @@ def plan_scene(
         families = tuple(f for f in families if f == "fe")
     if "modes" in fixed:
         families = tuple(f for f in families if f == "modal")
+    if fixed.get("model") in ("plate2d", "plate3d"):  # run as given; never planned
+        raise ParameterError(
+            f"planner: model = {fixed['model']!r} is given, and a plate model given by name "
+            "runs with its keys as given (nothing is planned); set model = 'auto' with the "
+            "plate's keys (aspect, width_aspect, sides, ends, contact) for the planner to "
+            "choose the tier and size it"
+        )
     if "model" in fixed:
         families = tuple(f for f in families if f == fixed["model"])
     if fixed:
@@ -345,7 +352,9 @@ def plan_scene(
             "kept as given: " + ", ".join(f"{k} = {val!r}" for k, val in fixed.items())
         )
     if not families:
-        raise ParameterError("planner: no model is allowed for this scene")
+        raise ParameterError(
+            "planner: no model is allowed for this scene (" + "; ".join(reasoning) + ")"
+        )
     # -------------------------------------------------------- where the models came from
     g = scene.groups
     fitted = em.get("fitted_scenes", {})
