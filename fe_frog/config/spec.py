@@ -22,7 +22,7 @@ from fe_frog.core.expressions import Expression, parse_load
 from fe_frog.core.parameters import STEEL, ParameterError, check_range
 
 __all__ = [
-    "ACCURACY_QUANTITIES", "LOAD_KEYS", "PLATE3D_AUTO_MUMPS_MAX_DOFS", "PLATE3D_MAX_DOFS",
+    "ACCURACY_QUANTITIES", "LOAD_KEYS", "PLATE3D_MAX_DOFS",
     "PLATE3D_MUMPS_MAX_DOFS",
     "SCHEMES_EXPONENTIAL", "SPEC", "SceneKey",
 ]  # fmt: skip
@@ -32,13 +32,6 @@ PLATE3D_MUMPS_MAX_DOFS = 600_000
 #: Largest structured plate3d mesh (elastic dofs) for any solver (CG + GAMG: 3.5 GiB per 1e6
 #: dofs on 1 rank, 5.3 GiB on 2, docs/plate3d.md §7).
 PLATE3D_MAX_DOFS = 2_000_000
-#: ``elastic_solver = "auto"`` in 3-D: MUMPS up to this many elastic dofs, CG + GAMG above.
-#: Quiet, MUMPS's set-up + 100 solves was the cheaper at the largest size it was measured,
-#: 292 008 dofs (385 s against 613 s; benchmarks/plate3d_solvers.py, docs/plate3d.md §7); the
-#: extrapolated crossover (7e5) lies past the sizes it fits in memory comfortably (12.7 GiB
-#: predicted at 6.2e5), so GAMG, linear in memory, takes over just above the measured size.
-PLATE3D_AUTO_MUMPS_MAX_DOFS = 300_000
-
 #: Schemes that need a backend with an exponential heat step (modal, lumped).
 SCHEMES_EXPONENTIAL = ("etd1", "etd2")
 #: The keys the loads over the run depend on (``Scene._check_loads_over_run``).
@@ -418,9 +411,10 @@ SPEC: dict[str, SceneKey] = {
     ),
     "elastic_solver": SceneKey(
         "plate", "auto", _choice("auto", "mumps", "cg-gamg"),
-        "plate elasticity solver; auto: mumps in 2-D, in 3-D the measured fastest for the "
-        f"mesh (mumps up to {PLATE3D_AUTO_MUMPS_MAX_DOFS:,} elastic dofs, cg-gamg above; "
-        "docs/plate3d.md §7)",
+        "plate elasticity solver; auto: mumps in 2-D; in 3-D mumps where its set-up is "
+        "cheap, cg-gamg where mumps would not fit, and between them cg-gamg that moves a "
+        "contact set's operator to mumps once it has served enough solves to pay for the "
+        "factorization (fe_frog/core/solver_costs.py, docs/plate3d.md §7)",
     ),
     "ksp_rtol": SceneKey("plate", 1e-10, _num(1e-14, 1e-4), "iterative solvers: rtol"),
     # output

@@ -87,10 +87,13 @@ class WallState:
 
 
 class _ElasticOp:
-    __slots__ = ("A", "ksp", "rows_local")
+    """One contact set's operator: its matrix, solver (``kind``), null space and uses."""
 
-    def __init__(self, A, ksp, rows_local):
+    __slots__ = ("A", "kind", "ksp", "nullspace", "rows_local", "uses")
+
+    def __init__(self, A, ksp, rows_local, kind, nullspace):
         self.A, self.ksp, self.rows_local = A, ksp, rows_local
+        self.kind, self.nullspace, self.uses = kind, nullspace, 0
 
 
 class PlateElasticity:
@@ -214,6 +217,10 @@ class PlateElasticity:
         self._ops: dict = {}
         self._op_order: list = []
         self.builds = 0
+        #: the ``auto`` rule's switch (fe_frog.core.solver_costs): after this many solves
+        #: on one operator it is factorized with MUMPS (None: the kind stays)
+        self.switch_after = getattr(self, "switch_after", None)
+        self.switched = 0  #: operators factorized by that switch
         self.solves = 0
         self.iterations = 0
         self.solve_time = 0.0  #: seconds in KSPSolve (benchmarks)
@@ -250,31 +257,46 @@ class PlateElasticity:
         h = hashlib.sha1(np.packbits(self.active).tobytes()).hexdigest()
         return tuple(self.comm.allgather(h))
 
+    def _structure(self, kind: str) -> tuple[np.ndarray, PETSc.NullSpace | None]:
+        """The fixed rows and the exact null space of an operator solved by ``kind``."""
+        return self._fixed, self._nullspace
+
     def _op(self) -> _ElasticOp:
         key = self._key()
         op = self._ops.get(key)
-        if op is not None:
-            return op
-        rows = np.concatenate([self._fixed, self.wall_x[self.active]]).astype(np.int32)
+        if op is None:
+            op = self._build_op(self.solver_kind)
+            self._ops[key] = op
+            self._op_order.append(key)
+            if len(self._op_order) > 4:  # contact sets seen recently (flip-backs hit)
+                old = self._ops.pop(self._op_order.pop(0))
+                old.ksp.destroy()
+                old.A.destroy()
+        elif (self.switch_after is not None and op.kind != "mumps"
+              and op.uses >= self.switch_after):  # fmt: skip
+            # the ski-rental switch: this set's GAMG solves have cost a factorization
+            new = self._build_op("mumps")
+            op.ksp.destroy()
+            op.A.destroy()
+            self._ops[key] = op = new
+            self.switched += 1
+        return op
+
+    def _build_op(self, kind: str) -> _ElasticOp:
+        fixed, nullspace = self._structure(kind)
+        rows = np.concatenate([fixed, self.wall_x[self.active]]).astype(np.int32)
         if not self.comm.allreduce(bool(self.active.any()), op=MPI.LOR):
             rows = np.concatenate([rows, self._gauge_rows()]).astype(np.int32)
         A = self.A_full.copy()
         A.zeroRowsColumns((rows + self._row0).astype(PETSc.IntType), 1.0)
-        if self._nullspace is not None:
-            A.setNullSpace(self._nullspace)
-        ksp = make_solver(A, self.prefix, self.solver_kind, rtol=self.rtol,
-                          near_nullspace=self._near)  # fmt: skip
-        if self.solver_kind in ITERATIVE:
+        if nullspace is not None:
+            A.setNullSpace(nullspace)
+        ksp = make_solver(A, self.prefix, kind, rtol=self.rtol,
+                          near_nullspace=self._near if kind == "cg-gamg" else None)  # fmt: skip
+        if kind in ITERATIVE:
             ksp.setInitialGuessNonzero(True)  # callers pass u holding a nearby solution
-        op = _ElasticOp(A, ksp, rows)
-        self._ops[key] = op
-        self._op_order.append(key)
         self.builds += 1
-        if len(self._op_order) > 4:  # contact sets seen recently (flip-backs hit)
-            old = self._ops.pop(self._op_order.pop(0))
-            old.ksp.destroy()
-            old.A.destroy()
-        return op
+        return _ElasticOp(A, ksp, rows, kind, nullspace)
 
     def _gauge_rows(self) -> np.ndarray:
         """u_x pins of a plate off both walls: the left wall's lowest (and highest) node."""
@@ -409,8 +431,9 @@ class PlateElasticity:
             f.axpy(1.0, load)
         f.copy(r)
         r.array[op.rows_local] = 0.0
-        if self._nullspace is not None:
-            self._nullspace.remove(r)
+        if op.nullspace is not None:
+            op.nullspace.remove(r)
+        op.uses += 1
         t0 = time.perf_counter()
         op.ksp.solve(r, u)
         self.solve_time += time.perf_counter() - t0

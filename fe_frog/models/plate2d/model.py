@@ -187,7 +187,7 @@ class PlateThermal(PlateExchange, PETScThermal):
         return cls(
             self.W, self.V, v_to_w, self.facet_tags, self.heat.b,
             aspect=self.aspect, nu=self.scene.params.nu1, ends=v["ends"], contact=v["contact"],
-            solver=elastic_solver_kind(v["elastic_solver"], 0, 2), rtol=v["ksp_rtol"],
+            solver=elastic_solver_kind(v["elastic_solver"], 0, 2).kind, rtol=v["ksp_rtol"],
             contact_tol=v["contact_tol"],
         )  # fmt: skip
 

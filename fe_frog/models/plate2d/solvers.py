@@ -20,7 +20,8 @@ solver's prefix. Iterative solves stop at ``rtol`` on the unpreconditioned resid
 
 from __future__ import annotations
 
-from fe_frog.config.spec import PLATE3D_AUTO_MUMPS_MAX_DOFS
+from fe_frog.config.spec import PLATE3D_MUMPS_MAX_DOFS
+from fe_frog.core.solver_costs import SolverChoice, choose
 from fe_frog.fem._dolfinx import PETSc
 
 __all__ = [
@@ -34,20 +35,23 @@ ITERATIVE = ("cg-gamg", "cg-jacobi")
 REDUNDANT_BELOW = 50_000
 
 
-def elastic_solver_kind(value: str, dofs: int, dim: int) -> str:
+def elastic_solver_kind(value: str, dofs: int, dim: int, ranks: int = 1,
+                        one_operator_solves: int | None = None) -> SolverChoice:  # fmt: skip
     """The elasticity solver of the scene value ``elastic_solver`` for a mesh of ``dofs``.
 
-    ``"auto"`` is the measured fastest (benchmarks/plate3d_solvers.py, docs/plate3d.md §7):
-    MUMPS in 2-D; in 3-D MUMPS up to
-    :data:`~fe_frog.config.spec.PLATE3D_AUTO_MUMPS_MAX_DOFS` elastic dofs, CG + GAMG above
-    (where the factorization's set-up and memory outgrow its faster solves). Any other value
-    is returned as given.
+    ``"auto"``: MUMPS in 2-D; in 3-D :func:`fe_frog.core.solver_costs.choose`, the measured
+    costs of benchmarks/plate3d_solvers.py (docs/plate3d.md §7): MUMPS outright where its
+    set-up is cheap, CG + GAMG where MUMPS is too large for the machine, and between them
+    CG + GAMG that switches an operator (contact set) to MUMPS once it has served enough
+    solves to pay for the factorization. ``one_operator_solves``: a bilateral run's fixed
+    steps (its operator never changes). Any other value is kept as given.
     """
     if value != "auto":
-        return value
-    if dim == 2 or dofs <= PLATE3D_AUTO_MUMPS_MAX_DOFS:
-        return "mumps"
-    return "cg-gamg"
+        return SolverChoice(value, None, f"{value}: given")
+    if dim == 2:
+        return SolverChoice("mumps", None, "mumps: the 2-D operators factorize cheaply")
+    return choose(dofs, ranks=ranks, mumps_max=PLATE3D_MUMPS_MAX_DOFS,
+                  one_operator_solves=one_operator_solves)  # fmt: skip
 
 
 def orthonormal_nullspace(vectors: list[PETSc.Vec]) -> PETSc.NullSpace:

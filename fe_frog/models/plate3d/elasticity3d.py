@@ -74,7 +74,11 @@ class PlateElasticity3D(PlateElasticity):
         wall_measure: PETSc.Vec, *, aspect: float, width: float, nu: float, ends: str = "free",
         sides: str = "free", contact: str = "bilateral", solver: str = "mumps",
         rtol: float = 1e-10, contact_tol: float = 1e-9, prefix: str = "fe_frog_elast3d_",
+        switch_after: int | None = None,
     ) -> None:  # fmt: skip
+        if switch_after is not None and solver != "cg-gamg":
+            raise ValueError("switch_after: the switch goes from cg-gamg to mumps")
+        self.switch_after = switch_after
         self.height = float(aspect)
         self.width = float(width)
         self.sides = sides
@@ -96,7 +100,8 @@ class PlateElasticity3D(PlateElasticity):
                     d = fem.locate_dofs_topological(W.sub(comp), fdim, facet_tags.find(tag))
                     fixed.append(d[d < self._n_owned])
         self.modes = self._exact_modes()  #: names of the zero-energy modes
-        if solver not in ITERATIVE:
+        pinned = []  # the direct solver's pins of the null space (the iterative one projects)
+        if solver not in ITERATIVE or switch_after is not None:
             pins = []
             if sides == "free":
                 pins.append((1, (-1.0, 0.0, 0.0)))
@@ -111,14 +116,26 @@ class PlateElasticity3D(PlateElasticity):
                     lambda x, pt=pt: np.isclose(x[0], pt[0]) & np.isclose(x[1], pt[1])
                     & np.isclose(x[2], pt[2]),
                 )[0]  # fmt: skip
-                fixed.append(d[d < self._n_owned])
-        self._fixed = (
-            np.unique(np.concatenate(fixed)).astype(np.int32) if fixed else np.zeros(0, np.int32)
-        )
+                pinned.append(d[d < self._n_owned])
+
+        def rows(parts):
+            if not parts:
+                return np.zeros(0, np.int32)
+            return np.unique(np.concatenate(parts)).astype(np.int32)
+
+        direct = solver not in ITERATIVE
+        self._fixed = rows(fixed + pinned) if direct else rows(fixed)
+        self._fixed_direct = rows(fixed + pinned)
         self._gauge = self._mode_space() if self.modes else None
         self._nullspace = self._gauge if solver in ITERATIVE else None
         self._near = self._rigid_modes() if solver == "cg-gamg" else None
         self._init_state()
+
+    def _structure(self, kind: str):
+        """With the ``auto`` switch, a MUMPS operator pins the null space (no projection)."""
+        if kind in ITERATIVE:
+            return self._fixed, self._nullspace
+        return self._fixed_direct, None
 
     # ------------------------------------------------------------------ friction shear
     _end_tags = (BOTTOM, TOP)

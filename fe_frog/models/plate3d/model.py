@@ -87,11 +87,18 @@ class Plate3DThermal(PlateThermal):
 
     def _make_elasticity(self, v_to_w):
         v = self.scene.values
+        #: the solver rule's choice (kind, switch, why), for describe()
+        steps = None  # a bilateral box keeps one operator: its fixed steps bound the solves
+        if v["contact"] == "bilateral" and not v["adaptive"]:
+            steps = int(float(v["tau_end"]) / float(v["dt"]))
+        self.solver_choice = choice = elastic_solver_kind(
+            v["elastic_solver"], self.elastic_dofs, 3, self.msh.comm.size, steps
+        )
         return PlateElasticity3D(
             self.W, self.V, v_to_w, self.facet_tags, self.heat.b, aspect=self.aspect,
             width=self.width, nu=self.scene.params.nu1, ends=v["ends"],
             sides=v["sides"] or "free", contact=v["contact"],
-            solver=elastic_solver_kind(v["elastic_solver"], self.elastic_dofs, 3),
+            solver=choice.kind, switch_after=choice.switch_after,
             rtol=v["ksp_rtol"], contact_tol=v["contact_tol"],
         )  # fmt: skip
 
@@ -137,6 +144,11 @@ class Plate3DThermal(PlateThermal):
             "sides": v["sides"] or "free",
             "kappa_bilateral": kappa3(self.scene.params.nu1, v["sides"] or "free", v["ends"]),
             "null_space": list(self.el.modes),
+            "elastic_solver_rule": {
+                "why": self.solver_choice.why,
+                "switch_after": self.solver_choice.switch_after,
+                "operators_switched_to_mumps": self.el.switched,
+            },
             "mesh_cell": self.msh.topology.cell_type.name,
             "computed": ["heat (3-D FE)", "3-D elasticity every stage (reactions)"],
         })  # fmt: skip

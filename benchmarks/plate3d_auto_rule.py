@@ -1,0 +1,107 @@
+"""The ``elastic_solver = "auto"`` rule on whole 3-D runs: MUMPS, CG + GAMG and the rule.
+
+    python benchmarks/plate3d_auto_rule.py [--cells 28] [--quick]
+        [--out results/benchmarks/plate3d_auto_rule]
+
+Two runs of the paper's case 4 on a structured hexahedral box W = H = 2 L (``cells`` cells
+each way, 3 (cells + 1)^3 elastic dofs), each with ``elastic_solver`` = ``mumps``,
+``cg-gamg`` and ``auto`` (fe_frog/core/solver_costs.py), timed in the same process one
+after the other:
+
+* **transient**: unilateral walls, every face free, from rest, τ ≤ 0.3 with dt = 0.01: the
+  edges lift off and the contact set changes, so operators live a few solves each;
+* **long**: bilateral walls (one operator for the whole run), τ ≤ 2 with dt = 0.01.
+
+The rule starts every operator on CG + GAMG and factorizes it with MUMPS after
+``switch_after`` solves on it. Printed per run: the wall time, the elastic solve time
+(KSPSolve only) and the operators built and switched; per scene, each solver's time over
+the better fixed solver's (the rule's bound: at most 2× plus a GAMG set-up per operator)
+and the largest difference of p against the MUMPS run (the solvers agree to CG's
+``ksp_rtol``). CSV and JSON under ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import dolfinx_solver  # noqa: F401  (before dolfinx / petsc4py)
+from mpi4py import MPI
+
+import numpy as np
+
+from fe_frog.config.scene import Scene
+from fe_frog.output.series import write_records
+from fe_frog.run import make_model
+
+ROOT = Path(__file__).resolve().parents[1]
+SOLVERS = ("mumps", "cg-gamg", "auto")
+
+
+def scene(name: str, cells: int, solver: str, quick: bool) -> Scene:
+    """The scene ``name`` (``transient`` or ``long``) on the box with ``cells`` cells."""
+    base = {
+        "model": "plate3d", "plate_mesh": "structured", "cells": cells, "mesh_ny": cells,
+        "mesh_nz": cells, "aspect": 2.0, "width_aspect": 2.0, "outputs": ["series"],
+        "fields": False, "dt": 0.01, "elastic_solver": solver,
+    }  # fmt: skip
+    if name == "transient":
+        base.update(contact="unilateral", tau_end=0.1 if quick else 0.3)
+    else:
+        base.update(contact="bilateral", tau_end=0.3 if quick else 2.0)
+    return Scene.from_dict(base)
+
+
+def run_one(name: str, cells: int, solver: str, quick: bool) -> dict:
+    """One timed run; its p series and the elasticity's counters."""
+    t0 = time.perf_counter()
+    m = make_model(MPI.COMM_WORLD, scene(name, cells, solver, quick))
+    p = np.array([r.p for r in m.evolve()])
+    wall = time.perf_counter() - t0
+    el, d = m.fe.el, m.fe.describe()
+    return {
+        "scene": name, "solver": solver, "dofs": d["dofs_elastic"], "wall_s": wall,
+        "elastic_solve_s": el.solve_time, "elastic_solves": el.solves,
+        "operators": el.builds, "switched": el.switched,
+        "switch_after": d["elastic_solver_rule"]["switch_after"],
+        "why": d["elastic_solver_rule"]["why"], "p": p,
+    }  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cells", type=int, default=28, help="cells per side (28: 73 167 dofs)")
+    ap.add_argument("--quick", action="store_true", help="short runs (a smoke run)")
+    ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks" / "plate3d_auto_rule"))
+    a = ap.parse_args()
+    rank0 = MPI.COMM_WORLD.rank == 0
+    rows = []
+    for name in ("transient", "long"):
+        runs = [run_one(name, a.cells, s, a.quick) for s in SOLVERS]
+        best = min(r["wall_s"] for r in runs if r["solver"] != "auto")
+        for r in runs:
+            r["over_best_fixed"] = r["wall_s"] / best
+            r["max_dp_vs_mumps"] = float(np.max(np.abs(r["p"] - runs[0]["p"])))
+            r["p_max"] = float(np.max(np.abs(runs[0]["p"])))
+            rows.append({k: v for k, v in r.items() if k != "p"})
+    if not rank0:
+        return
+    print(f"elastic dofs {rows[0]['dofs']:,}; ranks {MPI.COMM_WORLD.size}")
+    print(f"the rule at this size: {rows[2]['why']}")
+    hdr = ("scene", "solver", "wall [s]", "KSPSolve [s]", "solves", "operators", "switched",
+           "/ best fixed", "max |dp| / max p")  # fmt: skip
+    print(" | ".join(hdr))
+    for r in rows:
+        print(f"{r['scene']} | {r['solver']} | {r['wall_s']:.1f} | {r['elastic_solve_s']:.1f} | "
+              f"{r['elastic_solves']} | {r['operators']} | {r['switched']} | "
+              f"{r['over_best_fixed']:.2f} | {r['max_dp_vs_mumps'] / r['p_max']:.1e}")  # fmt: skip
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_records(out / "runs.csv", rows)
+    (out / "runs.json").write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()
