@@ -1,6 +1,6 @@
 """The ``elastic_solver = "auto"`` rule on whole 3-D runs: MUMPS, CG + GAMG and the rule.
 
-    python benchmarks/plate3d_auto_rule.py [--cells 28] [--quick]
+    python benchmarks/plate3d_auto_rule.py [--cells 28] [--quick] [--scenes transient long]
         [--out results/benchmarks/plate3d_auto_rule]
 
 Two runs of the paper's case 4 on a structured hexahedral box W = H = 2 L (``cells`` cells
@@ -10,7 +10,9 @@ after the other:
 
 * **transient**: unilateral walls, every face free, from rest, τ ≤ 0.3 with dt = 0.01: the
   edges lift off and the contact set changes, so operators live a few solves each;
-* **long**: bilateral walls (one operator for the whole run), τ ≤ 2 with dt = 0.01.
+* **long**: bilateral walls (one operator for the whole run), τ ≤ 2 with dt = 0.01;
+* **settle** (``--scenes settle``): the transient run on to τ = 2, where the contact set
+  settles and its last operator serves hundreds of solves (the rule's switch).
 
 The rule starts every operator on CG + GAMG and factorizes it with MUMPS after
 ``switch_after`` solves on it. Printed per run: the wall time, the elastic solve time
@@ -49,6 +51,8 @@ def scene(name: str, cells: int, solver: str, quick: bool) -> Scene:
     }  # fmt: skip
     if name == "transient":
         base.update(contact="unilateral", tau_end=0.1 if quick else 0.3)
+    elif name == "settle":
+        base.update(contact="unilateral", tau_end=0.3 if quick else 2.0)
     else:
         base.update(contact="bilateral", tau_end=0.3 if quick else 2.0)
     return Scene.from_dict(base)
@@ -74,11 +78,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cells", type=int, default=28, help="cells per side (28: 73 167 dofs)")
     ap.add_argument("--quick", action="store_true", help="short runs (a smoke run)")
+    ap.add_argument("--scenes", nargs="+", default=["transient", "long"],
+                    choices=["transient", "long", "settle"])  # fmt: skip
     ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks" / "plate3d_auto_rule"))
     a = ap.parse_args()
     rank0 = MPI.COMM_WORLD.rank == 0
     rows = []
-    for name in ("transient", "long"):
+    for name in a.scenes:
         runs = [run_one(name, a.cells, s, a.quick) for s in SOLVERS]
         best = min(r["wall_s"] for r in runs if r["solver"] != "auto")
         for r in runs:

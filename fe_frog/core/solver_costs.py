@@ -58,25 +58,11 @@ class SolverCosts:
 
     dofs: int
 
-    @property
-    def mumps_setup(self) -> float:  # noqa: D102
-        return _power(self.dofs, 0)
-
-    @property
-    def mumps_solve(self) -> float:  # noqa: D102
-        return _power(self.dofs, 1)
-
-    @property
-    def mumps_gib(self) -> float:  # noqa: D102
-        return _power(self.dofs, 2)
-
-    @property
-    def gamg_setup(self) -> float:  # noqa: D102
-        return _power(self.dofs, 3)
-
-    @property
-    def gamg_solve(self) -> float:  # noqa: D102
-        return _power(self.dofs, 4)
+    mumps_setup = property(lambda self: _power(self.dofs, 0), doc="MUMPS set-up [s]")
+    mumps_solve = property(lambda self: _power(self.dofs, 1), doc="MUMPS solve [s]")
+    mumps_gib = property(lambda self: _power(self.dofs, 2), doc="MUMPS peak RSS [GiB]")
+    gamg_setup = property(lambda self: _power(self.dofs, 3), doc="GAMG set-up [s]")
+    gamg_solve = property(lambda self: _power(self.dofs, 4), doc="GAMG solve [s]")
 
     def switch_after(self) -> int:
         """K = S_M / (s_G − s_M): the GAMG solves after which MUMPS would have paid off."""
