@@ -1,0 +1,259 @@
+"""The linear TEI analysis of the layer's in-plane modes against the box's centre mode.
+
+    python benchmarks/plate_tei.py [--n 32] [--cs 1 1.25 2] [--out results/benchmarks]
+        [--widebox /work/wt-widebox/docs/img/plate3d_centre_mode_rates.csv]
+
+The growth rate σ(k) of a perturbation θ1(x) cos(k_y y) cos(k_z z) e^{στ} of the case-4
+stationary sliding state (the κ-scaled layer's, κ = 1 − 2ν: ż = 95.8857, p̄ = 2.40644),
+:mod:`fe_frog.analysis.tei`; its critical k_c; each box W × H mapped to
+k = |(2π/(c W), 2π/(c H))| for each c of ``--cs`` (the centre mode taken as a bump of
+wavelength c W by c H; c = 1.25 from the W = H = 20 L box's measured shape,
+docs/plate3d.md §6); and the measured rates: the slope of log |Δ(max P/p̄)| per unit τ
+over a window where max P sits at the box's centre, from the box runs' series
+(docs/img/plate3d_regime_converged_spread_scan.csv, _spread_w20.csv; the increments
+remove the stationary floor), with the rates docs/plate3d.md §6 quotes beside them. A
+rates CSV of the "widebox" study is added if ``--widebox`` exists (columns W, H and a
+σ column). Prints the table; writes plate_tei.csv (boxes), plate_tei_curve.csv (σ(k))
+and plate_tei.png under OUT/plate_tei/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from fe_frog.analysis import tei
+from fe_frog.config.scene import Scene
+
+ROOT = Path(__file__).resolve().parents[1]
+IMG = ROOT / "docs" / "img"
+SCAN = IMG / "plate3d_regime_converged_spread_scan.csv"
+W20 = IMG / "plate3d_regime_converged_spread_w20.csv"
+#: (W/L, H/L) -> (file, the τ window of the increments fitted, what docs/plate3d.md §6 says)
+BOXES = {
+    (8.0, 8.0): (SCAN, (8.0, 16.0), "x0.6-0.7 per unit tau (tau = 7-16): -0.51 .. -0.36"),
+    (20.0, 8.0): (SCAN, (19.0, 25.0), "x0.8 per unit tau (tau = 7-19): -0.22"),
+    (12.0, 12.0): (SCAN, (16.0, 39.0), "increments grow 1.1-1.3 %/tau: +0.011 .. +0.013"),
+    (20.0, 20.0): (W20, (13.0, 25.0), "x1.27-1.34 per unit tau (tau = 10-25): +0.24 .. +0.29"),
+}
+
+
+def series(path: Path, W: float, H: float) -> tuple[np.ndarray, np.ndarray]:
+    """τ and max P/p̄ of one box from a spread CSV (a file without W, H columns: one box)."""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if rows and "W_over_L" in rows[0]:
+        rows = [r for r in rows if float(r["W_over_L"]) == W and float(r["H_over_L"]) == H]
+    t = np.array([float(r["tau"]) for r in rows])
+    return t, np.array([float(r["P_max_over_p"]) for r in rows])
+
+
+def measured_rate(t: np.ndarray, e: np.ndarray, window: tuple[float, float]) -> tuple[float, ...]:
+    """σ, its standard error and the spread of the one-step rates, from the increments.
+
+    d_j = e(τ_j+1) − e(τ_j) (the floor of the stationary state cancels); σ is the least
+    squares slope of log |d_j| against τ_j over the window.
+    """
+    d, tj = np.diff(e), t[:-1]
+    sel = (tj >= window[0]) & (tj <= window[1]) & (d != 0.0)
+    x, y = tj[sel], np.log(np.abs(d[sel]))
+    A = np.column_stack([x, np.ones_like(x)])
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    res = y - A @ coef
+    se = math.sqrt(res @ res / max(x.size - 2, 1) / ((x - x.mean()) @ (x - x.mean())))
+    steps = np.diff(y) / np.diff(x)
+    return float(coef[0]), se, float(steps.min()), float(steps.max()), int(x.size)
+
+
+def widebox_rates(path: Path) -> list[dict]:
+    """Rows (W, H, sigma) of a rates CSV, if it has such columns (its format is not fixed)."""
+    if not path.is_file():
+        return []
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows:
+        return []
+    keys = list(rows[0])
+
+    def pick(*names):
+        for n in names:
+            for k in keys:
+                if k.lower() == n:
+                    return k
+        return None
+
+    kw = pick("w_over_l", "w", "w/l")
+    kh = pick("h_over_l", "h", "h/l")
+    ks = next((k for k in keys if "sigma" in k.lower()), None)
+    if not (kw and kh and ks):
+        print(f"{path}: no W, H and sigma columns found ({keys}); not used")
+        return []
+    out = []
+    for r in rows:
+        try:
+            out.append({"W": float(r[kw]), "H": float(r[kh]), "sigma": float(r[ks])})
+        except ValueError:
+            continue
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=tei.N_DEFAULT, help="Chebyshev intervals in x")
+    ap.add_argument("--cs", type=float, nargs="+", default=[1.0, 1.25, 2.0])
+    ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks"))
+    ap.add_argument("--widebox", default="/work/wt-widebox/docs/img/plate3d_centre_mode_rates.csv")
+    args = ap.parse_args()
+    out = Path(args.out) / "plate_tei"
+    out.mkdir(parents=True, exist_ok=True)
+
+    sc = Scene.from_dict({})  # case 4
+    nu = sc.params.nu1
+    st = tei.layer_state(sc.params, sc.friction, 1.0 - 2.0 * nu)
+    Bi, a, n = st.Bi, st.a, args.n
+    kc = tei.critical_k(Bi, a, nu, n)
+    s0 = tei.long_wave_rate(Bi, a, nu)
+    print(f"base state: v0 = {st.v0:.6f}, p0 = {st.p0:.6f}, theta0 = {st.theta0:.6f}, "
+          f"a = gamma F(v0) v0 = {a:.6f}, Bi = {Bi:g}, nu = {nu:g}")  # fmt: skip
+    print(
+        f"feedback: base a*kappa/Bi = {st.nu_base:.6f} (kappa = {st.kappa:g}); long wave "
+        f"a*kappa1/Bi = {st.nu_long:.6f} (kappa1 = {(1 - 2 * nu) / (1 - nu):.6f})"
+    )
+    print(f"sigma(k -> 0) = {s0:.6f}; k_c = {kc:.6f} (n = {n})")
+    for c in args.cs:
+        Wsq = 2.0 * math.pi * math.sqrt(2.0) / (c * kc)
+        Wmin = 2.0 * math.pi / (c * kc)
+        print(
+            f"c = {c:g}: square box critical W = {Wsq:.3f} L; a box with H -> inf needs "
+            f"W > {Wmin:.3f} L to be unstable (the curve 1/W^2 + 1/H^2 = (c k_c/2pi)^2)"
+        )
+
+    ks = np.concatenate([np.geomspace(1e-3, 0.1, 20, endpoint=False), np.linspace(0.1, 3.0, 146)])
+    sig = np.array([tei.growth_rate(float(k), Bi, a, nu, n).sigma for k in ks])
+    with open(out / "plate_tei_curve.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["k", "sigma", "sigma_plus_k2"])
+        for k, s in zip(ks, sig, strict=True):
+            w.writerow([f"{k:.6g}", f"{s:.10g}", f"{s + k * k:.10g}"])
+
+    rows = []
+    hdr = (
+        f"{'box W x H':>10} {'c':>5} {'k':>7} {'sigma pred':>11} {'sigma+k^2':>10} "
+        f"{'sigma meas':>11} {'+-se':>7} {'1-step range':>16} {'window':>9}  quoted (§6)"
+    )
+    print(hdr)
+    for (W, H), (path, win, quoted) in BOXES.items():
+        t, e = series(path, W, H)
+        sm, se, lo, hi, npts = measured_rate(t, e, win)
+        for c in args.cs:
+            k = tei.box_wavenumber(W, H, c)
+            sp = tei.growth_rate(k, Bi, a, nu, n).sigma
+            rows.append({"W_over_L": W, "H_over_L": H, "c": c, "k": k, "sigma_pred": sp,
+                         "sigma_plus_k2": sp + k * k, "sigma_meas": sm, "sigma_meas_se": se,
+                         "step_rate_min": lo, "step_rate_max": hi, "window_tau0": win[0],
+                         "window_tau1": win[1], "points": npts, "quoted": quoted,
+                         "source": path.name})  # fmt: skip
+            print(f"{W:>4g} x {H:<4g} {c:>5g} {k:7.4f} {sp:+11.4f} {sp + k * k:10.4f} "
+                  f"{sm:+11.4f} {se:7.1e} {lo:+7.3f}..{hi:+6.3f} {win[0]:>4g}-{win[1]:<4g}  "
+                  f"{quoted}")  # fmt: skip
+    wide = widebox_rates(Path(args.widebox))
+    for r in wide:
+        k = tei.box_wavenumber(r["W"], r["H"], 1.25)
+        sp = tei.growth_rate(k, Bi, a, nu, n).sigma
+        rows.append({"W_over_L": r["W"], "H_over_L": r["H"], "c": 1.25, "k": k,
+                     "sigma_pred": sp, "sigma_plus_k2": sp + k * k, "sigma_meas": r["sigma"],
+                     "source": args.widebox})  # fmt: skip
+        print(
+            f"widebox {r['W']:g} x {r['H']:g}: k = {k:.4f}, sigma pred {sp:+.4f}, "
+            f"measured {r['sigma']:+.4f}"
+        )
+    if not wide:
+        print(f"widebox rates: {args.widebox} not there (or not readable); not used")
+    keys = sorted({k for r in rows for k in r}, key=lambda k: list(rows[0]).index(k)
+                  if k in rows[0] else 99)  # fmt: skip
+    with open(out / "plate_tei.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    plot(out / "plate_tei.png", ks, sig, kc, rows, args.cs)
+    scenes(out / "plate_tei_scenes.csv", n)
+    print(f"wrote {out}/plate_tei.csv, plate_tei_curve.csv, plate_tei.png")
+
+
+#: other base states (the default scene with these groups changed): how k_c moves
+SCENES = ({}, {"m0": 0.1}, {"m0": 0.2}, {"Bi": 2.0}, {"Bi": 10.0}, {"Bi": 20.0, "m0": 0.1})
+
+
+def scenes(path: Path, n: int, c: float = 1.25) -> None:
+    """k_c and the smallest unstable box of other base states (the free box, κ = 1 − 2ν)."""
+    print(f"other base states (the free box; boxes by c = {c:g}):")
+    rows = []
+    for over in SCENES:
+        sc = Scene.from_dict(over)
+        nu = sc.params.nu1
+        st = tei.layer_state(sc.params, sc.friction, 1.0 - 2.0 * nu)
+        kc = tei.critical_k(st.Bi, st.a, nu, n)
+        s0 = tei.long_wave_rate(st.Bi, st.a, nu)
+        side = math.nan if kc is None else 2.0 * math.pi / (c * kc)
+        rows.append({"changes": " ".join(f"{k}={v:g}" for k, v in over.items()) or "case 4",
+                     "v0": st.v0, "p0": st.p0, "nu_base": st.nu_base, "nu_long": st.nu_long,
+                     "sigma_k0": s0, "k_c": math.nan if kc is None else kc,
+                     "min_side_H_inf": side, "square_W_c": side * math.sqrt(2.0)})  # fmt: skip
+        r = rows[-1]
+        print(f"  {r['changes']:>14}: v0 = {st.v0:8.4f}, p0 = {st.p0:.4f}, a k/Bi = "
+              f"{st.nu_base:.4f}, a k1/Bi = {st.nu_long:.4f}, sigma(0+) = {s0:+.4f}, k_c = "
+              f"{r['k_c']:.4f}, unstable for W > {side:.2f} L (H -> inf), square W > "
+              f"{r['square_W_c']:.2f} L")  # fmt: skip
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def plot(path: Path, ks, sig, kc, rows, cs) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    ax.plot(ks, sig, "k-", lw=1.5, label=r"$\sigma(k)$, layer (case 4 base state)")
+    ax.plot(ks, sig[0] + ks[0] ** 2 - ks**2, "k:", lw=1,
+            label=r"$\sigma(0^+) - k^2$ (P1 = $\kappa_1\bar\theta_1$ at every k)")  # fmt: skip
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.axvline(kc, color="0.6", lw=0.8, ls="--")
+    ax.annotate(f"$k_c$ = {kc:.3f}", (kc, 0.0), xytext=(kc + 0.05, 0.25), fontsize=9)
+    colors = {(8.0, 8.0): "C0", (20.0, 8.0): "C1", (12.0, 12.0): "C2", (20.0, 20.0): "C3"}
+    main = [r for r in rows if r["c"] == 1.25 and "step_rate_min" in r]
+    for r in main:
+        box = (r["W_over_L"], r["H_over_L"])
+        col = colors.get(box, "C4")
+        kk = [x["k"] for x in rows if (x["W_over_L"], x["H_over_L"]) == box
+              and "step_rate_min" in x]  # fmt: skip
+        ax.plot([min(kk), max(kk)], [r["sigma_meas"]] * 2, "-", color=col, lw=1, alpha=0.6)
+        ax.errorbar(r["k"], r["sigma_meas"], yerr=max(r["sigma_meas_se"], 1e-3), fmt="o",
+                    color=col, ms=6, capsize=3,
+                    label=f"box {box[0]:g} x {box[1]:g}: measured (at c = 1.25; bar: c = "
+                          f"{min(cs):g}-{max(cs):g})")  # fmt: skip
+        ax.plot(r["k"], r["sigma_pred"], "x", color=col, ms=8)
+    for r in rows:
+        if "step_rate_min" not in r:
+            ax.plot(r["k"], r["sigma_meas"], "s", color="C5", ms=5)
+    ax.set_xlim(0.0, 1.6)
+    ax.set_ylim(-1.6, 0.6)
+    ax.set_xlabel(r"$k = |(k_y, k_z)|$ [1/L]")
+    ax.set_ylabel(r"growth rate $\sigma$ [per unit $\tau$]")
+    ax.set_title("TEI of the sliding layer's in-plane modes (x: predicted at the box's k)",
+                 fontsize=10)  # fmt: skip
+    ax.legend(fontsize=7.5, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
