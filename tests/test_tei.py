@@ -171,3 +171,31 @@ def test_the_chebyshev_pressure_is_the_codes_fe_pressure(comm):
     assert err[1] < 3e-3
     assert err[0] / err[1] == pytest.approx(4.0, rel=0.15)
     assert (4.0 * p0[1] - p0[0]) / 3.0 == pytest.approx(P1, rel=5e-4)  # Richardson
+
+
+@pytest.mark.slow
+def test_the_codes_plate2d_run_converges_to_sigma(comm):
+    """plate2d, held ends at z = 0, π/k, bilateral, velocity drive: the periodic layer.
+
+    The run's growth rate of the cos(k z) part of P (benchmarks/plate_tei_fe.py) tends to
+    the TEI σ at O(h²) when every cell size is halved (observed ratio 4.0, docs/plate3d.md §6).
+    """
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "plate_tei_fe.py"
+    spec = importlib.util.spec_from_file_location("plate_tei_fe", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    k, v0 = 0.785, 95.88573228457275
+    sig = []
+    for nx, nzl in ((8, 2.0), (16, 4.0)):
+        t, amp, a, p, _ = bench.run(comm, k, v0, nx, 0.01, 1.0, nzl)
+        sel = t >= 0.5
+        sig.append(np.polyfit(t[sel], np.log(np.abs(amp[sel])), 1)[0] if comm.rank == 0 else 0)
+    if comm.rank != 0:
+        return
+    want = tei.growth_rate(k, p.Bi, a, p.nu1).sigma
+    d = [s - want for s in sig]
+    assert d[0] / d[1] == pytest.approx(4.0, rel=0.15)
+    assert abs(sig[1] + (sig[1] - sig[0]) / 3.0 - want) < 0.1 * abs(d[1])
