@@ -143,7 +143,8 @@ def main() -> None:
     rows = []
     hdr = (
         f"{'box W x H':>10} {'c':>5} {'k':>7} {'sigma pred':>11} {'sigma+k^2':>10} "
-        f"{'sigma meas':>11} {'+-se':>7} {'1-step range':>16} {'window':>9}  quoted (§6)"
+        f"{'G':>6} {'floor<=':>8} {'uncpl':>7} {'sigma meas':>11} {'+-se':>7} "
+        f"{'1-step range':>16} {'window':>9}  quoted (§6)"
     )
     print(hdr)
     for (W, H), (path, win, quoted) in BOXES.items():
@@ -152,12 +153,17 @@ def main() -> None:
         for c in args.cs:
             k = tei.box_wavenumber(W, H, c)
             sp = tei.growth_rate(k, Bi, a, nu, n).sigma
+            G = tei.static_gain(k, Bi, a, nu, n)
+            heat = tei.heat_mode_rates(k, Bi, 1)[0]
             rows.append({"W_over_L": W, "H_over_L": H, "c": c, "k": k, "sigma_pred": sp,
+                         "static_gain": G, "floor_bound_shape_tol_1e-4": 1e-4 / abs(1.0 - G),
+                         "uncoupled_rate": heat,
                          "sigma_plus_k2": sp + k * k, "sigma_meas": sm, "sigma_meas_se": se,
                          "step_rate_min": lo, "step_rate_max": hi, "window_tau0": win[0],
                          "window_tau1": win[1], "points": npts, "quoted": quoted,
                          "source": path.name})  # fmt: skip
             print(f"{W:>4g} x {H:<4g} {c:>5g} {k:7.4f} {sp:+11.4f} {sp + k * k:10.4f} "
+                  f"{G:6.4f} {1e-4 / abs(1.0 - G):8.2e} {heat:+7.3f} "
                   f"{sm:+11.4f} {se:7.1e} {lo:+7.3f}..{hi:+6.3f} {win[0]:>4g}-{win[1]:<4g}  "
                   f"{quoted}")  # fmt: skip
     wide = widebox_rates(Path(args.widebox))

@@ -199,3 +199,12 @@ def test_the_codes_plate2d_run_converges_to_sigma(comm):
     d = [s - want for s in sig]
     assert d[0] / d[1] == pytest.approx(4.0, rel=0.15)
     assert abs(sig[1] + (sig[1] - sig[0]) / 3.0 - want) < 0.1 * abs(d[1])
+
+
+def test_the_static_gain_is_one_at_the_critical_k(case4):
+    """At σ = 0 the steady response to the mode's own flux shape reproduces it: G(k_c) = 1."""
+    kc = tei.critical_k(case4.Bi, case4.a, case4.nu)
+    assert tei.static_gain(kc, case4.Bi, case4.a, case4.nu) == pytest.approx(1.0, rel=1e-9)
+    assert tei.static_gain(1.2 * kc, case4.Bi, case4.a, case4.nu) < 1.0
+    assert tei.static_gain(0.8 * kc, case4.Bi, case4.a, case4.nu) > 1.0
+    assert tei.static_gain(kc, case4.Bi, 0.0, case4.nu) == 0.0

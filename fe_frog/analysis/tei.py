@@ -62,6 +62,7 @@ __all__ = [
     "long_wave_rate",
     "pressure_weights",
     "sigma_curve",
+    "static_gain",
 ]
 
 #: The default number of Chebyshev intervals across the thickness (σ converged to
@@ -286,6 +287,28 @@ def growth_rate(k: float, Bi: float, a: float, nu: float, n: int = N_DEFAULT) ->
     return TEIMode(k=k, sigma=float(lam[0].real), sigma_imag=float(lam[0].imag), x=x,
                    theta=theta, P1=(float(wr @ theta), float(wl @ theta)), parity=parity,
                    eigenvalues=lam)  # fmt: skip
+
+
+def static_gain(k: float, Bi: float, a: float, nu: float, n: int = N_DEFAULT) -> float:
+    """G = a P1 of the steady layer under a unit wall flux shape cos(k·r) (both walls).
+
+    The steady response to a frozen flux: θ1'' − k² θ1 = 0, ±θ1' + Bi θ1 = 1 at x = ±1,
+    and G = a P1(+1). G = 1 where σ(k) = 0 (the flux the mode's pressure makes is the
+    flux that sustains it); G < 1 where the mode decays.
+    """
+    k = _check_k(k)
+    Bi = check_range("Bi", Bi, 0.0, None, lo_open=True)
+    a = check_range("a", a, 0.0, None)
+    n = _check_n(n)
+    D, _ = chebyshev(n)
+    wr, _ = pressure_weights(k, _check_nu(nu), n)
+    L = D @ D - k * k * np.eye(n + 1)
+    rhs = np.zeros(n + 1)
+    L[0], L[n] = D[0], -D[n]
+    L[0, 0] += Bi
+    L[n, n] += Bi
+    rhs[[0, n]] = 1.0
+    return float(a * (wr @ np.linalg.solve(L, rhs)))
 
 
 def sigma_curve(ks, Bi: float, a: float, nu: float, n: int = N_DEFAULT) -> np.ndarray:
