@@ -30,6 +30,7 @@ from fe_frog.analysis import tei
 from fe_frog.config.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
+V0_CASE4 = 95.88573228457275  # plate_tei_fe.py's default v0
 IMG = ROOT / "docs" / "img"
 SCAN = IMG / "plate3d_regime_converged_spread_scan.csv"
 W20 = IMG / "plate3d_regime_converged_spread_w20.csv"
@@ -249,8 +250,18 @@ def plot(path: Path, ks, sig, kc, rows, cs) -> None:
     for r in rows:
         if "step_rate_min" not in r:
             ax.plot(r["k"], r["sigma_meas"], "s", color="C5", ms=5)
+    fe = IMG / "plate_tei_fe.csv"  # benchmarks/plate_tei_fe.py's rows (the periodic section)
+    if fe.is_file():
+        with open(fe, newline="") as fh:
+            fr = [r for r in csv.DictReader(fh) if float(r["v0"]) == V0_CASE4]
+        if fr:
+            nxm = max(int(r["nx"]) for r in fr)
+            fk = [float(r["k"]) for r in fr if int(r["nx"]) == nxm]
+            fs = [float(r["sigma_fe"]) for r in fr if int(r["nx"]) == nxm]
+            ax.plot(fk, fs, "^", mfc="none", color="k", ms=8,
+                    label=f"plate2d periodic section (held ends, v fixed), nx = {nxm}")  # fmt: skip
     ax.set_xlim(0.0, 1.6)
-    ax.set_ylim(-1.6, 0.6)
+    ax.set_ylim(-2.0, 0.6)
     ax.set_xlabel(r"$k = |(k_y, k_z)|$ [1/L]")
     ax.set_ylabel(r"growth rate $\sigma$ [per unit $\tau$]")
     ax.set_title("TEI of the sliding layer's in-plane modes (x: predicted at the box's k)",
