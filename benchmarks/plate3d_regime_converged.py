@@ -94,6 +94,8 @@ def base(args, stickslip=False):
          "cells": args.nx, "dt": args.dt, "scheme": args.scheme, "adaptive": False,
          "outputs": ["series"], "fields": False, "plots": False, "checkpoint": False,
          "error_estimate": False}  # fmt: skip
+    if getattr(args, "shape_tol", None) is not None:
+        d["shape_tol"] = args.shape_tol
     if stickslip:
         d.update({"eps1": 800.0 / K3, "gamma": G4 / K3, "m0": 0.14 * K3})
     return d
@@ -415,6 +417,8 @@ def main(argv=None) -> int:
     ap.add_argument("--h-max", type=float, default=1.0)
     ap.add_argument("--sized-rtol", type=float, default=None)
     ap.add_argument("--stickslip", action="store_true")
+    ap.add_argument("--shape-tol", type=float, default=None,
+                    help="the plate's shape_tol (default: the scene default, 1e-4)")  # fmt: skip
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--spread", type=int, default=None, metavar="LEVEL",
                     help="only the wall-pressure spread of the first box at this level")

@@ -34,9 +34,13 @@ V0_CASE4 = 95.88573228457275  # plate_tei_fe.py's default v0
 IMG = ROOT / "docs" / "img"
 SCAN = IMG / "plate3d_regime_converged_spread_scan.csv"
 W20 = IMG / "plate3d_regime_converged_spread_w20.csv"
+#: the 8 x 8 scan rerun with shape_tol = 1e-10 (plate3d_regime_converged.py --spread 8 --nx 16
+#: --boxes 8 8 --tau-end 30 --shape-tol 1e-10): no floor, the decay is exponential to τ = 30
+W8_TIGHT = IMG / "plate_tei_spread_w8_shape_tol1e-10.csv"
 #: (W/L, H/L) -> (file, the τ window of the increments fitted, what docs/plate3d.md §6 says)
 BOXES = {
     (8.0, 8.0): (SCAN, (8.0, 16.0), "x0.6-0.7 per unit tau (tau = 7-16): -0.51 .. -0.36"),
+    (8.0, 8.0, "shape_tol 1e-10"): (W8_TIGHT, (9.0, 29.0), "(rerun, shape_tol = 1e-10)"),
     (20.0, 8.0): (SCAN, (19.0, 25.0), "x0.8 per unit tau (tau = 7-19): -0.22"),
     (12.0, 12.0): (SCAN, (16.0, 39.0), "increments grow 1.1-1.3 %/tau: +0.011 .. +0.013"),
     (20.0, 20.0): (W20, (13.0, 25.0), "x1.27-1.34 per unit tau (tau = 10-25): +0.24 .. +0.29"),
@@ -148,7 +152,9 @@ def main() -> None:
         f"{'1-step range':>16} {'window':>9}  quoted (§6)"
     )
     print(hdr)
-    for (W, H), (path, win, quoted) in BOXES.items():
+    for key, (path, win, quoted) in BOXES.items():
+        W, H = key[0], key[1]
+        note = key[2] if len(key) > 2 else "shape_tol 1e-4 (default)"
         t, e = series(path, W, H)
         sm, se, lo, hi, npts = measured_rate(t, e, win)
         for c in args.cs:
@@ -162,7 +168,7 @@ def main() -> None:
                          "sigma_plus_k2": sp + k * k, "sigma_meas": sm, "sigma_meas_se": se,
                          "step_rate_min": lo, "step_rate_max": hi, "window_tau0": win[0],
                          "window_tau1": win[1], "points": npts, "quoted": quoted,
-                         "source": path.name})  # fmt: skip
+                         "source": path.name, "run": note})  # fmt: skip
             print(f"{W:>4g} x {H:<4g} {c:>5g} {k:7.4f} {sp:+11.4f} {sp + k * k:10.4f} "
                   f"{G:6.4f} {1e-4 / abs(1.0 - G):8.2e} {heat:+7.3f} "
                   f"{sm:+11.4f} {se:7.1e} {lo:+7.3f}..{hi:+6.3f} {win[0]:>4g}-{win[1]:<4g}  "
@@ -239,13 +245,20 @@ def plot(path: Path, ks, sig, kc, rows, cs) -> None:
     for r in main:
         box = (r["W_over_L"], r["H_over_L"])
         col = colors.get(box, "C4")
+        tight = r.get("run", "").startswith("shape_tol 1e-1")
+        if tight:  # the rerun at shape_tol = 1e-10: an open marker at the same k
+            ax.plot(r["k"], r["sigma_meas"], "D", mfc="none", color=col, ms=8,
+                    label=f"box {box[0]:g} x {box[1]:g}: measured, shape_tol = 1e-10")  # fmt: skip
+            continue
         kk = [x["k"] for x in rows if (x["W_over_L"], x["H_over_L"]) == box
               and "step_rate_min" in x]  # fmt: skip
+        label = (
+            f"box {box[0]:g} x {box[1]:g}: measured (at c = 1.25; bar: c = {min(cs):g}-{max(cs):g})"
+        )
         ax.plot([min(kk), max(kk)], [r["sigma_meas"]] * 2, "-", color=col, lw=1, alpha=0.6)
         ax.errorbar(r["k"], r["sigma_meas"], yerr=max(r["sigma_meas_se"], 1e-3), fmt="o",
                     color=col, ms=6, capsize=3,
-                    label=f"box {box[0]:g} x {box[1]:g}: measured (at c = 1.25; bar: c = "
-                          f"{min(cs):g}-{max(cs):g})")  # fmt: skip
+                    label=label)  # fmt: skip
         ax.plot(r["k"], r["sigma_pred"], "x", color=col, ms=8)
     for r in rows:
         if "step_rate_min" not in r:
