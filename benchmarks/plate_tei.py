@@ -37,11 +37,14 @@ W20 = IMG / "plate3d_regime_converged_spread_w20.csv"
 #: the 8 x 8 scan rerun with shape_tol = 1e-10 (plate3d_regime_converged.py --spread 8 --nx 16
 #: --boxes 8 8 --tau-end 30 --shape-tol 1e-10): no floor, the decay is exponential to τ = 30
 W8_TIGHT = IMG / "plate_tei_spread_w8_shape_tol1e-10.csv"
+#: the 20 x 8 box the same way (--boxes 20 8 --tau-end 26 --shape-tol 1e-8)
+W20X8_TIGHT = IMG / "plate_tei_spread_w20x8_shape_tol1e-8.csv"
 #: (W/L, H/L) -> (file, the τ window of the increments fitted, what docs/plate3d.md §6 says)
 BOXES = {
     (8.0, 8.0): (SCAN, (8.0, 16.0), "x0.6-0.7 per unit tau (tau = 7-16): -0.51 .. -0.36"),
     (8.0, 8.0, "shape_tol 1e-10"): (W8_TIGHT, (9.0, 29.0), "(rerun, shape_tol = 1e-10)"),
     (20.0, 8.0): (SCAN, (19.0, 25.0), "x0.8 per unit tau (tau = 7-19): -0.22"),
+    (20.0, 8.0, "shape_tol 1e-8"): (W20X8_TIGHT, (9.0, 25.0), "(rerun, shape_tol = 1e-8)"),
     (12.0, 12.0): (SCAN, (16.0, 39.0), "increments grow 1.1-1.3 %/tau: +0.011 .. +0.013"),
     (20.0, 20.0): (W20, (13.0, 25.0), "x1.27-1.34 per unit tau (tau = 10-25): +0.24 .. +0.29"),
 }
@@ -72,6 +75,19 @@ def measured_rate(t: np.ndarray, e: np.ndarray, window: tuple[float, float]) -> 
     se = math.sqrt(res @ res / max(x.size - 2, 1) / ((x - x.mean()) @ (x - x.mean())))
     steps = np.diff(y) / np.diff(x)
     return float(coef[0]), se, float(steps.min()), float(steps.max()), int(x.size)
+
+
+def fitted_c(W: float, H: float, sigma: float, Bi: float, a: float, nu: float, n: int) -> float:
+    """The c of box_wavenumber at which the layer's σ equals ``sigma`` (NaN: none in 0.5-4)."""
+    from scipy.optimize import brentq
+
+    def f(c: float) -> float:
+        return tei.growth_rate(tei.box_wavenumber(W, H, c), Bi, a, nu, n).sigma - sigma
+
+    try:
+        return float(brentq(f, 0.5, 4.0, xtol=1e-10))
+    except ValueError:
+        return math.nan
 
 
 def widebox_rates(path: Path) -> list[dict]:
@@ -157,6 +173,8 @@ def main() -> None:
         note = key[2] if len(key) > 2 else "shape_tol 1e-4 (default)"
         t, e = series(path, W, H)
         sm, se, lo, hi, npts = measured_rate(t, e, win)
+        cfit = fitted_c(W, H, sm, Bi, a, nu, n)
+        print(f"{W:>4g} x {H:<4g} ({note}): the c that gives the measured rate: {cfit:.4f}")
         for c in args.cs:
             k = tei.box_wavenumber(W, H, c)
             sp = tei.growth_rate(k, Bi, a, nu, n).sigma
@@ -168,7 +186,7 @@ def main() -> None:
                          "sigma_plus_k2": sp + k * k, "sigma_meas": sm, "sigma_meas_se": se,
                          "step_rate_min": lo, "step_rate_max": hi, "window_tau0": win[0],
                          "window_tau1": win[1], "points": npts, "quoted": quoted,
-                         "source": path.name, "run": note})  # fmt: skip
+                         "source": path.name, "run": note, "c_fit": cfit})  # fmt: skip
             print(f"{W:>4g} x {H:<4g} {c:>5g} {k:7.4f} {sp:+11.4f} {sp + k * k:10.4f} "
                   f"{G:6.4f} {1e-4 / abs(1.0 - G):8.2e} {heat:+7.3f} "
                   f"{sm:+11.4f} {se:7.1e} {lo:+7.3f}..{hi:+6.3f} {win[0]:>4g}-{win[1]:<4g}  "
@@ -248,7 +266,7 @@ def plot(path: Path, ks, sig, kc, rows, cs) -> None:
         tight = r.get("run", "").startswith("shape_tol 1e-1")
         if tight:  # the rerun at shape_tol = 1e-10: an open marker at the same k
             ax.plot(r["k"], r["sigma_meas"], "D", mfc="none", color=col, ms=8,
-                    label=f"box {box[0]:g} x {box[1]:g}: measured, shape_tol = 1e-10")  # fmt: skip
+                    label=f"box {box[0]:g} x {box[1]:g}: measured, {r['run']}")  # fmt: skip
             continue
         kk = [x["k"] for x in rows if (x["W_over_L"], x["H_over_L"]) == box
               and "step_rate_min" in x]  # fmt: skip
