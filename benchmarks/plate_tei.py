@@ -115,10 +115,19 @@ def widebox_rates(path: Path) -> list[dict]:
         return []
     out = []
     for r in rows:
+        if r.get("uniform_flux", "0") not in ("0", "") or r.get("flux_gain", "1") not in (
+            "1",
+            "1.0",
+            "",
+        ):
+            continue  # the widebox study's origin experiments: not the scene's physics
         try:
-            out.append({"W": float(r[kw]), "H": float(r[kh]), "sigma": float(r[ks])})
+            row = {"W": float(r[kw]), "H": float(r[kh]), "sigma": float(r[ks])}
         except ValueError:
             continue
+        row["note"] = ", ".join(f"{k} = {r[k]}" for k in ("nx", "h_max", "shape_tol", "window_lo",
+                                                        "window_hi") if k in r)  # fmt: skip
+        out.append(row)
     return out
 
 
@@ -198,9 +207,11 @@ def main() -> None:
         rows.append({"W_over_L": r["W"], "H_over_L": r["H"], "c": 1.25, "k": k,
                      "sigma_pred": sp, "sigma_plus_k2": sp + k * k, "sigma_meas": r["sigma"],
                      "source": args.widebox})  # fmt: skip
+        cfit = fitted_c(r["W"], r["H"], r["sigma"], Bi, a, nu, n)
+        rows[-1]["c_fit"], rows[-1]["run"] = cfit, r["note"]
         print(
-            f"widebox {r['W']:g} x {r['H']:g}: k = {k:.4f}, sigma pred {sp:+.4f}, "
-            f"measured {r['sigma']:+.4f}"
+            f"widebox {r['W']:g} x {r['H']:g} ({r['note']}): k = {k:.4f}, sigma pred "
+            f"{sp:+.4f} (c = 1.25), measured {r['sigma']:+.4f}, c_fit {cfit:.4f}"
         )
     if not wide:
         print(f"widebox rates: {args.widebox} not there (or not readable); not used")
@@ -263,7 +274,7 @@ def plot(path: Path, ks, sig, kc, rows, cs) -> None:
     for r in main:
         box = (r["W_over_L"], r["H_over_L"])
         col = colors.get(box, "C4")
-        tight = r.get("run", "").startswith("shape_tol 1e-1")
+        tight = "default" not in r.get("run", "default")
         if tight:  # the rerun at shape_tol = 1e-10: an open marker at the same k
             ax.plot(r["k"], r["sigma_meas"], "D", mfc="none", color=col, ms=8,
                     label=f"box {box[0]:g} x {box[1]:g}: measured, {r['run']}")  # fmt: skip
@@ -278,9 +289,10 @@ def plot(path: Path, ks, sig, kc, rows, cs) -> None:
                     color=col, ms=6, capsize=3,
                     label=label)  # fmt: skip
         ax.plot(r["k"], r["sigma_pred"], "x", color=col, ms=8)
-    for r in rows:
-        if "step_rate_min" not in r:
-            ax.plot(r["k"], r["sigma_meas"], "s", color="C5", ms=5)
+    wide = [r for r in rows if "step_rate_min" not in r]
+    if wide:
+        ax.plot([r["k"] for r in wide], [r["sigma_meas"] for r in wide], "s", color="C5",
+                ms=4, label="widebox study's boxes (its rates CSV), at c = 1.25")  # fmt: skip
     fe = IMG / "plate_tei_fe.csv"  # benchmarks/plate_tei_fe.py's rows (the periodic section)
     if fe.is_file():
         with open(fe, newline="") as fh:
