@@ -1,6 +1,6 @@
 """The linear TEI analysis of the layer's in-plane modes against the box's centre mode.
 
-    python benchmarks/plate_tei.py [--n 32] [--cs 1 1.25 2] [--out results/benchmarks]
+    python benchmarks/plate_tei.py [--n 32] [--cs 1 1.14 1.25 2] [--out results/benchmarks]
         [--widebox /work/wt-widebox/docs/img/plate3d_centre_mode_rates.csv]
 
 The growth rate σ(k) of a perturbation θ1(x) cos(k_y y) cos(k_z z) e^{στ} of the case-4
@@ -134,7 +134,7 @@ def widebox_rates(path: Path) -> list[dict]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=tei.N_DEFAULT, help="Chebyshev intervals in x")
-    ap.add_argument("--cs", type=float, nargs="+", default=[1.0, 1.25, 2.0])
+    ap.add_argument("--cs", type=float, nargs="+", default=[1.0, 1.14, 1.25, 2.0])
     ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks"))
     ap.add_argument("--widebox", default="/work/wt-widebox/docs/img/plate3d_centre_mode_rates.csv")
     args = ap.parse_args()
@@ -202,17 +202,24 @@ def main() -> None:
                   f"{quoted}")  # fmt: skip
     wide = widebox_rates(Path(args.widebox))
     for r in wide:
-        k = tei.box_wavenumber(r["W"], r["H"], 1.25)
-        sp = tei.growth_rate(k, Bi, a, nu, n).sigma
-        rows.append({"W_over_L": r["W"], "H_over_L": r["H"], "c": 1.25, "k": k,
-                     "sigma_pred": sp, "sigma_plus_k2": sp + k * k, "sigma_meas": r["sigma"],
-                     "source": args.widebox})  # fmt: skip
         cfit = fitted_c(r["W"], r["H"], r["sigma"], Bi, a, nu, n)
-        rows[-1]["c_fit"], rows[-1]["run"] = cfit, r["note"]
-        print(
-            f"widebox {r['W']:g} x {r['H']:g} ({r['note']}): k = {k:.4f}, sigma pred "
-            f"{sp:+.4f} (c = 1.25), measured {r['sigma']:+.4f}, c_fit {cfit:.4f}"
-        )
+        preds = []
+        for c in args.cs:
+            k = tei.box_wavenumber(r["W"], r["H"], c)
+            sp = tei.growth_rate(k, Bi, a, nu, n).sigma
+            preds.append(f"{sp:+.4f} (c = {c:g})")
+            rows.append({"W_over_L": r["W"], "H_over_L": r["H"], "c": c, "k": k,
+                         "sigma_pred": sp, "sigma_plus_k2": sp + k * k,
+                         "sigma_meas": r["sigma"], "source": args.widebox, "c_fit": cfit,
+                         "run": r["note"]})  # fmt: skip
+        print(f"widebox {r['W']:g} x {r['H']:g} ({r['note']}): measured {r['sigma']:+.4f}, "
+              f"c_fit {cfit:.4f}; predicted " + ", ".join(preds))  # fmt: skip
+    for W, H in EXTRA:
+        preds = []
+        for c in args.cs:
+            sp = tei.growth_rate(tei.box_wavenumber(W, H, c), Bi, a, nu, n).sigma
+            preds.append(f"{sp:+.4f} (c = {c:g})")
+        print(f"box {W:g} x {H:g} (no rate measured): predicted " + ", ".join(preds))
     if not wide:
         print(f"widebox rates: {args.widebox} not there (or not readable); not used")
     keys = sorted({k for r in rows for k in r}, key=lambda k: list(rows[0]).index(k)
@@ -225,6 +232,9 @@ def main() -> None:
     scenes(out / "plate_tei_scenes.csv", n)
     print(f"wrote {out}/plate_tei.csv, plate_tei_curve.csv, plate_tei.png")
 
+
+#: boxes without a fitted rate (the widebox study's 20 x 10 "settles"), predicted only
+EXTRA = ((20.0, 10.0),)
 
 #: other base states (the default scene with these groups changed): how k_c moves
 SCENES = ({}, {"m0": 0.1}, {"m0": 0.2}, {"Bi": 2.0}, {"Bi": 10.0}, {"Bi": 20.0, "m0": 0.1})
