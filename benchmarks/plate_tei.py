@@ -39,6 +39,8 @@ W20 = IMG / "plate3d_regime_converged_spread_w20.csv"
 W8_TIGHT = IMG / "plate_tei_spread_w8_shape_tol1e-10.csv"
 #: the 20 x 8 box the same way (--boxes 20 8 --tau-end 26 --shape-tol 1e-8)
 W20X8_TIGHT = IMG / "plate_tei_spread_w20x8_shape_tol1e-8.csv"
+#: and the 12 x 12 box (--boxes 12 12 --tau-end 30 --shape-tol 1e-8)
+W12_TIGHT = IMG / "plate_tei_spread_w12_shape_tol1e-8.csv"
 #: (W/L, H/L) -> (file, the τ window of the increments fitted, what docs/plate3d.md §6 says)
 BOXES = {
     (8.0, 8.0): (SCAN, (8.0, 16.0), "x0.6-0.7 per unit tau (tau = 7-16): -0.51 .. -0.36"),
@@ -46,6 +48,7 @@ BOXES = {
     (20.0, 8.0): (SCAN, (19.0, 25.0), "x0.8 per unit tau (tau = 7-19): -0.22"),
     (20.0, 8.0, "shape_tol 1e-8"): (W20X8_TIGHT, (9.0, 25.0), "(rerun, shape_tol = 1e-8)"),
     (12.0, 12.0): (SCAN, (16.0, 39.0), "increments grow 1.1-1.3 %/tau: +0.011 .. +0.013"),
+    (12.0, 12.0, "shape_tol 1e-8"): (W12_TIGHT, (20.0, 28.0), "(rerun, shape_tol = 1e-8)"),
     (20.0, 20.0): (W20, (13.0, 25.0), "x1.27-1.34 per unit tau (tau = 10-25): +0.24 .. +0.29"),
 }
 
