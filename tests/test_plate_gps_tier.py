@@ -128,9 +128,10 @@ def test_wide_and_high_box_is_not_offered_the_section(monkeypatch):
     got, est, gps, lines = tier_gps.consider(None, wide, tier, 0.5, ["p_max"], lift_off_samples,
                                              limit_cycle_quantities)  # fmt: skip
     assert got is tier and est is None and gps is None and not calls
-    assert any(f"{GPS_NAME} is not offered for a box this wide and high" in r for r in lines)
-    assert tier_gps._wide(wide.replace(aspect=4.0)) is None  # H < WIDE_BOX: the estimate decides
-    assert tier_gps._wide(wide.replace(aspect=8.0)) is None  # H = WIDE_BOX: 20 × 8 decays
+    assert any(f"{GPS_NAME} is not offered either" in r and "both > 8" in r for r in lines)
+    assert tier_gps._wide(wide.replace(aspect=4.0)) is None  # 20 × 4: the estimate decides
+    # 20 × 8 decays, but inside the stability analysis's margin: kept, as for the layer
+    assert "linear stability analysis" in tier_gps._wide(wide.replace(aspect=8.0))
 
 
 def test_the_section_is_offered_only_where_its_estimate_applies():

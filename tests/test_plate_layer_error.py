@@ -181,10 +181,35 @@ def test_a_box_wide_and_high_keeps_the_plate(monkeypatch):
                                                 lift_off_samples, limit_cycle_quantities)
     assert got is tier and est is None and not calls
     assert any("not offered for a box this wide and high" in r for r in lines)
-    for W, H in ((20.0, 4.0), (4.0, 20.0), (8.0, 8.0), (20.0, 8.0), (8.0, 20.0)):
+    for W, H in ((20.0, 4.0), (4.0, 20.0), (8.0, 8.0)):
         assert tier_error._wide_box(wide.replace(width_aspect=W, aspect=H)) is None
     for W, H in ((12.0, 12.0), (8.5, 20.0), (20.0, 8.5)):  # both above 8: kept
         assert "both > 8" in tier_error._wide_box(wide.replace(width_aspect=W, aspect=H))
+    # 20 × 8 decays (measured −0.18 per unit τ), but the analysis predicts −0.086, inside
+    # its margin: the guard keeps the plate, on the safe side
+    for W, H in ((20.0, 8.0), (8.0, 20.0)):
+        why = tier_error._wide_box(wide.replace(width_aspect=W, aspect=H))
+        assert "linear stability analysis" in why and "σ = -0.0862" in why
+
+
+def test_the_stability_analysis_guards_what_the_measured_rule_misses(monkeypatch):
+    """At m0 = 0.2 the centre mode of a 7.5 L × 40 L box is predicted to grow (σ = +0.04),
+    though the box is not above WIDE_BOX in both directions; a 4 L × 40 L box decays
+    (case 4: σ = −1.06). A plane-strain section has its own base state (κ = 0.571): in
+    case 4 its mode decays at H = 40 L (σ = −0.40), so the guard passes it, and with a
+    margin of 0.5 it would not."""
+    from fe_frog.analysis import tier_error
+
+    box = Scene.from_dict({**BOX, "width_aspect": 7.5, "aspect": 40.0, "m0": 0.2})
+    assert "σ = +0.0416" in tier_error._wide_box(box)
+    assert tier_error._wide_box(box.replace(width_aspect=4.0, m0=0.14)) is None
+    section = Scene.from_dict({"model": "auto", "plane": "strain", "ends": "free",
+                               "contact": "unilateral", "aspect": 40.0})  # fmt: skip
+    assert tier_error._wide_box(section) is None
+    monkeypatch.setattr(tier_error, "TEI_MARGIN", 0.5)
+    assert "H/L = 40" in tier_error._wide_box(section) and "σ = -0.404" in tier_error._wide_box(
+        section
+    )
 
 
 @pytest.mark.slow

@@ -62,6 +62,7 @@ __all__ = [
     "long_wave_rate",
     "pressure_weights",
     "sigma_curve",
+    "sliding_states",
     "static_gain",
 ]
 
@@ -145,6 +146,17 @@ def layer_state(params, friction, kappa: float, *, v_near: float | None = None) 
     a = params.gamma * st.F * st.v_st
     return LayerState(Bi=params.Bi, a=a, nu=params.nu1, v0=st.v_st, p0=kappa * st.p_st,
                       theta0=st.theta_st, kappa=kappa)  # fmt: skip
+
+
+def sliding_states(params, friction, kappa: float) -> list[LayerState]:
+    """Every stationary sliding state of the κ-scaled layer (see :func:`layer_state`)."""
+    from fe_frog.analysis.stability.stationary import stationary_solutions
+
+    kappa = check_range("kappa", kappa, 0.0, 1.0, lo_open=True)
+    roots = [s.v_st for s in stationary_solutions(friction, m0=params.m0 / kappa, Bi=params.Bi,
+                                                  gamma=params.gamma * kappa)
+             if s.zone != "stick" and s.v_st > 0.0]  # fmt: skip
+    return [layer_state(params, friction, kappa, v_near=v) for v in roots]
 
 
 def chebyshev(n: int) -> tuple[np.ndarray, np.ndarray]:

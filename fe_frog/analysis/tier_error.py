@@ -172,24 +172,62 @@ def decision_line(est: dict, rtol: float, head: str, term: str, work: str, taken
 WIDE_BOX = 8.0
 
 
+#: The in-plane stability guard (:mod:`fe_frog.analysis.tei`): the inexact layer is not
+#: offered when the linear analysis predicts that the box's centre mode grows, or decays
+#: more slowly than this per unit τ. Against the four boxes measured (docs/plate3d.md §6)
+#: the prediction missed on the unsafe side by at most 0.061 (W = H = 8 L: −0.412
+#: predicted, −0.351 measured); the margin covers that 1.6 times.
+TEI_MARGIN = 0.1
+
+
+def _centre_mode(scene: Scene, model: str, W: float, H: float) -> str | None:
+    """Why the TEI says the layer may miss an in-plane mode of this plate (None: it won't)."""
+    from fe_frog.analysis import tei
+    from fe_frog.analysis.tiers import plate_kappa
+
+    p = scene.params
+    states = tei.sliding_states(p, scene.friction, plate_kappa(scene))
+    if not states:
+        return None  # no sliding state to perturb: a plate that always sticks
+    if model == "plate3d":
+        k = tei.box_wavenumber(W, H)
+    else:  # the x-z section: its mode varies along z only
+        k = 2.0 * math.pi / (1.25 * H)
+    sigma = max(tei.growth_rate(k, st.Bi, st.a, p.nu1).sigma for st in states)
+    if sigma <= -TEI_MARGIN:
+        return None
+    size = f"W/L = {W:g}, H/L = {H:g}" if model == "plate3d" else f"H/L = {H:g}"
+    return (
+        f"the κ-scaled 1-D layer is not offered ({size}): the linear stability analysis of "
+        f"the sliding layer's in-plane modes (fe_frog/analysis/tei.py) gives the plate's "
+        f"centre mode (k = {k:.3g}) a growth rate σ = {sigma:+.3g} per unit τ, above "
+        f"−{TEI_MARGIN:g} (the margin of its measured misses): a non-uniform wall pressure "
+        "that the layer and the static lift-off estimate cannot see may grow "
+        "(docs/plate3d.md §6); the plate tier is kept"
+    )
+
+
 def _wide_box(scene: Scene) -> str | None:
-    """Why a 3-D box is too wide and high for the layer's estimate (None: it is not)."""
+    """Why a plate is too wide or high for the layer's estimate (None: it is not).
+
+    Two guards: the measured one (a 3-D box with W/L and H/L both above
+    :data:`WIDE_BOX`) and the predicted one (:func:`_centre_mode`, any plate).
+    """
     from fe_frog.analysis.tiers import _width, full_model
 
-    if full_model(scene) != "plate3d":
-        return None
+    model = full_model(scene)
     v = scene.values
     W = _width(scene)
     H = v["H"] / scene.params.L if v["H"] is not None else float(v["aspect"])
-    if min(W, H) <= WIDE_BOX:
-        return None
-    return (
-        f"the κ-scaled 1-D layer is not offered for a box this wide and high (W/L = "
-        f"{W:g}, H/L = {H:g}, both > {WIDE_BOX:g}): in case 4 a hot spot at the box's "
-        "centre grows at W = H = 12 L and 20 L (at 20 L steady sliding is left), a "
-        "non-uniform wall pressure that the layer and the static lift-off estimate "
-        "cannot see (docs/plate3d.md §6); the plate tier is kept"
-    )
+    if model == "plate3d" and min(W, H) > WIDE_BOX:
+        return (
+            f"the κ-scaled 1-D layer is not offered for a box this wide and high (W/L = "
+            f"{W:g}, H/L = {H:g}, both > {WIDE_BOX:g}): in case 4 a hot spot at the box's "
+            "centre grows at W = H = 12 L and 20 L (at 20 L steady sliding is left), a "
+            "non-uniform wall pressure that the layer and the static lift-off estimate "
+            "cannot see (docs/plate3d.md §6); the plate tier is kept"
+        )
+    return _centre_mode(scene, model, W, H)
 
 
 def consider_layer(comm, scene: Scene, tier, rtol: float, quantities, hook, cycles):

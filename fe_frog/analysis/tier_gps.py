@@ -103,14 +103,11 @@ def describe_gps(est: dict, rtol: float) -> str:
 
 
 def _wide(scene: Scene) -> str | None:
-    """Why the section is not offered for a box this wide and high (None: it is)."""
-    if te._wide_box(scene) is None:
+    """Why the section is not offered for this box (None: it is): the layer's guards."""
+    why = te._wide_box(scene)
+    if why is None:
         return None
-    return (
-        f"{GPS_NAME} is not offered for a box this wide and high either (W/L and H/L > "
-        f"{te.WIDE_BOX:g}): the centre mode that grows at W = H = 12 L and leaves steady "
-        "sliding at 20 L (docs/plate3d.md §6) is not seen by a static estimate"
-    )
+    return f"{GPS_NAME} is not offered either (a static estimate does not see it): {why}"
 
 
 def consider(comm, scene: Scene, tier, rtol: float, quantities, hook, cycles):
