@@ -35,6 +35,8 @@ the finest graded level: max_τ |p̄_sized − p̄_finest| / max p̄_finest agai
 layer *is* case 4 (ε1 = 800/κ, γ = γ4/κ, m0 = 0.14 κ): the layer sticks and slips, the
 box lifts off.
 ``--quick``: one small box, two coarse levels, τ ≤ 2 (a smoke run, not a result).
+``--uniform-flux``, ``--flux-gain G`` (with ``--spread``; an experiment, not a scene key):
+the frictional flux shape P/p̄ replaced by 1 + G (P/p̄ − 1) (``flux_gain``; G = 0: uniform).
 ``--spread LEVEL``: one run of the first box at that level, the right wall's min and max
 P/p̄ (and where the max sits) and its open fraction every unit τ (spread_*.csv: the
 non-uniform pressure p̄ does not see while the wall is closed); with ``--map-tau`` the
@@ -75,6 +77,30 @@ def quarter_mesh(xs, ys, zs):
         yield
     finally:
         pm.box_mesh = old
+
+
+@contextmanager
+def flux_gain(gain=1.0):
+    """The origin experiment (``--uniform-flux``, ``--flux-gain``; benchmark only, not a
+    scene key): the frictional flux shape s = P/p̄ replaced by 1 + gain (P/p̄ − 1), so its
+    non-uniform part is scaled by ``gain`` and the mean kept (the wall mean of P/p̄ is 1).
+    gain = 0 (``--uniform-flux``): s ≡ 1, the frictional heat κ p̄ spread evenly over the
+    walls whatever P(y, z) is, which cuts the only path from P(y, z) back to θ while the
+    wall is closed; gain = 1: the model as it is (nothing patched). Collective."""
+    from fe_frog.models.plate2d.model import PlateThermal
+
+    old = PlateThermal._shape_of
+
+    def scaled(self, st):
+        s = old(self, st)
+        return None if s is None else 1.0 + gain * (s - 1.0)
+
+    if gain != 1.0:
+        PlateThermal._shape_of = scaled
+    try:
+        yield
+    finally:
+        PlateThermal._shape_of = old
 
 
 def nodes(Wa, A, level, args):
@@ -249,8 +275,8 @@ def map_profiles(path) -> dict:
 def spread_run(comm, args, out, Wa, A, level, every=1.0):
     """The wall pressure map's spread along one run (the mode p̄ does not see while the wall
     is closed: p̄ = κ θ̄ for any θ in full contact): every ``every`` in τ, p̄, min and max
-    of P on the right wall by p̄ (and where the max sits), and the open fraction of its
-    nodes. Writes spread_*.csv; at the τ of ``args.map_tau`` (multiples of ``every``) the
+    of P on the right wall by p̄ (and where the max sits), P at the box's centre by p̄
+    (the quarter's corner y = W/2, z = H/2), and the open fraction of its nodes. Writes spread_*.csv; at the τ of ``args.map_tau`` (multiples of ``every``) the
     whole wall map (:func:`write_map`)."""
     import numpy as np
 
@@ -261,27 +287,48 @@ def spread_run(comm, args, out, Wa, A, level, every=1.0):
     scene = Scene.from_dict({**base(args), "model": "plate3d", "width_aspect": 0.5 * Wa,
                              "aspect": 0.5 * A, "sides": "constrained", "ends": "constrained",
                              "mesh_ny": ys.size - 1, "mesh_nz": zs.size - 1})  # fmt: skip
-    rows = []
-    with quarter_mesh(xs, ys, zs):
+    rows, steps = [], []
+    gain = 0.0 if getattr(args, "uniform_flux", False) else getattr(args, "flux_gain", 1.0)
+    tag = "_uniform" if gain == 0.0 else ("" if gain == 1.0 else f"_gain{gain:g}")
+    with quarter_mesh(xs, ys, zs), flux_gain(gain):
         m = make_model(comm, scene)
         for info in m.evolve(args.tau_end, every):
+            steps.append((info.tau, info.p))
             if not info.milestone:
                 continue
             w = m.wall_profile()
             if comm.rank == 0:
-                P = w["right"]["P"]
+                P, y, z = w["right"]["P"], w["right"]["y"], w["right"]["z"]
                 k = int(P.argmax())
+                c = int(np.argmin((y - y.max()) ** 2 + (z - z.max()) ** 2))  # the box's centre
                 rows.append({"tau": info.tau, "p": info.p, "P_min_over_p": P.min() / w["pbar"],
                              "P_max_over_p": P.max() / w["pbar"],
                              "y_at_max": float(w["right"]["y"][k]),
                              "z_at_max": float(w["right"]["z"][k]),
-                             "open_nodes": float(np.mean(w["right"]["gap"] > 0.0))})  # fmt: skip
+                             "open_nodes": float(np.mean(w["right"]["gap"] > 0.0)),
+                             "P_centre_over_p": float(P[c] / w["pbar"])})  # fmt: skip
                 print("spread", json.dumps(rows[-1]), flush=True)
                 if any(abs(info.tau - t) < 1e-6 * every for t in args.map_tau or ()):
                     write_map(out, Wa, A, level, args, info.tau, w)
         m.destroy()
+    t, p = np.array(steps).T
+    t1, p1, _ = layer_run(comm, args, out, False)
+    q1 = np.interp(t, t1, p1)
+    dep = departure(t, p, q1) or "never"
+    stem = f"spread_W{Wa:g}_H{A:g}_L{level}_nx{args.nx}{_h_tag(args)}{tag}"
     if comm.rank == 0:
-        write_records(out / f"spread_W{Wa:g}_H{A:g}_L{level}_nx{args.nx}.csv", rows)
+        write_records(out / f"{stem}.csv", rows)
+        np.savetxt(out / f"{stem}_p.csv", np.column_stack([t, p, q1]), delimiter=",",
+                   header="tau,p,kappa_p_layer", comments="")  # fmt: skip
+        print("tau_depart", json.dumps({"file": stem, "tau_depart": dep,
+                                        "e_layer": float(np.abs(p - q1).max() / p1.max())}),
+              flush=True)  # fmt: skip
+
+
+def _h_tag(args) -> str:
+    """The far-cell size and step in a spread file's name where they are not the defaults."""
+    return (f"_hmax{args.h_max:g}" if args.h_max != 1.0 else "") + (
+        f"_dt{args.dt:g}" if args.dt != 0.01 else "")
 
 
 def sized_mesh(comm, args, Wa, A):
@@ -433,6 +480,10 @@ def main(argv=None) -> int:
         metavar="CSV",
         help="only print these wall maps' lines (map_profiles) and stop",
     )
+    ap.add_argument("--uniform-flux", action="store_true",
+                    help="with --spread: the experiment s = P/p̄ ≡ 1 (flux_gain 0)")
+    ap.add_argument("--flux-gain", type=float, default=1.0,
+                    help="with --spread: the flux shape 1 + G (P/p̄ − 1) (flux_gain)")
     ap.add_argument("--table-only", action="store_true")
     ap.add_argument("--join", nargs="+", default=None, metavar="DIR",
                     help="with --table-only: the rows.csv of these output folders too")

@@ -81,3 +81,42 @@ def test_the_wall_map_is_the_spread_s_wall(comm, tmp_path_factory):
     assert m["at_max"] == [round(float(row["y_at_max"][0]), 9), round(float(row["z_at_max"][0]), 9)]
     assert m["P_max"] > 1.0 > m["P_min"]  # the lift-off transient: not uniform
     assert m["left_vs_right"] <= 1e-10
+
+
+def test_the_uniform_flux_experiment_cuts_the_feedback(comm, tmp_path_factory):
+    """``--uniform-flux`` (the origin experiment of §6, benchmark only): the flux shape is
+    frozen at s ≡ 1, so with the uniform exchange and start the wall θ stays uniform in y, z
+    to round-off while P(y, z) is not (the lift-off transient); without it the local flux
+    κ P(y, z) makes the wall θ non-uniform, and p̄ differs (the mean flux is the same, its
+    shape is not). W = 2 L, H = L, τ ≤ 0.1, observed at τ = 0.1: P/p̄ from 0 (open edge
+    nodes) to 1.76 in both runs' maps; the wall θ's spread by its max 2.0e-15 with the
+    override, 3.4e-2 without; p̄ apart by 2.6e-3 of max p̄."""
+    from argparse import Namespace
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        from plate3d_regime_converged import map_profiles, spread_run
+    finally:
+        sys.path.pop(0)
+    out = tmp_path_factory.mktemp("uniform") if comm.rank == 0 else None
+    out = Path(comm.bcast(str(out) if out else None, root=0))
+    res = {}
+    for uni in (False, True):
+        args = Namespace(nx=4, zone=0.5, h_max=1.0, tau_end=0.1, dt=0.01, scheme="bdf2",
+                         map_tau=[0.1], uniform_flux=uni)  # fmt: skip
+        d = out / ("u" if uni else "n")
+        if comm.rank == 0:
+            d.mkdir(exist_ok=True)
+        comm.barrier()
+        spread_run(comm, args, d, 2.0, 1.0, 4, every=0.05)
+        comm.barrier()
+        m = map_profiles(d / "map_W2_H1_L4_nx4_tau0.1.csv")
+        theta = np.genfromtxt(d / "map_W2_H1_L4_nx4_tau0.1.csv", delimiter=",", names=True)
+        tag = "_uniform" if uni else ""
+        p = np.loadtxt(d / f"spread_W2_H1_L4_nx4{tag}_p.csv", delimiter=",", skiprows=1)
+        res[uni] = (m, float(np.abs(theta["theta_right"]).max()), p[:, 1])
+    (m0, th0, p0), (m1, th1, p1) = res[False], res[True]
+    assert m1["P_max"] > 1.0 > m1["P_min"]  # P(y, z) is not uniform with the override
+    assert m1["theta_spread"] <= 1e-12 * th1  # but the wall θ is
+    assert m0["theta_spread"] >= 1e-4 * th0  # without it, the wall θ follows P
+    assert np.abs(p1 - p0).max() >= 1e-6 * np.abs(p0).max()
