@@ -1,6 +1,6 @@
 """The centre mode's growth rate σ per unit τ, per box, from the spread CSVs (§6).
 
-    python benchmarks/plate3d_centre_mode_rates.py [--local] [--out docs/img/plate3d_centre_mode_rates.csv]
+    python benchmarks/plate3d_centre_mode_rates.py [--local] [--out CSV]
 
 Reads the ``--spread`` runs of ``plate3d_regime_converged.py`` (max P/p̄ on the right wall
 every unit τ) listed in :data:`RUNS` and fits, over the window given there (chosen by eye
@@ -17,23 +17,69 @@ model fits). ``rate_min``/``rate_max``: the spread of the local rates inside the
 
 import argparse
 import math
+import re
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 IMG = ROOT / "docs" / "img"
-NEW = ROOT / "results" / "benchmarks" / "plate3d_centre_mode"
 
-#: (csv, W/L, H/L, nx, level, h_max, uniform_flux, window (τ lo, τ hi) or None, regime);
-#: the scan CSV holds several boxes (its W_over_L, H_over_L columns pick one)
+SCAN, W20 = "plate3d_regime_converged_spread_scan.csv", "plate3d_regime_converged_spread_w20.csv"
+NEW = "plate3d_centre_mode_spread"  # this study's runs (copied from results/benchmarks/...)
+
+#: one run per line: its CSV in docs/img (the scan CSV holds several boxes, its W_over_L,
+#: H_over_L columns pick one), W/L, H/L, nx, the flux gain G (the shape 1 + G (P/p̄ − 1):
+#: 1 the model, 0 ``--uniform-flux``), the window (τ lo, τ hi) or None, the regime seen;
+#: all at level 8 (h_zone = L/8); far cells 1 L and shape_tol 1e-4 unless the name says
 RUNS = [
-    (IMG / "plate3d_regime_converged_spread_scan.csv", 8, 8, 16, 8, 1.0, 0, (8, 16), "decays"),
-    (IMG / "plate3d_regime_converged_spread_scan.csv", 20, 8, 16, 8, 1.0, 0, (8, 24), "decays"),
-    (IMG / "plate3d_regime_converged_spread_scan.csv", 12, 12, 16, 8, 1.0, 0, (17, 38),
-     "grows (slowly)"),  # fmt: skip
-    (IMG / "plate3d_regime_converged_spread_w20.csv", 20, 20, 16, 8, 1.0, 0, (12, 24),
-     "grows, wall opens"),  # fmt: skip
+    (SCAN, 8, 8, 16, 1.0, (8, 16), "decays"),
+    (SCAN, 20, 8, 16, 1.0, (8, 24), "decays"),
+    (SCAN, 12, 12, 16, 1.0, (17, 38), "grows (slowly)"),
+    (W20, 20, 20, 16, 1.0, (12, 24), "grows, wall opens"),
+    (f"{NEW}_W20_H20_L8_nx8.csv", 20, 20, 8, 1.0, (12, 24), "grows, wall opens"),
+    (f"{NEW}_W20_H20_L8_nx32.csv", 20, 20, 32, 1.0, (12, 24), "grows, wall opens"),
+    (f"{NEW}_W9_H9_L8_nx16.csv", 9, 9, 16, 1.0, (8, 22), "decays"),
+    (f"{NEW}_W10_H10_L8_nx16.csv", 10, 10, 16, 1.0, (8, 24), "decays"),
+    (f"{NEW}_W11_H11_L8_nx16.csv", 11, 11, 16, 1.0, (12, 31), "decays"),
+    (f"{NEW}_W12_H12_L8_nx32.csv", 12, 12, 32, 1.0, (17, 38), "grows (slowly)"),
+    (f"{NEW}_W12_H12_L8_nx16_hmax0.5.csv", 12, 12, 16, 1.0, None, "settles (constant)"),
+    (f"{NEW}_W20_H10_L8_nx16.csv", 20, 10, 16, 1.0, None, "settles (constant)"),
+    (f"{NEW}_W20_H12_L8_nx16.csv", 20, 12, 16, 1.0, (25, 38), "grows"),
+    (f"{NEW}_W20_H20_L8_nx16_uniform.csv", 20, 20, 16, 0.0, None, "no mode (uniform flux)"),
+    (f"{NEW}_W20_H20_L8_nx16_gain0.5.csv", 20, 20, 16, 0.5, None, "decays (below the edges)"),
+    (f"{NEW}_W20_H20_L8_nx16_gain0.75.csv", 20, 20, 16, 0.75, None, "decays to a floor"),
 ]
+LEVEL = 8
+
+
+def tags(name: str) -> tuple[float, float]:
+    """The far cells h_max and shape_tol of a run, from its file name (_hmax…, _stol…)."""
+    h = re.search(r"_hmax([0-9.e+-]+?)(?:_|\.csv)", name)
+    t = re.search(r"_stol([0-9.e+-]+?)(?:_|\.csv)", name)
+    return (float(h.group(1)) if h else 1.0), (float(t.group(1)) if t else 1e-4)
+
+
+#: the CSV's columns (the first ten the ones the stability analysis reads)
+COLUMNS = (
+    "W_over_L",
+    "H_over_L",
+    "nx",
+    "level",
+    "h_max",
+    "uniform_flux",
+    "sigma",
+    "window_lo",
+    "window_hi",
+    "regime",
+    "sigma_se",
+    "floor",
+    "sigma_direct",
+    "rate_min",
+    "rate_max",
+    "tau_last",
+    "m_last",
+    "source",
+)
 
 
 def read(path, W, H):
@@ -92,23 +138,26 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(IMG / "plate3d_centre_mode_rates.csv"))
     args = ap.parse_args(argv)
     rows = []
-    for path, W, H, nx, level, hmax, uni, win, regime in RUNS:
-        if not Path(path).exists():
+    for name, W, H, nx, gain, win, regime in RUNS:
+        path = IMG / name
+        if not path.exists():
             print(f"missing {path}: skipped", flush=True)
             continue
         t, m = read(path, W, H)
         if args.local:
-            print(f"{Path(path).name} W = {W} H = {H} nx = {nx} uniform = {uni}")
+            print(f"{name} W = {W} H = {H} nx = {nx} flux gain = {gain}")
             local_rates(t, m)
-        row = {"W_over_L": W, "H_over_L": H, "nx": nx, "level": level, "h_max": hmax,
-               "uniform_flux": uni, "sigma": None, "window_lo": None, "window_hi": None,
-               "regime": regime, "sigma_se": None, "floor": None, "sigma_direct": None, "rate_min": None,
-               "rate_max": None, "tau_last": t[-1], "m_last": m[-1],
-               "source": str(Path(path).relative_to(ROOT))}  # fmt: skip
+        row = dict.fromkeys(COLUMNS)
+        h_max, shape_tol = tags(name)
+        row.update({"W_over_L": W, "H_over_L": H, "nx": nx, "level": LEVEL, "h_max": h_max})
+        row["shape_tol"] = shape_tol
+        row.update({"uniform_flux": int(gain == 0.0), "flux_gain": gain, "regime": regime})
+        row.update({"tau_last": t[-1], "m_last": m[-1]})
+        row["source"] = str(Path(path).relative_to(ROOT))
         if win is not None:
             sig, se, fl, direct, rmin, rmax = fit(t, m, *win)
-            row.update({"sigma": sig, "sigma_se": se, "window_lo": win[0], "window_hi": win[1], "floor": fl,
-                        "sigma_direct": direct, "rate_min": rmin, "rate_max": rmax})  # fmt: skip
+            row.update({"sigma": sig, "sigma_se": se, "window_lo": win[0], "window_hi": win[1]})
+            row.update({"floor": fl, "sigma_direct": direct, "rate_min": rmin, "rate_max": rmax})
         rows.append(row)
         print({k: (float(f"{v:.4g}") if isinstance(v, float) else v) for k, v in row.items()})
     write_records(Path(args.out), rows)

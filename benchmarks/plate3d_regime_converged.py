@@ -122,6 +122,8 @@ def base(args, stickslip=False):
          "error_estimate": False}  # fmt: skip
     if stickslip:
         d.update({"eps1": 800.0 / K3, "gamma": G4 / K3, "m0": 0.14 * K3})
+    if getattr(args, "shape_tol", None) is not None:
+        d["shape_tol"] = args.shape_tol
     return d
 
 
@@ -276,8 +278,10 @@ def spread_run(comm, args, out, Wa, A, level, every=1.0):
     """The wall pressure map's spread along one run (the mode p̄ does not see while the wall
     is closed: p̄ = κ θ̄ for any θ in full contact): every ``every`` in τ, p̄, min and max
     of P on the right wall by p̄ (and where the max sits), P at the box's centre by p̄
-    (the quarter's corner y = W/2, z = H/2), and the open fraction of its nodes. Writes spread_*.csv; at the τ of ``args.map_tau`` (multiples of ``every``) the
-    whole wall map (:func:`write_map`)."""
+    (the quarter's corner y = W/2, z = H/2), and the open fraction of its nodes. Writes
+    spread_*.csv; at the τ of ``args.map_tau`` (multiples of ``every``) the whole wall map
+    (:func:`write_map`). Also p̄ at every step against the κ-scaled layer's on the same
+    steps (spread_*_p.csv) and its ``tau_depart`` (printed)."""
     import numpy as np
 
     from fe_frog.config.scene import Scene
@@ -327,8 +331,10 @@ def spread_run(comm, args, out, Wa, A, level, every=1.0):
 
 def _h_tag(args) -> str:
     """The far-cell size and step in a spread file's name where they are not the defaults."""
+    tol = getattr(args, "shape_tol", None)
     return (f"_hmax{args.h_max:g}" if args.h_max != 1.0 else "") + (
-        f"_dt{args.dt:g}" if args.dt != 0.01 else "")
+        f"_dt{args.dt:g}" if args.dt != 0.01 else "") + (
+        f"_stol{tol:g}" if tol is not None else "")
 
 
 def sized_mesh(comm, args, Wa, A):
@@ -484,6 +490,8 @@ def main(argv=None) -> int:
                     help="with --spread: the experiment s = P/p̄ ≡ 1 (flux_gain 0)")
     ap.add_argument("--flux-gain", type=float, default=1.0,
                     help="with --spread: the flux shape 1 + G (P/p̄ − 1) (flux_gain)")
+    ap.add_argument("--shape-tol", type=float, default=None,
+                    help="the scene's shape_tol (default: the scene default, 1e-4)")
     ap.add_argument("--table-only", action="store_true")
     ap.add_argument("--join", nargs="+", default=None, metavar="DIR",
                     help="with --table-only: the rows.csv of these output folders too")
