@@ -25,11 +25,13 @@ ROOT = Path(__file__).resolve().parents[1]
 IMG = ROOT / "docs" / "img"
 
 SCAN, W20 = "plate3d_regime_converged_spread_scan.csv", "plate3d_regime_converged_spread_w20.csv"
+C = "P_centre_over_p"  # P at the box's centre (where max P sits only when the mode dominates)
 NEW = "plate3d_centre_mode_spread"  # this study's runs (copied from results/benchmarks/...)
 
 #: one run per line: its CSV in docs/img (the scan CSV holds several boxes, its W_over_L,
 #: H_over_L columns pick one), W/L, H/L, nx, the flux gain G (the shape 1 + G (P/p̄ − 1):
-#: 1 the model, 0 ``--uniform-flux``), the window (τ lo, τ hi) or None, the regime seen;
+#: 1 the model, 0 ``--uniform-flux``), the window (τ lo, τ hi) or None, the regime seen,
+#: optionally the column fitted (default max P/p̄; P_centre_over_p: P at the box's centre);
 #: all at level 8 (h_zone = L/8); far cells 1 L and shape_tol 1e-4 unless the name says
 RUNS = [
     (SCAN, 8, 8, 16, 1.0, (8, 16), "decays"),
@@ -38,16 +40,21 @@ RUNS = [
     (W20, 20, 20, 16, 1.0, (12, 24), "grows, wall opens"),
     (f"{NEW}_W20_H20_L8_nx8.csv", 20, 20, 8, 1.0, (12, 24), "grows, wall opens"),
     (f"{NEW}_W20_H20_L8_nx32.csv", 20, 20, 32, 1.0, (12, 24), "grows, wall opens"),
+    (f"{NEW}_W20_H20_L8_nx16_stol1e-06.csv", 20, 20, 16, 1.0, (12, 24), "grows"),
+    (f"{NEW}_W8_H8_L8_nx16_stol1e-06.csv", 8, 8, 16, 1.0, (8, 29), "decays"),
     (f"{NEW}_W9_H9_L8_nx16.csv", 9, 9, 16, 1.0, (8, 22), "decays"),
     (f"{NEW}_W10_H10_L8_nx16.csv", 10, 10, 16, 1.0, (8, 24), "decays"),
     (f"{NEW}_W11_H11_L8_nx16.csv", 11, 11, 16, 1.0, (12, 31), "decays"),
     (f"{NEW}_W12_H12_L8_nx32.csv", 12, 12, 32, 1.0, (17, 38), "grows (slowly)"),
+    (f"{NEW}_W12_H12_L8_nx16_stol1e-06.csv", 12, 12, 16, 1.0, (21, 38), "grows (slowly)"),
     (f"{NEW}_W12_H12_L8_nx16_hmax0.5.csv", 12, 12, 16, 1.0, None, "settles (constant)"),
+    (f"{NEW}_W12_H12_L8_nx16_hmax0.5_stol1e-06.csv", 12, 12, 16, 1.0, (19, 30), "decays (slowly)"),
     (f"{NEW}_W20_H10_L8_nx16.csv", 20, 10, 16, 1.0, None, "settles (constant)"),
     (f"{NEW}_W20_H12_L8_nx16.csv", 20, 12, 16, 1.0, (25, 38), "grows"),
     (f"{NEW}_W20_H20_L8_nx16_uniform.csv", 20, 20, 16, 0.0, None, "no mode (uniform flux)"),
     (f"{NEW}_W20_H20_L8_nx16_gain0.5.csv", 20, 20, 16, 0.5, None, "decays (below the edges)"),
     (f"{NEW}_W20_H20_L8_nx16_gain0.75.csv", 20, 20, 16, 0.75, None, "decays to a floor"),
+    (f"{NEW}_W20_H20_L8_nx16_stol1e-06_gain0.75.csv", 20, 20, 16, 0.75, (12, 20), "decays", C),
 ]
 LEVEL = 8
 
@@ -82,14 +89,14 @@ COLUMNS = (
 )
 
 
-def read(path, W, H):
+def read(path, W, H, col="P_max_over_p"):
     import csv
 
     with open(path) as f:
         rows = list(csv.DictReader(f))
     if rows and "W_over_L" in rows[0]:
         rows = [r for r in rows if float(r["W_over_L"]) == W and float(r["H_over_L"]) == H]
-    return [float(r["tau"]) for r in rows], [float(r["P_max_over_p"]) - 1.0 for r in rows]
+    return [float(r["tau"]) for r in rows], [float(r[col]) - 1.0 for r in rows]
 
 
 def slope(x, y):
@@ -138,12 +145,12 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(IMG / "plate3d_centre_mode_rates.csv"))
     args = ap.parse_args(argv)
     rows = []
-    for name, W, H, nx, gain, win, regime in RUNS:
+    for name, W, H, nx, gain, win, regime, *col in RUNS:
         path = IMG / name
         if not path.exists():
             print(f"missing {path}: skipped", flush=True)
             continue
-        t, m = read(path, W, H)
+        t, m = read(path, W, H, *col)
         if args.local:
             print(f"{name} W = {W} H = {H} nx = {nx} flux gain = {gain}")
             local_rates(t, m)
@@ -151,6 +158,7 @@ def main(argv=None) -> int:
         h_max, shape_tol = tags(name)
         row.update({"W_over_L": W, "H_over_L": H, "nx": nx, "level": LEVEL, "h_max": h_max})
         row["shape_tol"] = shape_tol
+        row["quantity"] = col[0] if col else "P_max_over_p"
         row.update({"uniform_flux": int(gain == 0.0), "flux_gain": gain, "regime": regime})
         row.update({"tau_last": t[-1], "m_last": m[-1]})
         row["source"] = str(Path(path).relative_to(ROOT))
