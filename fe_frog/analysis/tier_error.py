@@ -168,7 +168,9 @@ def decision_line(est: dict, rtol: float, head: str, term: str, work: str, taken
 #: (p̄ = κθ̄ while the wall is closed, so neither the layer nor the static estimate sees
 #: it). At W = H = 8 L and at W = 20 L, H = 8 L it decays (steady sliding); at W = H = 12 L
 #: it grows by about 1 % per unit τ; at W = H = 20 L it grows by 25-30 % per unit τ and the
-#: wall opens at τ ≈ 26 (steady sliding is left). Between 8 L and 12 L nothing was run.
+#: wall opens at τ ≈ 26 (steady sliding is left). Squares of 9-11 L decay (σ = −0.24 to
+#: −0.053), 20 × 10 is marginal (σ ≈ −0.007) and 20 × 12 grows (σ = +0.091); the 12 L sign
+#: turns with the far cells, so the threshold is not converged in the plane.
 WIDE_BOX = 8.0
 
 
