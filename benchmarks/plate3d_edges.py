@@ -31,6 +31,16 @@ Writes ``OUT.csv`` (the rows) and ``OUT.json`` (rows, rates, the command); ``--f
 joins earlier runs' rows (e.g. an n = 64 box, 3.4 GB, run alone) and tabulates them.
 ``--refine R --zone d`` bisects the cells within d of the wall edges R times (the
 unilateral contact line lies there).
+
+``--zone-h H [H ...]`` (values such as ``1/12`` or ``0.05``) runs a non-nested family at
+fixed bulk: per H, the y and z lines of the quarter have round(d/H) equal cells in the zone
+(0, d) (d = ``--zone``, the row's ``h_zone`` = d/round(d/H)) and cells of the bulk size 2/n
+on (d, 1) (:func:`~fe_frog.core.grading.zone_nodes`); x keeps the ``--n``, ``--refine``
+lines on every row, so only the contact line's resolution varies. The rows are fitted with
+p̄(h) = p* + C h^q (:mod:`fe_frog.analysis.rate_fit`: q from the ranges of p̄ in bands
+of h, the upper envelope of |p̄ − p*|, free least squares, a bootstrap over the meshes),
+as are P at the centre, the lift-off width and the open fraction (docs/plate3d.md §5).
+``--from-json`` with ``--zone-h`` rows refits them.
 """
 
 import argparse
@@ -58,6 +68,31 @@ def quarter_box(comm, n: int, layers: int, full: bool = False, zone: float = 0.0
     ys = graded_nodes(0.0, 1.0, n // 2, layers, ends="a", **kw)
     msh, ft = tensor_box(comm, xs, ys, ys)
     return msh, quarter_tags(msh, ft)  # rollers on y = 1, z = 1 with sides = ends = "constrained"
+
+
+def zone_box(comm, n: int, zone: float, refine: int, h_zone: float):
+    """The quarter box of a ``--zone-h`` row: x as :func:`quarter_box`, y and z
+    :func:`~fe_frog.core.grading.zone_nodes` (bulk cells 2/n), rollers on y = 1, z = 1."""
+    from fe_frog.core.grading import zone_nodes
+    from fe_frog.models.plate3d.mesh import graded_nodes, quarter_tags, tensor_box
+
+    xs = graded_nodes(-1.0, 1.0, n, 0, zone=zone, refine=refine)
+    ys = zone_nodes(1.0, zone, h_zone, 2.0 / n)
+    msh, ft = tensor_box(comm, xs, ys, ys)
+    return msh, quarter_tags(msh, ft)
+
+
+def _fraction(text: str) -> float:
+    """A ``--zone-h`` value: a float or a fraction such as ``1/12``."""
+    from fractions import Fraction
+
+    try:
+        v = float(Fraction(text))
+    except (ValueError, ZeroDivisionError) as exc:
+        raise argparse.ArgumentTypeError(f"not a number or fraction: {text!r}") from exc
+    if v <= 0.0:
+        raise argparse.ArgumentTypeError(f"must be > 0: {text!r}")
+    return v
 
 
 def hat_weights(nodes, upto: float):
@@ -129,9 +164,12 @@ def wall_quantities(w, full: bool, contact: str) -> dict:
 
 
 def _family(r: dict) -> tuple:
-    """The mesh family of a row: (refine, zone) -- rows of one family differ by n, layers."""
+    """The mesh family of a row: (refine, zone) -- rows of one family differ by n, layers.
+
+    ``--zone-h`` rows (many h_zone at one n) are a family of their own per h_zone."""
     k = r.get("refine", 0)
-    return (k, r.get("zone", 0.0) if k else 0.0)
+    fam = (k, r.get("zone", 0.0) if k or r.get("zone_h") else 0.0)
+    return (*fam, r["h_zone"]) if r.get("zone_h") else fam
 
 
 def observed_rates(rows: list[dict], keys: list[str]) -> list[dict]:
@@ -168,6 +206,22 @@ def layer_factors(rows: list[dict], keys: list[str]) -> list[dict]:
             for key in keys:
                 rec[key] = b[key] - a[key]
             out.append(rec)
+    return out
+
+
+def zone_fits(rows: list[dict], contact: str, samples: int = 1000) -> list[dict]:
+    """The ``--zone-h`` rows' fits in h_zone per (n, refine, zone) family with at least 4
+    distinct h_zone (:func:`fe_frog.analysis.rate_fit.fit_rows`)."""
+    from fe_frog.analysis.rate_fit import fit_rows
+
+    keys = ["pbar", "P_centre"]
+    if contact == "unilateral":
+        keys += ["liftoff_width", "open_fraction"]
+    out = []
+    for fam in sorted({(r["n"], r["refine"], r["zone"]) for r in rows if r.get("zone_h")}):
+        sel = [r for r in rows if r.get("zone_h") and (r["n"], r["refine"], r["zone"]) == fam]
+        for rec in fit_rows(sel, "h_zone", keys, samples=samples):
+            out.append({"n": fam[0], "refine": fam[1], "zone": fam[2], **rec})
     return out
 
 
@@ -209,6 +263,16 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--zone", type=float, default=0.5, help="the refined zone's depth [L]")
     ap.add_argument(
+        "--zone-h",
+        type=_fraction,
+        nargs="+",
+        default=[],
+        metavar="H",
+        help="a non-nested family: y, z cells d/round(d/H) in the zone d, 2/n beyond "
+        "(x from --n, --refine); then the fits p(h) = p* + C h^q",
+    )
+    ap.add_argument("--samples", type=int, default=1000, help="--zone-h fits: bootstrap samples")
+    ap.add_argument(
         "--from-json",
         nargs="+",
         default=[],
@@ -223,6 +287,9 @@ def main(argv=None) -> int:
         ap.error(
             "--n: even integers >= 2 (a multiple of 8 for the node at y = 0.25); --layers >= 0"
         )
+    if args.zone_h and (args.full or args.layers != [0] or not 0.0 < args.zone < 1.0
+                        or any(h > args.zone for h in args.zone_h)):  # fmt: skip
+        ap.error("--zone-h: the quarter only, --layers 0, 0 < --zone < 1, every H <= --zone")
     comm = MPI.COMM_WORLD
     out = Path(args.out or f"results/benchmarks/plate3d_edges_{args.contact}")
     held = "free" if args.full else "constrained"
@@ -231,25 +298,35 @@ def main(argv=None) -> int:
     for name in args.from_json:  # earlier runs' rows, tabulated with this run's
         rows += [{k: float("nan") if v is None else v for k, v in r.items()}
                  for r in json.loads(Path(name).read_text())["rows"]]  # fmt: skip
-    for n in [] if args.from_json else args.n:
-        for k in args.layers:
-            t0 = time.perf_counter()
+    runs = [(n, k, None) for n in args.n for k in args.layers]
+    if args.zone_h:
+        runs = [(n, 0, h) for n in args.n for h in args.zone_h]
+    for n, k, hz in [] if args.from_json else runs:
+        t0 = time.perf_counter()
+        if hz is None:
             msh, ft = quarter_box(comm, n, k, args.full, args.zone, args.refine)
-            sb = StaticBox(msh, ft, size, size, sides=held, ends=held, contact=args.contact)
-            w = sb.solve(lambda x: np.cosh(5.0 * x[0]) / np.cosh(5.0))
-            dofs = sb.W.dofmap.index_map.size_global * 3
             h_f = 2.0 / n / 2**args.refine
-            row = {"n": n, "refine": args.refine, "zone": args.zone if args.refine else 0.0,
-                   "layers": k, "h": 2.0 / n, "h_zone": h_f,
-                   "h_min": h_f / 2**k, "dofs": dofs}  # fmt: skip
-            row.update(wall_quantities(w, args.full, args.contact))
-            row["ok"] = bool(args.contact == "unilateral" or abs(row["pbar"] - 1.0) < 1e-9)
-            row["seconds"] = time.perf_counter() - t0
-            rows.append(row)
-            if comm.rank == 0:
-                print(", ".join(f"{a} = {v:.10g}" if isinstance(v, float) else f"{a} = {v}"
-                                for a, v in row.items()), flush=True)  # fmt: skip
-            sb.destroy()
+        else:
+            msh, ft = zone_box(comm, n, args.zone, args.refine, hz)
+            h_f = args.zone / max(1, round(args.zone / hz))
+        sb = StaticBox(msh, ft, size, size, sides=held, ends=held, contact=args.contact)
+        w = sb.solve(lambda x: np.cosh(5.0 * x[0]) / np.cosh(5.0))
+        dofs = sb.W.dofmap.index_map.size_global * 3
+        row = {"n": n, "refine": args.refine,
+               "zone": args.zone if args.refine or hz else 0.0,
+               "layers": k, "h": 2.0 / n, "h_zone": h_f,
+               "h_min": h_f / 2**k, "dofs": dofs}  # fmt: skip
+        if hz is not None:
+            row["zone_h"] = True
+            row["h_x"] = 2.0 / n / 2**args.refine
+        row.update(wall_quantities(w, args.full, args.contact))
+        row["ok"] = bool(args.contact == "unilateral" or abs(row["pbar"] - 1.0) < 1e-9)
+        row["seconds"] = time.perf_counter() - t0
+        rows.append(row)
+        if comm.rank == 0:
+            print(", ".join(f"{a} = {v:.10g}" if isinstance(v, float) else f"{a} = {v}"
+                            for a, v in row.items()), flush=True)  # fmt: skip
+        sb.destroy()
     good = [r for r in rows if r["ok"]]
     keys = ["pbar", "P_centre", "P_y025", "P_band", "P_mid_edge", "P_corner"]
     if args.contact == "unilateral":
@@ -257,6 +334,7 @@ def main(argv=None) -> int:
     # p̄ of the bilateral box is exact (round-off has no rate)
     rates = observed_rates(good, keys[1:] if args.contact == "bilateral" else keys)
     factors = layer_factors(good, keys)
+    fits = zone_fits(good, args.contact, args.samples)
     if comm.rank == 0:
         cols = ["n", "refine", "zone", "layers", "h_zone", "h_min", "dofs", *keys, "ok", "seconds"]
         print("\nrows (pressures by kappa theta_bar, right wall):\n" + _table(rows, cols))
@@ -270,11 +348,19 @@ def main(argv=None) -> int:
         if factors:
             print("\nincrements between successive layers at fixed n:\n"
                   + _table(factors, ["refine", "zone", "n", "layers", *keys]))  # fmt: skip
+        if fits:
+            cols = ["n", "refine", "zone", "quantity", "meshes", "per", "q_range",
+                    "q_range_ci_lo", "q_range_ci_hi", "v_star_range", "v_star_range_ci_lo",
+                    "v_star_range_ci_hi", "v_star_fine", "v_star_fine_bar", "q_env",
+                    "q_env_ci_lo", "q_env_ci_hi", "q", "q_ci_lo", "q_ci_hi", "v_star",
+                    "v_star_ci_lo", "v_star_ci_hi", "bound_share", "rms"]  # fmt: skip
+            print("\n--zone-h fits v(h_zone) = v* + C h_zone^q (95 % bootstrap intervals):\n"
+                  + _table(fits, cols))  # fmt: skip
         out.parent.mkdir(parents=True, exist_ok=True)
         write_records(str(out) + ".csv", rows)
         doc = {"command": "python benchmarks/plate3d_edges.py " + " ".join(sys.argv[1:]
                if argv is None else argv), "rows": rows, "rates": rates,
-               "layer_increments": factors}  # fmt: skip
+               "layer_increments": factors, "fits": fits}  # fmt: skip
         Path(str(out) + ".json").write_text(json.dumps(_no_nan(doc), indent=1, allow_nan=False))
         print(f"\nwrote {out}.csv, {out}.json")
     return 0

@@ -8,6 +8,8 @@
 * :func:`face_nodes`: :func:`edge_nodes` from both ends of (0, length), mirrored about the
   middle: the whole box on the §6 quarter's nodes (the scene keys ``mesh_edge_zone``,
   ``mesh_edge_h``, ``mesh_edge_hmax``, docs/plate3d.md §1).
+* :func:`zone_nodes`: equal cells h_zone on (0, zone), fixed bulk cells beyond: a
+  non-nested family in h_zone at fixed bulk (the unilateral rates of docs/plate3d.md §5).
 * :func:`structured_lines`: the node lines of a scene's structured plate mesh.
 
 The plate meshes (fe_frog/models/plate2d/mesh.py, plate3d/mesh.py) place their lattice
@@ -21,7 +23,15 @@ from collections.abc import Mapping
 
 import numpy as np
 
-__all__ = ["edge_h", "edge_nodes", "face_nodes", "graded_nodes", "structured_lines", "wall_nodes"]
+__all__ = [
+    "edge_h",
+    "edge_nodes",
+    "face_nodes",
+    "graded_nodes",
+    "structured_lines",
+    "wall_nodes",
+    "zone_nodes",
+]
 
 
 def graded_nodes(
@@ -114,6 +124,22 @@ def face_nodes(length: float, h_edge: float, zone: float, h_max: float = 1.0) ->
     """
     s = edge_nodes(0.5 * length, h_edge, zone, max(h_max, h_edge))
     return np.concatenate([s, (length - s[::-1])[1:]])
+
+
+def zone_nodes(length: float, zone: float, h_zone: float, h_bulk: float) -> np.ndarray:
+    """Nodes of (0, length): equal cells h_zone on (0, zone), fixed cells beyond.
+
+    m = round(zone/h_zone) equal cells on (0, zone), then max(1, round((length −
+    zone)/h_bulk)) equal cells on (zone, length). The zone's end and the bulk nodes do not
+    depend on ``h_zone``: varying it (not only by halvings: the cell is zone/m for any
+    whole m) changes the cells at s = 0 alone.
+    """
+    if not (0.0 < zone < length and 0.0 < h_zone <= zone and h_bulk > 0.0):
+        raise ValueError(f"zone_nodes: 0 < zone < length, 0 < h_zone <= zone, h_bulk > 0 "
+                         f"(got {length}, {zone}, {h_zone}, {h_bulk})")  # fmt: skip
+    m = max(1, round(zone / h_zone))
+    k = max(1, round((length - zone) / h_bulk))
+    return np.concatenate([np.linspace(0.0, zone, m + 1), np.linspace(zone, length, k + 1)[1:]])
 
 
 def edge_h(v: Mapping) -> float:
