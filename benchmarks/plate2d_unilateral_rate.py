@@ -123,9 +123,14 @@ def main(argv=None) -> int:
         cmd = "python benchmarks/plate2d_unilateral_rate.py " + " ".join(
             sys.argv[1:] if argv is None else argv
         )
-        doc = {"command": cmd, "rows": rows, "fits": [
-            {k: None if isinstance(v, float) and v != v else v for k, v in f.items()}
-            for f in fits]}  # fmt: skip  (JSON has no NaN: a rate the bands cannot give)
+        doc = {
+            "command": cmd,
+            "rows": rows,
+            "fits": [
+                {k: None if isinstance(v, float) and v != v else v for k, v in f.items()}
+                for f in fits
+            ],
+        }  # fmt: skip  (JSON has no NaN: a rate the bands cannot give)
         Path(str(out) + ".json").write_text(json.dumps(doc, indent=1, allow_nan=False))
         print(f"\nwrote {out}.csv, {out}.json")
     return 0
