@@ -43,8 +43,9 @@ import numpy as np
 
 from fe_frog.config.scene import Scene
 
-__all__ = ["FACTOR", "SAMPLES", "SHARE", "consider_layer", "describe", "estimate_layer_error",
-           "perturbed_quantities", "tier_line"]
+__all__ = ["FACTOR", "SAMPLES", "SHARE", "centre_mode_states", "centre_wavenumber",
+           "consider_layer", "describe", "estimate_layer_error", "perturbed_quantities",
+           "plate_box", "tier_line"]
 
 #: At most this many unilateral static solves (the steps of largest bilateral tension).
 SAMPLES = 16
@@ -182,20 +183,44 @@ WIDE_BOX = 8.0
 TEI_MARGIN = 0.1
 
 
-def _centre_mode(scene: Scene, model: str, W: float, H: float) -> str | None:
-    """Why the TEI says the layer may miss an in-plane mode of this plate (None: it won't)."""
+def plate_box(scene: Scene) -> tuple[str, float, float]:
+    """(the plate model, W/L, H/L) of a plate scene (W/L of a 2-D section: its default)."""
+    from fe_frog.analysis.tiers import _width, full_model
+
+    v = scene.values
+    H = v["H"] / scene.params.L if v["H"] is not None else float(v["aspect"])
+    return full_model(scene), _width(scene), H
+
+
+def centre_wavenumber(model: str, W: float, H: float) -> float:
+    """k of the plate's centre mode (fe_frog/analysis/tei.py, docs/plate3d.md §6).
+
+    The box's one bump across W and H (:func:`~fe_frog.analysis.tei.box_wavenumber`); the
+    x-z section's varies along z only, with the same wavelength 1.25 H.
+    """
+    from fe_frog.analysis import tei
+
+    return tei.box_wavenumber(W, H) if model == "plate3d" else 2.0 * math.pi / (1.25 * H)
+
+
+def centre_mode_states(scene: Scene) -> tuple[str, float, float, float, list]:
+    """(model, W, H, k, the sliding states of the κ-scaled layer) for the centre mode."""
     from fe_frog.analysis import tei
     from fe_frog.analysis.tiers import plate_kappa
 
-    p = scene.params
-    states = tei.sliding_states(p, scene.friction, plate_kappa(scene))
+    model, W, H = plate_box(scene)
+    states = tei.sliding_states(scene.params, scene.friction, plate_kappa(scene))
+    return model, W, H, centre_wavenumber(model, W, H), states
+
+
+def _centre_mode(scene: Scene) -> str | None:
+    """Why the TEI says the layer may miss an in-plane mode of this plate (None: it won't)."""
+    from fe_frog.analysis import tei
+
+    model, W, H, k, states = centre_mode_states(scene)
     if not states:
         return None  # no sliding state to perturb: a plate that always sticks
-    if model == "plate3d":
-        k = tei.box_wavenumber(W, H)
-    else:  # the x-z section: its mode varies along z only
-        k = 2.0 * math.pi / (1.25 * H)
-    sigma = max(tei.growth_rate(k, st.Bi, st.a, p.nu1).sigma for st in states)
+    sigma = max(tei.growth_rate(k, st.Bi, st.a, scene.params.nu1).sigma for st in states)
     if sigma <= -TEI_MARGIN:
         return None
     size = f"W/L = {W:g}, H/L = {H:g}" if model == "plate3d" else f"H/L = {H:g}"
@@ -215,12 +240,7 @@ def _wide_box(scene: Scene) -> str | None:
     Two guards: the measured one (a 3-D box with W/L and H/L both above
     :data:`WIDE_BOX`) and the predicted one (:func:`_centre_mode`, any plate).
     """
-    from fe_frog.analysis.tiers import _width, full_model
-
-    model = full_model(scene)
-    v = scene.values
-    W = _width(scene)
-    H = v["H"] / scene.params.L if v["H"] is not None else float(v["aspect"])
+    model, W, H = plate_box(scene)
     if model == "plate3d" and min(W, H) > WIDE_BOX:
         return (
             f"the κ-scaled 1-D layer is not offered for a box this wide and high (W/L = "
@@ -229,7 +249,7 @@ def _wide_box(scene: Scene) -> str | None:
             "non-uniform wall pressure that the layer and the static lift-off estimate "
             "cannot see (docs/plate3d.md §6); the plate tier is kept"
         )
-    return _centre_mode(scene, model, W, H)
+    return _centre_mode(scene)
 
 
 def consider_layer(comm, scene: Scene, tier, rtol: float, quantities, hook, cycles):

@@ -20,6 +20,10 @@ Thresholds (non-dimensional, the paper's scales: x in units of L, τ in units of
 * :data:`GRID_LOCK_STEPS`: a period within this many steps of an integer number of fixed
   steps is locked to the step grid.
 * an estimated error above the requested ``accuracy.rtol``.
+* :data:`SHAPE_GAIN_GAP`: a plate (plate2d, plate3d) whose centre mode has a static gain G
+  (:func:`fe_frog.analysis.tei.static_gain` about the sliding state) within this of 1:
+  the lazily updated flux shape can hold that mode at up to ``shape_tol``/|1 − G| of
+  P/p̄ (docs/plate3d.md §6), ten times or more what ``shape_tol`` promises.
 """
 
 from __future__ import annotations
@@ -32,9 +36,12 @@ __all__ = [
     "DT_THERMAL_FRACTION",
     "GRID_LOCK_STEPS",
     "LUMPED_BI_MAX",
+    "SHAPE_GAIN_GAP",
+    "centre_mode_gain",
     "fastest_phase",
     "grid_locked",
     "run_warnings",
+    "shape_tol_warning",
 ]
 
 LUMPED_BI_MAX = 0.1
@@ -42,6 +49,7 @@ CELLS_PER_DEPTH = 2.0
 DT_PHASE_FRACTION = 0.05
 DT_THERMAL_FRACTION = 0.5
 GRID_LOCK_STEPS = 1e-5
+SHAPE_GAIN_GAP = 0.1
 
 
 def grid_locked(period: float | None, dt: float | None) -> bool:
@@ -61,6 +69,51 @@ def fastest_phase(diag: dict) -> float | None:
     if diag.get("period"):
         return 0.5 * diag["period"]
     return None
+
+
+def centre_mode_gain(scene) -> tuple[float, float] | None:
+    """(k, G): the plate's centre mode and its static gain nearest 1 over the sliding states.
+
+    G = a P1 of the κ-scaled layer under a frozen unit flux shape of that mode
+    (:func:`fe_frog.analysis.tei.static_gain`; G = 1 where the mode's growth rate is 0).
+    A frozen shape s settles at P1 ≈ G s, so the lazy shape update holds the mode while
+    |1 − G| × amplitude < ``shape_tol``. None when the plate has no sliding state.
+    """
+    from fe_frog.analysis import tei
+    from fe_frog.analysis.tier_error import centre_mode_states
+
+    _, _, _, k, states = centre_mode_states(scene)
+    gains = [tei.static_gain(k, st.Bi, st.a, scene.params.nu1) for st in states]
+    return (k, min(gains, key=lambda g: abs(1.0 - g))) if gains else None
+
+
+def shape_tol_warning(scene, regime: str | None) -> str | None:
+    """The ``shape_tol`` warning of a plate scene (None: its centre mode is not near G = 1).
+
+    Not given for a stick-slip run (no steady base state: the linear analysis does not
+    apply), a plate that has no sliding state, walls beyond the paper's (the analysis has
+    the paper's walls) or ``shape_tol`` = 0 (every stage re-solves its shape).
+    """
+    from fe_frog.physics.walls import walls_active
+
+    v = scene.values
+    tol = float(v["shape_tol"])
+    if tol == 0.0 or regime == "stick-slip" or walls_active(v):
+        return None
+    kg = centre_mode_gain(scene)
+    if kg is None or abs(1.0 - kg[1]) >= SHAPE_GAIN_GAP:
+        return None
+    k, G = kg
+    gap = abs(1.0 - G)
+    bound = tol / gap if gap > 0.0 else math.inf
+    return (
+        f"warning: shape_tol: the plate's centre mode (k = {k:.3g}; fe_frog/analysis/tei.py) "
+        f"has a static gain G = {G:.4g} about the sliding state, within {SHAPE_GAIN_GAP:g} of "
+        f"1: the lazily updated flux shape can hold it at up to shape_tol/|1 - G| = "
+        f"{bound:.2g} of P/p_bar (shape_tol = {tol:g}) instead of letting it decay or grow; "
+        f"for its rate or a box near the stability margin use shape_tol <= {tol * gap:.1g} "
+        "(docs/plate3d.md §6)"
+    )
 
 
 def run_warnings(scene, model: dict, diag: dict, stepping: dict,
@@ -134,6 +187,10 @@ def run_warnings(scene, model: dict, diag: dict, stepping: dict,
             f"warning: dt: the period {diag['period']:.10g} is locked to the step grid "
             f"(= {n} dt): it converges at O(dt), not at the scheme's order; refine dt"
         )
+    if name in ("plate2d", "plate3d"):
+        w = shape_tol_warning(scene, diag.get("regime"))
+        if w:
+            out.append(w)
     for w in (plan or {}).get("warnings", []):
         out.append(f"warning: model auto: {w}")
     if est.get("method", "none") == "none":
