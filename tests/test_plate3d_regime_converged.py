@@ -55,19 +55,24 @@ def test_the_quarter_run_is_the_whole_box_run(comm):
     assert np.abs(p_whole - p_bil).max() >= 3e-3 * scale  # it lifts off
 
 
+def _bench(comm, tmp_path_factory, name):
+    """(map_profiles, spread_run) of benchmarks/plate3d_regime_converged.py, a shared tmp dir."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        from plate3d_regime_converged import map_profiles, spread_run
+    finally:
+        sys.path.pop(0)
+    out = tmp_path_factory.mktemp(name) if comm.rank == 0 else None
+    return map_profiles, spread_run, Path(comm.bcast(str(out) if out else None, root=0))
+
+
 def test_the_wall_map_is_the_spread_s_wall(comm, tmp_path_factory):
     """``--spread --map-tau``: the map written at a τ is the wall the spread row of that τ
     summarizes (the same max P/p̄ and its place), on the quarter's (ny + 1)(nz + 1) nodes,
     and the two walls carry the same P (case 4 is symmetric in x)."""
     from argparse import Namespace
 
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    try:
-        from plate3d_regime_converged import map_profiles, spread_run
-    finally:
-        sys.path.pop(0)
-    out = tmp_path_factory.mktemp("map") if comm.rank == 0 else None
-    out = Path(comm.bcast(str(out) if out else None, root=0))
+    map_profiles, spread_run, out = _bench(comm, tmp_path_factory, "map")
     args = Namespace(nx=4, zone=0.5, h_max=1.0, tau_end=0.1, dt=0.01, scheme="bdf2",
                      map_tau=[0.05])  # fmt: skip
     spread_run(comm, args, out, 2.0, 1.0, 4, every=0.05)
@@ -93,13 +98,7 @@ def test_the_uniform_flux_experiment_cuts_the_feedback(comm, tmp_path_factory):
     override, 3.4e-2 without; p̄ apart by 2.6e-3 of max p̄."""
     from argparse import Namespace
 
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    try:
-        from plate3d_regime_converged import map_profiles, spread_run
-    finally:
-        sys.path.pop(0)
-    out = tmp_path_factory.mktemp("uniform") if comm.rank == 0 else None
-    out = Path(comm.bcast(str(out) if out else None, root=0))
+    map_profiles, spread_run, out = _bench(comm, tmp_path_factory, "uniform")
     res = {}
     for uni in (False, True):
         args = Namespace(nx=4, zone=0.5, h_max=1.0, tau_end=0.1, dt=0.01, scheme="bdf2",
