@@ -407,7 +407,10 @@ SPEC: dict[str, SceneKey] = {
     "shape_tol": SceneKey("plate", 1e-4, _num(0.0, 1.0), "max change of P/p̄ before re-solving"),
     "contact_tol": SceneKey("plate", 1e-9, _num(0.0, 1e-2), "active-set tolerance (relative)"),
     "heat_solver": SceneKey(
-        "plate", "mumps", _choice("mumps", "cg-gamg", "cg-jacobi"), "2-D heat solver"
+        "plate", "auto", _choice("auto", "mumps", "cg-gamg", "cg-jacobi"),
+        "plate heat solver; auto: mumps in 2-D; in 3-D per operator (per c and open set) "
+        "cg-jacobi where its stiffness number c max(Kt_ii/m_i) is small, cg-gamg above "
+        "(fe_frog/core/solver_costs.py, docs/plate3d.md §7)",
     ),
     "elastic_solver": SceneKey(
         "plate", "auto", _choice("auto", "mumps", "cg-gamg"),

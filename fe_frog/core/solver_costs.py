@@ -30,7 +30,10 @@ import math
 import os
 from dataclasses import dataclass
 
-__all__ = ["MEASURED", "MEMORY_SHARE", "OUTRIGHT", "SolverChoice", "SolverCosts", "choose"]
+__all__ = [
+    "HEAT_JACOBI_SIGMA", "MEASURED", "MEMORY_SHARE", "OUTRIGHT", "SolverChoice", "SolverCosts",
+    "choose", "heat_choice", "heat_rule_why",
+]  # fmt: skip
 
 #: The quiet 1-rank measurements: elastic dofs -> (MUMPS set-up [s], MUMPS solve [s],
 #: MUMPS peak RSS [GiB], GAMG set-up [s], GAMG solve [s]) (docs/plate3d.md §7).
@@ -151,3 +154,31 @@ def choose(dofs: int, *, ranks: int = 1, mumps_max: int, memory_gib: float | Non
         f"(predicted set-up {c.mumps_setup:.3g} s against {c.gamg_setup:.3g} s, a solve "
         f"{c.mumps_solve:.3g} s against {c.gamg_solve:.3g} s)",
     )  # fmt: skip
+
+
+# ---------------------------------------------------------------------------- heat (3-D)
+#: ``heat_solver = "auto"`` in 3-D, per operator A = M + c Kt (one per c and open set): CG +
+#: point Jacobi where its stiffness number σ = c max_i (Kt_ii / m_i) is at most
+#: HEAT_JACOBI_SIGMA[0] · (heat dofs / 1e5) ** HEAT_JACOBI_SIGMA[1], CG + GAMG above
+#: (benchmarks/plate3d_heat_solvers.py, docs/plate3d.md §7). Jacobi needs no set-up and
+#: O(sqrt σ) iterations (bounded by Kt's own conditioning as c grows), GAMG a hierarchy and
+#: about 10 iterations at every c; MUMPS's solve was no faster than the better of the two
+#: at any measured size or c on 1 rank, and its factorization costs 10-100 × GAMG's set-up.
+HEAT_JACOBI_SIGMA = (60.0, 0.0)
+
+
+def heat_rule_why() -> str:
+    """The 3-D heat rule in one line (describe())."""
+    s0, p = HEAT_JACOBI_SIGMA
+    return (f"per operator (c, open set): cg-jacobi where sigma = c max(Kt_ii/m_i) <= "
+            f"{s0:g} (heat dofs / 1e5)^{p:g}, cg-gamg above (benchmarks/"
+            f"plate3d_heat_solvers.py, docs/plate3d.md §7)")  # fmt: skip
+
+
+def heat_choice(sigma: float, heat_dofs: int) -> SolverChoice:
+    """The 3-D heat solver of one operator of stiffness number ``sigma`` (see above)."""
+    s0, p = HEAT_JACOBI_SIGMA
+    limit = s0 * (heat_dofs / 1e5) ** p
+    if sigma <= limit:
+        return SolverChoice("cg-jacobi", None, f"cg-jacobi: sigma {sigma:.3g} <= {limit:.3g}")
+    return SolverChoice("cg-gamg", None, f"cg-gamg: sigma {sigma:.3g} > {limit:.3g}")

@@ -28,6 +28,7 @@ from collections import OrderedDict
 
 import numpy as np
 
+from fe_frog.core.solver_costs import heat_choice
 from fe_frog.fem._dolfinx import PETSc, fem, ufl
 from fe_frog.fem.heat import Heat, _Op
 from fe_frog.fem.linalg import OperatorCache, check_solve
@@ -55,7 +56,8 @@ class Heat2D(Heat):
         V: scalar P1 space on the plate mesh.
         ds_walls: the measure of the contact faces (both walls).
         Bi: Biot number.
-        solver: ``"mumps"``, ``"cg-gamg"`` or ``"cg-jacobi"``.
+        solver: ``"mumps"``, ``"cg-gamg"``, ``"cg-jacobi"``, or ``"auto"``: per operator,
+            :func:`fe_frog.core.solver_costs.heat_choice` of its stiffness number (3-D).
         rtol: relative tolerance of the iterative solvers.
         prefix: PETSc options prefix.
     """
@@ -64,7 +66,9 @@ class Heat2D(Heat):
         self, V: fem.FunctionSpace, ds_walls: ufl.Measure, Bi: float, *, solver: str = "mumps",
         rtol: float = 1e-10, prefix: str = "fe_frog_heat2d_",
     ) -> None:  # fmt: skip
-        self.solver_kind = solver
+        self.solver_kind = solver  #: "auto": per operator (:meth:`_build`, 3-D only)
+        self.kinds: dict[str, int] = {}  #: operators built per solver kind
+        self.sigmas: list[float] = []  #: the stiffness numbers of the "auto" operators
         self.rtol = rtol
         super().__init__(V, ds_walls, Bi, mass="lumped", prefix=prefix)
         self.iterations = 0
@@ -207,11 +211,25 @@ class Heat2D(Heat):
     def _build(self, c: float, Kt: PETSc.Mat | None = None) -> _Op:
         A = (self.Kt if Kt is None else Kt).copy()
         A.scale(c)
+        kind = self.solver_kind
+        if kind == "auto":  # per operator, by its stiffness number (3-D: heat_solver_kind)
+            sigma = self.stiffness(A)
+            kind = heat_choice(sigma, self.V.dofmap.index_map.size_global).kind
+            self.sigmas.append(sigma)
         A.setDiagonal(self.mvec, addv=PETSc.InsertMode.ADD_VALUES)
-        ksp = make_solver(A, self.prefix, self.solver_kind, rtol=self.rtol)
-        if self.solver_kind in ITERATIVE:
+        ksp = make_solver(A, self.prefix, kind, rtol=self.rtol)
+        self.kinds[kind] = self.kinds.get(kind, 0) + 1
+        if kind in ITERATIVE:
             ksp.setInitialGuessNonzero(True)  # the stage buffers hold a nearby state
         return _Op(A, ksp, None)
+
+    def stiffness(self, cKt: PETSc.Mat) -> float:
+        """σ = max_i (c Kt)_ii / m_i of ``cKt`` (collective): Jacobi-CG's conditioning."""
+        d = cKt.getDiagonal()
+        d.pointwiseDivide(d, self.mvec)
+        sigma = d.max()[1]
+        d.destroy()
+        return float(sigma)
 
     @staticmethod
     def _destroy(op: _Op) -> None:

@@ -54,7 +54,7 @@ from fe_frog.models.plate2d.exchange import PlateExchange
 from fe_frog.models.plate2d.heat2d import Heat2D
 from fe_frog.models.plate2d.layers import LayeredSlider, NodeLayers
 from fe_frog.models.plate2d.mesh import LEFT, RIGHT, plate_aspect, plate_mesh
-from fe_frog.models.plate2d.solvers import elastic_solver_kind
+from fe_frog.models.plate2d.solvers import elastic_solver_kind, heat_solver_kind
 
 __all__ = ["FrogSlider2D", "PlateThermal", "plate_aspect", "plate_mesh"]
 
@@ -96,7 +96,8 @@ class PlateThermal(PlateExchange, PETScThermal):
         self.V, v_to_w = self.W.sub(0).collapse()
         ds = ufl.Measure("ds", domain=self.msh, subdomain_data=self.facet_tags)
         self.heat = Heat2D(
-            self.V, ds((LEFT, RIGHT)), scene.groups["Bi"], solver=v["heat_solver"],
+            self.V, ds((LEFT, RIGHT)), scene.groups["Bi"],
+            solver=heat_solver_kind(v["heat_solver"], self.msh.geometry.dim),
             rtol=v["ksp_rtol"],
         )  # fmt: skip
         self.el = self._make_elasticity(np.asarray(v_to_w))
@@ -500,7 +501,7 @@ class PlateThermal(PlateExchange, PETScThermal):
             **({"Bi_gap": self.Bi_gap, "open_heat_operators": self.heat.open_builds,
                 "heat_set_lagged": self.heat_lagged} if self.gap_exchange else {}),
             "mesh": v["plate_mesh"],
-            "heat_solver": v["heat_solver"],
+            "heat_solver": self.heat.solver_kind,
             "elastic_solver": self.el.solver_kind,
             "shape_tol": self.shape_tol,
             "shape_updates": self.shape_updates,

@@ -25,7 +25,8 @@ from fe_frog.core.solver_costs import SolverChoice, choose
 from fe_frog.fem._dolfinx import PETSc
 
 __all__ = [
-    "ITERATIVE", "KINDS", "REDUNDANT_BELOW", "elastic_solver_kind", "make_solver",
+    "ITERATIVE", "KINDS", "REDUNDANT_BELOW", "elastic_solver_kind", "heat_solver_kind",
+    "make_solver",
     "orthonormal_nullspace",
 ]  # fmt: skip
 
@@ -52,6 +53,18 @@ def elastic_solver_kind(value: str, dofs: int, dim: int, ranks: int = 1,
         return SolverChoice("mumps", None, "mumps: the 2-D operators factorize cheaply")
     return choose(dofs, ranks=ranks, mumps_max=PLATE3D_MUMPS_MAX_DOFS,
                   one_operator_solves=one_operator_solves)  # fmt: skip
+
+
+def heat_solver_kind(value: str, dim: int) -> str:
+    """The Heat2D ``solver`` of the scene value ``heat_solver``.
+
+    ``"auto"``: MUMPS in 2-D (the results of before the rule); in 3-D it stays ``"auto"``,
+    which Heat2D resolves per operator (per c and open set) with
+    :func:`fe_frog.core.solver_costs.heat_choice`: CG + Jacobi where the operator's
+    stiffness number is small, CG + GAMG above (benchmarks/plate3d_heat_solvers.py). Any
+    other value is kept as given.
+    """
+    return "mumps" if value == "auto" and dim == 2 else value
 
 
 def orthonormal_nullspace(vectors: list[PETSc.Vec]) -> PETSc.NullSpace:

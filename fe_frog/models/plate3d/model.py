@@ -21,6 +21,7 @@ import numpy as np
 
 from fe_frog.config.scene import Scene
 from fe_frog.core.grading import structured_lines
+from fe_frog.core.solver_costs import heat_rule_why
 from fe_frog.fem._dolfinx import MPI
 from fe_frog.models.plate2d.mesh import gmsh_cached
 from fe_frog.models.plate2d.model import FrogSlider2D, PlateThermal, plate_aspect
@@ -149,6 +150,12 @@ class Plate3DThermal(PlateThermal):
                 "switch_after": self.solver_choice.switch_after,
                 "operators_switched_to_mumps": self.el.switched,
             },
+            **({"heat_solver_rule": {
+                "why": heat_rule_why(),
+                "operators": dict(self.heat.kinds),
+                "sigma_range": [min(self.heat.sigmas), max(self.heat.sigmas)]
+                if self.heat.sigmas else None,
+            }} if self.heat.solver_kind == "auto" else {}),
             "mesh_cell": self.msh.topology.cell_type.name,
             "computed": ["heat (3-D FE)", "3-D elasticity every stage (reactions)"],
         })  # fmt: skip
