@@ -172,15 +172,40 @@ def break_even(m: dict, it: dict) -> str:
     return f"only below {math.ceil(dS / ds)}"  # cheaper set-up, dearer solves
 
 
-def table(rows: list[dict], elastic: dict) -> tuple[str, list[dict]]:
-    """The markdown table and the CSV rows (one per size, c, ranks, solver)."""
-    out = ["| heat dofs | c | c/h² | np | solver | setup [s] | solve [ms] | CG its (warm, zero) "
-           "| peak RSS [MiB] | MUMPS pays after (vs GAMG, vs Jacobi) | heat / elastic solve "
-           "(rule's, measured here) | load |",
-           "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+def sigma(c: float, n: int) -> float:
+    """The box's stiffness number c max_i (Kt_ii / m_i): c (8 / (3 h²) + 8 Bi / (9 h)), h = 2/n.
+
+    Q1 hexahedra, lumped mass: K_ii / m_i = 8 / (3 h²) in every row, plus Bi B_ii / m_i =
+    8 Bi / (9 h) on the walls (tests/test_plate3d_heat_solver.py checks it on Heat2D).
+    """
+    h = 2.0 / n
+    return c * (8.0 / (3.0 * h * h) + 8.0 * BI / (9.0 * h))
+
+
+def _groups(rows: list[dict]) -> dict:
+    """Rows by (n, c, np) and solver; MUMPS stands in from another c where it did not run.
+
+    MUMPS's factorization and solve do not depend on c (the same pattern, SPD, no
+    pivoting): the fastest MUMPS row of the same size and ranks is used (``"stand_in"``).
+    """
     by = {}
     for r in rows:
         by.setdefault((r["n"], r["c"], r["np"]), {})[r["solver"]] = r
+    for (n, _, np_), at in by.items():
+        if "mumps" not in at:
+            ms = [r for r in rows if r["solver"] == "mumps" and r["n"] == n and r["np"] == np_]
+            if ms:
+                at["mumps"] = {**min(ms, key=lambda r: r["solve_ms"]), "stand_in": True}
+    return by
+
+
+def table(rows: list[dict], elastic: dict) -> tuple[str, list[dict]]:
+    """The markdown table and the CSV rows (one per size, c, ranks, solver)."""
+    out = ["| heat dofs | c | σ | np | solver | setup [s] | solve [ms] | CG its (warm, zero) "
+           "| peak RSS [MiB] | MUMPS pays after (vs GAMG, vs Jacobi) | heat / elastic solve "
+           "(rule's, measured here) | load |",
+           "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    by = _groups(rows)
     csv_rows = []
     for (n, c, np_), at in sorted(by.items()):
         m = at.get("mumps")
@@ -188,7 +213,7 @@ def table(rows: list[dict], elastic: dict) -> tuple[str, list[dict]]:
         el_here = elastic.get((n, np_))
         for s in SOLVERS:
             r = at.get(s)
-            if r is None:
+            if r is None or r.get("stand_in"):
                 continue
             be = ""
             if s == "mumps":
@@ -196,12 +221,12 @@ def table(rows: list[dict], elastic: dict) -> tuple[str, list[dict]]:
             its = "–" if s == "mumps" else f"{r['iterations']:.0f}, {r['unit_its']}"
             ratio = r["solve_ms"] / 1e3 / el_s
             here = f"{r['solve_ms'] / el_here['solve_ms']:.3f}" if el_here else "–"
-            out.append(f"| {r['dofs']:,} | {c:.3g} | {r['c_over_h2']:.2f} | {np_} | {s} | "
+            out.append(f"| {r['dofs']:,} | {c:.3g} | {sigma(c, n):.3g} | {np_} | {s} | "
                        f"{setup_s(r):.3f} | {r['solve_ms']:.2f} | {its} | {r['rss_mib']:.0f} "
                        f"| {be} | {ratio:.3f} ({kind}), {here} | {r['load']:.1f} |")  # fmt: skip
             csv_rows.append({
                 "heat_dofs": r["dofs"], "elastic_dofs": 3 * r["dofs"], "c": c,
-                "c_over_h2": r["c_over_h2"], "np": np_, "solver": s, "setup_s": setup_s(r),
+                "sigma": sigma(c, n), "np": np_, "solver": s, "setup_s": setup_s(r),
                 "solve_ms": r["solve_ms"], "iterations_warm": r["iterations"],
                 "iterations_zero_start": r["unit_its"], "unit_ms": r["unit_ms"],
                 "peak_rss_mib": max(r["rss_mib"], r.get("tree_mib", 0.0)),
@@ -219,9 +244,7 @@ def table(rows: list[dict], elastic: dict) -> tuple[str, list[dict]]:
 
 def verdicts(rows: list[dict]) -> list[str]:
     """The fastest kind per (size, c, ranks) for a fixed step (many solves) and per new c."""
-    by = {}
-    for r in rows:
-        by.setdefault((r["n"], r["c"], r["np"]), {})[r["solver"]] = r
+    by = _groups(rows)
     out = []
     for (n, c, np_), at in sorted(by.items()):
         per = min(at, key=lambda s: at[s]["solve_ms"])
@@ -229,7 +252,8 @@ def verdicts(rows: list[dict]) -> list[str]:
         m = at.get("mumps")
         speed = (f"; MUMPS / {per} per solve {m['solve_ms'] / at[per]['solve_ms']:.2f}"
                  if m and per != "mumps" else "")  # fmt: skip
-        out.append(f"- {_heat_dofs(n):,} heat dofs, c = {c:.3g}, np {np_}: fastest per solve "
+        out.append(f"- {_heat_dofs(n):,} heat dofs, c = {c:.3g} (σ {sigma(c, n):.3g}), np {np_}: "
+                   "fastest per solve "
                    f"{per}{speed}; set-up + 1 solve {one}")  # fmt: skip
     return out
 

@@ -42,9 +42,10 @@ def test_the_rule_takes_jacobi_below_its_threshold_and_gamg_above(dofs):
     assert heat_choice(1.01 * limit, dofs).kind == "cg-gamg"
 
 
-def test_the_stiffness_number_of_the_uniform_box_is_8c_over_3h2():
+def test_the_stiffness_number_of_the_uniform_box():
     # Q1 hexahedra, lumped mass, Bi = 0: K_ii = 8h/3 and m_i = h³ inside, both halved per
-    # free face, so every row has K_ii / m_i = 8 / (3 h²)
+    # free face, so every row has K_ii / m_i = 8 / (3 h²) (benchmarks/plate3d_heat_solvers.py's
+    # sigma())
     from fe_frog.fem._dolfinx import MPI, fem, ufl
     from fe_frog.models.plate2d.heat2d import Heat2D
     from fe_frog.models.plate3d.mesh import LEFT, RIGHT, structured_box
@@ -57,6 +58,15 @@ def test_the_stiffness_number_of_the_uniform_box_is_8c_over_3h2():
     cK = heat.Kt.copy()
     cK.scale(c)
     assert heat.stiffness(cK) == pytest.approx(8.0 * c / (3.0 * (2.0 / n) ** 2), rel=1e-12)
+    # with Bi the wall rows add Bi B_ii / m_i = Bi (4 h² / 9) / (h³ / 2): the maximum
+    walls = Heat2D(V, ds((LEFT, RIGHT)), 5.0, solver="auto", prefix="test_sigma_bi_")
+    cKb = walls.Kt.copy()
+    cKb.scale(c)
+    h = 2.0 / n
+    assert walls.stiffness(cKb) == pytest.approx(c * (8.0 / (3 * h * h) + 8.0 * 5.0 / (9 * h)),
+                                                 rel=1e-12)  # fmt: skip
+    cKb.destroy()
+    walls.destroy()
     heat._op(c, keep=True)
     assert heat.kinds == {heat_choice(heat.sigmas[0], V.dofmap.index_map.size_global).kind: 1}
     cK.destroy()

@@ -49,6 +49,16 @@ class _OpenSet:
         self.Kt, self.b_h, self.d, self.ops, self.beta = Kt, b_h, d, ops, beta
 
 
+class _HeatOp(_Op):
+    """A stage operator; ``a1`` = A 1 for the iterative kinds (:meth:`Heat2D._conserve`)."""
+
+    __slots__ = ("a1", "a1_sum")
+
+    def __init__(self, A, ksp, unit):
+        super().__init__(A, ksp, unit)
+        self.a1, self.a1_sum = None, 0.0
+
+
 class Heat2D(Heat):
     """The discrete 2-D heat problem: constant matrices, one solver per c.
 
@@ -219,9 +229,28 @@ class Heat2D(Heat):
         A.setDiagonal(self.mvec, addv=PETSc.InsertMode.ADD_VALUES)
         ksp = make_solver(A, self.prefix, kind, rtol=self.rtol)
         self.kinds[kind] = self.kinds.get(kind, 0) + 1
+        op = _HeatOp(A, ksp, None)
         if kind in ITERATIVE:
             ksp.setInitialGuessNonzero(True)  # the stage buffers hold a nearby state
-        return _Op(A, ksp, None)
+            op.a1 = A.createVecLeft()
+            ones = A.createVecRight()
+            ones.set(1.0)
+            A.mult(ones, op.a1)  # A 1 = 1ᵀ A (symmetric): the residual's sum is a dot
+            ones.destroy()
+            op.a1_sum = op.a1.sum()
+        return op
+
+    def _conserve(self, op: _HeatOp, out: PETSc.Vec) -> None:
+        """Shift ``out`` by a constant so that the residual of A out = rhs sums to zero.
+
+        The row sums of the stage are the discrete heat balance (1ᵀ M = mvecᵀ, 1ᵀ K = 0):
+        an exact solve keeps the energy residual at round-off, CG's leaves 1ᵀ r (about
+        rtol). out += α 1 with α = 1ᵀ r / 1ᵀ A 1 removes it; the change is of CG's own size.
+        """
+        if op.a1 is None:
+            return
+        alpha = (self._rhs.sum() - op.a1.dot(out)) / op.a1_sum
+        out.shift(alpha)
 
     def stiffness(self, cKt: PETSc.Mat) -> float:
         """σ = max_i (c Kt)_ii / m_i of ``cKt`` (collective): Jacobi-CG's conditioning."""
@@ -232,9 +261,11 @@ class Heat2D(Heat):
         return float(sigma)
 
     @staticmethod
-    def _destroy(op: _Op) -> None:
+    def _destroy(op: _HeatOp) -> None:
         op.ksp.destroy()
         op.A.destroy()
+        if op.a1 is not None:
+            op.a1.destroy()
 
     def unit(self, c: float, *, keep: bool = True) -> PETSc.Vec:  # noqa: D102
         raise NotImplementedError("Heat2D: use response() with the flux shape")
@@ -249,6 +280,7 @@ class Heat2D(Heat):
         out.set(0.0)
         t0 = time.perf_counter()
         op.ksp.solve(self._rhs, out)
+        self._conserve(op, out)
         self.solve_time += time.perf_counter() - t0
         self.solves += 1
         self.iterations += op.ksp.getIterationNumber()
@@ -263,11 +295,13 @@ class Heat2D(Heat):
         t0 = time.perf_counter()
         if self._cur is None:
             super().solve_stage(c, r, q, out, keep=keep)
+            self._conserve(self._op(c, keep), out)  # _rhs holds the stage's right-hand side
         elif self._cur.b_h is None:  # wall layers: the whole wall load is given
             op = self._op(c, keep)
             self.mass_action(r, self._rhs)
             self._rhs.axpy(c, self.wall_load)
             op.ksp.solve(self._rhs, out)
+            self._conserve(op, out)
             self.solves += 1
             check_solve(op.ksp, "heat")
         else:
@@ -278,6 +312,7 @@ class Heat2D(Heat):
             if hT != 0.0:
                 self._rhs.axpy(c * hT, self._cur.b_h)
             op.ksp.solve(self._rhs, out)
+            self._conserve(op, out)
             self.solves += 1
             check_solve(op.ksp, "heat")
         self.solve_time += time.perf_counter() - t0
