@@ -14,7 +14,7 @@ import pytest
 
 from fe_frog.config.scene import Scene
 from fe_frog.core import solver_costs
-from fe_frog.core.solver_costs import HEAT_JACOBI_SIGMA, heat_choice
+from fe_frog.core.solver_costs import HEAT_JACOBI_SIGMA, HEAT_MUMPS_BELOW, heat_choice
 from fe_frog.models.plate2d import solvers
 
 BOX = {"model": "plate3d", "cells": 4, "plate_mesh": "structured", "aspect": 1.0,
@@ -31,7 +31,7 @@ def test_auto_is_the_default_and_mumps_in_2d():
         assert solvers.heat_solver_kind(kind, 2) == solvers.heat_solver_kind(kind, 3) == kind
 
 
-@pytest.mark.parametrize("dofs", [10_648, 97_336, 357_911])
+@pytest.mark.parametrize("dofs", [97_336, 357_911])
 def test_the_rule_takes_jacobi_below_its_threshold_and_gamg_above(dofs):
     s0, p = HEAT_JACOBI_SIGMA
     limit = s0 * (dofs / 1e5) ** p
@@ -40,6 +40,12 @@ def test_the_rule_takes_jacobi_below_its_threshold_and_gamg_above(dofs):
     assert heat_choice(8.0 * 1.333e-3 / (3.0 * (2.0 / n) ** 2), dofs).kind == "cg-jacobi"
     assert heat_choice(0.99 * limit, dofs).kind == "cg-jacobi"
     assert heat_choice(1.01 * limit, dofs).kind == "cg-gamg"
+
+
+def test_small_boxes_keep_mumps():
+    for sigma in (1e-3, 1.0, 1e3):
+        assert heat_choice(sigma, HEAT_MUMPS_BELOW - 1).kind == "mumps"
+        assert heat_choice(sigma, HEAT_MUMPS_BELOW).kind != "mumps"
 
 
 def test_the_stiffness_number_of_the_uniform_box():
@@ -85,6 +91,7 @@ def _split(monkeypatch, comm):
     """Put the threshold between BDF2's σ (c = 2 dt / 3) and the first step's (backward
     Euler, c = dt), read from a run with CG + Jacobi throughout (returned too): the next run
     builds operators of both kinds."""
+    monkeypatch.setattr(solver_costs, "HEAT_MUMPS_BELOW", 0)  # the box is small
     monkeypatch.setattr(solver_costs, "HEAT_JACOBI_SIGMA", (np.inf, 0.0))
     rows, d = _series(comm)
     assert set(d["heat_solver_rule"]["operators"]) == {"cg-jacobi"}
@@ -98,6 +105,9 @@ def test_a_run_under_auto_equals_the_mumps_run(monkeypatch):
     from mpi4py import MPI
 
     ref, dref = _series(MPI.COMM_SELF, heat_solver="mumps")
+    same, dsame = _series(MPI.COMM_SELF)  # the default: a small box keeps MUMPS
+    assert set(dsame["heat_solver_rule"]["operators"]) == {"mumps"}
+    assert np.array_equal(same, ref)
     jac = _split(monkeypatch, MPI.COMM_SELF)
     got, d = _series(MPI.COMM_SELF)
     assert dref["heat_solver"] == "mumps" and "heat_solver_rule" not in dref
@@ -136,3 +146,21 @@ def test_auto_on_the_communicator_equals_the_serial_mumps_run(monkeypatch):
     for k in range(ref.shape[1]):
         np.testing.assert_allclose(got[:, k], ref[:, k], rtol=0,
                                    atol=1e-8 * np.abs(ref[:, k]).max())  # fmt: skip
+
+
+def test_a_restart_under_the_iterative_rule_continues_bit_for_bit(monkeypatch, tmp_path):
+    # "auto" starts CG from zero, so a solve depends on its right-hand side alone: the
+    # held box with wall layers (tests/test_plate_wall_layers.py) checkpointed at τ = 0.25
+    # and continued is the whole run, bit for bit, with every heat operator on CG + Jacobi
+    from mpi4py import MPI
+
+    from test_plate_wall_layers import BRONZE, HELD, STEEL, _model, _restarted_is_whole
+
+    monkeypatch.setattr(solver_costs, "HEAT_MUMPS_BELOW", 0)
+    kw = {**HELD["plate3d"], "cells": 8, "contact": "bilateral", **STEEL,
+          "heat_partition": 0.6, "wall_right": {**BRONZE, "heat_partition": "contact"}}  # fmt: skip
+    m = _model(MPI.COMM_SELF, kw)
+    for _ in m.evolve(0.02, 0.02):
+        pass
+    assert set(m.fe.describe()["heat_solver_rule"]["operators"]) == {"cg-jacobi"}
+    _restarted_is_whole(MPI.COMM_SELF, tmp_path / "ck.npz", kw, lambda first, second: None)

@@ -31,8 +31,8 @@ import os
 from dataclasses import dataclass
 
 __all__ = [
-    "HEAT_JACOBI_SIGMA", "MEASURED", "MEMORY_SHARE", "OUTRIGHT", "SolverChoice", "SolverCosts",
-    "choose", "heat_choice", "heat_rule_why",
+    "HEAT_JACOBI_SIGMA", "HEAT_MUMPS_BELOW", "MEASURED", "MEMORY_SHARE", "OUTRIGHT",
+    "SolverChoice", "SolverCosts", "choose", "heat_choice", "heat_rule_why",
 ]  # fmt: skip
 
 #: The quiet 1-rank measurements: elastic dofs -> (MUMPS set-up [s], MUMPS solve [s],
@@ -165,18 +165,25 @@ def choose(dofs: int, *, ranks: int = 1, mumps_max: int, memory_gib: float | Non
 #: about 10 iterations at every c; MUMPS's solve was no faster than the better of the two
 #: at any measured size or c on 1 rank, and its factorization costs 10-100 × GAMG's set-up.
 HEAT_JACOBI_SIGMA = (60.0, 0.0)
+#: Below this many heat dofs "auto" keeps MUMPS: its factorization takes under a second
+#: there (0.3 s at 1.1e4, 1.9 s at 3.3e4 heat dofs), and an exact solve keeps the plate's
+#: round-off identities (the box against the 1-D model to 1e-11: docs/plate3d.md §3-4)
+#: where the tests check them; CG agrees to ksp_rtol only.
+HEAT_MUMPS_BELOW = 20_000
 
 
 def heat_rule_why() -> str:
     """The 3-D heat rule in one line (describe())."""
     s0, p = HEAT_JACOBI_SIGMA
-    return (f"per operator (c, open set): cg-jacobi where sigma = c max(Kt_ii/m_i) <= "
-            f"{s0:g} (heat dofs / 1e5)^{p:g}, cg-gamg above (benchmarks/"
-            f"plate3d_heat_solvers.py, docs/plate3d.md §7)")  # fmt: skip
+    return (f"mumps below {HEAT_MUMPS_BELOW:,} heat dofs; above, per operator (c, open set): "
+            f"cg-jacobi where sigma = c max(Kt_ii/m_i) <= {s0:g} (heat dofs / 1e5)^{p:g}, "
+            f"cg-gamg above (benchmarks/plate3d_heat_solvers.py, docs/plate3d.md §7)")  # fmt: skip
 
 
 def heat_choice(sigma: float, heat_dofs: int) -> SolverChoice:
     """The 3-D heat solver of one operator of stiffness number ``sigma`` (see above)."""
+    if heat_dofs < HEAT_MUMPS_BELOW:
+        return SolverChoice("mumps", None, f"mumps: {heat_dofs:,} heat dofs, a cheap factorization")
     s0, p = HEAT_JACOBI_SIGMA
     limit = s0 * (heat_dofs / 1e5) ** p
     if sigma <= limit:

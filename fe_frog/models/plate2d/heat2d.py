@@ -231,7 +231,9 @@ class Heat2D(Heat):
         self.kinds[kind] = self.kinds.get(kind, 0) + 1
         op = _HeatOp(A, ksp, None)
         if kind in ITERATIVE:
-            ksp.setInitialGuessNonzero(True)  # the stage buffers hold a nearby state
+            # the stage buffers hold a nearby state; "auto" starts from zero: then a solve
+            # depends on its right-hand side alone (restarts continue bit for bit)
+            ksp.setInitialGuessNonzero(self.solver_kind != "auto")
             op.a1 = A.createVecLeft()
             ones = A.createVecRight()
             ones.set(1.0)
