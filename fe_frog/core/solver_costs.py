@@ -162,9 +162,14 @@ def choose(dofs: int, *, ranks: int = 1, mumps_max: int, memory_gib: float | Non
 #: HEAT_JACOBI_SIGMA[0] · (heat dofs / 1e5) ** HEAT_JACOBI_SIGMA[1], CG + GAMG above
 #: (benchmarks/plate3d_heat_solvers.py, docs/plate3d.md §7). Jacobi needs no set-up and
 #: O(sqrt σ) iterations (bounded by Kt's own conditioning as c grows), GAMG a hierarchy and
-#: about 10 iterations at every c; MUMPS's solve was no faster than the better of the two
-#: at any measured size or c on 1 rank, and its factorization costs 10-100 × GAMG's set-up.
-HEAT_JACOBI_SIGMA = (60.0, 0.0)
+#: about 10 iterations at every c. MUMPS's solve is the fastest only at the largest c
+#: measured (0.146: by 0-25 % against GAMG's, 1 rank), where its factorization (10-100 ×
+#: GAMG's set-up) pays after 200-900 solves on one operator; adaptive steps change c every
+#: dozen steps or so (a case-4 run: 49 values of c in 602 steps), so GAMG is taken.
+#: The threshold is where the Jacobi and GAMG solves cost the same, log-log interpolated in
+#: σ at each size: σ* = 58 at 9.7e4 and 28 at 2.05e5 heat dofs (1 rank; the power law
+#: through them).
+HEAT_JACOBI_SIGMA = (56.0, -0.98)
 #: Below this many heat dofs "auto" keeps MUMPS: its factorization takes under a second
 #: there (0.3 s at 1.1e4, 1.9 s at 3.3e4 heat dofs), and an exact solve keeps the plate's
 #: round-off identities (the box against the 1-D model to 1e-11: docs/plate3d.md §3-4)
