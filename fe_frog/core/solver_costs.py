@@ -30,7 +30,10 @@ import math
 import os
 from dataclasses import dataclass
 
-__all__ = ["MEASURED", "MEMORY_SHARE", "OUTRIGHT", "SolverChoice", "SolverCosts", "choose"]
+__all__ = [
+    "HEAT_JACOBI_SIGMA", "HEAT_MUMPS_BELOW", "MEASURED", "MEMORY_SHARE", "OUTRIGHT",
+    "SolverChoice", "SolverCosts", "choose", "heat_choice", "heat_rule_why",
+]  # fmt: skip
 
 #: The quiet 1-rank measurements: elastic dofs -> (MUMPS set-up [s], MUMPS solve [s],
 #: MUMPS peak RSS [GiB], GAMG set-up [s], GAMG solve [s]) (docs/plate3d.md §7).
@@ -151,3 +154,43 @@ def choose(dofs: int, *, ranks: int = 1, mumps_max: int, memory_gib: float | Non
         f"(predicted set-up {c.mumps_setup:.3g} s against {c.gamg_setup:.3g} s, a solve "
         f"{c.mumps_solve:.3g} s against {c.gamg_solve:.3g} s)",
     )  # fmt: skip
+
+
+# ---------------------------------------------------------------------------- heat (3-D)
+#: ``heat_solver = "auto"`` in 3-D, per operator A = M + c Kt (one per c and open set): CG +
+#: point Jacobi where its stiffness number σ = c max_i (Kt_ii / m_i) is at most
+#: HEAT_JACOBI_SIGMA[0] · (heat dofs / 1e5) ** HEAT_JACOBI_SIGMA[1], CG + GAMG above
+#: (benchmarks/plate3d_heat_solvers.py, docs/plate3d.md §7). Jacobi needs no set-up and
+#: O(sqrt σ) iterations (bounded by Kt's own conditioning as c grows), GAMG a hierarchy and
+#: about 10 iterations at every c. MUMPS's solve is the fastest only at the largest c
+#: measured (0.146: by 0-25 % against GAMG's, 1 rank), where its factorization (10-100 ×
+#: GAMG's set-up) pays after 200-900 solves on one operator; adaptive steps change c every
+#: dozen steps or so (a case-4 run: 49 values of c in 602 steps), so GAMG is taken.
+#: The threshold is where the Jacobi and GAMG solves cost the same, log-log interpolated in
+#: σ at each size: σ* = 58 at 9.7e4 and 28 at 2.05e5 heat dofs (1 rank; the power law
+#: through them).
+HEAT_JACOBI_SIGMA = (56.0, -0.98)
+#: Below this many heat dofs "auto" keeps MUMPS: its factorization takes under a second
+#: there (0.3 s at 1.1e4, 1.9 s at 3.3e4 heat dofs), and an exact solve keeps the plate's
+#: round-off identities (the box against the 1-D model to 1e-11: docs/plate3d.md §3-4)
+#: where the tests check them; CG agrees to ksp_rtol only.
+HEAT_MUMPS_BELOW = 20_000
+
+
+def heat_rule_why() -> str:
+    """The 3-D heat rule in one line (describe())."""
+    s0, p = HEAT_JACOBI_SIGMA
+    return (f"mumps below {HEAT_MUMPS_BELOW:,} heat dofs; above, per operator (c, open set): "
+            f"cg-jacobi where sigma = c max(Kt_ii/m_i) <= {s0:g} (heat dofs / 1e5)^{p:g}, "
+            f"cg-gamg above (benchmarks/plate3d_heat_solvers.py, docs/plate3d.md §7)")  # fmt: skip
+
+
+def heat_choice(sigma: float, heat_dofs: int) -> SolverChoice:
+    """The 3-D heat solver of one operator of stiffness number ``sigma`` (see above)."""
+    if heat_dofs < HEAT_MUMPS_BELOW:
+        return SolverChoice("mumps", None, f"mumps: {heat_dofs:,} heat dofs, a cheap factorization")
+    s0, p = HEAT_JACOBI_SIGMA
+    limit = s0 * (heat_dofs / 1e5) ** p
+    if sigma <= limit:
+        return SolverChoice("cg-jacobi", None, f"cg-jacobi: sigma {sigma:.3g} <= {limit:.3g}")
+    return SolverChoice("cg-gamg", None, f"cg-gamg: sigma {sigma:.3g} > {limit:.3g}")
