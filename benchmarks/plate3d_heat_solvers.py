@@ -60,7 +60,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from plate3d_solvers import _box, _predict, _rss_mib, _run
+from plate3d_solvers import _box, _predict, _rss_mib, _run, worker_env
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLVERS = ("mumps", "cg-gamg", "cg-jacobi")
@@ -301,9 +301,7 @@ def main(argv=None) -> int:
         return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "PMIX_", "HYDRA"))}
-    env["OMP_NUM_THREADS"] = "1"
-    mpirun = str(Path(sys.executable).parent / "mpirun")
+    env, mpirun = worker_env()
     budget = 1024.0 * args.mem_gib
     load0 = os.getloadavg()[0]
     rows, elastic = [], {}

@@ -291,6 +291,13 @@ def _run(cmd, env, budget_mib) -> tuple[int, str, float]:
     return p.returncode, err, peak
 
 
+def worker_env() -> tuple[dict, str]:
+    """The workers' environment (no inherited PMI connection, one thread) and mpirun."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "PMIX_", "HYDRA"))}
+    env["OMP_NUM_THREADS"] = "1"
+    return env, str(Path(sys.executable).parent / "mpirun")
+
+
 def _predict(prev: list[dict], dofs: int, key: str = "rss_mib") -> float | None:
     """``key`` at ``dofs`` from the power law through the two previous sizes (None: unknown)."""
     import math
@@ -420,9 +427,7 @@ def main(argv=None) -> int:
     sizes = args.sizes or (QUICK_SIZES if args.quick else SIZES)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "PMIX_", "HYDRA"))}
-    env["OMP_NUM_THREADS"] = "1"
-    mpirun = str(Path(sys.executable).parent / "mpirun")
+    env, mpirun = worker_env()
     budget = 1024.0 * args.mem_gib
     import dolfinx_solver  # noqa: F401  (before petsc4py, as fe_frog.fem._dolfinx does)
     from petsc4py import PETSc
