@@ -1,4 +1,7 @@
-"""What the 3-D elasticity solvers cost, and the ``elastic_solver = "auto"`` rule built on it.
+"""What the 3-D solvers cost, and the ``"auto"`` rules built on it.
+
+The elasticity's rule (``elastic_solver``) is below; the heat's (``heat_solver``,
+:func:`heat_choice`) is at the end of the module.
 
 The elastic operator of the box changes only with the contact set. Each operator costs a
 set-up (MUMPS: the factorization; CG + GAMG: the AMG hierarchy) and then a solve per use.

@@ -123,9 +123,8 @@ class PlateElasticity3D(PlateElasticity):
                 return np.zeros(0, np.int32)
             return np.unique(np.concatenate(parts)).astype(np.int32)
 
-        direct = solver not in ITERATIVE
-        self._fixed = rows(fixed + pinned) if direct else rows(fixed)
-        self._fixed_direct = rows(fixed + pinned)
+        self._fixed_direct = rows(fixed + pinned)  # pinned is empty unless MUMPS may solve
+        self._fixed = self._fixed_direct if solver not in ITERATIVE else rows(fixed)
         self._gauge = self._mode_space() if self.modes else None
         self._nullspace = self._gauge if solver in ITERATIVE else None
         self._near = self._rigid_modes() if solver == "cg-gamg" else None
